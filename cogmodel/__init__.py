@@ -1,0 +1,1 @@
+"""cogmodel: computational-rationality models of human eye movements in multi-agent tasks."""

@@ -1,0 +1,238 @@
+"""The one rules engine: ``num_envs`` Stag Hunt games stepped together as tensors.
+
+Everything the game does (SPEC sections 1-3) happens here, for a whole batch at once; the
+Gymnasium classes in ``gym_api`` and the reference policies only call it. A single game is the
+batch of one.
+"""
+
+from __future__ import annotations
+
+import secrets
+from typing import Any, Sequence
+
+import torch
+
+from cogmodel.config import CogConfig, EnvConfig, parse
+from cogmodel.env import streams
+from cogmodel.env.paths import STAND, cell_index, distance_fields, step_pos
+from cogmodel.env.partner import partner_moves
+from cogmodel.env.sprites import cell_type, draw_sprites, tile_image
+from cogmodel.vision.gaze import Gaze
+from cogmodel.vision.glimpse import GlimpseSensor
+
+OUTCOMES = ("running", "stag_together", "stag_alone", "plant", "time_limit")
+RUNNING, STAG_TOGETHER, STAG_ALONE, PLANT, TIME_LIMIT = range(len(OUTCOMES))
+
+
+class StagHunt:
+    """A batch of Stag Hunt games between scripted agent A and agent B, seen through B's eyes.
+
+    Each step takes B's move (B,) in UP, DOWN, LEFT, RIGHT, STAND (0..4) and gaze action (B,),
+    a cell index row * width + col. A moves by its drawn policy at the same time; then B's
+    outcome is settled (stag together, stag alone, plant), A harvests a plant it stands on, and
+    the time limit ends the episode after ``env.max_steps`` steps. B's reward is the task payoff
+    minus the move cost minus the gaze cost. The observation is the glimpse pyramid cut from the
+    new board at the new gaze position.
+
+    With ``autoreset`` (the default) a finished game is reset in the same step: the returned
+    observation is the new game's first one, ``info`` still describes the step that ended the
+    old game, and ``info["final_obs"]`` holds the observations of that step for the games
+    ``info["final_index"]`` that ended.
+
+    Randomness is per game: game ``i`` draws from a stream keyed by its seed and episode index
+    (cogmodel/env/streams.py), so the same seed gives the same games in any batch.
+    """
+
+    def __init__(self, env: EnvConfig, cog: CogConfig, num_envs: int = 1, autoreset: bool = True):
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
+            raise ValueError(f"num_envs = {num_envs!r} is invalid: allowed an integer >= 1")
+        self.env, self.cog = env, cog
+        self.num_envs = num_envs
+        self.autoreset = autoreset
+        self.gaze = Gaze(env, cog)
+        self.sprites = draw_sprites(env.cell_px)
+        self.sensor = GlimpseSensor(env, cog, self.sprites)
+        self.partner_names = tuple(name for name, _ in env.partner_mix)
+        self.partner_cdf = torch.tensor([p for _, p in env.partner_mix], dtype=torch.float64).cumsum(0)
+        n, p = num_envs, env.n_plants
+        self.a_start = torch.tensor([0, 0])
+        self.b_start = torch.tensor([0, env.width - 1])
+        self.rows = torch.arange(n)
+        self.seeds = torch.zeros(n, dtype=torch.long)
+        self.episode = torch.zeros(n, dtype=torch.long)
+        self.key = torch.zeros(n, dtype=torch.long)  # random stream of each game's episode
+        self.t = torch.zeros(n, dtype=torch.long)  # steps taken in the current episode
+        self.a_pos = self.a_start.repeat(n, 1)
+        self.b_pos = self.b_start.repeat(n, 1)
+        self.stag = torch.zeros(n, 2, dtype=torch.long)
+        self.plants = torch.zeros(n, p, 2, dtype=torch.long)
+        self.partner_policy = torch.zeros(n, dtype=torch.long)  # index into partner_names
+        self.gaze_xy = torch.zeros(n, 2)
+        self.prev_gaze = torch.full((n,), self.gaze.first_action, dtype=torch.long)
+        # Distance fields to the stag (0) and to each plant (1..p), each around its obstacles.
+        self.fields = torch.zeros(n, 1 + p, env.height + 2, env.width + 2)
+        self.hunt_eta = torch.zeros(n, dtype=torch.long)  # steps A needs to reach the stag by hunting
+        self._seeded = False
+
+    @classmethod
+    def from_config(cls, cfg: Any, num_envs: int = 1, **kwargs) -> "StagHunt":
+        """An engine from a config with ``env`` and ``cog`` sections (checked first)."""
+        env, cog = parse(cfg)
+        return cls(env, cog, num_envs, **kwargs)
+
+    # ---- reset -------------------------------------------------------------------------------
+
+    def reset(self, seed: int | Sequence[int] | None = None) -> dict[str, torch.Tensor]:
+        """Start a new game everywhere. An int seeds game i with ``seed + i`` (Gymnasium's
+        convention), a sequence gives one seed per game; without a seed every game goes on to
+        its next episode (the first call without any seed draws one from the OS)."""
+        if seed is None and not self._seeded:
+            seed = secrets.randbits(31)
+        if seed is not None:
+            if isinstance(seed, int):
+                seeds = seed + torch.arange(self.num_envs)
+            else:
+                seeds = torch.as_tensor(list(seed), dtype=torch.long)
+                if seeds.shape != (self.num_envs,):
+                    raise ValueError(f"seed has {len(seeds)} values: allowed one per game ({self.num_envs})")
+            self.seeds = seeds.long()
+            self.episode = torch.zeros(self.num_envs, dtype=torch.long)
+            self._seeded = True
+        else:
+            self.episode = self.episode + 1
+        self._start(self.rows)
+        return self._observe()
+
+    def _start(self, idx: torch.Tensor) -> None:
+        """Lay out new boards for games ``idx``; state tensors are replaced, never written in
+        place, so tensors handed out in ``info`` keep their values."""
+        env, n = self.env, idx.shape[0]
+        key = streams.episode_key(self.seeds[idx], self.episode[idx])
+        self.key = self.key.index_put((idx,), key)
+        keys = streams.uniform(key, 0, streams.PLACE, env.n_cells)
+        starts = torch.stack([self.a_start[0] * env.width + self.a_start[1],
+                              self.b_start[0] * env.width + self.b_start[1]])
+        keys[:, starts] = 2.0  # above every uniform: the start cells are never drawn
+        chosen = keys.topk(1 + env.n_plants, dim=1, largest=False).indices  # distinct random cells
+        at = torch.stack([chosen // env.width, chosen % env.width], dim=-1)  # (n, 1 + P, 2)
+        u = streams.uniform(key, 0, streams.PARTNER, 1).squeeze(1)
+        policy = torch.searchsorted(self.partner_cdf, u, right=True).clamp_(max=len(self.partner_names) - 1)
+        self.t = self.t.index_put((idx,), torch.zeros(n, dtype=torch.long))
+        self.a_pos = self.a_pos.index_put((idx,), self.a_start.expand(n, 2))
+        self.b_pos = self.b_pos.index_put((idx,), self.b_start.expand(n, 2))
+        self.stag = self.stag.index_put((idx,), at[:, 0])
+        self.plants = self.plants.index_put((idx,), at[:, 1:])
+        self.partner_policy = self.partner_policy.index_put((idx,), policy)
+        self.gaze_xy = self.gaze_xy.index_put((idx,), torch.zeros(n, 2))
+        self.prev_gaze = self.prev_gaze.index_put((idx,), torch.full((n,), self.gaze.first_action))
+        self._update_fields(idx)
+        eta = self.fields[idx, 0, self.a_start[0] + 1, self.a_start[1] + 1]
+        manhattan = (self.stag[idx] - self.a_start).abs().sum(1).double()
+        self.hunt_eta = self.hunt_eta.index_put((idx,), torch.where(torch.isinf(eta), manhattan, eta).long())
+
+    def _update_fields(self, idx: torch.Tensor) -> None:
+        """Recompute the distance fields of games ``idx`` (after a reset or a respawn)."""
+        env, n, p = self.env, idx.shape[0], self.env.n_plants
+        stag = torch.nn.functional.one_hot(cell_index(self.stag[idx], env.width), env.n_cells).bool()  # (n, C)
+        plant = torch.nn.functional.one_hot(cell_index(self.plants[idx], env.width), env.n_cells).bool()  # (n, P, C)
+        any_plant = plant.any(1)
+        # The stag hunter walks round plants; a forager round the stag and the other plants.
+        blocked = torch.cat([any_plant[:, None], (stag | any_plant)[:, None] & ~plant], dim=1)
+        targets = torch.cat([self.stag[idx, None], self.plants[idx]], dim=1)
+        fields = distance_fields(targets.reshape(-1, 2), blocked.reshape(-1, env.height, env.width))
+        self.fields = self.fields.index_put((idx,), fields.view(n, 1 + p, env.height + 2, env.width + 2))
+
+    # ---- step --------------------------------------------------------------------------------
+
+    def step(self, move: torch.Tensor, gaze: torch.Tensor):
+        """Advance every game by one step.
+
+        move, gaze: (B,) long actions. Returns (obs, reward (B,) float32, terminated (B,) bool,
+        info): the episode's end, time limit included, is always ``terminated`` (SPEC section 1).
+        """
+        env = self.env
+        move = torch.as_tensor(move, dtype=torch.long)
+        gaze = torch.as_tensor(gaze, dtype=torch.long)
+        if move.shape != (self.num_envs,) or gaze.shape != (self.num_envs,):
+            raise ValueError(f"move and gaze must have shape ({self.num_envs},): got "
+                             f"{tuple(move.shape)} and {tuple(gaze.shape)}")
+        if (move < 0).any() or (move > STAND).any() or (gaze < 0).any() or (gaze >= env.n_cells).any():
+            raise ValueError(f"actions out of range: move in 0..{STAND}, gaze in 0..{env.n_cells - 1}")
+        t = self.t
+        aim_xy = self.gaze.cell_xy[gaze]
+        noise = streams.normal(self.key, t, streams.NOISE, 2).float()  # (x, y) landing noise
+        sacc = self.gaze.saccade(self.gaze_xy, gaze, self.prev_gaze, noise)
+
+        a_move = partner_moves(self)  # A decides on the board before either agent moves
+        a_pos = step_pos(self.a_pos, a_move, env.height, env.width)
+        b_pos = step_pos(self.b_pos, move, env.height, env.width)
+        b_stag = (b_pos == self.stag).all(1)
+        a_stag = (a_pos == self.stag).all(1)
+        b_plant = (b_pos[:, None] == self.plants).all(2).any(1)
+        outcome = torch.where(b_stag & a_stag, STAG_TOGETHER,
+                              torch.where(b_stag, STAG_ALONE, torch.where(b_plant, PLANT, RUNNING)))
+        task = torch.tensor([0.0, env.reward_stag_together, env.reward_stag_alone, env.reward_plant, 0.0])[outcome]
+        self.a_pos, self.b_pos, self.gaze_xy, self.prev_gaze = a_pos, b_pos, sacc.gaze_xy, gaze
+        harvest = (a_pos[:, None] == self.plants).all(2) & (outcome == RUNNING)[:, None]  # (B, P)
+        harvested = harvest.any(1)
+        if harvested.any():
+            self._respawn(harvested.nonzero().squeeze(1), harvest)
+        self.t = t + 1
+        outcome = torch.where((outcome == RUNNING) & (self.t >= env.max_steps), TIME_LIMIT, outcome)
+        done = outcome != RUNNING
+        move_cost = torch.where(move == STAND, 0.0, env.move_cost)
+        reward = (task - move_cost - sacc.cost).float()
+        info = {
+            "episode": self.episode, "step": self.t, "outcome": outcome,
+            "partner_policy": self.partner_policy, "partner_move": a_move,
+            "a_pos": a_pos, "b_pos": b_pos, "stag": self.stag, "plants": self.plants,
+            "gaze_aim_xy": aim_xy, "gaze_xy": sacc.gaze_xy,
+            "gaze_aim_deg": self.gaze.to_deg(aim_xy), "gaze_deg": self.gaze.to_deg(sacc.gaze_xy),
+            "saccade_amplitude_deg": sacc.amplitude_deg, "saccade_ms": sacc.saccade_ms,
+            "task_reward": task, "move_cost": move_cost, "gaze_cost": sacc.cost,
+        }
+        if self.autoreset and done.any():
+            idx = done.nonzero().squeeze(1)
+            info["final_index"], info["final_obs"] = idx, self._observe(idx)
+            self.episode = self.episode.index_put((idx,), self.episode[idx] + 1)
+            self._start(idx)
+        return self._observe(), reward, done, info
+
+    def _respawn(self, idx: torch.Tensor, harvest: torch.Tensor) -> None:
+        """Move each harvested plant of games ``idx`` to a random cell free of agents, stag and plants."""
+        env = self.env
+        keys = streams.uniform(self.key[idx], self.t[idx], streams.RESPAWN, env.n_cells)
+        occupied = torch.cat([cell_index(self.a_pos[idx], env.width)[:, None], cell_index(self.b_pos[idx], env.width)[:, None],
+                              cell_index(self.stag[idx], env.width)[:, None], cell_index(self.plants[idx], env.width)], dim=1)
+        keys.scatter_(1, occupied, 2.0)
+        cell = keys.argmin(1)
+        new = torch.stack([cell // env.width, cell % env.width], dim=1)
+        plants = self.plants.clone()
+        sub = plants[idx]
+        sub[harvest[idx]] = new
+        plants[idx] = sub
+        self.plants = plants
+        self._update_fields(idx)
+
+    # ---- what B sees -------------------------------------------------------------------------
+
+    def cell_types(self, idx: torch.Tensor | None = None) -> torch.Tensor:
+        """(B, H, W) cell types (cogmodel/env/sprites.py) of games ``idx`` (default all)."""
+        env = self.env
+        idx = self.rows if idx is None else idx
+        n = idx.shape[0]
+        obj = torch.zeros(n, env.n_cells, dtype=torch.long)
+        obj.scatter_(1, cell_index(self.plants[idx], env.width), 2)
+        obj.scatter_(1, cell_index(self.stag[idx], env.width)[:, None], 1)
+        agents = torch.zeros(n, env.n_cells, dtype=torch.long)
+        agents.scatter_add_(1, cell_index(self.a_pos[idx], env.width)[:, None], torch.ones(n, 1, dtype=torch.long))
+        agents.scatter_add_(1, cell_index(self.b_pos[idx], env.width)[:, None], torch.full((n, 1), 2))
+        return cell_type(obj, agents).view(n, env.height, env.width)
+
+    def _observe(self, idx: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+        gaze_xy = self.gaze_xy if idx is None else self.gaze_xy[idx]
+        return {"glimpse": self.sensor.from_cells(self.cell_types(idx), gaze_xy), "location": gaze_xy.clone()}
+
+    def images(self, idx: torch.Tensor | None = None) -> torch.Tensor:
+        """Full state images (B, 3, H_px, W_px) float in [0, 1]."""
+        return tile_image(self.cell_types(idx), self.sprites)

@@ -1,0 +1,122 @@
+"""The glimpse sensor: a retina-like pyramid of patches around the gaze (SPEC section 3).
+
+Level i of the pyramid is the image averaged over blocks of k = scale_factor**i px; patch i is
+the patch_px x patch_px window of level i nearest to centring on the gaze (its origin is
+rounded to that level's own pixel grid, as a fixed image pyramid does), so it covers
+patch_px * k image px, with zeros outside the image. Each patch is then blurred with a Gaussian
+of sigma_i = rho_smear * 2**i px of the reduced patch; the kernel is truncated at 3 sigma and
+renormalised at the patch border, so a uniform patch stays uniform.
+
+The engine reads the pyramid straight from the cell sprites (:meth:`GlimpseSensor.from_cells`):
+because k divides the cell size, every level is a tiling of pre-averaged sprites, and a patch
+costs one look-up per output value instead of rendering and averaging the full image.
+:meth:`GlimpseSensor.from_image` computes the same patches from any image the slow, obvious way.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+import torch.nn.functional as F
+
+from cogmodel.config import CogConfig, EnvConfig
+
+
+def blur_matrix(size: int, sigma: float) -> torch.Tensor:
+    """(size, size) matrix M so that M @ x @ M.T blurs a size x size image x with a Gaussian of
+    ``sigma`` px, truncated at 3 sigma and renormalised where it meets the border."""
+    if sigma == 0.0:
+        return torch.eye(size)
+    radius = math.ceil(3.0 * sigma)
+    pos = torch.arange(size, dtype=torch.float64)
+    d = pos[:, None] - pos[None, :]
+    w = torch.exp(-0.5 * (d / sigma) ** 2) * (d.abs() <= radius)
+    return (w / w.sum(dim=1, keepdim=True)).float()
+
+
+class GlimpseSensor:
+    """Cuts the glimpse pyramid (B, n_scales * 3, patch_px, patch_px) at gaze positions."""
+
+    def __init__(self, env: EnvConfig, cog: CogConfig, sprites: torch.Tensor):
+        self.env, self.cog = env, cog
+        p, s, c = cog.patch_px, cog.n_scales, env.cell_px
+        self.image_px = env.image_px
+        self.block = torch.tensor([cog.block_px(i) for i in range(s)])  # (S,) image px per level px
+        self.level_cell = c // self.block  # (S,) level px per cell side
+        self.blur = torch.stack([blur_matrix(p, cog.rho_smear * 2**i) for i in range(s)])  # (S, p, p)
+        self.blur_t = self.blur.transpose(1, 2).contiguous()
+        self.smear = cog.rho_smear > 0.0
+        # Per level, every cell type's sprite averaged over k x k blocks, as rows (type, y, x) -> RGB,
+        # all levels in one table so one gather reads every scale.
+        tables, offsets, start = [], [], 0
+        for i in range(s):
+            k = cog.block_px(i)
+            level = F.avg_pool2d(sprites, k) if k > 1 else sprites  # (K, 3, c/k, c/k)
+            tables.append(level.permute(0, 2, 3, 1).reshape(-1, 3))
+            offsets.append(start)
+            start += tables[-1].shape[0]
+        self.table = torch.cat(tables)
+        self.level_offset = torch.tensor(offsets)
+        # Cells of outside border around the grid, enough for the widest patch anywhere on it.
+        self.pad = math.ceil(p * cog.block_px(s - 1) / 2 / c) + 1
+        self.arange_p = torch.arange(p)
+
+    def origins(self, gaze_xy: torch.Tensor) -> torch.Tensor:
+        """(B, S, 2) top-left level px (x, y) of each patch: the gaze in level px, minus half a
+        patch, rounded half up."""
+        h_px, w_px = self.image_px
+        gaze_px = (gaze_xy + 1.0) / 2.0 * torch.tensor([w_px, h_px], dtype=gaze_xy.dtype)
+        return torch.floor(gaze_px[:, None, :] / self.block[None, :, None] - self.cog.patch_px / 2 + 0.5).long()
+
+    def from_cells(self, types: torch.Tensor, gaze_xy: torch.Tensor) -> torch.Tensor:
+        """The pyramid from cell types (B, H, W) (see cogmodel/env/sprites.py) at ``gaze_xy`` (B, 2)."""
+        b, h, w = types.shape
+        pad, p, s = self.pad, self.cog.patch_px, self.cog.n_scales
+        hp, wp = h + 2 * pad, w + 2 * pad
+        padded = types.new_zeros(b, hp, wp, dtype=torch.int32)
+        padded[:, pad:pad + h, pad:pad + w] = types
+        # Per scale and axis, the level px the patch covers, their cell and place in the cell:
+        # (S, 2, B, p), small; int32 because the index arithmetic below is the hot loop.
+        level_px = (self.origins(gaze_xy).permute(1, 2, 0)[..., None] + self.arange_p).int()
+        block = self.block.int()[:, None, None, None]
+        size = self.level_cell.int()[:, None, None, None]
+        cell = torch.div(level_px * block, self.env.cell_px, rounding_mode="floor") + pad
+        inner = level_px - (level_px * block // self.env.cell_px) * size
+        (xs, ys), (ox, oy) = cell.unbind(1), inner.unbind(1)
+        # Index layout (S, y, B, x): the y blur is then one matrix product per scale.
+        rows = ((torch.arange(b, dtype=torch.int32)[None, :, None] * hp + ys) * wp).permute(0, 2, 1)
+        cell_type = padded.view(-1)[(rows[..., None] + xs[:, None]).long()]
+        m = size.view(s, 1, 1, 1)
+        row_off = (self.level_offset.int()[:, None, None] + oy * size[:, 0]).permute(0, 2, 1)
+        index = cell_type * (m * m) + (row_off[..., None] + ox[:, None])
+        patches = F.embedding(index, self.table)  # (S, y, B, x, 3)
+        if self.smear:
+            patches = torch.bmm(self.blur, patches.view(s, p, -1)).view(s, p, b, p, 3)
+        patches = patches.permute(2, 0, 4, 1, 3).contiguous()  # (B, S, 3, y, x)
+        if self.smear:
+            patches = torch.matmul(patches.view(b, s, 3 * p, p), self.blur_t[None]).clamp_(0.0, 1.0)
+        return patches.view(b, s * 3, p, p)
+
+    def from_image(self, image: torch.Tensor, gaze_xy: torch.Tensor) -> torch.Tensor:
+        """The pyramid from full images (B, 3, H_px, W_px) at ``gaze_xy`` (B, 2), level by level."""
+        b = image.shape[0]
+        p, s = self.cog.patch_px, self.cog.n_scales
+        origins = self.origins(gaze_xy)
+        out = []
+        for i in range(s):
+            k = self.cog.block_px(i)
+            level = F.pad(F.avg_pool2d(image, k) if k > 1 else image, (p, p, p, p))
+            x0 = origins[:, i, 0] + p
+            y0 = origins[:, i, 1] + p
+            ys = (y0[:, None] + self.arange_p)[:, :, None]
+            xs = (x0[:, None] + self.arange_p)[:, None, :]
+            out.append(level[torch.arange(b)[:, None, None], :, ys, xs].permute(0, 3, 1, 2))
+        return self._smear(torch.stack(out, dim=1)).reshape(b, s * 3, p, p)
+
+    def _smear(self, patches: torch.Tensor) -> torch.Tensor:
+        """Blur (B, S, 3, p, p) patches, each scale with its own sigma."""
+        if not self.smear:
+            return patches.contiguous()
+        out = self.blur[None, :, None] @ patches @ self.blur_t[None, :, None]
+        return out.clamp_(0.0, 1.0)  # float rounding must not leave the observation space
