@@ -71,7 +71,7 @@ class StagHunt:
         self.prev_gaze = torch.full((n,), self.gaze.first_action, dtype=torch.long)
         # Distance fields to the stag (0) and to each plant (1..p), each around its obstacles.
         self.fields = torch.zeros(n, 1 + p, env.height + 2, env.width + 2)
-        self.hunt_eta = torch.zeros(n, dtype=torch.long)  # steps A needs to reach the stag by hunting
+        self.hunt_eta = torch.zeros(n, dtype=torch.long)  # step at which a hunting A reaches the stag
         self._seeded = False
 
     @classmethod
@@ -126,9 +126,32 @@ class StagHunt:
         self.gaze_xy = self.gaze_xy.index_put((idx,), torch.zeros(n, 2))
         self.prev_gaze = self.prev_gaze.index_put((idx,), torch.full((n,), self.gaze.first_action))
         self._update_fields(idx)
-        eta = self.fields[idx, 0, self.a_start[0] + 1, self.a_start[1] + 1]
-        manhattan = (self.stag[idx] - self.a_start).abs().sum(1).double()
-        self.hunt_eta = self.hunt_eta.index_put((idx,), torch.where(torch.isinf(eta), manhattan, eta).long())
+        self._set_hunt_eta(idx)
+
+    def place(self, *, a_pos=None, b_pos=None, stag=None, plants=None, partner_policy=None,
+              gaze_xy=None, prev_gaze=None, t=None) -> dict[str, torch.Tensor]:
+        """Set the board of every game by hand (for tests and for scenarios built by a researcher);
+        each argument is a (B, ...) tensor or list like the attribute it replaces. Returns the
+        observation of the new board. The caller keeps objects on distinct cells."""
+        given = dict(a_pos=a_pos, b_pos=b_pos, stag=stag, plants=plants, partner_policy=partner_policy,
+                     gaze_xy=gaze_xy, prev_gaze=prev_gaze, t=t)
+        for name, value in given.items():
+            if value is not None:
+                old = getattr(self, name)
+                value = torch.as_tensor(value, dtype=old.dtype)
+                if value.shape != old.shape:
+                    raise ValueError(f"{name} has shape {tuple(value.shape)}: allowed {tuple(old.shape)}")
+                setattr(self, name, value.clone())
+        self._update_fields(self.rows)
+        self._set_hunt_eta(self.rows)
+        return self._observe()
+
+    def _set_hunt_eta(self, idx: torch.Tensor) -> None:
+        """The step at which A, hunting from where it stands now, would reach the stag."""
+        a = self.a_pos[idx]
+        dist = self.fields[idx, 0, a[:, 0] + 1, a[:, 1] + 1]
+        dist = torch.where(torch.isinf(dist), (self.stag[idx] - a).abs().sum(1).double(), dist)
+        self.hunt_eta = self.hunt_eta.index_put((idx,), self.t[idx] + dist.long())
 
     def _update_fields(self, idx: torch.Tensor) -> None:
         """Recompute the distance fields of games ``idx`` (after a reset or a respawn)."""

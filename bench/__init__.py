@@ -1,0 +1,1 @@
+"""Benchmarks: ``make bench`` writes their figures as JSON files beside this one."""

@@ -1,0 +1,84 @@
+"""``python -m bench.env``: steps/s of the batched engine against Gymnasium's SyncVectorEnv.
+
+Measures, in one process and with the same random actions, the engine's batched step at
+several batch sizes and ``gymnasium.vector.SyncVectorEnv`` over single ``cogmodel/StagHunt-v0``
+envs; each figure is the median over repeats, and the JSON holds every repeat.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import statistics
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+import cogmodel  # noqa: F401  (registers the env)
+from cogmodel.config import load_config
+from cogmodel.env.engine import StagHunt
+
+
+def engine_sps(num_envs: int, steps: int, seed: int) -> float:
+    game = StagHunt.from_config(load_config(), num_envs)
+    game.reset(seed)
+    gen = torch.Generator().manual_seed(seed)
+    moves = torch.randint(0, 5, (steps, num_envs), generator=gen)
+    gazes = torch.randint(0, game.env.n_cells, (steps, num_envs), generator=gen)
+    for i in range(min(steps, 10)):  # warm-up
+        game.step(moves[i], gazes[i])
+    start = time.perf_counter()
+    for i in range(steps):
+        game.step(moves[i], gazes[i])
+    return steps * num_envs / (time.perf_counter() - start)
+
+
+def sync_sps(num_envs: int, steps: int, seed: int) -> float:
+    envs = gym.vector.SyncVectorEnv([lambda: gym.make("cogmodel/StagHunt-v0") for _ in range(num_envs)],
+                                    autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+    envs.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    actions = np.stack([rng.integers(0, 5, (steps, num_envs)), rng.integers(0, 25, (steps, num_envs))], -1)
+    for i in range(min(steps, 3)):
+        envs.step(actions[i])
+    start = time.perf_counter()
+    for i in range(steps):
+        envs.step(actions[i])
+    return steps * num_envs / (time.perf_counter() - start)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("bench/env.json"))
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--threads", type=int, default=1, help="torch CPU threads")
+    parser.add_argument("--sync-envs", type=int, default=64)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    runs: dict[str, list[float]] = {}
+    for _ in range(args.repeats):  # interleaved, so drift in machine load hits every figure alike
+        for n, steps in ((1, 400), (64, 200), (256, 100)):
+            runs.setdefault(f"engine_{n}", []).append(engine_sps(n, steps, seed=0))
+        runs.setdefault(f"sync_vector_{args.sync_envs}", []).append(sync_sps(args.sync_envs, 30, seed=0))
+    median = {k: statistics.median(v) for k, v in runs.items()}
+    result = {
+        "steps_per_s": median,
+        "ratio_engine_256_vs_sync": median["engine_256"] / median[f"sync_vector_{args.sync_envs}"],
+        "repeats": runs,
+        "torch_threads": args.threads,
+        "torch": torch.__version__,
+        "machine": platform.machine(),
+        "python": platform.python_version(),
+    }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=2))
+    print(json.dumps({"steps_per_s": {k: round(v) for k, v in median.items()},
+                      "ratio_engine_256_vs_sync": round(result["ratio_engine_256_vs_sync"], 1)}))
+
+
+if __name__ == "__main__":
+    main()

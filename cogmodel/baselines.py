@@ -1,0 +1,60 @@
+"""``python -m cogmodel.baselines [overrides]``: mean returns of the reference policies.
+
+Plays ``episodes`` episodes with each of oracle, blind_stag and blind_plant at the composed
+config and writes into the run directory ``baselines.json`` (mean return, its standard error,
+mean length and outcome rates per policy) and ``board.png`` (a rendered first board). The last
+line printed is one JSON object ``{policy: mean_return}``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import hydra
+import matplotlib
+import torch
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig
+
+from cogmodel.config import ConfigError, parse
+from cogmodel.env.engine import StagHunt
+from cogmodel.env.render import render_frames
+from cogmodel.policies import REFERENCE, reference_policy
+from cogmodel.rollout import play, summarise
+
+RESULTS = "baselines.json"
+
+
+def run_baselines(cfg: DictConfig) -> dict[str, dict[str, float]]:
+    """Each reference policy's summary (see :func:`cogmodel.rollout.summarise`) at ``cfg``."""
+    env, cog = parse(cfg)
+    for key in ("episodes", "num_envs", "threads"):
+        if isinstance(cfg[key], bool) or not isinstance(cfg[key], int) or cfg[key] < 1:
+            raise ConfigError(f"config key '{key}' = {cfg[key]!r} is invalid: allowed an integer >= 1")
+    game = StagHunt(env, cog, min(cfg.num_envs, cfg.episodes))
+    return {name: summarise(play(game, reference_policy(name), cfg.episodes, cfg.seed)) for name in REFERENCE}
+
+
+@hydra.main(config_path="../conf", config_name="baselines", version_base="1.3")
+def main(cfg: DictConfig) -> float:
+    out = Path(HydraConfig.get().runtime.output_dir)
+    if (out / RESULTS).exists():
+        raise FileExistsError(f"{out / RESULTS} already holds results; choose another hydra.run.dir")
+    parse(cfg)  # every config error before any game starts
+    torch.set_num_threads(cfg.threads)
+    results = run_baselines(cfg)
+    (out / RESULTS).write_text(json.dumps(results, indent=2))
+    game = StagHunt(*parse(cfg), num_envs=1)
+    game.reset(cfg.seed)
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    plt.imsave(out / "board.png", render_frames(game)[0])
+    print(f"baselines at {out}")
+    print(json.dumps({name: round(r["mean_return"], 4) for name, r in results.items()}))
+    return results["oracle"]["mean_return"]
+
+
+if __name__ == "__main__":
+    main()

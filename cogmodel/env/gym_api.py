@@ -1,0 +1,111 @@
+"""The Gymnasium faces of the engine: ``cogmodel/StagHunt-v0`` as a vector env and a single env.
+
+Both wrap one :class:`~cogmodel.env.engine.StagHunt`; neither holds any rule of its own.
+
+    >>> import gymnasium as gym, cogmodel
+    >>> env = gym.make("cogmodel/StagHunt-v0")
+    >>> obs, info = env.reset(seed=0)
+    >>> envs = gym.make_vec("cogmodel/StagHunt-v0", num_envs=64, vectorization_mode="vector_entry_point")
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+import gymnasium as gym
+import numpy as np
+import torch
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from cogmodel.config import load_config
+from cogmodel.env.engine import StagHunt
+from cogmodel.env.render import render_frames
+
+ENV_ID = "cogmodel/StagHunt-v0"
+
+
+def _spaces(game: StagHunt) -> tuple[spaces.Dict, spaces.MultiDiscrete]:
+    p, s = game.cog.patch_px, game.cog.n_scales
+    obs = spaces.Dict({
+        "glimpse": spaces.Box(0.0, 1.0, (s * 3, p, p), np.float32),
+        "location": spaces.Box(-1.0, 1.0, (2,), np.float32),
+    })
+    return obs, spaces.MultiDiscrete([5, game.env.n_cells])
+
+
+def _numpy(tree: Mapping[str, Any], i: int | None = None) -> dict[str, Any]:
+    """Fresh numpy copies (the engine's tensors may be shared between steps); ``i`` picks one game."""
+    return {k: _numpy(v, i) if isinstance(v, Mapping) else (v if i is None else v[i]).numpy().copy()
+            for k, v in tree.items()}
+
+
+class StagHuntVectorEnv(VectorEnv):
+    """``num_envs`` games of the engine, Gymnasium's vector API (autoreset in the same step).
+
+    Actions (num_envs, 2): (move, gaze) per game. ``info`` describes the step just taken, also
+    for games that ended in it; ``info["final_obs"]`` (masked by ``info["_final_obs"]``) holds
+    their last observation, while the returned one is the next game's first.
+    ``config`` overrides the defaults in conf/, e.g. ``{"env": {"width": 7}}``.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4, "autoreset_mode": AutoresetMode.SAME_STEP}
+
+    def __init__(self, num_envs: int = 1, config: Mapping | None = None, render_mode: str | None = None):
+        self.engine = StagHunt.from_config(load_config(config), num_envs)
+        self.num_envs = num_envs
+        self.render_mode = render_mode
+        self.single_observation_space, self.single_action_space = _spaces(self.engine)
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+
+    def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        return _numpy(self.engine.reset(seed)), {}
+
+    def step(self, actions):
+        actions = torch.as_tensor(np.asarray(actions), dtype=torch.long)
+        obs, reward, done, info = self.engine.step(actions[:, 0], actions[:, 1])
+        info = dict(info)
+        if "final_obs" in info:
+            idx = info.pop("final_index")
+            final = {k: torch.zeros_like(v) for k, v in obs.items()}
+            for k, v in info.pop("final_obs").items():
+                final[k][idx] = v
+            info["final_obs"], info["_final_obs"] = final, done
+        info = _numpy(info)
+        return _numpy(obs), reward.numpy(), done.numpy(), np.zeros(self.num_envs, bool), info
+
+    def render(self):
+        return tuple(render_frames(self.engine))
+
+
+class StagHuntEnv(gym.Env):
+    """One game of the engine (the batch of one), Gymnasium's single-env API."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
+
+    def __init__(self, config: Mapping | None = None, render_mode: str | None = None):
+        self.engine = StagHunt.from_config(load_config(config), 1, autoreset=False)
+        self.render_mode = render_mode
+        self.observation_space, self.action_space = _spaces(self.engine)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        return _numpy(self.engine.reset(seed), 0), {}
+
+    def step(self, action):
+        move, gaze = (int(a) for a in np.asarray(action).reshape(2))
+        obs, reward, done, info = self.engine.step(torch.tensor([move]), torch.tensor([gaze]))
+        return _numpy(obs, 0), float(reward[0]), bool(done[0]), False, _numpy(info, 0)
+
+    def render(self):
+        return render_frames(self.engine)[0]
+
+
+def register() -> None:
+    """Register ``cogmodel/StagHunt-v0`` with Gymnasium (done on ``import cogmodel``)."""
+    if ENV_ID not in gym.registry:
+        gym.register(id=ENV_ID, entry_point="cogmodel.env.gym_api:StagHuntEnv",
+                     vector_entry_point="cogmodel.env.gym_api:StagHuntVectorEnv")
