@@ -54,6 +54,7 @@ class StagHunt:
         self.sensor = GlimpseSensor(env, cog, self.sprites)
         self.partner_names = tuple(name for name, _ in env.partner_mix)
         self.partner_cdf = torch.tensor([p for _, p in env.partner_mix], dtype=torch.float64).cumsum(0)
+        self.payoff = torch.tensor([0.0, env.reward_stag_together, env.reward_stag_alone, env.reward_plant, 0.0])  # by outcome
         n, p = num_envs, env.n_plants
         self.a_start = torch.tensor([0, 0])
         self.b_start = torch.tensor([0, env.width - 1])
@@ -101,11 +102,13 @@ class StagHunt:
         else:
             self.episode = self.episode + 1
         self._start(self.rows)
+        self._update_fields(self.rows)
+        self._set_hunt_eta(self.rows)
         return self._observe()
 
     def _start(self, idx: torch.Tensor) -> None:
-        """Lay out new boards for games ``idx``; state tensors are replaced, never written in
-        place, so tensors handed out in ``info`` keep their values."""
+        """Lay out new boards for games ``idx`` (their distance fields are left to the caller);
+        state tensors are replaced, never written in place, so tensors in ``info`` keep their values."""
         env, n = self.env, idx.shape[0]
         key = streams.episode_key(self.seeds[idx], self.episode[idx])
         self.key = self.key.index_put((idx,), key)
@@ -125,8 +128,6 @@ class StagHunt:
         self.partner_policy = self.partner_policy.index_put((idx,), policy)
         self.gaze_xy = self.gaze_xy.index_put((idx,), torch.zeros(n, 2))
         self.prev_gaze = self.prev_gaze.index_put((idx,), torch.full((n,), self.gaze.first_action))
-        self._update_fields(idx)
-        self._set_hunt_eta(idx)
 
     def place(self, *, a_pos=None, b_pos=None, stag=None, plants=None, partner_policy=None,
               gaze_xy=None, prev_gaze=None, t=None) -> dict[str, torch.Tensor]:
@@ -194,7 +195,7 @@ class StagHunt:
         b_plant = (b_pos[:, None] == self.plants).all(2).any(1)
         outcome = torch.where(b_stag & a_stag, STAG_TOGETHER,
                               torch.where(b_stag, STAG_ALONE, torch.where(b_plant, PLANT, RUNNING)))
-        task = torch.tensor([0.0, env.reward_stag_together, env.reward_stag_alone, env.reward_plant, 0.0])[outcome]
+        task = self.payoff[outcome]
         self.a_pos, self.b_pos, self.gaze_xy, self.prev_gaze = a_pos, b_pos, sacc.gaze_xy, gaze
         harvest = (a_pos[:, None] == self.plants).all(2) & (outcome == RUNNING)[:, None]  # (B, P)
         harvested = harvest.any(1)
@@ -214,15 +215,23 @@ class StagHunt:
             "saccade_amplitude_deg": sacc.amplitude_deg, "saccade_ms": sacc.saccade_ms,
             "task_reward": task, "move_cost": move_cost, "gaze_cost": sacc.cost,
         }
-        if self.autoreset and done.any():
+        stale = harvested  # games whose distance fields no longer fit the board
+        reset = self.autoreset and bool(done.any())
+        if reset:
             idx = done.nonzero().squeeze(1)
             info["final_index"], info["final_obs"] = idx, self._observe(idx)
             self.episode = self.episode.index_put((idx,), self.episode[idx] + 1)
             self._start(idx)
+            stale = stale | done
+        if stale.any():  # one update for respawns and resets together
+            self._update_fields(stale.nonzero().squeeze(1))
+        if reset:
+            self._set_hunt_eta(idx)
         return self._observe(), reward, done, info
 
     def _respawn(self, idx: torch.Tensor, harvest: torch.Tensor) -> None:
-        """Move each harvested plant of games ``idx`` to a random cell free of agents, stag and plants."""
+        """Move each harvested plant of games ``idx`` to a random cell free of agents, stag and
+        plants (the caller updates the distance fields)."""
         env = self.env
         keys = streams.uniform(self.key[idx], self.t[idx], streams.RESPAWN, env.n_cells)
         occupied = torch.cat([cell_index(self.a_pos[idx], env.width)[:, None], cell_index(self.b_pos[idx], env.width)[:, None],
@@ -235,7 +244,6 @@ class StagHunt:
         sub[harvest[idx]] = new
         plants[idx] = sub
         self.plants = plants
-        self._update_fields(idx)
 
     # ---- what B sees -------------------------------------------------------------------------
 

@@ -25,22 +25,18 @@ def distance_fields(targets: torch.Tensor, blocked: torch.Tensor) -> torch.Tenso
     """
     b, h, w = blocked.shape
     rows = torch.arange(b)
-    free = ~blocked
-    free[rows, targets[:, 0], targets[:, 1]] = True
-    free = torch.nn.functional.pad(free, (1, 1, 1, 1), value=False)
+    walls = blocked.clone()
+    walls[rows, targets[:, 0], targets[:, 1]] = False
     dist = torch.full((b, h + 2, w + 2), INF)
     dist[rows, targets[:, 0] + 1, targets[:, 1] + 1] = 0.0
+    inner = dist[:, 1:-1, 1:-1]  # a view: relaxed in place
     for _ in range(h * w):  # Bellman-Ford relaxation; a path has at most h*w - 1 steps
-        inner = torch.minimum(
-            torch.minimum(dist[:, :-2, 1:-1], dist[:, 2:, 1:-1]),
-            torch.minimum(dist[:, 1:-1, :-2], dist[:, 1:-1, 2:]),
-        ) + 1.0
-        new = dist.clone()
-        new[:, 1:-1, 1:-1] = torch.minimum(dist[:, 1:-1, 1:-1], inner)
-        new = torch.where(free, new, INF)
-        if torch.equal(new, dist):
+        step = torch.minimum(torch.minimum(dist[:, :-2, 1:-1], dist[:, 2:, 1:-1]),
+                             torch.minimum(dist[:, 1:-1, :-2], dist[:, 1:-1, 2:])) + 1.0
+        step = torch.minimum(step, inner).masked_fill_(walls, INF)
+        if torch.equal(step, inner):
             break
-        dist = new
+        inner.copy_(step)
     return dist
 
 

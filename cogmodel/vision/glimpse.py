@@ -57,6 +57,10 @@ class GlimpseSensor:
             offsets.append(start)
             start += tables[-1].shape[0]
         self.table = torch.cat(tables)
+        # The blur is a convex combination, so with every value in [0, 1) no rounding can leave
+        # the observation space [0, 1] and the patches need no clamp.
+        if not (0.0 <= float(self.table.min()) and float(self.table.max()) <= 1.0 - 1e-3):
+            raise ValueError("sprite colours must lie in [0, 0.999]")
         self.level_offset = torch.tensor(offsets)
         # Cells of outside border around the grid, enough for the widest patch anywhere on it.
         self.pad = math.ceil(p * cog.block_px(s - 1) / 2 / c) + 1
@@ -86,7 +90,8 @@ class GlimpseSensor:
         (xs, ys), (ox, oy) = cell.unbind(1), inner.unbind(1)
         # Index layout (S, y, B, x): the y blur is then one matrix product per scale.
         rows = ((torch.arange(b, dtype=torch.int32)[None, :, None] * hp + ys) * wp).permute(0, 2, 1)
-        cell_type = padded.view(-1)[(rows[..., None] + xs[:, None]).long()]
+        cell = (rows[..., None] + xs[:, None]).reshape(-1)
+        cell_type = padded.view(-1).index_select(0, cell).view(s, p, b, p)  # index_select: int32 and fast
         m = size.view(s, 1, 1, 1)
         row_off = (self.level_offset.int()[:, None, None] + oy * size[:, 0]).permute(0, 2, 1)
         index = cell_type * (m * m) + (row_off[..., None] + ox[:, None])
@@ -95,7 +100,7 @@ class GlimpseSensor:
             patches = torch.bmm(self.blur, patches.view(s, p, -1)).view(s, p, b, p, 3)
         patches = patches.permute(2, 0, 4, 1, 3).contiguous()  # (B, S, 3, y, x)
         if self.smear:
-            patches = torch.matmul(patches.view(b, s, 3 * p, p), self.blur_t[None]).clamp_(0.0, 1.0)
+            patches = torch.matmul(patches.view(b, s, 3 * p, p), self.blur_t[None])
         return patches.view(b, s * 3, p, p)
 
     def from_image(self, image: torch.Tensor, gaze_xy: torch.Tensor) -> torch.Tensor:
@@ -118,5 +123,4 @@ class GlimpseSensor:
         """Blur (B, S, 3, p, p) patches, each scale with its own sigma."""
         if not self.smear:
             return patches.contiguous()
-        out = self.blur[None, :, None] @ patches @ self.blur_t[None, :, None]
-        return out.clamp_(0.0, 1.0)  # float rounding must not leave the observation space
+        return self.blur[None, :, None] @ patches @ self.blur_t[None, :, None]
