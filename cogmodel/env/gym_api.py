@@ -81,8 +81,65 @@ class StagHuntVectorEnv(VectorEnv):
         return tuple(render_frames(self.engine))
 
 
+SPEC_DOC = """One Stag Hunt game seen through agent B's eyes (the engine's batch of one).
+
+    ## Description
+    Agent A (scripted) and agent B (you) move on a {width} x {height} grid with a stag and
+    {n_plants} plants. A draws a policy per episode from {mix} and walks shortest paths around
+    the other objects. B sees the board only through a glimpse pyramid around its gaze.
+
+    ## Action space
+    ``MultiDiscrete([5, {n_cells}])``: (move, gaze). Move 0..4 = UP, DOWN, LEFT, RIGHT, STAND
+    (off the grid: stay). Gaze = the cell ``row * {width} + col`` to look at; the same cell as
+    last step holds fixation.
+
+    ## Observation space
+    ``Dict(glimpse=Box(0, 1, ({channels}, {patch_px}, {patch_px}), float32),
+    location=Box(-1, 1, (2,), float32))``: {n_scales} RGB patches covering {sides} px of the
+    {image_w} x {image_h} px image ({deg_per_image} degrees across), each reduced to
+    {patch_px} x {patch_px} px and blurred with sigma = {rho_smear} * 2**i px, and the (x, y)
+    where they were cut (image coordinates, -1 and 1 the edges).
+
+    ## Rewards
+    B and A on the stag: {stag_together:+g}; B on the stag alone: {stag_alone:+g}; B on a plant:
+    {plant:+g}. Every step: -{move_cost:g} per move (STAND free) and
+    -{gaze_cost_weight:g} * (saccade_ms + {fixation_ms:g}) / 1000, with saccade_ms =
+    {saccade_ms_per_deg:g} * amplitude_deg + {saccade_ms_intercept:g} (0 when fixation is held).
+    A saccade lands at its aim plus N(0, ({rho_ocular:g} * amplitude_deg)^2) degrees per axis.
+
+    ## Starting state
+    A at (0, 0), B at (0, {last_col}), stag and plants on random free cells; gaze at the image
+    centre.
+
+    ## Episode end
+    Terminated when B reaches the stag or a plant, or after {max_steps} steps (the limit is
+    part of the task: ``terminated``, never ``truncated``).
+
+    ## Arguments
+    ``config``: overrides of the defaults in conf/ (``{{"env": {{...}}, "cog": {{...}}}}``);
+    ``render_mode``: ``"rgb_array"`` draws the board with the gaze point and glimpse squares.
+    (The numbers above are the config defaults.)
+
+    ## Example
+    >>> import gymnasium as gym, cogmodel
+    >>> env = gym.make("cogmodel/StagHunt-v0")
+    >>> obs, info = env.reset(seed=0)
+    >>> obs, reward, terminated, truncated, info = env.step([4, 12])
+    """
+
+
+def _spec_doc() -> str:
+    cfg = load_config()
+    env, cog = cfg.env, cfg.cog
+    h_px, w_px = env.height * env.cell_px, env.width * env.cell_px
+    return SPEC_DOC.format(
+        **env, **env.rewards, **cog, mix=dict(env.partner_mix), n_cells=env.width * env.height,
+        channels=3 * cog.n_scales, image_w=w_px, image_h=h_px, last_col=env.width - 1,
+        sides=", ".join(str(cog.patch_px * cog.scale_factor**i) for i in range(cog.n_scales)))
+
+
 class StagHuntEnv(gym.Env):
-    """One game of the engine (the batch of one), Gymnasium's single-env API."""
+    __doc__ = _spec_doc()
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
 
