@@ -9,7 +9,10 @@ time only; on an even grid the first step pays one short saccade).
 - ``blind_stag`` always hunts, stepping on the stag when A would had A hunted (it knows A's
   hunting path, not A's policy).
 - ``blind_plant`` always takes the plant nearest to B.
-"""
+
+"Nearest to B" is by walking distance around the stag and the other plants, so B never walks
+onto the stag while another plant can be reached (the plain Manhattan fallback is for boards
+where B is walled off from every plant)."""
 
 from __future__ import annotations
 
@@ -18,8 +21,7 @@ from typing import Callable
 import torch
 
 from cogmodel.env.engine import StagHunt
-from cogmodel.env.partner import forage
-from cogmodel.env.paths import STAND, move_along
+from cogmodel.env.paths import STAND, cell_index, move_along, nearest
 
 
 def _hunt(game: StagHunt) -> torch.Tensor:
@@ -31,9 +33,21 @@ def _hunt(game: StagHunt) -> torch.Tensor:
     return torch.where(early, STAND, move)
 
 
+def _take_plant(game: StagHunt) -> torch.Tensor:
+    """B's way to its nearest plant by walking distance around the stag and the other plants
+    (ties: first in row-major order); Manhattan-nearest when none can be reached."""
+    b = game.b_pos
+    walk = game.fields[game.rows[:, None], 1 + torch.arange(game.env.n_plants), b[:, None, 0] + 1, b[:, None, 1] + 1]
+    trapped = torch.isinf(walk).all(1)
+    order = cell_index(game.plants, game.env.width)
+    by_walk = torch.where(torch.isinf(walk), float(1 << 30), walk * (1 << 20) + order).argmin(1)
+    j = torch.where(trapped, nearest(b, game.plants, game.env.width), by_walk)
+    return move_along(b, game.fields[game.rows, 1 + j], game.plants[game.rows, j])
+
+
 def oracle(game: StagHunt) -> torch.Tensor:
     hunter = torch.tensor([name == "stag" for name in game.partner_names])[game.partner_policy]
-    return torch.where(hunter, _hunt(game), forage(game, game.b_pos))
+    return torch.where(hunter, _hunt(game), _take_plant(game))
 
 
 def blind_stag(game: StagHunt) -> torch.Tensor:
@@ -41,7 +55,7 @@ def blind_stag(game: StagHunt) -> torch.Tensor:
 
 
 def blind_plant(game: StagHunt) -> torch.Tensor:
-    return forage(game, game.b_pos)
+    return _take_plant(game)
 
 
 REFERENCE: dict[str, Callable[[StagHunt], torch.Tensor]] = {

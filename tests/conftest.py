@@ -2,20 +2,26 @@
 
 from __future__ import annotations
 
+from collections import deque
+
 import pytest
 import torch
 
 from cogmodel.config import load_config, parse
 from cogmodel.env.engine import StagHunt
+from cogmodel.env.paths import DOWN, LEFT, RIGHT, STAND, UP
 
 torch.set_num_threads(1)
+
+INF = float("inf")
+# (row, col) displacement of each move, written out here independently of the package.
+DELTA = {UP: (-1, 0), DOWN: (1, 0), LEFT: (0, -1), RIGHT: (0, 1), STAND: (0, 0)}
 
 
 def make_game(num_envs: int = 1, env: dict | None = None, cog: dict | None = None,
               autoreset: bool = True) -> StagHunt:
     """An engine at the default config with ``env`` / ``cog`` overrides."""
-    cfg = load_config({"env": env or {}, "cog": cog or {}})
-    e, c = parse(cfg)
+    e, c = parse(load_config({"env": env or {}, "cog": cog or {}}))
     return StagHunt(e, c, num_envs, autoreset=autoreset)
 
 
@@ -23,16 +29,68 @@ def long(*values) -> torch.Tensor:
     return torch.tensor(values, dtype=torch.long)
 
 
-def cell(game: StagHunt, row: int, col: int) -> int:
-    """Gaze action aimed at cell (row, col)."""
-    return row * game.env.width + col
+def centre_action(game: StagHunt) -> int:
+    """Gaze action of the centre cell (on an odd grid: holds the first fixation)."""
+    return (game.env.height // 2) * game.env.width + game.env.width // 2
+
+
+def place1(game: StagHunt, a, b, stag, plants, policy: str = "stag", **kwargs):
+    """Set the board of a one-game engine from plain (row, col) tuples."""
+    assert game.num_envs == 1
+    return game.place(a_pos=[list(a)], b_pos=[list(b)], stag=[list(stag)],
+                      plants=[[list(p) for p in plants]],
+                      partner_policy=[game.partner_names.index(policy)], **kwargs)
+
+
+def step1(game: StagHunt, move: int, gaze: int | None = None):
+    """One step of a one-game engine; gaze defaults to the centre cell (a held fixation on odd grids)."""
+    gaze = centre_action(game) if gaze is None else gaze
+    return game.step(long(move), long(gaze))
+
+
+def bfs(height: int, width: int, target, blocked: set) -> dict:
+    """Plain-Python breadth-first search: steps from every cell to ``target`` without entering a
+    cell of ``blocked`` (the target itself is never blocked). Unreachable cells map to inf."""
+    dist = {(r, c): INF for r in range(height) for c in range(width)}
+    target = tuple(target)
+    dist[target] = 0
+    queue = deque([target])
+    while queue:
+        r, c = queue.popleft()
+        for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1)):
+            n = (r + dr, c + dc)
+            if n in dist and n not in blocked and n != target and dist[n] == INF:
+                dist[n] = dist[(r, c)] + 1
+                queue.append(n)
+    return dist
+
+
+def reference_move(height: int, width: int, pos, target, blocked: set) -> int:
+    """The move SPEC section 1 asks for: a shortest path around ``blocked`` to ``target``, ties
+    UP, DOWN, LEFT, RIGHT; the plain Manhattan path (rows first) when walled in; STAND on it."""
+    pos, target = tuple(pos), tuple(target)
+    if pos == target:
+        return STAND
+    dist = bfs(height, width, target, blocked)
+    best, move = INF, None
+    for m in (UP, DOWN, LEFT, RIGHT):
+        n = (pos[0] + DELTA[m][0], pos[1] + DELTA[m][1])
+        if n in dist and dist[n] < best:
+            best, move = dist[n], m
+    if move is None:  # walled in
+        dr, dc = target[0] - pos[0], target[1] - pos[1]
+        return UP if dr < 0 else DOWN if dr > 0 else LEFT if dc < 0 else RIGHT
+    return move
+
+
+def nearest_plant(pos, plants, width: int):
+    """Manhattan-nearest plant; ties to the first cell in row-major order."""
+    return min((abs(p[0] - pos[0]) + abs(p[1] - pos[1]), p[0] * width + p[1], tuple(p)) for p in plants)[2]
 
 
 @pytest.fixture
-def game_factory():
-    return make_game
-
-
-@pytest.fixture
-def default_game():
-    return make_game(1)
+def game():
+    """One game at the default config, no autoreset, reset with seed 0."""
+    g = make_game(1, autoreset=False)
+    g.reset(0)
+    return g

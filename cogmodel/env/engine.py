@@ -15,7 +15,7 @@ import torch
 from cogmodel.config import CogConfig, EnvConfig, parse
 from cogmodel.env import streams
 from cogmodel.env.paths import STAND, cell_index, distance_fields, step_pos
-from cogmodel.env.partner import partner_moves
+from cogmodel.env.partner import choose_plant, partner_moves
 from cogmodel.env.sprites import cell_type, draw_sprites, tile_image
 from cogmodel.vision.gaze import Gaze
 from cogmodel.vision.glimpse import GlimpseSensor
@@ -68,6 +68,7 @@ class StagHunt:
         self.stag = torch.zeros(n, 2, dtype=torch.long)
         self.plants = torch.zeros(n, p, 2, dtype=torch.long)
         self.partner_policy = torch.zeros(n, dtype=torch.long)  # index into partner_names
+        self.partner_target = torch.zeros(n, dtype=torch.long)  # the plant a forager A heads for
         self.gaze_xy = torch.zeros(n, 2)
         self.prev_gaze = torch.full((n,), self.gaze.first_action, dtype=torch.long)
         # Distance fields to the stag (0) and to each plant (1..p), each around its obstacles.
@@ -126,6 +127,7 @@ class StagHunt:
         self.stag = self.stag.index_put((idx,), at[:, 0])
         self.plants = self.plants.index_put((idx,), at[:, 1:])
         self.partner_policy = self.partner_policy.index_put((idx,), policy)
+        self.partner_target = self.partner_target.index_put((idx,), choose_plant(self, idx))
         self.gaze_xy = self.gaze_xy.index_put((idx,), torch.zeros(n, 2))
         self.prev_gaze = self.prev_gaze.index_put((idx,), torch.full((n,), self.gaze.first_action))
 
@@ -143,6 +145,7 @@ class StagHunt:
                 if value.shape != old.shape:
                     raise ValueError(f"{name} has shape {tuple(value.shape)}: allowed {tuple(old.shape)}")
                 setattr(self, name, value.clone())
+        self.partner_target = choose_plant(self, self.rows)
         self._update_fields(self.rows)
         self._set_hunt_eta(self.rows)
         return self._observe()
@@ -196,7 +199,8 @@ class StagHunt:
         outcome = torch.where(b_stag & a_stag, STAG_TOGETHER,
                               torch.where(b_stag, STAG_ALONE, torch.where(b_plant, PLANT, RUNNING)))
         task = self.payoff[outcome]
-        self.a_pos, self.b_pos, self.gaze_xy, self.prev_gaze = a_pos, b_pos, sacc.gaze_xy, gaze
+        # A copy of the gaze action: a caller may refill its action buffer in place.
+        self.a_pos, self.b_pos, self.gaze_xy, self.prev_gaze = a_pos, b_pos, sacc.gaze_xy, gaze.clone()
         harvest = (a_pos[:, None] == self.plants).all(2) & (outcome == RUNNING)[:, None]  # (B, P)
         harvested = harvest.any(1)
         if harvested.any():
@@ -244,6 +248,7 @@ class StagHunt:
         sub[harvest[idx]] = new
         plants[idx] = sub
         self.plants = plants
+        self.partner_target = self.partner_target.index_put((idx,), choose_plant(self, idx))
 
     # ---- what B sees -------------------------------------------------------------------------
 

@@ -22,10 +22,15 @@ def hunt_stag(game: "StagHunt", pos: torch.Tensor) -> torch.Tensor:
 
 
 def forage(game: "StagHunt", pos: torch.Tensor) -> torch.Tensor:
-    """Shortest path to the plant nearest ``pos`` (Manhattan) around the stag and other plants."""
-    j = nearest(pos, game.plants, game.env.width)
-    rows = torch.arange(pos.shape[0])
-    return move_along(pos, game.fields[rows, 1 + j], game.plants[rows, j])
+    """Shortest path around the stag and the other plants to the plant A chose: the one nearest
+    to A (Manhattan) at reset and again after each harvest (``game.partner_target``)."""
+    j = game.partner_target
+    return move_along(pos, game.fields[game.rows, 1 + j], game.plants[game.rows, j])
+
+
+def choose_plant(game: "StagHunt", idx: torch.Tensor) -> torch.Tensor:
+    """The forager's target in games ``idx``: the plant nearest to A by Manhattan distance."""
+    return nearest(game.a_pos[idx], game.plants[idx], game.env.width)
 
 
 POLICIES: dict[str, Callable[["StagHunt", torch.Tensor], torch.Tensor]] = {

@@ -46,6 +46,8 @@ class GlimpseSensor:
         self.level_cell = c // self.block  # (S,) level px per cell side
         self.blur = torch.stack([blur_matrix(p, cog.rho_smear * 2**i) for i in range(s)])  # (S, p, p)
         self.blur_t = self.blur.transpose(1, 2).contiguous()
+        # The x blur acting on rows of interleaved RGB values (x, channel): blur_t (x) identity(3).
+        self.blur_x = torch.stack([torch.kron(g, torch.eye(3)) for g in self.blur_t])
         self.smear = cog.rho_smear > 0.0
         # Per level, every cell type's sprite averaged over k x k blocks, as rows (type, y, x) -> RGB,
         # all levels in one table so one gather reads every scale.
@@ -96,12 +98,10 @@ class GlimpseSensor:
         row_off = (self.level_offset.int()[:, None, None] + oy * size[:, 0]).permute(0, 2, 1)
         index = cell_type * (m * m) + (row_off[..., None] + ox[:, None])
         patches = F.embedding(index, self.table)  # (S, y, B, x, 3)
-        if self.smear:
-            patches = torch.bmm(self.blur, patches.view(s, p, -1)).view(s, p, b, p, 3)
-        patches = patches.permute(2, 0, 4, 1, 3).contiguous()  # (B, S, 3, y, x)
-        if self.smear:
-            patches = torch.matmul(patches.view(b, s, 3 * p, p), self.blur_t[None])
-        return patches.view(b, s * 3, p, p)
+        if self.smear:  # both blurs as one matrix product per scale, in the gather's own layout
+            patches = torch.bmm(patches.view(s, p * b, p * 3), self.blur_x)
+            patches = torch.bmm(self.blur, patches.view(s, p, b * p * 3))
+        return patches.view(s, p, b, p, 3).permute(2, 0, 4, 1, 3).reshape(b, s * 3, p, p)
 
     def from_image(self, image: torch.Tensor, gaze_xy: torch.Tensor) -> torch.Tensor:
         """The pyramid from full images (B, 3, H_px, W_px) at ``gaze_xy`` (B, 2), level by level."""

@@ -1,0 +1,167 @@
+"""Config checking (every error is a ConfigError naming key, value and range) and SPEC defaults."""
+
+from __future__ import annotations
+
+import pytest
+
+from cogmodel.config import ConfigError, load_config, parse
+from cogmodel.env.engine import StagHunt
+
+
+def assert_error(overrides: dict, *fragments: str):
+    """parse and StagHunt.from_config both raise ConfigError; the message holds each fragment
+    and says what is allowed."""
+    with pytest.raises(ConfigError) as err:
+        parse(load_config(overrides))
+    msg = str(err.value)
+    for f in fragments:
+        assert f in msg, (f, msg)
+    assert "allowed" in msg, msg
+    with pytest.raises(ConfigError):
+        StagHunt.from_config(load_config(overrides), num_envs=2)
+    return msg
+
+
+def test_default_config_parses():
+    env, cog = parse(load_config())
+    game = StagHunt.from_config(load_config(), num_envs=2)
+    game.reset(0)
+
+
+def test_defaults_are_spec_numbers():
+    env, cog = parse(load_config())
+    assert (env.width, env.height, env.n_plants, env.max_steps) == (5, 5, 2, 30)
+    assert env.cell_px == 32 and env.image_px == (160, 160)
+    assert env.deg_per_image == 4.0 and env.px_per_deg == 40.0
+    assert (env.reward_stag_together, env.reward_stag_alone, env.reward_plant) == (5.0, -5.0, 1.0)
+    assert env.move_cost == 0.1
+    assert dict(env.partner_mix) == {"stag": 0.8, "plant": 0.2}
+    assert cog.rho_ocular == 0.01
+    assert (cog.saccade_ms_per_deg, cog.saccade_ms_intercept, cog.fixation_ms) == (2.7, 37.0, 200.0)
+    assert cog.gaze_cost_weight == 0.1
+    assert (cog.patch_px, cog.n_scales, cog.scale_factor, cog.rho_smear) == (16, 4, 2, 0.3)
+    # the widest patch covers 128 px = 3.2 deg
+    assert cog.patch_px * cog.block_px(cog.n_scales - 1) == 128
+    assert cog.patch_px * cog.block_px(cog.n_scales - 1) / env.px_per_deg == pytest.approx(3.2)
+
+
+@pytest.mark.parametrize("w,h", [(3, 3), (3, 4), (4, 3), (9, 9)])
+def test_any_grid_from_3x3_up_works(w, h):
+    game = StagHunt.from_config(load_config({"env": {"width": w, "height": h}}), num_envs=4)
+    game.reset(0)
+    for _ in range(35):
+        game.step(game.partner_policy * 0 + 4, game.partner_policy * 0)
+
+
+@pytest.mark.parametrize("env", [{"width": 2, "height": 2, "n_plants": 2},
+                                 {"width": 3, "height": 3, "n_plants": 7},
+                                 {"width": 3, "height": 1, "n_plants": 1}])
+def test_grid_too_small_for_the_objects(env):
+    msg = assert_error({"env": env}, "width", "height", f"{env['width']} x {env['height']}")
+    assert str(env["n_plants"] + 3) in msg
+
+
+def test_mix_not_summing_to_one():
+    assert_error({"env": {"partner_mix": {"stag": 0.5, "plant": 0.4}}}, "env.partner_mix", "0.5", "0.4", "sum")
+
+
+def test_mix_naming_an_unknown_policy():
+    assert_error({"env": {"partner_mix": {"stag": 0.5, "walker": 0.5}}}, "walker", "0.5", "stag", "plant")
+
+
+def test_mix_negative_probability():
+    assert_error({"env": {"partner_mix": {"stag": 1.2, "plant": -0.2}}}, "env.partner_mix.plant", "-0.2")
+
+
+def test_mix_empty():
+    assert_error({"env": {"partner_mix": {}}}, "env.partner_mix")
+
+
+@pytest.mark.parametrize("key,value", [
+    ("rho_ocular", -0.01),
+    ("rho_smear", -0.3),
+    ("fixation_ms", -200.0),
+    ("saccade_ms_per_deg", -2.7),
+    ("saccade_ms_intercept", -37.0),
+    ("gaze_cost_weight", -0.1),
+])
+def test_negative_cog_values(key, value):
+    assert_error({"cog": {key: value}}, f"cog.{key}", repr(value), ">= 0")
+
+
+@pytest.mark.parametrize("key,value", [("rho_ocular", float("nan")), ("rho_smear", float("inf")),
+                                       ("fixation_ms", "200")])
+def test_non_finite_or_non_number_cog_values(key, value):
+    assert_error({"cog": {key: value}}, f"cog.{key}")
+
+
+def test_negative_move_cost():
+    assert_error({"env": {"move_cost": -0.1}}, "env.move_cost", "-0.1")
+
+
+@pytest.mark.parametrize("key,value", [("width", 0), ("height", 0), ("n_plants", 0), ("max_steps", 0),
+                                       ("cell_px", 0), ("width", 2.5), ("max_steps", True)])
+def test_bad_integers(key, value):
+    assert_error({"env": {key: value}}, f"env.{key}", repr(value), "integer")
+
+
+def test_bad_deg_per_image():
+    assert_error({"env": {"deg_per_image": 0.0}}, "env.deg_per_image", "0.0", "> 0")
+
+
+def test_patch_larger_than_image():
+    assert_error({"cog": {"patch_px": 200}}, "cog.patch_px", "200", "160")
+    assert_error({"env": {"width": 3, "height": 4}, "cog": {"patch_px": 97}}, "cog.patch_px", "97", "96")
+
+
+def test_patch_as_large_as_image_is_fine():
+    parse(load_config({"env": {"width": 3, "height": 3}, "cog": {"patch_px": 96}}))
+
+
+@pytest.mark.parametrize("cog,widest", [({"n_scales": 7}, 64),             # 2**6 does not divide 32
+                                        ({"scale_factor": 3, "n_scales": 2}, 3),
+                                        ({"scale_factor": 4, "n_scales": 4}, 64)])
+def test_widest_block_must_divide_cell_px(cog, widest):
+    assert_error({"cog": cog}, "scale_factor", str(widest), "32")
+
+
+def test_widest_block_dividing_cell_px_is_fine():
+    parse(load_config({"cog": {"n_scales": 6}}))  # 2**5 = 32
+    parse(load_config({"env": {"cell_px": 48}, "cog": {"scale_factor": 3, "n_scales": 2}}))
+
+
+@pytest.mark.parametrize("overrides,key", [({"env": {"colour": 1}}, "colour"),
+                                           ({"cog": {"rho_ocular_typo": 0.1}}, "rho_ocular_typo"),
+                                           ({"env": {"rewards": {"stag_together": 5.0, "bonus": 1.0}}}, "bonus")])
+def test_unknown_key(overrides, key):
+    assert_error(overrides, key)
+
+
+def test_unknown_section():
+    with pytest.raises(ConfigError) as err:
+        load_config({"agent": {"lr": 1e-3}})
+    assert "agent" in str(err.value) and "allowed" in str(err.value)
+
+
+def test_error_raised_before_any_game_starts(monkeypatch):
+    # the engine is never built: from_config raises before __init__ runs
+    calls = []
+    orig = StagHunt.__init__
+
+    def spy(self, *a, **k):
+        calls.append(1)
+        orig(self, *a, **k)
+
+    monkeypatch.setattr(StagHunt, "__init__", spy)
+    with pytest.raises(ConfigError):
+        StagHunt.from_config(load_config({"cog": {"rho_ocular": -1.0}}))
+    assert calls == []
+    StagHunt.from_config(load_config())
+    assert calls == [1]  # the spy works
+
+
+def test_gym_make_raises_config_error():
+    import gymnasium as gym
+    import cogmodel  # noqa: F401
+    with pytest.raises(ConfigError):
+        gym.make("cogmodel/StagHunt-v0", config={"env": {"partner_mix": {"stag": 0.9}}})
