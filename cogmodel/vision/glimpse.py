@@ -46,8 +46,8 @@ class GlimpseSensor:
         self.level_cell = c // self.block  # (S,) level px per cell side
         self.blur = torch.stack([blur_matrix(p, cog.rho_smear * 2**i) for i in range(s)])  # (S, p, p)
         self.blur_t = self.blur.transpose(1, 2).contiguous()
-        # The x blur acting on rows of interleaved RGB values (x, channel): blur_t (x) identity(3).
-        self.blur_x = torch.stack([torch.kron(g, torch.eye(3)) for g in self.blur_t])
+        # The same, once per colour plane: batch index = channel * S + scale.
+        self.blur_y, self.blur_x = self.blur.repeat(3, 1, 1), self.blur_t.repeat(3, 1, 1)
         self.smear = cog.rho_smear > 0.0
         # Per level, every cell type's sprite averaged over k x k blocks, as rows (type, y, x) -> RGB,
         # all levels in one table so one gather reads every scale.
@@ -59,6 +59,7 @@ class GlimpseSensor:
             offsets.append(start)
             start += tables[-1].shape[0]
         self.table = torch.cat(tables)
+        self.planes = self.table.t().contiguous()  # (3, rows): one colour plane per row
         # The blur is a convex combination, so with every value in [0, 1) no rounding can leave
         # the observation space [0, 1] and the patches need no clamp.
         if not (0.0 <= float(self.table.min()) and float(self.table.max()) <= 1.0 - 1e-3):
@@ -90,18 +91,18 @@ class GlimpseSensor:
         cell = torch.div(level_px * block, self.env.cell_px, rounding_mode="floor") + pad
         inner = level_px - (level_px * block // self.env.cell_px) * size
         (xs, ys), (ox, oy) = cell.unbind(1), inner.unbind(1)
-        # Index layout (S, y, B, x): the y blur is then one matrix product per scale.
+        # Index layout (S, y, B, x): both blurs are then plain matrix products.
         rows = ((torch.arange(b, dtype=torch.int32)[None, :, None] * hp + ys) * wp).permute(0, 2, 1)
         cell = (rows[..., None] + xs[:, None]).reshape(-1)
         cell_type = padded.view(-1).index_select(0, cell).view(s, p, b, p)  # index_select: int32 and fast
         m = size.view(s, 1, 1, 1)
         row_off = (self.level_offset.int()[:, None, None] + oy * size[:, 0]).permute(0, 2, 1)
         index = cell_type * (m * m) + (row_off[..., None] + ox[:, None])
-        patches = F.embedding(index, self.table)  # (S, y, B, x, 3)
-        if self.smear:  # both blurs as one matrix product per scale, in the gather's own layout
-            patches = torch.bmm(patches.view(s, p * b, p * 3), self.blur_x)
-            patches = torch.bmm(self.blur, patches.view(s, p, b * p * 3))
-        return patches.view(s, p, b, p, 3).permute(2, 0, 4, 1, 3).reshape(b, s * 3, p, p)
+        patches = self.planes.index_select(1, index.view(-1)).view(3 * s, p * b, p)  # (RGB, S, y, B, x)
+        if self.smear:  # each blur is one matrix product per (channel, scale), in the gather's layout
+            patches = torch.bmm(patches, self.blur_x)
+            patches = torch.bmm(self.blur_y, patches.view(3 * s, p, b * p))
+        return patches.view(3, s, p, b, p).permute(3, 1, 0, 2, 4).reshape(b, s * 3, p, p)
 
     def from_image(self, image: torch.Tensor, gaze_xy: torch.Tensor) -> torch.Tensor:
         """The pyramid from full images (B, 3, H_px, W_px) at ``gaze_xy`` (B, 2), level by level."""
