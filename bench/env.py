@@ -2,7 +2,8 @@
 
 Measures, in one process and with the same random actions, the engine's batched step at
 several batch sizes and ``gymnasium.vector.SyncVectorEnv`` over single ``cogmodel/StagHunt-v0``
-envs; each figure is the median over repeats, and the JSON holds every repeat.
+envs, on one torch thread, and the engine at 256 games on two; each figure is the median over
+repeats (env steps per second: batched steps times games), and the JSON holds every repeat.
 """
 
 from __future__ import annotations
@@ -55,21 +56,22 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("bench/env.json"))
     parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--threads", type=int, default=1, help="torch CPU threads")
     parser.add_argument("--sync-envs", type=int, default=64)
     args = parser.parse_args()
-    torch.set_num_threads(args.threads)
     runs: dict[str, list[float]] = {}
     for _ in range(args.repeats):  # interleaved, so drift in machine load hits every figure alike
+        torch.set_num_threads(1)  # the apps' default
         for n, steps in ((1, 400), (64, 200), (256, 100)):
             runs.setdefault(f"engine_{n}", []).append(engine_sps(n, steps, seed=0))
         runs.setdefault(f"sync_vector_{args.sync_envs}", []).append(sync_sps(args.sync_envs, 30, seed=0))
+        torch.set_num_threads(2)  # both cores of the target machine
+        runs.setdefault("engine_256_2threads", []).append(engine_sps(256, 100, seed=0))
     median = {k: statistics.median(v) for k, v in runs.items()}
     result = {
         "steps_per_s": median,
         "ratio_engine_256_vs_sync": median["engine_256"] / median[f"sync_vector_{args.sync_envs}"],
         "repeats": runs,
-        "torch_threads": args.threads,
+        "torch_threads": "1 unless the name says 2threads",
         "torch": torch.__version__,
         "machine": platform.machine(),
         "python": platform.python_version(),

@@ -134,3 +134,22 @@ def test_seed_sequence():
     for i, s in enumerate([10, 20, 30]):
         single.reset(s)
         assert torch.equal(single.stag[0], game.stag[i])
+
+
+def test_final_obs_off_changes_nothing_but_the_final_obs():
+    moves, gazes = actions(N, STEPS, seed=3)
+    env = {"max_steps": 10}
+    with_final = make_game(N, env=env)
+    e, c = with_final.env, with_final.cog
+    from cogmodel.env.engine import StagHunt
+
+    without = StagHunt(e, c, N, final_obs=False)
+    assert_same(with_final.reset(9), without.reset(9))
+    ended = 0
+    for m, g in zip(moves, gazes):
+        a, b = with_final.step(m, g), without.step(m, g)
+        assert "final_obs" not in b[3] and "final_index" not in b[3]
+        ended += int(a[2].sum())
+        info = {k: v for k, v in a[3].items() if k not in ("final_obs", "final_index")}
+        assert_same((a[0], a[1], a[2], info), b)
+    assert ended > 0

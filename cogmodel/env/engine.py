@@ -37,18 +37,21 @@ class StagHunt:
     With ``autoreset`` (the default) a finished game is reset in the same step: the returned
     observation is the new game's first one, ``info`` still describes the step that ended the
     old game, and ``info["final_obs"]`` holds the observations of that step for the games
-    ``info["final_index"]`` that ended.
+    ``info["final_index"]`` that ended (``final_obs=False`` skips them: a learner that treats
+    every episode end as terminal never looks at them).
 
     Randomness is per game: game ``i`` draws from a stream keyed by its seed and episode index
     (cogmodel/env/streams.py), so the same seed gives the same games in any batch.
     """
 
-    def __init__(self, env: EnvConfig, cog: CogConfig, num_envs: int = 1, autoreset: bool = True):
+    def __init__(self, env: EnvConfig, cog: CogConfig, num_envs: int = 1, autoreset: bool = True,
+                 final_obs: bool = True):
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs = {num_envs!r} is invalid: allowed an integer >= 1")
         self.env, self.cog = env, cog
         self.num_envs = num_envs
         self.autoreset = autoreset
+        self.final_obs = final_obs
         self.gaze = Gaze(env, cog)
         self.sprites = draw_sprites(env.cell_px)
         self.sensor = GlimpseSensor(env, cog, self.sprites)
@@ -223,7 +226,8 @@ class StagHunt:
         reset = self.autoreset and bool(done.any())
         if reset:
             idx = done.nonzero().squeeze(1)
-            info["final_index"], info["final_obs"] = idx, self._observe(idx)
+            if self.final_obs:
+                info["final_index"], info["final_obs"] = idx, self._observe(idx)
             self.episode = self.episode.index_put((idx,), self.episode[idx] + 1)
             self._start(idx)
             stale = stale | done
