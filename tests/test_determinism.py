@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import torch
 
+from cogmodel.env.engine import StagHunt
 from conftest import make_game
 
 N, STEPS = 6, 45  # > max_steps, so every game crosses at least one autoreset
@@ -141,8 +142,6 @@ def test_final_obs_off_changes_nothing_but_the_final_obs():
     env = {"max_steps": 10}
     with_final = make_game(N, env=env)
     e, c = with_final.env, with_final.cog
-    from cogmodel.env.engine import StagHunt
-
     without = StagHunt(e, c, N, final_obs=False)
     assert_same(with_final.reset(9), without.reset(9))
     ended = 0
