@@ -18,8 +18,8 @@ run: $(STAMP)  ## the main job on its default config
 test: $(STAMP)  ## the fast test suite
 	$(BIN)/python -m pytest -q
 
-test-slow: $(STAMP)  ## the long checks behind the slow marker
-	$(BIN)/python -m pytest -q -m slow
+test-slow: $(STAMP)  ## the long checks behind the slow marker (none selected is no failure)
+	$(BIN)/python -m pytest -q -m slow || [ $$? -eq 5 ]
 
 bench: bench-env  ## every benchmark, JSON figures under bench/
 

@@ -57,7 +57,8 @@ class StagHunt:
         self.sensor = GlimpseSensor(env, cog, self.sprites)
         self.partner_names = tuple(name for name, _ in env.partner_mix)
         self.partner_cdf = torch.tensor([p for _, p in env.partner_mix], dtype=torch.float64).cumsum(0)
-        self.payoff = torch.tensor([0.0, env.reward_stag_together, env.reward_stag_alone, env.reward_plant, 0.0])  # by outcome
+        # B's task payoff by outcome code (OUTCOMES)
+        self.payoff = torch.tensor([0.0, env.reward_stag_together, env.reward_stag_alone, env.reward_plant, 0.0])
         n, p = num_envs, env.n_plants
         self.a_start = torch.tensor([0, 0])
         self.b_start = torch.tensor([0, env.width - 1])
@@ -186,7 +187,7 @@ class StagHunt:
         if move.shape != (self.num_envs,) or gaze.shape != (self.num_envs,):
             raise ValueError(f"move and gaze must have shape ({self.num_envs},): got "
                              f"{tuple(move.shape)} and {tuple(gaze.shape)}")
-        if (move < 0).any() or (move > STAND).any() or (gaze < 0).any() or (gaze >= env.n_cells).any():
+        if bool(((move < 0) | (move > STAND) | (gaze < 0) | (gaze >= env.n_cells)).any()):
             raise ValueError(f"actions out of range: move in 0..{STAND}, gaze in 0..{env.n_cells - 1}")
         t = self.t
         aim_xy = self.gaze.cell_xy[gaze]
@@ -242,8 +243,8 @@ class StagHunt:
         plants (the caller updates the distance fields)."""
         env = self.env
         keys = streams.uniform(self.key[idx], self.t[idx], streams.RESPAWN, env.n_cells)
-        occupied = torch.cat([cell_index(self.a_pos[idx], env.width)[:, None], cell_index(self.b_pos[idx], env.width)[:, None],
-                              cell_index(self.stag[idx], env.width)[:, None], cell_index(self.plants[idx], env.width)], dim=1)
+        on_board = torch.cat([self.a_pos[idx, None], self.b_pos[idx, None], self.stag[idx, None], self.plants[idx]], 1)
+        occupied = cell_index(on_board, env.width)  # (n, 3 + P)
         keys.scatter_(1, occupied, 2.0)
         cell = keys.argmin(1)
         new = torch.stack([cell // env.width, cell % env.width], dim=1)
