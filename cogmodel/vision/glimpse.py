@@ -64,17 +64,20 @@ class GlimpseSensor:
         # the observation space [0, 1] and the patches need no clamp.
         if not (0.0 <= float(self.table.min()) and float(self.table.max()) <= 1.0 - 1e-3):
             raise ValueError("sprite colours must lie in [0, 0.999]")
-        self.level_offset = torch.tensor(offsets)
         # Cells of outside border around the grid, enough for the widest patch anywhere on it.
         self.pad = math.ceil(p * cog.block_px(s - 1) / 2 / c) + 1
-        self.arange_p = torch.arange(p)
+        # Constants of the index arithmetic in from_cells, int32 because that is its hot loop.
+        self.level_offset = torch.tensor(offsets, dtype=torch.int32)[:, None, None]  # (S, 1, 1)
+        self.cell_size = self.level_cell.int()[:, None, None, None]  # (S, 1, 1, 1) level px per cell
+        self.arange_p = torch.arange(p, dtype=torch.int32)
+        h_px, w_px = self.image_px
+        self.half_px = torch.tensor([w_px / 2, h_px / 2])
 
     def origins(self, gaze_xy: torch.Tensor) -> torch.Tensor:
         """(B, S, 2) top-left level px (x, y) of each patch: the gaze in level px, minus half a
         patch, rounded half up."""
-        h_px, w_px = self.image_px
-        gaze_px = (gaze_xy + 1.0) / 2.0 * torch.tensor([w_px, h_px], dtype=gaze_xy.dtype)
-        return torch.floor(gaze_px[:, None, :] / self.block[None, :, None] - self.cog.patch_px / 2 + 0.5).long()
+        gaze_px = (gaze_xy + 1.0) * self.half_px.to(gaze_xy.dtype)
+        return torch.floor(gaze_px[:, None, :] / self.block[None, :, None] + (0.5 - self.cog.patch_px / 2)).long()
 
     def from_cells(self, types: torch.Tensor, gaze_xy: torch.Tensor) -> torch.Tensor:
         """The pyramid from cell types (B, H, W) (see cogmodel/env/sprites.py) at ``gaze_xy`` (B, 2)."""
@@ -83,21 +86,18 @@ class GlimpseSensor:
         hp, wp = h + 2 * pad, w + 2 * pad
         padded = types.new_zeros(b, hp, wp, dtype=torch.int32)
         padded[:, pad:pad + h, pad:pad + w] = types
-        # Per scale and axis, the level px the patch covers, their cell and place in the cell:
-        # (S, 2, B, p), small; int32 because the index arithmetic below is the hot loop.
-        level_px = (self.origins(gaze_xy).permute(1, 2, 0)[..., None] + self.arange_p).int()
-        block = self.block.int()[:, None, None, None]
-        size = self.level_cell.int()[:, None, None, None]
-        cell = torch.div(level_px * block, self.env.cell_px, rounding_mode="floor") + pad
-        inner = level_px - (level_px * block // self.env.cell_px) * size
-        (xs, ys), (ox, oy) = cell.unbind(1), inner.unbind(1)
+        # Per scale and axis, the level px the patch covers, their (padded) cell and the level
+        # px within that cell: (S, 2, B, p), small.
+        level_px = self.origins(gaze_xy).permute(1, 2, 0).int()[..., None] + self.arange_p
+        cell = torch.div(level_px, self.cell_size, rounding_mode="floor")
+        inner = level_px - cell * self.cell_size
+        (xs, ys), (ox, oy) = (cell + pad).unbind(1), inner.unbind(1)
         # Index layout (S, y, B, x): both blurs are then plain matrix products.
-        rows = ((torch.arange(b, dtype=torch.int32)[None, :, None] * hp + ys) * wp).permute(0, 2, 1)
-        cell = (rows[..., None] + xs[:, None]).reshape(-1)
-        cell_type = padded.view(-1).index_select(0, cell).view(s, p, b, p)  # index_select: int32 and fast
-        m = size.view(s, 1, 1, 1)
-        row_off = (self.level_offset.int()[:, None, None] + oy * size[:, 0]).permute(0, 2, 1)
-        index = cell_type * (m * m) + (row_off[..., None] + ox[:, None])
+        rows = ((ys + torch.arange(0, b * hp, hp, dtype=torch.int32)[:, None]) * wp).permute(0, 2, 1)
+        cell_type = padded.view(-1).index_select(0, (rows[..., None] + xs[:, None]).reshape(-1))
+        m = self.cell_size[:, 0]  # (S, 1, 1)
+        row_off = (self.level_offset + oy * m).permute(0, 2, 1)  # (S, y, B): table row of (level, y)
+        index = cell_type.view(s, p, b, p) * (m * m)[..., None] + (row_off[..., None] + ox[:, None])
         patches = self.planes.index_select(1, index.view(-1)).view(3 * s, p * b, p)  # (RGB, S, y, B, x)
         if self.smear:  # each blur is one matrix product per (channel, scale), in the gather's layout
             patches = torch.bmm(patches, self.blur_x)
