@@ -27,9 +27,7 @@ from cogmodel.env.paths import STAND, cell_index, move_along, nearest
 def _hunt(game: StagHunt) -> torch.Tensor:
     """B's way to the stag around the plants, waiting beside it until A's hunting path arrives."""
     move = move_along(game.b_pos, game.fields[:, 0], game.stag)
-    dist = game.fields[game.rows, 0, game.b_pos[:, 0] + 1, game.b_pos[:, 1] + 1]
-    dist = torch.where(torch.isinf(dist), (game.stag - game.b_pos).abs().sum(1).double(), dist)
-    early = (dist <= 1) & (game.t + 1 < game.hunt_eta)  # stepping on now would hunt alone
+    early = (game.steps_to_stag(game.b_pos) <= 1) & (game.t + 1 < game.hunt_eta)  # now would hunt alone
     return torch.where(early, STAND, move)
 
 
@@ -37,11 +35,11 @@ def _take_plant(game: StagHunt) -> torch.Tensor:
     """B's way to its nearest plant by walking distance around the stag and the other plants
     (ties: first in row-major order); Manhattan-nearest when none can be reached."""
     b = game.b_pos
-    walk = game.fields[game.rows[:, None], 1 + torch.arange(game.env.n_plants), b[:, None, 0] + 1, b[:, None, 1] + 1]
-    trapped = torch.isinf(walk).all(1)
-    order = cell_index(game.plants, game.env.width)
-    by_walk = torch.where(torch.isinf(walk), float(1 << 30), walk * (1 << 20) + order).argmin(1)
-    j = torch.where(trapped, nearest(b, game.plants, game.env.width), by_walk)
+    env = game.env
+    plant_fields = 1 + torch.arange(env.n_plants)
+    walk = game.fields[game.rows[:, None], plant_fields, b[:, None, 0] + 1, b[:, None, 1] + 1].double()  # (B, P)
+    by_walk = (walk * env.n_cells + cell_index(game.plants, env.width)).argmin(1)  # distance, then cell order
+    j = torch.where(torch.isinf(walk).all(1), nearest(b, game.plants, env.width), by_walk)
     return move_along(b, game.fields[game.rows, 1 + j], game.plants[game.rows, j])
 
 

@@ -154,12 +154,17 @@ class StagHunt:
         self._set_hunt_eta(self.rows)
         return self._observe()
 
+    def steps_to_stag(self, pos: torch.Tensor, idx: torch.Tensor | None = None) -> torch.Tensor:
+        """(n,) steps from ``pos`` (n, 2) to the stag of games ``idx`` (default all) on the
+        hunter's path round the plants; the Manhattan distance where that path is walled off."""
+        idx = self.rows if idx is None else idx
+        dist = self.fields[idx, 0, pos[:, 0] + 1, pos[:, 1] + 1]
+        manhattan = (self.stag[idx] - pos).abs().sum(1)
+        return torch.where(torch.isinf(dist), manhattan, dist.long())
+
     def _set_hunt_eta(self, idx: torch.Tensor) -> None:
         """The step at which A, hunting from where it stands now, would reach the stag."""
-        a = self.a_pos[idx]
-        dist = self.fields[idx, 0, a[:, 0] + 1, a[:, 1] + 1]
-        dist = torch.where(torch.isinf(dist), (self.stag[idx] - a).abs().sum(1).double(), dist)
-        self.hunt_eta = self.hunt_eta.index_put((idx,), self.t[idx] + dist.long())
+        self.hunt_eta = self.hunt_eta.index_put((idx,), self.t[idx] + self.steps_to_stag(self.a_pos[idx], idx))
 
     def _update_fields(self, idx: torch.Tensor) -> None:
         """Recompute the distance fields of games ``idx`` (after a reset or a respawn)."""

@@ -16,16 +16,16 @@ if TYPE_CHECKING:
     from cogmodel.env.engine import StagHunt
 
 
-def hunt_stag(game: "StagHunt", pos: torch.Tensor) -> torch.Tensor:
+def hunt_stag(game: "StagHunt") -> torch.Tensor:
     """Shortest path to the stag around the plants, then STAND on it."""
-    return move_along(pos, game.fields[:, 0], game.stag)
+    return move_along(game.a_pos, game.fields[:, 0], game.stag)
 
 
-def forage(game: "StagHunt", pos: torch.Tensor) -> torch.Tensor:
+def forage(game: "StagHunt") -> torch.Tensor:
     """Shortest path around the stag and the other plants to the plant A chose: the one nearest
     to A (Manhattan) at reset and again after each harvest (``game.partner_target``)."""
     j = game.partner_target
-    return move_along(pos, game.fields[game.rows, 1 + j], game.plants[game.rows, j])
+    return move_along(game.a_pos, game.fields[game.rows, 1 + j], game.plants[game.rows, j])
 
 
 def choose_plant(game: "StagHunt", idx: torch.Tensor) -> torch.Tensor:
@@ -33,7 +33,7 @@ def choose_plant(game: "StagHunt", idx: torch.Tensor) -> torch.Tensor:
     return nearest(game.a_pos[idx], game.plants[idx], game.env.width)
 
 
-POLICIES: dict[str, Callable[["StagHunt", torch.Tensor], torch.Tensor]] = {
+POLICIES: dict[str, Callable[["StagHunt"], torch.Tensor]] = {
     "stag": hunt_stag,
     "plant": forage,
 }
@@ -41,5 +41,5 @@ POLICIES: dict[str, Callable[["StagHunt", torch.Tensor], torch.Tensor]] = {
 
 def partner_moves(game: "StagHunt") -> torch.Tensor:
     """A's move in every environment, by the policy A drew at reset."""
-    moves = torch.stack([POLICIES[name](game, game.a_pos) for name in game.partner_names], dim=1)
+    moves = torch.stack([POLICIES[name](game) for name in game.partner_names], dim=1)
     return moves.gather(1, game.partner_policy[:, None]).squeeze(1)
