@@ -17,7 +17,7 @@ import torch
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from cogmodel.config import ConfigError, parse
+from cogmodel.config import CogConfig, ConfigError, EnvConfig, parse
 from cogmodel.env.engine import StagHunt
 from cogmodel.env.render import render_frames
 from cogmodel.policies import REFERENCE, reference_policy
@@ -26,12 +26,18 @@ from cogmodel.rollout import play, summarise
 RESULTS = "baselines.json"
 
 
-def run_baselines(cfg: DictConfig) -> dict[str, dict[str, float]]:
-    """Each reference policy's summary (see :func:`cogmodel.rollout.summarise`) at ``cfg``."""
+def _checked(cfg: DictConfig) -> tuple[EnvConfig, CogConfig]:
+    """The game and eye parameters, after every key of the app is checked."""
     env, cog = parse(cfg)
     for key in ("episodes", "num_envs", "threads"):
         if isinstance(cfg[key], bool) or not isinstance(cfg[key], int) or cfg[key] < 1:
             raise ConfigError(f"config key '{key}' = {cfg[key]!r} is invalid: allowed an integer >= 1")
+    return env, cog
+
+
+def run_baselines(cfg: DictConfig, checked: tuple[EnvConfig, CogConfig] | None = None) -> dict[str, dict[str, float]]:
+    """Each reference policy's summary (see :func:`cogmodel.rollout.summarise`) at ``cfg``."""
+    env, cog = checked or _checked(cfg)
     game = StagHunt(env, cog, min(cfg.num_envs, cfg.episodes))
     return {name: summarise(play(game, reference_policy(name), cfg.episodes, cfg.seed)) for name in REFERENCE}
 
@@ -41,11 +47,11 @@ def main(cfg: DictConfig) -> float:
     out = Path(HydraConfig.get().runtime.output_dir)
     if (out / RESULTS).exists():
         raise FileExistsError(f"{out / RESULTS} already holds results; choose another hydra.run.dir")
-    parse(cfg)  # every config error before any game starts
+    env, cog = _checked(cfg)  # every config error before any game starts
     torch.set_num_threads(cfg.threads)
-    results = run_baselines(cfg)
+    results = run_baselines(cfg, (env, cog))
     (out / RESULTS).write_text(json.dumps(results, indent=2))
-    game = StagHunt(*parse(cfg), num_envs=1)
+    game = StagHunt(env, cog, num_envs=1)
     game.reset(cfg.seed)
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

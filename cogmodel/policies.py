@@ -70,8 +70,6 @@ def reference_policy(name: str) -> Callable[[StagHunt, dict], tuple[torch.Tensor
     moves = REFERENCE[name]
 
     def act(game: StagHunt, obs: dict) -> tuple[torch.Tensor, torch.Tensor]:
-        env = game.env
-        centre = (env.height // 2) * env.width + env.width // 2
-        return moves(game), torch.full((game.num_envs,), centre)
+        return moves(game), torch.full((game.num_envs,), game.gaze.centre_action)
 
     return act

@@ -35,9 +35,10 @@ class Gaze:
         # Gaze action g aims at the centre of cell (g // width, g % width).
         self.cell_xy = torch.stack([(2 * cols.flatten() + 1) / env.width - 1,
                                     (2 * rows.flatten() + 1) / env.height - 1], dim=1)
-        centre = (env.height // 2) * env.width + env.width // 2
+        # The gaze action of the cell nearest the image centre.
+        self.centre_action = (env.height // 2) * env.width + env.width // 2
         # On an odd grid the centre cell's aim is the first fixation, so aiming there holds it.
-        self.first_action = centre if env.height % 2 and env.width % 2 else -1
+        self.first_action = self.centre_action if env.height % 2 and env.width % 2 else -1
 
     def to_deg(self, xy: torch.Tensor) -> torch.Tensor:
         """Image coordinates to degrees from the image centre."""
