@@ -35,11 +35,18 @@ def _checked(cfg: DictConfig) -> tuple[EnvConfig, CogConfig]:
     return env, cog
 
 
+def reference_summaries(env: EnvConfig, cog: CogConfig, episodes: int, seed: int,
+                        num_envs: int) -> dict[str, dict[str, float]]:
+    """Each reference policy's summary (see :func:`cogmodel.rollout.summarise`) over
+    ``episodes`` episodes of games seeded ``seed + i``."""
+    game = StagHunt(env, cog, min(num_envs, episodes))
+    return {name: summarise(play(game, reference_policy(name), episodes, seed)) for name in REFERENCE}
+
+
 def run_baselines(cfg: DictConfig, checked: tuple[EnvConfig, CogConfig] | None = None) -> dict[str, dict[str, float]]:
-    """Each reference policy's summary (see :func:`cogmodel.rollout.summarise`) at ``cfg``."""
+    """:func:`reference_summaries` at the baselines app's ``cfg``."""
     env, cog = checked or _checked(cfg)
-    game = StagHunt(env, cog, min(cfg.num_envs, cfg.episodes))
-    return {name: summarise(play(game, reference_policy(name), cfg.episodes, cfg.seed)) for name in REFERENCE}
+    return reference_summaries(env, cog, cfg.episodes, cfg.seed, cfg.num_envs)
 
 
 @hydra.main(config_path="../conf", config_name="baselines", version_base="1.3")

@@ -1,7 +1,7 @@
-"""The game and eye parameters, read from the composed config and checked before any game starts.
+"""Every parameter of a run, read from the composed config and checked before any work starts.
 
-Every default lives in ``conf/env/stag_hunt.yaml`` and ``conf/cog/human.yaml``; the dataclasses
-here hold no second default. ``load_config`` reads those files (for users outside a Hydra app,
+Every default lives in ``conf/`` (``env/stag_hunt.yaml``, ``cog/human.yaml``, ``agent/lstm.yaml``,
+``train/ppo.yaml``); the dataclasses here hold no second default. ``load_config`` reads those files (for users outside a Hydra app,
 such as ``gymnasium.make``), and ``EnvConfig.from_cfg`` / ``CogConfig.from_cfg`` check every
 value and raise :class:`ConfigError` naming the key, the value and what is allowed.
 """
@@ -52,6 +52,20 @@ def _number(section: Mapping, prefix: str, key: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise _bad(f"{prefix}.{key}", value, "a finite number")
     return float(value)
+
+
+def _bool(section: Mapping, prefix: str, key: str) -> bool:
+    value = section[key]
+    if not isinstance(value, bool):
+        raise _bad(f"{prefix}.{key}", value, "true or false")
+    return value
+
+
+def _fraction(section: Mapping, prefix: str, key: str) -> float:
+    value = _float(section, prefix, key)
+    if value > 1.0:
+        raise _bad(f"{prefix}.{key}", value, "a number in [0, 1]")
+    return value
 
 
 def _plain(cfg: Any) -> dict:
@@ -179,6 +193,89 @@ class CogConfig:
         )
 
 
+@dataclass(frozen=True)
+class AgentConfig:
+    """Widths of agent B's network (SPEC section 4; cogmodel/agent/model.py)."""
+
+    kernel_px: int  # side of the encoder's square convolution kernel, also its stride, px of a patch
+    channels: int  # convolution output channels
+    hidden: int  # width of the combined glimpse + location code
+    memory: int  # LSTM hidden units
+
+    @classmethod
+    def from_cfg(cls, cfg: Any, cog: CogConfig, prefix: str = "agent") -> "AgentConfig":
+        c = _plain(cfg)
+        _require(c, prefix, ("kernel_px", "channels", "hidden", "memory"))
+        kernel_px = _int(c, prefix, "kernel_px", 1)
+        if cog.patch_px % kernel_px:
+            raise _bad(f"{prefix}.kernel_px", kernel_px, f"a divisor of cog.patch_px = {cog.patch_px}")
+        return cls(kernel_px=kernel_px, channels=_int(c, prefix, "channels", 1),
+                   hidden=_int(c, prefix, "hidden", 1), memory=_int(c, prefix, "memory", 1))
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """PPO and the run around it (SPEC section 4; cogmodel/train/loop.py)."""
+
+    total_steps: int  # env steps over all games
+    num_envs: int  # games stepped together
+    rollout_steps: int  # steps per game between updates
+    lr: float  # Adam step size at the start
+    anneal_lr: bool  # linearly to 0 over the run
+    gamma: float
+    gae_lambda: float
+    clip: float  # PPO ratio clip
+    clip_value_loss: bool
+    ent_coef: float
+    vf_coef: float
+    intent_coef: float  # weight of the intent head's cross-entropy
+    max_grad_norm: float
+    epochs: int
+    minibatches: int
+    norm_adv: bool
+    eval_every: int  # updates between evaluations (and one at the end)
+    eval_episodes: int  # per evaluation and mode (greedy, sampled)
+    eval_seed: int  # evaluation game i is seeded eval_seed + i, the same for every run
+    checkpoint_every: int  # updates between checkpoints
+    threads: int  # torch CPU threads
+    resume: bool  # continue the run directory's last checkpoint
+    progress: bool  # show a progress bar
+
+    @property
+    def batch_steps(self) -> int:
+        """Env steps per update."""
+        return self.num_envs * self.rollout_steps
+
+    @property
+    def num_updates(self) -> int:
+        return max(1, self.total_steps // self.batch_steps)
+
+    @classmethod
+    def from_cfg(cls, cfg: Any, prefix: str = "train") -> "TrainConfig":
+        c = _plain(cfg)
+        ints = ("total_steps", "num_envs", "rollout_steps", "epochs", "minibatches", "eval_every",
+                "eval_episodes", "checkpoint_every", "threads")
+        floats = ("lr", "clip", "ent_coef", "vf_coef", "intent_coef", "max_grad_norm")
+        fractions = ("gamma", "gae_lambda")
+        bools = ("anneal_lr", "clip_value_loss", "norm_adv", "resume", "progress")
+        _require(c, prefix, ints + floats + fractions + bools + ("eval_seed",))
+        values = {k: _int(c, prefix, k, 1) for k in ints}
+        values.update({k: _float(c, prefix, k) for k in floats})
+        values.update({k: _fraction(c, prefix, k) for k in fractions})
+        values.update({k: _bool(c, prefix, k) for k in bools})
+        values["eval_seed"] = _int(c, prefix, "eval_seed", 0)
+        if values["lr"] == 0.0:
+            raise _bad(f"{prefix}.lr", 0.0, "a finite number > 0")
+        if values["total_steps"] < values["num_envs"] * values["rollout_steps"]:
+            raise _bad(f"{prefix}.total_steps", values["total_steps"],
+                       f"at least one update's steps, {prefix}.num_envs x {prefix}.rollout_steps = "
+                       f"{values['num_envs'] * values['rollout_steps']}")
+        if values["minibatches"] > values["num_envs"]:
+            raise _bad(f"{prefix}.minibatches", values["minibatches"],
+                       f"at most {prefix}.num_envs = {values['num_envs']} (each holds whole episode segments)")
+        return cls(**values)
+
+
 def _require(section: Any, prefix: str, keys: tuple[str, ...]) -> None:
     if not isinstance(section, Mapping):
         raise _bad(prefix, section, f"a mapping with keys {keys}")
@@ -218,3 +315,23 @@ def parse(cfg: Any) -> tuple[EnvConfig, CogConfig]:
     """Checked game and eye parameters from a config holding ``env`` and ``cog`` sections."""
     env = EnvConfig.from_cfg(cfg["env"])
     return env, CogConfig.from_cfg(cfg["cog"], env)
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Everything a training run reads, checked: the game, the eyes, the network and PPO."""
+
+    env: EnvConfig
+    cog: CogConfig
+    agent: AgentConfig
+    train: TrainConfig
+    seed: int  # training game i is seeded seed * train.num_envs + i; also seeds the network and sampling
+
+
+def parse_run(cfg: Any) -> RunConfig:
+    """A checked :class:`RunConfig` from a composed ``conf/train.yaml``."""
+    env, cog = parse(cfg)
+    seed = cfg["seed"]
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise _bad("seed", seed, "an integer >= 0")
+    return RunConfig(env, cog, AgentConfig.from_cfg(cfg["agent"], cog), TrainConfig.from_cfg(cfg["train"]), seed)

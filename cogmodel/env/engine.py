@@ -20,6 +20,10 @@ from cogmodel.env.sprites import cell_type, draw_sprites, tile_image
 from cogmodel.vision.gaze import Gaze
 from cogmodel.vision.glimpse import GlimpseSensor
 
+# Every tensor that a game's future depends on: what a checkpoint must hold.
+_STATE = ("seeds", "episode", "key", "t", "a_pos", "b_pos", "stag", "plants", "partner_policy",
+          "partner_target", "gaze_xy", "prev_gaze", "fields", "hunt_eta")
+
 OUTCOMES = ("running", "stag_together", "stag_alone", "plant", "time_limit")
 RUNNING, STAG_TOGETHER, STAG_ALONE, PLANT, TIME_LIMIT = range(len(OUTCOMES))
 
@@ -152,6 +156,22 @@ class StagHunt:
         self.partner_target = choose_plant(self, self.rows)
         self._update_fields(self.rows)
         self._set_hunt_eta(self.rows)
+        return self._observe()
+
+    def state_dict(self) -> dict[str, Any]:
+        """The games' whole state, for a checkpoint (see :meth:`load_state_dict`)."""
+        return {**{name: getattr(self, name).clone() for name in _STATE}, "seeded": self._seeded}
+
+    def load_state_dict(self, state: dict[str, Any]) -> dict[str, torch.Tensor]:
+        """Restore what :meth:`state_dict` saved (the same config and batch size) and return the
+        observation of the restored boards, so the games go on exactly as they would have."""
+        for name in _STATE:
+            old, new = getattr(self, name), state[name]
+            if new.shape != old.shape or new.dtype != old.dtype:
+                raise ValueError(f"saved {name} has shape {tuple(new.shape)} {new.dtype}: this engine "
+                                 f"needs {tuple(old.shape)} {old.dtype} (same config and num_envs)")
+            setattr(self, name, new.clone())
+        self._seeded = state["seeded"]
         return self._observe()
 
     def steps_to_stag(self, pos: torch.Tensor, idx: torch.Tensor | None = None) -> torch.Tensor:

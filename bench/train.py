@@ -1,0 +1,156 @@
+"""``python -m bench.train``: end-to-end training steps/s, ours against a CleanRL-style loop.
+
+Both train the same network (cogmodel/agent/model.py) on the same game at the default config
+(conf/train.yaml), with the same PPO loss, batch, epochs and minibatches, on the same torch
+thread count (``train.threads``). They differ only where CleanRL's ``ppo_atari_lstm.py``
+differs from our trainer:
+
+- ours: the batched engine, and the update runs each minibatch's episode segments through the
+  LSTM in one call (cogmodel/train/loop.py);
+- reference: ``gymnasium.vector.SyncVectorEnv`` over single ``cogmodel/StagHunt-v0`` envs,
+  numpy observations converted every step, and the update re-runs the LSTM one time step at a
+  time with the memory masked at episode starts (CleanRL's ``get_states``), minibatches made of
+  whole env columns. It does not track A's policy, so its intent targets are a constant: the
+  same arithmetic, another label.
+
+Each figure is the median over interleaved repeats of per-update steps/s (rollout plus
+update, no evaluation); the JSON holds every repeat.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pandas as pd
+import torch
+from hydra import compose, initialize_config_dir
+
+import cogmodel  # noqa: F401  (registers the env)
+from cogmodel.agent.model import Agent, choose, evaluate_actions
+from cogmodel.config import CONF_DIR, parse_run
+from cogmodel.train.loop import train
+from cogmodel.train.ppo import ppo_loss
+
+
+def ours_sps(cfg, updates: int) -> list[float]:
+    tc = parse_run(cfg).train
+    cfg.train.total_steps = updates * tc.batch_steps
+    cfg.train.eval_every = updates + 1  # only the final evaluation, outside the measured rows
+    with tempfile.TemporaryDirectory() as tmp:
+        train(cfg, Path(tmp) / "run")
+        return pd.read_parquet(Path(tmp) / "run" / "metrics.parquet").sps.tolist()
+
+
+def reference_sps(cfg, updates: int) -> list[float]:
+    """CleanRL's ppo_atari_lstm loop, on our game and network."""
+    run = parse_run(cfg)
+    tc = run.train
+    torch.set_num_threads(tc.threads)
+    torch.manual_seed(run.seed)
+    N, T = tc.num_envs, tc.rollout_steps
+    game_cfg = {"env": cfg.env, "cog": cfg.cog}
+    envs = gym.vector.SyncVectorEnv([lambda: gym.make("cogmodel/StagHunt-v0", config=game_cfg) for _ in range(N)],
+                                    autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+    agent = Agent(run.env, run.cog, run.agent)
+    optimizer = torch.optim.Adam(agent.parameters(), lr=tc.lr, eps=1e-5)
+    gen = torch.Generator().manual_seed(run.seed)
+    glimpse_shape = envs.single_observation_space["glimpse"].shape
+    obs_g, obs_l = torch.zeros(T, N, *glimpse_shape), torch.zeros(T, N, 2)
+    actions, logprobs = torch.zeros(T, N, 2, dtype=torch.long), torch.zeros(T, N)
+    rewards, dones, values = torch.zeros(T, N), torch.zeros(T, N), torch.zeros(T, N)
+    next_obs, _ = envs.reset(seed=run.seed * N)
+    next_done = torch.ones(N)
+    state = agent.initial_state(N)
+    sps = []
+    for _ in range(updates):
+        start = time.perf_counter()
+        initial_state = (state[0].clone(), state[1].clone())
+        for step in range(T):
+            obs_g[step], obs_l[step] = torch.from_numpy(next_obs["glimpse"]), torch.from_numpy(next_obs["location"])
+            dones[step] = next_done
+            with torch.no_grad():
+                heads, state = agent.step(agent.tiles(obs_g[step]), obs_l[step], state, next_done.bool())
+                a = choose(heads, gen)
+            actions[step, :, 0], actions[step, :, 1], logprobs[step], values[step] = a.move, a.gaze, a.log_prob, heads.value
+            next_obs, reward, term, trunc, _ = envs.step(np.stack([a.move.numpy(), a.gaze.numpy()], 1))
+            rewards[step] = torch.as_tensor(reward, dtype=torch.float32)
+            next_done = torch.as_tensor(np.logical_or(term, trunc), dtype=torch.float32)
+        with torch.no_grad():  # CleanRL's GAE: dones mark observations that start an episode
+            heads, _ = agent.step(agent.tiles(torch.from_numpy(next_obs["glimpse"])),
+                                  torch.from_numpy(next_obs["location"]), state, next_done.bool())
+            advantages, last = torch.zeros(T, N), 0
+            for t in reversed(range(T)):
+                nonterminal = 1.0 - (next_done if t == T - 1 else dones[t + 1])
+                next_value = heads.value if t == T - 1 else values[t + 1]
+                delta = rewards[t] + tc.gamma * next_value * nonterminal - values[t]
+                advantages[t] = last = delta + tc.gamma * tc.gae_lambda * nonterminal * last
+            returns = advantages + values
+        envs_per_mb = N // tc.minibatches
+        for _ in range(tc.epochs):
+            perm = torch.randperm(N, generator=gen)
+            for i in range(0, N, envs_per_mb):
+                cols = perm[i:i + envs_per_mb]
+                s = (initial_state[0][cols], initial_state[1][cols])
+                outs = []
+                for t in range(T):  # CleanRL's get_states: one LSTM step at a time, masked at starts
+                    heads, s = agent.step(agent.tiles(obs_g[t, cols]), obs_l[t, cols], s, dones[t, cols].bool())
+                    outs.append(heads)
+                cat = type(heads)(*(torch.cat([getattr(h, f) for h in outs]) for f in heads._fields))
+                idx = (slice(None), cols)
+                lp, ent = evaluate_actions(cat, actions[idx][..., 0].reshape(-1), actions[idx][..., 1].reshape(-1))
+                loss = ppo_loss(lp, logprobs[idx].reshape(-1), advantages[idx].reshape(-1), cat.value,
+                                values[idx].reshape(-1), returns[idx].reshape(-1), ent, cat.intent,
+                                torch.zeros(len(lp), dtype=torch.long), clip=tc.clip,
+                                clip_value_loss=tc.clip_value_loss, ent_coef=tc.ent_coef, vf_coef=tc.vf_coef,
+                                intent_coef=tc.intent_coef, norm_adv=tc.norm_adv)
+                optimizer.zero_grad()
+                loss.total.backward()
+                torch.nn.utils.clip_grad_norm_(agent.parameters(), tc.max_grad_norm)
+                optimizer.step()
+        sps.append(T * N / (time.perf_counter() - start))
+    envs.close()
+    return sps
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("bench/train.json"))
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--updates", type=int, default=8, help="updates of ours per repeat")
+    parser.add_argument("--reference-updates", type=int, default=1, help="updates of the reference per repeat")
+    parser.add_argument("overrides", nargs="*", help="Hydra overrides of conf/train.yaml")
+    args = parser.parse_args()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name="train", overrides=["train.progress=false", *args.overrides])
+    runs: dict[str, list[float]] = {"ours": [], "cleanrl_reference": []}
+    for _ in range(args.repeats):  # interleaved, so drift in machine load hits both alike
+        runs["ours"] += ours_sps(cfg.copy(), args.updates)[1:]  # the first update warms up
+        runs["cleanrl_reference"] += reference_sps(cfg.copy(), args.reference_updates)
+    median = {k: statistics.median(v) for k, v in runs.items()}
+    tc = parse_run(cfg).train
+    result = {
+        "steps_per_s": median,
+        "ratio_ours_vs_reference": median["ours"] / median["cleanrl_reference"],
+        "repeats": runs,
+        "config": {"num_envs": tc.num_envs, "rollout_steps": tc.rollout_steps, "threads": tc.threads,
+                   "overrides": args.overrides},
+        "torch": torch.__version__,
+        "machine": platform.machine(),
+        "python": platform.python_version(),
+    }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=2))
+    print(json.dumps({"steps_per_s": {k: round(v) for k, v in median.items()},
+                      "ratio_ours_vs_reference": round(result["ratio_ours_vs_reference"], 1)}))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1 @@
+"""Agent B: its network (``model``) and the policy that plays it in the engine (``policy``)."""

@@ -1,0 +1,140 @@
+"""Agent B's network (SPEC section 4): glimpse encoder, LSTM memory and four heads.
+
+The encoder's convolution has kernel = stride = ``agent.kernel_px``, so it is a linear map of
+non-overlapping tiles of the glimpse. It is written as exactly that (``tiles`` then a
+``Linear``) because the tiles can be cut once per observation and reused by every PPO epoch,
+and because a matrix product's backward pass is several times faster than a strided
+convolution's on this CPU.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import torch
+from torch import nn
+from torch.nn.utils.rnn import PackedSequence
+
+from cogmodel.config import AgentConfig, CogConfig, EnvConfig
+from cogmodel.env.paths import DELTAS
+
+N_MOVES = len(DELTAS)  # UP, DOWN, LEFT, RIGHT, STAND
+
+State = tuple[torch.Tensor, torch.Tensor]  # LSTM (h, c), each (B, memory)
+
+
+class Heads(NamedTuple):
+    move: torch.Tensor  # (N, 5) logits
+    gaze: torch.Tensor  # (N, W*H) logits
+    value: torch.Tensor  # (N,)
+    intent: torch.Tensor  # (N, len(env.partner_mix)) logits
+
+
+def tiles(glimpse: torch.Tensor, k: int) -> torch.Tensor:
+    """(N, C, p, p) glimpse -> (N, (p/k)**2, C*k*k): its k x k tiles, row-major, each flattened
+    in the (channel, row, col) order of a convolution kernel."""
+    n, c, h, w = glimpse.shape
+    x = glimpse.reshape(n, c, h // k, k, w // k, k).permute(0, 2, 4, 1, 3, 5)
+    return x.reshape(n, (h // k) * (w // k), c * k * k)
+
+
+def _init(layer: nn.Linear, gain: float) -> nn.Linear:
+    nn.init.orthogonal_(layer.weight, gain)
+    nn.init.zeros_(layer.bias)
+    return layer
+
+
+class Agent(nn.Module):
+    """Observation (glimpse pyramid, location) -> LSTM -> move, gaze, value and intent heads.
+
+    Orthogonal initialisation (paper, appendix A): gain sqrt(2) in the encoder (ReLU layers), 1
+    in the LSTM, 0.01 on the move and gaze heads, 1 on the value head, biases 0. The intent
+    head gets 0.01 as well, so it starts near the uniform prediction.
+    """
+
+    def __init__(self, env: EnvConfig, cog: CogConfig, agent: AgentConfig):
+        super().__init__()
+        self.kernel_px = agent.kernel_px
+        n_tiles = (cog.patch_px // agent.kernel_px) ** 2
+        tile_values = cog.n_scales * 3 * agent.kernel_px**2
+        relu = math.sqrt(2.0)
+        self.conv = _init(nn.Linear(tile_values, agent.channels), relu)
+        self.glimpse = _init(nn.Linear(n_tiles * agent.channels, agent.hidden), relu)
+        self.location = _init(nn.Linear(2, agent.hidden), relu)
+        self.lstm = nn.LSTM(agent.hidden, agent.memory)
+        for name, param in self.lstm.named_parameters():
+            if "weight" in name:
+                nn.init.orthogonal_(param, 1.0)
+            else:
+                nn.init.zeros_(param)
+        self.move = _init(nn.Linear(agent.memory, N_MOVES), 0.01)
+        self.gaze = _init(nn.Linear(agent.memory, env.n_cells), 0.01)
+        self.value = _init(nn.Linear(agent.memory, 1), 1.0)
+        self.intent = _init(nn.Linear(agent.memory, len(env.partner_mix)), 0.01)
+        self.memory = agent.memory
+
+    def tiles(self, glimpse: torch.Tensor) -> torch.Tensor:
+        """The encoder's input tiles of a (N, C, p, p) glimpse (see :func:`tiles`)."""
+        return tiles(glimpse, self.kernel_px)
+
+    def encode(self, tiles: torch.Tensor, location: torch.Tensor) -> torch.Tensor:
+        """(N, tiles, values) and (N, 2) gaze location in image coordinates -> (N, hidden)."""
+        x = torch.relu(self.conv(tiles)).flatten(1)
+        return torch.relu(self.glimpse(x) + self.location(location))
+
+    def heads(self, h: torch.Tensor) -> Heads:
+        return Heads(self.move(h), self.gaze(h), self.value(h).squeeze(-1), self.intent(h))
+
+    def initial_state(self, n: int) -> State:
+        return torch.zeros(n, self.memory), torch.zeros(n, self.memory)
+
+    def step(self, tiles: torch.Tensor, location: torch.Tensor, state: State,
+             first: torch.Tensor) -> tuple[Heads, State]:
+        """One time step for B games. ``first`` (B,) bool marks observations that start an
+        episode: their memory is zeroed before the step."""
+        keep = (~first).to(state[0].dtype)[:, None]
+        h0, c0 = state[0] * keep, state[1] * keep
+        out, (h, c) = self.lstm(self.encode(tiles, location)[None], (h0[None], c0[None]))
+        return self.heads(out[0]), (h[0], c[0])
+
+    def unroll(self, tiles: torch.Tensor, location: torch.Tensor, batch_sizes: torch.Tensor,
+               state: State) -> Heads:
+        """Whole sequences in one LSTM call: the inputs are the steps of K sequences packed
+        time-major (see cogmodel/train/segments.py), ``batch_sizes`` (L,) how many sequences are
+        still running at each time step, ``state`` the (K, memory) memory each starts from.
+        Returns the heads of every step in the same packed order."""
+        packed = PackedSequence(self.encode(tiles, location), batch_sizes)
+        out, _ = self.lstm(packed, (state[0][None], state[1][None]))
+        return self.heads(out.data)
+
+
+class Actions(NamedTuple):
+    move: torch.Tensor  # (N,) long
+    gaze: torch.Tensor  # (N,) long
+    log_prob: torch.Tensor  # (N,) summed over the two
+    entropy: torch.Tensor  # (N,) summed over the two
+
+
+def _log_prob_entropy(logits: torch.Tensor, action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    logp = torch.log_softmax(logits, -1)
+    return logp.gather(1, action[:, None]).squeeze(1), -(logp.exp() * logp).sum(-1)
+
+
+def evaluate_actions(heads: Heads, move: torch.Tensor, gaze: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Log-probability and entropy of (move, gaze) under the two independent categoricals,
+    each summed over the pair."""
+    lp_m, ent_m = _log_prob_entropy(heads.move, move)
+    lp_g, ent_g = _log_prob_entropy(heads.gaze, gaze)
+    return lp_m + lp_g, ent_m + ent_g
+
+
+def choose(heads: Heads, generator: torch.Generator | None, greedy: bool = False) -> Actions:
+    """Sample (move, gaze) from the heads with ``generator`` (or take each head's mode)."""
+    if greedy:
+        move, gaze = heads.move.argmax(-1), heads.gaze.argmax(-1)
+    else:
+        move = torch.multinomial(torch.softmax(heads.move, -1), 1, generator=generator).squeeze(1)
+        gaze = torch.multinomial(torch.softmax(heads.gaze, -1), 1, generator=generator).squeeze(1)
+    log_prob, entropy = evaluate_actions(heads, move, gaze)
+    return Actions(move, gaze, log_prob, entropy)

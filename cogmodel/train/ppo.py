@@ -1,0 +1,70 @@
+"""PPO's arithmetic (SPEC section 4): advantages and the loss, as plain functions of tensors."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import torch
+
+
+def compute_gae(rewards: torch.Tensor, values: torch.Tensor, dones: torch.Tensor, next_value: torch.Tensor,
+                gamma: float, lam: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """Generalised advantage estimates and returns of a (T, B) rollout.
+
+    ``dones[t]`` marks steps whose action ended the episode (the time limit included: SPEC
+    treats it as the task's end), so nothing is bootstrapped across an episode boundary;
+    ``next_value`` (B,) is the value of the observation after the last step, used only where
+    that step did not end its episode.
+    """
+    T = rewards.shape[0]
+    advantages = torch.zeros_like(rewards)
+    last = torch.zeros_like(next_value)
+    for t in reversed(range(T)):
+        following = next_value if t == T - 1 else values[t + 1]
+        going_on = 1.0 - dones[t].to(rewards.dtype)
+        delta = rewards[t] + gamma * following * going_on - values[t]
+        last = delta + gamma * lam * going_on * last
+        advantages[t] = last
+    return advantages, advantages + values
+
+
+class Loss(NamedTuple):
+    total: torch.Tensor
+    policy: torch.Tensor
+    value: torch.Tensor
+    entropy: torch.Tensor
+    intent: torch.Tensor
+    approx_kl: torch.Tensor  # not differentiated
+    clip_fraction: torch.Tensor
+
+
+def ppo_loss(log_prob: torch.Tensor, old_log_prob: torch.Tensor, advantages: torch.Tensor,
+             value: torch.Tensor, old_value: torch.Tensor, returns: torch.Tensor, entropy: torch.Tensor,
+             intent_logits: torch.Tensor, intent_label: torch.Tensor, *, clip: float, clip_value_loss: bool,
+             ent_coef: float, vf_coef: float, intent_coef: float, norm_adv: bool) -> Loss:
+    """Clipped surrogate + vf_coef * value loss - ent_coef * entropy + intent_coef * intent
+    cross-entropy, each a mean over the minibatch's steps (CleanRL's definitions: the value loss
+    is half the squared error, clipped as the ratio is when ``clip_value_loss``)."""
+    log_ratio = log_prob - old_log_prob
+    ratio = log_ratio.exp()
+    if norm_adv:
+        advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+    policy = torch.max(-advantages * ratio, -advantages * ratio.clamp(1 - clip, 1 + clip)).mean()
+    if clip_value_loss:
+        clipped = old_value + (value - old_value).clamp(-clip, clip)
+        value_loss = 0.5 * torch.max((value - returns) ** 2, (clipped - returns) ** 2).mean()
+    else:
+        value_loss = 0.5 * ((value - returns) ** 2).mean()
+    ent = entropy.mean()
+    intent = torch.nn.functional.cross_entropy(intent_logits, intent_label)
+    total = policy + vf_coef * value_loss - ent_coef * ent + intent_coef * intent
+    with torch.no_grad():
+        approx_kl = ((ratio - 1) - log_ratio).mean()
+        clip_fraction = ((ratio - 1.0).abs() > clip).float().mean()
+    return Loss(total, policy, value_loss, ent, intent, approx_kl, clip_fraction)
+
+
+def explained_variance(predicted: torch.Tensor, target: torch.Tensor) -> float:
+    """1 - Var(target - predicted) / Var(target); NaN when the target does not vary."""
+    var = target.var()
+    return float("nan") if var == 0 else float(1 - (target - predicted).var() / var)

@@ -1,0 +1,19 @@
+# python -m cogmodel.train [overrides]: train agent B with PPO (SPEC section 4).
+defaults:
+  - _self_
+  - env: stag_hunt
+  - cog: human
+  - agent: lstm
+  - train: ppo
+  - experiment: null   # overlays in conf/experiment/: paper, smoke
+
+seed: 0   # training game i is seeded seed * train.num_envs + i; also seeds the network and sampling
+
+hydra:
+  run:
+    dir: runs/train/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: multirun/train/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}
+  job:
+    chdir: false

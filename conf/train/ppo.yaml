@@ -1,0 +1,25 @@
+# PPO (SPEC section 4): CleanRL's Atari LSTM settings, with the game count and rollout length
+# chosen for speed on a 2-core CPU (docs/decisions.md).
+total_steps: 5000000    # env steps, all games together (experiment=paper: 17M)
+num_envs: 256           # games stepped together
+rollout_steps: 32       # steps per game between updates: 8,192 steps per update
+lr: 2.5e-4              # Adam step size at the start
+anneal_lr: true         # linearly to 0 at the last update
+gamma: 0.99
+gae_lambda: 0.95
+clip: 0.1               # ratio clip of the surrogate (and of the value change, if clip_value_loss)
+clip_value_loss: true
+ent_coef: 0.01
+vf_coef: 0.5
+intent_coef: 0.5        # weight of the intent head's cross-entropy against A's drawn policy
+max_grad_norm: 0.5
+epochs: 4
+minibatches: 4
+norm_adv: true          # advantages normalised per minibatch
+eval_every: 50          # updates between evaluations; one more after the last update
+eval_episodes: 1000     # per evaluation, for each of the greedy and the sampled policy
+eval_seed: 1000000000   # evaluation game i is seeded eval_seed + i in every run (common games across runs)
+checkpoint_every: 25    # updates between checkpoints
+threads: 2              # torch CPU threads (the network's matrix products use both cores)
+resume: false           # true: continue the run directory's last checkpoint
+progress: true          # progress bar on stderr

@@ -1,0 +1,118 @@
+"""Agent B's network: the tile convolution, initial gains, actions, and whole-segment unrolls
+that equal the step-by-step recurrence."""
+
+import math
+
+import pytest
+import torch
+
+from cogmodel.agent.model import Agent, Heads, choose, evaluate_actions, tiles
+from cogmodel.config import AgentConfig, load_config, parse
+from cogmodel.train.segments import pack, segments
+
+
+def _agent(**widths) -> Agent:
+    env, cog = parse(load_config())
+    cfg = {"kernel_px": 4, "channels": 8, "hidden": 32, "memory": 16, **widths}
+    torch.manual_seed(0)
+    return Agent(env, cog, AgentConfig.from_cfg(cfg, cog))
+
+
+def test_tile_encoder_is_a_strided_convolution():
+    agent = _agent()
+    x = torch.rand(3, 12, 16, 16)
+    weight = agent.conv.weight.view(8, 12, 4, 4)  # (out, channel, row, col)
+    conv = torch.nn.functional.conv2d(x, weight, agent.conv.bias, stride=4)  # (3, 8, 4, 4)
+    ours = agent.conv(tiles(x, 4)).view(3, 4, 4, 8).permute(0, 3, 1, 2)
+    assert torch.allclose(ours, conv, atol=1e-5)
+
+
+@pytest.mark.parametrize("name, gain", [("move", 0.01), ("gaze", 0.01), ("value", 1.0), ("intent", 0.01),
+                                        ("conv", math.sqrt(2)), ("glimpse", math.sqrt(2))])
+def test_layers_are_orthogonal_with_the_papers_gains(name, gain):
+    layer = getattr(_agent(), name)
+    w = layer.weight.detach().double()
+    small = min(w.shape)
+    gram = w @ w.T if w.shape[0] == small else w.T @ w
+    assert torch.allclose(gram, gain**2 * torch.eye(small, dtype=torch.double), atol=1e-5)
+    assert bool((layer.bias == 0).all())
+
+
+def test_lstm_weights_orthogonal_biases_zero():
+    lstm = _agent().lstm
+    w = lstm.weight_hh_l0.detach().double()  # (4H, H): orthonormal columns
+    assert torch.allclose(w.T @ w, torch.eye(w.shape[1], dtype=torch.double), atol=1e-5)
+    assert all(bool((b == 0).all()) for n, b in lstm.named_parameters() if "bias" in n)
+
+
+def test_heads_have_the_spec_sizes():
+    agent = _agent()
+    state = agent.initial_state(4)
+    heads, (h, c) = agent.step(agent.tiles(torch.rand(4, 12, 16, 16)), torch.zeros(4, 2), state,
+                               torch.ones(4, dtype=torch.bool))
+    assert heads.move.shape == (4, 5) and heads.gaze.shape == (4, 25)
+    assert heads.value.shape == (4,) and heads.intent.shape == (4, 2) and h.shape == (4, 16)
+
+
+def test_action_log_prob_and_entropy_sum_over_move_and_gaze():
+    move_logits = torch.log(torch.tensor([[0.1, 0.2, 0.3, 0.2, 0.2]]))
+    gaze_logits = torch.zeros(1, 25)
+    heads = Heads(move_logits, gaze_logits, torch.zeros(1), torch.zeros(1, 2))
+    lp, ent = evaluate_actions(heads, torch.tensor([2]), torch.tensor([7]))
+    assert lp.item() == pytest.approx(math.log(0.3) + math.log(1 / 25), rel=1e-5)
+    p = torch.tensor([0.1, 0.2, 0.3, 0.2, 0.2])
+    assert ent.item() == pytest.approx(float(-(p * p.log()).sum()) + math.log(25), rel=1e-5)
+    greedy = choose(heads, None, greedy=True)
+    assert greedy.move.item() == 2 and greedy.gaze.item() == 0
+
+
+def test_sampling_follows_the_probabilities_and_the_generator():
+    heads = Heads(torch.log(torch.tensor([[0.7, 0.1, 0.1, 0.05, 0.05]])).expand(20000, 5),
+                  torch.zeros(20000, 25), torch.zeros(20000), torch.zeros(20000, 2))
+    a = choose(heads, torch.Generator().manual_seed(3))
+    b = choose(heads, torch.Generator().manual_seed(3))
+    assert torch.equal(a.move, b.move) and torch.equal(a.gaze, b.gaze)
+    assert (a.move == 0).float().mean().item() == pytest.approx(0.7, abs=0.015)
+
+
+def test_segments_split_columns_at_episode_starts():
+    first = torch.tensor([[True, False, False],
+                          [False, False, True],
+                          [False, True, False],
+                          [True, False, False]])  # (T=4, B=3)
+    seg = segments(first)
+    assert seg.game.tolist() == [0, 0, 1, 1, 2, 2]
+    assert seg.start.tolist() == [0, 3, 0, 2, 0, 1]
+    assert seg.length.tolist() == [3, 1, 2, 2, 1, 3]
+    assert seg.fresh.tolist() == [True, True, False, True, False, True]
+    mb = pack(seg, torch.tensor([0, 3, 4]), num_envs=3)
+    # longest first: segment 0 (game 0, t 0..2), 3 (game 1, t 2..3), 4 (game 2, t 0)
+    assert mb.segments.tolist() == [0, 3, 4] and mb.batch_sizes.tolist() == [3, 2, 1]
+    assert mb.index.tolist() == [0 * 3 + 0, 2 * 3 + 1, 0 * 3 + 2, 1 * 3 + 0, 3 * 3 + 1, 2 * 3 + 0]
+
+
+def test_unrolled_segments_equal_the_step_by_step_recurrence():
+    torch.manual_seed(1)
+    agent = _agent()
+    T, B = 9, 5
+    x = torch.rand(T, B, 12, 16, 16)
+    loc = torch.rand(T, B, 2) * 2 - 1
+    first = torch.rand(T, B) < 0.25
+    first[0, 0], first[0, 1] = True, False  # one fresh column, one that goes on from its memory
+    state = (torch.randn(B, 16), torch.randn(B, 16))  # the memory the rollout started with
+    with torch.no_grad():
+        s, stepped = state, []
+        for t in range(T):
+            heads, s = agent.step(agent.tiles(x[t]), loc[t], s, first[t])
+            stepped.append(heads)
+        seg = segments(first)
+        mb = pack(seg, torch.randperm(len(seg.game)), B)
+        fresh, game = seg.fresh[mb.segments, None], seg.game[mb.segments]
+        h0 = torch.where(fresh, 0.0, state[0][game])
+        c0 = torch.where(fresh, 0.0, state[1][game])
+        flat_tiles = agent.tiles(x.reshape(T * B, 12, 16, 16))
+        unrolled = agent.unroll(flat_tiles[mb.index], loc.reshape(T * B, 2)[mb.index], mb.batch_sizes, (h0, c0))
+    for field in Heads._fields:
+        want = torch.stack([getattr(h, field) for h in stepped]).reshape(T * B, -1)[mb.index]
+        assert torch.allclose(getattr(unrolled, field).reshape(len(mb.index), -1), want, atol=1e-5), field
+    assert len(mb.index) == T * B

@@ -1,0 +1,142 @@
+"""The training app: config composition, the smoke run end to end, its run directory,
+refusals, determinism, and a crashed run resumed to the uninterrupted result."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+
+from cogmodel.config import CONF_DIR, ConfigError, parse_run
+from cogmodel.env.engine import OUTCOMES
+from cogmodel.train import rundir
+from cogmodel.train.loop import train
+
+ROOT = Path(__file__).resolve().parent.parent
+METRIC_COLUMNS = {"update", "env_steps", "wall_s", "sps", "episodes", "episodic_return", "return_100", "episode_length",
+                  *(f"rate_{o}" for o in OUTCOMES[1:]), "policy_loss", "value_loss", "entropy", "intent_loss",
+                  "approx_kl", "clip_fraction", "grad_norm", "explained_variance", "intent_accuracy",
+                  "saccade_rate", "saccade_amplitude_deg", "learning_rate"}
+
+
+def _compose(*overrides):
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return compose(config_name="train", overrides=list(overrides))
+
+
+def _smoke(*overrides):
+    return _compose("experiment=smoke", *overrides)
+
+
+@pytest.mark.parametrize("experiment, steps", [(None, 5_000_000), ("paper", 17_000_000), ("smoke", 4096)])
+def test_every_experiment_composes_and_checks(experiment, steps):
+    cfg = _compose(*([f"experiment={experiment}"] if experiment else []))
+    run = parse_run(cfg)
+    assert run.train.total_steps == steps
+    assert run.train.lr == 2.5e-4 or experiment is None
+    assert run.env.max_steps == 30 and run.cog.rho_ocular == 0.01
+
+
+def test_spec_ppo_settings_are_the_defaults():
+    tc = parse_run(_compose()).train
+    assert (tc.gamma, tc.gae_lambda, tc.clip, tc.ent_coef, tc.vf_coef, tc.max_grad_norm) == (0.99, 0.95, 0.1, 0.01, 0.5, 0.5)
+    assert (tc.epochs, tc.minibatches, tc.anneal_lr, tc.norm_adv) == (4, 4, True, True)
+
+
+@pytest.mark.parametrize("override, key", [
+    ("train.lr=0", "train.lr"), ("train.gamma=1.5", "train.gamma"), ("train.epochs=0", "train.epochs"),
+    ("train.resume=maybe", "train.resume"), ("train.total_steps=10", "train.total_steps"),
+    ("train.minibatches=64", "train.minibatches"), ("agent.kernel_px=3", "agent.kernel_px"),
+    ("seed=-1", "seed"), ("cog.rho_ocular=-0.1", "cog.rho_ocular"),
+])
+def test_bad_values_name_their_key_before_any_work(tmp_path, override, key):
+    with pytest.raises(ConfigError, match=f"'{key}'"):
+        train(_smoke(override), tmp_path / "run")
+    assert not (tmp_path / "run").exists()
+
+
+def test_unknown_train_key_is_refused():
+    with pytest.raises(ConfigError, match="unknown key"):
+        parse_run(_smoke("+train.learning_rate=0.1"))
+
+
+def test_smoke_app_end_to_end(tmp_path):
+    run = tmp_path / "run"
+    done = subprocess.run([sys.executable, "-m", "cogmodel.train", "experiment=smoke", f"hydra.run.dir={run}"],
+                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    summary = json.loads(done.stdout.strip().splitlines()[-1])
+    assert summary == json.loads((run / rundir.SUMMARY).read_text())
+    assert summary["env_steps"] == 4096 and summary["updates"] == 4
+    for name in (rundir.CONFIG, rundir.REFERENCES, rundir.METRICS, rundir.EVAL, rundir.CHECKPOINT, rundir.MODEL):
+        assert (run / name).stat().st_size > 0, name
+    metrics = pd.read_parquet(run / rundir.METRICS)
+    assert set(metrics.columns) == METRIC_COLUMNS and len(metrics) == 4
+    assert metrics.env_steps.tolist() == [1024, 2048, 3072, 4096]
+    assert metrics.learning_rate.iloc[0] == 2.5e-4 and metrics.learning_rate.is_monotonic_decreasing
+    evals = pd.read_parquet(run / rundir.EVAL)
+    assert evals[["update", "policy"]].values.tolist() == [[2, "greedy"], [2, "sampled"], [4, "greedy"], [4, "sampled"]]
+    assert (evals.episodes == 64).all()
+    assert summary["eval_return"] == pytest.approx(evals.mean_return.iloc[-1])
+    refs = json.loads((run / rundir.REFERENCES).read_text())
+    assert set(refs) == {"oracle", "blind_stag", "blind_plant"} and refs["oracle"]["episodes"] == 64
+    model = torch.load(run / rundir.MODEL, weights_only=False)
+    assert model["config"]["agent"]["memory"] == 64 and "lstm.weight_hh_l0" in model["agent"]
+
+    again = subprocess.run([sys.executable, "-m", "cogmodel.train", "experiment=smoke", f"hydra.run.dir={run}"],
+                           cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert again.returncode != 0 and "already holds results" in again.stderr
+    finished = subprocess.run([sys.executable, "-m", "cogmodel.train", "experiment=smoke", "train.resume=true",
+                               f"hydra.run.dir={run}"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert finished.returncode != 0 and "nothing to resume" in finished.stderr
+    assert json.loads((run / rundir.SUMMARY).read_text()) == summary
+
+
+def _params(run: Path) -> dict:
+    return torch.load(run / rundir.MODEL, weights_only=False)["agent"]
+
+
+def _same_params(a: dict, b: dict) -> bool:
+    return a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+
+
+def _results(run: Path) -> pd.DataFrame:
+    return pd.read_parquet(run / rundir.METRICS).drop(columns=["wall_s", "sps"])
+
+
+def test_same_seed_same_run_other_seed_other_run(tmp_path):
+    train(_smoke(), tmp_path / "a")
+    train(_smoke(), tmp_path / "b")
+    train(_smoke("seed=1"), tmp_path / "c")
+    assert _same_params(_params(tmp_path / "a"), _params(tmp_path / "b"))
+    pd.testing.assert_frame_equal(_results(tmp_path / "a"), _results(tmp_path / "b"))
+    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "a" / rundir.EVAL), pd.read_parquet(tmp_path / "b" / rundir.EVAL))
+    assert not _same_params(_params(tmp_path / "a"), _params(tmp_path / "c"))
+
+
+def test_resumed_crash_reaches_the_uninterrupted_parameters(tmp_path, monkeypatch):
+    train(_smoke(), tmp_path / "whole")
+    save, saved = rundir.save, []
+
+    def crash_after_second_checkpoint(obj, path):
+        save(obj, path)
+        saved.append(path.name)
+        if saved.count(rundir.CHECKPOINT) == 2:
+            raise RuntimeError("simulated crash")
+
+    monkeypatch.setattr(rundir, "save", crash_after_second_checkpoint)
+    with pytest.raises(RuntimeError, match="simulated crash"):
+        train(_smoke(), tmp_path / "broken")
+    monkeypatch.setattr(rundir, "save", save)
+    assert torch.load(tmp_path / "broken" / rundir.CHECKPOINT, weights_only=False)["update"] == 2
+    with pytest.raises(FileExistsError, match="train.resume=true"):
+        train(_smoke(), tmp_path / "broken")
+    with pytest.raises(ConfigError, match="cog.rho_ocular"):
+        train(_smoke("train.resume=true", "cog.rho_ocular=0.05"), tmp_path / "broken")
+    train(_smoke("train.resume=true"), tmp_path / "broken")
+    assert _same_params(_params(tmp_path / "whole"), _params(tmp_path / "broken"))
+    pd.testing.assert_frame_equal(_results(tmp_path / "whole"), _results(tmp_path / "broken"))
