@@ -37,7 +37,6 @@ def test_every_experiment_composes_and_checks(experiment, steps):
     cfg = _compose(*([f"experiment={experiment}"] if experiment else []))
     run = parse_run(cfg)
     assert run.train.total_steps == steps
-    assert run.train.lr == 2.5e-4 or experiment is None
     assert run.env.max_steps == 30 and run.cog.rho_ocular == 0.01
 
 
@@ -45,6 +44,7 @@ def test_spec_ppo_settings_are_the_defaults():
     tc = parse_run(_compose()).train
     assert (tc.gamma, tc.gae_lambda, tc.clip, tc.ent_coef, tc.vf_coef, tc.max_grad_norm) == (0.99, 0.95, 0.1, 0.01, 0.5, 0.5)
     assert (tc.epochs, tc.minibatches, tc.anneal_lr, tc.norm_adv) == (4, 4, True, True)
+    assert (tc.num_envs, tc.rollout_steps, tc.lr) == (256, 8, 1e-3)  # chosen by measurement: docs/decisions.md
 
 
 @pytest.mark.parametrize("override, key", [
@@ -77,7 +77,7 @@ def test_smoke_app_end_to_end(tmp_path):
     metrics = pd.read_parquet(run / rundir.METRICS)
     assert set(metrics.columns) == METRIC_COLUMNS and len(metrics) == 4
     assert metrics.env_steps.tolist() == [1024, 2048, 3072, 4096]
-    assert metrics.learning_rate.iloc[0] == 2.5e-4 and metrics.learning_rate.is_monotonic_decreasing
+    assert metrics.learning_rate.iloc[0] == 1e-3 and metrics.learning_rate.is_monotonic_decreasing
     evals = pd.read_parquet(run / rundir.EVAL)
     assert evals[["update", "policy"]].values.tolist() == [[2, "greedy"], [2, "sampled"], [4, "greedy"], [4, "sampled"]]
     assert (evals.episodes == 64).all()

@@ -2,8 +2,8 @@
 # chosen for speed on a 2-core CPU (docs/decisions.md).
 total_steps: 5000000    # env steps, all games together (experiment=paper: 17M)
 num_envs: 256           # games stepped together
-rollout_steps: 32       # steps per game between updates: 8,192 steps per update
-lr: 2.5e-4              # Adam step size at the start
+rollout_steps: 8        # steps per game between updates: 2,048 steps per update
+lr: 1.0e-3              # Adam step size at the start (SPEC starts at 2.5e-4: docs/decisions.md)
 anneal_lr: true         # linearly to 0 at the last update
 gamma: 0.99
 gae_lambda: 0.95
