@@ -4,7 +4,13 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run baselines test test-slow bench bench-env bench-train clean
+SWEEP ?=
+LAUNCHER ?= basic
+FIT ?=
+
+.PHONY: run figures sweep fit baselines test test-slow bench bench-env bench-train clean
+
+RUNS ?= runs
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -12,8 +18,22 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
-run: $(STAMP)  ## the main job on its default config: train agent B
+run: $(STAMP)  ## the main job on its default config: train agent B, evaluate it, draw the figures
 	$(BIN)/python -m cogmodel.train
+	$(BIN)/python -m analysis runs --out figures
+
+figures: $(STAMP)  ## evaluate what needs it and draw every figure for the runs under RUNS into figures/
+	$(BIN)/python -m analysis $(RUNS) --out figures
+
+sweep: $(STAMP)  ## a named sweep (SWEEP=noise|fixation|mix, LAUNCHER=basic|joblib|submitit_slurm), then its figures
+	@test -n "$(SWEEP)" || { echo "usage: make sweep SWEEP=<name> [LAUNCHER=joblib]; sweeps: $$(ls sweeps/sweep | sed 's/.yaml//' | tr '\n' ' ')"; exit 2; }
+	$(eval DIR := multirun/$(SWEEP)/$(shell date +%Y-%m-%d_%H-%M-%S))
+	$(BIN)/python -m cogmodel.train --multirun +sweep=$(SWEEP) hydra/launcher=$(LAUNCHER) hydra.sweep.dir=$(DIR)
+	$(BIN)/python -m analysis $(DIR) --out $(DIR)/figures
+
+fit: $(STAMP)  ## an Optuna fit (FIT=recovery|noise); run it again in another shell to add a worker
+	@test -n "$(FIT)" || { echo "usage: make fit FIT=<name>; fits: $$(ls sweeps/fit | sed 's/.yaml//' | tr '\n' ' ')"; exit 2; }
+	$(BIN)/python -m cogmodel.fit +fit=$(FIT)
 
 baselines: $(STAMP)  ## the reference policies' returns
 	$(BIN)/python -m cogmodel.baselines

@@ -11,15 +11,20 @@ import torch
 from cogmodel.env.engine import OUTCOMES, StagHunt
 
 Policy = Callable[[StagHunt, dict], tuple[torch.Tensor, torch.Tensor]]
+# Called after every step with (move, gaze, reward, done, info) of all games, for per-step records.
+StepHook = Callable[[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, dict], None]
 
 
-def play(game: StagHunt, policy: Policy, episodes: int, seed: int) -> dict[str, np.ndarray]:
+def play(game: StagHunt, policy: Policy, episodes: int, seed: int,
+         on_step: StepHook | None = None) -> dict[str, np.ndarray]:
     """Play exactly ``episodes`` episodes; one row each, ordered by (episode index, game).
 
     Every game plays the same number of episodes and the first ``episodes`` by that order are
     kept, so short episodes are not over-represented (as they would be by taking the first to
     finish). Returns per-episode arrays: ``return``, ``length`` (steps), ``outcome`` (name),
-    ``partner_policy`` (name), ``game``, ``episode``.
+    ``partner_policy`` (name), ``game``, ``episode``. ``on_step`` sees every step of every
+    game, the steps of episodes beyond the quota included; the caller keeps the episodes
+    returned here by (game, episode).
     """
     n = game.num_envs
     quota = math.ceil(episodes / n)
@@ -30,6 +35,8 @@ def play(game: StagHunt, policy: Policy, episodes: int, seed: int) -> dict[str, 
     while bool((done_count < quota).any()):
         move, gaze = policy(game, obs)
         obs, reward, done, info = game.step(move, gaze)
+        if on_step is not None:
+            on_step(move, gaze, reward, done, info)
         ret += reward.double()
         if done.any():
             idx = done.nonzero().squeeze(1)

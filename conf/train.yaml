@@ -10,6 +10,8 @@ defaults:
 seed: 0   # training game i is seeded seed * train.num_envs + i; also seeds the network and sampling
 
 hydra:
+  searchpath:
+    - pkg://sweeps   # named sweeps: +sweep=<name> (sweeps/sweep/)
   run:
     dir: runs/train/${now:%Y-%m-%d_%H-%M-%S}
   sweep:

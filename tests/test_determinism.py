@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pytest
 import torch
 
 from cogmodel.env.engine import StagHunt
@@ -152,3 +153,30 @@ def test_final_obs_off_changes_nothing_but_the_final_obs():
         info = {k: v for k, v in a[3].items() if k not in ("final_obs", "final_index")}
         assert_same((a[0], a[1], a[2], info), b)
     assert ended > 0
+
+
+def test_state_dict_round_trip_goes_on_identically():
+    """A checkpointed engine restored into a fresh one steps exactly as the original goes on."""
+    moves, gazes = actions(N, STEPS, seed=3)
+    cog = {"rho_ocular": 0.05}
+    game = make_game(N, cog=cog)
+    game.reset(11)
+    for t in range(17):  # mid-episode
+        game.step(moves[t], gazes[t])
+    state = game.state_dict()
+    saved_t = state["t"].clone()
+    restored = make_game(N, cog=cog)
+    assert_same(restored.load_state_dict(state), game._observe())
+    a = [game.step(m, g) for m, g in zip(moves[17:], gazes[17:])]
+    b = [restored.step(m, g) for m, g in zip(moves[17:], gazes[17:])]
+    assert_same(a, b)
+    assert torch.equal(state["t"], saved_t)  # the checkpoint holds copies, not the live tensors
+
+
+def test_state_dict_of_another_batch_size_is_refused():
+    game = make_game(4)
+    game.reset(0)
+    other = make_game(5)
+    other.reset(0)
+    with pytest.raises(ValueError, match="saved seeds .*same config and num_envs"):
+        other.load_state_dict(game.state_dict())

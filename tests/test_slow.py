@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pandas as pd
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -25,7 +26,7 @@ def test_bench_env_writes_its_figures(tmp_path):
         figures["steps_per_s"]["engine_256"] / figures["steps_per_s"]["sync_vector_64"])
 
 
-def test_main_job_at_its_default_budget(tmp_path):
+def test_baselines_at_their_default_budget(tmp_path):
     run = tmp_path / "run"
     done = subprocess.run([sys.executable, "-m", "cogmodel.baselines", f"hydra.run.dir={run}"],
                           cwd=ROOT, capture_output=True, text=True, timeout=900)
@@ -39,3 +40,41 @@ def test_main_job_at_its_default_budget(tmp_path):
     # blind_stag's extra losses are the hunts alone against a forager.
     assert saved["oracle"]["rate_stag_together"] == saved["blind_stag"]["rate_stag_together"]
     assert saved["blind_stag"]["rate_stag_alone"] == pytest.approx(0.2, abs=0.02)
+
+
+def test_bench_train_writes_its_figures(tmp_path):
+    out = tmp_path / "train.json"
+    done = subprocess.run([sys.executable, "-m", "bench.train", "--repeats", "1", "--updates", "3", "--out", str(out),
+                           "train.num_envs=16", "train.rollout_steps=8", "train.eval_episodes=16"],
+                          cwd=ROOT, capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr
+    figures = json.loads(out.read_text())
+    assert len(figures["repeats"]["ours"]) == 2 and len(figures["repeats"]["cleanrl_reference"]) == 1
+    assert all(v > 0 for v in figures["steps_per_s"].values())
+    assert figures["ratio_ours_vs_reference"] == pytest.approx(
+        figures["steps_per_s"]["ours"] / figures["steps_per_s"]["cleanrl_reference"])
+    assert figures["config"]["num_envs"] == 16
+
+
+def test_main_job_learns_to_beat_blind_plant_and_draws_its_figures(tmp_path):
+    """The main job (make run) at its default budget: training, then evaluation and figures.
+    Agent B ends above the best policy that ignores A (always take the nearest plant), on the
+    same evaluation boards."""
+    run = tmp_path / "runs" / "train" / "default"
+    done = subprocess.run([sys.executable, "-m", "cogmodel.train", "train.progress=false", f"hydra.run.dir={run}"],
+                          cwd=ROOT, capture_output=True, text=True, timeout=2400)
+    assert done.returncode == 0, done.stderr
+    summary = json.loads(done.stdout.strip().splitlines()[-1])
+    references = json.loads((run / "references.json").read_text())
+    blind_plant, oracle = references["blind_plant"], references["oracle"]
+    margin = 3 * blind_plant["se_return"] + 0.1
+    assert summary["eval_return"] > blind_plant["mean_return"] + margin, (summary, blind_plant)
+    assert summary["eval_return"] < oracle["mean_return"] + 3 * oracle["se_return"]  # nothing beats the oracle
+    figures = tmp_path / "figures"
+    done = subprocess.run([sys.executable, "-m", "analysis", str(tmp_path / "runs"), "--out", str(figures)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr
+    episodes = pd.read_parquet(run / "eval_episodes.parquet")
+    assert len(episodes) == 1000 and episodes["return"].mean() > blind_plant["mean_return"] + margin
+    for stem in ("learning_curves", "figure2_entropy", "figure2_mix", "gaze_heatmap", "outcomes", "film_strip"):
+        assert (figures / f"{stem}.png").stat().st_size > 0 and (figures / f"{stem}.pdf").stat().st_size > 0

@@ -11,6 +11,7 @@ import math
 import time
 from collections import deque
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import torch
@@ -43,9 +44,13 @@ def evaluate(agent: Agent, run: RunConfig, update: int, env_steps: int) -> list[
     return rows
 
 
-def train(cfg: DictConfig, run_dir: Path) -> dict:
+def train(cfg: DictConfig, run_dir: Path, on_eval: Callable[[Agent, int, int], None] | None = None) -> dict:
     """Train agent B at the composed ``cfg`` (conf/train.yaml) into ``run_dir``; returns the
-    summary also written to ``summary.json``. Every config error is raised before any work."""
+    summary also written to ``summary.json``. Every config error is raised before any work.
+
+    ``on_eval(agent, update, env_steps)`` is called after each evaluation (a fit reports its
+    discrepancy there; an exception it raises, such as a pruned trial, ends the run after the
+    metrics and evaluations so far are written)."""
     run = parse_run(cfg)
     tc = run.train
     plain = OmegaConf.to_container(cfg, resolve=True)
@@ -173,9 +178,17 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
         bar.update(T * B)
         bar.set_postfix(sps=f"{row['sps']:.0f}", return_100=f"{row['return_100']:.2f}")
         last = update == tc.num_updates
-        if update % tc.eval_every == 0 or last:
+        evaluated = update % tc.eval_every == 0 or last
+        if evaluated:
             evals += evaluate(agent, run, update, env_steps)
         wall_s += time.perf_counter() - started
+        if evaluated and on_eval is not None:
+            try:
+                on_eval(agent, update, env_steps)
+            except BaseException:
+                rundir.write_table(metrics, run_dir / rundir.METRICS)
+                rundir.write_table(evals, run_dir / rundir.EVAL)
+                raise
         if update % tc.checkpoint_every == 0 or last:
             rundir.write_table(metrics, run_dir / rundir.METRICS)
             rundir.write_table(evals, run_dir / rundir.EVAL)

@@ -21,9 +21,10 @@ from typing import Any
 
 import pandas as pd
 import torch
-from omegaconf import OmegaConf
+from omegaconf import DictConfig, OmegaConf
 
-from cogmodel.config import ConfigError
+from cogmodel.agent.model import Agent
+from cogmodel.config import ConfigError, parse_run
 
 CONFIG, REFERENCES, METRICS, EVAL = "config.yaml", "references.json", "metrics.parquet", "eval.parquet"
 CHECKPOINT, MODEL, SUMMARY = "checkpoint.pt", "model.pt", "summary.json"
@@ -92,3 +93,12 @@ def prepare(run_dir: Path, cfg: dict, resume: bool) -> dict | None:
         checkpoint = torch.load(run_dir / CHECKPOINT, weights_only=False)
     _atomic(run_dir / CONFIG, lambda tmp: OmegaConf.save(OmegaConf.create(cfg), tmp))
     return checkpoint
+
+
+def load_agent(run_dir: Path) -> tuple[Agent, DictConfig]:
+    """The final network of a finished run in ``run_dir``, with the run's composed config."""
+    cfg = OmegaConf.load(run_dir / CONFIG)
+    run = parse_run(cfg)
+    agent = Agent(run.env, run.cog, run.agent)
+    agent.load_state_dict(torch.load(run_dir / MODEL, weights_only=True)["agent"])
+    return agent, cfg

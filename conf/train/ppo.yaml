@@ -16,7 +16,7 @@ max_grad_norm: 0.5
 epochs: 4
 minibatches: 4
 norm_adv: true          # advantages normalised per minibatch
-eval_every: 50          # updates between evaluations; one more after the last update
+eval_every: 100         # updates between evaluations (each ~3 s at 1000 episodes); one more after the last
 eval_episodes: 1000     # per evaluation, for each of the greedy and the sampled policy
 eval_seed: 1000000000   # evaluation game i is seeded eval_seed + i in every run (common games across runs)
 checkpoint_every: 25    # updates between checkpoints

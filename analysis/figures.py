@@ -1,0 +1,175 @@
+"""The figures, drawn with seaborn from the tables of :mod:`analysis.load`.
+
+Every function takes tidy data and returns a matplotlib Figure; :func:`save` writes it as PNG
+and PDF. Means and bands are across trained agents, each run one unit
+(:func:`analysis.aggregate.across_seeds` with ``unit="run"``): within one configuration the
+runs are its seeds; a figure given several configurations pools their agents except along the
+axis or hue that separates them.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+import seaborn as sns  # noqa: E402
+
+from analysis.aggregate import across_seeds, bin_column, long_distances, mix_entropy  # noqa: E402
+
+FOVEAL_DEG, PARAFOVEAL_DEG = (1.0, 1.5), (1.5, 3.0)  # SPEC section 5's shaded bands
+OBJECT_ORDER = ("stag", "plant nearest B", "agent A", "agent B")
+REFERENCES = {"oracle": "--", "blind_stag": ":", "blind_plant": "-."}
+# Config keys that say nothing about what was trained: left out when finding what a set of runs varies.
+NOT_SWEPT = ("run", "seed", "train.resume", "train.progress", "train.threads", "train.eval_every",
+             "train.checkpoint_every")
+
+sns.set_theme(context="paper", style="whitegrid")
+
+
+def save(fig: plt.Figure, out: Path, name: str) -> list[Path]:
+    """``fig`` as ``out/name.png`` (150 dpi) and ``out/name.pdf``; closes it."""
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [out / f"{name}.png", out / f"{name}.pdf"]
+    for p in paths:
+        fig.savefig(p, dpi=150, bbox_inches="tight")
+    plt.close(fig)
+    return paths
+
+
+def swept(df: pd.DataFrame) -> list[str]:
+    """Config columns (``cog.*``, ``env.*``, ``agent.*``, ``train.*``) whose value differs across runs."""
+    cols = [c for c in df.columns if c.split(".")[0] in ("cog", "env", "agent", "train") and c not in NOT_SWEPT]
+    per_run = df.drop_duplicates("run")
+    return [c for c in cols if per_run[c].astype(str).nunique() > 1]
+
+
+def _band(ax, data: pd.DataFrame, x: str, label: str, colour, **line) -> None:
+    ax.plot(data[x], data["mean"], color=colour, label=label, **line)
+    if data["ci_low"].notna().any():
+        ax.fill_between(data[x], data["ci_low"], data["ci_high"], color=colour, alpha=0.2, linewidth=0)
+
+
+def _eye_bands(ax) -> None:
+    ax.axhspan(*FOVEAL_DEG, color="0.85", zorder=0, label="foveal (1-1.5 deg)")
+    ax.axhspan(*PARAFOVEAL_DEG, color="0.93", zorder=0, label="parafoveal (1.5-3 deg)")
+
+
+def _distance_panels(dist: pd.DataFrame, x: str, xlabel: str, title: str) -> plt.Figure:
+    """Gaze distance to each object against ``x``, one panel per A's policy (plant, then stag)."""
+    policies = [p for p in ("plant", "stag") if p in set(dist.partner_policy)]
+    policies += sorted(set(dist.partner_policy) - set(policies))
+    fig, axes = plt.subplots(1, len(policies), figsize=(5.2 * len(policies), 4), sharey=True, squeeze=False)
+    palette = dict(zip(OBJECT_ORDER, sns.color_palette("deep", len(OBJECT_ORDER))))
+    stats = across_seeds(dist, ["partner_policy", "object", x], "distance_deg", unit="run")
+    for ax, policy, letter in zip(axes[0], policies, "abcdefgh"):
+        _eye_bands(ax)
+        for obj in OBJECT_ORDER:
+            part = stats[(stats.partner_policy == policy) & (stats.object == obj)].sort_values(x)
+            if len(part):
+                _band(ax, part, x, obj, palette[obj], marker="o", markersize=3)
+        ax.set(title=f"({letter}) A follows the {policy} policy", xlabel=xlabel, ylabel="gaze distance (deg)")
+    axes[0][-1].legend(loc="upper left", bbox_to_anchor=(1.02, 1), frameon=False)
+    fig.suptitle(title)
+    return fig
+
+
+def figure2_entropy(steps: pd.DataFrame, bins: int = 8) -> plt.Figure:
+    """SPEC Figure 2, reading (a): distance from the gaze to the stag, the plant nearest B, A and
+    B against the intent head's entropy at that step (binned), across seeds."""
+    cols = ["run", "partner_policy", "intent_entropy", "dist_stag_deg", "dist_plant_deg", "dist_a_deg", "dist_b_deg"]
+    dist = long_distances(bin_column(steps[cols], "intent_entropy", bins))
+    return _distance_panels(dist, "intent_entropy_bin", "intent head entropy (nats, binned)",
+                            "Where agent B looks as its uncertainty about A changes (within episodes)")
+
+
+def figure2_mix(steps: pd.DataFrame) -> plt.Figure:
+    """SPEC Figure 2, reading (b): the same distances against the entropy of A's mix that each
+    agent was trained and evaluated at (one point per configuration), across seeds."""
+    mix = [c for c in steps.columns if c.startswith("env.partner_mix.")]
+    cols = ["run", "partner_policy", "dist_stag_deg", "dist_plant_deg", "dist_a_deg", "dist_b_deg", *mix]
+    data = steps[cols].assign(mix_entropy=mix_entropy(steps[cols]).round(4))
+    return _distance_panels(long_distances(data.drop(columns=mix)), "mix_entropy", "entropy of A's policy mix (nats)",
+                            "Where agent B looks as its uncertainty about A changes (across configurations)")
+
+
+def _label(row: pd.Series, keys: list[str]) -> str:
+    return ", ".join(f"{k.split('.')[-1]}={row[k]}" for k in keys) or "default"
+
+
+def learning_curves(metrics: pd.DataFrame, runs: pd.DataFrame, points: int = 200) -> plt.Figure:
+    """Appendix B: the 100-episode mean return against env steps, mean and 95% CI across seeds
+    per configuration, with the reference policies' returns as lines."""
+    keys = swept(runs)
+    labels = runs.set_index("run").apply(lambda r: _label(r, keys), axis=1).rename("config")
+    data = metrics[["run", "seed", "env_steps", "return_100"]].join(labels, on="run")
+    edges = np.linspace(0, data.env_steps.max(), points + 1)
+    data = bin_column(data, "env_steps", edges, "steps")
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for colour, (config, part) in zip(sns.color_palette("deep"), data.groupby("config")):
+        n = part.run.nunique()
+        _band(ax, across_seeds(part, ["steps"], "return_100", unit="run"), "steps", f"{config} ({n} seed{'s' * (n > 1)})", colour)
+    for name, style in REFERENCES.items():
+        col = f"references.{name}.mean_return"
+        if col in runs:
+            ax.axhline(runs[col].mean(), color="0.3", linestyle=style, linewidth=1, label=name)
+    ax.set(xlabel="environment steps", ylabel="mean return of the last 100 episodes",
+           title="Learning curves of agent B")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1), frameon=False)
+    return fig
+
+
+def outcomes_by_parameter(episodes: pd.DataFrame, parameter: str | None) -> plt.Figure:
+    """Outcome rates and mean return against ``parameter`` (a swept config column), across seeds;
+    with no parameter, one configuration's rates and return."""
+    x = parameter or "configuration"
+    data = episodes.assign(**{"configuration": "default"} if parameter is None else {})
+    outcomes = sorted(set(data.outcome))
+    data = data.assign(**{o: (data.outcome == o).astype(float) for o in outcomes})
+    fig, (left, right) = plt.subplots(1, 2, figsize=(10, 3.8))
+    numeric = parameter is not None and pd.api.types.is_numeric_dtype(data[x])
+    for colour, o in zip(sns.color_palette("deep"), outcomes):
+        s = across_seeds(data, [x], o, unit="run")
+        if numeric:
+            _band(left, s.sort_values(x), x, o.replace("_", " "), colour, marker="o")
+        else:
+            left.errorbar(s[x].astype(str), s["mean"], yerr=[s["mean"] - s.ci_low, s.ci_high - s["mean"]],
+                          fmt="o", color=colour, label=o.replace("_", " "), capsize=3)
+    left.set(xlabel=x, ylabel="rate per episode", title="Episode outcomes", ylim=(-0.02, 1.02))
+    left.legend(frameon=False)
+    s = across_seeds(data, [x], "return", unit="run")
+    if numeric:
+        _band(right, s.sort_values(x), x, "return", sns.color_palette("deep")[0], marker="o")
+    else:
+        right.errorbar(s[x].astype(str), s["mean"], yerr=[s["mean"] - s.ci_low, s.ci_high - s["mean"]], fmt="o",
+                       capsize=3)
+    right.set(xlabel=x, ylabel="mean episode return", title="Return")
+    fig.suptitle(f"Outcomes and return by {x} (mean and 95% CI across seeds)")
+    fig.tight_layout()
+    return fig
+
+
+def gaze_heatmap(steps: pd.DataFrame, width_deg: float, height_deg: float, cells: tuple[int, int]) -> plt.Figure:
+    """Where the gaze lands on the board (fraction of steps per 0.1 deg square), per A's policy,
+    with the grid's cell borders; x right and y down from the image centre."""
+    policies = sorted(set(steps.partner_policy))
+    fig, axes = plt.subplots(1, len(policies), figsize=(4.4 * len(policies), 4), squeeze=False)
+    xe = np.arange(-width_deg / 2, width_deg / 2 + 1e-9, 0.1)
+    ye = np.arange(-height_deg / 2, height_deg / 2 + 1e-9, 0.1)
+    for ax, policy in zip(axes[0], policies):
+        part = steps[steps.partner_policy == policy]
+        h, _, _ = np.histogram2d(part.gaze_y_deg, part.gaze_x_deg, bins=[ye, xe])
+        mesh = ax.pcolormesh(xe, ye, h / max(len(part), 1), cmap="magma", shading="flat")
+        for v in np.linspace(-width_deg / 2, width_deg / 2, cells[1] + 1):
+            ax.axvline(v, color="white", linewidth=0.5, alpha=0.6)
+        for v in np.linspace(-height_deg / 2, height_deg / 2, cells[0] + 1):
+            ax.axhline(v, color="white", linewidth=0.5, alpha=0.6)
+        ax.set(title=f"A follows the {policy} policy", xlabel="gaze x (deg)", ylabel="gaze y (deg)", aspect="equal")
+        ax.invert_yaxis()
+        fig.colorbar(mesh, ax=ax, label="fraction of steps", shrink=0.8)
+    fig.suptitle("Gaze landing points over the board")
+    return fig

@@ -1,0 +1,64 @@
+"""Loading any set of run directories and Hydra multirun directories into DataFrames.
+
+A run is found by what it holds (``config.yaml`` beside ``metrics.parquet``), never by its
+path's shape, so single runs, multiruns and directories of both load alike. Every table gets
+the run's id (its directory) and its whole composed config flattened into columns named by
+their keys (``seed``, ``cog.rho_ocular``, ``env.partner_mix.stag``, ``train.total_steps``, ...).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Iterable
+
+import pandas as pd
+from omegaconf import OmegaConf
+
+from cogmodel.evaluate.__main__ import EPISODES, STEPS
+from cogmodel.train import rundir
+
+TABLES = {"metrics": rundir.METRICS, "eval": rundir.EVAL, "steps": STEPS, "episodes": EPISODES}
+
+
+def find_runs(roots: Iterable[str | Path]) -> list[Path]:
+    """Training run directories at or below each of ``roots``, sorted, each once."""
+    found: set[Path] = set()
+    for root in map(Path, roots):
+        if not root.exists():
+            raise FileNotFoundError(f"{root} does not exist: give run directories or directories above them")
+        found.update(p.parent for p in root.glob(f"**/{rundir.CONFIG}") if (p.parent / rundir.METRICS).is_file())
+    return sorted(found)
+
+
+def run_table(runs: Iterable[Path]) -> pd.DataFrame:
+    """One row per run: ``run`` (its directory), the flattened config, and its summary (``summary.*``)
+    and references (``references.<policy>.<figure>``) where written."""
+    rows = []
+    for run in runs:
+        row = {"run": str(run), **pd.json_normalize(OmegaConf.to_container(OmegaConf.load(run / rundir.CONFIG),
+                                                                            resolve=True), sep=".").iloc[0].to_dict()}
+        for name, prefix in ((rundir.SUMMARY, "summary"), (rundir.REFERENCES, "references")):
+            if (run / name).is_file():
+                flat = pd.json_normalize(json.loads((run / name).read_text()), sep=".").iloc[0].to_dict()
+                row.update({f"{prefix}.{k}": v for k, v in flat.items()})
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def load(roots: Iterable[str | Path], table: str) -> pd.DataFrame:
+    """``table`` (one of :data:`TABLES`) of every run under ``roots``, with the run's config as
+    columns. Runs that lack the table (an evaluation not yet made) are left out."""
+    if table not in TABLES:
+        raise ValueError(f"table {table!r} is unknown: allowed {sorted(TABLES)}")
+    runs = [r for r in find_runs(roots) if (r / TABLES[table]).is_file()]
+    if not runs:
+        return pd.DataFrame()
+    config = run_table(runs)
+    frames = []
+    for run in runs:
+        frame = pd.read_parquet(run / TABLES[table])
+        frame = frame.drop(columns=[c for c in frame.columns if c in config.columns and c != "run"])
+        frame["run"] = str(run)
+        frames.append(frame)
+    return pd.concat(frames, ignore_index=True).merge(config, on="run", how="left")

@@ -1,0 +1,1 @@
+"""Evaluating trained agents into tidy per-step and per-episode tables."""

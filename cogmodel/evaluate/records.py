@@ -1,0 +1,96 @@
+"""A trained agent's evaluation episodes as tidy tables: one row per step, one per episode.
+
+Positions are the board after the step (what the step's glimpse shows); gaze is where the
+eye landed in that step. Distances are in degrees from the gaze point to the centre of the
+object's cell. "Looking at" an object means the gaze point lies in its cell.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import torch
+
+from cogmodel.agent.policy import AgentPolicy
+from cogmodel.env.engine import OUTCOMES, StagHunt
+from cogmodel.env.paths import cell_index, nearest
+from cogmodel.rollout import play
+
+OBJECTS = ("stag", "plant", "a", "b")  # the plant is the one nearest to B (Manhattan, ties row-major)
+
+
+class StepRecorder:
+    """An ``on_step`` hook for :func:`cogmodel.rollout.play` that keeps every step's record,
+    with the intent head's probabilities from ``policy.last`` (the heads that chose the step)."""
+
+    def __init__(self, game: StagHunt, policy: AgentPolicy):
+        self.game, self.policy = game, policy
+        self.chunks: list[dict[str, np.ndarray]] = []
+        # The gaze action before each step: a repeat holds fixation (no saccade). play() resets
+        # the games first, so every game starts at the first fixation.
+        self.prev = torch.full((game.num_envs,), game.gaze.first_action)
+
+    def cell_deg(self, pos: torch.Tensor) -> torch.Tensor:
+        """(n, 2) degrees (x right, y down from the image centre) of the centres of cells ``pos`` (n, 2)."""
+        gaze = self.game.gaze
+        return gaze.to_deg(gaze.cell_xy[cell_index(pos, self.game.env.width)])
+
+    def __call__(self, move, gaze, reward, done, info) -> None:
+        game = self.game
+        env = game.env
+        plants = info["plants"]
+        near = plants[game.rows, nearest(info["b_pos"], plants, env.width)]
+        at = {"stag": info["stag"], "plant": near, "a": info["a_pos"], "b": info["b_pos"]}
+        gaze_deg = info["gaze_deg"]
+        half_cell = torch.tensor([env.cell_px, env.cell_px]) / env.px_per_deg / 2
+        intent = torch.softmax(self.policy.last.intent, -1)
+        moved = gaze != self.prev
+        self.prev = game.prev_gaze.clone()  # after an autoreset, the new episode's first fixation
+        chunk = {
+            "game": game.rows, "episode": info["episode"], "step": info["step"] - 1,
+            "partner_policy": info["partner_policy"],
+            "a_row": info["a_pos"][:, 0], "a_col": info["a_pos"][:, 1],
+            "b_row": info["b_pos"][:, 0], "b_col": info["b_pos"][:, 1],
+            "stag_row": info["stag"][:, 0], "stag_col": info["stag"][:, 1],
+            **{f"plant{j}_{axis}": plants[:, j, k] for j in range(env.n_plants) for k, axis in enumerate(("row", "col"))},
+            "gaze_action": gaze,
+            "gaze_aim_x_deg": info["gaze_aim_deg"][:, 0], "gaze_aim_y_deg": info["gaze_aim_deg"][:, 1],
+            "gaze_x_deg": gaze_deg[:, 0], "gaze_y_deg": gaze_deg[:, 1],
+            "saccade": moved, "saccade_amplitude_deg": info["saccade_amplitude_deg"], "saccade_ms": info["saccade_ms"],
+            **{f"dist_{name}_deg": torch.linalg.vector_norm(gaze_deg - self.cell_deg(pos), dim=1)
+               for name, pos in at.items()},
+            **{f"on_{name}": ((gaze_deg - self.cell_deg(pos)).abs() <= half_cell).all(1) for name, pos in at.items()},
+            "on_any_plant": torch.stack([((gaze_deg - self.cell_deg(plants[:, j])).abs() <= half_cell).all(1)
+                                         for j in range(env.n_plants)]).any(0),
+            **{f"intent_p_{name}": intent[:, i] for i, name in enumerate(game.partner_names)},
+            "intent_entropy": -(intent * torch.log(intent.clamp_min(1e-12))).sum(-1),
+            "move": move, "reward": reward, "outcome": info["outcome"],
+        }
+        self.chunks.append({k: v.numpy().copy() for k, v in chunk.items()})
+
+    def frame(self) -> pd.DataFrame:
+        steps = pd.DataFrame({k: np.concatenate([c[k] for c in self.chunks]) for k in self.chunks[0]})
+        steps["partner_policy"] = np.asarray(self.game.partner_names, dtype=object)[steps.partner_policy]
+        steps["outcome"] = np.asarray(OUTCOMES, dtype=object)[steps.outcome]
+        return steps
+
+
+def evaluation_tables(game: StagHunt, policy: AgentPolicy, episodes: int, seed: int,
+                      fixation_ms: float) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Play ``episodes`` episodes on games seeded ``seed + i`` and return (steps, episodes).
+
+    The episode table adds to :func:`cogmodel.rollout.play`'s columns the number of saccades
+    and, for each object, the fixation time (ms) spent with the gaze on it (``look_ms_stag``,
+    ``look_ms_plant`` (any plant), ``look_ms_a``, ``look_ms_b``).
+    """
+    recorder = StepRecorder(game, policy)
+    played = pd.DataFrame(play(game, policy, episodes, seed, on_step=recorder))
+    steps = recorder.frame().merge(played[["game", "episode"]], on=["game", "episode"])  # drop surplus episodes
+    per_episode = steps.groupby(["game", "episode"]).agg(
+        saccades=("saccade", "sum"), look_ms_stag=("on_stag", "sum"), look_ms_plant=("on_any_plant", "sum"),
+        look_ms_a=("on_a", "sum"), look_ms_b=("on_b", "sum"))
+    looks = [c for c in per_episode.columns if c.startswith("look_ms_")]
+    per_episode[looks] = per_episode[looks] * fixation_ms
+    table = played.merge(per_episode.reset_index(), on=["game", "episode"])
+    order = ["game", "episode", "step"]
+    return steps.sort_values(order, ignore_index=True), table

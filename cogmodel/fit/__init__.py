@@ -1,0 +1,1 @@
+"""Fitting cognitive parameters to target behaviour with Optuna."""

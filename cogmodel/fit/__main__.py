@@ -1,0 +1,47 @@
+"""``python -m cogmodel.fit +fit=<name> [overrides]``: fit cognitive parameters with Optuna.
+
+Runs trials of the fit's study (sweeps/fit/<name>.yaml) until it holds ``fit.n_trials``
+finished ones, then writes into the fit directory (``fits/<study>/``) ``trials.csv``,
+``best.json``, ``history.png``, ``importance.png`` and, for a recovery, ``recovery.csv`` and
+``recovery.png``. Start it again in more processes, or on other machines with
+``fit.storage=<RDB URL>``, to add workers to the same study; start it again after a kill to go
+on: finished trials are kept, a killed trial is run again from its last checkpoint.
+"""
+
+from __future__ import annotations
+
+import json
+from importlib import resources
+from pathlib import Path
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig
+
+from cogmodel.config import ConfigError
+from cogmodel.fit.study import FitSpec, run_worker, write_report
+
+
+
+def compose_train(overrides: list[str]) -> DictConfig:
+    """A trial's config: conf/train.yaml composed with Hydra's compose API."""
+    return hydra.compose(config_name="train", overrides=overrides)
+
+
+@hydra.main(config_path="../../conf", config_name="fit", version_base="1.3")
+def main(cfg: DictConfig) -> float | None:
+    if cfg.fit is None:
+        names = sorted(p.name.removesuffix(".yaml") for p in resources.files("sweeps").joinpath("fit").iterdir()
+                       if p.name.endswith(".yaml"))
+        raise ConfigError(f"config key 'fit' = None is invalid: choose a fit with +fit=<name>, one of {names}")
+    spec = FitSpec.from_cfg(cfg.fit, compose_train)  # every error before any training
+    fit_dir = Path(HydraConfig.get().runtime.output_dir)
+    study = run_worker(spec, fit_dir, compose_train)
+    best = write_report(study, spec, fit_dir)
+    print(f"fit in {fit_dir}")
+    print(json.dumps(best))
+    return best["best"]["discrepancy"] if best["best"] else None
+
+
+if __name__ == "__main__":
+    main()

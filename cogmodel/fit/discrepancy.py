@@ -1,0 +1,94 @@
+"""The discrepancy between a model's behaviour and target behaviour, as a distance between
+summary statistics of records in the evaluation's format (cogmodel/evaluate/records.py).
+
+Statistics, each a mean over the target's records:
+
+- ``rate_<outcome>``: the rate of each episode outcome (stag together, stag alone, plant, time limit);
+- ``length``: episode length (steps); ``saccades``: saccades per episode;
+- with per-step records also ``amplitude``: the mean saccade amplitude (deg) over the steps
+  that moved the eyes; and the gaze-distance curves ``dist_<object>|<A's policy>|<step>``: the
+  mean distance (deg) from the gaze to the stag, the plant nearest B, A and B at each of the
+  first ``curve_steps`` steps of an episode, per A's policy.
+
+The discrepancy is the mean over the target's statistics of the squared z-score
+``((model - target) / sd)^2``, where ``sd`` is the spread of the target's own records for that
+statistic (across episodes, or across the steps in one curve point), floored at ``SD_FLOOR``
+so a constant statistic still counts. A statistic the model cannot produce (no episode of
+its reaches that step) counts as ``MISSING_Z`` standard deviations off.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from cogmodel.config import ConfigError
+from cogmodel.env.engine import OUTCOMES
+
+SD_FLOOR = 0.05
+MISSING_Z = 3.0
+OBJECTS = ("stag", "plant", "a", "b")
+STEP_COLUMNS = ("episode", "step", "partner_policy", "saccade", "saccade_amplitude_deg", "outcome", "reward",
+                *(f"dist_{o}_deg" for o in OBJECTS))
+EPISODE_COLUMNS = ("episode", "length", "outcome")
+
+
+def read_target(path: str | Path, key: str = "fit.target") -> tuple[pd.DataFrame | None, pd.DataFrame]:
+    """(steps or None, episodes) from a Parquet or CSV file of per-step or per-episode records."""
+    path = Path(path)
+    if path.suffix not in (".parquet", ".csv"):
+        raise ConfigError(f"config key '{key}' = '{path}' is invalid: allowed a .parquet or .csv file")
+    if not path.is_file():
+        raise ConfigError(f"config key '{key}' = '{path}' is invalid: no such file")
+    df = pd.read_parquet(path) if path.suffix == ".parquet" else pd.read_csv(path)
+    if all(c in df.columns for c in STEP_COLUMNS):
+        return df, episodes_of(df)
+    if all(c in df.columns for c in EPISODE_COLUMNS):
+        return None, df
+    raise ConfigError(f"config key '{key}' = '{path}' is invalid: per-step records need columns {list(STEP_COLUMNS)} "
+                      f"and per-episode records {list(EPISODE_COLUMNS)} (cogmodel.evaluate's format); "
+                      f"it has {sorted(df.columns)}")
+
+
+def _episode_keys(df: pd.DataFrame) -> list[str]:
+    return [c for c in ("run", "game", "episode") if c in df.columns]
+
+
+def episodes_of(steps: pd.DataFrame) -> pd.DataFrame:
+    """Per-episode records (length, outcome, saccades, return) derived from per-step ones."""
+    g = steps.sort_values([*_episode_keys(steps), "step"]).groupby(_episode_keys(steps), sort=False)
+    return pd.DataFrame({"length": g.size(), "outcome": g.outcome.last(), "saccades": g.saccade.sum(),
+                         "return": g.reward.sum()}).reset_index()
+
+
+def statistics(steps: pd.DataFrame | None, episodes: pd.DataFrame, curve_steps: int = 5) -> pd.DataFrame:
+    """The summary statistics of some records: index ``stat``, columns ``mean`` and ``sd``."""
+    rows = {}
+    for outcome in OUTCOMES[1:]:
+        x = (episodes.outcome == outcome).astype(float)
+        rows[f"rate_{outcome}"] = (x.mean(), x.std(ddof=0))
+    rows["length"] = (episodes.length.mean(), episodes.length.std(ddof=0))
+    if "saccades" in episodes:
+        rows["saccades"] = (episodes.saccades.mean(), episodes.saccades.std(ddof=0))
+    if steps is not None:
+        amp = steps.loc[steps.saccade.astype(bool), "saccade_amplitude_deg"]
+        rows["amplitude"] = (amp.mean(), amp.std(ddof=0)) if len(amp) else (np.nan, np.nan)
+        early = steps[steps.step < curve_steps]
+        for o in OBJECTS:
+            curve = early.groupby(["partner_policy", "step"])[f"dist_{o}_deg"].agg(["mean", "std"])
+            for (policy, step), (m, sd) in curve.iterrows():
+                rows[f"dist_{o}|{policy}|{int(step)}"] = (m, sd)
+    out = pd.DataFrame.from_dict(rows, orient="index", columns=["mean", "sd"])
+    out.index.name = "stat"
+    return out
+
+
+def discrepancy(model: pd.DataFrame, target: pd.DataFrame) -> float:
+    """Mean squared z-score of the model's statistics against the target's (see the module)."""
+    m = model["mean"].reindex(target.index)
+    sd = target["sd"].fillna(0.0).clip(lower=SD_FLOOR)
+    z = ((m - target["mean"]) / sd).fillna(MISSING_Z)
+    z = z[target["mean"].notna()]
+    return float((z ** 2).mean())

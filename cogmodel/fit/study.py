@@ -1,0 +1,305 @@
+"""An Optuna study that fits cognitive parameters: its spec, its trials, its workers, its report.
+
+Every trial trains agent B at one point of the search space (Hydra's compose API builds the
+config), reports the discrepancy (cogmodel/fit/discrepancy.py) of a short evaluation after
+each of the training's evaluations, and is pruned when it reports badly. The study lives in an
+Optuna storage, so any number of worker processes, on one machine (the default journal file)
+or several (an RDB URL), can run it together by name.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import socket
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import optuna
+import pandas as pd
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from cogmodel.agent.model import Agent
+from cogmodel.agent.policy import AgentPolicy
+from cogmodel.config import ConfigError, parse_run
+from cogmodel.env.engine import StagHunt
+from cogmodel.evaluate.records import evaluation_tables
+from cogmodel.fit.discrepancy import discrepancy, read_target, statistics
+from cogmodel.train import rundir
+from cogmodel.train.loop import train
+
+Compose = Callable[[list[str]], DictConfig]  # overrides -> a composed conf/train.yaml
+PRUNERS = ("median", "threshold", "none")
+FINISHED = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
+TARGET_STEPS = "target_steps.parquet"
+
+
+@dataclass(frozen=True)
+class Dimension:
+    low: float
+    high: float
+    log: bool
+    integer: bool
+
+
+@dataclass(frozen=True)
+class FitSpec:
+    """A checked fit definition (sweeps/fit/<name>.yaml, under the key ``fit``)."""
+
+    name: str
+    study: str
+    target: Path | None  # None: generated from ``truth`` (parameter recovery)
+    truth: dict[str, Any]
+    space: dict[str, Dimension]
+    overrides: list[str]  # of conf/train.yaml, for every trial and the truth's training
+    n_trials: int  # finished (complete or pruned) trials wanted in the study, all workers together
+    eval_episodes: int  # per discrepancy report
+    eval_seed: int
+    target_episodes: int  # episodes of the generated target
+    curve_steps: int
+    storage: str | None  # None: a journal file in the fit directory
+    sampler_seed: int
+    pruner: dict[str, Any]
+
+    @classmethod
+    def from_cfg(cls, fit: DictConfig, compose: Compose) -> "FitSpec":
+        """Check every key before any work; ``compose`` builds trial configs to check the space."""
+        plain = OmegaConf.to_container(fit, resolve=True)
+        allowed = {f.name for f in cls.__dataclass_fields__.values()}
+        unknown = sorted(set(plain) - allowed)
+        if unknown:
+            raise ConfigError(f"config section 'fit' has unknown key(s) {unknown}; allowed {sorted(allowed)}")
+        for key in ("n_trials", "eval_episodes", "target_episodes", "curve_steps"):
+            v = plain.get(key)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ConfigError(f"config key 'fit.{key}' = {v!r} is invalid: allowed an integer >= 1")
+        overrides = list(plain.get("overrides") or [])
+        base = compose(overrides)
+        space_cfg = plain.get("space") or {}
+        if not isinstance(space_cfg, dict) or not space_cfg:
+            raise ConfigError(f"config key 'fit.space' = {space_cfg!r} is invalid: allowed a mapping of cog keys "
+                              f"to {{low, high, log}}, e.g. {{cog.rho_ocular: {{low: 0.0, high: 0.1}}}}")
+        space = {}
+        for key, dim in space_cfg.items():
+            section, _, name = key.partition(".")
+            if section != "cog" or name not in base.cog:
+                raise ConfigError(f"config key 'fit.space' names '{key}': allowed cog keys {sorted(base.cog)} "
+                                  f"as cog.<key>")
+            if not isinstance(dim, dict) or set(dim) - {"low", "high", "log"} or not {"low", "high"} <= set(dim):
+                raise ConfigError(f"config key 'fit.space.{key}' = {dim!r} is invalid: allowed {{low, high, log}}")
+            low, high, log = dim["low"], dim["high"], bool(dim.get("log", False))
+            if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (low, high)) or low >= high:
+                raise ConfigError(f"config key 'fit.space.{key}' = {dim!r} is invalid: allowed numbers low < high")
+            if log and low <= 0:
+                raise ConfigError(f"config key 'fit.space.{key}.low' = {low!r} is invalid: a log scale needs low > 0")
+            integer = isinstance(base.cog[name], int) and isinstance(low, int) and isinstance(high, int)
+            for v in (low, high):  # the trainer's own checks, at both ends of the range
+                parse_run(compose([*overrides, f"{key}={v!r}"]))
+            space[key] = Dimension(float(low), float(high), log, integer)
+        truth = dict(plain.get("truth") or {})
+        target = plain.get("target")
+        if target is None and not truth:
+            raise ConfigError("config key 'fit.target' = None is invalid: allowed a .parquet or .csv file of "
+                              "records, or give fit.truth to generate one (parameter recovery)")
+        if target is not None:
+            read_target(target)  # its errors now, not after the first training
+        if truth:
+            missing = sorted(set(space) - set(truth))
+            if missing:
+                raise ConfigError(f"config key 'fit.truth' lacks {missing}: a recovery needs a true value for every "
+                                  f"key of fit.space")
+            parse_run(compose([*overrides, *(f"{k}={v!r}" for k, v in truth.items())]))
+        pruner = dict(plain.get("pruner") or {"name": "median"})
+        if pruner.get("name") not in PRUNERS:
+            raise ConfigError(f"config key 'fit.pruner.name' = {pruner.get('name')!r} is invalid: allowed {list(PRUNERS)}")
+        return cls(name=plain["name"], study=plain.get("study") or plain["name"],
+                   target=Path(target) if target is not None else None, truth=truth, space=space,
+                   overrides=overrides, n_trials=plain["n_trials"], eval_episodes=plain["eval_episodes"],
+                   eval_seed=int(plain.get("eval_seed", 1_000_000_000)), target_episodes=plain["target_episodes"],
+                   curve_steps=plain["curve_steps"], storage=plain.get("storage"),
+                   sampler_seed=int(plain.get("sampler_seed", 0)), pruner=pruner)
+
+
+def make_pruner(spec: FitSpec) -> optuna.pruners.BasePruner:
+    p = spec.pruner
+    if p["name"] == "median":
+        return optuna.pruners.MedianPruner(n_startup_trials=int(p.get("startup_trials", 3)),
+                                           n_warmup_steps=int(p.get("warmup_steps", 0)))
+    if p["name"] == "threshold":
+        return optuna.pruners.ThresholdPruner(upper=float(p["upper"]))
+    return optuna.pruners.NopPruner()
+
+
+def open_study(spec: FitSpec, fit_dir: Path) -> tuple[optuna.Study, optuna.storages.BaseStorage]:
+    """The study by name in its storage, created by the first worker, joined by the others.
+
+    The worker that creates the study seeds its sampler with ``sampler_seed``, so a fit run by
+    one process is reproducible; a joining worker adds its process id, so workers do not
+    propose the same points."""
+    if spec.storage is None:
+        fit_dir.mkdir(parents=True, exist_ok=True)
+        storage = optuna.storages.JournalStorage(
+            optuna.storages.journal.JournalFileBackend(str(fit_dir / "journal.log")))
+    else:
+        storage = optuna.storages.get_storage(spec.storage)
+
+    def study(seed: int, load: bool) -> optuna.Study:
+        return optuna.create_study(study_name=spec.study, storage=storage, direction="minimize", load_if_exists=load,
+                                   sampler=optuna.samplers.TPESampler(seed=seed), pruner=make_pruner(spec))
+
+    try:
+        return study(spec.sampler_seed, load=False), storage
+    except optuna.exceptions.DuplicatedStudyError:
+        return study(spec.sampler_seed + os.getpid(), load=True), storage
+
+
+def model_records(agent: Agent, cfg: DictConfig, spec: FitSpec, episodes: int):
+    """(steps, episodes) of ``agent`` on the fit's evaluation boards, sampled policy."""
+    run = parse_run(cfg)
+    game = StagHunt(run.env, run.cog, min(run.train.num_envs, episodes), final_obs=False)
+    policy = AgentPolicy(agent, greedy=False, generator=torch.Generator().manual_seed(spec.eval_seed))
+    return evaluation_tables(game, policy, episodes, spec.eval_seed, run.cog.fixation_ms)
+
+
+def ensure_target(spec: FitSpec, fit_dir: Path, compose: Compose) -> Path:
+    """The target records: the given file, or (recovery) the records of an agent trained at
+    ``truth``, generated once under a lock so workers starting together share it."""
+    if spec.target is not None:
+        return spec.target
+    fit_dir.mkdir(parents=True, exist_ok=True)
+    path = fit_dir / TARGET_STEPS
+    with open(fit_dir / "target.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not path.is_file():
+            cfg = compose([*spec.overrides, *(f"{k}={v!r}" for k, v in spec.truth.items())])
+            truth_dir = fit_dir / "truth"
+            if not (truth_dir / rundir.SUMMARY).is_file():
+                cfg.train.resume = (truth_dir / rundir.CHECKPOINT).is_file()  # a killed fit goes on where it stopped
+                train(cfg, truth_dir)
+            agent, _ = rundir.load_agent(truth_dir)
+            steps, _ = model_records(agent, cfg, spec, spec.target_episodes)
+            rundir.write_table(steps, path)
+    return path
+
+
+def _reap(study: optuna.Study, storage: optuna.storages.BaseStorage) -> None:
+    """Trials left running by a killed worker on this machine: failed, and their parameters
+    queued again so the study still finishes every trial it asked for. (Workers on other
+    machines cannot be checked from here; see docs/decisions.md.)"""
+    host = socket.gethostname()
+    study_id = storage.get_study_id_from_name(study.study_name)
+    for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
+        h, _, pid = t.user_attrs.get("worker", "").rpartition(":")
+        if h != host or not pid.isdigit() or _alive(int(pid)):
+            continue
+        trial_id = storage.get_trial_id_from_study_id_trial_number(study_id, t.number)
+        storage.set_trial_state_values(trial_id, optuna.trial.TrialState.FAIL)
+        study.enqueue_trial(t.params, user_attrs={"retry_of": t.number}, skip_if_exists=False)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def run_worker(spec: FitSpec, fit_dir: Path, compose: Compose) -> optuna.Study:
+    """Run trials until the study holds ``n_trials`` finished ones. A trial asked for when the
+    trials before it (running or finished) already make ``n_trials`` is told FAIL at once with
+    user attribute ``surplus``, so workers together never finish more than asked."""
+    target_steps, target_episodes = read_target(ensure_target(spec, fit_dir, compose))
+    target = statistics(target_steps, target_episodes, spec.curve_steps)
+    study, storage = open_study(spec, fit_dir)
+    _reap(study, storage)
+    active = FINISHED + (optuna.trial.TrialState.RUNNING, optuna.trial.TrialState.WAITING)
+    while len(study.get_trials(deepcopy=False, states=FINISHED)) < spec.n_trials:
+        trial = study.ask()
+        before = [t for t in study.get_trials(deepcopy=False, states=active) if t.number < trial.number]
+        if len(before) >= spec.n_trials:
+            trial.set_user_attr("surplus", True)
+            study.tell(trial, state=optuna.trial.TrialState.FAIL)
+            break
+        trial.set_user_attr("worker", f"{socket.gethostname()}:{os.getpid()}")
+        params = {k: (trial.suggest_int(k, int(d.low), int(d.high), log=d.log) if d.integer
+                      else trial.suggest_float(k, d.low, d.high, log=d.log)) for k, d in spec.space.items()}
+        cfg = compose([*spec.overrides, *(f"{k}={v!r}" for k, v in params.items())])
+        reported: list[float] = []
+
+        def on_eval(agent: Agent, update: int, env_steps: int) -> None:
+            steps, episodes = model_records(agent, cfg, spec, spec.eval_episodes)
+            value = discrepancy(statistics(steps, episodes, spec.curve_steps), target)
+            reported.append(value)
+            trial.report(value, env_steps)
+            if trial.should_prune():
+                raise optuna.TrialPruned(f"discrepancy {value:.3f} at {env_steps} steps")
+
+        # A retried trial (its worker was killed) goes on from its own run's last checkpoint.
+        run_dir = fit_dir / "trials" / f"{trial.user_attrs.get('retry_of', trial.number):04d}"
+        cfg.train.resume = (run_dir / rundir.CHECKPOINT).is_file()
+        try:
+            if (run_dir / rundir.SUMMARY).is_file():  # trained to the end before the kill: report its model
+                on_eval(rundir.load_agent(run_dir)[0], -1, parse_run(cfg).train.total_steps)
+            else:
+                train(cfg, run_dir, on_eval)
+        except optuna.TrialPruned:
+            study.tell(trial, state=optuna.trial.TrialState.PRUNED)
+            continue
+        except BaseException:
+            study.tell(trial, state=optuna.trial.TrialState.FAIL)
+            raise
+        study.tell(trial, reported[-1])
+    return study
+
+
+def write_report(study: optuna.Study, spec: FitSpec, fit_dir: Path) -> dict:
+    """trials.csv, best.json, Optuna's history and importance plots, and for a recovery
+    recovery.csv and recovery.png; returns best.json's content."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    trials = study.trials_dataframe()
+    rundir._atomic(fit_dir / "trials.csv", lambda tmp: trials.to_csv(tmp, index=False))
+    complete = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
+    states = trials.state.value_counts().to_dict() if len(trials) else {}
+    best = {"study": spec.study, "trials": states, "best": None}
+    if complete:
+        b = study.best_trial
+        best["best"] = {"number": b.number, "discrepancy": b.value, "params": b.params}
+    rundir.write_json(best, fit_dir / "best.json")
+    plots = [("history.png", optuna.visualization.matplotlib.plot_optimization_history)]
+    if len(complete) >= 2:
+        # PED-ANOVA: Optuna's importance evaluator that needs no scikit-learn (fANOVA does).
+        plots.append(("importance.png", lambda st: optuna.visualization.matplotlib.plot_param_importances(
+            st, evaluator=optuna.importance.PedAnovaImportanceEvaluator())))
+    for name, plot in plots:
+        ax = plot(study)
+        ax.figure.savefig(fit_dir / name, dpi=120, bbox_inches="tight")
+        plt.close(ax.figure)
+    if spec.truth and best["best"]:
+        rows = [{"parameter": k, "true": spec.truth[k], "recovered": best["best"]["params"][k],
+                 "error": best["best"]["params"][k] - spec.truth[k],
+                 "relative_error": (best["best"]["params"][k] - spec.truth[k]) / spec.truth[k] if spec.truth[k] else None,
+                 "range_low": spec.space[k].low, "range_high": spec.space[k].high} for k in spec.space]
+        table = pd.DataFrame(rows)
+        rundir._atomic(fit_dir / "recovery.csv", lambda tmp: table.to_csv(tmp, index=False))
+        fig, axes = plt.subplots(1, len(rows), figsize=(3.2 * len(rows), 3.2), squeeze=False)
+        for ax, row in zip(axes[0], rows):
+            ax.axhspan(row["range_low"], row["range_high"], color="0.93", zorder=0, label="search range")
+            ax.scatter([0], [row["true"]], marker="_", s=900, color="k", label="true", zorder=3)
+            ax.scatter([0], [row["recovered"]], marker="o", s=60, color="tab:red", label="recovered", zorder=4)
+            others = trials[trials.state == "COMPLETE"][f"params_{row['parameter']}"]
+            ax.scatter([0.15] * len(others), others, s=12, color="0.5", label="completed trials", zorder=2)
+            ax.set(title=row["parameter"], xticks=[], xlim=(-0.5, 0.5))
+        axes[0][-1].legend(loc="upper left", bbox_to_anchor=(1.02, 1), frameon=False)
+        fig.suptitle(f"Parameter recovery ({study.study_name}): best of {len(complete)} completed trials")
+        fig.savefig(fit_dir / "recovery.png", dpi=120, bbox_inches="tight")
+        plt.close(fig)
+    return best

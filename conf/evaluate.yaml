@@ -1,0 +1,16 @@
+# python -m cogmodel.evaluate run=<run dir or a directory of runs> [overrides]: tidy evaluation data.
+run: ???            # a training run directory, or any directory above runs (a Hydra multirun)
+episodes: 1000      # per run
+policy: sampled     # sampled (the policy as trained) or greedy (most probable move and gaze)
+seed: 1000000000    # evaluation game j is seeded seed + j: train.eval_seed's boards, as references.json
+num_envs: 250       # games stepped together (which episodes are kept depends on it: ceil(episodes / num_envs) per game)
+threads: 1          # torch CPU threads
+replace: false      # true: re-evaluate runs evaluated before with other settings (never silently)
+
+hydra:
+  run:
+    dir: ${run}     # the app writes into the run directories themselves
+  output_subdir: null
+  job:
+    name: evaluate  # its log, evaluate.log, beside the training's own
+    chdir: false

@@ -1,0 +1,15 @@
+# python -m cogmodel.fit +fit=<name> [overrides]: fit cognitive parameters with Optuna.
+# Fits are in sweeps/fit/; several workers started with the same fit (and storage) share its study.
+defaults:
+  - _self_
+
+fit: null   # chosen with +fit=<name> (sweeps/fit/<name>.yaml)
+
+hydra:
+  searchpath:
+    - pkg://sweeps
+  run:
+    dir: fits/${oc.select:fit.study,unnamed}   # the study's directory: every worker of one study writes here
+  output_subdir: null
+  job:
+    chdir: false

@@ -1,0 +1,24 @@
+# Fit ocular noise, smearing and fixation time to recorded behaviour:
+#   python -m cogmodel.fit +fit=noise fit.target=path/to/eval_steps.parquet
+name: noise
+study: noise
+target: ???                  # Parquet or CSV of per-step or per-episode records (cogmodel.evaluate's format)
+truth: {}
+space:
+  cog.rho_ocular: {low: 0.0, high: 0.1}
+  cog.rho_smear: {low: 0.05, high: 1.5, log: true}
+  cog.fixation_ms: {low: 100.0, high: 400.0}
+overrides:
+  - train.total_steps=2000000
+  - train.eval_every=200
+  - train.eval_episodes=100
+  - train.threads=1
+  - train.progress=false
+n_trials: 40
+eval_episodes: 300
+eval_seed: 1000000000
+target_episodes: 1000
+curve_steps: 5
+storage: null
+sampler_seed: 0
+pruner: {name: median, startup_trials: 5, warmup_steps: 1}

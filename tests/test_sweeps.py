@@ -1,0 +1,65 @@
+"""Named sweeps: they compose, expand to the expected jobs, and run end to end as Hydra
+multiruns with the basic and joblib launchers; the analysis loads what they write."""
+
+import itertools
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+from hydra.core.override_parser.overrides_parser import OverridesParser
+
+from analysis.load import load, run_table, find_runs
+from cogmodel.config import CONF_DIR, parse_run
+
+ROOT = Path(__file__).resolve().parent.parent
+MIXES = [{"stag": p / 10, "plant": round(1 - p / 10, 1)} for p in range(5, 11)]
+
+
+def _jobs(sweep: str) -> list[dict]:
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name="train", overrides=[f"+sweep={sweep}"], return_hydra_config=True)
+        params = [f"{k}={v}" for k, v in cfg.hydra.sweeper.params.items()]
+        batches = BasicSweeper.split_arguments(OverridesParser.create().parse_overrides(params), None)
+        jobs = []
+        for overrides in batches[0]:
+            job = compose(config_name="train", overrides=[f"+sweep={sweep}", *overrides])
+            run = parse_run(job)  # every job is a valid training config
+            assert run.train.threads == 1
+            jobs.append({"seed": job.seed, "rho_ocular": job.cog.rho_ocular, "rho_smear": job.cog.rho_smear,
+                         "fixation_ms": job.cog.fixation_ms, "mix": dict(job.env.partner_mix)})
+    return jobs
+
+
+@pytest.mark.parametrize("sweep, expected", [
+    ("noise", [{"rho_ocular": o, "rho_smear": s, "seed": seed}
+               for o, s, seed in itertools.product([0.0, 0.01, 0.05, 0.1], [0.0, 0.3, 1.0], [0, 1, 2])]),
+    ("fixation", [{"fixation_ms": f, "seed": seed} for f, seed in itertools.product([100, 200, 300, 400], [0, 1, 2])]),
+    ("mix", [{"mix": m, "seed": seed} for m, seed in itertools.product(MIXES, [0, 1, 2])]),
+])
+def test_sweeps_expand_to_their_jobs(sweep, expected):
+    jobs = _jobs(sweep)
+    assert len(jobs) == len(expected)
+    got = sorted(repr({k: j[k] for k in expected[0]}) for j in jobs)
+    assert got == sorted(repr(e) for e in expected)
+
+
+@pytest.mark.parametrize("launcher", ["basic", "joblib"])
+def test_tiny_multirun_runs_and_loads(tmp_path, launcher):
+    out = tmp_path / "sweep"
+    cmd = [sys.executable, "-m", "cogmodel.train", "--multirun", "+sweep=fixation", "experiment=smoke",
+           "cog.fixation_ms=100,300", "seed=0", "train.eval_episodes=16", f"hydra/launcher={launcher}",
+           f"hydra.sweep.dir={out}"]
+    if launcher == "joblib":
+        cmd.append("hydra.launcher.n_jobs=2")
+    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    runs = find_runs([out])
+    assert [r.name for r in runs] == ["0", "1"]
+    table = run_table(runs)
+    assert sorted(table["cog.fixation_ms"]) == [100.0, 300.0] and (table["train.threads"] == 1).all()
+    assert table["summary.env_steps"].tolist() == [4096, 4096]
+    metrics = load([out], "metrics")
+    assert len(metrics) == 8 and set(metrics["cog.fixation_ms"]) == {100.0, 300.0}
