@@ -9,8 +9,6 @@ repeats (env steps per second: batched steps times games), and the JSON holds ev
 from __future__ import annotations
 
 import argparse
-import json
-import platform
 import statistics
 import time
 from pathlib import Path
@@ -20,6 +18,7 @@ import numpy as np
 import torch
 
 import cogmodel  # noqa: F401  (registers the env)
+from bench.report import write
 from cogmodel.config import load_config
 from cogmodel.env.engine import StagHunt
 
@@ -67,19 +66,8 @@ def main() -> None:
         torch.set_num_threads(2)  # both cores of the target machine
         runs.setdefault("engine_256_2threads", []).append(engine_sps(256, 100, seed=0))
     median = {k: statistics.median(v) for k, v in runs.items()}
-    result = {
-        "steps_per_s": median,
-        "ratio_engine_256_vs_sync": median["engine_256"] / median[f"sync_vector_{args.sync_envs}"],
-        "repeats": runs,
-        "torch_threads": "1 unless the name says 2threads",
-        "torch": torch.__version__,
-        "machine": platform.machine(),
-        "python": platform.python_version(),
-    }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2))
-    print(json.dumps({"steps_per_s": {k: round(v) for k, v in median.items()},
-                      "ratio_engine_256_vs_sync": round(result["ratio_engine_256_vs_sync"], 1)}))
+    ratio = median["engine_256"] / median[f"sync_vector_{args.sync_envs}"]
+    write(args.out, median, runs, "ratio_engine_256_vs_sync", ratio, torch_threads="1 unless the name says 2threads")
 
 
 if __name__ == "__main__":

@@ -20,8 +20,6 @@ update, no evaluation); the JSON holds every repeat.
 from __future__ import annotations
 
 import argparse
-import json
-import platform
 import statistics
 import tempfile
 import time
@@ -34,6 +32,7 @@ import torch
 from hydra import compose, initialize_config_dir
 
 import cogmodel  # noqa: F401  (registers the env)
+from bench.report import write
 from cogmodel.agent.model import Agent, choose, evaluate_actions
 from cogmodel.config import CONF_DIR, parse_run
 from cogmodel.train.loop import train
@@ -136,20 +135,9 @@ def main() -> None:
         runs["cleanrl_reference"] += reference_sps(cfg.copy(), args.reference_updates)
     median = {k: statistics.median(v) for k, v in runs.items()}
     tc = parse_run(cfg).train
-    result = {
-        "steps_per_s": median,
-        "ratio_ours_vs_reference": median["ours"] / median["cleanrl_reference"],
-        "repeats": runs,
-        "config": {"num_envs": tc.num_envs, "rollout_steps": tc.rollout_steps, "threads": tc.threads,
-                   "overrides": args.overrides},
-        "torch": torch.__version__,
-        "machine": platform.machine(),
-        "python": platform.python_version(),
-    }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2))
-    print(json.dumps({"steps_per_s": {k: round(v) for k, v in median.items()},
-                      "ratio_ours_vs_reference": round(result["ratio_ours_vs_reference"], 1)}))
+    write(args.out, median, runs, "ratio_ours_vs_reference", median["ours"] / median["cleanrl_reference"],
+          config={"num_envs": tc.num_envs, "rollout_steps": tc.rollout_steps, "threads": tc.threads,
+                  "overrides": args.overrides})
 
 
 if __name__ == "__main__":

@@ -1,0 +1,20 @@
+"""The JSON every benchmark writes: median steps/s, the ratio it is about, every repeat, the machine."""
+
+from __future__ import annotations
+
+import json
+import platform
+from pathlib import Path
+
+import torch
+
+
+def write(out: Path, median: dict[str, float], runs: dict[str, list[float]], ratio_key: str, ratio: float,
+          **extra) -> dict:
+    """Write the figures to ``out`` and print their rounded summary as one JSON line."""
+    result = {"steps_per_s": median, ratio_key: ratio, "repeats": runs, **extra, "torch": torch.__version__,
+              "machine": platform.machine(), "python": platform.python_version()}
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=2))
+    print(json.dumps({"steps_per_s": {k: round(v) for k, v in median.items()}, ratio_key: round(ratio, 1)}))
+    return result
