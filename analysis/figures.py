@@ -132,13 +132,18 @@ def outcomes_by_parameter(episodes: pd.DataFrame, parameter: str | None) -> plt.
     data = data.assign(**{o: (data.outcome == o).astype(float) for o in outcomes})
     fig, (left, right) = plt.subplots(1, 2, figsize=(10, 3.8))
     numeric = parameter is not None and pd.api.types.is_numeric_dtype(data[x])
-    for colour, o in zip(sns.color_palette("deep"), outcomes):
+    categories = sorted(data[x].astype(str).unique())
+    for k, (colour, o) in enumerate(zip(sns.color_palette("deep"), outcomes)):
         s = across_seeds(data, [x], o, unit="run")
         if numeric:
             _band(left, s.sort_values(x), x, o.replace("_", " "), colour, marker="o")
-        else:
-            left.errorbar(s[x].astype(str), s["mean"], yerr=[s["mean"] - s.ci_low, s.ci_high - s["mean"]],
+        else:  # side by side at each configuration, so the outcomes do not hide each other
+            at = np.array([categories.index(str(v)) for v in s[x]]) + (k - (len(outcomes) - 1) / 2) * 0.12
+            left.errorbar(at, s["mean"], yerr=[s["mean"] - s.ci_low, s.ci_high - s["mean"]],
                           fmt="o", color=colour, label=o.replace("_", " "), capsize=3)
+    if not numeric:
+        left.set_xticks(range(len(categories)), categories)
+        left.set_xlim(-0.5, len(categories) - 0.5)
     left.set(xlabel=x, ylabel="rate per episode", title="Episode outcomes", ylim=(-0.02, 1.02))
     left.legend(frameon=False)
     s = across_seeds(data, [x], "return", unit="run")
@@ -157,7 +162,7 @@ def gaze_heatmap(steps: pd.DataFrame, width_deg: float, height_deg: float, cells
     """Where the gaze lands on the board (fraction of steps per 0.1 deg square), per A's policy,
     with the grid's cell borders; x right and y down from the image centre."""
     policies = sorted(set(steps.partner_policy))
-    fig, axes = plt.subplots(1, len(policies), figsize=(4.4 * len(policies), 4), squeeze=False)
+    fig, axes = plt.subplots(1, len(policies), figsize=(5.2 * len(policies), 4.3), squeeze=False, layout="constrained")
     xe = np.arange(-width_deg / 2, width_deg / 2 + 1e-9, 0.1)
     ye = np.arange(-height_deg / 2, height_deg / 2 + 1e-9, 0.1)
     for ax, policy in zip(axes[0], policies):

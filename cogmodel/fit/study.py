@@ -247,13 +247,15 @@ def run_worker(spec: FitSpec, fit_dir: Path, compose: Compose) -> optuna.Study:
                 on_eval(rundir.load_agent(run_dir)[0], -1, parse_run(cfg).train.total_steps)
             else:
                 train(cfg, run_dir, on_eval)
-        except optuna.TrialPruned:
+        except optuna.TrialPruned as pruned:
             study.tell(trial, state=optuna.trial.TrialState.PRUNED)
+            print(f"trial {trial.number} {params}: pruned, {pruned}", flush=True)
             continue
         except BaseException:
             study.tell(trial, state=optuna.trial.TrialState.FAIL)
             raise
         study.tell(trial, reported[-1])
+        print(f"trial {trial.number} {params}: discrepancy {reported[-1]:.3f}", flush=True)
     return study
 
 
@@ -280,9 +282,10 @@ def write_report(study: optuna.Study, spec: FitSpec, fit_dir: Path) -> dict:
         plots.append(("importance.png", lambda st: optuna.visualization.matplotlib.plot_param_importances(
             st, evaluator=optuna.importance.PedAnovaImportanceEvaluator())))
     for name, plot in plots:
-        ax = plot(study)
-        ax.figure.savefig(fit_dir / name, dpi=120, bbox_inches="tight")
-        plt.close(ax.figure)
+        with plt.style.context("default"):  # Optuna's plots switch the global style; keep it theirs alone
+            ax = plot(study)
+            ax.figure.savefig(fit_dir / name, dpi=120, bbox_inches="tight")
+            plt.close(ax.figure)
     if spec.truth and best["best"]:
         rows = [{"parameter": k, "true": spec.truth[k], "recovered": best["best"]["params"][k],
                  "error": best["best"]["params"][k] - spec.truth[k],
@@ -290,16 +293,18 @@ def write_report(study: optuna.Study, spec: FitSpec, fit_dir: Path) -> dict:
                  "range_low": spec.space[k].low, "range_high": spec.space[k].high} for k in spec.space]
         table = pd.DataFrame(rows)
         rundir._atomic(fit_dir / "recovery.csv", lambda tmp: table.to_csv(tmp, index=False))
-        fig, axes = plt.subplots(1, len(rows), figsize=(3.2 * len(rows), 3.2), squeeze=False)
+        # Each completed trial's final discrepancy against its value of each parameter: how
+        # sharply the behaviour pins the parameter down, beside the true and recovered values.
+        done = trials[trials.state == "COMPLETE"]
+        fig, axes = plt.subplots(1, len(rows), figsize=(4 * len(rows), 3.4), squeeze=False, layout="constrained")
         for ax, row in zip(axes[0], rows):
-            ax.axhspan(row["range_low"], row["range_high"], color="0.93", zorder=0, label="search range")
-            ax.scatter([0], [row["true"]], marker="_", s=900, color="k", label="true", zorder=3)
-            ax.scatter([0], [row["recovered"]], marker="o", s=60, color="tab:red", label="recovered", zorder=4)
-            others = trials[trials.state == "COMPLETE"][f"params_{row['parameter']}"]
-            ax.scatter([0.15] * len(others), others, s=12, color="0.5", label="completed trials", zorder=2)
-            ax.set(title=row["parameter"], xticks=[], xlim=(-0.5, 0.5))
+            ax.scatter(done[f"params_{row['parameter']}"], done["value"], s=18, color="0.4", label="completed trial")
+            ax.axvline(row["true"], color="k", linewidth=1.5, label="true")
+            ax.axvline(row["recovered"], color="tab:red", linestyle="--", linewidth=1.5, label="recovered (best)")
+            ax.set(xlim=(row["range_low"], row["range_high"]), xlabel=f"{row['parameter']} (search range)",
+                   ylabel="discrepancy (mean squared z)")
         axes[0][-1].legend(loc="upper left", bbox_to_anchor=(1.02, 1), frameon=False)
-        fig.suptitle(f"Parameter recovery ({study.study_name}): best of {len(complete)} completed trials")
+        fig.suptitle(f"Parameter recovery, study {study.study_name}: {len(complete)} completed trials")
         fig.savefig(fit_dir / "recovery.png", dpi=120, bbox_inches="tight")
         plt.close(fig)
     return best
