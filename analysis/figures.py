@@ -26,7 +26,7 @@ OBJECT_ORDER = ("stag", "plant nearest B", "agent A", "agent B")
 REFERENCES = {"oracle": "--", "blind_stag": ":", "blind_plant": "-."}
 # Config keys that say nothing about what was trained: left out when finding what a set of runs varies.
 NOT_SWEPT = ("run", "seed", "train.resume", "train.progress", "train.threads", "train.eval_every",
-             "train.checkpoint_every")
+             "train.eval_episodes", "train.eval_seed", "train.checkpoint_every")
 
 sns.set_theme(context="paper", style="whitegrid")
 
