@@ -20,9 +20,7 @@ import pandas as pd
 import torch
 from omegaconf import DictConfig
 
-from cogmodel.agent.policy import AgentPolicy
 from cogmodel.config import ConfigError, parse_run
-from cogmodel.env.engine import StagHunt
 from cogmodel.evaluate.records import evaluation_tables
 from cogmodel.train import rundir
 
@@ -66,11 +64,8 @@ def identity(cfg: DictConfig, run_dir: Path) -> dict:
 def evaluate_run(run_dir: Path, settings: dict) -> tuple[pd.DataFrame, pd.DataFrame]:
     """(steps, episodes) of the trained agent in ``run_dir`` at ``settings``."""
     agent, cfg = rundir.load_agent(run_dir)
-    run = parse_run(cfg)
-    game = StagHunt(run.env, run.cog, min(settings["num_envs"], settings["episodes"]), final_obs=False)
-    policy = AgentPolicy(agent, greedy=settings["policy"] == "greedy",
-                         generator=torch.Generator().manual_seed(settings["seed"]))
-    steps, episodes = evaluation_tables(game, policy, settings["episodes"], settings["seed"], run.cog.fixation_ms)
+    steps, episodes = evaluation_tables(agent, parse_run(cfg), settings["episodes"], settings["seed"],
+                                        settings["num_envs"], greedy=settings["policy"] == "greedy")
     ident = pd.DataFrame([identity(cfg, run_dir)])
     return tuple(ident.merge(t, how="cross") for t in (steps, episodes))
 

@@ -11,7 +11,9 @@ import numpy as np
 import pandas as pd
 import torch
 
+from cogmodel.agent.model import Agent
 from cogmodel.agent.policy import AgentPolicy
+from cogmodel.config import RunConfig
 from cogmodel.env.engine import OUTCOMES, StagHunt
 from cogmodel.env.paths import cell_index, nearest
 from cogmodel.rollout import play
@@ -75,14 +77,17 @@ class StepRecorder:
         return steps
 
 
-def evaluation_tables(game: StagHunt, policy: AgentPolicy, episodes: int, seed: int,
-                      fixation_ms: float) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Play ``episodes`` episodes on games seeded ``seed + i`` and return (steps, episodes).
+def evaluation_tables(agent: Agent, run: RunConfig, episodes: int, seed: int, num_envs: int,
+                      greedy: bool = False) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Play ``episodes`` episodes of ``agent`` at ``run``'s game and eyes, ``num_envs`` games at
+    a time seeded ``seed + i`` (sampling seeded ``seed`` too, or greedy), and return (steps, episodes).
 
     The episode table adds to :func:`cogmodel.rollout.play`'s columns the number of saccades
     and, for each object, the fixation time (ms) spent with the gaze on it (``look_ms_stag``,
     ``look_ms_plant`` (any plant), ``look_ms_a``, ``look_ms_b``).
     """
+    game = StagHunt(run.env, run.cog, min(num_envs, episodes), final_obs=False)
+    policy = AgentPolicy(agent, greedy=greedy, generator=torch.Generator().manual_seed(seed))
     recorder = StepRecorder(game, policy)
     played = pd.DataFrame(play(game, policy, episodes, seed, on_step=recorder))
     steps = recorder.frame().merge(played[["game", "episode"]], on=["game", "episode"])  # drop surplus episodes
@@ -90,7 +95,7 @@ def evaluation_tables(game: StagHunt, policy: AgentPolicy, episodes: int, seed: 
         saccades=("saccade", "sum"), look_ms_stag=("on_stag", "sum"), look_ms_plant=("on_any_plant", "sum"),
         look_ms_a=("on_a", "sum"), look_ms_b=("on_b", "sum"))
     looks = [c for c in per_episode.columns if c.startswith("look_ms_")]
-    per_episode[looks] = per_episode[looks] * fixation_ms
+    per_episode[looks] = per_episode[looks] * run.cog.fixation_ms
     table = played.merge(per_episode.reset_index(), on=["game", "episode"])
     order = ["game", "episode", "step"]
     return steps.sort_values(order, ignore_index=True), table

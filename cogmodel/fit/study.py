@@ -18,13 +18,10 @@ from typing import Any, Callable
 
 import optuna
 import pandas as pd
-import torch
 from omegaconf import DictConfig, OmegaConf
 
 from cogmodel.agent.model import Agent
-from cogmodel.agent.policy import AgentPolicy
 from cogmodel.config import ConfigError, parse_run
-from cogmodel.env.engine import StagHunt
 from cogmodel.evaluate.records import evaluation_tables
 from cogmodel.fit.discrepancy import discrepancy, read_target, statistics
 from cogmodel.train import rundir
@@ -158,9 +155,7 @@ def open_study(spec: FitSpec, fit_dir: Path) -> tuple[optuna.Study, optuna.stora
 def model_records(agent: Agent, cfg: DictConfig, spec: FitSpec, episodes: int):
     """(steps, episodes) of ``agent`` on the fit's evaluation boards, sampled policy."""
     run = parse_run(cfg)
-    game = StagHunt(run.env, run.cog, min(run.train.num_envs, episodes), final_obs=False)
-    policy = AgentPolicy(agent, greedy=False, generator=torch.Generator().manual_seed(spec.eval_seed))
-    return evaluation_tables(game, policy, episodes, spec.eval_seed, run.cog.fixation_ms)
+    return evaluation_tables(agent, run, episodes, spec.eval_seed, run.train.num_envs)
 
 
 def ensure_target(spec: FitSpec, fit_dir: Path, compose: Compose) -> Path:

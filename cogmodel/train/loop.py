@@ -81,6 +81,10 @@ def train(cfg: DictConfig, run_dir: Path, on_eval: Callable[[Agent, int, int], N
         metrics, evals = checkpoint["metrics"], checkpoint["evals"]
         episode_return, recent = checkpoint["episode_return"], deque(checkpoint["recent"], maxlen=RECENT)
 
+    def write_logs(metrics: list[dict], evals: list[dict]) -> None:
+        rundir.write_table(metrics, run_dir / rundir.METRICS)
+        rundir.write_table(evals, run_dir / rundir.EVAL)
+
     n_tiles, tile_values = agent.tiles(obs["glimpse"][:1]).shape[1:]
     tiles_buf = torch.zeros(T, B, n_tiles, tile_values)
     location_buf = torch.zeros(T, B, 2)
@@ -186,12 +190,10 @@ def train(cfg: DictConfig, run_dir: Path, on_eval: Callable[[Agent, int, int], N
             try:
                 on_eval(agent, update, env_steps)
             except BaseException:
-                rundir.write_table(metrics, run_dir / rundir.METRICS)
-                rundir.write_table(evals, run_dir / rundir.EVAL)
+                write_logs(metrics, evals)
                 raise
         if update % tc.checkpoint_every == 0 or last:
-            rundir.write_table(metrics, run_dir / rundir.METRICS)
-            rundir.write_table(evals, run_dir / rundir.EVAL)
+            write_logs(metrics, evals)
             rundir.save({"agent": agent.state_dict(), "optimizer": optimizer.state_dict(),
                          "generator": generator.get_state(), "game": game.state_dict(), "state": state,
                          "first": first, "update": update, "env_steps": env_steps, "wall_s": wall_s,
