@@ -6,6 +6,10 @@ STAMP := $(VENV)/.installed
 
 SWEEP ?=
 LAUNCHER ?= basic
+ARGS ?=
+# Evaluated once per make, so the sweep and its figures name one directory.
+NOW := $(shell date +%Y-%m-%d_%H-%M-%S)
+SWEEP_DIR ?= multirun/$(SWEEP)/$(NOW)
 FIT ?=
 
 .PHONY: run figures sweep fit baselines test test-slow bench bench-env bench-train clean
@@ -25,11 +29,10 @@ run: $(STAMP)  ## the main job on its default config: train agent B, evaluate it
 figures: $(STAMP)  ## evaluate what needs it and draw every figure for the runs under RUNS into figures/
 	$(BIN)/python -m analysis $(RUNS) --out figures
 
-sweep: $(STAMP)  ## a named sweep (SWEEP=noise|fixation|mix, LAUNCHER=basic|joblib|submitit_slurm), then its figures
-	@test -n "$(SWEEP)" || { echo "usage: make sweep SWEEP=<name> [LAUNCHER=joblib]; sweeps: $$(ls sweeps/sweep | sed 's/.yaml//' | tr '\n' ' ')"; exit 2; }
-	$(eval DIR := multirun/$(SWEEP)/$(shell date +%Y-%m-%d_%H-%M-%S))
-	$(BIN)/python -m cogmodel.train --multirun +sweep=$(SWEEP) hydra/launcher=$(LAUNCHER) hydra.sweep.dir=$(DIR)
-	$(BIN)/python -m analysis $(DIR) --out $(DIR)/figures
+sweep: $(STAMP)  ## a named sweep (SWEEP=noise|fixation|mix, LAUNCHER=basic|joblib|submitit_slurm, ARGS=overrides), then its figures
+	@test -n "$(SWEEP)" || { echo "usage: make sweep SWEEP=<name> [LAUNCHER=joblib] [ARGS='seed=0 ...']; sweeps: $$(ls sweeps/sweep | sed 's/.yaml//' | tr '\n' ' ')"; exit 2; }
+	$(BIN)/python -m cogmodel.train --multirun +sweep=$(SWEEP) hydra/launcher=$(LAUNCHER) hydra.sweep.dir=$(SWEEP_DIR) $(ARGS)
+	$(BIN)/python -m analysis $(SWEEP_DIR) --out $(SWEEP_DIR)/figures
 
 fit: $(STAMP)  ## an Optuna fit (FIT=recovery|noise); run it again in another shell to add a worker
 	@test -n "$(FIT)" || { echo "usage: make fit FIT=<name>; fits: $$(ls sweeps/fit | sed 's/.yaml//' | tr '\n' ' ')"; exit 2; }

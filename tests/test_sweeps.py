@@ -63,3 +63,21 @@ def test_tiny_multirun_runs_and_loads(tmp_path, launcher):
     assert table["summary.env_steps"].tolist() == [4096, 4096]
     metrics = load([out], "metrics")
     assert len(metrics) == 8 and set(metrics["cog.fixation_ms"]) == {100.0, 300.0}
+
+
+def test_make_sweep_runs_its_jobs_then_draws_their_figures(tmp_path):
+    out = tmp_path / "sweep"
+    done = subprocess.run(["make", "--no-print-directory", "sweep", "SWEEP=fixation", f"SWEEP_DIR={out}",
+                           "ARGS=experiment=smoke cog.fixation_ms=100 seed=0 train.eval_episodes=16"],
+                          cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert [r.name for r in find_runs([out])] == ["0"]
+    assert (out / "0" / "eval_steps.parquet").is_file()
+    figures = {p.name for p in (out / "figures").iterdir()}
+    assert {"learning_curves.png", "figure2_entropy.png", "film.gif"} <= figures
+
+
+def test_make_sweep_without_a_name_lists_the_sweeps():
+    done = subprocess.run(["make", "--no-print-directory", "sweep"], cwd=ROOT, capture_output=True, text=True,
+                          timeout=60)
+    assert done.returncode != 0 and "fixation mix noise" in done.stdout
