@@ -46,7 +46,7 @@ def test_sweeps_expand_to_their_jobs(sweep, expected):
     assert got == sorted(repr(e) for e in expected)
 
 
-@pytest.mark.parametrize("launcher", ["basic", "joblib"])
+@pytest.mark.parametrize("launcher", ["basic", "joblib", "submitit_local"])  # submitit_local: the SLURM plugin, run here
 def test_tiny_multirun_runs_and_loads(tmp_path, launcher):
     out = tmp_path / "sweep"
     cmd = [sys.executable, "-m", "cogmodel.train", "--multirun", "+sweep=fixation", "experiment=smoke",
