@@ -12,6 +12,8 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from cogmodel.evaluate.records import OBJECTS
+
 UNIT = "seed"
 
 
@@ -55,7 +57,7 @@ def mix_entropy(df: pd.DataFrame, prefix: str = "env.partner_mix.") -> pd.Series
         return pd.Series(-np.nansum(np.where(p > 0, p * np.log(p), 0.0), axis=1), index=df.index)
 
 
-def long_distances(steps: pd.DataFrame, objects=("stag", "plant", "a", "b")) -> pd.DataFrame:
+def long_distances(steps: pd.DataFrame, objects=OBJECTS) -> pd.DataFrame:
     """The per-step gaze distances in long form: one row per step and object, columns
     ``object`` (stag, plant nearest B, A, B) and ``distance_deg``."""
     names = {"stag": "stag", "plant": "plant nearest B", "a": "agent A", "b": "agent B"}

@@ -20,9 +20,11 @@ import pandas as pd  # noqa: E402
 import seaborn as sns  # noqa: E402
 
 from analysis.aggregate import across_seeds, bin_column, long_distances, mix_entropy  # noqa: E402
+from cogmodel.evaluate.records import OBJECTS  # noqa: E402
 
 FOVEAL_DEG, PARAFOVEAL_DEG = (1.0, 1.5), (1.5, 3.0)  # SPEC section 5's shaded bands
 OBJECT_ORDER = ("stag", "plant nearest B", "agent A", "agent B")
+DISTANCES = [f"dist_{o}_deg" for o in OBJECTS]  # the step table's gaze-distance columns
 REFERENCES = {"oracle": "--", "blind_stag": ":", "blind_plant": "-."}
 # Config keys that say nothing about what was trained: left out when finding what a set of runs varies.
 NOT_SWEPT = ("run", "seed", "train.resume", "train.progress", "train.threads", "train.eval_every",
@@ -81,7 +83,7 @@ def _distance_panels(dist: pd.DataFrame, x: str, xlabel: str, title: str) -> plt
 def figure2_entropy(steps: pd.DataFrame, bins: int = 8) -> plt.Figure:
     """SPEC Figure 2, reading (a): distance from the gaze to the stag, the plant nearest B, A and
     B against the intent head's entropy at that step (binned), across seeds."""
-    cols = ["run", "partner_policy", "intent_entropy", "dist_stag_deg", "dist_plant_deg", "dist_a_deg", "dist_b_deg"]
+    cols = ["run", "partner_policy", "intent_entropy", *DISTANCES]
     dist = long_distances(bin_column(steps[cols], "intent_entropy", bins))
     return _distance_panels(dist, "intent_entropy_bin", "intent head entropy (nats, binned)",
                             "Where agent B looks as its uncertainty about A changes (within episodes)")
@@ -91,7 +93,7 @@ def figure2_mix(steps: pd.DataFrame) -> plt.Figure:
     """SPEC Figure 2, reading (b): the same distances against the entropy of A's mix that each
     agent was trained and evaluated at (one point per configuration), across seeds."""
     mix = [c for c in steps.columns if c.startswith("env.partner_mix.")]
-    cols = ["run", "partner_policy", "dist_stag_deg", "dist_plant_deg", "dist_a_deg", "dist_b_deg", *mix]
+    cols = ["run", "partner_policy", *DISTANCES, *mix]
     data = steps[cols].assign(mix_entropy=mix_entropy(steps[cols]).round(4))
     return _distance_panels(long_distances(data.drop(columns=mix)), "mix_entropy", "entropy of A's policy mix (nats)",
                             "Where agent B looks as its uncertainty about A changes (across configurations)")

@@ -17,7 +17,7 @@ import torch
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from cogmodel.config import CogConfig, ConfigError, EnvConfig, parse
+from cogmodel.config import CogConfig, EnvConfig, _int, parse
 from cogmodel.env.engine import StagHunt
 from cogmodel.env.render import render_frames
 from cogmodel.policies import REFERENCE, reference_policy
@@ -30,8 +30,7 @@ def _checked(cfg: DictConfig) -> tuple[EnvConfig, CogConfig]:
     """The game and eye parameters, after every key of the app is checked."""
     env, cog = parse(cfg)
     for key in ("episodes", "num_envs", "threads"):
-        if isinstance(cfg[key], bool) or not isinstance(cfg[key], int) or cfg[key] < 1:
-            raise ConfigError(f"config key '{key}' = {cfg[key]!r} is invalid: allowed an integer >= 1")
+        _int(cfg, "", key, 1)
     return env, cog
 
 

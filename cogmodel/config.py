@@ -32,10 +32,15 @@ def _bad(key: str, value: Any, allowed: str) -> ConfigError:
     return ConfigError(f"config key '{key}' = {value!r} is invalid: allowed {allowed}")
 
 
+def _key(prefix: str, key: str) -> str:
+    """A key's full name: ``prefix.key``, or ``key`` for a top-level key (prefix "")."""
+    return f"{prefix}.{key}" if prefix else key
+
+
 def _int(section: Mapping, prefix: str, key: str, lo: int) -> int:
     value = section[key]
     if isinstance(value, bool) or not isinstance(value, int) or value < lo:
-        raise _bad(f"{prefix}.{key}", value, f"an integer >= {lo}")
+        raise _bad(_key(prefix, key), value, f"an integer >= {lo}")
     return value
 
 
@@ -43,28 +48,28 @@ def _float(section: Mapping, prefix: str, key: str, lo: float = 0.0, strict: boo
     value = section[key]
     ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
     if not ok or value < lo or (strict and value == lo):
-        raise _bad(f"{prefix}.{key}", value, f"a finite number {'>' if strict else '>='} {lo}")
+        raise _bad(_key(prefix, key), value, f"a finite number {'>' if strict else '>='} {lo}")
     return float(value)
 
 
 def _number(section: Mapping, prefix: str, key: str) -> float:
     value = section[key]
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise _bad(f"{prefix}.{key}", value, "a finite number")
+        raise _bad(_key(prefix, key), value, "a finite number")
     return float(value)
 
 
 def _bool(section: Mapping, prefix: str, key: str) -> bool:
     value = section[key]
     if not isinstance(value, bool):
-        raise _bad(f"{prefix}.{key}", value, "true or false")
+        raise _bad(_key(prefix, key), value, "true or false")
     return value
 
 
 def _fraction(section: Mapping, prefix: str, key: str) -> float:
     value = _float(section, prefix, key)
     if value > 1.0:
-        raise _bad(f"{prefix}.{key}", value, "a number in [0, 1]")
+        raise _bad(_key(prefix, key), value, "a number in [0, 1]")
     return value
 
 

@@ -20,7 +20,7 @@ import pandas as pd
 import torch
 from omegaconf import DictConfig
 
-from cogmodel.config import ConfigError, parse_run
+from cogmodel.config import ConfigError, _bool, _int, parse_run
 from cogmodel.evaluate.records import evaluation_tables
 from cogmodel.train import rundir
 
@@ -31,15 +31,11 @@ POLICIES = ("sampled", "greedy")
 def settings_of(cfg: DictConfig) -> dict:
     """The app's checked settings; every error names the key, the value and what is allowed."""
     for key in ("episodes", "num_envs", "threads"):
-        value = cfg[key]
-        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-            raise ConfigError(f"config key '{key}' = {value!r} is invalid: allowed an integer >= 1")
-    if isinstance(cfg.seed, bool) or not isinstance(cfg.seed, int) or cfg.seed < 0:
-        raise ConfigError(f"config key 'seed' = {cfg.seed!r} is invalid: allowed an integer >= 0")
+        _int(cfg, "", key, 1)
+    _int(cfg, "", "seed", 0)
+    _bool(cfg, "", "replace")
     if cfg.policy not in POLICIES:
         raise ConfigError(f"config key 'policy' = {cfg.policy!r} is invalid: allowed one of {list(POLICIES)}")
-    if not isinstance(cfg.replace, bool):
-        raise ConfigError(f"config key 'replace' = {cfg.replace!r} is invalid: allowed true or false")
     return {k: cfg[k] for k in ("episodes", "policy", "seed", "num_envs")}
 
 

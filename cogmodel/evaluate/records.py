@@ -18,7 +18,9 @@ from cogmodel.env.engine import OUTCOMES, StagHunt
 from cogmodel.env.paths import cell_index, nearest
 from cogmodel.rollout import play
 
-OBJECTS = ("stag", "plant", "a", "b")  # the plant is the one nearest to B (Manhattan, ties row-major)
+# What the gaze is measured against, in column names dist_<object>_deg and on_<object>; the
+# plant is the one nearest to B (Manhattan, ties row-major).
+OBJECTS = ("stag", "plant", "a", "b")
 
 
 class StepRecorder:
@@ -42,8 +44,9 @@ class StepRecorder:
         env = game.env
         plants = info["plants"]
         near = plants[game.rows, nearest(info["b_pos"], plants, env.width)]
-        at = {"stag": info["stag"], "plant": near, "a": info["a_pos"], "b": info["b_pos"]}
+        at = dict(zip(OBJECTS, (info["stag"], near, info["a_pos"], info["b_pos"])))
         gaze_deg = info["gaze_deg"]
+        offset = {name: gaze_deg - self.cell_deg(pos) for name, pos in at.items()}  # (B, 2) deg
         half_cell = torch.tensor([env.cell_px, env.cell_px]) / env.px_per_deg / 2
         intent = torch.softmax(self.policy.last.intent, -1)
         moved = gaze != self.prev
@@ -59,9 +62,8 @@ class StepRecorder:
             "gaze_aim_x_deg": info["gaze_aim_deg"][:, 0], "gaze_aim_y_deg": info["gaze_aim_deg"][:, 1],
             "gaze_x_deg": gaze_deg[:, 0], "gaze_y_deg": gaze_deg[:, 1],
             "saccade": moved, "saccade_amplitude_deg": info["saccade_amplitude_deg"], "saccade_ms": info["saccade_ms"],
-            **{f"dist_{name}_deg": torch.linalg.vector_norm(gaze_deg - self.cell_deg(pos), dim=1)
-               for name, pos in at.items()},
-            **{f"on_{name}": ((gaze_deg - self.cell_deg(pos)).abs() <= half_cell).all(1) for name, pos in at.items()},
+            **{f"dist_{name}_deg": torch.linalg.vector_norm(d, dim=1) for name, d in offset.items()},
+            **{f"on_{name}": (d.abs() <= half_cell).all(1) for name, d in offset.items()},
             "on_any_plant": torch.stack([((gaze_deg - self.cell_deg(plants[:, j])).abs() <= half_cell).all(1)
                                          for j in range(env.n_plants)]).any(0),
             **{f"intent_p_{name}": intent[:, i] for i, name in enumerate(game.partner_names)},

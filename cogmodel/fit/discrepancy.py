@@ -26,10 +26,10 @@ import pandas as pd
 
 from cogmodel.config import ConfigError
 from cogmodel.env.engine import OUTCOMES
+from cogmodel.evaluate.records import OBJECTS
 
 SD_FLOOR = 0.05
 MISSING_Z = 3.0
-OBJECTS = ("stag", "plant", "a", "b")
 STEP_COLUMNS = ("episode", "step", "partner_policy", "saccade", "saccade_amplitude_deg", "outcome", "reward",
                 *(f"dist_{o}_deg" for o in OBJECTS))
 EPISODE_COLUMNS = ("episode", "length", "outcome")

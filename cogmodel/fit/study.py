@@ -33,6 +33,11 @@ FINISHED = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
 TARGET_STEPS = "target_steps.parquet"
 
 
+def at_point(overrides: list[str], params: dict[str, Any]) -> list[str]:
+    """The training overrides of one point of a search space: the fit's, then ``key=value`` each."""
+    return [*overrides, *(f"{k}={v!r}" for k, v in params.items())]
+
+
 @dataclass(frozen=True)
 class Dimension:
     low: float
@@ -93,7 +98,7 @@ class FitSpec:
                 raise ConfigError(f"config key 'fit.space.{key}.low' = {low!r} is invalid: a log scale needs low > 0")
             integer = isinstance(base.cog[name], int) and isinstance(low, int) and isinstance(high, int)
             for v in (low, high):  # the trainer's own checks, at both ends of the range
-                parse_run(compose([*overrides, f"{key}={v!r}"]))
+                parse_run(compose(at_point(overrides, {key: v})))
             space[key] = Dimension(float(low), float(high), log, integer)
         truth = dict(plain.get("truth") or {})
         target = plain.get("target")
@@ -107,7 +112,7 @@ class FitSpec:
             if missing:
                 raise ConfigError(f"config key 'fit.truth' lacks {missing}: a recovery needs a true value for every "
                                   f"key of fit.space")
-            parse_run(compose([*overrides, *(f"{k}={v!r}" for k, v in truth.items())]))
+            parse_run(compose(at_point(overrides, truth)))
         pruner = dict(plain.get("pruner") or {"name": "median"})
         if pruner.get("name") not in PRUNERS:
             raise ConfigError(f"config key 'fit.pruner.name' = {pruner.get('name')!r} is invalid: allowed {list(PRUNERS)}")
@@ -168,7 +173,7 @@ def ensure_target(spec: FitSpec, fit_dir: Path, compose: Compose) -> Path:
     with open(fit_dir / "target.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         if not path.is_file():
-            cfg = compose([*spec.overrides, *(f"{k}={v!r}" for k, v in spec.truth.items())])
+            cfg = compose(at_point(spec.overrides, spec.truth))
             truth_dir = fit_dir / "truth"
             if not (truth_dir / rundir.SUMMARY).is_file():
                 cfg.train.resume = (truth_dir / rundir.CHECKPOINT).is_file()  # a killed fit goes on where it stopped
@@ -223,7 +228,7 @@ def run_worker(spec: FitSpec, fit_dir: Path, compose: Compose) -> optuna.Study:
         trial.set_user_attr("worker", f"{socket.gethostname()}:{os.getpid()}")
         params = {k: (trial.suggest_int(k, int(d.low), int(d.high), log=d.log) if d.integer
                       else trial.suggest_float(k, d.low, d.high, log=d.log)) for k, d in spec.space.items()}
-        cfg = compose([*spec.overrides, *(f"{k}={v!r}" for k, v in params.items())])
+        cfg = compose(at_point(spec.overrides, params))
         reported: list[float] = []
 
         def on_eval(agent: Agent, update: int, env_steps: int) -> None:
@@ -263,7 +268,7 @@ def write_report(study: optuna.Study, spec: FitSpec, fit_dir: Path) -> dict:
     import matplotlib.pyplot as plt
 
     trials = study.trials_dataframe()
-    rundir._atomic(fit_dir / "trials.csv", lambda tmp: trials.to_csv(tmp, index=False))
+    rundir.write_csv(trials, fit_dir / "trials.csv")
     complete = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
     states = trials.state.value_counts().to_dict() if len(trials) else {}
     best = {"study": spec.study, "trials": states, "best": None}
@@ -287,7 +292,7 @@ def write_report(study: optuna.Study, spec: FitSpec, fit_dir: Path) -> dict:
                  "relative_error": (best["best"]["params"][k] - spec.truth[k]) / spec.truth[k] if spec.truth[k] else None,
                  "range_low": spec.space[k].low, "range_high": spec.space[k].high} for k in spec.space]
         table = pd.DataFrame(rows)
-        rundir._atomic(fit_dir / "recovery.csv", lambda tmp: table.to_csv(tmp, index=False))
+        rundir.write_csv(table, fit_dir / "recovery.csv")
         # Each completed trial's final discrepancy against its value of each parameter: how
         # sharply the behaviour pins the parameter down, beside the true and recovered values.
         done = trials[trials.state == "COMPLETE"]

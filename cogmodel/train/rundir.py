@@ -53,6 +53,11 @@ def write_table(rows: list[dict[str, Any]], path: Path) -> None:
     _atomic(path, lambda tmp: pd.DataFrame(rows).to_parquet(tmp, index=False))
 
 
+def write_csv(table: pd.DataFrame, path: Path) -> None:
+    """A table as CSV, atomically (for people and spreadsheets)."""
+    _atomic(path, lambda tmp: table.to_csv(tmp, index=False))
+
+
 def _comparable(cfg: dict) -> dict:
     cfg = json.loads(json.dumps(cfg))
     for key in FREE_KEYS:
