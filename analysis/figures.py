@@ -25,7 +25,8 @@ from cogmodel.evaluate.records import OBJECTS  # noqa: E402
 FOVEAL_DEG, PARAFOVEAL_DEG = (1.0, 1.5), (1.5, 3.0)  # SPEC section 5's shaded bands
 OBJECT_ORDER = ("stag", "plant nearest B", "agent A", "agent B")
 DISTANCES = [f"dist_{o}_deg" for o in OBJECTS]  # the step table's gaze-distance columns
-REFERENCES = {"oracle": "--", "blind_stag": ":", "blind_plant": "-."}
+# Line style of each reference policy's return (cogmodel.policies.REFERENCE); observer: dash-dot-dot.
+REFERENCES = {"oracle": "--", "blind_stag": ":", "blind_plant": "-.", "observer": (0, (3, 1, 1, 1, 1, 1))}
 # Config keys that say nothing about what was trained: left out when finding what a set of runs varies.
 NOT_SWEPT = ("run", "seed", "train.resume", "train.progress", "train.threads", "train.eval_every",
              "train.eval_episodes", "train.eval_seed", "train.checkpoint_every")

@@ -1,9 +1,10 @@
 """``python -m cogmodel.baselines [overrides]``: mean returns of the reference policies.
 
-Plays ``episodes`` episodes with each of oracle, blind_stag and blind_plant at the composed
-config and writes into the run directory ``baselines.json`` (mean return, its standard error,
-mean length and outcome rates per policy) and ``board.png`` (a rendered first board). The last
-line printed is one JSON object ``{policy: mean_return}``.
+Plays ``episodes`` episodes with each of oracle, blind_stag, blind_plant and observer
+(:data:`cogmodel.policies.REFERENCE`) at the composed config and writes into the run directory
+``baselines.json`` (mean return, its standard error, mean length and outcome rates per policy)
+and ``board.png`` (a rendered first board). The last line printed is one JSON object
+``{policy: mean_return}``.
 """
 
 from __future__ import annotations

@@ -2,6 +2,7 @@
 
 import math
 
+import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 import pytest
@@ -10,7 +11,8 @@ from scipy import stats
 
 from analysis.aggregate import across_seeds, bin_column, long_distances, mix_entropy
 from analysis.load import find_runs, load, run_table
-from analysis.figures import swept
+from analysis.figures import REFERENCES, learning_curves, swept
+from cogmodel.policies import REFERENCE
 
 
 def test_across_seeds_averages_within_a_seed_first():
@@ -82,3 +84,16 @@ def test_loads_multirun_and_single_run_layouts(tmp_path):
     assert load(roots, "steps").empty  # nothing evaluated yet
     with pytest.raises(FileNotFoundError, match="does not exist"):
         find_runs([tmp_path / "nowhere"])
+
+
+def test_learning_curves_draw_every_reference_policy_in_its_own_style():
+    assert set(REFERENCES) == set(REFERENCE)
+    assert len({str(style) for style in REFERENCES.values()}) == len(REFERENCES)  # told apart in the legend
+    metrics = pd.DataFrame({"run": "r", "seed": 0, "env_steps": np.arange(5) * 100, "return_100": np.arange(5.0)})
+    runs = pd.DataFrame({"run": ["r"], "seed": [0], **{f"references.{name}.mean_return": [1.0 + k]
+                                                       for k, name in enumerate(REFERENCE)}})
+    fig = learning_curves(metrics, runs)
+    lines = {line.get_label(): line for line in fig.axes[0].lines}
+    plt.close(fig)
+    assert set(REFERENCE) <= set(lines)
+    assert lines["observer"].get_ydata()[0] == pytest.approx(1.0 + list(REFERENCE).index("observer"))

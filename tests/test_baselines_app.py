@@ -34,10 +34,12 @@ def test_composed_defaults_are_the_spec_numbers():
 
 def test_run_baselines_orders_the_bounds():
     res = run_baselines(_compose("episodes=600", "num_envs=64"))
-    assert set(res) == {"oracle", "blind_stag", "blind_plant"}
+    assert set(res) == {"oracle", "blind_stag", "blind_plant", "observer"}
     assert all(r["episodes"] == 600 for r in res.values())
     assert res["oracle"]["mean_return"] > res["blind_stag"]["mean_return"] > res["blind_plant"]["mean_return"]
-    assert res["oracle"]["rate_stag_alone"] == 0.0
+    # Reading A from its moves costs the observer only the steps it waits.
+    assert res["oracle"]["mean_return"] >= res["observer"]["mean_return"] > res["blind_stag"]["mean_return"]
+    assert res["oracle"]["rate_stag_alone"] == 0.0 and res["observer"]["rate_stag_alone"] == 0.0
     # A hunts with p = 0.8 and the oracle always matches A's choice.
     assert res["oracle"]["rate_stag_together"] == pytest.approx(0.8, abs=0.06)
 
@@ -46,6 +48,8 @@ def test_p_stag_one_makes_blind_stag_the_oracle():
     res = run_baselines(_compose("episodes=200", "env.partner_mix.stag=1.0", "env.partner_mix.plant=0.0"))
     assert res["blind_stag"]["mean_return"] == pytest.approx(res["oracle"]["mean_return"])
     assert res["oracle"]["rate_stag_together"] == 1.0
+    # The observer is not told the mix: it still waits for A's moves, and pays for it.
+    assert res["observer"]["mean_return"] < res["oracle"]["mean_return"]
 
 
 def test_app_writes_its_run_directory_and_refuses_to_overwrite(tmp_path):
@@ -53,9 +57,11 @@ def test_app_writes_its_run_directory_and_refuses_to_overwrite(tmp_path):
     done = _app(f"hydra.run.dir={run}", "episodes=300", "num_envs=32")
     assert done.returncode == 0, done.stderr
     last = json.loads(done.stdout.strip().splitlines()[-1])
-    assert set(last) == {"oracle", "blind_stag", "blind_plant"}
+    assert set(last) == {"oracle", "blind_stag", "blind_plant", "observer"}
     saved = json.loads((run / "baselines.json").read_text())
-    assert last["oracle"] == pytest.approx(saved["oracle"]["mean_return"], abs=1e-4)
+    assert set(saved) == set(last)
+    for name in last:
+        assert last[name] == pytest.approx(saved[name]["mean_return"], abs=1e-4)
     assert (run / ".hydra" / "config.yaml").exists() and (run / "board.png").stat().st_size > 0
     again = _app(f"hydra.run.dir={run}", "episodes=300", "num_envs=32")
     assert again.returncode != 0 and "already holds results" in again.stderr

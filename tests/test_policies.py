@@ -66,7 +66,7 @@ def test_play_is_deterministic_and_seeded():
         assert np.array_equal(a[k], b[k])
 
 
-@pytest.mark.parametrize("name", ["oracle", "blind_stag", "blind_plant"])
+@pytest.mark.parametrize("name", ["oracle", "blind_stag", "blind_plant", "observer"])
 def test_reference_returns_are_task_minus_moves_minus_held_fixation(name):
     # They hold fixation all episode: on 5 x 5 each step costs exactly 0.02 of gaze; what is
     # left is a payoff (5, -5, 1 or 0) minus 0.1 per move.
@@ -168,10 +168,11 @@ def test_blind_stag_with_forager_hunts_alone_statistically():
 def test_oracle_return_bounds_blind_policies():
     n, episodes = 50, 500
     results = {name: summarise(play(make_game(n), reference_policy(name), episodes, seed=0))
-               for name in ("oracle", "blind_stag", "blind_plant")}
+               for name in ("oracle", "blind_stag", "blind_plant", "observer")}
     oracle = results["oracle"]["mean_return"]
     assert oracle >= results["blind_stag"]["mean_return"]
     assert oracle >= results["blind_plant"]["mean_return"]
+    assert oracle >= results["observer"]["mean_return"]
 
 
 def test_unknown_reference_policy():
@@ -179,7 +180,7 @@ def test_unknown_reference_policy():
         reference_policy("psychic")
 
 
-@pytest.mark.parametrize("name", ["oracle", "blind_plant"])
+@pytest.mark.parametrize("name", ["oracle", "blind_plant", "observer"])
 def test_reference_forager_never_steps_onto_the_stag_alone(name):
     # B's nearest plant (4, 4) is walled in by the stag (3, 4) and the other plant (4, 3); the
     # plant (4, 3) is reachable round the stag. A forages far away.

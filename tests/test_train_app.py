@@ -83,7 +83,7 @@ def test_smoke_app_end_to_end(tmp_path):
     assert (evals.episodes == 64).all()
     assert summary["eval_return"] == pytest.approx(evals.mean_return.iloc[-1])
     refs = json.loads((run / rundir.REFERENCES).read_text())
-    assert set(refs) == {"oracle", "blind_stag", "blind_plant"} and refs["oracle"]["episodes"] == 64
+    assert set(refs) == {"oracle", "blind_stag", "blind_plant", "observer"} and refs["oracle"]["episodes"] == 64
     model = torch.load(run / rundir.MODEL, weights_only=False)
     assert model["config"]["agent"]["memory"] == 64 and "lstm.weight_hh_l0" in model["agent"]
 
