@@ -34,9 +34,9 @@ sweep: $(STAMP)  ## a named sweep (SWEEP=noise|fixation|mix, LAUNCHER=basic|jobl
 	$(BIN)/python -m cogmodel.train --multirun +sweep=$(SWEEP) hydra/launcher=$(LAUNCHER) hydra.sweep.dir=$(SWEEP_DIR) $(ARGS)
 	$(BIN)/python -m analysis $(SWEEP_DIR) --out $(SWEEP_DIR)/figures
 
-fit: $(STAMP)  ## an Optuna fit (FIT=recovery|noise); run it again in another shell to add a worker
-	@test -n "$(FIT)" || { echo "usage: make fit FIT=<name>; fits: $$(ls sweeps/fit | sed 's/.yaml//' | tr '\n' ' ')"; exit 2; }
-	$(BIN)/python -m cogmodel.fit +fit=$(FIT)
+fit: $(STAMP)  ## an Optuna fit (FIT=recipe|recovery|noise, ARGS=overrides); run it again in another shell to add a worker
+	@test -n "$(FIT)" || { echo "usage: make fit FIT=<name> [ARGS='fit.n_trials=32 ...']; fits: $$(ls sweeps/fit | sed 's/.yaml//' | tr '\n' ' ')"; exit 2; }
+	$(BIN)/python -m cogmodel.fit +fit=$(FIT) $(ARGS)
 
 baselines: $(STAMP)  ## the reference policies' returns
 	$(BIN)/python -m cogmodel.baselines

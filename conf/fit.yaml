@@ -1,4 +1,5 @@
-# python -m cogmodel.fit +fit=<name> [overrides]: fit cognitive parameters with Optuna.
+# python -m cogmodel.fit +fit=<name> [overrides]: an Optuna search over a run's config (a discrepancy
+# to target behaviour, minimised, or the mean return, maximised: fit.objective).
 # Fits are in sweeps/fit/; several workers started with the same fit (and storage) share its study.
 defaults:
   - _self_

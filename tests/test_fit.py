@@ -1,5 +1,5 @@
-"""Fits: the discrepancy on known data, clear errors, pruning, two workers on one study, and a
-killed fit resumed."""
+"""Fits: the discrepancy on known data, clear errors, pruning, two workers on one study, a
+killed fit resumed, and the return objective (the PPO recipe search)."""
 
 import json
 import os
@@ -17,7 +17,9 @@ from omegaconf import OmegaConf
 
 from cogmodel.config import CONF_DIR, ConfigError
 from cogmodel.fit.discrepancy import MISSING_Z, SD_FLOOR, discrepancy, episodes_of, read_target, statistics
-from cogmodel.fit.study import FitSpec, run_worker, write_report
+from cogmodel.fit import study as fit_study
+from cogmodel.fit.study import FitSpec, at_point, model_records, run_worker, write_report
+from cogmodel.train import rundir
 
 ROOT = Path(__file__).resolve().parent.parent
 SMOKE = ["experiment=smoke", "train.eval_episodes=16"]
@@ -32,6 +34,18 @@ def _fit(**changes):
     fit = OmegaConf.load(ROOT / "sweeps" / "fit" / "recovery.yaml")
     fit.overrides = SMOKE
     fit.n_trials, fit.eval_episodes, fit.target_episodes = 2, 30, 40
+    for k, v in changes.items():
+        fit[k] = v
+    return fit
+
+
+def _recipe(**changes):
+    """The recipe search at smoke size over one train key and one (integer) agent key."""
+    fit = OmegaConf.load(ROOT / "sweeps" / "fit" / "recipe.yaml")
+    fit.overrides = SMOKE
+    fit.space = {"train.lr": {"low": 1e-4, "high": 1e-2, "log": True}, "agent.memory": {"low": 4, "high": 16}}
+    fit.n_trials, fit.eval_episodes = 3, 30
+    fit.pruner = {"name": "none"}
     for k, v in changes.items():
         fit[k] = v
     return fit
@@ -83,8 +97,10 @@ def test_target_files_read_and_refused(tmp_path):
 
 
 @pytest.mark.parametrize("change, message", [
-    ({"space": {"env.width": {"low": 3, "high": 7}}}, "allowed cog keys"),
-    ({"space": {"cog.nope": {"low": 0.0, "high": 1.0}}}, "allowed cog keys"),
+    ({"space": {"env.width": {"low": 3, "high": 7}}}, r"allowed <section>.<key> for sections \['cog', 'train', 'agent'\]"),
+    ({"space": {"cog.nope": {"low": 0.0, "high": 1.0}}}, "names 'cog.nope': allowed"),
+    ({"objective": "maximum"}, r"'fit.objective' = 'maximum' is invalid: allowed \['discrepancy', 'return'\]"),
+    ({"objective": "return"}, r"\['fit.truth', 'fit.target_episodes', 'fit.curve_steps'\] only apply to fit.objective"),
     ({"space": {"cog.rho_ocular": {"low": 0.2, "high": 0.1}}}, "low < high"),
     ({"space": {"cog.rho_ocular": {"low": 0.0, "high": 0.1, "log": True}}}, "log scale needs low > 0"),
     ({"space": {"cog.fixation_ms": {"low": -100.0, "high": 100.0}}, "truth": {"cog.fixation_ms": 50.0}}, "fixation_ms"),
@@ -93,11 +109,139 @@ def test_target_files_read_and_refused(tmp_path):
     ({"target": "nowhere.parquet", "truth": {}}, "no such file"),
     ({"n_trials": 0}, "fit.n_trials"),
     ({"pruner": {"name": "hyperband"}}, "fit.pruner.name"),
+    ({"pruner": {"name": "threshold"}}, "threshold pruner needs a number 'lower'"),
     ({"truth": {"cog.rho_ocular": 0.05}}, "lacks"),
 ])
 def test_bad_fits_are_refused(change, message):
     with pytest.raises(ConfigError, match=message):
         FitSpec.from_cfg(_fit(**change), _compose)
+
+
+@pytest.mark.parametrize("space, message", [
+    ({"train.clip_value_loss": {"low": 0, "high": 1}}, r"takes true or false, so allowed \{choices"),
+    ({"train.epochs": {"low": 2.0, "high": 8.0}}, "integer key, so allowed integers"),
+    ({"train.rollout_steps": {"choices": [8, 16.5]}}, "list of integers"),
+    ({"train.clip_value_loss": {"choices": [True, 1]}}, "list of true or false"),
+    ({"train.rollout_steps": {"choices": [8, 8]}}, "distinct"),
+    ({"train.lr": {"low": 0.0, "high": 1e-2}}, r"can draw \{'train.lr': 0.0\}.*'train.lr' = 0.0"),
+    ({"agent.memory": {"low": 0, "high": 8}}, r"'agent.memory' = 0 is invalid"),
+    # A value inside the range that config.py refuses: 3 px does not divide the 16 px patch
+    ({"agent.kernel_px": {"low": 1, "high": 4}}, r"can draw \{'agent.kernel_px': 3\}.*divisor of cog.patch_px"),
+    # A combination refused where neither value is alone: 4 minibatches of 1 game
+    ({"train.num_envs": {"low": 1, "high": 32}, "train.minibatches": {"choices": [1, 4]}},
+     r"can draw \{'train.num_envs': 1, 'train.minibatches': 4\}.*at most train.num_envs"),
+    ({"train.rollout_steps": {"choices": [8, 256]}}, r"'train.total_steps' = 4096 is invalid"),  # 32 games x 256 > 4096
+])
+def test_bad_search_spaces_are_refused(space, message):
+    with pytest.raises(ConfigError, match=message):
+        FitSpec.from_cfg(_recipe(space=space), _compose)
+
+
+@pytest.mark.parametrize("key", ["seed", "train.threads", "train.progress", "train.resume", "train.checkpoint_every",
+                                 "train.eval_every", "train.eval_episodes", "train.eval_seed"])
+def test_keys_that_do_not_change_what_is_learned_are_not_searched(key):
+    with pytest.raises(ConfigError, match=f"names '{key}', which is not a setting of what a trial learns"):
+        FitSpec.from_cfg(_recipe(space={key: {"low": 1, "high": 4}}), _compose)
+
+
+def test_a_large_space_is_still_checked_at_every_point_of_each_key(monkeypatch):
+    monkeypatch.setattr(fit_study, "GRID_CHECKS", 1)  # one key at a time, the others at their ends
+    with pytest.raises(ConfigError, match=r"'agent.kernel_px': 3\}.*divisor"):
+        FitSpec.from_cfg(_recipe(space={"train.lr": {"low": 1e-4, "high": 1e-2},
+                                        "agent.kernel_px": {"low": 1, "high": 4}}), _compose)
+
+
+def test_draws_are_of_each_key_s_type_and_compose_to_it():
+    spec = FitSpec.from_cfg(_recipe(space={"train.clip_value_loss": {"choices": [True, False]},
+                                           "train.rollout_steps": {"choices": [8, 16]},
+                                           "train.epochs": {"low": 1, "high": 8, "log": True}}), _compose)
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
+    draws = []
+    for _ in range(8):
+        trial = study.ask()
+        params = {k: d.suggest(trial, k) for k, d in spec.space.items()}
+        study.tell(trial, 0.0)
+        assert type(params["train.clip_value_loss"]) is bool
+        assert type(params["train.rollout_steps"]) is int and type(params["train.epochs"]) is int
+        cfg = _compose(at_point(spec.overrides, params))
+        assert (cfg.train.clip_value_loss, cfg.train.rollout_steps, cfg.train.epochs) == tuple(params.values())
+        assert type(cfg.train.clip_value_loss) is bool and type(cfg.train.epochs) is int
+        draws.append(params)
+    assert {d["train.clip_value_loss"] for d in draws} == {True, False}
+    assert {d["train.rollout_steps"] for d in draws} == {8, 16}
+
+
+def test_a_bad_objective_is_refused_before_any_file_is_written(tmp_path):
+    fit_dir = tmp_path / "fit"
+    done = subprocess.run([sys.executable, "-m", "cogmodel.fit", "+fit=recipe", "fit.objective=maximum",
+                           f"hydra.run.dir={fit_dir}"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert done.returncode != 0
+    assert "config key 'fit.objective' = 'maximum' is invalid: allowed ['discrepancy', 'return']" in done.stderr
+    assert {p.name for p in fit_dir.rglob("*")} <= {"__main__.log"}  # Hydra's own (empty) log, nothing of the fit's
+
+
+def test_the_recipe_search_composes_and_its_space_passes_the_checks():
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name="fit", overrides=["+fit=recipe"])
+    spec = FitSpec.from_cfg(cfg.fit, _compose)
+    assert (spec.objective, spec.direction, spec.target, spec.truth) == ("return", "maximize", None, {})
+    assert spec.n_trials == 16 and spec.pruner["name"] == "median"
+    assert "train.total_steps=1048576" in spec.overrides
+    space = spec.space
+    assert set(space) == {"train.lr", "train.clip", "train.ent_coef", "train.gae_lambda", "train.rollout_steps",
+                          "train.epochs", "train.vf_coef"}
+    assert (space["train.lr"].low, space["train.lr"].high, space["train.lr"].log) == (3e-4, 3e-3, True)
+    assert (space["train.ent_coef"].low, space["train.ent_coef"].high, space["train.ent_coef"].log) == (1e-4, 3e-2, True)
+    assert space["train.rollout_steps"].choices == (8, 16, 32)
+    assert all(type(c) is int for c in space["train.rollout_steps"].choices)
+    epochs = space["train.epochs"]
+    assert epochs.integer and (epochs.low, epochs.high) == (2, 8) and type(epochs.low) is int
+    assert not any(space[k].integer for k in ("train.lr", "train.clip", "train.ent_coef", "train.gae_lambda",
+                                              "train.vf_coef"))
+    # The budget is whole updates at every rollout length, so every trial trains the same steps
+    train = _compose(spec.overrides).train
+    assert all(train.total_steps % (train.num_envs * c) == 0 for c in space["train.rollout_steps"].choices)
+
+
+def test_a_return_fit_maximises_the_sampled_return(tmp_path):
+    spec = FitSpec.from_cfg(_recipe(), _compose)
+    study = run_worker(spec, tmp_path, _compose)
+    trials = study.get_trials()
+    assert study.direction == optuna.study.StudyDirection.MAXIMIZE
+    assert [t.state.name for t in trials] == ["COMPLETE"] * 3
+    for t in trials:
+        assert type(t.params["agent.memory"]) is int and 4 <= t.params["agent.memory"] <= 16
+        assert isinstance(t.distributions["agent.memory"], optuna.distributions.IntDistribution)
+        cfg = OmegaConf.load(tmp_path / "trials" / f"{t.number:04d}" / rundir.CONFIG)
+        assert cfg.agent.memory == t.params["agent.memory"] and cfg.train.lr == pytest.approx(t.params["train.lr"])
+        # smoke: 4 updates of 32 games x 32 steps, an evaluation every 2 updates
+        assert sorted(t.intermediate_values) == [2048, 4096] and t.value == t.intermediate_values[4096]
+    # The value is the sampled policy's mean return over fit.eval_episodes episodes on the fit's boards
+    t = trials[0]
+    agent, _ = rundir.load_agent(tmp_path / "trials" / f"{t.number:04d}")
+    _, episodes = model_records(agent, _compose(at_point(spec.overrides, t.params)), spec, spec.eval_episodes)
+    assert len(episodes) == 30 and t.value == pytest.approx(episodes["return"].mean())
+    values = {t.number: t.value for t in trials}
+    assert len(set(values.values())) > 1
+    best = write_report(study, spec, tmp_path)
+    assert (best["objective"], best["direction"]) == ("return", "maximize")
+    assert best["best"]["number"] == max(values, key=values.get)
+    assert best["best"]["return"] == max(values.values())
+    assert best["best"]["overrides"] == [f"{k}={v!r}" for k, v in trials[best["best"]["number"]].params.items()]
+    assert json.loads((tmp_path / "best.json").read_text()) == best
+    assert {"trials.csv", "history.png", "importance.png"} <= {p.name for p in tmp_path.iterdir()}
+    assert not {"target_steps.parquet", "truth", "recovery.csv"} & {p.name for p in tmp_path.iterdir()}
+
+
+@pytest.mark.parametrize("make_fit, study, stored", [(_recipe, "recipe", "minimize"), (_fit, "recovery", "maximize")])
+def test_a_study_made_for_the_other_objective_is_refused(tmp_path, make_fit, study, stored):
+    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(tmp_path / "journal.log")))
+    optuna.create_study(study_name=study, storage=storage, direction=stored)
+    spec = FitSpec.from_cfg(make_fit(), _compose)
+    with pytest.raises(ConfigError, match=f"'fit.objective' = '{spec.objective}' is invalid for study '{study}'.*"
+                                          f"made to {stored}"):
+        run_worker(spec, tmp_path, _compose)
+    assert [p.name for p in tmp_path.iterdir()] == ["journal.log"]  # no trial, no truth trained
 
 
 def test_a_trial_that_reports_badly_is_pruned(tmp_path):
@@ -112,10 +256,11 @@ def test_a_trial_that_reports_badly_is_pruned(tmp_path):
     assert (tmp_path / "trials.csv").is_file() and (tmp_path / "history.png").is_file()
 
 
-def _fit_cmd(fit_dir, n_trials, *extra):
-    return [sys.executable, "-m", "cogmodel.fit", "+fit=recovery", f"hydra.run.dir={fit_dir}",
+def _fit_cmd(fit_dir, n_trials, fit="recovery"):
+    recovery = ["fit.target_episodes=40"] if fit == "recovery" else []
+    return [sys.executable, "-m", "cogmodel.fit", f"+fit={fit}", f"hydra.run.dir={fit_dir}",
             "fit.overrides=[" + ",".join(f"'{o}'" for o in SMOKE) + "]", f"fit.n_trials={n_trials}", "fit.eval_episodes=30",
-            "fit.target_episodes=40", "fit.pruner.name=none", *extra]
+            *recovery, "fit.pruner.name=none"]
 
 
 def test_two_workers_finish_the_trials_exactly_once_between_them(tmp_path):
@@ -142,9 +287,10 @@ def test_two_workers_finish_the_trials_exactly_once_between_them(tmp_path):
         p.name for p in fit_dir.iterdir()}
 
 
-def test_a_killed_fit_resumes_without_redoing_finished_trials(tmp_path):
+@pytest.mark.parametrize("fit", ["recovery", "recipe"])  # a discrepancy study and a return study
+def test_a_killed_fit_resumes_without_redoing_finished_trials(tmp_path, fit):
     fit_dir = tmp_path / "fit"
-    first = subprocess.Popen(_fit_cmd(fit_dir, 3), cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    first = subprocess.Popen(_fit_cmd(fit_dir, 3, fit), cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     storage = None
     deadline = time.time() + 600
     while time.time() < deadline:  # kill it once a trial has finished and the next is under way
@@ -153,7 +299,7 @@ def test_a_killed_fit_resumes_without_redoing_finished_trials(tmp_path):
             storage = optuna.storages.JournalStorage(
                 optuna.storages.journal.JournalFileBackend(str(fit_dir / "journal.log")))
             try:
-                trials = optuna.load_study(study_name="recovery", storage=storage).get_trials()
+                trials = optuna.load_study(study_name=fit, storage=storage).get_trials()
             except KeyError:
                 continue
             states = [t.state.name for t in trials]
@@ -165,9 +311,9 @@ def test_a_killed_fit_resumes_without_redoing_finished_trials(tmp_path):
     os.kill(first.pid, signal.SIGKILL)
     first.wait()
     finished_before = {t.number: t.value for t in trials if t.state.name == "COMPLETE"}
-    second = subprocess.run(_fit_cmd(fit_dir, 3), cwd=ROOT, capture_output=True, text=True, timeout=900)
+    second = subprocess.run(_fit_cmd(fit_dir, 3, fit), cwd=ROOT, capture_output=True, text=True, timeout=900)
     assert second.returncode == 0, second.stderr
-    study = optuna.load_study(study_name="recovery", storage=optuna.storages.JournalStorage(
+    study = optuna.load_study(study_name=fit, storage=optuna.storages.JournalStorage(
         optuna.storages.journal.JournalFileBackend(str(fit_dir / "journal.log"))))
     after = study.get_trials()
     assert {t.number: t.value for t in after if t.number in finished_before} == finished_before  # not redone
@@ -177,3 +323,6 @@ def test_a_killed_fit_resumes_without_redoing_finished_trials(tmp_path):
     retry = [t for t in after if t.user_attrs.get("retry_of") == killed[0].number]
     assert len(retry) == 1 and retry[0].params == killed[0].params and retry[0].state.name == "COMPLETE"
     assert not (fit_dir / "trials" / f"{retry[0].number:04d}").exists()  # it went on in the killed trial's run
+    best = json.loads((fit_dir / "best.json").read_text())
+    pick = max if fit == "recipe" else min
+    assert best["best"]["number"] == pick((t for t in after if t.state.name == "COMPLETE"), key=lambda t: t.value).number

@@ -1,1 +1,2 @@
-"""Fitting cognitive parameters to target behaviour with Optuna."""
+"""Optuna searches over a run's config: cognitive parameters fitted to target behaviour, or the PPO
+recipe tuned for return."""

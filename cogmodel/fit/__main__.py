@@ -1,6 +1,9 @@
-"""``python -m cogmodel.fit +fit=<name> [overrides]``: fit cognitive parameters with Optuna.
+"""``python -m cogmodel.fit +fit=<name> [overrides]``: an Optuna search over a run's config.
 
-Runs trials of the fit's study (sweeps/fit/<name>.yaml) until it holds ``fit.n_trials``
+A fit (sweeps/fit/<name>.yaml) searches ``cog.*``, ``train.*`` and ``agent.*`` keys for the
+least discrepancy to target behaviour (``fit.objective=discrepancy``: fitting cognitive
+parameters) or the greatest mean return (``fit.objective=return``: tuning the PPO recipe,
+``+fit=recipe``). Runs trials of the fit's study until it holds ``fit.n_trials``
 finished ones, then writes into the fit directory (``fits/<study>/``) ``trials.csv``,
 ``best.json``, ``history.png``, ``importance.png`` and, for a recovery, ``recovery.csv`` and
 ``recovery.png``. Start it again in more processes, or on other machines with
@@ -22,7 +25,6 @@ from cogmodel.config import ConfigError
 from cogmodel.fit.study import FitSpec, run_worker, write_report
 
 
-
 def compose_train(overrides: list[str]) -> DictConfig:
     """A trial's config: conf/train.yaml composed with Hydra's compose API."""
     return hydra.compose(config_name="train", overrides=overrides)
@@ -40,7 +42,7 @@ def main(cfg: DictConfig) -> float | None:
     best = write_report(study, spec, fit_dir)
     print(f"fit in {fit_dir}")
     print(json.dumps(best))
-    return best["best"]["discrepancy"] if best["best"] else None
+    return best["best"][spec.objective] if best["best"] else None
 
 
 if __name__ == "__main__":

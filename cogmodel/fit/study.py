@@ -1,15 +1,21 @@
-"""An Optuna study that fits cognitive parameters: its spec, its trials, its workers, its report.
+"""An Optuna study over a run's config: its spec, its trials, its workers, its report.
 
-Every trial trains agent B at one point of the search space (Hydra's compose API builds the
-config), reports the discrepancy (cogmodel/fit/discrepancy.py) of a short evaluation after
-each of the training's evaluations, and is pruned when it reports badly. The study lives in an
-Optuna storage, so any number of worker processes, on one machine (the default journal file)
-or several (an RDB URL), can run it together by name.
+Every trial trains agent B at one point of the search space (``cog.*``, ``train.*`` and
+``agent.*`` keys; Hydra's compose API builds the config), reports its objective on a short
+evaluation after each of the training's evaluations, and is pruned when it reports badly. The
+objective (``fit.objective``) is either the discrepancy (cogmodel/fit/discrepancy.py) to target
+behaviour, minimised (fitting cognitive parameters), or the sampled policy's mean return,
+maximised (tuning the training recipe). The study lives in an Optuna storage, so any number of
+worker processes, on one machine (the default journal file) or several (an RDB URL), can run
+it together by name.
 """
 
 from __future__ import annotations
 
 import fcntl
+import fnmatch
+import itertools
+import math
 import os
 import socket
 from dataclasses import dataclass
@@ -31,6 +37,22 @@ Compose = Callable[[list[str]], DictConfig]  # overrides -> a composed conf/trai
 PRUNERS = ("median", "threshold", "none")
 FINISHED = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
 TARGET_STEPS = "target_steps.parquet"
+OBJECTIVES = {"discrepancy": "minimize", "return": "maximize"}  # fit.objective -> the study's direction
+DISCREPANCY_ONLY = ("target", "truth", "target_episodes", "curve_steps")  # fit keys only a discrepancy reads
+SECTIONS = ("cog", "train", "agent")  # config sections a search space may name
+# Keys that change how a run is carried out or measured but not what it learns, each with why:
+# searching them would only fit evaluation noise or speed (patterns as fnmatch reads them).
+NOT_LEARNED = {
+    "seed": "it draws the games and the initial weights, so searching it fits luck; set it in fit.overrides",
+    "train.threads": "CPU threads change the speed of a run, not what it learns",
+    "train.progress": "it only shows a progress bar",
+    "train.resume": "a resumed run ends with the same weights as an uninterrupted one",
+    "train.checkpoint_every": "a resumed run ends with the same weights as an uninterrupted one",
+    "train.eval_*": "the in-training evaluation measures the agent, it does not train it",
+}
+INT_CHECKS = 64  # an integer range of at most this many values is checked at every value (divisibility rules)
+GRID_CHECKS = 4096  # most points of a space checked as a full grid of every key's check points
+KIND_NAMES = {bool: "true or false", int: "integers", float: "numbers", str: "strings"}  # what a search can draw
 
 
 def at_point(overrides: list[str], params: dict[str, Any]) -> list[str]:
@@ -40,10 +62,117 @@ def at_point(overrides: list[str], params: dict[str, Any]) -> list[str]:
 
 @dataclass(frozen=True)
 class Dimension:
-    low: float
-    high: float
+    """One key of a search space: the range [low, high], drawn as integers for an integer key and
+    on a log scale if ``log``, or (``choices`` not None) one of a list of values; for choices
+    ``low`` and ``high`` are their least and greatest where they are numbers (else None)."""
+
+    low: Any
+    high: Any
     log: bool
     integer: bool
+    choices: tuple | None = None
+
+    def suggest(self, trial: optuna.Trial, key: str) -> Any:
+        if self.choices is not None:
+            return trial.suggest_categorical(key, list(self.choices))
+        if self.integer:
+            return trial.suggest_int(key, self.low, self.high, log=self.log)
+        return trial.suggest_float(key, self.low, self.high, log=self.log)
+
+    def check_points(self) -> tuple:
+        """The values the space's checks try: every choice, every value of an integer range of at
+        most ``INT_CHECKS`` values, else both ends."""
+        if self.choices is not None:
+            return self.choices
+        if self.integer and self.high - self.low < INT_CHECKS:
+            return tuple(range(self.low, self.high + 1))
+        return self.low, self.high
+
+
+def _not_learned(key: str) -> str | None:
+    """Why ``key`` may not be searched, or None if it may."""
+    return next((why for pattern, why in NOT_LEARNED.items() if fnmatch.fnmatchcase(key, pattern)), None)
+
+
+def _kind(run: Any, base: DictConfig, section: str, name: str) -> type:
+    """bool, int, float or str: the type config.py parses a key to (the composed value's type for a
+    key config.py names otherwise)."""
+    value = getattr(getattr(run, section), name, base[section][name])
+    return next((t for t in (bool, int, float, str) if isinstance(value, t)), object)
+
+
+def _is(value: Any, kind: type) -> bool:
+    """``value`` is a ``kind`` value as config.py reads one (a number key also takes an integer)."""
+    if isinstance(value, bool):
+        return kind is bool
+    if kind is float:
+        return isinstance(value, (int, float)) and math.isfinite(value)
+    return isinstance(value, kind)
+
+
+def _dimension(key: str, dim: Any, kind: type) -> Dimension:
+    """The checked search-space entry ``fit.space.<key>`` of a key parsed to ``kind``."""
+    if kind not in KIND_NAMES:
+        raise ConfigError(f"config key 'fit.space' names '{key}', which holds neither a number, true or false nor a "
+                          f"string: a search draws only those")
+    if isinstance(dim, dict) and set(dim) == {"choices"}:
+        choices = dim["choices"]
+        if not isinstance(choices, list) or not choices or not all(_is(c, kind) for c in choices):
+            raise ConfigError(f"config key 'fit.space.{key}.choices' = {choices!r} is invalid: allowed a non-empty "
+                              f"list of {KIND_NAMES[kind]} ({key}'s type)")
+        if len(set(choices)) < len(choices):
+            raise ConfigError(f"config key 'fit.space.{key}.choices' = {choices!r} is invalid: allowed distinct values")
+        numbers = kind in (int, float)
+        return Dimension(min(choices) if numbers else None, max(choices) if numbers else None, False,
+                         kind is int, tuple(choices))
+    if not isinstance(dim, dict) or set(dim) - {"low", "high", "log"} or not {"low", "high"} <= set(dim):
+        raise ConfigError(f"config key 'fit.space.{key}' = {dim!r} is invalid: allowed {{low, high, log}} "
+                          f"or {{choices: [...]}}")
+    if kind not in (int, float):
+        raise ConfigError(f"config key 'fit.space.{key}' = {dim!r} is invalid: {key} takes "
+                          f"{KIND_NAMES[kind]}, so allowed {{choices: [...]}}")
+    low, high, log = dim["low"], dim["high"], bool(dim.get("log", False))
+    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (low, high)) or low >= high:
+        raise ConfigError(f"config key 'fit.space.{key}' = {dim!r} is invalid: allowed numbers low < high")
+    if kind is int and not all(isinstance(v, int) for v in (low, high)):
+        raise ConfigError(f"config key 'fit.space.{key}' = {dim!r} is invalid: {key} is an integer key, so allowed "
+                          f"integers low < high (drawn as integers)")
+    if log and low <= 0:
+        raise ConfigError(f"config key 'fit.space.{key}.low' = {low!r} is invalid: a log scale needs low > 0")
+    if kind is int:
+        return Dimension(low, high, log, True)
+    return Dimension(float(low), float(high), log, False)
+
+
+def check_space(space: dict[str, Dimension], overrides: list[str], base: DictConfig, compose: Compose) -> None:
+    """Raise ConfigError unless every point the space can draw passes config.py's checks.
+
+    Every combination of the keys' check points (:meth:`Dimension.check_points`) is checked,
+    which covers every point: config.py's limits on a number are bounds, met by a whole range
+    once met at its ends, and its rules on divisors (agent.kernel_px, cog.scale_factor) are
+    checked at every value of a narrow integer range. A space of more than ``GRID_CHECKS``
+    combinations is checked one key at a time, each key's points with the other keys at their
+    lows and then at their highs, which can miss a refused mix of several keys' extremes. The
+    two extreme corners are also composed by Hydra, as a trial is, so the override strings
+    themselves are checked."""
+    keys = list(space)
+    points = [space[k].check_points() for k in keys]
+    if math.prod(len(p) for p in points) <= GRID_CHECKS:
+        grid = itertools.product(*points)
+    else:
+        corners = [tuple(p[0] for p in points), tuple(p[-1] for p in points)]
+        grid = (c[:i] + (v,) + c[i + 1:] for c in corners for i, p in enumerate(points) for v in p)
+    scratch = OmegaConf.create(OmegaConf.to_container(base, resolve=False))  # updated in place, point by point
+    for values in grid:
+        for k, v in zip(keys, values):
+            OmegaConf.update(scratch, k, v)
+        try:
+            parse_run(scratch)
+        except ConfigError as error:
+            raise ConfigError(f"config key 'fit.space' can draw {dict(zip(keys, values))}, which is refused: "
+                              f"{error}") from None
+    for corner in (0, -1):
+        parse_run(compose(at_point(overrides, {k: p[corner] for k, p in zip(keys, points)})))
 
 
 @dataclass(frozen=True)
@@ -52,18 +181,24 @@ class FitSpec:
 
     name: str
     study: str
-    target: Path | None  # None: generated from ``truth`` (parameter recovery)
+    objective: str  # "discrepancy" (to the target, minimised) or "return" (sampled policy's mean, maximised)
+    target: Path | None  # None: generated from ``truth`` (parameter recovery), or no target (objective return)
     truth: dict[str, Any]
     space: dict[str, Dimension]
     overrides: list[str]  # of conf/train.yaml, for every trial and the truth's training
     n_trials: int  # finished (complete or pruned) trials wanted in the study, all workers together
-    eval_episodes: int  # per discrepancy report
+    eval_episodes: int  # per report
     eval_seed: int
-    target_episodes: int  # episodes of the generated target
-    curve_steps: int
+    target_episodes: int | None  # episodes of the generated target; None for objective return
+    curve_steps: int | None  # steps of the gaze-distance curves; None for objective return
     storage: str | None  # None: a journal file in the fit directory
     sampler_seed: int
     pruner: dict[str, Any]
+
+    @property
+    def direction(self) -> str:
+        """The study's direction: "minimize" a discrepancy, "maximize" a return."""
+        return OBJECTIVES[self.objective]
 
     @classmethod
     def from_cfg(cls, fit: DictConfig, compose: Compose) -> "FitSpec":
@@ -73,36 +208,44 @@ class FitSpec:
         unknown = sorted(set(plain) - allowed)
         if unknown:
             raise ConfigError(f"config section 'fit' has unknown key(s) {unknown}; allowed {sorted(allowed)}")
-        for key in ("n_trials", "eval_episodes", "target_episodes", "curve_steps"):
+        objective = plain.get("objective", "discrepancy")  # fits written before the key was added
+        if objective not in OBJECTIVES:
+            raise ConfigError(f"config key 'fit.objective' = {objective!r} is invalid: allowed {list(OBJECTIVES)}")
+        discrepancy_keys = objective == "discrepancy"
+        if not discrepancy_keys:
+            given = [f"fit.{k}" for k in DISCREPANCY_ONLY if plain.get(k) not in (None, {})]
+            if given:
+                raise ConfigError(f"config key(s) {given} only apply to fit.objective 'discrepancy': objective "
+                                  f"'return' reads no target; remove them or set them to null")
+        counts = ("n_trials", "eval_episodes") + (("target_episodes", "curve_steps") if discrepancy_keys else ())
+        for key in counts:
             v = plain.get(key)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ConfigError(f"config key 'fit.{key}' = {v!r} is invalid: allowed an integer >= 1")
         overrides = list(plain.get("overrides") or [])
         base = compose(overrides)
+        run = parse_run(base)  # the trials' common settings, checked, and each key's type
         space_cfg = plain.get("space") or {}
         if not isinstance(space_cfg, dict) or not space_cfg:
-            raise ConfigError(f"config key 'fit.space' = {space_cfg!r} is invalid: allowed a mapping of cog keys "
-                              f"to {{low, high, log}}, e.g. {{cog.rho_ocular: {{low: 0.0, high: 0.1}}}}")
+            raise ConfigError(f"config key 'fit.space' = {space_cfg!r} is invalid: allowed a mapping of cog, train or "
+                              f"agent keys to {{low, high, log}} or {{choices: [...]}}, e.g. "
+                              f"{{cog.rho_ocular: {{low: 0.0, high: 0.1}}}}")
         space = {}
         for key, dim in space_cfg.items():
+            why = _not_learned(key)
+            if why:
+                raise ConfigError(f"config key 'fit.space' names '{key}', which is not a setting of what a trial "
+                                  f"learns ({why}): a search may not name {sorted(NOT_LEARNED)}")
             section, _, name = key.partition(".")
-            if section != "cog" or name not in base.cog:
-                raise ConfigError(f"config key 'fit.space' names '{key}': allowed cog keys {sorted(base.cog)} "
-                                  f"as cog.<key>")
-            if not isinstance(dim, dict) or set(dim) - {"low", "high", "log"} or not {"low", "high"} <= set(dim):
-                raise ConfigError(f"config key 'fit.space.{key}' = {dim!r} is invalid: allowed {{low, high, log}}")
-            low, high, log = dim["low"], dim["high"], bool(dim.get("log", False))
-            if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (low, high)) or low >= high:
-                raise ConfigError(f"config key 'fit.space.{key}' = {dim!r} is invalid: allowed numbers low < high")
-            if log and low <= 0:
-                raise ConfigError(f"config key 'fit.space.{key}.low' = {low!r} is invalid: a log scale needs low > 0")
-            integer = isinstance(base.cog[name], int) and isinstance(low, int) and isinstance(high, int)
-            for v in (low, high):  # the trainer's own checks, at both ends of the range
-                parse_run(compose(at_point(overrides, {key: v})))
-            space[key] = Dimension(float(low), float(high), log, integer)
+            if section not in SECTIONS or name not in base[section]:
+                allowed = {s: [n for n in base[s] if not _not_learned(f"{s}.{n}")] for s in SECTIONS}
+                raise ConfigError(f"config key 'fit.space' names '{key}': allowed <section>.<key> for sections "
+                                  f"{list(SECTIONS)}, keys {allowed}")
+            space[key] = _dimension(key, dim, _kind(run, base, section, name))
+        check_space(space, overrides, base, compose)
         truth = dict(plain.get("truth") or {})
         target = plain.get("target")
-        if target is None and not truth:
+        if discrepancy_keys and target is None and not truth:
             raise ConfigError("config key 'fit.target' = None is invalid: allowed a .parquet or .csv file of "
                               "records, or give fit.truth to generate one (parameter recovery)")
         if target is not None:
@@ -116,11 +259,16 @@ class FitSpec:
         pruner = dict(plain.get("pruner") or {"name": "median"})
         if pruner.get("name") not in PRUNERS:
             raise ConfigError(f"config key 'fit.pruner.name' = {pruner.get('name')!r} is invalid: allowed {list(PRUNERS)}")
-        return cls(name=plain["name"], study=plain.get("study") or plain["name"],
+        if pruner["name"] == "threshold":
+            bounds = {k: pruner.get(k) for k in ("lower", "upper") if pruner.get(k) is not None}
+            if not bounds or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in bounds.values()):
+                raise ConfigError(f"config key 'fit.pruner' = {pruner!r} is invalid: a threshold pruner needs a number "
+                                  f"'lower' (prunes a return below it) or 'upper' (a discrepancy above it)")
+        return cls(name=plain["name"], study=plain.get("study") or plain["name"], objective=objective,
                    target=Path(target) if target is not None else None, truth=truth, space=space,
                    overrides=overrides, n_trials=plain["n_trials"], eval_episodes=plain["eval_episodes"],
-                   eval_seed=int(plain.get("eval_seed", 1_000_000_000)), target_episodes=plain["target_episodes"],
-                   curve_steps=plain["curve_steps"], storage=plain.get("storage"),
+                   eval_seed=int(plain.get("eval_seed", 1_000_000_000)), target_episodes=plain.get("target_episodes"),
+                   curve_steps=plain.get("curve_steps"), storage=plain.get("storage"),
                    sampler_seed=int(plain.get("sampler_seed", 0)), pruner=pruner)
 
 
@@ -130,7 +278,7 @@ def make_pruner(spec: FitSpec) -> optuna.pruners.BasePruner:
         return optuna.pruners.MedianPruner(n_startup_trials=int(p.get("startup_trials", 3)),
                                            n_warmup_steps=int(p.get("warmup_steps", 0)))
     if p["name"] == "threshold":
-        return optuna.pruners.ThresholdPruner(upper=float(p["upper"]))
+        return optuna.pruners.ThresholdPruner(**{k: float(p[k]) for k in ("lower", "upper") if p.get(k) is not None})
     return optuna.pruners.NopPruner()
 
 
@@ -139,7 +287,8 @@ def open_study(spec: FitSpec, fit_dir: Path) -> tuple[optuna.Study, optuna.stora
 
     The worker that creates the study seeds its sampler with ``sampler_seed``, so a fit run by
     one process is reproducible; a joining worker adds its process id, so workers do not
-    propose the same points."""
+    propose the same points. A study found in storage must have the fit's direction: a
+    discrepancy study cannot go on as a return study, nor the other way round."""
     if spec.storage is None:
         fit_dir.mkdir(parents=True, exist_ok=True)
         storage = optuna.storages.JournalStorage(
@@ -148,13 +297,24 @@ def open_study(spec: FitSpec, fit_dir: Path) -> tuple[optuna.Study, optuna.stora
         storage = optuna.storages.get_storage(spec.storage)
 
     def study(seed: int, load: bool) -> optuna.Study:
-        return optuna.create_study(study_name=spec.study, storage=storage, direction="minimize", load_if_exists=load,
-                                   sampler=optuna.samplers.TPESampler(seed=seed), pruner=make_pruner(spec))
+        return optuna.create_study(study_name=spec.study, storage=storage, direction=spec.direction,
+                                   load_if_exists=load, sampler=optuna.samplers.TPESampler(seed=seed),
+                                   pruner=make_pruner(spec))
 
     try:
         return study(spec.sampler_seed, load=False), storage
     except optuna.exceptions.DuplicatedStudyError:
-        return study(spec.sampler_seed + os.getpid(), load=True), storage
+        pass
+    found = study(spec.sampler_seed + os.getpid(), load=True)
+    # Optuna loads a study by name whatever direction it is asked for, so the check is here.
+    stored = found.direction.name.lower()
+    if stored != spec.direction:
+        was = next(o for o, d in OBJECTIVES.items() if d == stored)
+        where = spec.storage or fit_dir / "journal.log"
+        raise ConfigError(f"config key 'fit.objective' = {spec.objective!r} is invalid for study '{spec.study}' in "
+                          f"{where}: that study was made to {stored} (objective {was!r}); allowed {was!r}, "
+                          f"or another fit.study")
+    return found, storage
 
 
 def model_records(agent: Agent, cfg: DictConfig, spec: FitSpec, episodes: int):
@@ -212,10 +372,15 @@ def _alive(pid: int) -> bool:
 def run_worker(spec: FitSpec, fit_dir: Path, compose: Compose) -> optuna.Study:
     """Run trials until the study holds ``n_trials`` finished ones. A trial asked for when the
     trials before it (running or finished) already make ``n_trials`` is told FAIL at once with
-    user attribute ``surplus``, so workers together never finish more than asked."""
-    target_steps, target_episodes = read_target(ensure_target(spec, fit_dir, compose))
-    target = statistics(target_steps, target_episodes, spec.curve_steps)
-    study, storage = open_study(spec, fit_dir)
+    user attribute ``surplus``, so workers together never finish more than asked.
+
+    Each report is the objective of one ``eval_episodes``-episode evaluation of the sampled
+    policy on the fit's boards: its discrepancy to the target, or its mean return (reward per
+    episode)."""
+    study, storage = open_study(spec, fit_dir)  # a study of the other direction is refused before any training
+    if spec.objective == "discrepancy":
+        target_steps, target_episodes = read_target(ensure_target(spec, fit_dir, compose))
+        target = statistics(target_steps, target_episodes, spec.curve_steps)
     _reap(study, storage)
     active = FINISHED + (optuna.trial.TrialState.RUNNING, optuna.trial.TrialState.WAITING)
     while len(study.get_trials(deepcopy=False, states=FINISHED)) < spec.n_trials:
@@ -226,18 +391,20 @@ def run_worker(spec: FitSpec, fit_dir: Path, compose: Compose) -> optuna.Study:
             study.tell(trial, state=optuna.trial.TrialState.FAIL)
             break
         trial.set_user_attr("worker", f"{socket.gethostname()}:{os.getpid()}")
-        params = {k: (trial.suggest_int(k, int(d.low), int(d.high), log=d.log) if d.integer
-                      else trial.suggest_float(k, d.low, d.high, log=d.log)) for k, d in spec.space.items()}
+        params = {k: d.suggest(trial, k) for k, d in spec.space.items()}
         cfg = compose(at_point(spec.overrides, params))
         reported: list[float] = []
 
         def on_eval(agent: Agent, update: int, env_steps: int) -> None:
             steps, episodes = model_records(agent, cfg, spec, spec.eval_episodes)
-            value = discrepancy(statistics(steps, episodes, spec.curve_steps), target)
+            if spec.objective == "return":
+                value = float(episodes["return"].mean())
+            else:
+                value = discrepancy(statistics(steps, episodes, spec.curve_steps), target)
             reported.append(value)
             trial.report(value, env_steps)
             if trial.should_prune():
-                raise optuna.TrialPruned(f"discrepancy {value:.3f} at {env_steps} steps")
+                raise optuna.TrialPruned(f"{spec.objective} {value:.3f} at {env_steps} steps")
 
         # A retried trial (its worker was killed) goes on from its own run's last checkpoint.
         run_dir = fit_dir / "trials" / f"{trial.user_attrs.get('retry_of', trial.number):04d}"
@@ -255,13 +422,17 @@ def run_worker(spec: FitSpec, fit_dir: Path, compose: Compose) -> optuna.Study:
             study.tell(trial, state=optuna.trial.TrialState.FAIL)
             raise
         study.tell(trial, reported[-1])
-        print(f"trial {trial.number} {params}: discrepancy {reported[-1]:.3f}", flush=True)
+        print(f"trial {trial.number} {params}: {spec.objective} {reported[-1]:.3f}", flush=True)
     return study
 
 
 def write_report(study: optuna.Study, spec: FitSpec, fit_dir: Path) -> dict:
     """trials.csv, best.json, Optuna's history and importance plots, and for a recovery
-    recovery.csv and recovery.png; returns best.json's content."""
+    recovery.csv and recovery.png; returns best.json's content.
+
+    best.json names the objective and the study's direction, and holds the best completed trial
+    (least discrepancy, or greatest return): its number, its final value under the objective's
+    name, its parameters and the same as training overrides (``key=value``)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -271,10 +442,12 @@ def write_report(study: optuna.Study, spec: FitSpec, fit_dir: Path) -> dict:
     rundir.write_csv(trials, fit_dir / "trials.csv")
     complete = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
     states = trials.state.value_counts().to_dict() if len(trials) else {}
-    best = {"study": spec.study, "trials": states, "best": None}
+    best = {"study": spec.study, "objective": spec.objective, "direction": spec.direction, "trials": states,
+            "best": None}
     if complete:
         b = study.best_trial
-        best["best"] = {"number": b.number, "discrepancy": b.value, "params": b.params}
+        best["best"] = {"number": b.number, spec.objective: b.value, "params": b.params,
+                        "overrides": at_point([], b.params)}
     rundir.write_json(best, fit_dir / "best.json")
     plots = [("history.png", optuna.visualization.matplotlib.plot_optimization_history)]
     if len(complete) >= 2:

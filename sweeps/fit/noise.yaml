@@ -2,6 +2,7 @@
 #   python -m cogmodel.fit +fit=noise fit.target=path/to/eval_steps.parquet
 name: noise
 study: noise
+objective: discrepancy       # to the target, minimised (return: the mean return, maximised)
 target: ???                  # Parquet or CSV of per-step or per-episode records (cogmodel.evaluate's format)
 truth: {}
 space:
