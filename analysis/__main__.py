@@ -3,6 +3,11 @@
 Runs not yet evaluated are evaluated first (conf/evaluate.yaml's settings; ``--episodes``
 overrides the count); runs evaluated before keep their evaluation, whatever its settings. Figures go to ``--out`` as PNG and PDF, and the tables behind them as
 CSV, so a reader can check any number drawn.
+
+The film strip replays episodes of one trained run (``--film-run``, default the first): by
+default the first evaluation board on which A follows each policy of the run's mix;
+``--film-policy`` names the policies, ``--film-episode`` gives boards by index. Bad film
+options stop the app before any evaluation or drawing.
 """
 
 from __future__ import annotations
@@ -11,12 +16,14 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import Sequence
 
+import pandas as pd
 import torch
 from omegaconf import OmegaConf
 
 from analysis import figures
-from analysis.film import film_gif, film_strip, replay
+from analysis.film import choose_films, film_gif, film_strip, replay
 from analysis.load import find_runs, load, run_table
 from cogmodel.config import CONF_DIR
 from cogmodel.evaluate.__main__ import SETTINGS, evaluate, settings_of
@@ -26,8 +33,22 @@ NO_RUNS = ("no training runs under {roots}. Train one with `make run` (trains, e
            "`python -m cogmodel.train`, then run `make figures RUNS=<dir>`.")
 
 
-def draw_all(roots: list[str], out: Path, episodes: int | None = None) -> list[Path]:
-    """Evaluate what needs it, then draw every figure for the runs under ``roots`` into ``out``."""
+def film_run_of(trained: list[Path], film_run: Path | None, roots: list[str]) -> Path:
+    """The trained run to film: ``film_run`` if it is one of ``trained``, else the first."""
+    if film_run is None:
+        return trained[0]
+    found = [r for r in trained if r.resolve() == film_run.resolve()]
+    if not found:
+        raise SystemExit(f"--film-run = '{film_run}' is invalid: allowed one of the trained runs (directories with "
+                         f"{rundir.MODEL}) under {', '.join(roots)}: {[str(r) for r in trained]}")
+    return found[0]
+
+
+def draw_all(roots: list[str], out: Path, episodes: int | None = None, film_policies: Sequence[str] | None = None,
+             film_episodes: Sequence[int] = (), film_run: Path | None = None) -> list[Path]:
+    """Evaluate what needs it, then draw every figure for the runs under ``roots`` into ``out``.
+    The film strip's run, ``film_run``, and boards, ``film_policies`` and ``film_episodes``, are
+    checked first (:func:`analysis.film.choose_films`); a bad one stops with SystemExit."""
     runs = find_runs(roots)
     if not runs:
         raise SystemExit(NO_RUNS.format(roots=", ".join(roots)))
@@ -36,8 +57,19 @@ def draw_all(roots: list[str], out: Path, episodes: int | None = None) -> list[P
     if episodes is not None:
         cfg.episodes = episodes
     settings = settings_of(cfg)
+    trained = [r for r in runs if (r / rundir.MODEL).is_file()]
+    films = []
+    if not trained and (film_policies is not None or film_episodes or film_run is not None):
+        raise SystemExit(f"--film-policy, --film-episode and --film-run choose what to film, but no run under "
+                         f"{', '.join(roots)} holds a trained model ({rundir.MODEL}) to film")
+    if trained:
+        film_dir = film_run_of(trained, film_run, roots)
+        try:
+            films = choose_films(film_dir, settings["seed"], film_policies, list(film_episodes))
+        except ValueError as e:
+            raise SystemExit(str(e)) from None  # the message says all: no traceback for a mistyped option
     torch.set_num_threads(cfg.threads)
-    evaluate([r for r in runs if (r / rundir.MODEL).is_file() and not (r / SETTINGS).is_file()], settings)
+    evaluate([r for r in trained if not (r / SETTINGS).is_file()], settings)
     table = run_table(runs)
     metrics, steps, episodes_ = load(roots, "metrics"), load(roots, "steps"), load(roots, "episodes")
     written: list[Path] = []
@@ -58,10 +90,17 @@ def draw_all(roots: list[str], out: Path, episodes: int | None = None) -> list[P
             written += figures.save(figures.outcomes_by_parameter(episodes_, p), out, name)
         summary = episodes_.groupby("run")[["return", "length", "saccades"]].mean()
         summary.to_csv(out / "episodes_by_run.csv")
-        trained = [r for r in runs if (r / rundir.MODEL).is_file()]
-        frames = replay(trained[0], seed=settings["seed"], greedy=settings["policy"] == "greedy")
-        written += figures.save(film_strip(frames), out, "film_strip")
-        written.append(film_gif(frames, out / "film.gif"))
+    if films:
+        frames = [replay(film_dir, seed=settings["seed"] + f.board, greedy=settings["policy"] == "greedy")
+                  for f in films]
+        titles = [f"Board {f.board} ({f.choice}): A follows the {e[0]['partner']} policy"
+                  for f, e in zip(films, frames)]
+        pd.DataFrame([{"run": str(film_dir), "choice": f.choice, "board": f.board,
+                       "board_seed": settings["seed"] + f.board, "partner_policy": e[0]["partner"],
+                       "outcome": e[-1]["outcome"], "length": len(e) - 1, "return": sum(x["reward"] for x in e[:-1])}
+                      for f, e in zip(films, frames)]).to_csv(out / "film.csv", index=False)
+        written += figures.save(film_strip(frames, titles=titles), out, "film_strip")
+        written.append(film_gif(frames, out / "film.gif", titles=titles))
     return written
 
 
@@ -70,11 +109,19 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("roots", nargs="*", default=["runs"], help="run or sweep directories (default: runs)")
     parser.add_argument("--out", type=Path, default=Path("figures"))
     parser.add_argument("--episodes", type=int, default=None, help="evaluation episodes per run (default: conf)")
+    parser.add_argument("--film-policy", nargs="+", default=None, metavar="POLICY",
+                        help="film the first evaluation board on which A follows each POLICY (default: every "
+                             "policy of positive probability in the film run's env.partner_mix, unless "
+                             "--film-episode is given)")
+    parser.add_argument("--film-episode", nargs="+", type=int, default=[], metavar="N",
+                        help="film evaluation board N, the first episode of the game seeded seed + N")
+    parser.add_argument("--film-run", type=Path, default=None, metavar="DIR",
+                        help="the trained run to film (default: the first found)")
     args = parser.parse_args(argv)
     missing = [r for r in args.roots if not Path(r).exists()]
     if missing:
         sys.exit(NO_RUNS.format(roots=", ".join(missing)))
-    written = draw_all(args.roots, args.out, args.episodes)
+    written = draw_all(args.roots, args.out, args.episodes, args.film_policy, args.film_episode, args.film_run)
     print(json.dumps({"figures": [str(p) for p in written]}))
 
 

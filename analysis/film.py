@@ -1,13 +1,16 @@
-"""An episode film strip: the board with the gaze point and glimpse squares, and what agent B saw.
+"""Episode film strips: the board with the gaze point and glimpse squares, and what agent B saw.
 
-The episode is replayed from a run's trained model, on evaluation game ``seed`` (the first
-episode of ``python -m cogmodel.evaluate``'s game 0 at the same seed), without autoreset so
-the last board is kept.
+An episode is replayed from a run's trained model on evaluation board ``j``: the first episode
+of the game seeded ``seed + j`` (``python -m cogmodel.evaluate``'s game ``j`` at the same
+seed), without autoreset so the last board is kept. :func:`choose_films` picks the boards: the
+first on which A follows a given policy, or one given by its index.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Sequence
 
 import matplotlib
 
@@ -16,9 +19,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from matplotlib import animation  # noqa: E402
+from omegaconf import OmegaConf  # noqa: E402
 
 from cogmodel.agent.policy import AgentPolicy  # noqa: E402
-from cogmodel.config import parse_run  # noqa: E402
+from cogmodel.config import parse, parse_run  # noqa: E402
 from cogmodel.env.engine import OUTCOMES, StagHunt  # noqa: E402
 from cogmodel.env.paths import STAND  # noqa: E402
 from cogmodel.env.render import render_frames  # noqa: E402
@@ -26,6 +30,63 @@ from cogmodel.train import rundir  # noqa: E402
 
 MOVES = ("up", "down", "left", "right", "stand")
 assert MOVES.index("stand") == STAND
+# Boards searched for a policy of A: one of probability p is missed with chance (1 - p) ** FILM_SEARCH
+# (below 5e-5 for p >= 1e-4); the search reads boards without playing, about 0.1 ms each.
+FILM_SEARCH = 100_000
+SEARCH_BATCH = 256  # boards laid out at once: each reset also renders their glimpses
+
+
+@dataclass(frozen=True)
+class Film:
+    """An episode to film: evaluation ``board`` j (its game is seeded ``seed + j``), and the
+    option that chose it (``--film-policy stag``, ``--film-episode 3``)."""
+
+    choice: str
+    board: int
+
+
+def choose_films(run_dir: Path, seed: int, policies: Sequence[str] | None = None,
+                 episodes: Sequence[int] = (), limit: int = FILM_SEARCH) -> list[Film]:
+    """The boards to film with the run in ``run_dir`` at evaluation ``seed``: for each of
+    ``policies`` the first board (smallest j < ``limit``) on which A follows it, then each
+    board index of ``episodes``. ``policies=None`` takes every policy of positive probability
+    in the run's ``env.partner_mix``, in its order, unless ``episodes`` are given.
+
+    A's policy on a board is read off an engine reset with the boards' seeds, without playing.
+    Raises ValueError, naming the option, the value and what is allowed, for an index < 0, a
+    policy not in the mix or of probability 0 in it, and one on none of the first ``limit`` boards.
+    """
+    env, cog = parse(OmegaConf.load(run_dir / rundir.CONFIG))
+    mix = dict(env.partner_mix)
+    possible = [name for name, p in mix.items() if p > 0]
+    where = f"the env.partner_mix of the film run {run_dir} ({', '.join(f'{k}: {v:g}' for k, v in mix.items())})"
+    if policies is None:
+        policies = [] if episodes else possible
+    for j in episodes:
+        if isinstance(j, bool) or not isinstance(j, int) or j < 0:
+            raise ValueError(f"--film-episode = {j!r} is invalid: allowed a board index >= 0 "
+                             f"(board j is the first episode of the evaluation game seeded {seed} + j)")
+    for name in policies:
+        if name not in possible:
+            why = "A follows it with probability 0 in" if name in mix else "it is not a policy in"
+            raise ValueError(f"--film-policy = {name!r} is invalid: {why} {where}; allowed one of {possible}")
+    game = StagHunt(env, cog, SEARCH_BATCH, autoreset=False, final_obs=False)
+    first: dict[str, int] = {}
+    for start in range(0, limit, SEARCH_BATCH):
+        if set(policies) <= set(first):
+            break
+        game.reset(seed + start)
+        drawn = [game.partner_names[i] for i in game.partner_policy.tolist()][:limit - start]
+        for j, name in enumerate(drawn):
+            first.setdefault(name, start + j)
+    for name in policies:
+        if name not in first:
+            found = [n for n in possible if n in first]
+            raise ValueError(f"--film-policy = {name!r} is invalid: A follows it on none of the first {limit} "
+                             f"evaluation boards, under {where}; allowed one of {found} (the policies A follows "
+                             f"on them), or a board by index with --film-episode")
+    return [Film(f"--film-policy {name}", first[name]) for name in policies] + [
+        Film(f"--film-episode {j}", j) for j in episodes]
 
 
 def replay(run_dir: Path, seed: int = 1_000_000_000, greedy: bool = False) -> list[dict]:
@@ -74,35 +135,69 @@ def _draw(axes_row, frame: dict, t: int, n_scales: int) -> None:
         ax.set_yticks([])
 
 
-def film_strip(frames: list[dict], max_rows: int = 12) -> plt.Figure:
-    """Rows of (board, the glimpse's patches finest first) for the steps of ``frames``: the first
-    ``max_rows - 1`` and the final board."""
-    n_scales = len(frames[0]["glimpse"])
-    steps = list(range(len(frames)))
-    if len(steps) > max_rows:
-        steps = steps[:max_rows - 1] + steps[-1:]
-    fig, axes = plt.subplots(len(steps), 1 + n_scales, figsize=(1.6 * (1 + n_scales) + 1.2, 1.9 * len(steps)),
-                             gridspec_kw={"width_ratios": [2.2] + [1] * n_scales}, squeeze=False)
-    for row, t in zip(axes, steps):
-        _draw(row, frames[t], t, n_scales)
-    fig.suptitle(f"One episode (A follows the {frames[0]['partner']} policy): the board with gaze (cross) and "
-                 f"glimpse squares; what B saw", fontsize=9)
-    fig.tight_layout(rect=(0, 0, 1, 1 - 0.25 / fig.get_figheight()))  # room for the title above the first row
+def _episodes(frames: list[dict] | Sequence[list[dict]]) -> list[list[dict]]:
+    """One episode's frames (a list of dicts, from :func:`replay`) as a list of one episode; a
+    list of episodes as it is."""
+    return [frames] if isinstance(frames[0], dict) else list(frames)
+
+
+def _titles(episodes: list[list[dict]], titles: Sequence[str] | None) -> list[str]:
+    if titles is None:
+        return [f"A follows the {e[0]['partner']} policy" for e in episodes]
+    if len(titles) != len(episodes):
+        raise ValueError(f"{len(titles)} titles for {len(episodes)} episodes: allowed one title per episode")
+    return list(titles)
+
+
+def film_strip(frames: list[dict] | Sequence[list[dict]], max_rows: int = 12,
+               titles: Sequence[str] | None = None) -> plt.Figure:
+    """Rows of (board, the glimpse's patches finest first) for the steps of an episode's
+    ``frames``: the first ``max_rows - 1`` and the final board. A list of episodes gives one
+    strip per episode, side by side, each headed by its title (default: A's policy)."""
+    episodes = _episodes(frames)
+    titles = _titles(episodes, titles)
+    n_scales = len(episodes[0][0]["glimpse"])
+    shown = []
+    for episode in episodes:
+        steps = list(range(len(episode)))
+        shown.append(steps[:max_rows - 1] + steps[-1:] if len(steps) > max_rows else steps)
+    n_rows = max(map(len, shown))
+    fig = plt.figure(figsize=((1.6 * (1 + n_scales) + 1.2) * len(episodes), 1.9 * n_rows + 0.5), layout="constrained")
+    for sub, episode, steps, title in zip(fig.subfigures(1, len(episodes), squeeze=False)[0], episodes, shown, titles):
+        axes = sub.subplots(n_rows, 1 + n_scales, gridspec_kw={"width_ratios": [2.2] + [1] * n_scales}, squeeze=False)
+        for row, t in zip(axes, steps):
+            _draw(row, episode[t], t, n_scales)
+        for ax in axes[len(steps):].flat:  # a shorter episode leaves its last rows empty
+            ax.axis("off")
+        sub.suptitle(title, fontsize=9)
+    fig.suptitle("The board with gaze (cross) and glimpse squares; what B saw", fontsize=9)
     return fig
 
 
-def film_gif(frames: list[dict], path: Path, ms_per_frame: int = 700) -> Path:
-    """The episode as an animated GIF (Pillow, matplotlib's own writer) at ``path``."""
-    n_scales = len(frames[0]["glimpse"])
-    fig, axes = plt.subplots(1, 1 + n_scales, figsize=(8, 2.6), gridspec_kw={"width_ratios": [2.2] + [1] * n_scales})
+def film_gif(frames: list[dict] | Sequence[list[dict]], path: Path, ms_per_frame: int = 700,
+             titles: Sequence[str] | None = None) -> Path:
+    """The episode as an animated GIF (Pillow, matplotlib's own writer) at ``path``; a list of
+    episodes plays side by side, each headed by its title (default: A's policy), an episode
+    that ended holding its final board."""
+    episodes = _episodes(frames)
+    titles = _titles(episodes, titles)
+    n_scales = len(episodes[0][0]["glimpse"])
+    # fixed margins, not a layout engine: one recomputed per frame would shift the axes as titles change
+    fig = plt.figure(figsize=(8 * len(episodes), 2.9))
+    rows = []
+    for sub, title in zip(fig.subfigures(1, len(episodes), squeeze=False)[0], titles):
+        rows.append(sub.subplots(1, 1 + n_scales, gridspec_kw={"width_ratios": [2.2] + [1] * n_scales}))
+        sub.subplots_adjust(left=0.04, right=0.96, bottom=0.04, top=0.8)
+        sub.suptitle(title, fontsize=9)
 
     def show(t: int):
-        for ax in axes:
-            ax.clear()
-        _draw(axes, frames[t], t, n_scales)
-        return list(axes)
+        for axes, episode in zip(rows, episodes):
+            for ax in axes:
+                ax.clear()
+            _draw(axes, episode[min(t, len(episode) - 1)], min(t, len(episode) - 1), n_scales)
+        return [ax for axes in rows for ax in axes]
 
-    anim = animation.FuncAnimation(fig, show, frames=len(frames), interval=ms_per_frame)
+    anim = animation.FuncAnimation(fig, show, frames=max(map(len, episodes)), interval=ms_per_frame)
     path.parent.mkdir(parents=True, exist_ok=True)
     anim.save(path, writer=animation.PillowWriter(fps=1000 / ms_per_frame))
     plt.close(fig)

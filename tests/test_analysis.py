@@ -1,18 +1,27 @@
 """The analysis on synthetic data with known answers, and loading real run layouts."""
 
 import math
+import shutil
 
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 import pytest
+from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 from scipy import stats
 
+from analysis.__main__ import main as analysis_app
 from analysis.aggregate import across_seeds, bin_column, long_distances, mix_entropy
+from analysis.film import Film, choose_films, replay
 from analysis.load import find_runs, load, run_table
 from analysis.figures import REFERENCES, learning_curves, swept
+from cogmodel.config import CONF_DIR
+from cogmodel.env.engine import OUTCOMES, StagHunt
 from cogmodel.policies import REFERENCE
+from cogmodel.train.loop import train
+
+EVAL_SEED = OmegaConf.load(CONF_DIR / "evaluate.yaml").seed  # the boards the analysis app films
 
 
 def test_across_seeds_averages_within_a_seed_first():
@@ -97,3 +106,93 @@ def test_learning_curves_draw_every_reference_policy_in_its_own_style():
     plt.close(fig)
     assert set(REFERENCE) <= set(lines)
     assert lines["observer"].get_ydata()[0] == pytest.approx(1.0 + list(REFERENCE).index("observer"))
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    """One smoke-trained run (A's mix stag 0.8, plant 0.2) in a directory of runs."""
+    root = tmp_path_factory.mktemp("runs")
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name="train", overrides=["experiment=smoke", "seed=0", "train.eval_episodes=16"])
+    train(cfg, root / "0")
+    return root / "0"
+
+
+def _policy_on_board(run, board: int) -> str:
+    """A's policy on evaluation board ``board``, from a one-game engine (the search resets batches)."""
+    game = StagHunt.from_config(OmegaConf.load(run / "config.yaml"), 1, autoreset=False)
+    game.reset(EVAL_SEED + board)
+    return game.partner_names[int(game.partner_policy[0])]
+
+
+def test_film_boards_are_the_first_on_which_a_follows_each_policy(trained):
+    films = choose_films(trained, EVAL_SEED)
+    assert [f.choice for f in films] == ["--film-policy stag", "--film-policy plant"]  # the mix's order
+    for film, policy in zip(films, ("stag", "plant")):
+        assert _policy_on_board(trained, film.board) == policy
+        assert all(_policy_on_board(trained, j) != policy for j in range(film.board))  # the first such board
+        frames = replay(trained, seed=EVAL_SEED + film.board)
+        assert {f["partner"] for f in frames} == {policy}  # the episode played is one where A follows it
+    assert choose_films(trained, EVAL_SEED, ["plant"]) == films[1:]
+    # the two first boards differ, so the later one lies past board 0: a search that stops short misses it
+    late = max(films, key=lambda f: f.board)
+    name = late.choice.split()[-1]
+    with pytest.raises(ValueError, match=rf"--film-policy = '{name}' is invalid: A follows it on none of the "
+                                         rf"first {late.board} evaluation boards"):
+        choose_films(trained, EVAL_SEED, [name], limit=late.board)
+    assert choose_films(trained, EVAL_SEED, [name], limit=late.board + 1) == [late]
+    # explicit boards replace the default policies, or follow the policies named
+    assert choose_films(trained, EVAL_SEED, episodes=[3, 0]) == [Film("--film-episode 3", 3),
+                                                                  Film("--film-episode 0", 0)]
+    assert choose_films(trained, EVAL_SEED, ["stag"], [7]) == [films[0], Film("--film-episode 7", 7)]
+
+
+def test_analysis_app_films_a_stag_and_a_plant_episode_or_the_boards_asked(trained, tmp_path):
+    out = tmp_path / "default"
+    analysis_app([str(trained.parent), "--out", str(out), "--episodes", "16"])
+    assert {"film_strip.png", "film_strip.pdf", "film.gif", "film.csv"} <= {p.name for p in out.iterdir()}
+    table = pd.read_csv(out / "film.csv")
+    assert table.choice.tolist() == ["--film-policy stag", "--film-policy plant"]
+    assert table.partner_policy.tolist() == ["stag", "plant"]
+    assert [_policy_on_board(trained, j) for j in table.board] == ["stag", "plant"]
+    assert (table.board_seed == EVAL_SEED + table.board).all() and (table.run == str(trained)).all()
+    assert (table.length >= 1).all() and set(table.outcome) <= set(OUTCOMES[1:])
+
+    out = tmp_path / "chosen"
+    analysis_app([str(trained.parent), "--out", str(out), "--film-episode", "5", "--film-policy", "plant",
+                  "--film-run", str(trained)])
+    table = pd.read_csv(out / "film.csv")
+    assert table.choice.tolist() == ["--film-policy plant", "--film-episode 5"]
+    assert table.board.tolist()[1] == 5 and table.partner_policy.tolist() == ["plant", _policy_on_board(trained, 5)]
+    assert (out / "film_strip.png").stat().st_size > 0
+
+
+def test_analysis_app_refuses_bad_film_options_before_any_work(trained, tmp_path):
+    # a copy of the run whose A never forages, not yet evaluated: a refusal must leave it so
+    stag_only = tmp_path / "runs" / "stag_only"
+    stag_only.mkdir(parents=True)
+    for name in ("model.pt", "metrics.parquet"):
+        shutil.copy(trained / name, stag_only / name)
+    cfg = OmegaConf.load(trained / "config.yaml")
+    cfg.env.partner_mix = {"stag": 1.0, "plant": 0.0}
+    OmegaConf.save(cfg, stag_only / "config.yaml")
+    out = tmp_path / "figures"
+    refused = {
+        ("--film-episode", "-1"): r"--film-episode = -1 is invalid: allowed a board index >= 0",
+        ("--film-policy", "hunt"): r"--film-policy = 'hunt' is invalid: it is not a policy in the env.partner_mix "
+                                   r"of the film run .*stag_only \(stag: 1, plant: 0\); allowed one of \['stag'\]",
+        ("--film-policy", "stag", "plant"): r"--film-policy = 'plant' is invalid: A follows it with probability 0 "
+                                            r"in the env.partner_mix .*; allowed one of \['stag'\]",
+        ("--film-run", str(trained)): r"--film-run = '.*' is invalid: allowed one of the trained runs \(directories "
+                                      r"with model.pt\) under .*: \['.*stag_only'\]",
+    }
+    for options, message in refused.items():
+        with pytest.raises(SystemExit, match=message):
+            analysis_app([str(stag_only.parent), "--out", str(out), "--episodes", "16", *options])
+    assert not out.exists() and not (stag_only / "evaluation.json").exists()
+    _fake_run(tmp_path / "untrained" / "r", 0, 0.01, [0.0, 1.0])  # metrics but no model
+    with pytest.raises(SystemExit, match=r"--film-policy, --film-episode and --film-run choose what to film, but no "
+                                         r"run under .*untrained holds a trained model \(model.pt\)"):
+        analysis_app([str(tmp_path / "untrained"), "--out", str(out), "--film-episode", "0"])
+    assert not out.exists()
+    assert choose_films(stag_only, EVAL_SEED) == choose_films(stag_only, EVAL_SEED, ["stag"])  # plant is left out
