@@ -13,11 +13,10 @@ import statistics
 import time
 from pathlib import Path
 
+import cogmodel  # noqa: F401  (registers the env; first, so OpenMP's wait policy is set before torch loads)
 import gymnasium as gym
 import numpy as np
 import torch
-
-import cogmodel  # noqa: F401  (registers the env)
 from bench.report import write
 from cogmodel.config import load_config
 from cogmodel.env.engine import StagHunt

@@ -13,6 +13,10 @@ differs from our trainer:
   whole env columns. It does not track A's policy, so its intent targets are a constant: the
   same arithmetic, another label.
 
+Contention (issue: a researcher's machine is never idle): ours is also timed beside one busy
+process (``while True: pass``) and beside a second default training (the train app in a process
+of its own, whose logged steps/s are read back); ``kept_*`` are those figures over ours alone.
+
 Each figure is the median over interleaved repeats of per-update steps/s (rollout plus
 update, no evaluation); the JSON holds every repeat.
 """
@@ -21,17 +25,20 @@ from __future__ import annotations
 
 import argparse
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
+import cogmodel  # noqa: F401  (registers the env; first, so OpenMP's wait policy is set before torch loads)
 import gymnasium as gym
 import numpy as np
 import pandas as pd
 import torch
 from hydra import compose, initialize_config_dir
 
-import cogmodel  # noqa: F401  (registers the env)
 from bench.report import write
 from cogmodel.agent.model import Agent, choose, evaluate_actions
 from cogmodel.config import CONF_DIR, parse_run
@@ -46,6 +53,43 @@ def ours_sps(cfg, updates: int) -> list[float]:
     with tempfile.TemporaryDirectory() as tmp:
         train(cfg, Path(tmp) / "run")
         return pd.read_parquet(Path(tmp) / "run" / "metrics.parquet").sps.tolist()
+
+
+ROOT = Path(__file__).resolve().parent.parent
+BUSY = [sys.executable, "-c", "while True: pass"]  # one process that keeps one core busy
+
+
+@contextmanager
+def competing(cmd: list[str], ready: Path | None = None):
+    """Run ``cmd`` beside the block; with ``ready``, wait until that file exists (the competitor
+    is past its set-up). The competitor is killed when the block ends."""
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 300
+        while ready is not None and not ready.exists():
+            if proc.poll() is not None or time.monotonic() > deadline:
+                raise RuntimeError(f"competitor {cmd} did not start training (exit {proc.poll()})")
+            time.sleep(0.2)
+        time.sleep(1.0)  # both of its threads are busy by now
+        yield proc
+    finally:
+        proc.kill()
+        proc.wait()
+
+
+def side_by_side_sps(cfg, updates: int, overrides: list[str]) -> tuple[list[float], list[float]]:
+    """Ours while a second default training (the train app, a process of its own) runs beside it:
+    per-update steps/s of each, the competitor's from the updates it logged meanwhile."""
+    with tempfile.TemporaryDirectory() as tmp:
+        other = Path(tmp) / "other"
+        cmd = [sys.executable, "-m", "cogmodel.train", f"hydra.run.dir={other}", "train.progress=false",
+               "train.total_steps=1000000000", "train.checkpoint_every=1", "train.eval_every=1000000", *overrides]
+        with competing(cmd, ready=other / "metrics.parquet"):
+            before = len(pd.read_parquet(other / "metrics.parquet"))
+            ours = ours_sps(cfg, updates)
+            time.sleep(0.5)
+        theirs = pd.read_parquet(other / "metrics.parquet").sps.tolist()[before:]
+    return ours, theirs
 
 
 def reference_sps(cfg, updates: int) -> list[float]:
@@ -108,7 +152,7 @@ def reference_sps(cfg, updates: int) -> list[float]:
                 loss = ppo_loss(lp, logprobs[idx].reshape(-1), advantages[idx].reshape(-1), cat.value,
                                 values[idx].reshape(-1), returns[idx].reshape(-1), ent, cat.intent,
                                 torch.zeros(len(lp), dtype=torch.long), clip=tc.clip,
-                                clip_value_loss=tc.clip_value_loss, ent_coef=tc.ent_coef, vf_coef=tc.vf_coef,
+                                clip_value_loss=tc.clip_value_loss, ent_coef=(tc.ent_coef, tc.gaze_ent_coef), vf_coef=tc.vf_coef,
                                 intent_coef=tc.intent_coef, norm_adv=tc.norm_adv)
                 optimizer.zero_grad()
                 loss.total.backward()
@@ -125,19 +169,33 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--updates", type=int, default=8, help="updates of ours per repeat")
     parser.add_argument("--reference-updates", type=int, default=1, help="updates of the reference per repeat")
+    parser.add_argument("--no-contention", dest="contention", action="store_false",
+                        help="skip the cases with a busy process and with a second training beside ours")
     parser.add_argument("overrides", nargs="*", help="Hydra overrides of conf/train.yaml")
     args = parser.parse_args()
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose(config_name="train", overrides=["train.progress=false", *args.overrides])
-    runs: dict[str, list[float]] = {"ours": [], "cleanrl_reference": []}
-    for _ in range(args.repeats):  # interleaved, so drift in machine load hits both alike
+    runs: dict[str, list[float]] = {"ours": [], "cleanrl_reference": [], "ours_one_busy_process": [],
+                                    "ours_side_by_side": [], "other_side_by_side": []}
+    for _ in range(args.repeats):  # interleaved, so drift in machine load hits every case alike
         runs["ours"] += ours_sps(cfg.copy(), args.updates)[1:]  # the first update warms up
         runs["cleanrl_reference"] += reference_sps(cfg.copy(), args.reference_updates)
+        if args.contention:
+            with competing(BUSY):
+                runs["ours_one_busy_process"] += ours_sps(cfg.copy(), args.updates)[1:]
+            ours, theirs = side_by_side_sps(cfg.copy(), args.updates, args.overrides)
+            runs["ours_side_by_side"] += ours[1:]
+            runs["other_side_by_side"] += theirs
+    runs = {k: v for k, v in runs.items() if v}
     median = {k: statistics.median(v) for k, v in runs.items()}
     tc = parse_run(cfg).train
+    kept = {}
+    if args.contention:  # shares of the alone figure kept under contention
+        kept = {"kept_with_one_busy_process": median["ours_one_busy_process"] / median["ours"],
+                "kept_side_by_side": min(median["ours_side_by_side"], median["other_side_by_side"]) / median["ours"]}
     write(args.out, median, runs, "ratio_ours_vs_reference", median["ours"] / median["cleanrl_reference"],
-          config={"num_envs": tc.num_envs, "rollout_steps": tc.rollout_steps, "threads": tc.threads,
-                  "overrides": args.overrides})
+          **kept, config={"num_envs": tc.num_envs, "rollout_steps": tc.rollout_steps, "threads": tc.threads,
+                          "overrides": args.overrides})
 
 
 if __name__ == "__main__":

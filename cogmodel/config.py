@@ -22,6 +22,8 @@ DEFAULT_ENV = "stag_hunt"
 DEFAULT_COG = "human"
 
 PARTNER_POLICIES = tuple(POLICIES)  # the names a mix may use
+VIEWS = ("glimpse", "board")  # agent.view
+GAZES = ("learned", "centre")  # agent.gaze
 
 
 class ConfigError(ValueError):
@@ -206,16 +208,23 @@ class AgentConfig:
     channels: int  # convolution output channels
     hidden: int  # width of the combined glimpse + location code
     memory: int  # LSTM hidden units
+    view: str  # what the encoder reads: "glimpse" (SPEC's eyes) or "board" (every cell, an ablation)
+    gaze: str  # "learned" (the gaze head chooses) or "centre" (eye movements disabled, an ablation)
+    memory_norm: bool  # the heads read the LSTM's output through a LayerNorm
 
     @classmethod
     def from_cfg(cls, cfg: Any, cog: CogConfig, prefix: str = "agent") -> "AgentConfig":
         c = _plain(cfg)
-        _require(c, prefix, ("kernel_px", "channels", "hidden", "memory"))
+        _require(c, prefix, ("kernel_px", "channels", "hidden", "memory", "view", "gaze", "memory_norm"))
         kernel_px = _int(c, prefix, "kernel_px", 1)
         if cog.patch_px % kernel_px:
             raise _bad(f"{prefix}.kernel_px", kernel_px, f"a divisor of cog.patch_px = {cog.patch_px}")
+        for key, allowed in (("view", VIEWS), ("gaze", GAZES)):
+            if c[key] not in allowed:
+                raise _bad(f"{prefix}.{key}", c[key], f"one of {list(allowed)}")
         return cls(kernel_px=kernel_px, channels=_int(c, prefix, "channels", 1),
-                   hidden=_int(c, prefix, "hidden", 1), memory=_int(c, prefix, "memory", 1))
+                   hidden=_int(c, prefix, "hidden", 1), memory=_int(c, prefix, "memory", 1),
+                   view=c["view"], gaze=c["gaze"], memory_norm=_bool(c, prefix, "memory_norm"))
 
 
 @dataclass(frozen=True)
@@ -231,7 +240,8 @@ class TrainConfig:
     gae_lambda: float
     clip: float  # PPO ratio clip
     clip_value_loss: bool
-    ent_coef: float
+    ent_coef: float  # weight of the move head's entropy
+    gaze_ent_coef: float  # weight of the gaze head's entropy
     vf_coef: float
     intent_coef: float  # weight of the intent head's cross-entropy
     max_grad_norm: float
@@ -260,7 +270,7 @@ class TrainConfig:
         c = _plain(cfg)
         ints = ("total_steps", "num_envs", "rollout_steps", "epochs", "minibatches", "eval_every",
                 "eval_episodes", "checkpoint_every", "threads")
-        floats = ("lr", "clip", "ent_coef", "vf_coef", "intent_coef", "max_grad_norm")
+        floats = ("lr", "clip", "ent_coef", "gaze_ent_coef", "vf_coef", "intent_coef", "max_grad_norm")
         fractions = ("gamma", "gae_lambda")
         bools = ("anneal_lr", "clip_value_loss", "norm_adv", "resume", "progress")
         _require(c, prefix, ints + floats + fractions + bools + ("eval_seed",))

@@ -5,8 +5,9 @@ from __future__ import annotations
 from collections import deque
 
 import pytest
-import torch
 
+import cogmodel  # noqa: F401  (first, so OpenMP's wait policy is set before torch loads)
+import torch
 from cogmodel.config import load_config, parse
 from cogmodel.env.engine import StagHunt
 from cogmodel.env.paths import DOWN, LEFT, RIGHT, STAND, UP

@@ -13,7 +13,7 @@ from cogmodel.train.segments import pack, segments
 
 def _agent(**widths) -> Agent:
     env, cog = parse(load_config())
-    cfg = {"kernel_px": 4, "channels": 8, "hidden": 32, "memory": 16, **widths}
+    cfg = {"kernel_px": 4, "channels": 8, "hidden": 32, "memory": 16, "view": "glimpse", "gaze": "learned", "memory_norm": False, **widths}
     torch.manual_seed(0)
     return Agent(env, cog, AgentConfig.from_cfg(cfg, cog))
 
@@ -61,7 +61,8 @@ def test_action_log_prob_and_entropy_sum_over_move_and_gaze():
     lp, ent = evaluate_actions(heads, torch.tensor([2]), torch.tensor([7]))
     assert lp.item() == pytest.approx(math.log(0.3) + math.log(1 / 25), rel=1e-5)
     p = torch.tensor([0.1, 0.2, 0.3, 0.2, 0.2])
-    assert ent.item() == pytest.approx(float(-(p * p.log()).sum()) + math.log(25), rel=1e-5)
+    assert ent[0, 0].item() == pytest.approx(float(-(p * p.log()).sum()), rel=1e-5)
+    assert ent[0, 1].item() == pytest.approx(math.log(25), rel=1e-5)
     greedy = choose(heads, None, greedy=True)
     assert greedy.move.item() == 2 and greedy.gaze.item() == 0
 

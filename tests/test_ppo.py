@@ -39,10 +39,10 @@ def _loss(log_prob, old, adv, value=(0.0,), old_value=(0.0,), returns=(0.0,), en
     n = len(log_prob)
     logits = kw.pop("intent_logits", torch.zeros(n, 2))
     label = kw.pop("intent_label", torch.zeros(n, dtype=torch.long))
-    opts = dict(clip=0.2, clip_value_loss=False, ent_coef=0.0, vf_coef=0.0, intent_coef=0.0, norm_adv=False)
+    opts = dict(clip=0.2, clip_value_loss=False, ent_coef=(0.0,), vf_coef=0.0, intent_coef=0.0, norm_adv=False)
     opts.update(kw)
     pad = lambda v: t(list(v) * n if len(v) == 1 else v)  # noqa: E731
-    return ppo_loss(t(log_prob), t(old), t(adv), pad(value), pad(old_value), pad(returns), pad(entropy),
+    return ppo_loss(t(log_prob), t(old), t(adv), pad(value), pad(old_value), pad(returns), pad(entropy)[:, None],
                     logits, label, **opts)
 
 
@@ -77,10 +77,19 @@ def test_value_loss_is_half_squared_error_and_clips_like_cleanrl():
 
 def test_entropy_and_intent_terms_enter_with_their_coefficients():
     logits = torch.tensor([[0.0, math.log(3.0)]])  # p = (0.25, 0.75)
-    out = _loss([0.0], [0.0], [0.0], entropy=[1.5], ent_coef=0.1, intent_coef=2.0,
+    out = _loss([0.0], [0.0], [0.0], entropy=[1.5], ent_coef=(0.1,), intent_coef=2.0,
                 intent_logits=logits, intent_label=torch.tensor([0]))
     assert out.intent.item() == pytest.approx(-math.log(0.25))
     assert out.total.item() == pytest.approx(-0.1 * 1.5 + 2.0 * -math.log(0.25))
+
+
+def test_each_head_entropy_has_its_own_weight():
+    t = torch.zeros(2)
+    entropy = torch.tensor([[1.0, 3.0], [2.0, 5.0]])  # head means 1.5 and 4.0
+    out = ppo_loss(t, t, t, t, t, t, entropy, torch.zeros(2, 2), torch.zeros(2, dtype=torch.long), clip=0.2,
+                   clip_value_loss=False, ent_coef=(0.1, 0.01), vf_coef=0.0, intent_coef=0.0, norm_adv=False)
+    assert out.total.item() == pytest.approx(-(0.1 * 1.5 + 0.01 * 4.0))
+    assert out.entropy.item() == pytest.approx(5.5)
 
 
 def test_advantages_are_normalised_within_the_minibatch():

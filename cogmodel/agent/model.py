@@ -17,7 +17,10 @@ from torch import nn
 from torch.nn.utils.rnn import PackedSequence
 
 from cogmodel.config import AgentConfig, CogConfig, EnvConfig
+from cogmodel.env.engine import StagHunt
 from cogmodel.env.paths import DELTAS
+from cogmodel.env.sprites import N_TYPES
+from cogmodel.vision.gaze import Gaze
 
 N_MOVES = len(DELTAS)  # UP, DOWN, LEFT, RIGHT, STAND
 
@@ -51,13 +54,22 @@ class Agent(nn.Module):
     Orthogonal initialisation (paper, appendix A): gain sqrt(2) in the encoder (ReLU layers), 1
     in the LSTM, 0.01 on the move and gaze heads, 1 on the value head, biases 0. The intent
     head gets 0.01 as well, so it starts near the uniform prediction.
+
+    Two ablations (``agent.view``, ``agent.gaze``): with ``view="board"`` the encoder's tiles
+    are the board's cells, each its one-hot cell type, in place of the glimpse's pixel tiles
+    (nothing is hidden from B); with ``gaze="centre"`` the gaze head is replaced by a choice
+    that is always the cell nearest the image centre (B never moves its eyes, and the gaze
+    adds nothing to the action's log-probability or entropy).
     """
 
     def __init__(self, env: EnvConfig, cog: CogConfig, agent: AgentConfig):
         super().__init__()
         self.kernel_px = agent.kernel_px
-        n_tiles = (cog.patch_px // agent.kernel_px) ** 2
-        tile_values = cog.n_scales * 3 * agent.kernel_px**2
+        self.view = agent.view
+        if agent.view == "board":
+            n_tiles, tile_values = env.n_cells, N_TYPES
+        else:
+            n_tiles, tile_values = (cog.patch_px // agent.kernel_px) ** 2, cog.n_scales * 3 * agent.kernel_px**2
         relu = math.sqrt(2.0)
         self.conv = _init(nn.Linear(tile_values, agent.channels), relu)
         self.glimpse = _init(nn.Linear(n_tiles * agent.channels, agent.hidden), relu)
@@ -73,10 +85,27 @@ class Agent(nn.Module):
         self.value = _init(nn.Linear(agent.memory, 1), 1.0)
         self.intent = _init(nn.Linear(agent.memory, len(env.partner_mix)), 0.01)
         self.memory = agent.memory
+        # The LSTM's output is small at the start (about 0.04 s.d.), and the heads' weights are
+        # too (gain 0.01), so each one's gradient is the other's size and learning sits on that
+        # plateau; normalised, the heads read unit-scale features (docs/decisions.md).
+        self.memory_norm = nn.LayerNorm(agent.memory) if agent.memory_norm else nn.Identity()
+        # With the gaze pinned, its logits put all mass on the centre cell (log-probability 0).
+        pinned = None
+        if agent.gaze == "centre":
+            pinned = torch.full((env.n_cells,), -1e9)
+            pinned[Gaze(env, cog).centre_action] = 0.0
+        self.register_buffer("pinned_gaze", pinned, persistent=False)
 
     def tiles(self, glimpse: torch.Tensor) -> torch.Tensor:
         """The encoder's input tiles of a (N, C, p, p) glimpse (see :func:`tiles`)."""
         return tiles(glimpse, self.kernel_px)
+
+    def observe(self, game: StagHunt, obs: dict[str, torch.Tensor]) -> torch.Tensor:
+        """The encoder's input tiles for the observation ``obs`` that ``game`` just returned:
+        the glimpse's tiles, or with ``agent.view="board"`` its (B, cells, cell types) one-hot board."""
+        if self.view == "board":
+            return nn.functional.one_hot(game.cell_types().flatten(1), N_TYPES).float()
+        return self.tiles(obs["glimpse"])
 
     def encode(self, tiles: torch.Tensor, location: torch.Tensor) -> torch.Tensor:
         """(N, tiles, values) and (N, 2) gaze location in image coordinates -> (N, hidden)."""
@@ -84,7 +113,10 @@ class Agent(nn.Module):
         return torch.relu(self.glimpse(x) + self.location(location))
 
     def heads(self, h: torch.Tensor) -> Heads:
-        return Heads(self.move(h), self.gaze(h), self.value(h).squeeze(-1), self.intent(h))
+        """The heads from LSTM outputs ``h`` (N, memory)."""
+        h = self.memory_norm(h)
+        gaze = self.gaze(h) if self.pinned_gaze is None else self.pinned_gaze.expand(h.shape[0], -1)
+        return Heads(self.move(h), gaze, self.value(h).squeeze(-1), self.intent(h))
 
     def initial_state(self, n: int) -> State:
         return torch.zeros(n, self.memory), torch.zeros(n, self.memory)
@@ -113,7 +145,7 @@ class Actions(NamedTuple):
     move: torch.Tensor  # (N,) long
     gaze: torch.Tensor  # (N,) long
     log_prob: torch.Tensor  # (N,) summed over the two
-    entropy: torch.Tensor  # (N,) summed over the two
+    entropy: torch.Tensor  # (N, 2) of the move and the gaze choice
 
 
 def _log_prob_entropy(logits: torch.Tensor, action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -122,11 +154,11 @@ def _log_prob_entropy(logits: torch.Tensor, action: torch.Tensor) -> tuple[torch
 
 
 def evaluate_actions(heads: Heads, move: torch.Tensor, gaze: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Log-probability and entropy of (move, gaze) under the two independent categoricals,
-    each summed over the pair."""
+    """Log-probability (N,) of (move, gaze) under the two independent categoricals, summed over
+    the pair, and the entropy (N, 2) of each: move, then gaze (the loss weighs them apart)."""
     lp_m, ent_m = _log_prob_entropy(heads.move, move)
     lp_g, ent_g = _log_prob_entropy(heads.gaze, gaze)
-    return lp_m + lp_g, ent_m + ent_g
+    return lp_m + lp_g, torch.stack([ent_m, ent_g], dim=1)
 
 
 def choose(heads: Heads, generator: torch.Generator | None, greedy: bool = False) -> Actions:

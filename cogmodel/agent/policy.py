@@ -22,7 +22,7 @@ class AgentPolicy:
     def __call__(self, game: StagHunt, obs: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
         if self.state is None:
             self.state = self.agent.initial_state(game.num_envs)
-        tiles = self.agent.tiles(obs["glimpse"])
+        tiles = self.agent.observe(game, obs)
         self.last, self.state = self.agent.step(tiles, obs["location"], self.state, game.t == 0)
         actions = choose(self.last, self.generator, self.greedy)
         return actions.move, actions.gaze

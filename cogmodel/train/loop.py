@@ -85,7 +85,7 @@ def train(cfg: DictConfig, run_dir: Path, on_eval: Callable[[Agent, int, int], N
         rundir.write_table(metrics, run_dir / rundir.METRICS)
         rundir.write_table(evals, run_dir / rundir.EVAL)
 
-    n_tiles, tile_values = agent.tiles(obs["glimpse"][:1]).shape[1:]
+    n_tiles, tile_values = agent.observe(game, obs).shape[1:]
     tiles_buf = torch.zeros(T, B, n_tiles, tile_values)
     location_buf = torch.zeros(T, B, 2)
     first_buf = torch.zeros(T, B, dtype=torch.bool)
@@ -108,7 +108,7 @@ def train(cfg: DictConfig, run_dir: Path, on_eval: Callable[[Agent, int, int], N
         # ---- rollout: T steps of B games, no gradients ----
         with torch.no_grad():
             for t in range(T):
-                tiles = agent.tiles(obs["glimpse"])
+                tiles = agent.observe(game, obs)
                 tiles_buf[t], location_buf[t], first_buf[t] = tiles, obs["location"], first
                 label_buf[t] = game.partner_policy  # A's drawn policy: the intent head's target
                 heads, state = agent.step(tiles, obs["location"], state, first)
@@ -128,7 +128,7 @@ def train(cfg: DictConfig, run_dir: Path, on_eval: Callable[[Agent, int, int], N
                     ended["outcome"] += info["outcome"][done].tolist()
                     episode_return = episode_return.masked_fill(done, 0.0)
                 first = done
-            next_value = agent.step(agent.tiles(obs["glimpse"]), obs["location"], state, first)[0].value
+            next_value = agent.step(agent.observe(game, obs), obs["location"], state, first)[0].value
             advantages, returns = compute_gae(reward_buf, value_buf, done_buf, next_value, tc.gamma, tc.gae_lambda)
         env_steps += T * B
         recent.extend(ended["return"])
@@ -151,7 +151,8 @@ def train(cfg: DictConfig, run_dir: Path, on_eval: Callable[[Agent, int, int], N
                 log_prob, entropy = evaluate_actions(heads, b_move[mb.index], b_gaze[mb.index])
                 loss = ppo_loss(log_prob, b_log_prob[mb.index], b_advantages[mb.index], heads.value,
                                 b_value[mb.index], b_returns[mb.index], entropy, heads.intent, b_label[mb.index],
-                                clip=tc.clip, clip_value_loss=tc.clip_value_loss, ent_coef=tc.ent_coef,
+                                clip=tc.clip, clip_value_loss=tc.clip_value_loss,
+                                ent_coef=(tc.ent_coef, tc.gaze_ent_coef),
                                 vf_coef=tc.vf_coef, intent_coef=tc.intent_coef, norm_adv=tc.norm_adv)
                 optimizer.zero_grad()
                 loss.total.backward()

@@ -41,10 +41,11 @@ class Loss(NamedTuple):
 def ppo_loss(log_prob: torch.Tensor, old_log_prob: torch.Tensor, advantages: torch.Tensor,
              value: torch.Tensor, old_value: torch.Tensor, returns: torch.Tensor, entropy: torch.Tensor,
              intent_logits: torch.Tensor, intent_label: torch.Tensor, *, clip: float, clip_value_loss: bool,
-             ent_coef: float, vf_coef: float, intent_coef: float, norm_adv: bool) -> Loss:
-    """Clipped surrogate + vf_coef * value loss - ent_coef * entropy + intent_coef * intent
-    cross-entropy, each a mean over the minibatch's steps (CleanRL's definitions: the value loss
-    is half the squared error, clipped as the ratio is when ``clip_value_loss``)."""
+             ent_coef: tuple[float, ...], vf_coef: float, intent_coef: float, norm_adv: bool) -> Loss:
+    """Clipped surrogate + vf_coef * value loss - sum_h ent_coef[h] * entropy[:, h] + intent_coef
+    * intent cross-entropy, each a mean over the minibatch's steps (CleanRL's definitions: the
+    value loss is half the squared error, clipped as the ratio is when ``clip_value_loss``).
+    ``entropy`` is (N, heads), one column per action head; the logged entropy is their sum."""
     log_ratio = log_prob - old_log_prob
     ratio = log_ratio.exp()
     if norm_adv:
@@ -55,13 +56,14 @@ def ppo_loss(log_prob: torch.Tensor, old_log_prob: torch.Tensor, advantages: tor
         value_loss = 0.5 * torch.max((value - returns) ** 2, (clipped - returns) ** 2).mean()
     else:
         value_loss = 0.5 * ((value - returns) ** 2).mean()
-    ent = entropy.mean()
+    per_head = entropy.mean(0)
+    bonus = (per_head * per_head.new_tensor(ent_coef)).sum()
     intent = torch.nn.functional.cross_entropy(intent_logits, intent_label)
-    total = policy + vf_coef * value_loss - ent_coef * ent + intent_coef * intent
+    total = policy + vf_coef * value_loss - bonus + intent_coef * intent
     with torch.no_grad():
         approx_kl = ((ratio - 1) - log_ratio).mean()
         clip_fraction = ((ratio - 1.0).abs() > clip).float().mean()
-    return Loss(total, policy, value_loss, ent, intent, approx_kl, clip_fraction)
+    return Loss(total, policy, value_loss, per_head.sum(), intent, approx_kl, clip_fraction)
 
 
 def explained_variance(predicted: torch.Tensor, target: torch.Tensor) -> float:

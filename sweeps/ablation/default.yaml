@@ -1,0 +1,2 @@
+# @package _global_
+# (b) The default config, unchanged: the reference the other ablations are read against.
