@@ -117,3 +117,42 @@ def test_unrolled_segments_equal_the_step_by_step_recurrence():
         want = torch.stack([getattr(h, field) for h in stepped]).reshape(T * B, -1)[mb.index]
         assert torch.allclose(getattr(unrolled, field).reshape(len(mb.index), -1), want, atol=1e-5), field
     assert len(mb.index) == T * B
+
+
+def test_board_view_reads_every_cell_one_hot():
+    from cogmodel.env.engine import StagHunt
+    from cogmodel.env.sprites import N_TYPES
+    env, cog = parse(load_config())
+    agent = _agent(view="board")
+    game = StagHunt(env, cog, 3)
+    obs = game.reset(0)
+    x = agent.observe(game, obs)
+    assert x.shape == (3, env.n_cells, N_TYPES) and bool((x.sum(-1) == 1).all())
+    assert torch.equal(x.argmax(-1), game.cell_types().flatten(1))
+    heads, _ = agent.step(x, obs["location"], agent.initial_state(3), torch.ones(3, dtype=torch.bool))
+    assert heads.move.shape == (3, 5)
+
+
+def test_pinned_gaze_always_chooses_the_centre_cell_at_no_log_probability():
+    from cogmodel.vision.gaze import Gaze
+    env, cog = parse(load_config())
+    agent = _agent(gaze="centre")
+    heads, _ = agent.step(agent.tiles(torch.rand(64, 12, 16, 16)), torch.rand(64, 2) * 2 - 1, agent.initial_state(64),
+                          torch.ones(64, dtype=torch.bool))
+    actions = choose(heads, torch.Generator().manual_seed(0))
+    assert bool((actions.gaze == Gaze(env, cog).centre_action).all())
+    free = evaluate_actions(heads._replace(gaze=torch.zeros_like(heads.gaze)), actions.move, actions.gaze)
+    pinned = evaluate_actions(heads, actions.move, actions.gaze)
+    assert torch.allclose(pinned[1][:, 1], torch.zeros(64), atol=1e-6)  # no gaze entropy
+    assert torch.allclose(pinned[0] - free[0], torch.full((64,), math.log(env.n_cells)), atol=1e-5)
+
+
+def test_memory_norm_gives_the_heads_unit_scale_features():
+    """The LSTM's output starts tiny; through the LayerNorm the heads see zero-mean, unit-s.d.
+    features, so the move logits are far from flat even at the 0.01 initial gain."""
+    plain, normed = _agent(memory_norm=False), _agent(memory_norm=True)
+    x, loc, first = (torch.rand(32, 12, 16, 16), torch.zeros(32, 2), torch.ones(32, dtype=torch.bool))
+    h_plain = plain.step(plain.tiles(x), loc, plain.initial_state(32), first)[0]
+    h_normed = normed.step(normed.tiles(x), loc, normed.initial_state(32), first)[0]
+    assert h_normed.move.std() > 3 * h_plain.move.std()
+    assert torch.allclose(normed.memory_norm(torch.randn(5, 16) * 0.1).std(1, unbiased=False), torch.ones(5), atol=1e-2)

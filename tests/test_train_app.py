@@ -51,7 +51,8 @@ def test_spec_ppo_settings_are_the_defaults():
     ("train.lr=0", "train.lr"), ("train.gamma=1.5", "train.gamma"), ("train.epochs=0", "train.epochs"),
     ("train.resume=maybe", "train.resume"), ("train.total_steps=10", "train.total_steps"),
     ("train.minibatches=64", "train.minibatches"), ("agent.kernel_px=3", "agent.kernel_px"),
-    ("seed=-1", "seed"), ("cog.rho_ocular=-0.1", "cog.rho_ocular"),
+    ("agent.view=retina", "agent.view"), ("agent.gaze=random", "agent.gaze"), ("agent.memory_norm=1", "agent.memory_norm"),
+    ("train.gaze_ent_coef=-0.1", "train.gaze_ent_coef"), ("seed=-1", "seed"), ("cog.rho_ocular=-0.1", "cog.rho_ocular"),
 ])
 def test_bad_values_name_their_key_before_any_work(tmp_path, override, key):
     with pytest.raises(ConfigError, match=f"'{key}'"):
@@ -140,3 +141,20 @@ def test_resumed_crash_reaches_the_uninterrupted_parameters(tmp_path, monkeypatc
     train(_smoke("train.resume=true"), tmp_path / "broken")
     assert _same_params(_params(tmp_path / "whole"), _params(tmp_path / "broken"))
     pd.testing.assert_frame_equal(_results(tmp_path / "whole"), _results(tmp_path / "broken"))
+
+
+@pytest.mark.parametrize("overrides", [("+ablation=board_view",), ("+ablation=centre_gaze",), ("+ablation=perfect_eyes",),
+                                       ("+ablation=no_intent",), ("agent.memory_norm=false",)])
+def test_ablations_train_end_to_end(tmp_path, overrides):
+    """Every ablation of sweeps/sweep/ablation.yaml composes and trains; with the gaze pinned B
+    never makes a saccade, and the board view reads every cell."""
+    cfg = _smoke(*overrides)
+    summary = train(cfg, tmp_path / "run")
+    metrics = pd.read_parquet(tmp_path / "run" / rundir.METRICS)
+    assert summary["env_steps"] == 4096 and metrics.entropy.notna().all()
+    if overrides == ("+ablation=centre_gaze",):
+        assert (metrics.saccade_rate == 0).all()
+        # only the move head is left to be uncertain: at most log(5) nats
+        assert (metrics.entropy <= torch.log(torch.tensor(5.0)).item() + 1e-6).all()
+    else:
+        assert (metrics.saccade_rate > 0).all()
