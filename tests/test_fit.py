@@ -137,8 +137,8 @@ def test_bad_search_spaces_are_refused(space, message):
         FitSpec.from_cfg(_recipe(space=space), _compose)
 
 
-@pytest.mark.parametrize("key", ["seed", "train.threads", "train.progress", "train.resume", "train.checkpoint_every",
-                                 "train.eval_every", "train.eval_episodes", "train.eval_seed"])
+@pytest.mark.parametrize("key", ["seed", "train.threads", "train.progress", "train.tensorboard", "train.resume",
+                                 "train.checkpoint_every", "train.eval_every", "train.eval_episodes", "train.eval_seed"])
 def test_keys_that_do_not_change_what_is_learned_are_not_searched(key):
     with pytest.raises(ConfigError, match=f"names '{key}', which is not a setting of what a trial learns"):
         FitSpec.from_cfg(_recipe(space={key: {"low": 1, "high": 4}}), _compose)
@@ -189,7 +189,8 @@ def test_the_recipe_search_composes_and_its_space_passes_the_checks():
     assert "train.total_steps=1048576" in spec.overrides
     space = spec.space
     assert set(space) == {"train.lr", "train.clip", "train.ent_coef", "train.gae_lambda", "train.rollout_steps",
-                          "train.epochs", "train.vf_coef"}
+                          "train.epochs", "train.vf_coef", "train.gaze_ent_coef", "agent.memory_norm"}
+    assert space["agent.memory_norm"].choices == (True, False)
     assert (space["train.lr"].low, space["train.lr"].high, space["train.lr"].log) == (3e-4, 3e-3, True)
     assert (space["train.ent_coef"].low, space["train.ent_coef"].high, space["train.ent_coef"].log) == (1e-4, 3e-2, True)
     assert space["train.rollout_steps"].choices == (8, 16, 32)
