@@ -19,7 +19,7 @@ RUNS ?= runs
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[test]'
+	$(BIN)/pip install --quiet -e '.[test,bench]'
 	touch $(STAMP)
 
 run: $(STAMP)  ## the main job on its default config: train agent B, evaluate it, draw the figures
@@ -52,7 +52,7 @@ bench: bench-env bench-train  ## every benchmark, JSON figures under bench/
 bench-env: $(STAMP)  ## batched engine against SyncVectorEnv
 	$(BIN)/python -m bench.env --out bench/env.json
 
-bench-train: $(STAMP)  ## our trainer against a CleanRL-style loop, same network and game
+bench-train: $(STAMP)  ## our trainer against a CleanRL-style loop (same network and game) and sb3-contrib's RecurrentPPO
 	$(BIN)/python -m bench.train --out bench/train.json
 
 clean:

@@ -28,7 +28,7 @@ DISTANCES = [f"dist_{o}_deg" for o in OBJECTS]  # the step table's gaze-distance
 # Line style of each reference policy's return (cogmodel.policies.REFERENCE); observer: dash-dot-dot.
 REFERENCES = {"oracle": "--", "blind_stag": ":", "blind_plant": "-.", "observer": (0, (3, 1, 1, 1, 1, 1))}
 # Config keys that say nothing about what was trained: left out when finding what a set of runs varies.
-NOT_SWEPT = ("run", "seed", "train.resume", "train.progress", "train.threads", "train.eval_every",
+NOT_SWEPT = ("run", "seed", "train.resume", "train.progress", "train.threads", "train.tensorboard", "train.eval_every",
              "train.eval_episodes", "train.eval_seed", "train.checkpoint_every")
 
 sns.set_theme(context="paper", style="whitegrid")

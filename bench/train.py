@@ -1,4 +1,4 @@
-"""``python -m bench.train``: end-to-end training steps/s, ours against a CleanRL-style loop.
+"""``python -m bench.train``: end-to-end training steps/s, ours against a CleanRL-style loop and SB3.
 
 Both train the same network (cogmodel/agent/model.py) on the same game at the default config
 (conf/train.yaml), with the same PPO loss, batch, epochs and minibatches, on the same torch
@@ -12,6 +12,12 @@ differs from our trainer:
   time with the memory masked at episode starts (CleanRL's ``get_states``), minibatches made of
   whole env columns. It does not track A's policy, so its intent targets are a constant: the
   same arithmetic, another label.
+
+A general library on the same game: sb3-contrib's ``RecurrentPPO`` at its defaults
+(``MultiInputLstmPolicy``: the glimpse flattened into two 256-unit LSTMs, actor and critic;
+128 steps per env per rollout, 10 epochs of 128-step minibatches) over ``make_vec_env``'s 8
+Monitor-wrapped single envs, on the same torch thread count; its figure is steps/s per
+iteration (rollout plus update), from one rollout start to the next.
 
 Contention (issue: a researcher's machine is never idle): ours is also timed beside one busy
 process (``while True: pass``) and beside a second default training (the train app in a process
@@ -83,12 +89,17 @@ def side_by_side_sps(cfg, updates: int, overrides: list[str]) -> tuple[list[floa
     with tempfile.TemporaryDirectory() as tmp:
         other = Path(tmp) / "other"
         cmd = [sys.executable, "-m", "cogmodel.train", f"hydra.run.dir={other}", "train.progress=false",
-               "train.total_steps=1000000000", "train.checkpoint_every=1", "train.eval_every=1000000", *overrides]
+               "train.total_steps=1000000000", "train.checkpoint_every=1", "train.eval_every=1000000",
+               "train.tensorboard=false", *overrides]
         with competing(cmd, ready=other / "metrics.parquet"):
             before = len(pd.read_parquet(other / "metrics.parquet"))
             ours = ours_sps(cfg, updates)
-            time.sleep(0.5)
-        theirs = pd.read_parquet(other / "metrics.parquet").sps.tolist()[before:]
+            # At least one of its updates ran while ours did: wait for it to be logged.
+            deadline = time.monotonic() + 300
+            while len(theirs := pd.read_parquet(other / "metrics.parquet").sps.tolist()[before:]) == 0:
+                if time.monotonic() > deadline:
+                    raise RuntimeError("the competing training logged no update while ours ran")
+                time.sleep(0.2)
     return ours, theirs
 
 
@@ -163,23 +174,55 @@ def reference_sps(cfg, updates: int) -> list[float]:
     return sps
 
 
+SB3_ENVS = 8  # make_vec_env's envs for RecurrentPPO (its default is 1; the issue's example used 8)
+
+
+def sb3_sps(cfg, updates: int) -> list[float]:
+    """sb3-contrib's RecurrentPPO at its defaults on ``cogmodel/StagHunt-v0``: per-iteration steps/s."""
+    from sb3_contrib import RecurrentPPO  # the bench extra; imported only by this case
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.env_util import make_vec_env
+
+    run = parse_run(cfg)
+    torch.set_num_threads(run.train.threads)
+    envs = make_vec_env("cogmodel/StagHunt-v0", n_envs=SB3_ENVS, seed=run.seed,
+                        env_kwargs={"config": {"env": cfg.env, "cog": cfg.cog}})
+    model = RecurrentPPO("MultiInputLstmPolicy", envs, seed=run.seed, device="cpu")
+    starts: list[float] = []
+
+    class RolloutClock(BaseCallback):
+        def _on_rollout_start(self) -> None:
+            starts.append(time.perf_counter())
+
+        def _on_step(self) -> bool:
+            return True
+
+    batch = model.n_steps * envs.num_envs
+    model.learn(total_timesteps=updates * batch, callback=RolloutClock())
+    starts.append(time.perf_counter())  # the last iteration's update has ended
+    envs.close()
+    return [batch / (b - a) for a, b in zip(starts, starts[1:])]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("bench/train.json"))
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--updates", type=int, default=8, help="updates of ours per repeat")
     parser.add_argument("--reference-updates", type=int, default=1, help="updates of the reference per repeat")
+    parser.add_argument("--sb3-updates", type=int, default=1, help="iterations of RecurrentPPO per repeat")
     parser.add_argument("--no-contention", dest="contention", action="store_false",
                         help="skip the cases with a busy process and with a second training beside ours")
     parser.add_argument("overrides", nargs="*", help="Hydra overrides of conf/train.yaml")
     args = parser.parse_args()
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose(config_name="train", overrides=["train.progress=false", *args.overrides])
-    runs: dict[str, list[float]] = {"ours": [], "cleanrl_reference": [], "ours_one_busy_process": [],
-                                    "ours_side_by_side": [], "other_side_by_side": []}
+    runs: dict[str, list[float]] = {"ours": [], "cleanrl_reference": [], "sb3_recurrent_ppo": [],
+                                    "ours_one_busy_process": [], "ours_side_by_side": [], "other_side_by_side": []}
     for _ in range(args.repeats):  # interleaved, so drift in machine load hits every case alike
         runs["ours"] += ours_sps(cfg.copy(), args.updates)[1:]  # the first update warms up
         runs["cleanrl_reference"] += reference_sps(cfg.copy(), args.reference_updates)
+        runs["sb3_recurrent_ppo"] += sb3_sps(cfg.copy(), args.sb3_updates)
         if args.contention:
             with competing(BUSY):
                 runs["ours_one_busy_process"] += ours_sps(cfg.copy(), args.updates)[1:]
@@ -194,8 +237,9 @@ def main() -> None:
         kept = {"kept_with_one_busy_process": median["ours_one_busy_process"] / median["ours"],
                 "kept_side_by_side": min(median["ours_side_by_side"], median["other_side_by_side"]) / median["ours"]}
     write(args.out, median, runs, "ratio_ours_vs_reference", median["ours"] / median["cleanrl_reference"],
-          **kept, config={"num_envs": tc.num_envs, "rollout_steps": tc.rollout_steps, "threads": tc.threads,
-                          "overrides": args.overrides})
+          ratio_ours_vs_sb3=median["ours"] / median["sb3_recurrent_ppo"], **kept,
+          config={"num_envs": tc.num_envs, "rollout_steps": tc.rollout_steps, "threads": tc.threads,
+                  "overrides": args.overrides})
 
 
 if __name__ == "__main__":

@@ -255,6 +255,7 @@ class TrainConfig:
     threads: int  # torch CPU threads
     resume: bool  # continue the run directory's last checkpoint
     progress: bool  # show a progress bar
+    tensorboard: bool  # write TensorBoard scalars into the run directory
 
     @property
     def batch_steps(self) -> int:
@@ -272,7 +273,7 @@ class TrainConfig:
                 "eval_episodes", "checkpoint_every", "threads")
         floats = ("lr", "clip", "ent_coef", "gaze_ent_coef", "vf_coef", "intent_coef", "max_grad_norm")
         fractions = ("gamma", "gae_lambda")
-        bools = ("anneal_lr", "clip_value_loss", "norm_adv", "resume", "progress")
+        bools = ("anneal_lr", "clip_value_loss", "norm_adv", "resume", "progress", "tensorboard")
         _require(c, prefix, ints + floats + fractions + bools + ("eval_seed",))
         values = {k: _int(c, prefix, k, 1) for k in ints}
         values.update({k: _float(c, prefix, k) for k in floats})

@@ -85,12 +85,13 @@ def test_vector_rollout_obs_in_space_and_final_obs():
             finished += int(term.sum())
             assert "final_obs" in info and "_final_obs" in info
             assert np.array_equal(info["_final_obs"], term)
-            for k in ("glimpse", "location"):
-                assert info["final_obs"][k].shape == obs[k].shape
+            # Gymnasium's layout (SyncVectorEnv): one observation per game, None where none ended
+            assert info["final_obs"].shape == (n,) and info["final_obs"].dtype == object
+            assert all(o is None for o in info["final_obs"][~term])
             for i in np.flatnonzero(term):
-                assert np.array_equal(info["final_obs"]["location"][i], info["gaze_xy"][i])
+                single = info["final_obs"][i]
+                assert np.array_equal(single["location"], info["gaze_xy"][i])
                 assert np.array_equal(obs["location"][i], [0.0, 0.0])  # the new game's first
-                single = {k: v[i] for k, v in info["final_obs"].items()}
                 assert single in envs.single_observation_space
         else:
             assert "final_obs" not in info
@@ -120,7 +121,7 @@ def test_vector_games_equal_single_envs():
                 assert np.array_equal(info[k][i], inf[k]), k
             if d:
                 for k in o:
-                    assert np.array_equal(info["final_obs"][k][i], o[k])
+                    assert np.array_equal(info["final_obs"][i][k], o[k])
                 o, _ = s.reset()  # the vector env starts the next episode in the same step
             single_obs[i] = o
     envs.close()

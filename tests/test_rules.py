@@ -154,7 +154,7 @@ def test_time_limit_with_autoreset_starts_a_new_episode():
     assert done.tolist() == [True, True]
     assert info["outcome"].tolist() == [TIME_LIMIT, TIME_LIMIT]
     assert info["step"].tolist() == [T, T]
-    assert info["episode"].tolist() == [0, 0]
+    assert info["episode_index"].tolist() == [0, 0]
     assert game.t.tolist() == [0, 0] and game.episode.tolist() == [1, 1]
     assert info["final_index"].tolist() == [0, 1]
 

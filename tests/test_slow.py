@@ -50,9 +50,12 @@ def test_bench_train_writes_its_figures(tmp_path):
     assert done.returncode == 0, done.stderr
     figures = json.loads(out.read_text())
     assert len(figures["repeats"]["ours"]) == 2 and len(figures["repeats"]["cleanrl_reference"]) == 1
+    assert len(figures["repeats"]["sb3_recurrent_ppo"]) == 1  # one RecurrentPPO iteration at its defaults
     assert all(v > 0 for v in figures["steps_per_s"].values())
     assert figures["ratio_ours_vs_reference"] == pytest.approx(
         figures["steps_per_s"]["ours"] / figures["steps_per_s"]["cleanrl_reference"])
+    assert figures["ratio_ours_vs_sb3"] == pytest.approx(
+        figures["steps_per_s"]["ours"] / figures["steps_per_s"]["sb3_recurrent_ppo"])
     assert figures["config"]["num_envs"] == 16
 
 

@@ -44,6 +44,10 @@ class StagHunt:
     ``info["final_index"]`` that ended (``final_obs=False`` skips them: a learner that treats
     every episode end as terminal never looks at them).
 
+    ``info["episode_index"]`` counts each game's episodes since its seed was set; no info key is
+    one that Gymnasium's or Stable-Baselines3's wrappers use (``gym_api.RESERVED_INFO_KEYS``),
+    so their episode recorders can add ``info["episode"]``.
+
     Randomness is per game: game ``i`` draws from a stream keyed by its seed and episode index
     (cogmodel/env/streams.py), so the same seed gives the same games in any batch.
     """
@@ -240,7 +244,7 @@ class StagHunt:
         move_cost = torch.where(move == STAND, 0.0, env.move_cost)
         reward = (task - move_cost - sacc.cost).float()
         info = {
-            "episode": self.episode, "step": self.t, "outcome": outcome,
+            "episode_index": self.episode, "step": self.t, "outcome": outcome,
             "partner_policy": self.partner_policy, "partner_move": a_move,
             "a_pos": a_pos, "b_pos": b_pos, "stag": self.stag, "plants": self.plants,
             "gaze_aim_xy": aim_xy, "gaze_xy": sacc.gaze_xy,

@@ -25,6 +25,22 @@ from cogmodel.env.render import render_frames
 
 ENV_ID = "cogmodel/StagHunt-v0"
 
+# Info keys that Gymnasium's and Stable-Baselines3's wrappers write or read with a meaning of
+# their own. The env returns none of them but the vector env's final_obs pair, which it fills
+# as Gymnasium's SyncVectorEnv does (tests/test_clients.py checks every key either face returns).
+RESERVED_INFO_KEYS = {
+    "episode": "a finished episode's statistics {r, l, t}: Gymnasium's RecordEpisodeStatistics "
+               "(single and vector), SB3's Monitor and VecMonitor",
+    "_episode": "the games that finished, beside a vector env's episode statistics",
+    "final_obs": "the finished games' last observations under same-step autoreset",
+    "_final_obs": "the games with a final_obs",
+    "final_info": "the finished games' last info, from SyncVectorEnv and AsyncVectorEnv under same-step autoreset",
+    "_final_info": "the games with a final_info",
+    "terminal_observation": "a finished episode's last observation, from SB3's DummyVecEnv and SubprocVecEnv",
+    "TimeLimit.truncated": "an episode cut by a time limit, from SB3's vector envs",
+    "is_success": "read by SB3 at an episode's end for its success rate",
+}
+
 
 def _spaces(game: StagHunt) -> tuple[spaces.Dict, spaces.MultiDiscrete]:
     p, s = game.cog.patch_px, game.cog.n_scales
@@ -45,8 +61,9 @@ class StagHuntVectorEnv(VectorEnv):
     """``num_envs`` games of the engine, Gymnasium's vector API (autoreset in the same step).
 
     Actions (num_envs, 2): (move, gaze) per game. ``info`` describes the step just taken, also
-    for games that ended in it; ``info["final_obs"]`` (masked by ``info["_final_obs"]``) holds
-    their last observation, while the returned one is the next game's first.
+    for games that ended in it; ``info["final_obs"]``, as in Gymnasium's ``SyncVectorEnv``, is
+    an object array (num_envs,) holding the last observation of each game that ended (None
+    elsewhere; ``info["_final_obs"]`` marks them), while the returned one is the next game's first.
     ``config`` overrides the defaults in conf/, e.g. ``{"env": {"width": 7}}``.
     """
 
@@ -68,13 +85,15 @@ class StagHuntVectorEnv(VectorEnv):
         actions = torch.as_tensor(np.asarray(actions), dtype=torch.long)
         obs, reward, done, info = self.engine.step(actions[:, 0], actions[:, 1])
         info = dict(info)
-        if "final_obs" in info:
-            idx = info.pop("final_index")
-            final = {k: torch.zeros_like(v) for k, v in obs.items()}
-            for k, v in info.pop("final_obs").items():
-                final[k][idx] = v
-            info["final_obs"], info["_final_obs"] = final, done
+        final_index, final_obs = info.pop("final_index", None), info.pop("final_obs", None)
         info = _numpy(info)
+        if final_obs is not None:
+            # SyncVectorEnv's layout, one observation per game: a script that reads
+            # info["final_obs"][i] there reads it here unchanged.
+            info["final_obs"] = np.full(self.num_envs, None, dtype=object)
+            for j, i in enumerate(final_index.tolist()):
+                info["final_obs"][i] = _numpy(final_obs, j)
+            info["_final_obs"] = done.numpy().copy()
         return _numpy(obs), reward.numpy(), done.numpy(), np.zeros(self.num_envs, bool), info
 
     def render(self):

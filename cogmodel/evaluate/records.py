@@ -52,7 +52,7 @@ class StepRecorder:
         moved = gaze != self.prev
         self.prev = game.prev_gaze.clone()  # after an autoreset, the new episode's first fixation
         chunk = {
-            "game": game.rows, "episode": info["episode"], "step": info["step"] - 1,
+            "game": game.rows, "episode": info["episode_index"], "step": info["step"] - 1,
             "partner_policy": info["partner_policy"],
             "a_row": info["a_pos"][:, 0], "a_col": info["a_pos"][:, 1],
             "b_row": info["b_pos"][:, 0], "b_col": info["b_pos"][:, 1],

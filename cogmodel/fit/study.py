@@ -46,6 +46,7 @@ NOT_LEARNED = {
     "seed": "it draws the games and the initial weights, so searching it fits luck; set it in fit.overrides",
     "train.threads": "CPU threads change the speed of a run, not what it learns",
     "train.progress": "it only shows a progress bar",
+    "train.tensorboard": "it only writes TensorBoard scalars beside the run's tables",
     "train.resume": "a resumed run ends with the same weights as an uninterrupted one",
     "train.checkpoint_every": "a resumed run ends with the same weights as an uninterrupted one",
     "train.eval_*": "the in-training evaluation measures the agent, it does not train it",

@@ -10,6 +10,7 @@ half-written file behind)::
     checkpoint.pt      everything needed to go on: network, optimiser, games, memories, RNG
     model.pt           the final network's weights with its config
     summary.json       the final figures; its presence marks a finished run
+    tb/                TensorBoard event files (train.tensorboard; cogmodel/train/scalars.py)
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ CONFIG, REFERENCES, METRICS, EVAL = "config.yaml", "references.json", "metrics.p
 CHECKPOINT, MODEL, SUMMARY = "checkpoint.pt", "model.pt", "summary.json"
 RESULTS = (METRICS, EVAL, CHECKPOINT, MODEL, SUMMARY)
 # Keys that do not change what a run computes, so a resumed run may set them differently.
-FREE_KEYS = ("resume", "progress")
+FREE_KEYS = ("resume", "progress", "tensorboard")
 
 
 def _atomic(path: Path, write) -> None:
@@ -77,8 +78,8 @@ def prepare(run_dir: Path, cfg: dict, resume: bool) -> dict | None:
     checkpoint to go on from, or None for a fresh start.
 
     A directory holding results is refused unless ``resume``; a resumed run must have the saved
-    config, but for ``train.resume`` and ``train.progress``. Resuming a directory with no
-    checkpoint yet (a run that crashed before its first one) starts afresh.
+    config, but for ``train.resume``, ``train.progress`` and ``train.tensorboard``. Resuming a
+    directory with no checkpoint yet (a run that crashed before its first one) starts afresh.
     """
     run_dir.mkdir(parents=True, exist_ok=True)
     found = [name for name in RESULTS if (run_dir / name).exists()]

@@ -24,3 +24,4 @@ checkpoint_every: 25    # updates between checkpoints
 threads: 2              # torch CPU threads (the network's matrix products use both cores)
 resume: false           # true: continue the run directory's last checkpoint
 progress: true          # progress bar on stderr
+tensorboard: true       # TensorBoard scalars in <run>/tb/ beside the Parquet tables (cogmodel/train/scalars.py)
