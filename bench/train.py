@@ -210,7 +210,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--updates", type=int, default=8, help="updates of ours per repeat")
     parser.add_argument("--reference-updates", type=int, default=1, help="updates of the reference per repeat")
-    parser.add_argument("--sb3-updates", type=int, default=1, help="iterations of RecurrentPPO per repeat")
+    parser.add_argument("--sb3-updates", type=int, default=1, help="iterations of RecurrentPPO per repeat (0: no SB3 row)")
     parser.add_argument("--no-contention", dest="contention", action="store_false",
                         help="skip the cases with a busy process and with a second training beside ours")
     parser.add_argument("overrides", nargs="*", help="Hydra overrides of conf/train.yaml")
@@ -222,7 +222,8 @@ def main() -> None:
     for _ in range(args.repeats):  # interleaved, so drift in machine load hits every case alike
         runs["ours"] += ours_sps(cfg.copy(), args.updates)[1:]  # the first update warms up
         runs["cleanrl_reference"] += reference_sps(cfg.copy(), args.reference_updates)
-        runs["sb3_recurrent_ppo"] += sb3_sps(cfg.copy(), args.sb3_updates)
+        if args.sb3_updates:
+            runs["sb3_recurrent_ppo"] += sb3_sps(cfg.copy(), args.sb3_updates)
         if args.contention:
             with competing(BUSY):
                 runs["ours_one_busy_process"] += ours_sps(cfg.copy(), args.updates)[1:]
@@ -237,7 +238,7 @@ def main() -> None:
         kept = {"kept_with_one_busy_process": median["ours_one_busy_process"] / median["ours"],
                 "kept_side_by_side": min(median["ours_side_by_side"], median["other_side_by_side"]) / median["ours"]}
     write(args.out, median, runs, "ratio_ours_vs_reference", median["ours"] / median["cleanrl_reference"],
-          ratio_ours_vs_sb3=median["ours"] / median["sb3_recurrent_ppo"], **kept,
+          **({"ratio_ours_vs_sb3": median["ours"] / median["sb3_recurrent_ppo"]} if args.sb3_updates else {}), **kept,
           config={"num_envs": tc.num_envs, "rollout_steps": tc.rollout_steps, "threads": tc.threads,
                   "overrides": args.overrides})
 
