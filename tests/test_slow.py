@@ -65,7 +65,7 @@ def test_main_job_learns_to_beat_blind_plant_and_draws_its_figures(tmp_path):
     same evaluation boards."""
     run = tmp_path / "runs" / "train" / "default"
     done = subprocess.run([sys.executable, "-m", "cogmodel.train", "train.progress=false", f"hydra.run.dir={run}"],
-                          cwd=ROOT, capture_output=True, text=True, timeout=2400)
+                          cwd=ROOT, capture_output=True, text=True, timeout=3000)  # CI's own limit (3000 s) comes first
     assert done.returncode == 0, done.stderr
     summary = json.loads(done.stdout.strip().splitlines()[-1])
     references = json.loads((run / "references.json").read_text())
