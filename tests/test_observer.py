@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 import torch
 
-from cogmodel.env.engine import OUTCOMES, PLANT, STAG_ALONE, STAG_TOGETHER
+from cogmodel.env.engine import PLANT, STAG_TOGETHER
 from cogmodel.env.paths import DOWN, STAND
 from cogmodel.policies import Observer, reference_policy
 from cogmodel.rollout import play, summarise
 
 from conftest import make_game, place1
-from test_policies import STAG_ONLY, b_reaches, episodes_with_boards
+from test_policies import STAG_ONLY
 
 EVEN = {"partner_mix": {"stag": 0.5, "plant": 0.5}}
 
@@ -64,19 +64,6 @@ def test_observer_is_told_no_mix_so_a_hunter_only_mix_still_waits():
     # With stag 1.0 the plant policy is still named in the mix: the observer reads A as before.
     moves, info, steps, _ = play_board("observer", "stag", env=STAG_ONLY)
     assert moves[:2] == [STAND, STAND] and info["outcome"].item() == STAG_TOGETHER and steps == 8
-
-
-def test_observer_with_hunters_only_catches_every_reachable_stag_together():
-    game = make_game(50, env=STAG_ONLY)
-    results = episodes_with_boards(game, "observer", 10, seed=0)
-    assert len(results) == 500
-    reachable = 0
-    for (stag, plants), outcome in results:
-        assert outcome != STAG_ALONE
-        if b_reaches(game, stag, plants):
-            assert outcome == STAG_TOGETHER, (stag, plants, OUTCOMES[outcome])
-            reachable += 1
-    assert reachable >= 480
 
 
 def test_every_episode_starts_fresh_after_autoreset():

@@ -85,9 +85,11 @@ def test_oracle_never_hunts_alone_at_default():
     assert s["rate_stag_alone"] == 0.0
 
 
-def test_oracle_always_catches_the_stag_together_with_a_hunter():
+@pytest.mark.parametrize("name", ["oracle", "observer"])
+def test_seeing_policies_always_catch_the_stag_together_with_a_hunter(name):
+    """The oracle knows A hunts; the observer, told no mix, reads it from A's moves first."""
     game = make_game(50, env=STAG_ONLY)
-    results = episodes_with_boards(game, "oracle", 10, seed=0)
+    results = episodes_with_boards(game, name, 10, seed=0)
     assert len(results) == 500
     reachable = 0
     for (stag, plants), outcome in results:
