@@ -81,13 +81,12 @@ def train(cfg: DictConfig, run_dir: Path, on_eval: Callable[[Agent, int, int], N
         update, env_steps, wall_s = checkpoint["update"], checkpoint["env_steps"], checkpoint["wall_s"]
         metrics, evals = checkpoint["metrics"], checkpoint["evals"]
         episode_return, recent = checkpoint["episode_return"], deque(checkpoint["recent"], maxlen=RECENT)
-    board = Scalars(run_dir, env_steps) if tc.tensorboard else None  # TensorBoard, from where this run goes on
+    scalars = Scalars(run_dir, env_steps, enabled=tc.tensorboard)  # TensorBoard, from where this run goes on
 
     def write_logs(metrics: list[dict], evals: list[dict]) -> None:
         rundir.write_table(metrics, run_dir / rundir.METRICS)
         rundir.write_table(evals, run_dir / rundir.EVAL)
-        if board is not None:
-            board.flush()  # TensorBoard's files then hold at least what the tables hold
+        scalars.flush()  # TensorBoard's files then hold at least what the tables hold
 
     n_tiles, tile_values = agent.observe(game, obs).shape[1:]
     tiles_buf = torch.zeros(T, B, n_tiles, tile_values)
@@ -184,8 +183,7 @@ def train(cfg: DictConfig, run_dir: Path, on_eval: Callable[[Agent, int, int], N
                "saccade_amplitude_deg": amplitude_deg / saccades if saccades else math.nan,
                "learning_rate": lr}
         metrics.append(row)
-        if board is not None:
-            board.update(row)
+        scalars.update(row)
         bar.update(T * B)
         bar.set_postfix(sps=f"{row['sps']:.0f}", return_100=f"{row['return_100']:.2f}")
         last = update == tc.num_updates
@@ -193,16 +191,14 @@ def train(cfg: DictConfig, run_dir: Path, on_eval: Callable[[Agent, int, int], N
         if evaluated:
             evaluation = evaluate(agent, run, update, env_steps)
             evals += evaluation
-            if board is not None:
-                board.evaluation(evaluation)
+            scalars.evaluation(evaluation)
         wall_s += time.perf_counter() - started
         if evaluated and on_eval is not None:
             try:
                 on_eval(agent, update, env_steps)
             except BaseException:
                 write_logs(metrics, evals)
-                if board is not None:
-                    board.close()
+                scalars.close()
                 raise
         if update % tc.checkpoint_every == 0 or last:
             write_logs(metrics, evals)
@@ -212,8 +208,7 @@ def train(cfg: DictConfig, run_dir: Path, on_eval: Callable[[Agent, int, int], N
                          "metrics": metrics, "evals": evals, "episode_return": episode_return,
                          "recent": list(recent)}, run_dir / rundir.CHECKPOINT)
     bar.close()
-    if board is not None:
-        board.close()
+    scalars.close()
 
     rundir.save({"agent": agent.state_dict(), "config": plain}, run_dir / rundir.MODEL)
     final = {e["policy"]: e for e in evals if e["update"] == update}

@@ -56,9 +56,13 @@ def eval_tag(policy: str, column: str) -> str:
 
 class Scalars:
     """TensorBoard event files in ``run_dir/tb``, going on from ``env_steps`` (0 for a fresh run,
-    the checkpoint's for a resumed one: whatever an earlier attempt wrote after it is purged)."""
+    the checkpoint's for a resumed one: whatever an earlier attempt wrote after it is purged).
+    Not ``enabled`` (``train.tensorboard=false``), every method does nothing and nothing is written."""
 
-    def __init__(self, run_dir: Path, env_steps: int):
+    def __init__(self, run_dir: Path, env_steps: int, enabled: bool = True):
+        self.writer = None
+        if not enabled:
+            return
         # Imported here: tensorboard takes seconds to import, and only a run that writes needs it.
         from tensorboard.compat.proto.summary_pb2 import Summary
         from torch.utils.tensorboard import SummaryWriter
@@ -68,6 +72,8 @@ class Scalars:
                                     flush_secs=FLUSH_S)
 
     def _write(self, row: dict[str, Any], name, skip: tuple[str, ...]) -> None:
+        if self.writer is None:
+            return
         # NaN (an update in which no episode ended) is left out, as CleanRL logs a return only
         # when an episode ends, rather than drawn as a gap.
         values = [self._summary.Value(tag=name(column), simple_value=float(value)) for column, value in row.items()
@@ -86,7 +92,9 @@ class Scalars:
             self._write(row, lambda column: eval_tag(row["policy"], column), EVAL_NOT_SCALARS)
 
     def flush(self) -> None:
-        self.writer.flush()
+        if self.writer is not None:
+            self.writer.flush()
 
     def close(self) -> None:
-        self.writer.close()
+        if self.writer is not None:
+            self.writer.close()
