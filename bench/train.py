@@ -131,15 +131,16 @@ def reference_sps(cfg, updates: int) -> list[float]:
             obs_g[step], obs_l[step] = torch.from_numpy(next_obs["glimpse"]), torch.from_numpy(next_obs["location"])
             dones[step] = next_done
             with torch.no_grad():
-                heads, state = agent.step(agent.tiles(obs_g[step]), obs_l[step], state, next_done.bool())
+                heads, state = agent.step(agent.tiles(obs_g[step], obs_l[step]), obs_l[step], state, next_done.bool())
                 a = choose(heads, gen)
             actions[step, :, 0], actions[step, :, 1], logprobs[step], values[step] = a.move, a.gaze, a.log_prob, heads.value
             next_obs, reward, term, trunc, _ = envs.step(np.stack([a.move.numpy(), a.gaze.numpy()], 1))
             rewards[step] = torch.as_tensor(reward, dtype=torch.float32)
             next_done = torch.as_tensor(np.logical_or(term, trunc), dtype=torch.float32)
         with torch.no_grad():  # CleanRL's GAE: dones mark observations that start an episode
-            heads, _ = agent.step(agent.tiles(torch.from_numpy(next_obs["glimpse"])),
-                                  torch.from_numpy(next_obs["location"]), state, next_done.bool())
+            location = torch.from_numpy(next_obs["location"])
+            heads, _ = agent.step(agent.tiles(torch.from_numpy(next_obs["glimpse"]), location),
+                                  location, state, next_done.bool())
             advantages, last = torch.zeros(T, N), 0
             for t in reversed(range(T)):
                 nonterminal = 1.0 - (next_done if t == T - 1 else dones[t + 1])
@@ -155,7 +156,7 @@ def reference_sps(cfg, updates: int) -> list[float]:
                 s = (initial_state[0][cols], initial_state[1][cols])
                 outs = []
                 for t in range(T):  # CleanRL's get_states: one LSTM step at a time, masked at starts
-                    heads, s = agent.step(agent.tiles(obs_g[t, cols]), obs_l[t, cols], s, dones[t, cols].bool())
+                    heads, s = agent.step(agent.tiles(obs_g[t, cols], obs_l[t, cols]), obs_l[t, cols], s, dones[t, cols].bool())
                     outs.append(heads)
                 cat = type(heads)(*(torch.cat([getattr(h, f) for h in outs]) for f in heads._fields))
                 idx = (slice(None), cols)

@@ -24,6 +24,7 @@ DEFAULT_COG = "human"
 PARTNER_POLICIES = tuple(POLICIES)  # the names a mix may use
 VIEWS = ("glimpse", "board")  # agent.view
 GAZES = ("learned", "centre")  # agent.gaze
+FRAMES = ("retinotopic", "spatiotopic")  # agent.frame
 
 
 class ConfigError(ValueError):
@@ -211,20 +212,22 @@ class AgentConfig:
     view: str  # what the encoder reads: "glimpse" (SPEC's eyes) or "board" (every cell, an ablation)
     gaze: str  # "learned" (the gaze head chooses) or "centre" (eye movements disabled, an ablation)
     memory_norm: bool  # the heads read the LSTM's output through a LayerNorm
+    frame: str  # where the encoder places each tile: "retinotopic" (patch position) or "spatiotopic" (board cell)
 
     @classmethod
     def from_cfg(cls, cfg: Any, cog: CogConfig, prefix: str = "agent") -> "AgentConfig":
         c = _plain(cfg)
-        _require(c, prefix, ("kernel_px", "channels", "hidden", "memory", "view", "gaze", "memory_norm"))
+        _require(c, prefix, ("kernel_px", "channels", "hidden", "memory", "view", "gaze", "memory_norm", "frame"))
         kernel_px = _int(c, prefix, "kernel_px", 1)
         if cog.patch_px % kernel_px:
             raise _bad(f"{prefix}.kernel_px", kernel_px, f"a divisor of cog.patch_px = {cog.patch_px}")
-        for key, allowed in (("view", VIEWS), ("gaze", GAZES)):
+        for key, allowed in (("view", VIEWS), ("gaze", GAZES), ("frame", FRAMES)):
             if c[key] not in allowed:
                 raise _bad(f"{prefix}.{key}", c[key], f"one of {list(allowed)}")
         return cls(kernel_px=kernel_px, channels=_int(c, prefix, "channels", 1),
                    hidden=_int(c, prefix, "hidden", 1), memory=_int(c, prefix, "memory", 1),
-                   view=c["view"], gaze=c["gaze"], memory_norm=_bool(c, prefix, "memory_norm"))
+                   view=c["view"], gaze=c["gaze"], memory_norm=_bool(c, prefix, "memory_norm"),
+                   frame=c["frame"])
 
 
 @dataclass(frozen=True)

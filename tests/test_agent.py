@@ -6,16 +6,20 @@ import math
 import pytest
 import torch
 
-from cogmodel.agent.model import Agent, Heads, choose, evaluate_actions, tiles
+from cogmodel.agent.model import Agent, Heads, Spatiotopic, choose, evaluate_actions, tiles
 from cogmodel.config import AgentConfig, load_config, parse
 from cogmodel.train.segments import pack, segments
 
 
+def _widths(**widths) -> dict:
+    return {"kernel_px": 4, "channels": 8, "hidden": 32, "memory": 16, "view": "glimpse", "gaze": "learned",
+            "memory_norm": False, "frame": "retinotopic", **widths}
+
+
 def _agent(**widths) -> Agent:
     env, cog = parse(load_config())
-    cfg = {"kernel_px": 4, "channels": 8, "hidden": 32, "memory": 16, "view": "glimpse", "gaze": "learned", "memory_norm": False, **widths}
     torch.manual_seed(0)
-    return Agent(env, cog, AgentConfig.from_cfg(cfg, cog))
+    return Agent(env, cog, AgentConfig.from_cfg(_widths(**widths), cog))
 
 
 def test_tile_encoder_is_a_strided_convolution():
@@ -48,7 +52,7 @@ def test_lstm_weights_orthogonal_biases_zero():
 def test_heads_have_the_spec_sizes():
     agent = _agent()
     state = agent.initial_state(4)
-    heads, (h, c) = agent.step(agent.tiles(torch.rand(4, 12, 16, 16)), torch.zeros(4, 2), state,
+    heads, (h, c) = agent.step(agent.tiles(torch.rand(4, 12, 16, 16), torch.zeros(4, 2)), torch.zeros(4, 2), state,
                                torch.ones(4, dtype=torch.bool))
     assert heads.move.shape == (4, 5) and heads.gaze.shape == (4, 25)
     assert heads.value.shape == (4,) and heads.intent.shape == (4, 2) and h.shape == (4, 16)
@@ -92,9 +96,10 @@ def test_segments_split_columns_at_episode_starts():
     assert mb.index.tolist() == [0 * 3 + 0, 2 * 3 + 1, 0 * 3 + 2, 1 * 3 + 0, 3 * 3 + 1, 2 * 3 + 0]
 
 
-def test_unrolled_segments_equal_the_step_by_step_recurrence():
+@pytest.mark.parametrize("frame", ["retinotopic", "spatiotopic"])
+def test_unrolled_segments_equal_the_step_by_step_recurrence(frame):
     torch.manual_seed(1)
-    agent = _agent()
+    agent = _agent(frame=frame)
     T, B = 9, 5
     x = torch.rand(T, B, 12, 16, 16)
     loc = torch.rand(T, B, 2) * 2 - 1
@@ -104,14 +109,14 @@ def test_unrolled_segments_equal_the_step_by_step_recurrence():
     with torch.no_grad():
         s, stepped = state, []
         for t in range(T):
-            heads, s = agent.step(agent.tiles(x[t]), loc[t], s, first[t])
+            heads, s = agent.step(agent.tiles(x[t], loc[t]), loc[t], s, first[t])
             stepped.append(heads)
         seg = segments(first)
         mb = pack(seg, torch.randperm(len(seg.game)), B)
         fresh, game = seg.fresh[mb.segments, None], seg.game[mb.segments]
         h0 = torch.where(fresh, 0.0, state[0][game])
         c0 = torch.where(fresh, 0.0, state[1][game])
-        flat_tiles = agent.tiles(x.reshape(T * B, 12, 16, 16))
+        flat_tiles = agent.tiles(x.reshape(T * B, 12, 16, 16), loc.reshape(T * B, 2))
         unrolled = agent.unroll(flat_tiles[mb.index], loc.reshape(T * B, 2)[mb.index], mb.batch_sizes, (h0, c0))
     for field in Heads._fields:
         want = torch.stack([getattr(h, field) for h in stepped]).reshape(T * B, -1)[mb.index]
@@ -137,7 +142,8 @@ def test_pinned_gaze_always_chooses_the_centre_cell_at_no_log_probability():
     from cogmodel.vision.gaze import Gaze
     env, cog = parse(load_config())
     agent = _agent(gaze="centre")
-    heads, _ = agent.step(agent.tiles(torch.rand(64, 12, 16, 16)), torch.rand(64, 2) * 2 - 1, agent.initial_state(64),
+    loc = torch.rand(64, 2) * 2 - 1
+    heads, _ = agent.step(agent.tiles(torch.rand(64, 12, 16, 16), loc), loc, agent.initial_state(64),
                           torch.ones(64, dtype=torch.bool))
     actions = choose(heads, torch.Generator().manual_seed(0))
     assert bool((actions.gaze == Gaze(env, cog).centre_action).all())
@@ -152,7 +158,72 @@ def test_memory_norm_gives_the_heads_unit_scale_features():
     features, so the move logits are far from flat even at the 0.01 initial gain."""
     plain, normed = _agent(memory_norm=False), _agent(memory_norm=True)
     x, loc, first = (torch.rand(32, 12, 16, 16), torch.zeros(32, 2), torch.ones(32, dtype=torch.bool))
-    h_plain = plain.step(plain.tiles(x), loc, plain.initial_state(32), first)[0]
-    h_normed = normed.step(normed.tiles(x), loc, normed.initial_state(32), first)[0]
+    h_plain = plain.step(plain.tiles(x, loc), loc, plain.initial_state(32), first)[0]
+    h_normed = normed.step(normed.tiles(x, loc), loc, normed.initial_state(32), first)[0]
     assert h_normed.move.std() > 3 * h_plain.move.std()
     assert torch.allclose(normed.memory_norm(torch.randn(5, 16) * 0.1).std(1, unbiased=False), torch.ones(5), atol=1e-2)
+
+
+def test_spatiotopic_shares_by_hand_at_the_centre():
+    """Gaze at the image centre, scale 3 (8 image px per patch px): the patch starts at level
+    px 2, image px 16, so patch px 0-1 show half of cell 0 (16 of its 32 px), px 2-5 cell 1."""
+    env, cog = parse(load_config())
+    remap = Spatiotopic(env, cog)
+    share = remap.shares(torch.tensor([[0, 0, 0, 2]]), env.width)[0, 3]  # (cells, patch px)
+    assert torch.equal(share[0, :2], torch.tensor([0.25, 0.25])) and float(share[0].sum()) == 0.5
+    assert torch.equal(share[1, 2:6], torch.full((4,), 0.25)) and float(share[1].sum()) == 1.0
+    assert float(share[4].sum()) == 0.5 and float(share.sum()) == 4.0  # 128 of the 160 px
+
+
+def test_spatiotopic_cells_are_the_mean_colour_of_what_each_patch_shows():
+    """Against a slow count of image px: a cell's colour at scale s is the mean over the image
+    px of the cell that patch s shows, of the patch px showing them, standardised over the cell
+    types' colours (0 out of view); its share is their count over the cell's px."""
+    env, cog = parse(load_config())
+    remap = Spatiotopic(env, cog)
+    torch.manual_seed(0)
+    location = torch.rand(4, 2) * 2.2 - 1.1  # gaze anywhere, patches also past the image edge
+    glimpse = torch.rand(4, cog.n_scales * 3, cog.patch_px, cog.patch_px)
+    ours = remap(glimpse, location).view(4, env.height, env.width, cog.n_scales, 4)
+    h_px, w_px = env.image_px
+    origin = torch.floor(((location + 1) * torch.tensor([w_px / 2, h_px / 2]))[:, None, :]
+                         / remap.block[None, :, None].float() + 0.5 - cog.patch_px / 2).long()
+    c, p = env.cell_px, cog.patch_px
+    for n in range(4):
+        for s in range(cog.n_scales):
+            k = cog.block_px(s)
+            image = torch.full((3, h_px, w_px), float("nan"))  # the patch drawn back onto the image
+            for i in range(p):
+                for j in range(p):
+                    y0, x0 = k * (int(origin[n, s, 1]) + i), k * (int(origin[n, s, 0]) + j)
+                    if y0 + k > 0 and x0 + k > 0:
+                        image[:, max(y0, 0):y0 + k, max(x0, 0):x0 + k] = glimpse[n, 3 * s:3 * s + 3, i, j, None, None]
+            for y in range(env.height):
+                for x in range(env.width):
+                    cell = image[:, y * c:(y + 1) * c, x * c:(x + 1) * c].reshape(3, -1)
+                    shown = cell[:, ~cell[0].isnan()]
+                    assert abs(float(ours[n, y, x, s, 3]) - shown.shape[1] / c**2) < 1e-6
+                    want = (shown.mean(1) - remap.colour_mean) / remap.colour_sd if shown.shape[1] else torch.zeros(3)
+                    assert torch.allclose(ours[n, y, x, s, :3], want, atol=1e-4)
+
+
+def test_spatiotopic_code_of_a_cell_in_view_does_not_depend_on_the_gaze():
+    """Sharp eyes (no smear, no motor noise): at every scale finer than a cell, a cell fully in
+    view has its sprite's mean colour (standardised), wherever B looks."""
+    from cogmodel.env.engine import StagHunt
+    env, cog = parse(load_config({"cog": {"rho_smear": 0.0, "rho_ocular": 0.0}}))
+    agent = Agent(env, cog, AgentConfig.from_cfg({**_widths(), "frame": "spatiotopic"}, cog))
+    game = StagHunt(env, cog, 1)
+    game.reset(3)
+    for gaze in range(env.n_cells):
+        obs = game.step(torch.tensor([4]), torch.tensor([gaze]))[0]
+        cells = agent.observe(game, obs).view(env.height, env.width, cog.n_scales, 4)
+        colour = game.images()[0].reshape(3, env.height, env.cell_px, env.width, env.cell_px).mean((2, 4))
+        full = cells[..., 3] == 1.0  # (H, W, S)
+        checked = 0
+        for s in range(cog.n_scales):
+            if cog.block_px(s) < env.cell_px:  # scale 0's 16 px patch holds no whole cell
+                want = (colour.permute(1, 2, 0)[full[..., s]] - agent.remap.colour_mean) / agent.remap.colour_sd
+                assert torch.allclose(cells[..., s, :3][full[..., s]], want, atol=1e-4)
+                checked += len(want)
+        assert checked >= 4

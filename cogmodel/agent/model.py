@@ -19,8 +19,9 @@ from torch.nn.utils.rnn import PackedSequence
 from cogmodel.config import AgentConfig, CogConfig, EnvConfig
 from cogmodel.env.engine import StagHunt
 from cogmodel.env.paths import DELTAS
-from cogmodel.env.sprites import N_TYPES
+from cogmodel.env.sprites import N_TYPES, draw_sprites
 from cogmodel.vision.gaze import Gaze
+from cogmodel.vision.glimpse import patch_origins
 
 N_MOVES = len(DELTAS)  # UP, DOWN, LEFT, RIGHT, STAND
 
@@ -48,6 +49,57 @@ def _init(layer: nn.Linear, gain: float) -> nn.Linear:
     return layer
 
 
+class Spatiotopic(nn.Module):
+    """The glimpse placed on the board: for each cell and scale, the mean colour of the part of
+    the cell that scale's patch shows, and the share of the cell it shows (0: out of view).
+
+    B knows where its eyes are (the landing position is its location input), so this is the
+    remapping of a retinotopic glimpse into board coordinates that saying where a thing is
+    needs. It has no weights: a fixed function of the patches and the gaze (geometry of SPEC
+    section 3, cogmodel/vision/glimpse.py). Patch px i of scale s covers image px
+    [k (o + i), k (o + i + 1)) with k = scale_factor**s and o the patch's origin.
+    """
+
+    def __init__(self, env: EnvConfig, cog: CogConfig):
+        super().__init__()
+        self.height, self.width, self.cell_px = env.height, env.width, env.cell_px
+        self.scales, self.patch_px = cog.n_scales, cog.patch_px
+        h_px, w_px = env.image_px
+        self.register_buffer("half_px", torch.tensor([w_px / 2, h_px / 2]), persistent=False)
+        self.register_buffer("block", torch.tensor([cog.block_px(i) for i in range(cog.n_scales)]), persistent=False)
+        self.register_buffer("px", torch.arange(cog.patch_px, dtype=torch.float32), persistent=False)
+        # The cell types' mean colours differ by about 0.06 around 0.8 (cogmodel/env/sprites.py):
+        # standardised over the types, a type's code differs by about 1, as a one-hot's does.
+        colours = draw_sprites(env.cell_px)[1:].mean((2, 3))  # (types, RGB), the outside left out
+        self.register_buffer("colour_mean", colours.mean(0), persistent=False)
+        self.register_buffer("colour_sd", colours.std(0), persistent=False)
+
+    def shares(self, origin: torch.Tensor, cells: int) -> torch.Tensor:
+        """(N, S, cells, patch_px): along one axis, the share of each cell's side (image px) that
+        each patch px covers, from the patches' origins (N, S) in level px."""
+        block = self.block.float()[None, :, None]
+        start = (origin.float()[..., None] + self.px) * block  # (N, S, p) image px
+        edge = torch.arange(cells + 1, device=origin.device, dtype=torch.float32) * self.cell_px
+        lo = torch.maximum(start[:, :, None, :], edge[:-1, None])
+        hi = torch.minimum((start + block)[:, :, None, :], edge[1:, None])
+        return (hi - lo).clamp(min=0.0) / self.cell_px
+
+    def forward(self, glimpse: torch.Tensor, location: torch.Tensor) -> torch.Tensor:
+        """(N, S * 3, p, p) glimpse at gaze ``location`` (N, 2) -> (N, H * W, S * 4): per cell,
+        row-major, each scale's (R, G, B, share seen)."""
+        n, s = glimpse.shape[0], self.scales
+        origin = patch_origins(location, self.half_px, self.block, self.patch_px)  # (N, S, 2) x, y
+        wx = self.shares(origin[..., 0], self.width)  # (N, S, W, p)
+        wy = self.shares(origin[..., 1], self.height)  # (N, S, H, p)
+        seen = wy.sum(-1)[..., :, None] * wx.sum(-1)[..., None, :]  # (N, S, H, W)
+        # Where a cell is only partly in view, its colour is the mean over the part seen.
+        total = torch.einsum("nsyi,nscij,nsxj->nsyxc", wy, glimpse.view(n, s, 3, self.patch_px, self.patch_px), wx)
+        colour = (total / seen.clamp(min=1e-6)[..., None] - self.colour_mean) / self.colour_sd
+        colour = colour * (seen > 0)[..., None]  # out of view: 0, the types' mean colour
+        cells = torch.cat([colour, seen[..., None]], dim=-1)  # (N, S, H, W, 4)
+        return cells.permute(0, 2, 3, 1, 4).reshape(n, self.height * self.width, s * 4)
+
+
 class Agent(nn.Module):
     """Observation (glimpse pyramid, location) -> LSTM -> move, gaze, value and intent heads.
 
@@ -66,11 +118,14 @@ class Agent(nn.Module):
         super().__init__()
         self.kernel_px = agent.kernel_px
         self.view = agent.view
+        relu = math.sqrt(2.0)
+        self.remap = Spatiotopic(env, cog) if agent.view == "glimpse" and agent.frame == "spatiotopic" else None
         if agent.view == "board":
             n_tiles, tile_values = env.n_cells, N_TYPES
+        elif self.remap is not None:
+            n_tiles, tile_values = env.n_cells, cog.n_scales * 4
         else:
             n_tiles, tile_values = (cog.patch_px // agent.kernel_px) ** 2, cog.n_scales * 3 * agent.kernel_px**2
-        relu = math.sqrt(2.0)
         self.conv = _init(nn.Linear(tile_values, agent.channels), relu)
         self.glimpse = _init(nn.Linear(n_tiles * agent.channels, agent.hidden), relu)
         self.location = _init(nn.Linear(2, agent.hidden), relu)
@@ -96,8 +151,12 @@ class Agent(nn.Module):
             pinned[Gaze(env, cog).centre_action] = 0.0
         self.register_buffer("pinned_gaze", pinned, persistent=False)
 
-    def tiles(self, glimpse: torch.Tensor) -> torch.Tensor:
-        """The encoder's input tiles of a (N, C, p, p) glimpse (see :func:`tiles`)."""
+    def tiles(self, glimpse: torch.Tensor, location: torch.Tensor) -> torch.Tensor:
+        """The encoder's input tiles of a (N, C, p, p) glimpse at gaze ``location`` (N, 2): the
+        board's cells (:class:`Spatiotopic`), or with ``agent.frame="retinotopic"`` the patch's
+        k x k tiles (see :func:`tiles`)."""
+        if self.remap is not None:
+            return self.remap(glimpse, location)
         return tiles(glimpse, self.kernel_px)
 
     def observe(self, game: StagHunt, obs: dict[str, torch.Tensor]) -> torch.Tensor:
@@ -105,7 +164,7 @@ class Agent(nn.Module):
         the glimpse's tiles, or with ``agent.view="board"`` its (B, cells, cell types) one-hot board."""
         if self.view == "board":
             return nn.functional.one_hot(game.cell_types().flatten(1), N_TYPES).float()
-        return self.tiles(obs["glimpse"])
+        return self.tiles(obs["glimpse"], obs["location"])
 
     def encode(self, tiles: torch.Tensor, location: torch.Tensor) -> torch.Tensor:
         """(N, tiles, values) and (N, 2) gaze location in image coordinates -> (N, hidden)."""

@@ -35,6 +35,14 @@ def blur_matrix(size: int, sigma: float) -> torch.Tensor:
     return (w / w.sum(dim=1, keepdim=True)).float()
 
 
+def patch_origins(gaze_xy: torch.Tensor, half_px: torch.Tensor, block: torch.Tensor, patch_px: int) -> torch.Tensor:
+    """(B, S, 2) top-left level px (x, y) of each patch at gaze ``gaze_xy`` (B, 2): the gaze in
+    level px (``block`` (S,) image px per level px, ``half_px`` half the image's (width, height)),
+    minus half a patch, rounded half up."""
+    gaze_px = (gaze_xy + 1.0) * half_px.to(gaze_xy.dtype)
+    return torch.floor(gaze_px[:, None, :] / block[None, :, None] + (0.5 - patch_px / 2)).long()
+
+
 class GlimpseSensor:
     """Cuts the glimpse pyramid (B, n_scales * 3, patch_px, patch_px) at gaze positions."""
 
@@ -74,10 +82,8 @@ class GlimpseSensor:
         self.half_px = torch.tensor([w_px / 2, h_px / 2])
 
     def origins(self, gaze_xy: torch.Tensor) -> torch.Tensor:
-        """(B, S, 2) top-left level px (x, y) of each patch: the gaze in level px, minus half a
-        patch, rounded half up."""
-        gaze_px = (gaze_xy + 1.0) * self.half_px.to(gaze_xy.dtype)
-        return torch.floor(gaze_px[:, None, :] / self.block[None, :, None] + (0.5 - self.cog.patch_px / 2)).long()
+        """(B, S, 2) top-left level px (x, y) of each patch (see :func:`patch_origins`)."""
+        return patch_origins(gaze_xy, self.half_px, self.block, self.cog.patch_px)
 
     def from_cells(self, types: torch.Tensor, gaze_xy: torch.Tensor) -> torch.Tensor:
         """The pyramid from cell types (B, H, W) (see cogmodel/env/sprites.py) at ``gaze_xy`` (B, 2)."""
