@@ -1,9 +1,9 @@
-"""Statistics with seeds as the unit of replication.
+"""Statistics with runs (trained agents, one per seed) as the unit of replication.
 
 Steps and episodes of one run are not independent replications of a configuration; trained
-agents are. So every figure first averages within a run (a seed), then across seeds: the mean
-of the per-seed means with a 95% Student-t interval (n - 1 degrees of freedom). One seed gives
-its mean with no interval (NaN).
+agents are. So every figure first averages within a run, then across runs: the mean of the
+per-run means with a 95% Student-t interval (n - 1 degrees of freedom). One run gives its
+mean with no interval (NaN).
 """
 
 from __future__ import annotations
@@ -14,19 +14,19 @@ from scipy import stats
 
 from cogmodel.evaluate.records import OBJECTS
 
-UNIT = "seed"
+UNIT = "run"  # the column naming a trained agent: its run directory
 
 
-def across_seeds(df: pd.DataFrame, by: list[str], value: str, unit: str = UNIT, level: float = 0.95) -> pd.DataFrame:
-    """Mean of ``value`` per ``by`` group with its ``level`` confidence interval across ``unit``s.
+def across_runs(df: pd.DataFrame, by: list[str], value: str, level: float = 0.95) -> pd.DataFrame:
+    """Mean of ``value`` per ``by`` group with its ``level`` confidence interval across runs.
 
-    Returns one row per group: ``by`` columns, ``mean``, ``sd`` (across units), ``n`` (units),
+    Returns one row per group: ``by`` columns, ``mean``, ``sd`` (across runs), ``n`` (runs),
     ``ci_low``, ``ci_high``.
     """
-    missing = [c for c in [*by, value, unit] if c not in df.columns]
+    missing = [c for c in [*by, value, UNIT] if c not in df.columns]
     if missing:
         raise KeyError(f"columns {missing} are not in the data; it has {sorted(df.columns)}")
-    per_unit = df.groupby([*by, unit], observed=True, dropna=False)[value].mean().dropna().reset_index()
+    per_unit = df.groupby([*by, UNIT], observed=True, dropna=False)[value].mean().dropna().reset_index()
     grouped = per_unit.groupby(by, observed=True, dropna=False)[value]
     out = grouped.agg(mean="mean", sd="std", n="count").reset_index()
     t = stats.t.ppf(0.5 + level / 2, np.maximum(out.n - 1, 1))

@@ -2,7 +2,7 @@
 
 Every function takes tidy data and returns a matplotlib Figure; :func:`save` writes it as PNG
 and PDF. Means and bands are across trained agents, each run one unit
-(:func:`analysis.aggregate.across_seeds` with ``unit="run"``): within one configuration the
+(:func:`analysis.aggregate.across_runs`): within one configuration the
 runs are its seeds; a figure given several configurations pools their agents except along the
 axis or hue that separates them.
 """
@@ -11,25 +11,22 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+import seaborn as sns
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-import seaborn as sns  # noqa: E402
-
-from analysis.aggregate import across_seeds, bin_column, long_distances, mix_entropy  # noqa: E402
-from cogmodel.evaluate.records import OBJECTS  # noqa: E402
+from analysis.aggregate import across_runs, bin_column, long_distances, mix_entropy
+from cogmodel.config import NOT_TRAINED
+from cogmodel.evaluate.records import OBJECTS
 
 FOVEAL_DEG, PARAFOVEAL_DEG = (1.0, 1.5), (1.5, 3.0)  # SPEC section 5's shaded bands
 OBJECT_ORDER = ("stag", "plant nearest B", "agent A", "agent B")
 DISTANCES = [f"dist_{o}_deg" for o in OBJECTS]  # the step table's gaze-distance columns
-# Line style of each reference policy's return (cogmodel.policies.REFERENCE); observer: dash-dot-dot.
-REFERENCES = {"oracle": "--", "blind_stag": ":", "blind_plant": "-.", "observer": (0, (3, 1, 1, 1, 1, 1))}
+# Line style of each reference policy's return (cogmodel.references.REFERENCE_PLAYERS); observer: dash-dot-dot.
+REFERENCE_LINES = {"oracle": "--", "blind_stag": ":", "blind_plant": "-.", "observer": (0, (3, 1, 1, 1, 1, 1))}
 # Config keys that say nothing about what was trained: left out when finding what a set of runs varies.
-NOT_SWEPT = ("run", "seed", "train.resume", "train.progress", "train.threads", "train.tensorboard", "train.eval_every",
-             "train.eval_episodes", "train.eval_seed", "train.checkpoint_every")
+NOT_SWEPT = ("run", "seed", *NOT_TRAINED)
 
 sns.set_theme(context="paper", style="whitegrid")
 
@@ -68,7 +65,7 @@ def _distance_panels(dist: pd.DataFrame, x: str, xlabel: str, title: str) -> plt
     policies += sorted(set(dist.partner_policy) - set(policies))
     fig, axes = plt.subplots(1, len(policies), figsize=(5.2 * len(policies), 4), sharey=True, squeeze=False)
     palette = dict(zip(OBJECT_ORDER, sns.color_palette("deep", len(OBJECT_ORDER))))
-    stats = across_seeds(dist, ["partner_policy", "object", x], "distance_deg", unit="run")
+    stats = across_runs(dist, ["partner_policy", "object", x], "distance_deg")
     for ax, policy, letter in zip(axes[0], policies, "abcdefgh"):
         _eye_bands(ax)
         for obj in OBJECT_ORDER:
@@ -115,8 +112,8 @@ def learning_curves(metrics: pd.DataFrame, runs: pd.DataFrame, points: int = 200
     fig, ax = plt.subplots(figsize=(7, 4.2))
     for colour, (config, part) in zip(sns.color_palette("deep"), data.groupby("config")):
         n = part.run.nunique()
-        _band(ax, across_seeds(part, ["steps"], "return_100", unit="run"), "steps", f"{config} ({n} seed{'s' * (n > 1)})", colour)
-    for name, style in REFERENCES.items():
+        _band(ax, across_runs(part, ["steps"], "return_100"), "steps", f"{config} ({n} seed{'s' * (n > 1)})", colour)
+    for name, style in REFERENCE_LINES.items():
         col = f"references.{name}.mean_return"
         if col in runs:
             ax.axhline(runs[col].mean(), color="0.3", linestyle=style, linewidth=1, label=name)
@@ -137,7 +134,7 @@ def outcomes_by_parameter(episodes: pd.DataFrame, parameter: str | None) -> plt.
     numeric = parameter is not None and pd.api.types.is_numeric_dtype(data[x])
     categories = sorted(data[x].astype(str).unique())
     for k, (colour, o) in enumerate(zip(sns.color_palette("deep"), outcomes)):
-        s = across_seeds(data, [x], o, unit="run")
+        s = across_runs(data, [x], o)
         if numeric:
             _band(left, s.sort_values(x), x, o.replace("_", " "), colour, marker="o")
         else:  # side by side at each configuration, so the outcomes do not hide each other
@@ -149,7 +146,7 @@ def outcomes_by_parameter(episodes: pd.DataFrame, parameter: str | None) -> plt.
         left.set_xlim(-0.5, len(categories) - 0.5)
     left.set(xlabel=x, ylabel="rate per episode", title="Episode outcomes", ylim=(-0.02, 1.02))
     left.legend(frameon=False)
-    s = across_seeds(data, [x], "return", unit="run")
+    s = across_runs(data, [x], "return")
     if numeric:
         _band(right, s.sort_values(x), x, "return", sns.color_palette("deep")[0], marker="o")
     else:

@@ -12,24 +12,20 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+import torch
+from matplotlib import animation
+from omegaconf import OmegaConf
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-from matplotlib import animation  # noqa: E402
-from omegaconf import OmegaConf  # noqa: E402
+from cogmodel import rundir
+from cogmodel.agent.model import load_agent
+from cogmodel.agent.player import AgentPlayer
+from cogmodel.config import parse, parse_run
+from cogmodel.env.engine import OUTCOMES, StagHunt
+from cogmodel.env.paths import MOVE_NAMES
+from cogmodel.env.render import render_frames
 
-from cogmodel.agent.policy import AgentPolicy  # noqa: E402
-from cogmodel.config import parse, parse_run  # noqa: E402
-from cogmodel.env.engine import OUTCOMES, StagHunt  # noqa: E402
-from cogmodel.env.paths import STAND  # noqa: E402
-from cogmodel.env.render import render_frames  # noqa: E402
-from cogmodel.train import rundir  # noqa: E402
-
-MOVES = ("up", "down", "left", "right", "stand")
-assert MOVES.index("stand") == STAND
 # Boards searched for a policy of A: one of probability p is missed with chance (1 - p) ** FILM_SEARCH
 # (below 5e-5 for p >= 1e-4); the search reads boards without playing, about 0.1 ms each.
 FILM_SEARCH = 100_000
@@ -89,14 +85,16 @@ def choose_films(run_dir: Path, seed: int, policies: Sequence[str] | None = None
         Film(f"--film-episode {j}", j) for j in episodes]
 
 
-def replay(run_dir: Path, seed: int = 1_000_000_000, greedy: bool = False) -> list[dict]:
-    """One episode of the run's agent: per step the board frame (H, W, 3 uint8) before the step,
-    the glimpse it saw (n_scales RGB patches), the move, the intent probabilities and the reward;
-    then the final board."""
-    agent, cfg = rundir.load_agent(run_dir)
+def replay(run_dir: Path, seed: int | None = None, greedy: bool = False) -> list[dict]:
+    """One episode of the run's agent on the board of the game seeded ``seed`` (default the run's
+    first evaluation board, ``train.eval_seed``): per step the board frame (H, W, 3 uint8) before
+    the step, the glimpse it saw (n_scales RGB patches), the move, the intent probabilities and
+    the reward; then the final board."""
+    agent, cfg = load_agent(run_dir)
     run = parse_run(cfg)
+    seed = run.train.eval_seed if seed is None else seed
     game = StagHunt(run.env, run.cog, 1, autoreset=False, final_obs=False)
-    policy = AgentPolicy(agent, greedy=greedy, generator=torch.Generator().manual_seed(seed))
+    policy = AgentPlayer(agent, greedy=greedy, generator=torch.Generator().manual_seed(seed))
     obs = game.reset(seed)
     frames, done = [], False
     s = run.cog.n_scales
@@ -107,7 +105,7 @@ def replay(run_dir: Path, seed: int = 1_000_000_000, greedy: bool = False) -> li
         intent = torch.softmax(policy.last.intent[0], -1)
         obs, reward, terminated, info = game.step(move, gaze)
         done = bool(terminated[0])
-        frames.append({"board": board, "glimpse": glimpse, "move": MOVES[int(move[0])], "reward": float(reward[0]),
+        frames.append({"board": board, "glimpse": glimpse, "move": MOVE_NAMES[int(move[0])], "reward": float(reward[0]),
                        "intent": dict(zip(game.partner_names, intent.tolist())),
                        "partner": game.partner_names[int(info["partner_policy"][0])],
                        "outcome": OUTCOMES[int(info["outcome"][0])]})

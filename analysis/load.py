@@ -1,7 +1,7 @@
 """Loading any set of run directories and Hydra multirun directories into DataFrames.
 
-A run is found by what it holds (``config.yaml`` beside ``metrics.parquet``), never by its
-path's shape, so single runs, multiruns and directories of both load alike. Every table gets
+Runs are found by :func:`cogmodel.rundir.find_runs` (``config.yaml`` beside ``metrics.parquet``),
+so single runs, multiruns and directories of both load alike. Every table gets
 the run's id (its directory) and its whole composed config flattened into columns named by
 their keys (``seed``, ``cog.rho_ocular``, ``env.partner_mix.stag``, ``train.total_steps``, ...).
 """
@@ -15,20 +15,10 @@ from typing import Iterable
 import pandas as pd
 from omegaconf import OmegaConf
 
-from cogmodel.evaluate.__main__ import EPISODES, STEPS
-from cogmodel.train import rundir
+from cogmodel import rundir
+from cogmodel.rundir import find_runs
 
-TABLES = {"metrics": rundir.METRICS, "eval": rundir.EVAL, "steps": STEPS, "episodes": EPISODES}
-
-
-def find_runs(roots: Iterable[str | Path]) -> list[Path]:
-    """Training run directories at or below each of ``roots``, sorted, each once."""
-    found: set[Path] = set()
-    for root in map(Path, roots):
-        if not root.exists():
-            raise FileNotFoundError(f"{root} does not exist: give run directories or directories above them")
-        found.update(p.parent for p in root.glob(f"**/{rundir.CONFIG}") if (p.parent / rundir.METRICS).is_file())
-    return sorted(found)
+TABLES = {"metrics": rundir.METRICS, "eval": rundir.EVAL, "steps": rundir.STEPS, "episodes": rundir.EPISODES}
 
 
 def run_table(runs: Iterable[Path]) -> pd.DataFrame:

@@ -46,7 +46,7 @@ import torch
 from hydra import compose, initialize_config_dir
 
 from bench.report import write
-from cogmodel.agent.model import Agent, choose, evaluate_actions
+from cogmodel.agent.model import Agent, choose, log_prob_and_entropy
 from cogmodel.config import CONF_DIR, parse_run
 from cogmodel.train.loop import train
 from cogmodel.train.ppo import ppo_loss
@@ -159,7 +159,7 @@ def reference_sps(cfg, updates: int) -> list[float]:
                     outs.append(heads)
                 cat = type(heads)(*(torch.cat([getattr(h, f) for h in outs]) for f in heads._fields))
                 idx = (slice(None), cols)
-                lp, ent = evaluate_actions(cat, actions[idx][..., 0].reshape(-1), actions[idx][..., 1].reshape(-1))
+                lp, ent = log_prob_and_entropy(cat, actions[idx][..., 0].reshape(-1), actions[idx][..., 1].reshape(-1))
                 loss = ppo_loss(lp, logprobs[idx].reshape(-1), advantages[idx].reshape(-1), cat.value,
                                 values[idx].reshape(-1), returns[idx].reshape(-1), ent, cat.intent,
                                 torch.zeros(len(lp), dtype=torch.long), clip=tc.clip,

@@ -15,15 +15,21 @@ from typing import Any, Mapping
 
 from omegaconf import DictConfig, OmegaConf
 
-from cogmodel.env.partner import POLICIES
-
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 DEFAULT_ENV = "stag_hunt"
 DEFAULT_COG = "human"
 
-PARTNER_POLICIES = tuple(POLICIES)  # the names a mix may use
+# The names env.partner_mix may use: agent A's scripted policies (cogmodel/env/partner.py
+# holds one function for each, under these names).
+PARTNER_POLICIES = ("stag", "plant")
 VIEWS = ("glimpse", "board")  # agent.view
 GAZES = ("learned", "centre")  # agent.gaze
+# Keys that do not change what a run computes, so a resumed run may set them differently.
+FREE_KEYS = ("train.resume", "train.progress", "train.tensorboard")
+# Keys that say how a run was carried out, measured or logged, not what was trained: left out
+# when finding what a set of runs varies (seed too, whose runs are replications).
+NOT_TRAINED = FREE_KEYS + ("train.threads", "train.eval_every", "train.eval_episodes", "train.eval_seed",
+                           "train.checkpoint_every")
 
 
 class ConfigError(ValueError):

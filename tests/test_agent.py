@@ -6,7 +6,7 @@ import math
 import pytest
 import torch
 
-from cogmodel.agent.model import Agent, Heads, choose, evaluate_actions, tiles
+from cogmodel.agent.model import Agent, Heads, choose, log_prob_and_entropy, tiles
 from cogmodel.config import AgentConfig, load_config, parse
 from cogmodel.train.segments import pack, segments
 
@@ -58,7 +58,7 @@ def test_action_log_prob_and_entropy_sum_over_move_and_gaze():
     move_logits = torch.log(torch.tensor([[0.1, 0.2, 0.3, 0.2, 0.2]]))
     gaze_logits = torch.zeros(1, 25)
     heads = Heads(move_logits, gaze_logits, torch.zeros(1), torch.zeros(1, 2))
-    lp, ent = evaluate_actions(heads, torch.tensor([2]), torch.tensor([7]))
+    lp, ent = log_prob_and_entropy(heads, torch.tensor([2]), torch.tensor([7]))
     assert lp.item() == pytest.approx(math.log(0.3) + math.log(1 / 25), rel=1e-5)
     p = torch.tensor([0.1, 0.2, 0.3, 0.2, 0.2])
     assert ent[0, 0].item() == pytest.approx(float(-(p * p.log()).sum()), rel=1e-5)
@@ -141,8 +141,8 @@ def test_pinned_gaze_always_chooses_the_centre_cell_at_no_log_probability():
                           torch.ones(64, dtype=torch.bool))
     actions = choose(heads, torch.Generator().manual_seed(0))
     assert bool((actions.gaze == Gaze(env, cog).centre_action).all())
-    free = evaluate_actions(heads._replace(gaze=torch.zeros_like(heads.gaze)), actions.move, actions.gaze)
-    pinned = evaluate_actions(heads, actions.move, actions.gaze)
+    free = log_prob_and_entropy(heads._replace(gaze=torch.zeros_like(heads.gaze)), actions.move, actions.gaze)
+    pinned = log_prob_and_entropy(heads, actions.move, actions.gaze)
     assert torch.allclose(pinned[1][:, 1], torch.zeros(64), atol=1e-6)  # no gaze entropy
     assert torch.allclose(pinned[0] - free[0], torch.full((64,), math.log(env.n_cells)), atol=1e-5)
 

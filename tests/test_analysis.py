@@ -12,37 +12,38 @@ from omegaconf import OmegaConf
 from scipy import stats
 
 from analysis.__main__ import main as analysis_app
-from analysis.aggregate import across_seeds, bin_column, long_distances, mix_entropy
+from analysis.aggregate import across_runs, bin_column, long_distances, mix_entropy
 from analysis.film import Film, choose_films, replay
-from analysis.load import find_runs, load, run_table
-from analysis.figures import REFERENCES, learning_curves, swept
+from analysis.load import load, run_table
+from cogmodel.rundir import find_runs
+from analysis.figures import REFERENCE_LINES, learning_curves, swept
 from cogmodel.config import CONF_DIR
 from cogmodel.env.engine import OUTCOMES, StagHunt
-from cogmodel.policies import REFERENCE
+from cogmodel.references import REFERENCE_PLAYERS
 from cogmodel.train.loop import train
 
 EVAL_SEED = OmegaConf.load(CONF_DIR / "evaluate.yaml").seed  # the boards the analysis app films
 
 
-def test_across_seeds_averages_within_a_seed_first():
-    # seed 0 has three steps averaging 1, seed 1 one step of 2, seed 2 two steps averaging 3:
-    # pooling steps would give 11/6; seeds as units give 2.
-    df = pd.DataFrame({"seed": [0, 0, 0, 1, 2, 2], "x": [0.0, 1.0, 2.0, 2.0, 2.5, 3.5]})
-    out = across_seeds(df.assign(g="a"), ["g"], "x").iloc[0]
+def test_across_runs_averages_within_a_run_first():
+    # run 0 has three steps averaging 1, run 1 one step of 2, run 2 two steps averaging 3:
+    # pooling steps would give 11/6; runs as units give 2.
+    df = pd.DataFrame({"run": [0, 0, 0, 1, 2, 2], "x": [0.0, 1.0, 2.0, 2.0, 2.5, 3.5]})
+    out = across_runs(df.assign(g="a"), ["g"], "x").iloc[0]
     assert out["mean"] == pytest.approx(2.0) and out["n"] == 3 and out["sd"] == pytest.approx(1.0)
     half = stats.t.ppf(0.975, 2) * 1.0 / math.sqrt(3)
     assert half == pytest.approx(2.484, abs=1e-3)
     assert (out.ci_low, out.ci_high) == (pytest.approx(2 - half), pytest.approx(2 + half))
 
 
-def test_across_seeds_splits_by_group_and_one_seed_has_no_interval():
-    df = pd.DataFrame({"seed": [0, 1, 0, 0], "partner_policy": ["stag", "stag", "plant", "plant"],
+def test_across_runs_splits_by_group_and_one_run_has_no_interval():
+    df = pd.DataFrame({"run": [0, 1, 0, 0], "partner_policy": ["stag", "stag", "plant", "plant"],
                        "d": [1.0, 3.0, 5.0, 7.0]})
-    out = across_seeds(df, ["partner_policy"], "d").set_index("partner_policy")
+    out = across_runs(df, ["partner_policy"], "d").set_index("partner_policy")
     assert out.loc["stag", "mean"] == 2.0 and out.loc["stag", "n"] == 2
     assert out.loc["plant", "mean"] == 6.0 and out.loc["plant", "n"] == 1 and np.isnan(out.loc["plant", "ci_low"])
     with pytest.raises(KeyError, match="nope"):
-        across_seeds(df, ["nope"], "d")
+        across_runs(df, ["nope"], "d")
 
 
 def test_bin_column_gives_bin_centres():
@@ -96,16 +97,16 @@ def test_loads_multirun_and_single_run_layouts(tmp_path):
 
 
 def test_learning_curves_draw_every_reference_policy_in_its_own_style():
-    assert set(REFERENCES) == set(REFERENCE)
-    assert len({str(style) for style in REFERENCES.values()}) == len(REFERENCES)  # told apart in the legend
+    assert set(REFERENCE_LINES) == set(REFERENCE_PLAYERS)
+    assert len({str(style) for style in REFERENCE_LINES.values()}) == len(REFERENCE_LINES)  # told apart in the legend
     metrics = pd.DataFrame({"run": "r", "seed": 0, "env_steps": np.arange(5) * 100, "return_100": np.arange(5.0)})
     runs = pd.DataFrame({"run": ["r"], "seed": [0], **{f"references.{name}.mean_return": [1.0 + k]
-                                                       for k, name in enumerate(REFERENCE)}})
+                                                       for k, name in enumerate(REFERENCE_PLAYERS)}})
     fig = learning_curves(metrics, runs)
     lines = {line.get_label(): line for line in fig.axes[0].lines}
     plt.close(fig)
-    assert set(REFERENCE) <= set(lines)
-    assert lines["observer"].get_ydata()[0] == pytest.approx(1.0 + list(REFERENCE).index("observer"))
+    assert set(REFERENCE_PLAYERS) <= set(lines)
+    assert lines["observer"].get_ydata()[0] == pytest.approx(1.0 + list(REFERENCE_PLAYERS).index("observer"))
 
 
 @pytest.fixture(scope="module")

@@ -14,9 +14,10 @@ from matplotlib import image
 
 from analysis import figures
 from analysis.film import film_gif, film_strip, replay
-from analysis.load import load, run_table, find_runs
+from analysis.load import load, run_table
 from cogmodel.config import CONF_DIR, ConfigError
-from cogmodel.evaluate.__main__ import EPISODES, SETTINGS, STEPS, evaluate, find_runs as trained_runs
+from cogmodel.evaluate.runs import evaluate_runs, trained_runs
+from cogmodel.rundir import EPISODES, SETTINGS, STEPS, find_runs
 from cogmodel.train.loop import train
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -45,7 +46,7 @@ def runs(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def evaluated(runs):
-    assert len(evaluate(trained_runs(runs), SETTINGS_40)) == 2
+    assert len(evaluate_runs(trained_runs(runs), SETTINGS_40)) == 2
     return runs
 
 
@@ -87,16 +88,16 @@ def test_distances_are_from_the_gaze_to_the_cell_centres(evaluated):
 def test_evaluation_is_deterministic_skips_and_refuses(evaluated, tmp_path):
     before = pd.read_parquet(evaluated / "0" / STEPS)
     runs = trained_runs(evaluated)
-    assert evaluate(runs, SETTINGS_40) == []  # already evaluated at these settings
+    assert evaluate_runs(runs, SETTINGS_40) == []  # already evaluated at these settings
     with pytest.raises(ConfigError, match="replace=true"):
-        evaluate(runs, {**SETTINGS_40, "episodes": 30})
+        evaluate_runs(runs, {**SETTINGS_40, "episodes": 30})
     assert pd.read_parquet(evaluated / "0" / STEPS).equals(before)
     # the same run evaluated again elsewhere gives the same table
     copy = tmp_path / "copy"
     copy.mkdir()
     for name in ("config.yaml", "model.pt", "metrics.parquet"):
         (copy / name).write_bytes((evaluated / "0" / name).read_bytes())
-    evaluate([copy], SETTINGS_40)
+    evaluate_runs([copy], SETTINGS_40)
     again = pd.read_parquet(copy / STEPS)
     assert again.drop(columns="run").equals(before.drop(columns="run"))
     (tmp_path / "empty").mkdir()

@@ -19,7 +19,8 @@ from cogmodel.config import CONF_DIR, ConfigError
 from cogmodel.fit.discrepancy import MISSING_Z, SD_FLOOR, discrepancy, episodes_of, read_target, statistics
 from cogmodel.fit import study as fit_study
 from cogmodel.fit.study import FitSpec, at_point, model_records, run_worker, write_report
-from cogmodel.train import rundir
+from cogmodel import rundir
+from cogmodel.agent.model import load_agent
 
 ROOT = Path(__file__).resolve().parent.parent
 SMOKE = ["experiment=smoke", "train.eval_episodes=16"]
@@ -219,7 +220,7 @@ def test_a_return_fit_maximises_the_sampled_return(tmp_path):
         assert sorted(t.intermediate_values) == [2048, 4096] and t.value == t.intermediate_values[4096]
     # The value is the sampled policy's mean return over fit.eval_episodes episodes on the fit's boards
     t = trials[0]
-    agent, _ = rundir.load_agent(tmp_path / "trials" / f"{t.number:04d}")
+    agent, _ = load_agent(tmp_path / "trials" / f"{t.number:04d}")
     _, episodes = model_records(agent, _compose(at_point(spec.overrides, t.params)), spec, spec.eval_episodes)
     assert len(episodes) == 30 and t.value == pytest.approx(episodes["return"].mean())
     values = {t.number: t.value for t in trials}

@@ -8,8 +8,8 @@ import torch
 
 from cogmodel.env.engine import PLANT, STAG_TOGETHER
 from cogmodel.env.paths import DOWN, STAND
-from cogmodel.policies import Observer, reference_policy
-from cogmodel.rollout import play, summarise
+from cogmodel.references import Observer, reference_player
+from cogmodel.episodes import play, summarise
 
 from conftest import make_game, place1
 from test_policies import STAG_ONLY
@@ -28,7 +28,7 @@ def play_board(name: str, policy: str, env: dict | None = None):
     game = make_game(1, env=env, autoreset=False)
     game.reset(0)
     place1(game, policy=policy, **BOARD)
-    act = reference_policy(name)
+    act = reference_player(name)
     moves, total = [], 0.0
     for step in range(1, game.env.max_steps + 1):
         move, gaze = act(game, None)
@@ -76,7 +76,7 @@ def test_every_episode_starts_fresh_after_autoreset():
         def on_step(move, gaze, reward, done, info):
             first.append(move[info["step"] == 1])
 
-        out = play(game, reference_policy("observer"), 60, seed=2, on_step=on_step)
+        out = play(game, reference_player("observer"), 60, seed=2, on_step=on_step)
         first = torch.cat(first)
         assert len(first) >= 60 and (first == STAND).all()
         assert set(out["partner_policy"]) == {"stag", "plant"}
@@ -86,7 +86,7 @@ def test_every_episode_starts_fresh_after_autoreset():
 @pytest.mark.parametrize("env", [None, EVEN, STAG_ONLY])
 def test_observer_lies_between_the_blind_policies_and_the_oracle(env):
     # Same seed, so row i of every policy is the same first board (game, episode).
-    res = {name: play(make_game(50, env=env), reference_policy(name), 400, seed=0)
+    res = {name: play(make_game(50, env=env), reference_player(name), 400, seed=0)
            for name in ("oracle", "observer", "blind_stag", "blind_plant")}
     mean = {name: float(r["return"].mean()) for name, r in res.items()}
     assert mean["observer"] <= mean["oracle"]
@@ -102,9 +102,9 @@ def test_observer_lies_between_the_blind_policies_and_the_oracle(env):
 
 
 def test_observer_batch_equals_singles():
-    batch = play(make_game(6, env=EVEN), reference_policy("observer"), 36, seed=4)
+    batch = play(make_game(6, env=EVEN), reference_player("observer"), 36, seed=4)
     for i in range(6):
-        single = play(make_game(1, env=EVEN), reference_policy("observer"), 6, seed=4 + i)
+        single = play(make_game(1, env=EVEN), reference_player("observer"), 6, seed=4 + i)
         mine = batch["game"] == i
         for key in ("return", "length", "outcome", "partner_policy"):
             assert np.array_equal(batch[key][mine], single[key]), (i, key)
@@ -129,9 +129,9 @@ def test_reference_policy_gives_each_run_its_own_observer_memory():
     game = make_game(1, autoreset=False)
     game.reset(0)
     place1(game, policy="stag", **BOARD)
-    first = reference_policy("observer")
+    first = reference_player("observer")
     first(game, None)
     game.step(torch.tensor([STAND]), torch.tensor([game.gaze.centre_action]))
     game.place(a_pos=[[3, 3]])
     assert first(game, None)[0].item() == DOWN  # ruled out both policies
-    assert reference_policy("observer")(game, None)[0].item() == STAND  # starts with both possible
+    assert reference_player("observer")(game, None)[0].item() == STAND  # starts with both possible

@@ -1,4 +1,4 @@
-"""Reference policies (SPEC section 6) through cogmodel.rollout.play and summarise."""
+"""Reference policies (SPEC section 6) through cogmodel.episodes.play and summarise."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from cogmodel.env.engine import OUTCOMES, PLANT, STAG_ALONE, STAG_TOGETHER
-from cogmodel.policies import reference_policy
-from cogmodel.rollout import play, summarise
+from cogmodel.references import reference_player
+from cogmodel.episodes import play, summarise
 
 from conftest import INF, bfs, make_game, place1
 
@@ -17,7 +17,7 @@ PLANT_ONLY = {"partner_mix": {"stag": 0.0, "plant": 1.0}}
 
 def episodes_with_boards(game, name: str, per_game: int, seed: int):
     """(first board, outcome) of ``per_game`` episodes of every game, played step by step."""
-    policy = reference_policy(name)
+    policy = reference_player(name)
     obs = game.reset(seed)
     n = game.num_envs
     board = [(tuple(game.stag[i].tolist()), [tuple(p) for p in game.plants[i].tolist()]) for i in range(n)]
@@ -42,7 +42,7 @@ def b_reaches(game, target, blocked) -> bool:
 @pytest.mark.parametrize("episodes,num_envs", [(1, 1), (7, 3), (50, 8), (64, 64), (10, 16)])
 def test_play_returns_exactly_episodes_rows(episodes, num_envs):
     game = make_game(num_envs)
-    out = play(game, reference_policy("oracle"), episodes, seed=0)
+    out = play(game, reference_player("oracle"), episodes, seed=0)
     assert set(out) == {"return", "length", "outcome", "partner_policy", "game", "episode"}
     for v in out.values():
         assert len(v) == episodes
@@ -60,8 +60,8 @@ def test_play_returns_exactly_episodes_rows(episodes, num_envs):
 
 def test_play_is_deterministic_and_seeded():
     game = make_game(8)
-    a = play(game, reference_policy("blind_stag"), 40, seed=3)
-    b = play(game, reference_policy("blind_stag"), 40, seed=3)
+    a = play(game, reference_player("blind_stag"), 40, seed=3)
+    b = play(game, reference_player("blind_stag"), 40, seed=3)
     for k in a:
         assert np.array_equal(a[k], b[k])
 
@@ -70,7 +70,7 @@ def test_play_is_deterministic_and_seeded():
 def test_reference_returns_are_task_minus_moves_minus_held_fixation(name):
     # They hold fixation all episode: on 5 x 5 each step costs exactly 0.02 of gaze; what is
     # left is a payoff (5, -5, 1 or 0) minus 0.1 per move.
-    out = play(make_game(32), reference_policy(name), 200, seed=1)
+    out = play(make_game(32), reference_player(name), 200, seed=1)
     payoff = {"stag_together": 5.0, "stag_alone": -5.0, "plant": 1.0, "time_limit": 0.0}
     for ret, length, outcome in zip(out["return"], out["length"], out["outcome"]):
         moves = (payoff[outcome] - 0.02 * length - ret) / 0.1
@@ -79,7 +79,7 @@ def test_reference_returns_are_task_minus_moves_minus_held_fixation(name):
 
 
 def test_oracle_never_hunts_alone_at_default():
-    out = play(make_game(50), reference_policy("oracle"), 500, seed=0)
+    out = play(make_game(50), reference_player("oracle"), 500, seed=0)
     assert (out["outcome"] != "stag_alone").all()
     s = summarise(out)
     assert s["rate_stag_alone"] == 0.0
@@ -105,7 +105,7 @@ def test_oracle_with_hunter_waits_for_a():
     game = make_game(1, env=STAG_ONLY, autoreset=False)
     game.reset(0)
     place1(game, a=(0, 0), b=(1, 4), stag=(2, 4), plants=[(4, 0), (3, 0)], policy="stag")
-    act = reference_policy("oracle")
+    act = reference_player("oracle")
     total, steps = 0.0, 0
     for _ in range(30):
         move, gaze = act(game, None)
@@ -133,7 +133,7 @@ def test_blind_plant_always_gets_a_plant():
 
 
 def test_blind_plant_at_default_gets_plants():
-    out = play(make_game(50), reference_policy("blind_plant"), 500, seed=0)
+    out = play(make_game(50), reference_player("blind_plant"), 500, seed=0)
     s = summarise(out)
     assert s["rate_plant"] == 1.0
     # it moves every step and holds fixation: return = 1 - (0.1 + 0.02) * length
@@ -146,7 +146,7 @@ def test_blind_stag_with_forager_hunts_alone():
     game = make_game(1, env=PLANT_ONLY, autoreset=False)
     game.reset(0)
     place1(game, a=(0, 0), b=(1, 4), stag=(2, 4), plants=[(3, 0), (4, 1)], policy="plant")
-    act = reference_policy("blind_stag")
+    act = reference_player("blind_stag")
     total = 0.0
     for step in range(1, 31):
         move, gaze = act(game, None)
@@ -160,7 +160,7 @@ def test_blind_stag_with_forager_hunts_alone():
 
 
 def test_blind_stag_with_forager_hunts_alone_statistically():
-    out = play(make_game(50, env=PLANT_ONLY), reference_policy("blind_stag"), 500, seed=0)
+    out = play(make_game(50, env=PLANT_ONLY), reference_player("blind_stag"), 500, seed=0)
     s = summarise(out)
     assert s["rate_stag_alone"] >= 0.98
     alone = out["outcome"] == "stag_alone"
@@ -169,7 +169,7 @@ def test_blind_stag_with_forager_hunts_alone_statistically():
 
 def test_oracle_return_bounds_blind_policies():
     n, episodes = 50, 500
-    results = {name: summarise(play(make_game(n), reference_policy(name), episodes, seed=0))
+    results = {name: summarise(play(make_game(n), reference_player(name), episodes, seed=0))
                for name in ("oracle", "blind_stag", "blind_plant", "observer")}
     oracle = results["oracle"]["mean_return"]
     assert oracle >= results["blind_stag"]["mean_return"]
@@ -179,7 +179,7 @@ def test_oracle_return_bounds_blind_policies():
 
 def test_unknown_reference_policy():
     with pytest.raises(ValueError, match="oracle"):
-        reference_policy("psychic")
+        reference_player("psychic")
 
 
 @pytest.mark.parametrize("name", ["oracle", "blind_plant", "observer"])
@@ -189,7 +189,7 @@ def test_reference_forager_never_steps_onto_the_stag_alone(name):
     game = make_game(1, env=PLANT_ONLY, autoreset=False)
     game.reset(0)
     place1(game, a=(0, 0), b=(0, 4), stag=(3, 4), plants=[(4, 4), (4, 3)], policy="plant")
-    act = reference_policy(name)
+    act = reference_player(name)
     for _ in range(30):
         move, gaze = act(game, None)
         _, _, done, info = game.step(move, gaze)

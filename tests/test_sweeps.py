@@ -11,7 +11,8 @@ from hydra import compose, initialize_config_dir
 from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 from hydra.core.override_parser.overrides_parser import OverridesParser
 
-from analysis.load import load, run_table, find_runs
+from analysis.load import load, run_table
+from cogmodel.rundir import find_runs
 from cogmodel.config import CONF_DIR, parse_run
 
 ROOT = Path(__file__).resolve().parent.parent

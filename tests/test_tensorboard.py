@@ -13,7 +13,7 @@ from hydra import compose, initialize_config_dir
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from cogmodel.config import CONF_DIR, ConfigError
-from cogmodel.train import rundir
+from cogmodel import rundir
 from cogmodel.train.loop import train
 from cogmodel.train.scalars import NOT_SCALARS, TB_DIR, eval_tag, tag
 

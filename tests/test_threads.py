@@ -16,7 +16,8 @@ def _python(code: str, **env) -> subprocess.CompletedProcess:
 
 
 def test_import_cogmodel_sets_a_passive_wait_policy_before_torch():
-    done = _python("import os, sys, cogmodel; print(os.environ['OMP_WAIT_POLICY'], 'torch' in sys.modules)")
+    # cogmodel itself loads no torch (tests/test_layers.py), so torch loads here, after the policy is set.
+    done = _python("import os, sys, cogmodel; import torch; print(os.environ['OMP_WAIT_POLICY'], 'torch' in sys.modules)")
     assert done.returncode == 0, done.stderr
     assert done.stdout.split() == ["PASSIVE", "True"]  # torch was loaded after the policy was set
     assert "RuntimeWarning" not in done.stderr

@@ -13,7 +13,7 @@ from hydra import compose, initialize_config_dir
 
 from cogmodel.config import CONF_DIR, ConfigError, parse_run
 from cogmodel.env.engine import OUTCOMES
-from cogmodel.train import rundir
+from cogmodel import rundir
 from cogmodel.train.loop import train
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -10,19 +10,20 @@ convolution's on this CPU.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import NamedTuple
 
 import torch
+from omegaconf import DictConfig, OmegaConf
 from torch import nn
 from torch.nn.utils.rnn import PackedSequence
 
-from cogmodel.config import AgentConfig, CogConfig, EnvConfig
+from cogmodel import rundir
+from cogmodel.config import AgentConfig, CogConfig, EnvConfig, parse_run
 from cogmodel.env.engine import StagHunt
-from cogmodel.env.paths import DELTAS
+from cogmodel.env.paths import N_MOVES
 from cogmodel.env.sprites import N_TYPES
 from cogmodel.vision.gaze import Gaze
-
-N_MOVES = len(DELTAS)  # UP, DOWN, LEFT, RIGHT, STAND
 
 State = tuple[torch.Tensor, torch.Tensor]  # LSTM (h, c), each (B, memory)
 
@@ -145,7 +146,6 @@ class Actions(NamedTuple):
     move: torch.Tensor  # (N,) long
     gaze: torch.Tensor  # (N,) long
     log_prob: torch.Tensor  # (N,) summed over the two
-    entropy: torch.Tensor  # (N, 2) of the move and the gaze choice
 
 
 def _log_prob_entropy(logits: torch.Tensor, action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -153,7 +153,11 @@ def _log_prob_entropy(logits: torch.Tensor, action: torch.Tensor) -> tuple[torch
     return logp.gather(1, action[:, None]).squeeze(1), -(logp.exp() * logp).sum(-1)
 
 
-def evaluate_actions(heads: Heads, move: torch.Tensor, gaze: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+def _log_prob(logits: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+    return torch.log_softmax(logits, -1).gather(1, action[:, None]).squeeze(1)
+
+
+def log_prob_and_entropy(heads: Heads, move: torch.Tensor, gaze: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Log-probability (N,) of (move, gaze) under the two independent categoricals, summed over
     the pair, and the entropy (N, 2) of each: move, then gaze (the loss weighs them apart)."""
     lp_m, ent_m = _log_prob_entropy(heads.move, move)
@@ -168,5 +172,14 @@ def choose(heads: Heads, generator: torch.Generator | None, greedy: bool = False
     else:
         move = torch.multinomial(torch.softmax(heads.move, -1), 1, generator=generator).squeeze(1)
         gaze = torch.multinomial(torch.softmax(heads.gaze, -1), 1, generator=generator).squeeze(1)
-    log_prob, entropy = evaluate_actions(heads, move, gaze)
-    return Actions(move, gaze, log_prob, entropy)
+    # No entropy here: the rollout never reads it, and PPO's update computes its own.
+    return Actions(move, gaze, _log_prob(heads.move, move) + _log_prob(heads.gaze, gaze))
+
+
+def load_agent(run_dir: Path) -> tuple[Agent, DictConfig]:
+    """The final network of a finished run in ``run_dir``, with the run's composed config."""
+    cfg = OmegaConf.load(run_dir / rundir.CONFIG)
+    run = parse_run(cfg)
+    agent = Agent(run.env, run.cog, run.agent)
+    agent.load_state_dict(torch.load(run_dir / rundir.MODEL, weights_only=True)["agent"])
+    return agent, cfg

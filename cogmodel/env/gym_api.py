@@ -19,11 +19,11 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from cogmodel import ENV_ID  # noqa: F401  (the id these classes are registered under, by cogmodel/__init__.py)
 from cogmodel.config import load_config
 from cogmodel.env.engine import StagHunt
+from cogmodel.env.paths import N_MOVES
 from cogmodel.env.render import render_frames
-
-ENV_ID = "cogmodel/StagHunt-v0"
 
 # Info keys that Gymnasium's and Stable-Baselines3's wrappers write or read with a meaning of
 # their own. The env returns none of them but the vector env's final_obs pair, which it fills
@@ -48,7 +48,7 @@ def _spaces(game: StagHunt) -> tuple[spaces.Dict, spaces.MultiDiscrete]:
         "glimpse": spaces.Box(0.0, 1.0, (s * 3, p, p), np.float32),
         "location": spaces.Box(-1.0, 1.0, (2,), np.float32),
     })
-    return obs, spaces.MultiDiscrete([5, game.env.n_cells])
+    return obs, spaces.MultiDiscrete([N_MOVES, game.env.n_cells])
 
 
 def _numpy(tree: Mapping[str, Any], i: int | None = None) -> dict[str, Any]:
@@ -157,9 +157,17 @@ def _spec_doc() -> str:
         sides=", ".join(str(cog.patch_px * cog.scale_factor**i) for i in range(cog.n_scales)))
 
 
-class StagHuntEnv(gym.Env):
-    __doc__ = _spec_doc()
+class _SpecDocumented(type):
+    """Gives a class the specification docstring, filled from conf/ when first asked (not at import)."""
 
+    @property
+    def __doc__(cls) -> str:
+        if "_doc" not in cls.__dict__:
+            cls._doc = _spec_doc()
+        return cls._doc
+
+
+class StagHuntEnv(gym.Env, metaclass=_SpecDocumented):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
 
     def __init__(self, config: Mapping | None = None, render_mode: str | None = None):
@@ -178,10 +186,3 @@ class StagHuntEnv(gym.Env):
 
     def render(self):
         return render_frames(self.engine)[0]
-
-
-def register() -> None:
-    """Register ``cogmodel/StagHunt-v0`` with Gymnasium (done on ``import cogmodel``)."""
-    if ENV_ID not in gym.registry:
-        gym.register(id=ENV_ID, entry_point="cogmodel.env.gym_api:StagHuntEnv",
-                     vector_entry_point="cogmodel.env.gym_api:StagHuntVectorEnv")

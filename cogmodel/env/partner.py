@@ -1,7 +1,8 @@
 """Agent A's scripted policies (SPEC section 1), batched.
 
 Each policy maps the board to one move per environment. The mix in ``env.partner_mix`` names
-policies from :data:`POLICIES`; adding a policy means adding a function here.
+policies from :data:`POLICIES`; adding a policy means adding a function here and its name to
+:data:`cogmodel.config.PARTNER_POLICIES`, which the config checks against.
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ from typing import TYPE_CHECKING, Callable
 
 import torch
 
+from cogmodel.config import PARTNER_POLICIES
 from cogmodel.env.paths import move_along, nearest
 
 if TYPE_CHECKING:
@@ -37,6 +39,7 @@ POLICIES: dict[str, Callable[["StagHunt"], torch.Tensor]] = {
     "stag": hunt_stag,
     "plant": forage,
 }
+assert tuple(POLICIES) == PARTNER_POLICIES, "cogmodel.config.PARTNER_POLICIES names these policies"
 
 
 def partner_moves(game: "StagHunt") -> torch.Tensor:

@@ -10,7 +10,8 @@ from __future__ import annotations
 import torch
 
 UP, DOWN, LEFT, RIGHT, STAND = range(5)
-MOVE_NAMES = ("up", "down", "left", "right", "stand")
+MOVE_NAMES = ("up", "down", "left", "right", "stand")  # by action, as films and logs print them
+N_MOVES = len(MOVE_NAMES)
 # (row, col) displacement of each move, indexed by action.
 DELTAS = torch.tensor([[-1, 0], [1, 0], [0, -1], [0, 1], [0, 0]])
 INF = float("inf")

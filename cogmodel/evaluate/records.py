@@ -12,11 +12,11 @@ import pandas as pd
 import torch
 
 from cogmodel.agent.model import Agent
-from cogmodel.agent.policy import AgentPolicy
+from cogmodel.agent.player import AgentPlayer
 from cogmodel.config import RunConfig
 from cogmodel.env.engine import OUTCOMES, StagHunt
 from cogmodel.env.paths import cell_index, nearest
-from cogmodel.rollout import play
+from cogmodel.episodes import play
 
 # What the gaze is measured against, in column names dist_<object>_deg and on_<object>; the
 # plant is the one nearest to B (Manhattan, ties row-major).
@@ -24,10 +24,10 @@ OBJECTS = ("stag", "plant", "a", "b")
 
 
 class StepRecorder:
-    """An ``on_step`` hook for :func:`cogmodel.rollout.play` that keeps every step's record,
+    """An ``on_step`` hook for :func:`cogmodel.episodes.play` that keeps every step's record,
     with the intent head's probabilities from ``policy.last`` (the heads that chose the step)."""
 
-    def __init__(self, game: StagHunt, policy: AgentPolicy):
+    def __init__(self, game: StagHunt, policy: AgentPlayer):
         self.game, self.policy = game, policy
         self.chunks: list[dict[str, np.ndarray]] = []
         # The gaze action before each step: a repeat holds fixation (no saccade). play() resets
@@ -84,12 +84,12 @@ def evaluation_tables(agent: Agent, run: RunConfig, episodes: int, seed: int, nu
     """Play ``episodes`` episodes of ``agent`` at ``run``'s game and eyes, ``num_envs`` games at
     a time seeded ``seed + i`` (sampling seeded ``seed`` too, or greedy), and return (steps, episodes).
 
-    The episode table adds to :func:`cogmodel.rollout.play`'s columns the number of saccades
+    The episode table adds to :func:`cogmodel.episodes.play`'s columns the number of saccades
     and, for each object, the fixation time (ms) spent with the gaze on it (``look_ms_stag``,
     ``look_ms_plant`` (any plant), ``look_ms_a``, ``look_ms_b``).
     """
     game = StagHunt(run.env, run.cog, min(num_envs, episodes), final_obs=False)
-    policy = AgentPolicy(agent, greedy=greedy, generator=torch.Generator().manual_seed(seed))
+    policy = AgentPlayer(agent, greedy=greedy, generator=torch.Generator().manual_seed(seed))
     recorder = StepRecorder(game, policy)
     played = pd.DataFrame(play(game, policy, episodes, seed, on_step=recorder))
     steps = recorder.frame().merge(played[["game", "episode"]], on=["game", "episode"])  # drop surplus episodes

@@ -26,11 +26,11 @@ import optuna
 import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
-from cogmodel.agent.model import Agent
+from cogmodel import rundir
+from cogmodel.agent.model import Agent, load_agent
 from cogmodel.config import ConfigError, parse_run
 from cogmodel.evaluate.records import evaluation_tables
 from cogmodel.fit.discrepancy import discrepancy, read_target, statistics
-from cogmodel.train import rundir
 from cogmodel.train.loop import train
 
 Compose = Callable[[list[str]], DictConfig]  # overrides -> a composed conf/train.yaml
@@ -209,7 +209,12 @@ class FitSpec:
         unknown = sorted(set(plain) - allowed)
         if unknown:
             raise ConfigError(f"config section 'fit' has unknown key(s) {unknown}; allowed {sorted(allowed)}")
-        objective = plain.get("objective", "discrepancy")  # fits written before the key was added
+        # Every fit file names these; the code keeps no second default for them.
+        required = ("name", "objective", "space", "n_trials", "eval_episodes", "storage", "sampler_seed", "pruner")
+        missing = [k for k in required if k not in plain]
+        if missing:
+            raise ConfigError(f"config section 'fit' lacks key(s) {missing}; a fit file names {list(required)}")
+        objective = plain["objective"]
         if objective not in OBJECTIVES:
             raise ConfigError(f"config key 'fit.objective' = {objective!r} is invalid: allowed {list(OBJECTIVES)}")
         discrepancy_keys = objective == "discrepancy"
@@ -257,9 +262,12 @@ class FitSpec:
                 raise ConfigError(f"config key 'fit.truth' lacks {missing}: a recovery needs a true value for every "
                                   f"key of fit.space")
             parse_run(compose(at_point(overrides, truth)))
-        pruner = dict(plain.get("pruner") or {"name": "median"})
+        pruner = dict(plain["pruner"] or {})
         if pruner.get("name") not in PRUNERS:
             raise ConfigError(f"config key 'fit.pruner.name' = {pruner.get('name')!r} is invalid: allowed {list(PRUNERS)}")
+        if pruner["name"] == "median" and not all(k in pruner for k in ("startup_trials", "warmup_steps")):
+            raise ConfigError(f"config key 'fit.pruner' = {pruner!r} is invalid: a median pruner names "
+                              f"'startup_trials' (trials before any is pruned) and 'warmup_steps' (env steps)")
         if pruner["name"] == "threshold":
             bounds = {k: pruner.get(k) for k in ("lower", "upper") if pruner.get(k) is not None}
             if not bounds or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in bounds.values()):
@@ -268,16 +276,17 @@ class FitSpec:
         return cls(name=plain["name"], study=plain.get("study") or plain["name"], objective=objective,
                    target=Path(target) if target is not None else None, truth=truth, space=space,
                    overrides=overrides, n_trials=plain["n_trials"], eval_episodes=plain["eval_episodes"],
-                   eval_seed=int(plain.get("eval_seed", 1_000_000_000)), target_episodes=plain.get("target_episodes"),
-                   curve_steps=plain.get("curve_steps"), storage=plain.get("storage"),
-                   sampler_seed=int(plain.get("sampler_seed", 0)), pruner=pruner)
+                   # The trials' own evaluation boards (train.eval_seed) unless the fit names others.
+                   eval_seed=int(plain.get("eval_seed", run.train.eval_seed)),
+                   target_episodes=plain.get("target_episodes"), curve_steps=plain.get("curve_steps"),
+                   storage=plain["storage"], sampler_seed=int(plain["sampler_seed"]), pruner=pruner)
 
 
 def make_pruner(spec: FitSpec) -> optuna.pruners.BasePruner:
     p = spec.pruner
     if p["name"] == "median":
-        return optuna.pruners.MedianPruner(n_startup_trials=int(p.get("startup_trials", 3)),
-                                           n_warmup_steps=int(p.get("warmup_steps", 0)))
+        return optuna.pruners.MedianPruner(n_startup_trials=int(p["startup_trials"]),
+                                           n_warmup_steps=int(p["warmup_steps"]))
     if p["name"] == "threshold":
         return optuna.pruners.ThresholdPruner(**{k: float(p[k]) for k in ("lower", "upper") if p.get(k) is not None})
     return optuna.pruners.NopPruner()
@@ -339,7 +348,7 @@ def ensure_target(spec: FitSpec, fit_dir: Path, compose: Compose) -> Path:
             if not (truth_dir / rundir.SUMMARY).is_file():
                 cfg.train.resume = (truth_dir / rundir.CHECKPOINT).is_file()  # a killed fit goes on where it stopped
                 train(cfg, truth_dir)
-            agent, _ = rundir.load_agent(truth_dir)
+            agent, _ = load_agent(truth_dir)
             steps, _ = model_records(agent, cfg, spec, spec.target_episodes)
             rundir.write_table(steps, path)
     return path
@@ -412,7 +421,7 @@ def run_worker(spec: FitSpec, fit_dir: Path, compose: Compose) -> optuna.Study:
         cfg.train.resume = (run_dir / rundir.CHECKPOINT).is_file()
         try:
             if (run_dir / rundir.SUMMARY).is_file():  # trained to the end before the kill: report its model
-                on_eval(rundir.load_agent(run_dir)[0], -1, parse_run(cfg).train.total_steps)
+                on_eval(load_agent(run_dir)[0], -1, parse_run(cfg).train.total_steps)
             else:
                 train(cfg, run_dir, on_eval)
         except optuna.TrialPruned as pruned:

@@ -18,13 +18,13 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
-from cogmodel.agent.model import Agent, choose, evaluate_actions
-from cogmodel.agent.policy import AgentPolicy
-from cogmodel.baselines import reference_summaries
+from cogmodel import rundir
+from cogmodel.agent.model import Agent, choose, log_prob_and_entropy
+from cogmodel.agent.player import AgentPlayer
 from cogmodel.config import RunConfig, parse_run
 from cogmodel.env.engine import OUTCOMES, StagHunt
-from cogmodel.rollout import play, summarise
-from cogmodel.train import rundir
+from cogmodel.episodes import play, summarise
+from cogmodel.references import reference_summaries
 from cogmodel.train.ppo import compute_gae, explained_variance, ppo_loss
 from cogmodel.train.scalars import Scalars
 from cogmodel.train.segments import pack, segments
@@ -38,7 +38,7 @@ def evaluate(agent: Agent, run: RunConfig, update: int, env_steps: int) -> list[
     game = StagHunt(run.env, run.cog, min(tc.num_envs, tc.eval_episodes), final_obs=False)
     rows = []
     for mode in ("greedy", "sampled"):
-        policy = AgentPolicy(agent, greedy=mode == "greedy",
+        policy = AgentPlayer(agent, greedy=mode == "greedy",
                              generator=torch.Generator().manual_seed(tc.eval_seed))
         rows.append({"update": update, "env_steps": env_steps, "policy": mode,
                      **summarise(play(game, policy, tc.eval_episodes, tc.eval_seed))})
@@ -151,7 +151,7 @@ def train(cfg: DictConfig, run_dir: Path, on_eval: Callable[[Agent, int, int], N
                 h0 = torch.where(fresh, 0.0, initial_state[0][game_of])
                 c0 = torch.where(fresh, 0.0, initial_state[1][game_of])
                 heads = agent.unroll(b_tiles[mb.index], b_location[mb.index], mb.batch_sizes, (h0, c0))
-                log_prob, entropy = evaluate_actions(heads, b_move[mb.index], b_gaze[mb.index])
+                log_prob, entropy = log_prob_and_entropy(heads, b_move[mb.index], b_gaze[mb.index])
                 loss = ppo_loss(log_prob, b_log_prob[mb.index], b_advantages[mb.index], heads.value,
                                 b_value[mb.index], b_returns[mb.index], entropy, heads.intent, b_label[mb.index],
                                 clip=tc.clip, clip_value_loss=tc.clip_value_loss,

@@ -20,9 +20,10 @@ import numbers
 from pathlib import Path
 from typing import Any
 
+from cogmodel import rundir
 from cogmodel.env.engine import OUTCOMES
 
-TB_DIR = "tb"  # inside the run directory
+TB_DIR = rundir.TENSORBOARD  # inside the run directory
 STEP = "env_steps"  # the x axis of every scalar
 NOT_SCALARS = ("update", STEP, "policy")  # a row's counters and labels, not plotted
 EVAL_NOT_SCALARS = (*NOT_SCALARS, "episodes")  # an evaluation's episode count is its setting

@@ -17,7 +17,6 @@ overrides:
   - train.progress=false
 n_trials: 40
 eval_episodes: 300
-eval_seed: 1000000000
 target_episodes: 1000
 curve_steps: 5
 storage: null

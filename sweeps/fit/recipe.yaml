@@ -24,7 +24,6 @@ overrides:                   # of conf/train.yaml, for every trial
   - train.progress=false
 n_trials: 16                 # finished (complete or pruned) trials, all workers together
 eval_episodes: 500           # per return report
-eval_seed: 1000000000
 storage: null                # null: fits/<study>/journal.log; or an RDB URL, e.g. postgresql://user@host/db
 sampler_seed: 0
 # Reports are at env steps; trials of different rollout lengths share those at multiples of

@@ -17,7 +17,6 @@ overrides:                   # of conf/train.yaml, for the truth and every trial
   - train.progress=false
 n_trials: 12                 # finished (complete or pruned) trials, all workers together
 eval_episodes: 200           # per discrepancy report
-eval_seed: 1000000000
 target_episodes: 1000
 curve_steps: 5               # gaze-distance curves over the first 5 steps of an episode
 storage: null                # null: fits/<study>/journal.log; or an RDB URL, e.g. postgresql://user@host/db

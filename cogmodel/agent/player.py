@@ -1,4 +1,4 @@
-"""A trained network as a batched policy for :func:`cogmodel.rollout.play`."""
+"""A trained network as a batched player of agent B for :func:`cogmodel.episodes.play`."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from cogmodel.agent.model import Agent, Heads, choose
 from cogmodel.env.engine import StagHunt
 
 
-class AgentPolicy:
+class AgentPlayer:
     """Plays ``agent`` in a game: keeps each game's memory, zeroes it when an episode starts
     (the engine's step counter is 0) and samples from the heads with ``generator``, or takes
     their modes when ``greedy``. ``last`` holds the heads of the latest step."""

@@ -1,4 +1,7 @@
-"""Playing whole episodes in a batched engine with any batched policy, for evaluation."""
+"""Playing whole evaluation episodes in a batched engine with any batched player of agent B.
+
+(Not the training rollout, which is :func:`cogmodel.train.loop.collect`.)
+"""
 
 from __future__ import annotations
 
@@ -10,12 +13,13 @@ import torch
 
 from cogmodel.env.engine import OUTCOMES, StagHunt
 
-Policy = Callable[[StagHunt, dict], tuple[torch.Tensor, torch.Tensor]]
+# Agent B's player: (the games, their observation) -> (move, gaze) of every game.
+Player = Callable[[StagHunt, dict], tuple[torch.Tensor, torch.Tensor]]
 # Called after every step with (move, gaze, reward, done, info) of all games, for per-step records.
 StepHook = Callable[[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, dict], None]
 
 
-def play(game: StagHunt, policy: Policy, episodes: int, seed: int,
+def play(game: StagHunt, player: Player, episodes: int, seed: int,
          on_step: StepHook | None = None) -> dict[str, np.ndarray]:
     """Play exactly ``episodes`` episodes; one row each, ordered by (episode index, game).
 
@@ -33,7 +37,7 @@ def play(game: StagHunt, policy: Policy, episodes: int, seed: int,
     done_count = torch.zeros(n, dtype=torch.long)
     rows: list[dict[str, torch.Tensor]] = []
     while bool((done_count < quota).any()):
-        move, gaze = policy(game, obs)
+        move, gaze = player(game, obs)
         obs, reward, done, info = game.step(move, gaze)
         if on_step is not None:
             on_step(move, gaze, reward, done, info)

@@ -1,4 +1,4 @@
-"""Reference policies for agent B that see the whole board (SPEC section 6), batched.
+"""Reference players for agent B that see the whole board (SPEC section 6), batched.
 
 They act through the same engine as the learner and hold fixation all episode (gaze at the
 cell nearest the image centre: on an odd grid that is the first fixation, so they pay fixation
@@ -24,9 +24,11 @@ from typing import Callable
 
 import torch
 
+from cogmodel.config import CogConfig, EnvConfig
 from cogmodel.env.engine import StagHunt
 from cogmodel.env.partner import POLICIES
 from cogmodel.env.paths import STAND, cell_index, move_along, nearest, step_pos
+from cogmodel.episodes import Player, play, summarise
 
 Moves = Callable[[StagHunt], torch.Tensor]  # the board of every game -> B's move (B,)
 
@@ -83,7 +85,7 @@ class Observer:
 
     A game whose step count is not one more than at the last call starts fresh with every
     policy possible: a new episode (``t == 0``, after an autoreset or a reset) or the first call.
-    Make one per run of games (:func:`reference_policy` does).
+    Make one per run of games (:func:`reference_player` does).
     """
 
     def __init__(self) -> None:
@@ -110,7 +112,7 @@ class Observer:
 
 
 # Each entry makes the move rule for one run of games: the stateless rules are their own.
-REFERENCE: dict[str, Callable[[], Moves]] = {
+REFERENCE_PLAYERS: dict[str, Callable[[], Moves]] = {
     "oracle": lambda: oracle,
     "blind_stag": lambda: blind_stag,
     "blind_plant": lambda: blind_plant,
@@ -118,14 +120,22 @@ REFERENCE: dict[str, Callable[[], Moves]] = {
 }
 
 
-def reference_policy(name: str) -> Callable[[StagHunt, dict], tuple[torch.Tensor, torch.Tensor]]:
-    """A policy for :func:`cogmodel.rollout.play`: (game, obs) -> (move, gaze), gaze held. Each
-    call gives a fresh policy (the observer's memory starts empty), for one batch of games."""
-    if name not in REFERENCE:
-        raise ValueError(f"reference policy {name!r} is unknown: allowed {sorted(REFERENCE)}")
-    moves = REFERENCE[name]()
+def reference_player(name: str) -> Player:
+    """A player for :func:`cogmodel.episodes.play`: (game, obs) -> (move, gaze), gaze held. Each
+    call gives a fresh player (the observer's memory starts empty), for one batch of games."""
+    if name not in REFERENCE_PLAYERS:
+        raise ValueError(f"reference policy {name!r} is unknown: allowed {sorted(REFERENCE_PLAYERS)}")
+    moves = REFERENCE_PLAYERS[name]()
 
     def act(game: StagHunt, obs: dict) -> tuple[torch.Tensor, torch.Tensor]:
         return moves(game), torch.full((game.num_envs,), game.gaze.centre_action)
 
     return act
+
+
+def reference_summaries(env: EnvConfig, cog: CogConfig, episodes: int, seed: int,
+                        num_envs: int) -> dict[str, dict[str, float]]:
+    """Each reference player's summary (see :func:`cogmodel.episodes.summarise`) over
+    ``episodes`` episodes of games seeded ``seed + i``, ``num_envs`` games at a time."""
+    game = StagHunt(env, cog, min(num_envs, episodes))
+    return {name: summarise(play(game, reference_player(name), episodes, seed)) for name in REFERENCE_PLAYERS}

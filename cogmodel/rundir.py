@@ -1,0 +1,122 @@
+"""A run directory: the name of every file in it, finding runs, refusing to overwrite, atomic writes.
+
+Every package reads and writes run directories through these names. Layout (every file written
+whole to a temporary name, then renamed, so a crash never leaves a half-written file behind)::
+
+    config.yaml            the composed config, resolved
+    references.json        the reference players' evaluation at this config (once per run)
+    metrics.parquet        one row per update
+    eval.parquet           one row per in-training evaluation and mode (greedy, sampled)
+    checkpoint.pt          everything needed to go on: network, optimiser, games, memories, RNG
+    model.pt               the final network's weights with its config
+    summary.json           the final figures; its presence marks a finished run
+    tb/                    TensorBoard event files (train.tensorboard; cogmodel/train/scalars.py)
+    eval_steps.parquet     the evaluate app's one row per step (cogmodel/evaluate/records.py)
+    eval_episodes.parquet  the evaluate app's one row per episode
+    evaluation.json        the settings those two were made with; written last, it marks them complete
+
+The baselines app's directory holds ``baselines.json`` and ``board.png``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any, Iterable
+
+import pandas as pd
+from omegaconf import OmegaConf
+
+from cogmodel.config import FREE_KEYS, ConfigError
+
+CONFIG, REFERENCES, METRICS, EVAL = "config.yaml", "references.json", "metrics.parquet", "eval.parquet"
+CHECKPOINT, MODEL, SUMMARY, TENSORBOARD = "checkpoint.pt", "model.pt", "summary.json", "tb"
+STEPS, EPISODES, SETTINGS = "eval_steps.parquet", "eval_episodes.parquet", "evaluation.json"
+BASELINES, BOARD = "baselines.json", "board.png"
+RESULTS = (METRICS, EVAL, CHECKPOINT, MODEL, SUMMARY)  # a training's results: never overwritten
+
+
+def find_runs(roots: Iterable[str | Path], holding: str = METRICS) -> list[Path]:
+    """Run directories at or below each of ``roots``, sorted, each once: those holding
+    ``config.yaml`` beside ``holding`` (``metrics.parquet``: every training, finished or not;
+    ``model.pt``: the finished ones, which the evaluate app plays). A run is found by what it
+    holds, never by its path's shape, so single runs, multiruns and directories of both alike."""
+    found: set[Path] = set()
+    for root in map(Path, roots):
+        if not root.exists():
+            raise FileNotFoundError(f"{root} does not exist: give run directories or directories above them")
+        found.update(p.parent for p in root.glob(f"**/{holding}") if (p.parent / CONFIG).is_file())
+    return sorted(found)
+
+
+def _atomic(path: Path, write) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    write(tmp)
+    os.replace(tmp, path)
+
+
+def save(obj: Any, path: Path) -> None:
+    """``torch.save`` to ``path`` atomically."""
+    import torch  # here, so that naming a run's files does not load torch
+
+    _atomic(path, lambda tmp: torch.save(obj, tmp))
+
+
+def write_json(obj: Any, path: Path) -> None:
+    _atomic(path, lambda tmp: tmp.write_text(json.dumps(obj, indent=2)))
+
+
+def write_table(rows: list[dict[str, Any]] | pd.DataFrame, path: Path) -> None:
+    """Rows (or a table) as a Parquet table, atomically."""
+    _atomic(path, lambda tmp: pd.DataFrame(rows).to_parquet(tmp, index=False))
+
+
+def write_csv(table: pd.DataFrame, path: Path) -> None:
+    """A table as CSV, atomically (for people and spreadsheets)."""
+    _atomic(path, lambda tmp: table.to_csv(tmp, index=False))
+
+
+def _comparable(cfg: dict) -> dict:
+    cfg = json.loads(json.dumps(cfg))
+    for key in FREE_KEYS:
+        section, _, name = key.rpartition(".")
+        cfg.get(section, {}).pop(name, None)
+    return cfg
+
+
+def _differences(a: Any, b: Any, prefix: str = "") -> list[str]:
+    if isinstance(a, dict) and isinstance(b, dict):
+        return [d for k in sorted(set(a) | set(b), key=str)
+                for d in _differences(a.get(k), b.get(k), f"{prefix}{k}.")]
+    return [] if a == b else [f"{prefix[:-1]}: saved {a!r}, now {b!r}"]
+
+
+def prepare(run_dir: Path, cfg: dict, resume: bool) -> dict | None:
+    """Make ``run_dir`` ready for a run of ``cfg`` (a plain, resolved config) and return the
+    checkpoint to go on from, or None for a fresh start.
+
+    A directory holding results is refused unless ``resume``; a resumed run must have the saved
+    config, but for the keys that do not change what it computes (:data:`cogmodel.config.FREE_KEYS`).
+    Resuming a directory with no checkpoint yet (a run that crashed before its first one) starts afresh.
+    """
+    run_dir.mkdir(parents=True, exist_ok=True)
+    found = [name for name in RESULTS if (run_dir / name).exists()]
+    if found and not resume:
+        raise FileExistsError(f"{run_dir} already holds results ({', '.join(found)}): choose another "
+                              f"hydra.run.dir, or set train.resume=true to continue its last checkpoint")
+    if resume and (run_dir / SUMMARY).exists():
+        raise FileExistsError(f"{run_dir} holds a finished run ({SUMMARY}): there is nothing to resume")
+    if resume and (run_dir / CONFIG).exists():
+        saved = OmegaConf.to_container(OmegaConf.load(run_dir / CONFIG), resolve=True)
+        diff = _differences(_comparable(saved), _comparable(cfg))
+        if diff:
+            raise ConfigError(f"config key(s) differ from the run being resumed in {run_dir}: "
+                              + "; ".join(diff))
+    checkpoint = None
+    if resume and (run_dir / CHECKPOINT).exists():
+        import torch
+
+        checkpoint = torch.load(run_dir / CHECKPOINT, weights_only=False)
+    _atomic(run_dir / CONFIG, lambda tmp: OmegaConf.save(OmegaConf.create(cfg), tmp))
+    return checkpoint
