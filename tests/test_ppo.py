@@ -50,12 +50,12 @@ def test_surrogate_is_clipped_on_the_side_that_would_gain():
     # ratio e^0.5 = 1.65 with a positive advantage: clipped at 1.2; ratio e^-0.5 = 0.61 with a
     # positive advantage: not clipped (the pessimistic min keeps the unclipped loss).
     up = _loss([0.5], [0.0], [2.0])
-    assert up.policy.item() == pytest.approx(-1.2 * 2.0)
+    assert up.policy_loss.item() == pytest.approx(-1.2 * 2.0)
     down = _loss([-0.5], [0.0], [2.0])
-    assert down.policy.item() == pytest.approx(-math.exp(-0.5) * 2.0, rel=1e-6)
+    assert down.policy_loss.item() == pytest.approx(-math.exp(-0.5) * 2.0, rel=1e-6)
     # negative advantage, ratio below 1 - clip: clipped at 0.8
     neg = _loss([-0.5], [0.0], [-1.0])
-    assert neg.policy.item() == pytest.approx(0.8)
+    assert neg.policy_loss.item() == pytest.approx(0.8)
     assert up.clip_fraction.item() == 1.0 and _loss([0.1], [0.0], [1.0]).clip_fraction.item() == 0.0
 
 
@@ -67,19 +67,19 @@ def test_approx_kl_is_the_low_variance_estimator():
 
 def test_value_loss_is_half_squared_error_and_clips_like_cleanrl():
     plain = _loss([0.0], [0.0], [0.0], value=[3.0], old_value=[1.0], returns=[2.0], vf_coef=1.0)
-    assert plain.value.item() == pytest.approx(0.5)
+    assert plain.value_loss.item() == pytest.approx(0.5)
     clipped = _loss([0.0], [0.0], [0.0], value=[3.0], old_value=[1.0], returns=[4.0], vf_coef=1.0,
                     clip_value_loss=True)
     # the clipped value 1.2 is further from 4 than 3 is: the max takes (1.2 - 4)^2
-    assert clipped.value.item() == pytest.approx(0.5 * 2.8**2)
-    assert clipped.total.item() == pytest.approx(clipped.value.item())
+    assert clipped.value_loss.item() == pytest.approx(0.5 * 2.8**2)
+    assert clipped.total.item() == pytest.approx(clipped.value_loss.item())
 
 
 def test_entropy_and_intent_terms_enter_with_their_coefficients():
     logits = torch.tensor([[0.0, math.log(3.0)]])  # p = (0.25, 0.75)
     out = _loss([0.0], [0.0], [0.0], entropy=[1.5], ent_coef=(0.1,), intent_coef=2.0,
                 intent_logits=logits, intent_label=torch.tensor([0]))
-    assert out.intent.item() == pytest.approx(-math.log(0.25))
+    assert out.intent_loss.item() == pytest.approx(-math.log(0.25))
     assert out.total.item() == pytest.approx(-0.1 * 1.5 + 2.0 * -math.log(0.25))
 
 
@@ -95,11 +95,11 @@ def test_each_head_entropy_has_its_own_weight():
 def test_advantages_are_normalised_within_the_minibatch():
     out = _loss([0.0, 0.0], [0.0, 0.0], [1.0, 3.0], norm_adv=True)
     # normalised to (-1/sqrt2, 1/sqrt2) with the sample s.d.; at ratio 1 the mean is 0
-    assert out.policy.item() == pytest.approx(0.0, abs=1e-6)
+    assert out.policy_loss.item() == pytest.approx(0.0, abs=1e-6)
     skew = _loss([0.1, 0.0], [0.0, 0.0], [1.0, 3.0], norm_adv=True)
     a = torch.tensor([1.0, 3.0])
     a = (a - a.mean()) / a.std()
-    assert skew.policy.item() == pytest.approx(-(math.exp(0.1) * a[0].item() + a[1].item()) / 2, rel=1e-5)
+    assert skew.policy_loss.item() == pytest.approx(-(math.exp(0.1) * a[0].item() + a[1].item()) / 2, rel=1e-5)
 
 
 def test_explained_variance():

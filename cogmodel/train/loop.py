@@ -1,8 +1,11 @@
 """PPO with an LSTM for agent B (SPEC section 4), read top to bottom as CleanRL's loop.
 
-Each update: roll out ``rollout_steps`` steps of ``num_envs`` games; compute advantages that
-never bootstrap across an episode end; then ``epochs`` passes over minibatches of whole
-episode segments, each run through the LSTM in one call (cogmodel/train/segments.py).
+Each update: :func:`collect` rolls out ``rollout_steps`` steps of ``num_envs`` games and
+computes advantages that never bootstrap across an episode end; :func:`update` makes ``epochs``
+passes over minibatches of whole episode segments, each run through the LSTM in one call
+(cogmodel/train/segments.py); :func:`log_row` summarises the update in one row of
+``metrics.parquet``. Everything carried from one update to the next is one
+:class:`TrainState`, so a checkpoint is its ``state_dict`` (PureJaxRL's ``runner_state``).
 """
 
 from __future__ import annotations
@@ -10,6 +13,7 @@ from __future__ import annotations
 import math
 import time
 from collections import deque
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Callable
 
@@ -19,29 +23,202 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 from cogmodel import rundir
-from cogmodel.agent.model import Agent, choose, log_prob_and_entropy
+from cogmodel.agent.model import Agent, State, choose, log_prob_and_entropy
 from cogmodel.agent.player import AgentPlayer
-from cogmodel.config import RunConfig, parse_run
+from cogmodel.config import RunConfig, TrainConfig, parse_run
 from cogmodel.env.engine import OUTCOMES, StagHunt
 from cogmodel.episodes import play, summarise
 from cogmodel.references import reference_summaries
-from cogmodel.train.ppo import compute_gae, explained_variance, ppo_loss
+from cogmodel.train.ppo import Loss, compute_gae, explained_variance, ppo_loss
 from cogmodel.train.scalars import Scalars
 from cogmodel.train.segments import pack, segments
 
 RECENT = 100  # episodes in the running mean return shown and logged as return_100
+LOSSES = (*Loss._fields[1:], "grad_norm")  # metrics.parquet's loss columns: every part of the loss but the total
 
 
-def evaluate(agent: Agent, run: RunConfig, update: int, env_steps: int) -> list[dict]:
+@dataclass
+class TrainState:
+    """Everything a run carries from one update to the next; a checkpoint is its :meth:`state_dict`."""
+
+    agent: Agent
+    optimizer: torch.optim.Optimizer
+    generator: torch.Generator  # action sampling and minibatch order
+    game: StagHunt
+    obs: dict[str, torch.Tensor]  # the games' current observation (restored with the game)
+    state: State  # the LSTM's memory of every game
+    first: torch.Tensor  # (B,) bool: the game's episode starts at this step
+    episode_return: torch.Tensor  # (B,) return so far of each game's episode
+    recent: deque  # the last RECENT episodes' returns
+    update: int  # updates done
+    env_steps: int  # steps done, all games together
+    wall_s: float  # seconds spent in updates and evaluations
+    metrics: list[dict]  # metrics.parquet's rows so far
+    evals: list[dict]  # eval.parquet's rows so far
+
+    @classmethod
+    def start(cls, run: RunConfig) -> "TrainState":
+        """A fresh run's state: the network seeded with ``run.seed``, the games reset to theirs."""
+        torch.manual_seed(run.seed)  # the network's initial weights
+        agent = Agent(run.env, run.cog, run.agent)
+        n = run.train.num_envs
+        game = StagHunt(run.env, run.cog, n, final_obs=False)
+        return cls(agent=agent, optimizer=torch.optim.Adam(agent.parameters(), lr=run.train.lr, eps=1e-5),
+                   generator=torch.Generator().manual_seed(run.seed), game=game, obs=game.reset(run.seed * n),
+                   state=agent.initial_state(n), first=torch.ones(n, dtype=torch.bool),
+                   episode_return=torch.zeros(n), recent=deque(maxlen=RECENT), update=0, env_steps=0, wall_s=0.0,
+                   metrics=[], evals=[])
+
+    def state_dict(self) -> dict:
+        """One entry per field (but ``obs``, which the game's own state restores)."""
+        return {f.name: _saved(getattr(self, f.name)) for f in fields(self) if f.name != "obs"}
+
+    def load_state_dict(self, saved: dict) -> None:
+        """Go on from :meth:`state_dict`'s ``saved``, exactly as the saved run would have."""
+        for f in fields(self):
+            if f.name == "obs":
+                continue
+            value, entry = getattr(self, f.name), saved[f.name]
+            if isinstance(value, torch.Generator):
+                value.set_state(entry)
+            elif isinstance(value, StagHunt):
+                self.obs = value.load_state_dict(entry)
+            elif isinstance(value, deque):
+                setattr(self, f.name, deque(entry, maxlen=value.maxlen))
+            elif hasattr(value, "load_state_dict"):
+                value.load_state_dict(entry)
+            else:
+                setattr(self, f.name, entry)
+
+
+def _saved(value):
+    if isinstance(value, torch.Generator):
+        return value.get_state()
+    if isinstance(value, deque):
+        return list(value)
+    return value.state_dict() if hasattr(value, "state_dict") else value
+
+
+@dataclass
+class Rollout:
+    """One update's T steps of B games: (T, B, ...) records, and what the log row reports of them."""
+
+    tiles: torch.Tensor  # (T, B, tiles, values) the encoder's input
+    location: torch.Tensor  # (T, B, 2) where each glimpse was cut
+    first: torch.Tensor  # (T, B) bool: an episode starts at the step
+    move: torch.Tensor  # (T, B) long
+    gaze: torch.Tensor  # (T, B) long
+    label: torch.Tensor  # (T, B) long: A's drawn policy, the intent head's target
+    log_prob: torch.Tensor  # (T, B) of the actions taken, when taken
+    value: torch.Tensor  # (T, B)
+    intent_hit: torch.Tensor  # (T, B) bool: the intent head's most probable policy was A's
+    advantages: torch.Tensor  # (T, B) GAE, never bootstrapped across an episode end
+    returns: torch.Tensor  # (T, B) advantages + values
+    initial_state: State  # the memory before the first step, for the update's unrolls
+    ended: dict[str, list]  # return, length and outcome of each episode that ended
+    saccades: int  # steps that moved the eyes
+    amplitude_deg: float  # their amplitudes summed
+
+
+def collect(ts: TrainState, tc: TrainConfig) -> Rollout:
+    """Play ``rollout_steps`` steps of every game with the current network, no gradients."""
+    T, B = tc.rollout_steps, tc.num_envs
+    agent, game = ts.agent, ts.game
+    n_tiles, tile_values = agent.observe(game, ts.obs).shape[1:]
+    tiles_buf, location_buf = torch.zeros(T, B, n_tiles, tile_values), torch.zeros(T, B, 2)
+    first_buf, done_buf, hit_buf = (torch.zeros(T, B, dtype=torch.bool) for _ in range(3))
+    move_buf, gaze_buf, label_buf = (torch.zeros(T, B, dtype=torch.long) for _ in range(3))
+    log_prob_buf, value_buf, reward_buf = torch.zeros(T, B), torch.zeros(T, B), torch.zeros(T, B)
+    initial_state, ended, saccades, amplitude_deg = ts.state, {"return": [], "length": [], "outcome": []}, 0, 0.0
+    with torch.no_grad():
+        for t in range(T):
+            tiles = agent.observe(game, ts.obs)
+            tiles_buf[t], location_buf[t], first_buf[t] = tiles, ts.obs["location"], ts.first
+            label_buf[t] = game.partner_policy
+            heads, ts.state = agent.step(tiles, ts.obs["location"], ts.state, ts.first)
+            actions = choose(heads, ts.generator)
+            prev_gaze = game.prev_gaze
+            ts.obs, reward, done, info = game.step(actions.move, actions.gaze)
+            move_buf[t], gaze_buf[t], log_prob_buf[t] = actions.move, actions.gaze, actions.log_prob
+            value_buf[t], reward_buf[t], done_buf[t] = heads.value, reward, done
+            hit_buf[t] = heads.intent.argmax(-1) == label_buf[t]
+            moved_eyes = actions.gaze != prev_gaze
+            saccades += int(moved_eyes.sum())
+            amplitude_deg += float(info["saccade_amplitude_deg"][moved_eyes].sum())
+            ts.episode_return += reward
+            if done.any():
+                ended["return"] += ts.episode_return[done].tolist()
+                ended["length"] += info["step"][done].tolist()
+                ended["outcome"] += info["outcome"][done].tolist()
+                ts.episode_return = ts.episode_return.masked_fill(done, 0.0)
+            ts.first = done
+        next_value = agent.step(agent.observe(game, ts.obs), ts.obs["location"], ts.state, ts.first)[0].value
+        advantages, returns = compute_gae(reward_buf, value_buf, done_buf, next_value, tc.gamma, tc.gae_lambda)
+    ts.env_steps += T * B
+    ts.recent.extend(ended["return"])
+    return Rollout(tiles_buf, location_buf, first_buf, move_buf, gaze_buf, label_buf, log_prob_buf, value_buf,
+                   hit_buf, advantages, returns, initial_state, ended, saccades, amplitude_deg)
+
+
+def update(ts: TrainState, ro: Rollout, tc: TrainConfig) -> dict[str, float]:
+    """``epochs`` x ``minibatches`` PPO steps over whole episode segments; the mean of each of :data:`LOSSES`."""
+    T, B = ro.move.shape
+    seg = segments(ro.first)
+    flat = lambda x: x.reshape(T * B, *x.shape[2:])  # noqa: E731  (index t * B + b)
+    tiles, location, move, gaze = flat(ro.tiles), flat(ro.location), flat(ro.move), flat(ro.gaze)
+    old_log_prob, old_value, label = flat(ro.log_prob), flat(ro.value), flat(ro.label)
+    advantages, returns = flat(ro.advantages), flat(ro.returns)
+    losses = []
+    for epoch in range(tc.epochs):
+        order = torch.randperm(len(seg.game), generator=ts.generator)
+        for chosen in order.tensor_split(tc.minibatches):
+            mb = pack(seg, chosen, B)
+            fresh, game_of = seg.fresh[mb.segments, None], seg.game[mb.segments]
+            h0 = torch.where(fresh, 0.0, ro.initial_state[0][game_of])
+            c0 = torch.where(fresh, 0.0, ro.initial_state[1][game_of])
+            heads = ts.agent.unroll(tiles[mb.index], location[mb.index], mb.batch_sizes, (h0, c0))
+            log_prob, entropy = log_prob_and_entropy(heads, move[mb.index], gaze[mb.index])
+            loss = ppo_loss(log_prob, old_log_prob[mb.index], advantages[mb.index], heads.value, old_value[mb.index],
+                            returns[mb.index], entropy, heads.intent, label[mb.index], clip=tc.clip,
+                            clip_value_loss=tc.clip_value_loss, ent_coef=(tc.ent_coef, tc.gaze_ent_coef),
+                            vf_coef=tc.vf_coef, intent_coef=tc.intent_coef, norm_adv=tc.norm_adv)
+            ts.optimizer.zero_grad()
+            loss.total.backward()
+            grad_norm = torch.nn.utils.clip_grad_norm_(ts.agent.parameters(), tc.max_grad_norm)
+            ts.optimizer.step()
+            losses.append(torch.stack([*(x.detach() for x in loss[1:]), grad_norm]))
+    return dict(zip(LOSSES, torch.stack(losses).mean(0).tolist()))
+
+
+def _mean(values) -> float:
+    return float(np.mean(values)) if len(values) else math.nan
+
+
+def log_row(ts: TrainState, ro: Rollout, losses: dict[str, float], lr: float, elapsed_s: float) -> dict:
+    """The update's row of ``metrics.parquet``."""
+    steps = ro.move.numel()
+    outcomes = np.asarray(ro.ended["outcome"])
+    return {"update": ts.update, "env_steps": ts.env_steps, "wall_s": ts.wall_s + elapsed_s, "sps": steps / elapsed_s,
+            "episodes": len(ro.ended["return"]), "episodic_return": _mean(ro.ended["return"]),
+            "return_100": _mean(ts.recent), "episode_length": _mean(ro.ended["length"]),
+            **{f"rate_{name}": _mean(outcomes == code) for code, name in enumerate(OUTCOMES) if code},
+            **losses,
+            "explained_variance": explained_variance(ro.value.reshape(-1), ro.returns.reshape(-1)),
+            "intent_accuracy": float(ro.intent_hit.float().mean()),
+            "saccade_rate": ro.saccades / steps,
+            "saccade_amplitude_deg": ro.amplitude_deg / ro.saccades if ro.saccades else math.nan,
+            "learning_rate": lr}
+
+
+def evaluation_rows(agent: Agent, run: RunConfig, update: int, env_steps: int) -> list[dict]:
     """Greedy and sampled play of ``eval_episodes`` episodes on the fixed evaluation games."""
     tc = run.train
     game = StagHunt(run.env, run.cog, min(tc.num_envs, tc.eval_episodes), final_obs=False)
     rows = []
     for mode in ("greedy", "sampled"):
-        policy = AgentPlayer(agent, greedy=mode == "greedy",
-                             generator=torch.Generator().manual_seed(tc.eval_seed))
-        rows.append({"update": update, "env_steps": env_steps, "policy": mode,
-                     **summarise(play(game, policy, tc.eval_episodes, tc.eval_seed))})
+        player = AgentPlayer(agent, greedy=mode == "greedy", generator=torch.Generator().manual_seed(tc.eval_seed))
+        rows.append({"update": update, "env_steps": env_steps, "policy": mode,  # eval.parquet's name for the mode
+                     **summarise(play(game, player, tc.eval_episodes, tc.eval_seed))})
     return rows
 
 
@@ -58,162 +235,61 @@ def train(cfg: DictConfig, run_dir: Path, on_eval: Callable[[Agent, int, int], N
     plain.pop("hydra", None)
     checkpoint = rundir.prepare(run_dir, plain, tc.resume)
     torch.set_num_threads(tc.threads)
-    torch.manual_seed(run.seed)  # the network's initial weights
-    agent = Agent(run.env, run.cog, run.agent)
-    optimizer = torch.optim.Adam(agent.parameters(), lr=tc.lr, eps=1e-5)
-    generator = torch.Generator().manual_seed(run.seed)  # action sampling and minibatch order
-    game = StagHunt(run.env, run.cog, tc.num_envs, final_obs=False)
-    T, B = tc.rollout_steps, tc.num_envs
-
+    ts = TrainState.start(run)
     if checkpoint is None:
         rundir.write_json(reference_summaries(run.env, run.cog, tc.eval_episodes, tc.eval_seed, tc.num_envs),
                           run_dir / rundir.REFERENCES)
-        obs = game.reset(run.seed * B)
-        state, first = agent.initial_state(B), torch.ones(B, dtype=torch.bool)
-        update, env_steps, wall_s, metrics, evals = 0, 0, 0.0, [], []
-        episode_return, recent = torch.zeros(B), deque(maxlen=RECENT)
     else:
-        agent.load_state_dict(checkpoint["agent"])
-        optimizer.load_state_dict(checkpoint["optimizer"])
-        generator.set_state(checkpoint["generator"])
-        obs = game.load_state_dict(checkpoint["game"])
-        state, first = checkpoint["state"], checkpoint["first"]
-        update, env_steps, wall_s = checkpoint["update"], checkpoint["env_steps"], checkpoint["wall_s"]
-        metrics, evals = checkpoint["metrics"], checkpoint["evals"]
-        episode_return, recent = checkpoint["episode_return"], deque(checkpoint["recent"], maxlen=RECENT)
-    scalars = Scalars(run_dir, env_steps, enabled=tc.tensorboard)  # TensorBoard, from where this run goes on
+        ts.load_state_dict(checkpoint)
+    scalars = Scalars(run_dir, ts.env_steps, enabled=tc.tensorboard)  # TensorBoard, from where this run goes on
 
-    def write_logs(metrics: list[dict], evals: list[dict]) -> None:
-        rundir.write_table(metrics, run_dir / rundir.METRICS)
-        rundir.write_table(evals, run_dir / rundir.EVAL)
+    def write_logs() -> None:
+        rundir.write_table(ts.metrics, run_dir / rundir.METRICS)
+        rundir.write_table(ts.evals, run_dir / rundir.EVAL)
         scalars.flush()  # TensorBoard's files then hold at least what the tables hold
 
-    n_tiles, tile_values = agent.observe(game, obs).shape[1:]
-    tiles_buf = torch.zeros(T, B, n_tiles, tile_values)
-    location_buf = torch.zeros(T, B, 2)
-    first_buf = torch.zeros(T, B, dtype=torch.bool)
-    move_buf, gaze_buf, label_buf = (torch.zeros(T, B, dtype=torch.long) for _ in range(3))
-    log_prob_buf, value_buf, reward_buf = torch.zeros(T, B), torch.zeros(T, B), torch.zeros(T, B)
-    done_buf, intent_hit_buf = torch.zeros(T, B, dtype=torch.bool), torch.zeros(T, B, dtype=torch.bool)
-    bar = tqdm(total=tc.num_updates * tc.batch_steps, initial=env_steps, unit="step", disable=not tc.progress,
+    bar = tqdm(total=tc.num_updates * tc.batch_steps, initial=ts.env_steps, unit="step", disable=not tc.progress,
                dynamic_ncols=True)
-
-    while update < tc.num_updates:
-        update += 1
+    while ts.update < tc.num_updates:
+        ts.update += 1
         started = time.perf_counter()
-        lr = tc.lr * (1.0 - (update - 1) / tc.num_updates) if tc.anneal_lr else tc.lr
-        for group in optimizer.param_groups:
+        lr = tc.lr * (1.0 - (ts.update - 1) / tc.num_updates) if tc.anneal_lr else tc.lr
+        for group in ts.optimizer.param_groups:
             group["lr"] = lr
-        initial_state = state
-        ended = {"return": [], "length": [], "outcome": []}
-        saccades, amplitude_deg = 0, 0.0
-
-        # ---- rollout: T steps of B games, no gradients ----
-        with torch.no_grad():
-            for t in range(T):
-                tiles = agent.observe(game, obs)
-                tiles_buf[t], location_buf[t], first_buf[t] = tiles, obs["location"], first
-                label_buf[t] = game.partner_policy  # A's drawn policy: the intent head's target
-                heads, state = agent.step(tiles, obs["location"], state, first)
-                actions = choose(heads, generator)
-                prev_gaze = game.prev_gaze
-                obs, reward, done, info = game.step(actions.move, actions.gaze)
-                move_buf[t], gaze_buf[t], log_prob_buf[t] = actions.move, actions.gaze, actions.log_prob
-                value_buf[t], reward_buf[t], done_buf[t] = heads.value, reward, done
-                intent_hit_buf[t] = heads.intent.argmax(-1) == label_buf[t]
-                moved_eyes = actions.gaze != prev_gaze
-                saccades += int(moved_eyes.sum())
-                amplitude_deg += float(info["saccade_amplitude_deg"][moved_eyes].sum())
-                episode_return += reward
-                if done.any():
-                    ended["return"] += episode_return[done].tolist()
-                    ended["length"] += info["step"][done].tolist()
-                    ended["outcome"] += info["outcome"][done].tolist()
-                    episode_return = episode_return.masked_fill(done, 0.0)
-                first = done
-            next_value = agent.step(agent.observe(game, obs), obs["location"], state, first)[0].value
-            advantages, returns = compute_gae(reward_buf, value_buf, done_buf, next_value, tc.gamma, tc.gae_lambda)
-        env_steps += T * B
-        recent.extend(ended["return"])
-
-        # ---- learning: epochs x minibatches of whole episode segments ----
-        seg = segments(first_buf)
-        flat = lambda x: x.reshape(T * B, *x.shape[2:])  # noqa: E731  (index t * B + b)
-        b_tiles, b_location, b_move, b_gaze = flat(tiles_buf), flat(location_buf), flat(move_buf), flat(gaze_buf)
-        b_log_prob, b_value, b_label = flat(log_prob_buf), flat(value_buf), flat(label_buf)
-        b_advantages, b_returns = flat(advantages), flat(returns)
-        losses = []
-        for epoch in range(tc.epochs):
-            order = torch.randperm(len(seg.game), generator=generator)
-            for chosen in order.tensor_split(tc.minibatches):
-                mb = pack(seg, chosen, B)
-                fresh, game_of = seg.fresh[mb.segments, None], seg.game[mb.segments]
-                h0 = torch.where(fresh, 0.0, initial_state[0][game_of])
-                c0 = torch.where(fresh, 0.0, initial_state[1][game_of])
-                heads = agent.unroll(b_tiles[mb.index], b_location[mb.index], mb.batch_sizes, (h0, c0))
-                log_prob, entropy = log_prob_and_entropy(heads, b_move[mb.index], b_gaze[mb.index])
-                loss = ppo_loss(log_prob, b_log_prob[mb.index], b_advantages[mb.index], heads.value,
-                                b_value[mb.index], b_returns[mb.index], entropy, heads.intent, b_label[mb.index],
-                                clip=tc.clip, clip_value_loss=tc.clip_value_loss,
-                                ent_coef=(tc.ent_coef, tc.gaze_ent_coef),
-                                vf_coef=tc.vf_coef, intent_coef=tc.intent_coef, norm_adv=tc.norm_adv)
-                optimizer.zero_grad()
-                loss.total.backward()
-                grad_norm = torch.nn.utils.clip_grad_norm_(agent.parameters(), tc.max_grad_norm)
-                optimizer.step()
-                losses.append(torch.stack([*(x.detach() for x in loss[1:]), grad_norm]))
-
-        # ---- logging ----
-        elapsed = time.perf_counter() - started
-        mean_loss = torch.stack(losses).mean(0).tolist()
-        outcomes = np.asarray(ended["outcome"])
-        row = {"update": update, "env_steps": env_steps, "wall_s": wall_s + elapsed, "sps": T * B / elapsed,
-               "episodes": len(ended["return"]),
-               "episodic_return": float(np.mean(ended["return"])) if ended["return"] else math.nan,
-               "return_100": float(np.mean(recent)) if recent else math.nan,
-               "episode_length": float(np.mean(ended["length"])) if ended["length"] else math.nan,
-               **{f"rate_{name}": float((outcomes == code).mean()) if len(outcomes) else math.nan
-                  for code, name in enumerate(OUTCOMES) if code},
-               **dict(zip(("policy_loss", "value_loss", "entropy", "intent_loss", "approx_kl", "clip_fraction",
-                           "grad_norm"),
-                          mean_loss)),
-               "explained_variance": explained_variance(b_value, b_returns),
-               "intent_accuracy": float(intent_hit_buf.float().mean()),
-               "saccade_rate": saccades / (T * B),
-               "saccade_amplitude_deg": amplitude_deg / saccades if saccades else math.nan,
-               "learning_rate": lr}
-        metrics.append(row)
+        rollout = collect(ts, tc)
+        row = log_row(ts, rollout, update(ts, rollout, tc), lr, time.perf_counter() - started)
+        ts.metrics.append(row)
         scalars.update(row)
-        bar.update(T * B)
+        bar.update(tc.batch_steps)
         bar.set_postfix(sps=f"{row['sps']:.0f}", return_100=f"{row['return_100']:.2f}")
-        last = update == tc.num_updates
-        evaluated = update % tc.eval_every == 0 or last
+        last = ts.update == tc.num_updates
+        evaluated = ts.update % tc.eval_every == 0 or last
         if evaluated:
-            evaluation = evaluate(agent, run, update, env_steps)
-            evals += evaluation
+            evaluation = evaluation_rows(ts.agent, run, ts.update, ts.env_steps)
+            ts.evals += evaluation
             scalars.evaluation(evaluation)
-        wall_s += time.perf_counter() - started
+        ts.wall_s += time.perf_counter() - started
         if evaluated and on_eval is not None:
             try:
-                on_eval(agent, update, env_steps)
+                on_eval(ts.agent, ts.update, ts.env_steps)
             except BaseException:
-                write_logs(metrics, evals)
+                write_logs()
                 scalars.close()
                 raise
-        if update % tc.checkpoint_every == 0 or last:
-            write_logs(metrics, evals)
-            rundir.save({"agent": agent.state_dict(), "optimizer": optimizer.state_dict(),
-                         "generator": generator.get_state(), "game": game.state_dict(), "state": state,
-                         "first": first, "update": update, "env_steps": env_steps, "wall_s": wall_s,
-                         "metrics": metrics, "evals": evals, "episode_return": episode_return,
-                         "recent": list(recent)}, run_dir / rundir.CHECKPOINT)
+        if ts.update % tc.checkpoint_every == 0 or last:
+            write_logs()
+            rundir.save(ts.state_dict(), run_dir / rundir.CHECKPOINT)
     bar.close()
     scalars.close()
+    rundir.save({"agent": ts.agent.state_dict(), "config": plain}, run_dir / rundir.MODEL)
+    return _summary(ts, tc, run_dir)
 
-    rundir.save({"agent": agent.state_dict(), "config": plain}, run_dir / rundir.MODEL)
-    final = {e["policy"]: e for e in evals if e["update"] == update}
-    summary = {"updates": update, "env_steps": env_steps, "wall_s": wall_s, "sps": env_steps / wall_s,
-               "return_100": metrics[-1]["return_100"],
+
+def _summary(ts: TrainState, tc: TrainConfig, run_dir: Path) -> dict:
+    """The final figures, written to ``summary.json``: the sweeper's ``eval_return`` among them."""
+    final = {e["policy"]: e for e in ts.evals if e["update"] == ts.update}
+    summary = {"updates": ts.update, "env_steps": ts.env_steps, "wall_s": ts.wall_s, "sps": ts.env_steps / ts.wall_s,
+               "return_100": ts.metrics[-1]["return_100"],
                "eval_return": final["sampled"]["mean_return"], "eval_greedy_return": final["greedy"]["mean_return"],
                "eval_episodes": tc.eval_episodes}
     rundir.write_json(summary, run_dir / rundir.SUMMARY)

@@ -29,11 +29,13 @@ def compute_gae(rewards: torch.Tensor, values: torch.Tensor, dones: torch.Tensor
 
 
 class Loss(NamedTuple):
+    """The PPO loss and its parts; every field but ``total`` is a column of metrics.parquet, by this name."""
+
     total: torch.Tensor
-    policy: torch.Tensor
-    value: torch.Tensor
+    policy_loss: torch.Tensor
+    value_loss: torch.Tensor
     entropy: torch.Tensor
-    intent: torch.Tensor
+    intent_loss: torch.Tensor
     approx_kl: torch.Tensor  # not differentiated
     clip_fraction: torch.Tensor
 
