@@ -9,7 +9,7 @@ value and raise :class:`ConfigError` naming the key, the value and what is allow
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -81,6 +81,11 @@ def _fraction(section: Mapping, prefix: str, key: str) -> float:
     return value
 
 
+def _keys(cls: type) -> tuple[str, ...]:
+    """The config keys of a section: its dataclass's fields, in order (each key named once, there)."""
+    return tuple(f.name for f in fields(cls))
+
+
 def _plain(cfg: Any) -> dict:
     if isinstance(cfg, DictConfig):
         return OmegaConf.to_container(cfg, resolve=True)
@@ -119,8 +124,9 @@ class EnvConfig:
     @classmethod
     def from_cfg(cls, cfg: Any, prefix: str = "env") -> "EnvConfig":
         c = _plain(cfg)
-        _require(c, prefix, ("width", "height", "n_plants", "max_steps", "cell_px", "deg_per_image",
-                             "rewards", "move_cost", "partner_mix"))
+        # The three reward_<outcome> fields are read from one mapping, env.rewards.<outcome>.
+        rewards_keys = tuple(k.removeprefix("reward_") for k in _keys(cls) if k.startswith("reward_"))
+        _require(c, prefix, tuple(dict.fromkeys("rewards" if k.startswith("reward_") else k for k in _keys(cls))))
         width = _int(c, prefix, "width", 2)
         height = _int(c, prefix, "height", 1)
         n_plants = _int(c, prefix, "n_plants", 1)
@@ -131,7 +137,7 @@ class EnvConfig:
                        f"at least {prefix}.n_plants + 3 = {n_plants + 3} cells for 2 agents, "
                        f"the stag and {n_plants} plant(s)")
         rewards = c["rewards"]
-        _require(rewards, f"{prefix}.rewards", ("stag_together", "stag_alone", "plant"))
+        _require(rewards, f"{prefix}.rewards", rewards_keys)
         mix = c["partner_mix"]
         if not isinstance(mix, Mapping) or not mix:
             raise _bad(f"{prefix}.partner_mix", mix, f"a mapping from {PARTNER_POLICIES} to probabilities")
@@ -178,8 +184,7 @@ class CogConfig:
     @classmethod
     def from_cfg(cls, cfg: Any, env: EnvConfig, prefix: str = "cog") -> "CogConfig":
         c = _plain(cfg)
-        _require(c, prefix, ("rho_ocular", "saccade_ms_per_deg", "saccade_ms_intercept", "fixation_ms",
-                             "gaze_cost_weight", "patch_px", "n_scales", "scale_factor", "rho_smear"))
+        _require(c, prefix, _keys(cls))
         patch_px = _int(c, prefix, "patch_px", 1)
         if patch_px > min(env.image_px):
             raise _bad(f"{prefix}.patch_px", patch_px,
@@ -221,7 +226,7 @@ class AgentConfig:
     @classmethod
     def from_cfg(cls, cfg: Any, cog: CogConfig, prefix: str = "agent") -> "AgentConfig":
         c = _plain(cfg)
-        _require(c, prefix, ("kernel_px", "channels", "hidden", "memory", "view", "gaze", "memory_norm"))
+        _require(c, prefix, _keys(cls))
         kernel_px = _int(c, prefix, "kernel_px", 1)
         if cog.patch_px % kernel_px:
             raise _bad(f"{prefix}.kernel_px", kernel_px, f"a divisor of cog.patch_px = {cog.patch_px}")
@@ -280,7 +285,7 @@ class TrainConfig:
         floats = ("lr", "clip", "ent_coef", "gaze_ent_coef", "vf_coef", "intent_coef", "max_grad_norm")
         fractions = ("gamma", "gae_lambda")
         bools = ("anneal_lr", "clip_value_loss", "norm_adv", "resume", "progress", "tensorboard")
-        _require(c, prefix, ints + floats + fractions + bools + ("eval_seed",))
+        _require(c, prefix, _keys(cls))
         values = {k: _int(c, prefix, k, 1) for k in ints}
         values.update({k: _float(c, prefix, k) for k in floats})
         values.update({k: _fraction(c, prefix, k) for k in fractions})

@@ -1,5 +1,6 @@
 # python -m cogmodel.baselines [overrides]: the reference policies' returns (SPEC section 6).
 defaults:
+  - hydra: default     # run and sweep directories (conf/hydra/default.yaml)
   - env: stag_hunt
   - cog: human
   - _self_
@@ -8,12 +9,3 @@ episodes: 10000   # per reference policy
 num_envs: 256     # games stepped together
 seed: 0           # game i of the batch is seeded seed + i
 threads: 1        # torch CPU threads; the engine's small tensor ops run fastest on one
-
-hydra:
-  run:
-    dir: runs/baselines/${now:%Y-%m-%d_%H-%M-%S}
-  sweep:
-    dir: multirun/baselines/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: ${hydra.job.num}
-  job:
-    chdir: false

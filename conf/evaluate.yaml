@@ -1,4 +1,8 @@
 # python -m cogmodel.evaluate run=<run dir or a directory of runs> [overrides]: tidy evaluation data.
+defaults:
+  - hydra: default     # conf/hydra/default.yaml; the run directory is set below
+  - _self_
+
 run: ???            # a training run directory, or any directory above runs (a Hydra multirun)
 episodes: 1000      # per run
 policy: sampled     # sampled (the policy as trained) or greedy (most probable move and gaze)
@@ -13,4 +17,3 @@ hydra:
   output_subdir: null
   job:
     name: evaluate  # its log, evaluate.log, beside the training's own
-    chdir: false

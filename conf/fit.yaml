@@ -2,6 +2,7 @@
 # to target behaviour, minimised, or the mean return, maximised: fit.objective).
 # Fits are in sweeps/fit/; several workers started with the same fit (and storage) share its study.
 defaults:
+  - hydra: default     # conf/hydra/default.yaml; the fit directory is set below
   - _self_
 
 fit: null   # chosen with +fit=<name> (sweeps/fit/<name>.yaml)
@@ -12,5 +13,3 @@ hydra:
   run:
     dir: fits/${oc.select:fit.study,unnamed}   # the study's directory: every worker of one study writes here
   output_subdir: null
-  job:
-    chdir: false

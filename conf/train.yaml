@@ -1,5 +1,6 @@
 # python -m cogmodel.train [overrides]: train agent B with PPO (SPEC section 4).
 defaults:
+  - hydra: default     # run and sweep directories (conf/hydra/default.yaml)
   - _self_
   - env: stag_hunt
   - cog: human
@@ -12,10 +13,3 @@ seed: 0   # training game i is seeded seed * train.num_envs + i; also seeds the 
 hydra:
   searchpath:
     - pkg://sweeps   # named sweeps: +sweep=<name> (sweeps/sweep/)
-  run:
-    dir: runs/train/${now:%Y-%m-%d_%H-%M-%S}
-  sweep:
-    dir: multirun/train/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: ${hydra.job.num}
-  job:
-    chdir: false
