@@ -2,6 +2,7 @@
 refusals, determinism, and a crashed run resumed to the uninterrupted result."""
 
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -158,3 +159,42 @@ def test_ablations_train_end_to_end(tmp_path, overrides):
         assert (metrics.entropy <= torch.log(torch.tensor(5.0)).item() + 1e-6).all()
     else:
         assert (metrics.saccade_rate > 0).all()
+
+
+def _tensors(obj):
+    if isinstance(obj, torch.Tensor):
+        yield obj
+    elif isinstance(obj, dict):
+        for value in obj.values():
+            yield from _tensors(value)
+    elif isinstance(obj, (list, tuple)):
+        for value in obj:
+            yield from _tensors(value)
+
+
+def test_a_step_size_of_1e20_stops_the_run_before_any_checkpoint(tmp_path):
+    from cogmodel.train.loop import DivergedError
+    with pytest.raises(DivergedError, match=r"update 1: the (loss|gradient norm|weight \S+) is not finite"):
+        train(_smoke("train.lr=1e20"), tmp_path)
+    assert not (tmp_path / rundir.CHECKPOINT).exists() and not (tmp_path / rundir.MODEL).exists()
+
+
+def test_a_loss_turning_nan_stops_at_its_update_and_keeps_the_last_finite_checkpoint(tmp_path, monkeypatch):
+    from cogmodel.train import loop
+    cfg = _smoke()
+    per_update = cfg.train.epochs * cfg.train.minibatches
+    ppo_loss, calls = loop.ppo_loss, []
+
+    def nan_in_update_3(*args, **kwargs):
+        loss = ppo_loss(*args, **kwargs)
+        calls.append(1)
+        return loss._replace(total=loss.total * math.nan) if len(calls) > 2 * per_update else loss
+
+    monkeypatch.setattr(loop, "ppo_loss", nan_in_update_3)
+    with pytest.raises(loop.DivergedError, match="update 3: the loss is not finite"):
+        train(cfg, tmp_path)
+    saved = torch.load(tmp_path / rundir.CHECKPOINT, weights_only=False)
+    assert saved["update"] == 2
+    floats = [t for t in _tensors([saved["agent"], saved["optimizer"]]) if t.is_floating_point()]
+    assert floats and all(bool(torch.isfinite(t).all()) for t in floats)  # the network and Adam's moments
+    assert not (tmp_path / rundir.MODEL).exists()

@@ -37,6 +37,17 @@ RECENT = 100  # episodes in the running mean return shown and logged as return_1
 LOSSES = (*Loss._fields[1:], "grad_norm")  # metrics.parquet's loss columns: every part of the loss but the total
 
 
+class DivergedError(RuntimeError):
+    """Training produced a non-finite loss, gradient or weight. It is raised before that update
+    writes anything, so the run directory keeps its last finite checkpoint to resume from."""
+
+
+def _check_finite(update: int, name: str, value: torch.Tensor) -> None:
+    if not bool(torch.isfinite(value).all()):
+        raise DivergedError(f"update {update}: the {name} is not finite ({value.flatten()[:1].item()}); the run "
+                            "stops and keeps its last checkpoint (a smaller train.lr or train.max_grad_norm may help)")
+
+
 @dataclass
 class TrainState:
     """Everything a run carries from one update to the next; a checkpoint is its :meth:`state_dict`."""
@@ -182,11 +193,15 @@ def update(ts: TrainState, ro: Rollout, tc: TrainConfig) -> dict[str, float]:
                             returns[mb.index], entropy, heads.intent, label[mb.index], clip=tc.clip,
                             clip_value_loss=tc.clip_value_loss, ent_coef=(tc.ent_coef, tc.gaze_ent_coef),
                             vf_coef=tc.vf_coef, intent_coef=tc.intent_coef, norm_adv=tc.norm_adv)
+            _check_finite(ts.update, "loss", loss.total.detach())
             ts.optimizer.zero_grad()
             loss.total.backward()
             grad_norm = torch.nn.utils.clip_grad_norm_(ts.agent.parameters(), tc.max_grad_norm)
+            _check_finite(ts.update, "gradient norm", grad_norm)
             ts.optimizer.step()
             losses.append(torch.stack([*(x.detach() for x in loss[1:]), grad_norm]))
+    for name, weight in ts.agent.named_parameters():  # finite gradients can still step to inf
+        _check_finite(ts.update, f"weight {name}", weight.detach())
     return dict(zip(LOSSES, torch.stack(losses).mean(0).tolist()))
 
 
