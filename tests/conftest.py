@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 from collections import deque
+from typing import Sequence
 
 import pytest
+from hydra import compose, initialize_config_dir
+from omegaconf import DictConfig
 
 import cogmodel  # noqa: F401  (first, so OpenMP's wait policy is set before torch loads)
 import torch
-from cogmodel.config import load_config, parse
+from cogmodel.config import CONF_DIR, load_config, parse
 from cogmodel.env.engine import StagHunt
 from cogmodel.env.paths import DOWN, LEFT, RIGHT, STAND, UP
 
@@ -17,6 +20,20 @@ torch.set_num_threads(1)
 INF = float("inf")
 # (row, col) displacement of each move, written out here independently of the package.
 DELTA = {UP: (-1, 0), DOWN: (1, 0), LEFT: (0, -1), RIGHT: (0, 1), STAND: (0, 0)}
+
+
+def compose_config(overrides: Sequence[str] = (), config_name: str = "train",
+                   return_hydra_config: bool = False) -> DictConfig:
+    """The config an app composes: conf/``config_name``.yaml with Hydra ``overrides``, through
+    Hydra's compose API (the one way every test builds an app's config). With the default
+    ``config_name`` it is a :data:`cogmodel.fit.study.Compose`."""
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return compose(config_name=config_name, overrides=list(overrides), return_hydra_config=return_hydra_config)
+
+
+def compose_smoke(*overrides: str) -> DictConfig:
+    """conf/train.yaml at ``experiment=smoke`` (a training of seconds) with ``overrides``."""
+    return compose_config(["experiment=smoke", *overrides])
 
 
 def make_game(num_envs: int = 1, env: dict | None = None, cog: dict | None = None,

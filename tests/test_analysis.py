@@ -7,7 +7,6 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 import pytest
-from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 from scipy import stats
 
@@ -21,6 +20,7 @@ from cogmodel.config import CONF_DIR
 from cogmodel.env.engine import OUTCOMES, StagHunt
 from cogmodel.references import REFERENCE_PLAYERS
 from cogmodel.train.loop import train
+from conftest import compose_smoke
 
 EVAL_SEED = OmegaConf.load(CONF_DIR / "evaluate.yaml").seed  # the boards the analysis app films
 
@@ -113,8 +113,7 @@ def test_learning_curves_draw_every_reference_policy_in_its_own_style():
 def trained(tmp_path_factory):
     """One smoke-trained run (A's mix stag 0.8, plant 0.2) in a directory of runs."""
     root = tmp_path_factory.mktemp("runs")
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose(config_name="train", overrides=["experiment=smoke", "seed=0", "train.eval_episodes=16"])
+    cfg = compose_smoke("seed=0", "train.eval_episodes=16")
     train(cfg, root / "0")
     return root / "0"
 

@@ -6,17 +6,12 @@ import sys
 from pathlib import Path
 
 import pytest
-from hydra import compose, initialize_config_dir
 
 from cogmodel.baselines import run_baselines
-from cogmodel.config import CONF_DIR, ConfigError
+from cogmodel.config import ConfigError
+from conftest import compose_config
 
 ROOT = Path(__file__).resolve().parent.parent
-
-
-def _compose(*overrides):
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        return compose(config_name="baselines", overrides=list(overrides))
 
 
 def _app(*args, cwd=ROOT):
@@ -25,7 +20,7 @@ def _app(*args, cwd=ROOT):
 
 
 def test_composed_defaults_are_the_spec_numbers():
-    cfg = _compose()
+    cfg = compose_config(config_name="baselines")
     assert cfg.env.width == 5 and cfg.env.height == 5 and cfg.env.max_steps == 30
     assert dict(cfg.env.partner_mix) == {"stag": 0.8, "plant": 0.2}
     assert cfg.cog.rho_ocular == 0.01 and cfg.cog.rho_smear == 0.3 and cfg.cog.fixation_ms == 200.0
@@ -33,7 +28,7 @@ def test_composed_defaults_are_the_spec_numbers():
 
 
 def test_run_baselines_orders_the_bounds():
-    res = run_baselines(_compose("episodes=600", "num_envs=64"))
+    res = run_baselines(compose_config(["episodes=600", "num_envs=64"], "baselines"))
     assert set(res) == {"oracle", "blind_stag", "blind_plant", "observer"}
     assert all(r["episodes"] == 600 for r in res.values())
     assert res["oracle"]["mean_return"] > res["blind_stag"]["mean_return"] > res["blind_plant"]["mean_return"]
@@ -45,7 +40,8 @@ def test_run_baselines_orders_the_bounds():
 
 
 def test_p_stag_one_makes_blind_stag_the_oracle():
-    res = run_baselines(_compose("episodes=200", "env.partner_mix.stag=1.0", "env.partner_mix.plant=0.0"))
+    res = run_baselines(compose_config(["episodes=200", "env.partner_mix.stag=1.0", "env.partner_mix.plant=0.0"],
+                                       "baselines"))
     assert res["blind_stag"]["mean_return"] == pytest.approx(res["oracle"]["mean_return"])
     assert res["oracle"]["rate_stag_together"] == 1.0
     # The observer is not told the mix: it still waits for A's moves, and pays for it.
@@ -69,9 +65,9 @@ def test_app_writes_its_run_directory_and_refuses_to_overwrite(tmp_path):
 
 
 def test_same_seed_same_results_different_seed_differs():
-    a = run_baselines(_compose("episodes=300", "seed=5"))
-    b = run_baselines(_compose("episodes=300", "seed=5"))
-    c = run_baselines(_compose("episodes=300", "seed=6"))
+    a = run_baselines(compose_config(["episodes=300", "seed=5"], "baselines"))
+    b = run_baselines(compose_config(["episodes=300", "seed=5"], "baselines"))
+    c = run_baselines(compose_config(["episodes=300", "seed=6"], "baselines"))
     assert a == b
     assert a["oracle"]["mean_return"] != c["oracle"]["mean_return"]
 
@@ -83,7 +79,7 @@ def test_same_seed_same_results_different_seed_differs():
 ])
 def test_bad_config_is_refused_before_any_game(override, key):
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
-        run_baselines(_compose(override))
+        run_baselines(compose_config([override], "baselines"))
 
 
 def test_app_reports_a_bad_key_and_writes_no_results(tmp_path):

@@ -9,16 +9,16 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from hydra import compose, initialize_config_dir
 from matplotlib import image
 
 from analysis import figures
 from analysis.film import film_gif, film_strip, replay
 from analysis.load import load, run_table
-from cogmodel.config import CONF_DIR, ConfigError
+from cogmodel.config import ConfigError
 from cogmodel.evaluate.runs import evaluate_runs, trained_runs
 from cogmodel.rundir import EPISODES, SETTINGS, STEPS, find_runs
 from cogmodel.train.loop import train
+from conftest import compose_smoke
 
 ROOT = Path(__file__).resolve().parent.parent
 SETTINGS_40 = {"episodes": 40, "policy": "sampled", "seed": 1_000_000_000, "num_envs": 16}
@@ -38,8 +38,7 @@ def runs(tmp_path_factory):
     """Two smoke-trained seeds in a multirun-like layout."""
     root = tmp_path_factory.mktemp("sweep")
     for seed in (0, 1):
-        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-            cfg = compose(config_name="train", overrides=["experiment=smoke", f"seed={seed}", "train.eval_episodes=16"])
+        cfg = compose_smoke(f"seed={seed}", "train.eval_episodes=16")
         train(cfg, root / str(seed))
     return root
 
@@ -155,9 +154,7 @@ def test_a_run_from_before_agent_frame_loads_as_the_retinotopic_agent_it_was(tmp
     retinotopic tiles, so that is how they load."""
     from omegaconf import OmegaConf
     from cogmodel.agent.model import load_agent
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose(config_name="train", overrides=["experiment=smoke", "agent.frame=retinotopic",
-                                                      "train.total_steps=1024", "train.eval_episodes=4"])
+    cfg = compose_smoke("agent.frame=retinotopic", "train.total_steps=1024", "train.eval_episodes=4")
     train(cfg, tmp_path)
     old = OmegaConf.load(tmp_path / "config.yaml")
     del old.agent["frame"]

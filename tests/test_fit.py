@@ -12,23 +12,18 @@ from pathlib import Path
 import optuna
 import pandas as pd
 import pytest
-from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-from cogmodel.config import CONF_DIR, ConfigError
+from cogmodel.config import ConfigError
 from cogmodel.fit.discrepancy import MISSING_Z, SD_FLOOR, discrepancy, episodes_of, read_target, statistics
 from cogmodel.fit import study as fit_study
 from cogmodel.fit.study import FitSpec, at_point, model_records, run_worker, write_report
 from cogmodel import rundir
 from cogmodel.agent.model import load_agent
+from conftest import compose_config
 
 ROOT = Path(__file__).resolve().parent.parent
 SMOKE = ["experiment=smoke", "train.eval_episodes=16"]
-
-
-def _compose(overrides):
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        return compose(config_name="train", overrides=overrides)
 
 
 def _fit(**changes):
@@ -115,7 +110,7 @@ def test_target_files_read_and_refused(tmp_path):
 ])
 def test_bad_fits_are_refused(change, message):
     with pytest.raises(ConfigError, match=message):
-        FitSpec.from_cfg(_fit(**change), _compose)
+        FitSpec.from_cfg(_fit(**change), compose_config)
 
 
 @pytest.mark.parametrize("space, message", [
@@ -135,27 +130,27 @@ def test_bad_fits_are_refused(change, message):
 ])
 def test_bad_search_spaces_are_refused(space, message):
     with pytest.raises(ConfigError, match=message):
-        FitSpec.from_cfg(_recipe(space=space), _compose)
+        FitSpec.from_cfg(_recipe(space=space), compose_config)
 
 
 @pytest.mark.parametrize("key", ["seed", "train.threads", "train.progress", "train.tensorboard", "train.resume",
                                  "train.checkpoint_every", "train.eval_every", "train.eval_episodes", "train.eval_seed"])
 def test_keys_that_do_not_change_what_is_learned_are_not_searched(key):
     with pytest.raises(ConfigError, match=f"names '{key}', which is not a setting of what a trial learns"):
-        FitSpec.from_cfg(_recipe(space={key: {"low": 1, "high": 4}}), _compose)
+        FitSpec.from_cfg(_recipe(space={key: {"low": 1, "high": 4}}), compose_config)
 
 
 def test_a_large_space_is_still_checked_at_every_point_of_each_key(monkeypatch):
     monkeypatch.setattr(fit_study, "GRID_CHECKS", 1)  # one key at a time, the others at their ends
     with pytest.raises(ConfigError, match=r"'agent.kernel_px': 3\}.*divisor"):
         FitSpec.from_cfg(_recipe(space={"train.lr": {"low": 1e-4, "high": 1e-2},
-                                        "agent.kernel_px": {"low": 1, "high": 4}}), _compose)
+                                        "agent.kernel_px": {"low": 1, "high": 4}}), compose_config)
 
 
 def test_draws_are_of_each_key_s_type_and_compose_to_it():
     spec = FitSpec.from_cfg(_recipe(space={"train.clip_value_loss": {"choices": [True, False]},
                                            "train.rollout_steps": {"choices": [8, 16]},
-                                           "train.epochs": {"low": 1, "high": 8, "log": True}}), _compose)
+                                           "train.epochs": {"low": 1, "high": 8, "log": True}}), compose_config)
     study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
     draws = []
     for _ in range(8):
@@ -164,7 +159,7 @@ def test_draws_are_of_each_key_s_type_and_compose_to_it():
         study.tell(trial, 0.0)
         assert type(params["train.clip_value_loss"]) is bool
         assert type(params["train.rollout_steps"]) is int and type(params["train.epochs"]) is int
-        cfg = _compose(at_point(spec.overrides, params))
+        cfg = compose_config(at_point(spec.overrides, params))
         assert (cfg.train.clip_value_loss, cfg.train.rollout_steps, cfg.train.epochs) == tuple(params.values())
         assert type(cfg.train.clip_value_loss) is bool and type(cfg.train.epochs) is int
         draws.append(params)
@@ -182,9 +177,8 @@ def test_a_bad_objective_is_refused_before_any_file_is_written(tmp_path):
 
 
 def test_the_recipe_search_composes_and_its_space_passes_the_checks():
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose(config_name="fit", overrides=["+fit=recipe"])
-    spec = FitSpec.from_cfg(cfg.fit, _compose)
+    cfg = compose_config(["+fit=recipe"], "fit")
+    spec = FitSpec.from_cfg(cfg.fit, compose_config)
     assert (spec.objective, spec.direction, spec.target, spec.truth) == ("return", "maximize", None, {})
     assert spec.n_trials == 16 and spec.pruner["name"] == "median"
     assert "train.total_steps=1048576" in spec.overrides
@@ -201,13 +195,13 @@ def test_the_recipe_search_composes_and_its_space_passes_the_checks():
     assert not any(space[k].integer for k in ("train.lr", "train.clip", "train.ent_coef", "train.gae_lambda",
                                               "train.vf_coef"))
     # The budget is whole updates at every rollout length, so every trial trains the same steps
-    train = _compose(spec.overrides).train
+    train = compose_config(spec.overrides).train
     assert all(train.total_steps % (train.num_envs * c) == 0 for c in space["train.rollout_steps"].choices)
 
 
 def test_a_return_fit_maximises_the_sampled_return(tmp_path):
-    spec = FitSpec.from_cfg(_recipe(), _compose)
-    study = run_worker(spec, tmp_path, _compose)
+    spec = FitSpec.from_cfg(_recipe(), compose_config)
+    study = run_worker(spec, tmp_path, compose_config)
     trials = study.get_trials()
     assert study.direction == optuna.study.StudyDirection.MAXIMIZE
     assert [t.state.name for t in trials] == ["COMPLETE"] * 3
@@ -221,7 +215,7 @@ def test_a_return_fit_maximises_the_sampled_return(tmp_path):
     # The value is the sampled policy's mean return over fit.eval_episodes episodes on the fit's boards
     t = trials[0]
     agent, _ = load_agent(tmp_path / "trials" / f"{t.number:04d}")
-    _, episodes = model_records(agent, _compose(at_point(spec.overrides, t.params)), spec, spec.eval_episodes)
+    _, episodes = model_records(agent, compose_config(at_point(spec.overrides, t.params)), spec, spec.eval_episodes)
     assert len(episodes) == 30 and t.value == pytest.approx(episodes["return"].mean())
     values = {t.number: t.value for t in trials}
     assert len(set(values.values())) > 1
@@ -239,16 +233,16 @@ def test_a_return_fit_maximises_the_sampled_return(tmp_path):
 def test_a_study_made_for_the_other_objective_is_refused(tmp_path, make_fit, study, stored):
     storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(tmp_path / "journal.log")))
     optuna.create_study(study_name=study, storage=storage, direction=stored)
-    spec = FitSpec.from_cfg(make_fit(), _compose)
+    spec = FitSpec.from_cfg(make_fit(), compose_config)
     with pytest.raises(ConfigError, match=f"'fit.objective' = '{spec.objective}' is invalid for study '{study}'.*"
                                           f"made to {stored}"):
-        run_worker(spec, tmp_path, _compose)
+        run_worker(spec, tmp_path, compose_config)
     assert [p.name for p in tmp_path.iterdir()] == ["journal.log"]  # no trial, no truth trained
 
 
 def test_a_trial_that_reports_badly_is_pruned(tmp_path):
-    spec = FitSpec.from_cfg(_fit(pruner={"name": "threshold", "upper": 1e-9}), _compose)
-    study = run_worker(spec, tmp_path, _compose)
+    spec = FitSpec.from_cfg(_fit(pruner={"name": "threshold", "upper": 1e-9}), compose_config)
+    study = run_worker(spec, tmp_path, compose_config)
     trials = study.get_trials()
     assert [t.state for t in trials] == [optuna.trial.TrialState.PRUNED] * 2
     assert all(len(t.intermediate_values) == 1 for t in trials)  # pruned at its first report (of 2)

@@ -7,30 +7,29 @@ import sys
 from pathlib import Path
 
 import pytest
-from hydra import compose, initialize_config_dir
 from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 from hydra.core.override_parser.overrides_parser import OverridesParser
 
 from analysis.load import load, run_table
 from cogmodel.rundir import find_runs
-from cogmodel.config import CONF_DIR, parse_run
+from cogmodel.config import parse_run
+from conftest import compose_config
 
 ROOT = Path(__file__).resolve().parent.parent
 MIXES = [{"stag": p / 10, "plant": round(1 - p / 10, 1)} for p in range(5, 11)]
 
 
 def _jobs(sweep: str) -> list[dict]:
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose(config_name="train", overrides=[f"+sweep={sweep}"], return_hydra_config=True)
-        params = [f"{k}={v}" for k, v in cfg.hydra.sweeper.params.items()]
-        batches = BasicSweeper.split_arguments(OverridesParser.create().parse_overrides(params), None)
-        jobs = []
-        for overrides in batches[0]:
-            job = compose(config_name="train", overrides=[f"+sweep={sweep}", *overrides])
-            run = parse_run(job)  # every job is a valid training config
-            assert run.train.threads == 1
-            jobs.append({"seed": job.seed, "rho_ocular": job.cog.rho_ocular, "rho_smear": job.cog.rho_smear,
-                         "fixation_ms": job.cog.fixation_ms, "mix": dict(job.env.partner_mix)})
+    cfg = compose_config([f"+sweep={sweep}"], return_hydra_config=True)
+    params = [f"{k}={v}" for k, v in cfg.hydra.sweeper.params.items()]
+    batches = BasicSweeper.split_arguments(OverridesParser.create().parse_overrides(params), None)
+    jobs = []
+    for overrides in batches[0]:
+        job = compose_config([f"+sweep={sweep}", *overrides])
+        run = parse_run(job)  # every job is a valid training config
+        assert run.train.threads == 1
+        jobs.append({"seed": job.seed, "rho_ocular": job.cog.rho_ocular, "rho_smear": job.cog.rho_smear,
+                     "fixation_ms": job.cog.fixation_ms, "mix": dict(job.env.partner_mix)})
     return jobs
 
 

@@ -9,13 +9,13 @@ from pathlib import Path
 import pandas as pd
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-from cogmodel.config import CONF_DIR, ConfigError
+from cogmodel.config import ConfigError
 from cogmodel import rundir
 from cogmodel.train.loop import train
 from cogmodel.train.scalars import NOT_SCALARS, TB_DIR, eval_tag, tag
+from conftest import compose_smoke
 
 EVAL_COLUMNS = ("mean_return", "se_return", "mean_length", "rate_stag_together", "rate_stag_alone", "rate_plant",
                 "rate_time_limit")
@@ -24,11 +24,6 @@ EXPECTED_TAGS = ("charts/episodic_return", "charts/episodic_length", "charts/SPS
                  "losses/approx_kl", "losses/value_loss", "losses/policy_loss", "losses/entropy", "losses/clipfrac",
                  "losses/explained_variance", "gaze/saccade_rate", "gaze/saccade_amplitude_deg",
                  "eval/sampled/mean_return", "eval/greedy/mean_return")
-
-
-def _smoke(*overrides):
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        return compose(config_name="train", overrides=["experiment=smoke", *overrides])
 
 
 def _scalars(run: Path) -> dict[str, list[tuple[int, float]]]:
@@ -65,7 +60,7 @@ def _params(run: Path) -> dict:
 
 def test_bad_tensorboard_value_is_refused(tmp_path):
     with pytest.raises(ConfigError, match="'train.tensorboard'"):
-        train(_smoke("train.tensorboard=maybe"), tmp_path / "run")
+        train(compose_smoke("train.tensorboard=maybe"), tmp_path / "run")
     assert not (tmp_path / "run").exists()
 
 
@@ -73,7 +68,7 @@ def test_resumed_run_shows_every_update_once_and_trains_as_without_tensorboard(t
     """A crash after update 3 was logged but before its checkpoint: the resumed run logs update 3
     again, and TensorBoard shows it once; every scalar equals its table's figure; the weights
     equal an uninterrupted run's without TensorBoard."""
-    train(_smoke("train.tensorboard=false"), tmp_path / "plain")
+    train(compose_smoke("train.tensorboard=false"), tmp_path / "plain")
     assert not (tmp_path / "plain" / TB_DIR).exists()
 
     save, checkpoints = rundir.save, []
@@ -87,13 +82,13 @@ def test_resumed_run_shows_every_update_once_and_trains_as_without_tensorboard(t
 
     monkeypatch.setattr(rundir, "save", crash_at_third_checkpoint)
     with pytest.raises(RuntimeError, match="simulated crash"):
-        train(_smoke(), tmp_path / "run")
+        train(compose_smoke(), tmp_path / "run")
     monkeypatch.setattr(rundir, "save", save)
     crashed = _scalars(tmp_path / "run")
     steps_per_update = 1024
     assert [s for s, _ in crashed["charts/SPS"]] == [steps_per_update * u for u in (1, 2, 3)]  # update 3 reached disk
 
-    train(_smoke("train.resume=true"), tmp_path / "run")
+    train(compose_smoke("train.resume=true"), tmp_path / "run")
     assert len(list((tmp_path / "run" / TB_DIR).glob("events.out.tfevents.*"))) == 2  # one file per attempt
     shown = _scalars(tmp_path / "run")
     assert set(EXPECTED_TAGS) <= shown.keys()

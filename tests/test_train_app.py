@@ -9,12 +9,12 @@ from pathlib import Path
 import pandas as pd
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
 
-from cogmodel.config import CONF_DIR, ConfigError, parse_run
+from cogmodel.config import ConfigError, parse_run
 from cogmodel.env.engine import OUTCOMES
 from cogmodel import rundir
 from cogmodel.train.loop import train
+from conftest import compose_config, compose_smoke
 
 ROOT = Path(__file__).resolve().parent.parent
 METRIC_COLUMNS = {"update", "env_steps", "wall_s", "sps", "episodes", "episodic_return", "return_100", "episode_length",
@@ -23,25 +23,16 @@ METRIC_COLUMNS = {"update", "env_steps", "wall_s", "sps", "episodes", "episodic_
                   "saccade_rate", "saccade_amplitude_deg", "learning_rate"}
 
 
-def _compose(*overrides):
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        return compose(config_name="train", overrides=list(overrides))
-
-
-def _smoke(*overrides):
-    return _compose("experiment=smoke", *overrides)
-
-
 @pytest.mark.parametrize("experiment, steps", [(None, 5_000_000), ("paper", 17_000_000), ("smoke", 4096)])
 def test_every_experiment_composes_and_checks(experiment, steps):
-    cfg = _compose(*([f"experiment={experiment}"] if experiment else []))
+    cfg = compose_config([f"experiment={experiment}"] if experiment else [])
     run = parse_run(cfg)
     assert run.train.total_steps == steps
     assert run.env.max_steps == 30 and run.cog.rho_ocular == 0.01
 
 
 def test_spec_ppo_settings_are_the_defaults():
-    tc = parse_run(_compose()).train
+    tc = parse_run(compose_config()).train
     assert (tc.gamma, tc.gae_lambda, tc.clip, tc.ent_coef, tc.vf_coef, tc.max_grad_norm) == (0.99, 0.95, 0.1, 0.01, 0.5, 0.5)
     assert (tc.epochs, tc.minibatches, tc.anneal_lr, tc.norm_adv) == (4, 4, True, True)
     assert (tc.num_envs, tc.rollout_steps, tc.lr) == (256, 8, 1e-3)  # chosen by measurement: docs/decisions.md
@@ -56,13 +47,13 @@ def test_spec_ppo_settings_are_the_defaults():
 ])
 def test_bad_values_name_their_key_before_any_work(tmp_path, override, key):
     with pytest.raises(ConfigError, match=f"'{key}'"):
-        train(_smoke(override), tmp_path / "run")
+        train(compose_smoke(override), tmp_path / "run")
     assert not (tmp_path / "run").exists()
 
 
 def test_unknown_train_key_is_refused():
     with pytest.raises(ConfigError, match="unknown key"):
-        parse_run(_smoke("+train.learning_rate=0.1"))
+        parse_run(compose_smoke("+train.learning_rate=0.1"))
 
 
 def test_smoke_app_end_to_end(tmp_path):
@@ -110,9 +101,9 @@ def _results(run: Path) -> pd.DataFrame:
 
 
 def test_same_seed_same_run_other_seed_other_run(tmp_path):
-    train(_smoke(), tmp_path / "a")
-    train(_smoke(), tmp_path / "b")
-    train(_smoke("seed=1"), tmp_path / "c")
+    train(compose_smoke(), tmp_path / "a")
+    train(compose_smoke(), tmp_path / "b")
+    train(compose_smoke("seed=1"), tmp_path / "c")
     assert _same_params(_params(tmp_path / "a"), _params(tmp_path / "b"))
     pd.testing.assert_frame_equal(_results(tmp_path / "a"), _results(tmp_path / "b"))
     pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "a" / rundir.EVAL), pd.read_parquet(tmp_path / "b" / rundir.EVAL))
@@ -120,7 +111,7 @@ def test_same_seed_same_run_other_seed_other_run(tmp_path):
 
 
 def test_resumed_crash_reaches_the_uninterrupted_parameters(tmp_path, monkeypatch):
-    train(_smoke(), tmp_path / "whole")
+    train(compose_smoke(), tmp_path / "whole")
     save, saved = rundir.save, []
 
     def crash_after_second_checkpoint(obj, path):
@@ -131,14 +122,14 @@ def test_resumed_crash_reaches_the_uninterrupted_parameters(tmp_path, monkeypatc
 
     monkeypatch.setattr(rundir, "save", crash_after_second_checkpoint)
     with pytest.raises(RuntimeError, match="simulated crash"):
-        train(_smoke(), tmp_path / "broken")
+        train(compose_smoke(), tmp_path / "broken")
     monkeypatch.setattr(rundir, "save", save)
     assert torch.load(tmp_path / "broken" / rundir.CHECKPOINT, weights_only=False)["update"] == 2
     with pytest.raises(FileExistsError, match="train.resume=true"):
-        train(_smoke(), tmp_path / "broken")
+        train(compose_smoke(), tmp_path / "broken")
     with pytest.raises(ConfigError, match="cog.rho_ocular"):
-        train(_smoke("train.resume=true", "cog.rho_ocular=0.05"), tmp_path / "broken")
-    train(_smoke("train.resume=true"), tmp_path / "broken")
+        train(compose_smoke("train.resume=true", "cog.rho_ocular=0.05"), tmp_path / "broken")
+    train(compose_smoke("train.resume=true"), tmp_path / "broken")
     assert _same_params(_params(tmp_path / "whole"), _params(tmp_path / "broken"))
     pd.testing.assert_frame_equal(_results(tmp_path / "whole"), _results(tmp_path / "broken"))
 
@@ -148,7 +139,7 @@ def test_resumed_crash_reaches_the_uninterrupted_parameters(tmp_path, monkeypatc
 def test_ablations_train_end_to_end(tmp_path, overrides):
     """Every ablation of sweeps/sweep/ablation.yaml composes and trains; with the gaze pinned B
     never makes a saccade, and the board view reads every cell."""
-    cfg = _smoke(*overrides)
+    cfg = compose_smoke(*overrides)
     summary = train(cfg, tmp_path / "run")
     metrics = pd.read_parquet(tmp_path / "run" / rundir.METRICS)
     assert summary["env_steps"] == 4096 and metrics.entropy.notna().all()
