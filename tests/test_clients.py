@@ -49,7 +49,8 @@ def vector_env(n: int, config: dict | None = None):
 
 def test_the_env_uses_no_reserved_info_key():
     """Every key either face returns, at ordinary steps and at episode ends, against the keys
-    the wrappers reserve; the vector env's final_obs pair is Gymnasium's own."""
+    the wrappers reserve; the vector env's final_obs and final_info pairs are Gymnasium's own,
+    and its other keys are the single env's, each with its mask."""
     env = gym.make(ENV_ID, config=SHORT)
     env.reset(seed=0)
     env.action_space.seed(0)
@@ -64,14 +65,16 @@ def test_the_env_uses_no_reserved_info_key():
     envs = vector_env(4, SHORT)
     envs.reset(seed=0)
     envs.action_space.seed(0)
-    vector, ends = set(), 0
+    vector, final, ends = set(), set(), 0
     for _ in range(12):
         _, _, terminated, _, info = envs.step(envs.action_space.sample())
         vector |= set(info)
+        final |= set(info.get("final_info", ()))
         ends += int(terminated.sum())
     assert ends >= 4
-    assert vector & set(RESERVED_INFO_KEYS) == {"final_obs", "_final_obs"}
-    assert vector - {"final_obs", "_final_obs"} == single
+    gymnasium_own = {"final_obs", "_final_obs", "final_info", "_final_info"}
+    assert vector & set(RESERVED_INFO_KEYS) == gymnasium_own
+    assert vector - gymnasium_own == final == single | {f"_{k}" for k in single}
 
 
 def test_the_reserved_keys_are_those_the_wrappers_add():
@@ -115,34 +118,52 @@ def test_the_reserved_keys_are_those_the_wrappers_add():
     assert added <= set(RESERVED_INFO_KEYS)
 
 
-def test_final_obs_is_laid_out_as_sync_vector_env_lays_it_out():
-    """Same games, same actions: the batched env's final_obs equals SyncVectorEnv's over single
-    envs, entry for entry (an observation where a game ended, None elsewhere)."""
+def assert_same_info(mine: dict, theirs: dict, where: str = "info") -> None:
+    """The same keys at every level, and each array of the same type, dtype, shape and entries
+    (object arrays: None at the same games, equal dicts elsewhere)."""
+    assert mine.keys() == theirs.keys(), (where, set(mine) ^ set(theirs))
+    for k, v in mine.items():
+        w, at = theirs[k], f"{where}[{k!r}]"
+        if isinstance(v, dict):
+            assert isinstance(w, dict), at
+            assert_same_info(v, w, at)
+            continue
+        assert type(v) is type(w) is np.ndarray, at
+        assert (v.dtype, v.shape) == (w.dtype, w.shape), at
+        if v.dtype == object:
+            for i, (a, b) in enumerate(zip(v, w)):
+                assert (a is None) == (b is None), (at, i)
+                if a is not None:
+                    assert_same_info(a, b, f"{at}[{i}]")
+        else:
+            assert np.array_equal(v, w), at
+
+
+def test_info_is_laid_out_as_sync_vector_env_lays_it_out():
+    """Same games, same actions: the batched env's info equals that of SyncVectorEnv over single
+    envs in SAME_STEP mode, key for key and mask for mask: final_obs (an observation where a
+    game ended, None elsewhere), final_info (the ended games' last step) and the top level (the
+    games that go on), through steps where no game, some games and every game ended."""
     n, seed = 4, 11
     ours = vector_env(n, SHORT)
     sync = gym.vector.SyncVectorEnv([lambda: gym.make(ENV_ID, config=SHORT)] * n,
                                     autoreset_mode=AutoresetMode.SAME_STEP)
-    ours.reset(seed=seed)
-    sync.reset(seed=seed)
+    assert_same_info(ours.reset(seed=seed)[1], sync.reset(seed=seed)[1], "reset info")
     rng = np.random.default_rng(0)
-    ends = 0
-    for _ in range(15):
-        act = np.stack([rng.integers(0, 5, n), rng.integers(0, 25, n)], axis=1)
+    ended = set()  # how many games ended, per step
+    for t in range(15):
+        # B standing for the first game's length: only B's moves end a game early, so every
+        # game ends together at the time limit; random moves after that end them apart.
+        moves = np.full(n, 4) if t < SHORT["env"]["max_steps"] else rng.integers(0, 5, n)
+        act = np.stack([moves, rng.integers(0, 25, n)], axis=1)
         obs, rew, term, _, info = ours.step(act)
         s_obs, s_rew, s_term, _, s_info = sync.step(act)
         assert np.array_equal(rew, s_rew) and np.array_equal(term, s_term)
         assert all(np.array_equal(obs[k], s_obs[k]) for k in obs)
-        assert ("final_obs" in info) == ("final_obs" in s_info)
-        if "final_obs" in info:
-            ends += int(term.sum())
-            assert np.array_equal(info["_final_obs"], s_info["_final_obs"])
-            assert info["final_obs"].dtype == s_info["final_obs"].dtype == object
-            for mine, theirs in zip(info["final_obs"], s_info["final_obs"]):
-                assert (mine is None) == (theirs is None)
-                if mine is not None:
-                    assert mine.keys() == theirs.keys()
-                    assert all(np.array_equal(mine[k], theirs[k]) for k in mine)
-    assert ends >= n
+        assert_same_info(info, s_info, f"step {t} info")
+        assert ("final_info" in info) == bool(term.any())
+        ended.add(int(term.sum()))
+    assert {0, n} < ended  # steps with no end, with every game ending, and with some (not all)
 
 
 # ---- episode statistics ----------------------------------------------------------------------
@@ -180,7 +201,7 @@ def test_record_episode_statistics_vector_reports_the_summed_rewards():
             assert np.array_equal(info["_episode"], done)
             np.testing.assert_allclose(info["episode"]["r"][done], total[done], rtol=1e-12, atol=1e-12)
             assert np.array_equal(info["episode"]["l"][done], steps[done])
-            assert np.array_equal(steps[done], info["step"][done])
+            assert np.array_equal(steps[done], info["final_info"]["step"][done])
             total[done], steps[done] = 0.0, 0
             ended += int(done.sum())
         else:

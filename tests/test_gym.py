@@ -84,13 +84,13 @@ def test_vector_rollout_obs_in_space_and_final_obs():
         if term.any():
             finished += int(term.sum())
             assert "final_obs" in info and "_final_obs" in info
-            assert np.array_equal(info["_final_obs"], term)
+            assert np.array_equal(info["_final_obs"], term) and np.array_equal(info["_final_info"], term)
             # Gymnasium's layout (SyncVectorEnv): one observation per game, None where none ended
             assert info["final_obs"].shape == (n,) and info["final_obs"].dtype == object
             assert all(o is None for o in info["final_obs"][~term])
             for i in np.flatnonzero(term):
                 single = info["final_obs"][i]
-                assert np.array_equal(single["location"], info["gaze_xy"][i])
+                assert np.array_equal(single["location"], info["final_info"]["gaze_xy"][i])
                 assert np.array_equal(obs["location"][i], [0.0, 0.0])  # the new game's first
                 assert single in envs.single_observation_space
         else:
@@ -117,8 +117,9 @@ def test_vector_games_equal_single_envs():
             o, r, d, _, inf = s.step(act[i])
             assert r == pytest.approx(float(rew[i]), abs=0)
             assert d == bool(term[i])
+            step_info = info["final_info"] if d else info  # an ended game's step is in final_info
             for k in ("a_pos", "b_pos", "stag", "plants", "outcome", "gaze_xy", "gaze_cost"):
-                assert np.array_equal(info[k][i], inf[k]), k
+                assert np.array_equal(step_info[k][i], inf[k]), k
             if d:
                 for k in o:
                     assert np.array_equal(info["final_obs"][i][k], o[k])

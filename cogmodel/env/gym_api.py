@@ -26,8 +26,9 @@ from cogmodel.env.paths import N_MOVES
 from cogmodel.env.render import render_frames
 
 # Info keys that Gymnasium's and Stable-Baselines3's wrappers write or read with a meaning of
-# their own. The env returns none of them but the vector env's final_obs pair, which it fills
-# as Gymnasium's SyncVectorEnv does (tests/test_clients.py checks every key either face returns).
+# their own. The env returns none of them but the vector env's final_obs and final_info pairs,
+# which it fills as Gymnasium's SyncVectorEnv does (tests/test_clients.py checks every key
+# either face returns).
 RESERVED_INFO_KEYS = {
     "episode": "a finished episode's statistics {r, l, t}: Gymnasium's RecordEpisodeStatistics "
                "(single and vector), SB3's Monitor and VecMonitor",
@@ -57,14 +58,43 @@ def _numpy(tree: Mapping[str, Any], i: int | None = None) -> dict[str, Any]:
             for k, v in tree.items()}
 
 
+def _masked(tree: Mapping[str, np.ndarray], mask: np.ndarray) -> dict[str, Any]:
+    """The batched ``tree`` (arrays with the games on axis 0) as ``VectorEnv._add_info`` builds it
+    from the games ``mask`` (num_envs,) marks: each key ``k`` paired with its mask ``_k``, the
+    other games' entries zero; no key at all when ``mask`` marks no game."""
+    if not mask.any():
+        return {}
+    out = {}
+    for k, v in tree.items():
+        if isinstance(v, Mapping):
+            out[k] = _masked(v, mask)
+        else:
+            out[k] = np.zeros_like(v)
+            out[k][mask] = v[mask]
+        out[f"_{k}"] = mask.copy()
+    return out
+
+
 class StagHuntVectorEnv(VectorEnv):
     """``num_envs`` games of the engine, Gymnasium's vector API (autoreset in the same step).
 
-    Actions (num_envs, 2): (move, gaze) per game. ``info`` describes the step just taken, also
-    for games that ended in it; ``info["final_obs"]``, as in Gymnasium's ``SyncVectorEnv``, is
-    an object array (num_envs,) holding the last observation of each game that ended (None
-    elsewhere; ``info["_final_obs"]`` marks them), while the returned one is the next game's first.
-    ``config`` overrides the defaults in conf/, e.g. ``{"env": {"width": 7}}``.
+    Actions (num_envs, 2): (move, gaze) per game. ``info`` is laid out as Gymnasium's
+    ``SyncVectorEnv`` lays it out in ``AutoresetMode.SAME_STEP`` over :class:`StagHuntEnv`, key
+    for key, dtype for dtype, so a script moves between the two modes unchanged:
+
+    - each key ``k`` of the single env's info is an array with the games on axis 0 and the
+      single env's dtype, paired with a bool mask ``info["_k"]`` (num_envs,). It describes the
+      step just taken for the games that go on; a game that ended in this step has been reset,
+      and its reset info is empty, so its mask is False and its entries are zero;
+    - ``info["final_obs"]`` is an object array (num_envs,) with the last observation of each
+      game that ended (a dict as the single env returns it; None elsewhere), and
+      ``info["final_info"]`` the info of that last step, laid out as the top level (arrays over
+      all games, each key ``k`` with its ``_k`` mask marking the games that ended). Both are
+      present only in a step where some game ended, with ``_final_obs``/``_final_info`` the
+      (num_envs,) bool masks of those games. The returned observation is the next game's first.
+
+    Reset returns an empty info, as the single env does. ``config`` overrides the defaults in
+    conf/, e.g. ``{"env": {"width": 7}}``.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4, "autoreset_mode": AutoresetMode.SAME_STEP}
@@ -86,15 +116,18 @@ class StagHuntVectorEnv(VectorEnv):
         obs, reward, done, info = self.engine.step(actions[:, 0], actions[:, 1])
         info = dict(info)
         final_index, final_obs = info.pop("final_index", None), info.pop("final_obs", None)
-        info = _numpy(info)
+        step_info, ended = _numpy(info), done.numpy().copy()
+        out = {}
         if final_obs is not None:
-            # SyncVectorEnv's layout, one observation per game: a script that reads
-            # info["final_obs"][i] there reads it here unchanged.
-            info["final_obs"] = np.full(self.num_envs, None, dtype=object)
+            # One observation per game, as SyncVectorEnv's _add_info special-cases final_obs.
+            out["final_obs"] = np.full(self.num_envs, None, dtype=object)
             for j, i in enumerate(final_index.tolist()):
-                info["final_obs"][i] = _numpy(final_obs, j)
-            info["_final_obs"] = done.numpy().copy()
-        return _numpy(obs), reward.numpy(), done.numpy(), np.zeros(self.num_envs, bool), info
+                out["final_obs"][i] = _numpy(final_obs, j)
+            out["_final_obs"] = ended.copy()
+            out["final_info"], out["_final_info"] = _masked(step_info, ended), ended.copy()
+        # An ended game's top-level entry is its (empty) reset info, as in SyncVectorEnv.
+        out.update(_masked(step_info, ~ended))
+        return _numpy(obs), reward.numpy(), done.numpy(), np.zeros(self.num_envs, bool), out
 
     def render(self):
         return tuple(render_frames(self.engine))
