@@ -294,8 +294,9 @@ class TrainConfig:
         values.update({k: _fraction(c, prefix, k) for k in fractions})
         values.update({k: _bool(c, prefix, k) for k in bools})
         values["eval_seed"] = _int(c, prefix, "eval_seed", 0)
-        if values["lr"] == 0.0:
-            raise _bad(f"{prefix}.lr", 0.0, "a finite number > 0")
+        for key in ("lr", "max_grad_norm"):  # at 0 the weights never move
+            if values[key] == 0.0:
+                raise _bad(f"{prefix}.{key}", 0.0, "a finite number > 0")
         if values["total_steps"] < values["num_envs"] * values["rollout_steps"]:
             raise _bad(f"{prefix}.total_steps", values["total_steps"],
                        f"at least one update's steps, {prefix}.num_envs x {prefix}.rollout_steps = "

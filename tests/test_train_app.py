@@ -40,7 +40,7 @@ def test_spec_ppo_settings_are_the_defaults():
 
 
 @pytest.mark.parametrize("override, key", [
-    ("train.lr=0", "train.lr"), ("train.gamma=1.5", "train.gamma"), ("train.epochs=0", "train.epochs"),
+    ("train.lr=0", "train.lr"), ("train.max_grad_norm=0", "train.max_grad_norm"), ("train.gamma=1.5", "train.gamma"), ("train.epochs=0", "train.epochs"),
     ("train.resume=maybe", "train.resume"), ("train.total_steps=10", "train.total_steps"),
     ("train.minibatches=64", "train.minibatches"), ("agent.kernel_px=3", "agent.kernel_px"),
     ("agent.view=retina", "agent.view"), ("agent.gaze=random", "agent.gaze"), ("agent.memory_norm=1", "agent.memory_norm"),
