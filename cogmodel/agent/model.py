@@ -1,10 +1,11 @@
 """Agent B's network (SPEC section 4): glimpse encoder, LSTM memory and four heads.
 
-The encoder's convolution has kernel = stride = ``agent.kernel_px``, so it is a linear map of
-non-overlapping tiles of the glimpse. It is written as exactly that (``tiles`` then a
-``Linear``) because the tiles can be cut once per observation and reused by every PPO epoch,
-and because a matrix product's backward pass is several times faster than a strided
-convolution's on this CPU.
+The encoder reads "tiles", cut once per observation and reused by every PPO epoch: by default
+(``agent.frame="spatiotopic"``) one per board cell, the glimpse's patches laid onto the board
+(:class:`Spatiotopic`); with ``agent.frame="retinotopic"`` the glimpse's own k x k tiles, so
+that a convolution with kernel = stride = ``agent.kernel_px`` is one ``Linear`` on each (a
+matrix product's backward pass is several times faster than a strided convolution's on this
+CPU). Either way the first layer is one ``Linear`` applied to every tile.
 """
 
 from __future__ import annotations
@@ -54,10 +55,11 @@ class Spatiotopic(nn.Module):
     """The glimpse placed on the board: for each cell and scale, the mean colour of the part of
     the cell that scale's patch shows, and the share of the cell it shows (0: out of view).
 
-    B knows where its eyes are (the landing position is its location input), so this is the
-    remapping of a retinotopic glimpse into board coordinates that saying where a thing is
-    needs. It has no weights: a fixed function of the patches and the gaze (geometry of SPEC
-    section 3, cogmodel/vision/glimpse.py). Patch px i of scale s covers image px
+    B knows where its eye landed (the landing point is its location input), so the glimpse can
+    be remapped from retinal to board coordinates by geometry alone; a learned encoder found
+    that binding the hardest part of seeing (docs/decisions.md, "Learning"). It has no
+    weights: a fixed function of the patches and the gaze (SPEC section 3,
+    cogmodel/vision/glimpse.py). Patch px i of scale s covers image px
     [k (o + i), k (o + i + 1)) with k = scale_factor**s and o the patch's origin.
     """
 
@@ -109,7 +111,7 @@ class Agent(nn.Module):
     head gets 0.01 as well, so it starts near the uniform prediction.
 
     Two ablations (``agent.view``, ``agent.gaze``): with ``view="board"`` the encoder's tiles
-    are the board's cells, each its one-hot cell type, in place of the glimpse's pixel tiles
+    are the board's cells, each its one-hot cell type, in place of the glimpse's
     (nothing is hidden from B); with ``gaze="centre"`` the gaze head is replaced by a choice
     that is always the cell nearest the image centre (B never moves its eyes, and the gaze
     adds nothing to the action's log-probability or entropy).
