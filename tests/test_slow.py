@@ -59,25 +59,27 @@ def test_bench_train_writes_its_figures(tmp_path):
     assert figures["config"]["num_envs"] == 16
 
 
-def test_main_job_learns_to_beat_blind_plant_and_draws_its_figures(tmp_path):
+def test_main_job_learns_to_beat_blind_stag_and_draws_its_figures(tmp_path):
     """The main job (make run) at its default budget: training, then evaluation and figures.
-    Agent B ends above the best policy that ignores A (always take the nearest plant), on the
-    same evaluation boards."""
+    Agent B ends above the best policy that ignores A's intent (always hunt, blind_stag), on
+    the same evaluation boards, by 0.3: 2.4 of blind_stag's standard errors there (0.12), and
+    0.37 (4.5 seed s.d.) below the lowest of four seeds at this budget, which ended 0.67-0.84
+    above blind_stag (3.26-3.43, s.d. 0.08; docs/decisions.md, "Learning")."""
     run = tmp_path / "runs" / "train" / "default"
     done = subprocess.run([sys.executable, "-m", "cogmodel.train", "train.progress=false", f"hydra.run.dir={run}"],
                           cwd=ROOT, capture_output=True, text=True, timeout=3000)  # CI's own limit (3000 s) comes first
     assert done.returncode == 0, done.stderr
     summary = json.loads(done.stdout.strip().splitlines()[-1])
     references = json.loads((run / "references.json").read_text())
-    blind_plant, oracle = references["blind_plant"], references["oracle"]
-    margin = 3 * blind_plant["se_return"] + 0.1
-    assert summary["eval_return"] > blind_plant["mean_return"] + margin, (summary, blind_plant)
+    blind_stag, oracle = references["blind_stag"], references["oracle"]
+    bar = blind_stag["mean_return"] + 0.3
+    assert summary["eval_return"] > bar, (summary, blind_stag)
     assert summary["eval_return"] < oracle["mean_return"] + 3 * oracle["se_return"]  # nothing beats the oracle
     figures = tmp_path / "figures"
     done = subprocess.run([sys.executable, "-m", "analysis", str(tmp_path / "runs"), "--out", str(figures)],
                           cwd=ROOT, capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr
     episodes = pd.read_parquet(run / "eval_episodes.parquet")
-    assert len(episodes) == 1000 and episodes["return"].mean() > blind_plant["mean_return"] + margin
+    assert len(episodes) == 1000 and episodes["return"].mean() > bar
     for stem in ("learning_curves", "figure2_entropy", "figure2_mix", "gaze_heatmap", "outcomes", "film_strip"):
         assert (figures / f"{stem}.png").stat().st_size > 0 and (figures / f"{stem}.pdf").stat().st_size > 0
