@@ -136,7 +136,8 @@ def test_resumed_crash_reaches_the_uninterrupted_parameters(tmp_path, monkeypatc
 
 
 @pytest.mark.parametrize("overrides", [("+ablation=board_view",), ("+ablation=centre_gaze",), ("+ablation=perfect_eyes",),
-                                       ("+ablation=no_intent",), ("agent.memory_norm=false",)])
+                                       ("+ablation=no_intent",), ("agent.memory_norm=false",),
+                                       ("agent.frame=retinotopic",)])
 def test_ablations_train_end_to_end(tmp_path, overrides):
     """Every ablation of sweeps/sweep/ablation.yaml composes and trains; with the gaze pinned B
     never makes a saccade, and the board view reads every cell."""
