@@ -30,6 +30,7 @@ def checked(cfg: DictConfig) -> tuple[EnvConfig, CogConfig]:
     """The game and eye parameters, after every key of the app is checked."""
     for key in ("episodes", "num_envs", "threads"):
         _int(cfg, "", key, 1)
+    _int(cfg, "", "seed", 0)  # as training checks its seed
     return parse(cfg)
 
 

@@ -76,6 +76,7 @@ def test_same_seed_same_results_different_seed_differs():
     ("env.partner_mix.stag=0.5", "env.partner_mix"),
     ("cog.rho_ocular=-0.1", "cog.rho_ocular"),
     ("episodes=0", "episodes"),
+    ("seed=-5", "'seed'"),
 ])
 def test_bad_config_is_refused_before_any_game(override, key):
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
