@@ -227,3 +227,12 @@ def test_spatiotopic_code_of_a_cell_in_view_does_not_depend_on_the_gaze():
                 assert torch.allclose(cells[..., s, :3][full[..., s]], want, atol=1e-4)
                 checked += len(want)
         assert checked >= 4
+
+
+@pytest.mark.parametrize("widths", [{"frame": "retinotopic"}, {"frame": "spatiotopic"}, {"view": "board"}])
+def test_tile_shape_is_the_shape_observe_gives(widths):
+    from cogmodel.env.engine import StagHunt
+    env, cog = parse(load_config())
+    agent = _agent(**widths)
+    game = StagHunt(env, cog, 3)
+    assert agent.observe(game, game.reset(0)).shape == (3, *agent.tile_shape)

@@ -129,6 +129,7 @@ class Agent(nn.Module):
             n_tiles, tile_values = env.n_cells, cog.n_scales * 4
         else:
             n_tiles, tile_values = (cog.patch_px // agent.kernel_px) ** 2, cog.n_scales * 3 * agent.kernel_px**2
+        self.tile_shape = (n_tiles, tile_values)  # of one observation's encoder input, :meth:`observe`
         self.conv = _init(nn.Linear(tile_values, agent.channels), relu)
         self.glimpse = _init(nn.Linear(n_tiles * agent.channels, agent.hidden), relu)
         self.location = _init(nn.Linear(2, agent.hidden), relu)

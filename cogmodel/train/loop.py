@@ -135,8 +135,7 @@ def collect(ts: TrainState, tc: TrainConfig) -> Rollout:
     """Play ``rollout_steps`` steps of every game with the current network, no gradients."""
     T, B = tc.rollout_steps, tc.num_envs
     agent, game = ts.agent, ts.game
-    n_tiles, tile_values = agent.observe(game, ts.obs).shape[1:]
-    tiles_buf, location_buf = torch.zeros(T, B, n_tiles, tile_values), torch.zeros(T, B, 2)
+    tiles_buf, location_buf = torch.zeros(T, B, *agent.tile_shape), torch.zeros(T, B, 2)
     first_buf, done_buf, hit_buf = (torch.zeros(T, B, dtype=torch.bool) for _ in range(3))
     move_buf, gaze_buf, label_buf = (torch.zeros(T, B, dtype=torch.long) for _ in range(3))
     log_prob_buf, value_buf, reward_buf = torch.zeros(T, B), torch.zeros(T, B), torch.zeros(T, B)
