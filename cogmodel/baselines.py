@@ -20,7 +20,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from cogmodel import rundir
-from cogmodel.config import CogConfig, EnvConfig, _int, parse
+from cogmodel.config import CogConfig, EnvConfig, check_play, parse
 from cogmodel.env.engine import StagHunt
 from cogmodel.env.render import render_frames
 from cogmodel.references import reference_summaries
@@ -28,9 +28,7 @@ from cogmodel.references import reference_summaries
 
 def checked(cfg: DictConfig) -> tuple[EnvConfig, CogConfig]:
     """The game and eye parameters, after every key of the app is checked."""
-    for key in ("episodes", "num_envs", "threads"):
-        _int(cfg, "", key, 1)
-    _int(cfg, "", "seed", 0)  # as training checks its seed
+    check_play(cfg)
     return parse(cfg)
 
 

@@ -342,6 +342,14 @@ def load_config(overrides: Mapping | None = None) -> DictConfig:
     return base
 
 
+def check_play(cfg: Any) -> None:
+    """The keys every app that plays episodes has at its top level (conf/baselines.yaml,
+    conf/evaluate.yaml): ``episodes``, ``num_envs`` and ``threads`` at least 1, ``seed`` at least 0."""
+    for key in ("episodes", "num_envs", "threads"):
+        _int(cfg, "", key, 1)
+    _int(cfg, "", "seed", 0)
+
+
 def parse(cfg: Any) -> tuple[EnvConfig, CogConfig]:
     """Checked game and eye parameters from a config holding ``env`` and ``cog`` sections."""
     env = EnvConfig.from_cfg(cfg["env"])

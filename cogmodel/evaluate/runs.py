@@ -18,7 +18,7 @@ from omegaconf import DictConfig
 
 from cogmodel import rundir
 from cogmodel.agent.model import load_agent
-from cogmodel.config import ConfigError, _bool, _int, parse_run
+from cogmodel.config import ConfigError, _bool, check_play, parse_run
 from cogmodel.evaluate.records import evaluation_tables
 
 MODES = ("sampled", "greedy")  # how agent B's actions are drawn from its heads (the config key 'policy')
@@ -26,9 +26,7 @@ MODES = ("sampled", "greedy")  # how agent B's actions are drawn from its heads 
 
 def settings_of(cfg: DictConfig) -> dict:
     """The app's checked settings; every error names the key, the value and what is allowed."""
-    for key in ("episodes", "num_envs", "threads"):
-        _int(cfg, "", key, 1)
-    _int(cfg, "", "seed", 0)
+    check_play(cfg)
     _bool(cfg, "", "replace")
     if cfg.policy not in MODES:
         raise ConfigError(f"config key 'policy' = {cfg.policy!r} is invalid: allowed one of {list(MODES)}")
