@@ -17,7 +17,6 @@ from typing import NamedTuple
 import torch
 from omegaconf import DictConfig, OmegaConf
 from torch import nn
-from torch.nn.utils.rnn import PackedSequence
 
 from cogmodel import rundir
 from cogmodel.config import AgentConfig, CogConfig, EnvConfig, parse_run
@@ -96,11 +95,14 @@ class Spatiotopic(nn.Module):
         wy = self.shares(origin[..., 1], self.height)  # (N, S, H, p)
         seen = wy.sum(-1)[..., :, None] * wx.sum(-1)[..., None, :]  # (N, S, H, W)
         # Where a cell is only partly in view, its colour is the mean over the part seen.
-        total = torch.einsum("nsyi,nscij,nsxj->nsyxc", wy, glimpse.view(n, s, 3, self.patch_px, self.patch_px), wx)
-        colour = (total / seen.clamp(min=1e-6)[..., None] - self.colour_mean) / self.colour_sd
-        colour = colour * (seen > 0)[..., None]  # out of view: 0, the types' mean colour
-        cells = torch.cat([colour, seen[..., None]], dim=-1)  # (N, S, H, W, 4)
-        return cells.permute(0, 2, 3, 1, 4).reshape(n, self.height * self.width, s * 4)
+        p = self.patch_px
+        # Two batched matrix products, one per axis: (N S, 3 p, p) (p, W), then (H, p) (p, W).
+        across = torch.bmm(glimpse.reshape(n * s, 3 * p, p), wx.reshape(n * s, -1, p).transpose(1, 2))
+        total = torch.matmul(wy.reshape(n * s, 1, -1, p), across.view(n * s, 3, p, -1)).view(n, s, 3, -1)
+        colour = (total / seen.view(n, s, 1, -1).clamp(min=1e-6) - self.colour_mean[:, None]) / self.colour_sd[:, None]
+        colour = colour * (seen.view(n, s, 1, -1) > 0)  # out of view: 0, the types' mean colour
+        cells = torch.cat([colour, seen.view(n, s, 1, -1)], dim=2)  # (N, S, 4, H W)
+        return cells.permute(0, 3, 1, 2).reshape(n, self.height * self.width, s * 4)
 
 
 class Agent(nn.Module):
@@ -199,9 +201,16 @@ class Agent(nn.Module):
         time-major (see cogmodel/train/segments.py), ``batch_sizes`` (L,) how many sequences are
         still running at each time step, ``state`` the (K, memory) memory each starts from.
         Returns the heads of every step in the same packed order."""
-        packed = PackedSequence(self.encode(tiles, location), batch_sizes)
-        out, _ = self.lstm(packed, (state[0][None], state[1][None]))
-        return self.heads(out.data)
+        # Laid out padded (L, K, hidden), time-major: a sequence's padding comes after its last
+        # step, so it never reaches an output read back. On this CPU the padded LSTM's forward
+        # and backward take about 0.8 of the packed one's (docs/decisions.md, "Throughput").
+        L, K = len(batch_sizes), len(state[0])
+        # Row-major over (L, K) the running steps are in packed order (each row a prefix).
+        at = (torch.arange(K)[None] < batch_sizes[:, None]).view(-1).nonzero().squeeze(1)
+        x = self.encode(tiles, location)
+        padded = x.new_zeros(L * K, x.shape[1]).index_copy(0, at, x)  # index ops: cheap backward
+        out, _ = self.lstm(padded.view(L, K, -1), (state[0][None], state[1][None]))
+        return self.heads(out.reshape(L * K, -1).index_select(0, at))
 
 
 class Actions(NamedTuple):

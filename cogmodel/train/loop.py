@@ -34,6 +34,7 @@ from cogmodel.train.scalars import Scalars
 from cogmodel.train.segments import pack, segments
 
 RECENT = 100  # episodes in the running mean return shown and logged as return_100
+DERIVED = ("obs", "tiles")  # TrainState's fields a checkpoint leaves out: the restored game gives them
 LOSSES = (*Loss._fields[1:], "grad_norm")  # metrics.parquet's loss columns: every part of the loss but the total
 
 
@@ -57,6 +58,7 @@ class TrainState:
     generator: torch.Generator  # action sampling and minibatch order
     game: StagHunt
     obs: dict[str, torch.Tensor]  # the games' current observation (restored with the game)
+    tiles: torch.Tensor  # the encoder's input of ``obs`` (restored from it): the next rollout's first, cut once
     state: State  # the LSTM's memory of every game
     first: torch.Tensor  # (B,) bool: the game's episode starts at this step
     episode_return: torch.Tensor  # (B,) return so far of each game's episode
@@ -74,20 +76,23 @@ class TrainState:
         agent = Agent(run.env, run.cog, run.agent)
         n = run.train.num_envs
         game = StagHunt(run.env, run.cog, n, final_obs=False)
-        return cls(agent=agent, optimizer=torch.optim.Adam(agent.parameters(), lr=run.train.lr, eps=1e-5),
-                   generator=torch.Generator().manual_seed(run.seed), game=game, obs=game.reset(run.seed * n),
+        obs = game.reset(run.seed * n)
+        # fused: one kernel for all the weights, about a third of the per-tensor loop's time here
+        optimizer = torch.optim.Adam(agent.parameters(), lr=run.train.lr, eps=1e-5, fused=True)
+        return cls(agent=agent, optimizer=optimizer,
+                   generator=torch.Generator().manual_seed(run.seed), game=game, obs=obs, tiles=agent.observe(game, obs),
                    state=agent.initial_state(n), first=torch.ones(n, dtype=torch.bool),
                    episode_return=torch.zeros(n), recent=deque(maxlen=RECENT), update=0, env_steps=0, wall_s=0.0,
                    metrics=[], evals=[])
 
     def state_dict(self) -> dict:
-        """One entry per field (but ``obs``, which the game's own state restores)."""
-        return {f.name: _saved(getattr(self, f.name)) for f in fields(self) if f.name != "obs"}
+        """One entry per field (but ``obs`` and ``tiles``, which the game's own state restores)."""
+        return {f.name: _saved(getattr(self, f.name)) for f in fields(self) if f.name not in DERIVED}
 
     def load_state_dict(self, saved: dict) -> None:
         """Go on from :meth:`state_dict`'s ``saved``, exactly as the saved run would have."""
         for f in fields(self):
-            if f.name == "obs":
+            if f.name in DERIVED:
                 continue
             value, entry = getattr(self, f.name), saved[f.name]
             if isinstance(value, torch.Generator):
@@ -100,6 +105,7 @@ class TrainState:
                 value.load_state_dict(entry)
             else:
                 setattr(self, f.name, entry)
+        self.tiles = self.agent.observe(self.game, self.obs)
 
 
 def _saved(value):
@@ -142,13 +148,13 @@ def collect(ts: TrainState, tc: TrainConfig) -> Rollout:
     initial_state, ended, saccades, amplitude_deg = ts.state, {"return": [], "length": [], "outcome": []}, 0, 0.0
     with torch.no_grad():
         for t in range(T):
-            tiles = agent.observe(game, ts.obs)
-            tiles_buf[t], location_buf[t], first_buf[t] = tiles, ts.obs["location"], ts.first
+            tiles_buf[t], location_buf[t], first_buf[t] = ts.tiles, ts.obs["location"], ts.first
             label_buf[t] = game.partner_policy
-            heads, ts.state = agent.step(tiles, ts.obs["location"], ts.state, ts.first)
+            heads, ts.state = agent.step(ts.tiles, ts.obs["location"], ts.state, ts.first)
             actions = choose(heads, ts.generator)
             prev_gaze = game.prev_gaze
             ts.obs, reward, done, info = game.step(actions.move, actions.gaze)
+            ts.tiles = agent.observe(game, ts.obs)
             move_buf[t], gaze_buf[t], log_prob_buf[t] = actions.move, actions.gaze, actions.log_prob
             value_buf[t], reward_buf[t], done_buf[t] = heads.value, reward, done
             hit_buf[t] = heads.intent.argmax(-1) == label_buf[t]
@@ -162,7 +168,7 @@ def collect(ts: TrainState, tc: TrainConfig) -> Rollout:
                 ended["outcome"] += info["outcome"][done].tolist()
                 ts.episode_return = ts.episode_return.masked_fill(done, 0.0)
             ts.first = done
-        next_value = agent.step(agent.observe(game, ts.obs), ts.obs["location"], ts.state, ts.first)[0].value
+        next_value = agent.step(ts.tiles, ts.obs["location"], ts.state, ts.first)[0].value
         advantages, returns = compute_gae(reward_buf, value_buf, done_buf, next_value, tc.gamma, tc.gae_lambda)
     ts.env_steps += T * B
     ts.recent.extend(ended["return"])
