@@ -12,7 +12,7 @@ NOW := $(shell date +%Y-%m-%d_%H-%M-%S)
 SWEEP_DIR ?= multirun/$(SWEEP)/$(NOW)
 FIT ?=
 
-.PHONY: run figures sweep fit baselines test test-slow bench bench-env bench-train clean
+.PHONY: run figures sweep fit baselines test test-slow bench bench-env bench-train bench-phases clean
 
 RUNS ?= runs
 
@@ -47,13 +47,16 @@ test: $(STAMP)  ## the fast test suite
 test-slow: $(STAMP)  ## the long checks behind the slow marker (none selected is no failure)
 	$(BIN)/python -m pytest -q -m slow || [ $$? -eq 5 ]
 
-bench: bench-env bench-train  ## every benchmark, JSON figures under bench/
+bench: bench-env bench-train bench-phases  ## every benchmark, JSON figures under bench/
 
 bench-env: $(STAMP)  ## batched engine against SyncVectorEnv
 	$(BIN)/python -m bench.env --out bench/env.json
 
 bench-train: $(STAMP)  ## our trainer against a CleanRL-style loop (same network and game) and sb3-contrib's RecurrentPPO
 	$(BIN)/python -m bench.train --out bench/train.json
+
+bench-phases: $(STAMP)  ## where one training update's time goes (engine, glimpse, forward, backward, ...)
+	$(BIN)/python -m bench.phases --out bench/phases.json
 
 clean:
 	rm -rf $(VENV) .pytest_cache

@@ -2,8 +2,7 @@
 
 Runs ``cogmodel.train.loop.train`` itself for ``--updates`` updates with a wall-clock timer
 around each function below. A phase's figure is its median ms per update over the updates (the
-first, warm-up, and the last, which holds the run's evaluation, left out) and its share of the
-median update. Timers nest: "engine step" includes "glimpse"; "update forward" excludes
+first, warm-up, and those with an evaluation left out) and its share of the median update. Timers nest: "engine step" includes "glimpse"; "update forward" excludes
 "backward". The evaluation (``evaluation_rows``, 1000 greedy + 1000 sampled episodes) is
 timed apart, on the trained network, and reported per update at ``train.eval_every``'s rate.
 
@@ -92,8 +91,11 @@ def profile(overrides: list[str], updates: int) -> dict:
             stack.enter_context(mock.patch.object(owner, name, _timed(spent, phase, getattr(owner, name))))
         stack.enter_context(mock.patch.object(loop, "collect", collect_timed))
         loop.train(cfg, Path(tmp) / "run")
-    evaluation_s = spent["evaluation"]  # the last update's, which never reached a next collect
-    rows = rows[1:]
+    rows.append({**spent})  # the last update's evaluation (it never reached a next collect)
+    # Updates with an evaluation count its engine steps and forwards too: they are left out of
+    # the phases, and the evaluation is reported on its own.
+    evaluation_s = statistics.mean(r["evaluation"] for r in rows if r.get("evaluation"))
+    rows = [r for r in rows[1:] if not r.get("evaluation")]
     median = statistics.median(r[UPDATE] for r in rows)
     result = {}
     for phase in dict.fromkeys(p for _, _, p in PHASES[:-1]):

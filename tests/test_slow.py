@@ -83,3 +83,18 @@ def test_main_job_learns_to_beat_blind_stag_and_draws_its_figures(tmp_path):
     assert len(episodes) == 1000 and episodes["return"].mean() > bar
     for stem in ("learning_curves", "figure2_entropy", "figure2_mix", "gaze_heatmap", "outcomes", "film_strip"):
         assert (figures / f"{stem}.png").stat().st_size > 0 and (figures / f"{stem}.pdf").stat().st_size > 0
+
+
+def test_bench_phases_writes_its_figures(tmp_path):
+    out = tmp_path / "phases.json"
+    done = subprocess.run([sys.executable, "-m", "bench.phases", "--updates", "4", "--out", str(out),
+                           "train.num_envs=16", "train.eval_episodes=16", "train.eval_every=2"],
+                          cwd=ROOT, capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr
+    figures = json.loads(out.read_text())
+    phases = figures["phases"]
+    assert figures["updates"] == 1  # the first (warm-up) and those with an evaluation (2 and 4) left out
+    assert phases["backward"]["ms"] > 0 and phases["engine step"]["ms"] >= phases["glimpse"]["ms"] > 0
+    assert phases["evaluation"]["each_s"] > 0
+    top = [p for p in phases if p not in ("glimpse", "evaluation")]
+    assert sum(phases[p]["share"] for p in top) == pytest.approx(1.0, abs=0.01)
