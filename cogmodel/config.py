@@ -33,6 +33,14 @@ NOT_TRAINED = FREE_KEYS + ("train.threads", "train.eval_every", "train.eval_epis
                            "train.checkpoint_every")
 
 
+INT_MAX = 2**63 - 1  # torch.long: every seed, count and step counter is one
+FLOAT32_MAX = 3.4028234663852886e38  # the engine's and the network's tensors are float32
+FLOAT32_TINY = 2.0**-126  # the least normal float32
+
+
+SECTION_KEYS = ("env", "cog", "agent", "train", "fit")  # top-level keys that hold a section: null is missing
+
+
 class ConfigError(ValueError):
     """A config value outside what the model allows; the message names key, value and range."""
 
@@ -46,10 +54,15 @@ def _key(prefix: str, key: str) -> str:
     return f"{prefix}.{key}" if prefix else key
 
 
-def _int(section: Mapping, prefix: str, key: str, lo: int) -> int:
+def _int(section: Mapping, prefix: str, key: str, lo: int, hi: int = INT_MAX) -> int:
+    """An integer in [lo, hi]; a float of integer value (``2e6``, as YAML and Hydra read it) is
+    taken as that integer."""
     value = section[key]
-    if isinstance(value, bool) or not isinstance(value, int) or value < lo:
-        raise _bad(_key(prefix, key), value, f"an integer >= {lo}")
+    if isinstance(value, float) and math.isfinite(value) and value.is_integer():
+        value = int(value)
+    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+        raise _bad(_key(prefix, key), section[key], f"an integer >= {lo}" + (f" and <= {hi}" if hi < INT_MAX else
+                                                                              f" and < 2**63"))
     return value
 
 
@@ -149,13 +162,22 @@ class EnvConfig:
         total = sum(float(p) for p in mix.values())
         if abs(total - 1.0) > 1e-6:
             raise _bad(f"{prefix}.partner_mix", mix, f"probabilities summing to 1 (they sum to {total:g})")
+        cell_px = _int(c, prefix, "cell_px", 1)
+        deg_per_image = _float(c, prefix, "deg_per_image", strict=True)
+        longest_px = max(width, height) * cell_px
+        # A flat image in front of the eye spans less than 180 degrees, and one px must span a
+        # normal float32 angle (the gaze is computed in float32 degrees).
+        if deg_per_image >= 180.0 or deg_per_image / longest_px < FLOAT32_TINY:
+            raise _bad(f"{prefix}.deg_per_image", deg_per_image,
+                       f"a number < 180 (degrees of visual angle) and >= {longest_px} px x {FLOAT32_TINY:.3g} "
+                       f"(one px a normal float32 angle)")
         return cls(
             width=width,
             height=height,
             n_plants=n_plants,
             max_steps=_int(c, prefix, "max_steps", 1),
-            cell_px=_int(c, prefix, "cell_px", 1),
-            deg_per_image=_float(c, prefix, "deg_per_image", strict=True),
+            cell_px=cell_px,
+            deg_per_image=deg_per_image,
             reward_stag_together=_number(rewards, f"{prefix}.rewards", "stag_together"),
             reward_stag_alone=_number(rewards, f"{prefix}.rewards", "stag_alone"),
             reward_plant=_number(rewards, f"{prefix}.rewards", "plant"),
@@ -194,11 +216,18 @@ class CogConfig:
         scale_factor = _int(c, prefix, "scale_factor", 1)
         # Each pyramid level averages whole blocks of a cell's sprite (cogmodel/vision/glimpse.py),
         # so the widest block must tile a cell exactly.
-        widest = scale_factor ** (n_scales - 1)
+        # (Past cell_px's bit length the power exceeds cell_px: refused without computing it.)
+        widest = scale_factor ** min(n_scales - 1, env.cell_px.bit_length())
         if env.cell_px % widest:
+            shown = widest if n_scales - 1 <= env.cell_px.bit_length() else f"{scale_factor}**{n_scales - 1}"
             raise _bad(f"{prefix}.scale_factor", scale_factor,
-                       f"a value whose power scale_factor**(n_scales-1) = {widest} divides "
+                       f"a value whose power scale_factor**(n_scales-1) = {shown} divides "
                        f"env.cell_px = {env.cell_px}")
+        rho_smear = _float(c, prefix, "rho_smear")
+        if rho_smear * 2.0 ** min(n_scales - 1, 1000) > FLOAT32_MAX:
+            raise _bad(f"{prefix}.n_scales", n_scales,
+                       f"a count whose widest blur, {prefix}.rho_smear x 2**(n_scales-1), is a float32 "
+                       f"(at most {FLOAT32_MAX:.3g} px)")
         return cls(
             rho_ocular=_float(c, prefix, "rho_ocular"),
             saccade_ms_per_deg=_float(c, prefix, "saccade_ms_per_deg"),
@@ -208,7 +237,7 @@ class CogConfig:
             patch_px=patch_px,
             n_scales=n_scales,
             scale_factor=scale_factor,
-            rho_smear=_float(c, prefix, "rho_smear"),
+            rho_smear=rho_smear,
         )
 
 
@@ -293,7 +322,11 @@ class TrainConfig:
         values.update({k: _float(c, prefix, k) for k in floats})
         values.update({k: _fraction(c, prefix, k) for k in fractions})
         values.update({k: _bool(c, prefix, k) for k in bools})
-        values["eval_seed"] = _int(c, prefix, "eval_seed", 0)
+        values["eval_seed"] = _int(c, prefix, "eval_seed", 0, INT_MAX - values["eval_episodes"])
+        if values["eval_episodes"] > values["total_steps"]:
+            raise _bad(f"{prefix}.eval_episodes", values["eval_episodes"],
+                       f"at most {prefix}.total_steps = {values['total_steps']} (an evaluation of more episodes "
+                       f"than the training has steps measures more than it trains)")
         for key in ("lr", "max_grad_norm"):  # at 0 the weights never move
             if values[key] == 0.0:
                 raise _bad(f"{prefix}.{key}", 0.0, "a finite number > 0")
@@ -308,14 +341,22 @@ class TrainConfig:
 
 
 def _require(section: Any, prefix: str, keys: tuple[str, ...]) -> None:
+    """``section`` is a mapping holding exactly ``keys`` (prefix "": the top level of an app's config)."""
+    where = f"config section '{prefix}'" if prefix else "the config"
     if not isinstance(section, Mapping):
-        raise _bad(prefix, section, f"a mapping with keys {keys}")
-    missing = [k for k in keys if k not in section]
+        raise _bad(prefix, section, f"a mapping with keys {list(keys)}")
+    missing = [_key(prefix, k) for k in keys if k not in section or section[k] is None and k in SECTION_KEYS]
     if missing:
-        raise ConfigError(f"config section '{prefix}' lacks key(s) {missing}; it needs {list(keys)}")
-    unknown = [k for k in section if k not in keys]
+        raise ConfigError(f"{where} lacks key(s) {missing}; it needs {list(keys)}")
+    unknown = [_key(prefix, k) for k in section if k not in keys]
     if unknown:
-        raise ConfigError(f"config section '{prefix}' has unknown key(s) {unknown}; allowed {list(keys)}")
+        raise ConfigError(f"{where} has unknown key(s) {unknown}; allowed {list(keys)}")
+
+
+def require_top(cfg: Any, keys: tuple[str, ...]) -> None:
+    """An app's composed config holds exactly ``keys`` at its top level (``+foo=1`` is refused,
+    ``cog=null`` too)."""
+    _require(cfg, "", keys)
 
 
 def load_config(overrides: Mapping | None = None) -> DictConfig:
@@ -342,12 +383,23 @@ def load_config(overrides: Mapping | None = None) -> DictConfig:
     return base
 
 
-def check_play(cfg: Any) -> None:
+@dataclass(frozen=True)
+class PlayConfig:
     """The keys every app that plays episodes has at its top level (conf/baselines.yaml,
-    conf/evaluate.yaml): ``episodes``, ``num_envs`` and ``threads`` at least 1, ``seed`` at least 0."""
-    for key in ("episodes", "num_envs", "threads"):
-        _int(cfg, "", key, 1)
-    _int(cfg, "", "seed", 0)
+    conf/evaluate.yaml)."""
+
+    episodes: int  # per player (baselines) or per run (evaluate)
+    num_envs: int  # games stepped together
+    seed: int  # game j is seeded seed + j
+    threads: int  # torch CPU threads
+
+
+def check_play(cfg: Any) -> PlayConfig:
+    """``episodes``, ``num_envs`` and ``threads`` at least 1, ``seed`` at least 0, and every
+    game's seed ``seed + episodes`` below 2**63 (seeds are torch.long)."""
+    values = {k: _int(cfg, "", k, 1) for k in ("episodes", "num_envs", "threads")}
+    values["seed"] = _int(cfg, "", "seed", 0, INT_MAX - values["episodes"])
+    return PlayConfig(**values)
 
 
 def parse(cfg: Any) -> tuple[EnvConfig, CogConfig]:
@@ -370,7 +422,7 @@ class RunConfig:
 def parse_run(cfg: Any) -> RunConfig:
     """A checked :class:`RunConfig` from a composed ``conf/train.yaml``."""
     env, cog = parse(cfg)
-    seed = cfg["seed"]
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise _bad("seed", seed, "an integer >= 0")
-    return RunConfig(env, cog, AgentConfig.from_cfg(cfg["agent"], cog), TrainConfig.from_cfg(cfg["train"]), seed)
+    train = TrainConfig.from_cfg(cfg["train"])
+    # Training game i is seeded seed * num_envs + i, a torch.long.
+    seed = _int(cfg, "", "seed", 0, INT_MAX // train.num_envs - 1)
+    return RunConfig(env, cog, AgentConfig.from_cfg(cfg["agent"], cog), train, seed)

@@ -108,7 +108,11 @@ def prepare(run_dir: Path, cfg: dict, resume: bool) -> dict | None:
     if resume and (run_dir / SUMMARY).exists():
         raise FileExistsError(f"{run_dir} holds a finished run ({SUMMARY}): there is nothing to resume")
     if resume and (run_dir / CONFIG).exists():
-        saved = OmegaConf.to_container(OmegaConf.load(run_dir / CONFIG), resolve=True)
+        try:
+            saved = OmegaConf.to_container(OmegaConf.load(run_dir / CONFIG), resolve=True)
+        except Exception as error:
+            raise ConfigError(f"config key 'train.resume' = True cannot go on: {run_dir / CONFIG} is not a "
+                              f"readable config ({type(error).__name__}: {str(error)[:200]})") from None
         diff = _differences(_comparable(saved), _comparable(cfg))
         if diff:
             raise ConfigError(f"config key(s) differ from the run being resumed in {run_dir}: "
@@ -117,6 +121,11 @@ def prepare(run_dir: Path, cfg: dict, resume: bool) -> dict | None:
     if resume and (run_dir / CHECKPOINT).exists():
         import torch
 
-        checkpoint = torch.load(run_dir / CHECKPOINT, weights_only=False)
+        try:
+            checkpoint = torch.load(run_dir / CHECKPOINT, weights_only=False)
+        except Exception as error:  # truncated or foreign: name the file, whatever torch says
+            raise ConfigError(f"config key 'train.resume' = True cannot go on: {run_dir / CHECKPOINT} cannot be "
+                              f"loaded ({type(error).__name__}: {str(error)[:200]}); it is truncated or not a "
+                              f"checkpoint. Remove it to train {run_dir} from the start") from None
     _atomic(run_dir / CONFIG, lambda tmp: OmegaConf.save(OmegaConf.create(cfg), tmp))
     return checkpoint

@@ -20,7 +20,7 @@ from torch import nn
 from torch.nn.utils.rnn import PackedSequence
 
 from cogmodel import rundir
-from cogmodel.config import AgentConfig, CogConfig, EnvConfig, parse_run
+from cogmodel.config import AgentConfig, CogConfig, ConfigError, EnvConfig, RunConfig, parse_run
 from cogmodel.env.engine import StagHunt
 from cogmodel.env.paths import N_MOVES
 from cogmodel.env.sprites import N_TYPES, draw_sprites
@@ -103,6 +103,17 @@ class Spatiotopic(nn.Module):
         return cells.permute(0, 2, 3, 1, 4).reshape(n, self.height * self.width, s * 4)
 
 
+def tile_shape(env: EnvConfig, cog: CogConfig, agent: AgentConfig) -> tuple[int, int]:
+    """(tiles, values per tile) of one observation's encoder input: the board's cells, each its
+    one-hot type (view board) or its colour and visibility per scale (spatiotopic frame), or
+    the patch's kernel_px x kernel_px tiles (retinotopic frame)."""
+    if agent.view == "board":
+        return env.n_cells, N_TYPES
+    if agent.frame == "spatiotopic":
+        return env.n_cells, cog.n_scales * 4
+    return (cog.patch_px // agent.kernel_px) ** 2, cog.n_scales * 3 * agent.kernel_px**2
+
+
 class Agent(nn.Module):
     """Observation (glimpse pyramid, location) -> LSTM -> move, gaze, value and intent heads.
 
@@ -123,12 +134,7 @@ class Agent(nn.Module):
         self.view = agent.view
         relu = math.sqrt(2.0)
         self.remap = Spatiotopic(env, cog) if agent.view == "glimpse" and agent.frame == "spatiotopic" else None
-        if agent.view == "board":
-            n_tiles, tile_values = env.n_cells, N_TYPES
-        elif self.remap is not None:
-            n_tiles, tile_values = env.n_cells, cog.n_scales * 4
-        else:
-            n_tiles, tile_values = (cog.patch_px // agent.kernel_px) ** 2, cog.n_scales * 3 * agent.kernel_px**2
+        n_tiles, tile_values = tile_shape(env, cog, agent)
         self.tile_shape = (n_tiles, tile_values)  # of one observation's encoder input, :meth:`observe`
         self.conv = _init(nn.Linear(tile_values, agent.channels), relu)
         self.glimpse = _init(nn.Linear(n_tiles * agent.channels, agent.hidden), relu)
@@ -240,10 +246,30 @@ def choose(heads: Heads, generator: torch.Generator | None, greedy: bool = False
 
 def load_agent(run_dir: Path) -> tuple[Agent, DictConfig]:
     """The final network of a finished run in ``run_dir``, with the run's composed config."""
-    cfg = OmegaConf.load(run_dir / rundir.CONFIG)
-    if "agent" in cfg and "frame" not in cfg.agent:  # trained before agent.frame existed: retinotopic
-        cfg.agent.frame = "retinotopic"
-    run = parse_run(cfg)
+    cfg, run = run_config(run_dir)
     agent = Agent(run.env, run.cog, run.agent)
-    agent.load_state_dict(torch.load(run_dir / rundir.MODEL, weights_only=True)["agent"])
+    path = run_dir / rundir.MODEL
+    try:
+        agent.load_state_dict(torch.load(path, weights_only=True)["agent"])
+    except Exception as error:  # truncated, foreign or of another network: name the file, whatever torch says
+        raise ConfigError(f"{path} cannot be loaded as this run's network ({type(error).__name__}: "
+                          f"{str(error)[:200]}): it is truncated or not this run's; train the run again") from None
     return agent, cfg
+
+
+def run_config(run_dir: Path) -> tuple[DictConfig, RunConfig]:
+    """A run directory's saved config, composed and checked; a file that is not a run's config
+    is refused, naming it."""
+    path = run_dir / rundir.CONFIG
+    try:
+        cfg = OmegaConf.load(path)
+    except Exception as error:
+        raise ConfigError(f"{path} is not a YAML config ({type(error).__name__}: {str(error)[:200]})") from None
+    if not isinstance(cfg, DictConfig):
+        raise ConfigError(f"{path} holds {type(cfg).__name__}, not a training run's config (a mapping)")
+    if "agent" in cfg and isinstance(cfg.agent, DictConfig) and "frame" not in cfg.agent:
+        cfg.agent.frame = "retinotopic"  # trained before agent.frame existed: retinotopic
+    try:
+        return cfg, parse_run(cfg)
+    except (ConfigError, KeyError, TypeError) as error:
+        raise ConfigError(f"{path} is not a training run's config: {error}") from None

@@ -42,7 +42,14 @@ def read_target(path: str | Path, key: str = "fit.target") -> tuple[pd.DataFrame
         raise ConfigError(f"config key '{key}' = '{path}' is invalid: allowed a .parquet or .csv file")
     if not path.is_file():
         raise ConfigError(f"config key '{key}' = '{path}' is invalid: no such file")
-    df = pd.read_parquet(path) if path.suffix == ".parquet" else pd.read_csv(path)
+    try:
+        df = pd.read_parquet(path) if path.suffix == ".parquet" else pd.read_csv(path)
+    except Exception as error:  # empty, truncated or not that format: pandas' and pyarrow's errors differ
+        raise ConfigError(f"config key '{key}' = '{path}' is invalid: it cannot be read as {path.suffix[1:]} "
+                          f"({type(error).__name__}: {str(error)[:200]})") from None
+    if len(df) == 0:
+        raise ConfigError(f"config key '{key}' = '{path}' is invalid: it holds no records (0 rows); allowed a "
+                          f"file of at least one episode")
     if all(c in df.columns for c in STEP_COLUMNS):
         return df, episodes_of(df)
     if all(c in df.columns for c in EPISODE_COLUMNS):

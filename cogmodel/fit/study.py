@@ -17,6 +17,7 @@ import fnmatch
 import itertools
 import math
 import os
+import re
 import socket
 from dataclasses import dataclass
 from pathlib import Path
@@ -51,7 +52,7 @@ NOT_LEARNED = {
     "train.checkpoint_every": "a resumed run ends with the same weights as an uninterrupted one",
     "train.eval_*": "the in-training evaluation measures the agent, it does not train it",
 }
-INT_CHECKS = 64  # an integer range of at most this many values is checked at every value (divisibility rules)
+INT_CHECKS = 1024  # most values of an integer range: each is checked (divisibility rules); a wider one needs a step
 GRID_CHECKS = 4096  # most points of a space checked as a full grid of every key's check points
 KIND_NAMES = {bool: "true or false", int: "integers", float: "numbers", str: "strings"}  # what a search can draw
 
@@ -72,21 +73,22 @@ class Dimension:
     log: bool
     integer: bool
     choices: tuple | None = None
+    step: int = 1  # of an integer range: drawn from low, low + step, ... <= high
 
     def suggest(self, trial: optuna.Trial, key: str) -> Any:
         if self.choices is not None:
             return trial.suggest_categorical(key, list(self.choices))
         if self.integer:
-            return trial.suggest_int(key, self.low, self.high, log=self.log)
+            return trial.suggest_int(key, self.low, self.high, log=self.log, step=self.step)
         return trial.suggest_float(key, self.low, self.high, log=self.log)
 
     def check_points(self) -> tuple:
-        """The values the space's checks try: every choice, every value of an integer range of at
-        most ``INT_CHECKS`` values, else both ends."""
+        """The values the space's checks try: every choice, every value of an integer range (at
+        most ``INT_CHECKS``, :func:`_dimension` refuses more), both ends of a number range."""
         if self.choices is not None:
             return self.choices
-        if self.integer and self.high - self.low < INT_CHECKS:
-            return tuple(range(self.low, self.high + 1))
+        if self.integer:
+            return tuple(range(self.low, self.high + 1, self.step))
         return self.low, self.high
 
 
@@ -126,23 +128,62 @@ def _dimension(key: str, dim: Any, kind: type) -> Dimension:
         numbers = kind in (int, float)
         return Dimension(min(choices) if numbers else None, max(choices) if numbers else None, False,
                          kind is int, tuple(choices))
-    if not isinstance(dim, dict) or set(dim) - {"low", "high", "log"} or not {"low", "high"} <= set(dim):
+    if not isinstance(dim, dict) or set(dim) - {"low", "high", "log", "step"} or not {"low", "high"} <= set(dim):
         raise ConfigError(f"config key 'fit.space.{key}' = {dim!r} is invalid: allowed {{low, high, log}} "
-                          f"or {{choices: [...]}}")
+                          f"(an integer key also step) or {{choices: [...]}}")
     if kind not in (int, float):
         raise ConfigError(f"config key 'fit.space.{key}' = {dim!r} is invalid: {key} takes "
                           f"{KIND_NAMES[kind]}, so allowed {{choices: [...]}}")
-    low, high, log = dim["low"], dim["high"], bool(dim.get("log", False))
-    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (low, high)) or low >= high:
-        raise ConfigError(f"config key 'fit.space.{key}' = {dim!r} is invalid: allowed numbers low < high")
+    low, high, log = dim["low"], dim["high"], dim.get("log", False)
+    if not isinstance(log, bool):
+        raise ConfigError(f"config key 'fit.space.{key}.log' = {log!r} is invalid: allowed true or false")
+    if not all(_is(v, float) for v in (low, high)) or low >= high:
+        raise ConfigError(f"config key 'fit.space.{key}' = {dim!r} is invalid: allowed finite numbers low < high")
     if kind is int and not all(isinstance(v, int) for v in (low, high)):
         raise ConfigError(f"config key 'fit.space.{key}' = {dim!r} is invalid: {key} is an integer key, so allowed "
                           f"integers low < high (drawn as integers)")
     if log and low <= 0:
         raise ConfigError(f"config key 'fit.space.{key}.low' = {low!r} is invalid: a log scale needs low > 0")
     if kind is int:
-        return Dimension(low, high, log, True)
+        step = dim.get("step", 1)
+        if not _is(step, int) or step < 1 or log and step != 1:
+            raise ConfigError(f"config key 'fit.space.{key}.step' = {step!r} is invalid: allowed an integer >= 1 "
+                              f"(1 on a log scale)")
+        values = (high - low) // step + 1
+        if values > INT_CHECKS:
+            raise ConfigError(f"config key 'fit.space.{key}' = {dim!r} is invalid: it draws {values} integers, and "
+                              f"each is checked before any training; allowed at most {INT_CHECKS} (give a step of "
+                              f"at least {-(-(high - low) // (INT_CHECKS - 1))}, or choices)")
+        return Dimension(low, high, log, True, step=step)
+    if "step" in dim:
+        raise ConfigError(f"config key 'fit.space.{key}.step' = {dim['step']!r} is invalid: {key} is a number key, "
+                          f"drawn from the whole range; allowed only for integer keys")
     return Dimension(float(low), float(high), log, False)
+
+
+def _flat(mapping: Any, key: str, leaf: Callable[[Any], bool]) -> dict[str, Any]:
+    """``fit.space`` or ``fit.truth`` as ``{"<section>.<key>": value}``: the files and the command
+    line may nest it (``cog: {rho_ocular: ...}``, so ``fit.space.cog.rho_ocular.low=0.2``
+    overrides one bound) or name ``cog.rho_ocular`` in one key; ``leaf`` tells a value from a
+    section."""
+    if not isinstance(mapping, dict):
+        raise ConfigError(f"config key '{key}' = {mapping!r} is invalid: allowed a mapping of <section>.<key> "
+                          f"(sections {list(SECTIONS)})")
+    flat: dict[str, Any] = {}
+    for name, value in mapping.items():
+        name = str(name)
+        if "." not in name and isinstance(value, dict) and not leaf(value):
+            for inner, v in _flat(value, f"{key}.{name}", leaf).items():
+                flat[f"{name}.{inner}"] = v
+        elif name in flat:
+            raise ConfigError(f"config key '{key}' names '{name}' twice (nested and dotted); allowed once")
+        else:
+            flat[name] = value
+    return flat
+
+
+def _dim_leaf(value: Any) -> bool:
+    return isinstance(value, dict) and bool(set(value) & {"low", "high", "log", "step", "choices"})
 
 
 def check_space(space: dict[str, Dimension], overrides: list[str], base: DictConfig, compose: Compose) -> None:
@@ -231,8 +272,8 @@ class FitSpec:
         overrides = list(plain.get("overrides") or [])
         base = compose(overrides)
         run = parse_run(base)  # the trials' common settings, checked, and each key's type
-        space_cfg = plain.get("space") or {}
-        if not isinstance(space_cfg, dict) or not space_cfg:
+        space_cfg = _flat(plain.get("space") or {}, "fit.space", _dim_leaf)
+        if not space_cfg:
             raise ConfigError(f"config key 'fit.space' = {space_cfg!r} is invalid: allowed a mapping of cog, train or "
                               f"agent keys to {{low, high, log}} or {{choices: [...]}}, e.g. "
                               f"{{cog.rho_ocular: {{low: 0.0, high: 0.1}}}}")
@@ -249,7 +290,7 @@ class FitSpec:
                                   f"{list(SECTIONS)}, keys {allowed}")
             space[key] = _dimension(key, dim, _kind(run, base, section, name))
         check_space(space, overrides, base, compose)
-        truth = dict(plain.get("truth") or {})
+        truth = _flat(plain.get("truth") or {}, "fit.truth", lambda v: not isinstance(v, dict))
         target = plain.get("target")
         if discrepancy_keys and target is None and not truth:
             raise ConfigError("config key 'fit.target' = None is invalid: allowed a .parquet or .csv file of "
@@ -262,24 +303,63 @@ class FitSpec:
                 raise ConfigError(f"config key 'fit.truth' lacks {missing}: a recovery needs a true value for every "
                                   f"key of fit.space")
             parse_run(compose(at_point(overrides, truth)))
-        pruner = dict(plain["pruner"] or {})
-        if pruner.get("name") not in PRUNERS:
-            raise ConfigError(f"config key 'fit.pruner.name' = {pruner.get('name')!r} is invalid: allowed {list(PRUNERS)}")
-        if pruner["name"] == "median" and not all(k in pruner for k in ("startup_trials", "warmup_steps")):
-            raise ConfigError(f"config key 'fit.pruner' = {pruner!r} is invalid: a median pruner names "
-                              f"'startup_trials' (trials before any is pruned) and 'warmup_steps' (env steps)")
-        if pruner["name"] == "threshold":
-            bounds = {k: pruner.get(k) for k in ("lower", "upper") if pruner.get(k) is not None}
-            if not bounds or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in bounds.values()):
-                raise ConfigError(f"config key 'fit.pruner' = {pruner!r} is invalid: a threshold pruner needs a number "
-                                  f"'lower' (prunes a return below it) or 'upper' (a discrepancy above it)")
+        pruner = _pruner(plain["pruner"])
+        eval_seed = plain.get("eval_seed", run.train.eval_seed)  # the trials' own boards unless the fit names others
+        checked = {"eval_seed": eval_seed, "sampler_seed": plain["sampler_seed"]}
+        for key, v in checked.items():
+            if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= 2**63 - 1 - plain["eval_episodes"]:
+                raise ConfigError(f"config key 'fit.{key}' = {v!r} is invalid: allowed an integer >= 0 and < 2**63")
+        storage = plain["storage"]
+        if storage is not None and not (isinstance(storage, str) and re.fullmatch(r"[a-z][a-z0-9+]*://.+", storage)):
+            raise ConfigError(f"config key 'fit.storage' = {storage!r} is invalid: allowed null (a journal file in "
+                              f"the fit directory) or an RDB URL such as postgresql://user@host/db or "
+                              f"sqlite:///fit.db")
+        for key in ("name", "study"):
+            v = plain.get(key, "name")
+            if v is not None and (not isinstance(v, str) or not re.fullmatch(r"[A-Za-z0-9._-]+", v)):
+                raise ConfigError(f"config key 'fit.{key}' = {v!r} is invalid: allowed a non-empty name of letters, "
+                                  f"digits, '.', '_' and '-' (it names the fit's directory)")
         return cls(name=plain["name"], study=plain.get("study") or plain["name"], objective=objective,
                    target=Path(target) if target is not None else None, truth=truth, space=space,
                    overrides=overrides, n_trials=plain["n_trials"], eval_episodes=plain["eval_episodes"],
-                   # The trials' own evaluation boards (train.eval_seed) unless the fit names others.
-                   eval_seed=int(plain.get("eval_seed", run.train.eval_seed)),
+                   eval_seed=eval_seed,
                    target_episodes=plain.get("target_episodes"), curve_steps=plain.get("curve_steps"),
-                   storage=plain["storage"], sampler_seed=int(plain["sampler_seed"]), pruner=pruner)
+                   storage=storage, sampler_seed=plain["sampler_seed"], pruner=pruner)
+
+
+PRUNER_KEYS = {"median": {"startup_trials": "trials before any is pruned", "warmup_steps": "env steps"},
+               "threshold": {"lower": "prunes a return below it", "upper": "prunes a discrepancy above it"},
+               "none": {}}
+
+
+def _pruner(given: Any) -> dict[str, Any]:
+    """The checked ``fit.pruner``: its name and exactly that pruner's keys, counts >= 0 or finite bounds."""
+    pruner = dict(given) if isinstance(given, dict) else {"name": given}
+    name = pruner.get("name")
+    if name not in PRUNERS:
+        raise ConfigError(f"config key 'fit.pruner.name' = {name!r} is invalid: allowed {list(PRUNERS)}")
+    keys = PRUNER_KEYS[name]
+    # Another pruner's keys are left unread, so fit.pruner.name=threshold can switch a file's median pruner.
+    known = {k for ks in PRUNER_KEYS.values() for k in ks}
+    unknown = sorted(set(pruner) - {"name"} - known)
+    if unknown:
+        raise ConfigError(f"config key 'fit.pruner' = {pruner!r} is invalid: no pruner has key(s) {unknown}; "
+                          f"allowed name and {sorted(known)}")
+    if name == "median":
+        for key in keys:
+            v = pruner.get(key)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise ConfigError(f"config key 'fit.pruner.{key}' = {v!r} is invalid: allowed an integer >= 0 "
+                                  f"({keys[key]})")
+    if name == "threshold":
+        bounds = {k: pruner[k] for k in keys if pruner.get(k) is not None}
+        if not bounds:
+            raise ConfigError(f"config key 'fit.pruner' = {pruner!r} is invalid: a threshold pruner needs a number "
+                              f"'lower' (prunes a return below it) or 'upper' (a discrepancy above it)")
+        for key, v in bounds.items():
+            if not _is(v, float):
+                raise ConfigError(f"config key 'fit.pruner.{key}' = {v!r} is invalid: allowed a finite number")
+    return pruner
 
 
 def make_pruner(spec: FitSpec) -> optuna.pruners.BasePruner:

@@ -28,7 +28,7 @@ def blur_matrix(size: int, sigma: float) -> torch.Tensor:
     ``sigma`` px, truncated at 3 sigma and renormalised where it meets the border."""
     if sigma == 0.0:
         return torch.eye(size)
-    radius = math.ceil(3.0 * sigma)
+    radius = min(math.ceil(3.0 * sigma), size)  # no pair of px is further apart than size (a huge sigma stays an int64)
     pos = torch.arange(size, dtype=torch.float64)
     d = pos[:, None] - pos[None, :]
     w = torch.exp(-0.5 * (d / sigma) ** 2) * (d.abs() <= radius)
