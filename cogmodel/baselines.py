@@ -20,21 +20,24 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from cogmodel import rundir
-from cogmodel.config import CogConfig, EnvConfig, check_play, parse
+from cogmodel.apps import check_baselines
+from cogmodel.config import CogConfig, EnvConfig, PlayConfig, parse
 from cogmodel.env.engine import StagHunt
 from cogmodel.env.render import render_frames
 from cogmodel.references import reference_summaries
 
 
-def checked(cfg: DictConfig) -> tuple[EnvConfig, CogConfig]:
-    """The game and eye parameters, after every key of the app is checked."""
-    check_play(cfg)
-    return parse(cfg)
+def checked(cfg: DictConfig) -> tuple[EnvConfig, CogConfig, PlayConfig]:
+    """The game and eye parameters and the play settings, after every key of the app is checked
+    (cogmodel.apps.check_baselines)."""
+    play = check_baselines(cfg)
+    return *parse(cfg), play
 
 
 def run_baselines(cfg: DictConfig) -> dict[str, dict[str, float]]:
     """:func:`cogmodel.references.reference_summaries` at the app's ``cfg``."""
-    return reference_summaries(*checked(cfg), cfg.episodes, cfg.seed, cfg.num_envs)
+    env, cog, play = checked(cfg)
+    return reference_summaries(env, cog, play.episodes, play.seed, play.num_envs)
 
 
 @hydra.main(config_path="../conf", config_name="baselines", version_base="1.3")
@@ -42,12 +45,12 @@ def main(cfg: DictConfig) -> float:
     out = Path(HydraConfig.get().runtime.output_dir)
     if (out / rundir.BASELINES).exists():
         raise FileExistsError(f"{out / rundir.BASELINES} already holds results; choose another hydra.run.dir")
-    env, cog = checked(cfg)  # every config error before any game starts
-    torch.set_num_threads(cfg.threads)
-    results = reference_summaries(env, cog, cfg.episodes, cfg.seed, cfg.num_envs)
+    env, cog, play = checked(cfg)  # every config error before any game starts
+    torch.set_num_threads(play.threads)
+    results = reference_summaries(env, cog, play.episodes, play.seed, play.num_envs)
     rundir.write_json(results, out / rundir.BASELINES)
     game = StagHunt(env, cog, num_envs=1)
-    game.reset(cfg.seed)
+    game.reset(play.seed)
     matplotlib.use("Agg")  # files only, whatever display the shell has
     matplotlib.image.imsave(out / rundir.BOARD, render_frames(game)[0])
     print(f"baselines at {out}")

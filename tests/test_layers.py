@@ -15,7 +15,7 @@ LAYERS = [
     ("cogmodel.train",),
     ("cogmodel.evaluate",),
     ("cogmodel.fit", "analysis"),
-    ("cogmodel.baselines",),
+    ("cogmodel.apps", "cogmodel.baselines"),
 ]
 
 

@@ -11,12 +11,13 @@ import hydra
 import torch
 from omegaconf import DictConfig
 
-from cogmodel.evaluate.runs import evaluate_runs, settings_of, trained_runs
+from cogmodel.apps import check_evaluate
+from cogmodel.evaluate.runs import evaluate_runs, trained_runs
 
 
 @hydra.main(config_path="../../conf", config_name="evaluate", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    settings = settings_of(cfg)
+    settings = check_evaluate(cfg)  # also checked before Hydra wrote anything
     torch.set_num_threads(cfg.threads)
     evaluated = evaluate_runs(trained_runs(Path(cfg.run)), settings, cfg.replace)
     print(json.dumps({"evaluated": [str(p) for p in evaluated]}))

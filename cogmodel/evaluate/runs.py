@@ -26,11 +26,11 @@ MODES = ("sampled", "greedy")  # how agent B's actions are drawn from its heads 
 
 def settings_of(cfg: DictConfig) -> dict:
     """The app's checked settings; every error names the key, the value and what is allowed."""
-    check_play(cfg)
+    play = check_play(cfg)
     _bool(cfg, "", "replace")
     if cfg.policy not in MODES:
         raise ConfigError(f"config key 'policy' = {cfg.policy!r} is invalid: allowed one of {list(MODES)}")
-    return {k: cfg[k] for k in ("episodes", "policy", "seed", "num_envs")}
+    return {"episodes": play.episodes, "policy": cfg.policy, "seed": play.seed, "num_envs": play.num_envs}
 
 
 def trained_runs(root: Path) -> list[Path]:

@@ -14,15 +14,14 @@ on: finished trials are kept, a killed trial is run again from its last checkpoi
 from __future__ import annotations
 
 import json
-from importlib import resources
 from pathlib import Path
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from cogmodel.config import ConfigError
-from cogmodel.fit.study import FitSpec, run_worker, write_report
+from cogmodel.apps import check_fit
+from cogmodel.fit.study import run_worker, write_report
 
 
 def compose_train(overrides: list[str]) -> DictConfig:
@@ -32,11 +31,7 @@ def compose_train(overrides: list[str]) -> DictConfig:
 
 @hydra.main(config_path="../../conf", config_name="fit", version_base="1.3")
 def main(cfg: DictConfig) -> float | None:
-    if cfg.fit is None:
-        names = sorted(p.name.removesuffix(".yaml") for p in resources.files("sweeps").joinpath("fit").iterdir()
-                       if p.name.endswith(".yaml"))
-        raise ConfigError(f"config key 'fit' = None is invalid: choose a fit with +fit=<name>, one of {names}")
-    spec = FitSpec.from_cfg(cfg.fit, compose_train)  # every error before any training
+    spec = check_fit(cfg, compose_train)  # every error before any training (also checked before Hydra wrote anything)
     fit_dir = Path(HydraConfig.get().runtime.output_dir)
     study = run_worker(spec, fit_dir, compose_train)
     best = write_report(study, spec, fit_dir)

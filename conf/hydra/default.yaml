@@ -8,3 +8,6 @@ sweep:
   subdir: ${hydra.job.num}
 job:
   chdir: false
+callbacks:
+  check:   # every key of the app checked before Hydra writes anything (cogmodel/apps.py)
+    _target_: cogmodel.apps.CheckConfig

@@ -1,0 +1,225 @@
+"""Each Hydra app's whole check, and the Hydra callback that runs it before Hydra writes anything.
+
+``CHECKS[app](cfg)`` checks every key of an app's composed config (conf/<app>.yaml): the keys
+at its top level (unknown ones refused), every section through cogmodel/config.py, and what the
+machine must hold: the memory a run's largest buffers need (:func:`memory_needed`), at most the
+machine's. :class:`CheckConfig` (registered in conf/hydra/default.yaml) calls it in
+``on_run_start``, before Hydra makes the run directory or writes ``.hydra/``, and in
+``on_multirun_start`` for every job of the sweep before the first starts. A refusal exits with
+the error's one line, and nothing is written.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+import sys
+from dataclasses import fields
+from pathlib import Path
+from typing import Any, Callable
+
+import hydra
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.experimental.callback import Callback
+from omegaconf import DictConfig, open_dict, read_write
+
+from cogmodel import rundir
+from cogmodel.agent.model import run_config, tile_shape
+from cogmodel.config import (ConfigError, PlayConfig, RunConfig, _int, check_play, parse, parse_run,
+                             require_top)
+from cogmodel.env.sprites import N_TYPES, SUPERSAMPLE
+from cogmodel.evaluate.runs import settings_of, trained_runs
+
+GIB = 2**30
+FLOAT = 4  # bytes of a float32 or int32, the tensors' type
+LONG = 8  # bytes of an int64 or float64
+PLAY_COLUMNS = 6  # play()'s per-episode arrays (cogmodel/episodes.py), 8 bytes each
+STEP_COLUMNS = 40  # the least columns of an evaluation's per-step row (cogmodel/evaluate/records.py), 8 bytes each
+
+
+def machine_bytes() -> int:
+    """This machine's physical memory, bytes."""
+    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+
+
+def threads_of(cfg: Any, key: str) -> int:
+    """A ``threads`` key: at least 1, at most this machine's CPUs (more only oversubscribe them)."""
+    section, _, name = key.rpartition(".")
+    return _int(cfg[section] if section else cfg, section, name, 1, os.cpu_count() or 1)
+
+
+def game_bytes(run_env, cog, num_envs: int) -> dict[str, tuple[int, str]]:
+    """The engine's largest allocations, bytes, each with the keys that size it: the sprites
+    (drawn in float64 at SUPERSAMPLE**2 sub-px per px: two coordinate grids and an RGB image),
+    the glimpse pyramid's tables (every type at every level, RGB float32) and one step's
+    pyramid of every game (patches and their gather index)."""
+    sub = (run_env.cell_px * SUPERSAMPLE) ** 2
+    return {
+        "the cell sprites": (5 * LONG * sub, "env.cell_px"),
+        "the glimpse tables": (cog.n_scales * N_TYPES * run_env.cell_px**2 * 3 * FLOAT, "env.cell_px, cog.n_scales"),
+        "one step's glimpses": (num_envs * cog.n_scales * cog.patch_px**2 * (3 * FLOAT + 2 * FLOAT),
+                                "cog.n_scales, cog.patch_px, num_envs"),
+    }
+
+
+def memory_needed(run: RunConfig) -> dict[str, tuple[int, str]]:
+    """A training run's largest allocations, bytes, each with the keys that size it: a lower
+    bound (each buffer counted once, no framework overhead), so a run refused for it cannot fit.
+    The rollout's encoder inputs (rollout_steps x num_envs observations), the gaze head's
+    logits, log-probabilities and gradient over one minibatch, the spatiotopic remapping of one
+    step (per game, scale and cell: colour, coverage and the tile), and the network's weights
+    with their gradient and Adam's two moments."""
+    tr, env, agent = run.train, run.env, run.agent
+    n_tiles, tile_values = tile_shape(env, run.cog, agent)
+    steps = tr.rollout_steps * tr.num_envs
+    minibatch = -(-steps // tr.minibatches)
+    weights = (n_tiles * tile_values if agent.view == "board" else tile_values) * agent.channels
+    weights += n_tiles * agent.channels * agent.hidden + 4 * agent.memory * (agent.hidden + agent.memory)
+    weights += agent.memory * (env.n_cells + 16)
+    need = game_bytes(env, run.cog, tr.num_envs)
+    need.update({
+        "the rollout's encoder inputs": (steps * n_tiles * tile_values * FLOAT,
+                                         "train.rollout_steps, train.num_envs, env.width, env.height, cog.n_scales"),
+        "the gaze head over a minibatch": (3 * minibatch * env.n_cells * FLOAT,
+                                          "env.width, env.height, train.rollout_steps, train.num_envs"),
+        "the network and Adam's moments": (4 * weights * FLOAT, "env.width, env.height, agent.hidden, agent.memory"),
+        "the evaluation's episodes": (3 * tr.eval_episodes * PLAY_COLUMNS * LONG, "train.eval_episodes"),
+    })
+    if agent.view == "glimpse" and agent.frame == "spatiotopic":
+        need["one step's spatiotopic remapping"] = (tr.num_envs * run.cog.n_scales * env.n_cells * 12 * FLOAT,
+                                                    "env.width, env.height, cog.n_scales, train.num_envs")
+    return need
+
+
+def check_memory(need: dict[str, tuple[int, str]]) -> None:
+    """Refuse ``need`` (what -> (bytes, keys)) when its sum exceeds this machine's memory; the
+    message gives the estimate in GiB and names the keys of its largest part."""
+    total, have = sum(b for b, _ in need.values()), machine_bytes()
+    if total > have:
+        what, (size, keys) = max(need.items(), key=lambda kv: kv[1][0])
+        raise ConfigError(f"config key(s) {keys} ask for about {total / GIB:.3g} GiB of memory at least "
+                          f"({what}: {size / GIB:.3g} GiB), more than this machine's {have / GIB:.3g} GiB: "
+                          f"allowed values whose buffers fit")
+
+
+def check_train(cfg: Any) -> RunConfig:
+    """conf/train.yaml: the run's config (config.parse_run), its threads and its memory."""
+    require_top(cfg, tuple(f.name for f in fields(RunConfig)))
+    run = parse_run(cfg)
+    threads_of(cfg, "train.threads")
+    check_memory(memory_needed(run))
+    return run
+
+
+def check_baselines(cfg: Any) -> PlayConfig:
+    """conf/baselines.yaml: the game and eyes, the episodes (every player's), threads and memory."""
+    require_top(cfg, ("env", "cog", *(f.name for f in fields(PlayConfig))))
+    play = check_play(cfg)
+    env, cog = parse(cfg)
+    threads_of(cfg, "threads")
+    need = game_bytes(env, cog, min(play.num_envs, play.episodes))
+    need["the episodes' records"] = (3 * play.episodes * PLAY_COLUMNS * LONG, "episodes")
+    need["board.png"] = (2 * env.image_px[0] * env.image_px[1] * 3 * FLOAT, "env.width, env.height, env.cell_px")
+    check_memory(need)
+    return play
+
+
+def check_evaluate(cfg: Any) -> dict:
+    """conf/evaluate.yaml: the settings, and ``run``: an existing directory holding trained runs,
+    each with a training run's config."""
+    require_top(cfg, ("run", "policy", "replace", *(f.name for f in fields(PlayConfig))))
+    settings = settings_of(cfg)
+    threads_of(cfg, "threads")
+    root = cfg["run"]
+    if not isinstance(root, str) or not root.strip():
+        raise ConfigError(f"config key 'run' = {root!r} is invalid: allowed a directory holding training runs "
+                          f"(run=runs/train/<date_time>, or a directory above runs)")
+    for run_dir in trained_runs(Path(root)):
+        run = run_config(run_dir)[1]
+        need = game_bytes(run.env, run.cog, min(settings["num_envs"], settings["episodes"]))
+        need["the per-step records"] = (settings["episodes"] * STEP_COLUMNS * LONG, "episodes")
+        check_memory(need)
+    return settings
+
+
+def check_fit(cfg: Any, compose: Callable[[list[str]], DictConfig] | None = None):
+    """conf/fit.yaml: ``fit`` chosen, and every key of it (cogmodel/fit/study.py's FitSpec, which
+    composes and checks the trials' configs with ``compose``, by default Hydra's)."""
+    from importlib import resources
+
+    from cogmodel.fit.study import FitSpec, at_point
+
+    require_top(cfg, ("fit",))
+    if cfg["fit"] is None:
+        names = sorted(p.name.removesuffix(".yaml") for p in resources.files("sweeps").joinpath("fit").iterdir()
+                       if p.name.endswith(".yaml"))
+        raise ConfigError(f"config key 'fit' = None is invalid: choose a fit with +fit=<name>, one of {names}")
+    compose = compose or (lambda overrides: hydra.compose(config_name="train", overrides=overrides))
+    spec = FitSpec.from_cfg(cfg["fit"], compose)
+    points = [spec.overrides] + ([at_point(spec.overrides, spec.truth)] if spec.truth else [])
+    for overrides in points:  # the trials' common config and the truth's
+        check_memory(memory_needed(parse_run(compose(overrides))))
+    return spec
+
+
+CHECKS: dict[str, Callable[[Any], Any]] = {"train": check_train, "baselines": check_baselines,
+                                           "evaluate": check_evaluate, "fit": check_fit}
+
+
+def check_overrides(overrides: list[str]) -> None:
+    """Refuse a command-line override that sets a mapping to ``{}``: Hydra merges it into the
+    default mapping, which it leaves unchanged (``'env.partner_mix={}'`` would train the default mix)."""
+    for override in OverridesParser.create().parse_overrides(list(overrides)):
+        if override.is_sweep_override():
+            continue
+        value = override.value()
+        if isinstance(value, dict) and not value:
+            key = override.get_key_element().lstrip("+~")
+            raise ConfigError(f"config key '{key}' = {{}} is invalid: an empty mapping on the command line is "
+                              f"merged into the defaults and changes nothing; allowed a non-empty mapping")
+
+
+def sweep_jobs(config: DictConfig) -> list[list[str]]:
+    """Every job's overrides of a multirun, as Hydra's basic sweeper makes them: the sweep
+    config's ``hydra.sweeper.params`` then the command line's, one job per combination."""
+    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+
+    params = [f"{k}={v}" for k, v in (config.hydra.sweeper.get("params") or {}).items()]
+    parsed = OverridesParser.create().parse_overrides([*params, *config.hydra.overrides.task])
+    return BasicSweeper.split_arguments(parsed, None)[0]
+
+
+class CheckConfig(Callback):
+    """Checks an app's config (:data:`CHECKS`) before Hydra writes anything: a run's before its
+    directory and ``.hydra/`` are made, a multirun's every job before the first starts."""
+
+    def on_run_start(self, config: DictConfig, config_name: str | None = None, **kwargs: Any) -> None:
+        self._check(config_name, list(config.hydra.overrides.task), self._task(config))
+
+    def on_multirun_start(self, config: DictConfig, config_name: str | None = None, **kwargs: Any) -> None:
+        if config.hydra.sweeper.get("_target_") != "hydra._internal.core_plugins.basic_sweeper.BasicSweeper":
+            return  # another sweeper draws its own jobs; each is checked when it starts, by the app
+        for number, job in enumerate(sweep_jobs(config)):
+            self._check(config_name, job, lambda job=job: hydra.compose(config_name=config_name, overrides=job),
+                        f"multirun job {number} ({' '.join(job)}): ")
+
+    @staticmethod
+    def _task(config: DictConfig) -> Callable[[], DictConfig]:
+        def task() -> DictConfig:  # the config the app will get: the composed one without hydra (as run_job makes it)
+            cfg = copy.deepcopy(config)
+            with read_write(cfg), open_dict(cfg):
+                del cfg["hydra"]
+            return cfg
+        return task
+
+    @staticmethod
+    def _check(config_name: str | None, overrides: list[str], compose: Callable[[], DictConfig],
+               where: str = "") -> None:
+        check = CHECKS.get(config_name or "")
+        if check is None:
+            return
+        try:
+            check_overrides(overrides)
+            check(compose())
+        except ConfigError as error:
+            sys.exit(f"{where}{error}\n(refused before any work: nothing was written)")
