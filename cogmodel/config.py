@@ -323,10 +323,6 @@ class TrainConfig:
         values.update({k: _fraction(c, prefix, k) for k in fractions})
         values.update({k: _bool(c, prefix, k) for k in bools})
         values["eval_seed"] = _int(c, prefix, "eval_seed", 0, INT_MAX - values["eval_episodes"])
-        if values["eval_episodes"] > values["total_steps"]:
-            raise _bad(f"{prefix}.eval_episodes", values["eval_episodes"],
-                       f"at most {prefix}.total_steps = {values['total_steps']} (an evaluation of more episodes "
-                       f"than the training has steps measures more than it trains)")
         for key in ("lr", "max_grad_norm"):  # at 0 the weights never move
             if values[key] == 0.0:
                 raise _bad(f"{prefix}.{key}", 0.0, "a finite number > 0")
@@ -334,6 +330,10 @@ class TrainConfig:
             raise _bad(f"{prefix}.total_steps", values["total_steps"],
                        f"at least one update's steps, {prefix}.num_envs x {prefix}.rollout_steps = "
                        f"{values['num_envs'] * values['rollout_steps']}")
+        if values["eval_episodes"] > values["total_steps"]:
+            raise _bad(f"{prefix}.eval_episodes", values["eval_episodes"],
+                       f"at most {prefix}.total_steps = {values['total_steps']} (an evaluation of more episodes "
+                       f"than the training has steps measures more than it trains)")
         if values["minibatches"] > values["num_envs"]:
             raise _bad(f"{prefix}.minibatches", values["minibatches"],
                        f"at most {prefix}.num_envs = {values['num_envs']} (each holds whole episode segments)")

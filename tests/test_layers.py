@@ -20,6 +20,8 @@ LAYERS = [
 
 
 def _layer(module: str) -> int:
+    if module.endswith("__main__"):  # an app's entry sits in the top layer, with the apps' checks
+        return len(LAYERS) - 1
     best = max(((i, p) for i, layer in enumerate(LAYERS) for p in layer
                 if module == p or module.startswith(p + ".")), key=lambda x: len(x[1]))
     return best[0]

@@ -267,8 +267,8 @@ class FitSpec:
         counts = ("n_trials", "eval_episodes") + (("target_episodes", "curve_steps") if discrepancy_keys else ())
         for key in counts:
             v = plain.get(key)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ConfigError(f"config key 'fit.{key}' = {v!r} is invalid: allowed an integer >= 1")
+            if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v < 2**62:
+                raise ConfigError(f"config key 'fit.{key}' = {v!r} is invalid: allowed an integer >= 1 and < 2**62")
         overrides = list(plain.get("overrides") or [])
         base = compose(overrides)
         run = parse_run(base)  # the trials' common settings, checked, and each key's type

@@ -1,0 +1,77 @@
+"""The README's command lines compose and pass their app's checks, so they cannot drift from
+the config (nothing is trained: each job's config is composed and checked, as the apps' Hydra
+callback does before any work)."""
+
+from __future__ import annotations
+
+import re
+import shlex
+from pathlib import Path
+
+import pytest
+from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+from hydra.core.override_parser.overrides_parser import OverridesParser
+
+from cogmodel.apps import CHECKS, check_fit, check_overrides
+from conftest import compose_config
+
+ROOT = Path(__file__).resolve().parent.parent
+APPS = {"cogmodel.train": "train", "cogmodel.baselines": "baselines", "cogmodel.evaluate": "evaluate",
+        "cogmodel.fit": "fit"}
+
+
+def readme_commands() -> list[str]:
+    """Every ``python -m cogmodel.<app>`` or ``make`` line of the README's code blocks, with its
+    continuation lines joined."""
+    blocks = re.findall(r"```[a-z]*\n(.*?)```", (ROOT / "README.md").read_text(), re.S)
+    lines = [line.strip() for b in blocks for line in b.replace("\\\n", " ").splitlines()]
+    return [line for line in lines if re.match(r"(\S*python -m cogmodel\.\w+|make \w)", line)]
+
+
+def app_and_overrides(line: str, target: Path) -> tuple[str, list[str], bool]:
+    """(app, overrides, multirun) of a README line; ``make`` targets as the Makefile runs them,
+    placeholders (``<run>``, ``...``) replaced by a real target file or a name."""
+    words = shlex.split(line.replace("fit.target=...", f"fit.target={target}"), comments=True)
+    words = [re.sub(r"fit\.target=\S*<\w+>\S*", f"fit.target={target}", w) for w in words]
+    words = [re.sub(r"<\w+>", "x", w) for w in words]
+    if words[0] == "make":
+        make = dict(w.split("=", 1) for w in words[2:])
+        args = shlex.split(make.get("ARGS", ""))
+        if words[1] == "sweep":
+            return "train", [f"+sweep={make['SWEEP']}", f"hydra/launcher={make.get('LAUNCHER', 'basic')}", *args], True
+        if words[1] == "fit":
+            return "fit", [f"+fit={make['FIT']}", *args], False
+        return {"run": "train", "baselines": "baselines"}[words[1]], args, False
+    app = APPS[words[words.index("-m") + 1]]
+    rest = words[words.index("-m") + 2:]
+    multi = any(w in ("-m", "--multirun") for w in rest)
+    return app, [w for w in rest if w not in ("-m", "--multirun")], multi
+
+
+def jobs(app: str, overrides: list[str], multirun: bool) -> list[list[str]]:
+    """The overrides of each job the command runs: one, or a multirun's, as Hydra's basic sweeper splits them."""
+    if not multirun:
+        return [overrides]
+    parser = OverridesParser.create()
+    fixed = [o for o, p in zip(overrides, parser.parse_overrides(overrides)) if not p.is_sweep_override()]
+    params = compose_config(fixed, app, return_hydra_config=True).hydra.sweeper.get("params") or {}
+    return BasicSweeper.split_arguments(parser.parse_overrides([*(f"{k}={v}" for k, v in params.items()),
+                                                                *overrides]), None)[0]
+
+
+def test_the_readme_has_commands_to_check():
+    lines = readme_commands()
+    assert len(lines) >= 15 and any(line.startswith("make sweep") for line in lines), lines
+
+
+@pytest.mark.parametrize("line", readme_commands())
+def test_a_readme_command_composes_and_passes_its_checks(line, tmp_path):
+    target = tmp_path / "target.csv"
+    target.write_text("episode,length,outcome\n0,5,stag_together\n1,7,plant\n")
+    app, overrides, multirun = app_and_overrides(line, target)
+    if app == "evaluate":
+        pytest.skip("evaluate needs a trained run: tests/test_evaluate.py runs it")
+    for job in jobs(app, overrides, multirun):
+        check_overrides(job)
+        cfg = compose_config(job, app)
+        CHECKS[app](cfg) if app != "fit" else check_fit(cfg, compose_config)
