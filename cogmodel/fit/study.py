@@ -256,7 +256,7 @@ class FitSpec:
         if missing:
             raise ConfigError(f"config section 'fit' lacks key(s) {missing}; a fit file names {list(required)}")
         objective = plain["objective"]
-        if objective not in OBJECTIVES:
+        if not isinstance(objective, str) or objective not in OBJECTIVES:
             raise ConfigError(f"config key 'fit.objective' = {objective!r} is invalid: allowed {list(OBJECTIVES)}")
         discrepancy_keys = objective == "discrepancy"
         if not discrepancy_keys:
@@ -348,9 +348,9 @@ def _pruner(given: Any) -> dict[str, Any]:
     if name == "median":
         for key in keys:
             v = pruner.get(key)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-                raise ConfigError(f"config key 'fit.pruner.{key}' = {v!r} is invalid: allowed an integer >= 0 "
-                                  f"({keys[key]})")
+            if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < 2**62:
+                raise ConfigError(f"config key 'fit.pruner.{key}' = {v!r} is invalid: allowed an integer >= 0 and "
+                                  f"< 2**62 ({keys[key]})")
     if name == "threshold":
         bounds = {k: pruner[k] for k in keys if pruner.get(k) is not None}
         if not bounds:
