@@ -4,6 +4,7 @@ file written (property-based, hypothesis); the refusals the apps make before Hyd
 from __future__ import annotations
 
 import math
+import re
 import os
 import subprocess
 import sys
@@ -142,3 +143,67 @@ def test_counts_of_the_property_tests(capsys):
         print("\nbad inputs generated/refused:",
               {app: (COUNTS[app, "generated"], COUNTS[app, "refused"]) for app in ("train", "baselines", "evaluate", "fit")})
     assert all(COUNTS[a, "generated"] == COUNTS[a, "refused"] for a in ("train", "baselines", "evaluate", "fit"))
+
+
+def _app(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", *args], cwd=cwd, capture_output=True, text=True, timeout=300)
+
+
+def test_a_refused_command_writes_nothing_not_even_into_an_existing_run(tmp_path):
+    run = tmp_path / "run"
+    (run / ".hydra").mkdir(parents=True)
+    (run / ".hydra" / "config.yaml").write_text("the run's own\n")
+    for bad, key in (("+sed=3", "sed"), ("env.partner_mix={}", "env.partner_mix"), ("env.cell_px=100000", "GiB")):
+        done = _app("cogmodel.train", bad, f"hydra.run.dir={run}", cwd=ROOT)
+        assert done.returncode != 0 and key in done.stderr and "Traceback" not in done.stderr, done.stderr
+    assert sorted(p.name for p in run.rglob("*")) == [".hydra", "config.yaml"]
+    assert (run / ".hydra" / "config.yaml").read_text() == "the run's own\n"
+
+
+def test_a_multirun_checks_every_job_before_the_first(tmp_path):
+    done = _app("cogmodel.train", "-m", "experiment=smoke", "cog.rho_ocular=0.01,nan", f"hydra.sweep.dir={tmp_path / 'm'}",
+                cwd=ROOT)
+    assert done.returncode != 0 and "multirun job 1" in done.stderr and "cog.rho_ocular" in done.stderr, done.stderr
+    assert not (tmp_path / "m").exists()
+
+
+@pytest.mark.parametrize("overrides,message", [
+    (["fit.pruner.name=threshold"], "threshold pruner needs"),
+    (["fit.pruner.startup_trials=-1"], "fit.pruner.startup_trials"),
+    (["+fit.eval_seed=abc"], "fit.eval_seed"), (["+fit.eval_seed=-1"], "fit.eval_seed"),
+    (["fit.storage=''"], "fit.storage"), (["fit.space.train.lr.log='false'"], "fit.space.train.lr.log"),
+    (["fit.space.train.epochs.high=100000"], "draws 99999 integers"),
+])
+def test_bad_fit_keys_are_refused_before_any_training(overrides, message):
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        check_fit(compose_config(["+fit=recipe", *overrides], "fit"), compose_config)
+
+
+def test_a_fit_bound_is_overridden_on_the_command_line():
+    spec = check_fit(compose_config(["+fit=recovery", "fit.space.cog.rho_ocular.low=0.02"], "fit"), compose_config)
+    assert spec.space["cog.rho_ocular"].low == 0.02 and spec.truth == {"cog.rho_ocular": 0.05, "cog.fixation_ms": 300.0}
+
+
+@pytest.mark.parametrize("content,message", [(b"", "cannot be read"), (b"PAR1 not really", "cannot be read"),
+                                             (b"episode,length,outcome\n", "0 rows")])
+def test_an_unreadable_or_empty_target_is_refused_naming_it(tmp_path, content, message):
+    target = tmp_path / ("t.csv" if content.startswith(b"episode") or not content else "t.parquet")
+    target.write_bytes(content)
+    with pytest.raises(ConfigError, match=message):
+        check_fit(compose_config(["+fit=noise", f"fit.target={target}"], "fit"), compose_config)
+
+
+def test_a_truncated_model_or_a_foreign_config_is_refused_naming_the_file(tmp_path):
+    from cogmodel.agent.model import load_agent
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.yaml").write_text("just: a file\n")
+    (run / "model.pt").write_bytes(b"\x80\x02trunc")
+    with pytest.raises(ConfigError, match="config.yaml is not a training run's config"):
+        load_agent(run)
+    OmegaConf.save(compose_config(["experiment=smoke"]), run / "config.yaml")
+    with pytest.raises(ConfigError, match="model.pt cannot be loaded"):
+        load_agent(run)
+    with pytest.raises(ConfigError, match="'run'"):
+        CHECKS["evaluate"](compose_config([f"run={run / 'model.pt'}"], "evaluate"))

@@ -25,7 +25,7 @@ def readme_commands() -> list[str]:
     continuation lines joined."""
     blocks = re.findall(r"```[a-z]*\n(.*?)```", (ROOT / "README.md").read_text(), re.S)
     lines = [line.strip() for b in blocks for line in b.replace("\\\n", " ").splitlines()]
-    return [line for line in lines if re.match(r"(\S*python -m cogmodel\.\w+|make \w)", line)]
+    return [line for line in lines if re.match(r"(\S*python -m cogmodel\.\w+|make (run|sweep|fit|baselines)\b)", line)]
 
 
 def app_and_overrides(line: str, target: Path) -> tuple[str, list[str], bool]:

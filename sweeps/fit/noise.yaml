@@ -6,9 +6,10 @@ objective: discrepancy       # to the target, minimised (return: the mean return
 target: ???                  # Parquet or CSV of per-step or per-episode records (cogmodel.evaluate's format)
 truth: {}
 space:
-  cog.rho_ocular: {low: 0.0, high: 0.1}
-  cog.rho_smear: {low: 0.05, high: 1.5, log: true}
-  cog.fixation_ms: {low: 100.0, high: 400.0}
+  cog:
+    rho_ocular: {low: 0.0, high: 0.1}
+    rho_smear: {low: 0.05, high: 1.5, log: true}
+    fixation_ms: {low: 100.0, high: 400.0}
 overrides:
   - train.total_steps=2000000
   - train.eval_every=200

@@ -1,21 +1,23 @@
 # Tune PPO: the training recipe that reaches the greatest mean return within the budget.
 #   make fit FIT=recipe
-#   make fit FIT=recipe ARGS="fit.study=recipe-wide 'fit.space={train.lr:{low:1e-4,high:1e-2}}'"
+#   make fit FIT=recipe ARGS="fit.study=recipe-wide fit.space.train.lr.low=1e-4 fit.space.train.lr.high=1e-2"
 # Re-tuning for another grid or range: copy this file, give it its own name and study, and
 # change its overrides (e.g. env.width=7) or its space.
 name: recipe
 study: recipe
 objective: return            # the sampled policy's mean return on the fit's boards, maximised; no target
 space:                       # keys of conf/train/ppo.yaml and conf/agent/lstm.yaml: {low, high, log} or {choices: [...]}
-  train.lr: {low: 3.0e-4, high: 3.0e-3, log: true}
-  train.clip: {low: 0.1, high: 0.3}
-  train.ent_coef: {low: 1.0e-4, high: 3.0e-2, log: true}
-  train.gae_lambda: {low: 0.9, high: 0.99}
-  train.rollout_steps: {choices: [8, 16, 32]}
-  train.epochs: {low: 2, high: 8}          # an integer key: drawn as integers
-  train.vf_coef: {low: 0.25, high: 1.0}
-  train.gaze_ent_coef: {low: 1.0e-4, high: 3.0e-2, log: true}   # the gaze head's entropy weight, apart from the move head's
-  agent.memory_norm: {choices: [true, false]}                  # the heads read the LSTM through a LayerNorm
+  train:
+    lr: {low: 3.0e-4, high: 3.0e-3, log: true}
+    clip: {low: 0.1, high: 0.3}
+    ent_coef: {low: 1.0e-4, high: 3.0e-2, log: true}
+    gae_lambda: {low: 0.9, high: 0.99}
+    rollout_steps: {choices: [8, 16, 32]}
+    epochs: {low: 2, high: 8}          # an integer key: drawn as integers
+    vf_coef: {low: 0.25, high: 1.0}
+    gaze_ent_coef: {low: 1.0e-4, high: 3.0e-2, log: true}   # the gaze head's entropy weight, apart from the move head's
+  agent:
+    memory_norm: {choices: [true, false]}                  # the heads read the LSTM through a LayerNorm
 overrides:                   # of conf/train.yaml, for every trial
   - train.total_steps=1048576   # 2^20: whole updates of 256 games x 8, 16 or 32 steps
   - train.eval_every=32      # updates: a report every 262,144 steps at 32 steps per game, 131,072 at 16, 65,536 at 8

@@ -4,11 +4,13 @@ study: recovery
 objective: discrepancy       # to the target, minimised (return: the mean return, maximised)
 target: null                 # generated into the fit directory from `truth`
 truth:
-  cog.rho_ocular: 0.05
-  cog.fixation_ms: 300.0
+  cog:
+    rho_ocular: 0.05
+    fixation_ms: 300.0
 space:                       # cog keys: {low, high, log}
-  cog.rho_ocular: {low: 0.0, high: 0.1}
-  cog.fixation_ms: {low: 100.0, high: 400.0}
+  cog:
+    rho_ocular: {low: 0.0, high: 0.1}
+    fixation_ms: {low: 100.0, high: 400.0}
 overrides:                   # of conf/train.yaml, for the truth and every trial
   - train.total_steps=400000
   - train.eval_every=49      # about 4 discrepancy reports per trial
