@@ -1,0 +1,209 @@
+"""Every app's check (cogmodel/apps.py): bad values of every key refused, naming the key, with no
+file written (property-based, hypothesis); the refusals the apps make before Hydra writes."""
+
+from __future__ import annotations
+
+import math
+import re
+import os
+import subprocess
+import sys
+from collections import Counter
+from pathlib import Path
+
+import pytest
+from functools import cache
+
+from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import strategies as st
+from omegaconf import OmegaConf
+
+from cogmodel.apps import CHECKS, check_fit
+from cogmodel.config import ConfigError
+from conftest import compose_config
+
+ROOT = Path(__file__).resolve().parent.parent
+COUNTS: Counter = Counter()  # (app, "generated" | "refused") -> examples
+SIGNED = ("env.rewards.",)  # keys that take any finite number, negative ones too
+FRACTIONS = ("train.gamma", "train.gae_lambda")
+CHOICES = ("policy", "agent.view", "agent.gaze", "agent.frame", "fit.objective", "fit.pruner.name")
+MAPPINGS = ("env.partner_mix", "fit.space")  # a mapping key: perturbed whole
+NOT_SCALAR = ("fit.overrides", "fit.truth")  # fit lists and mappings checked elsewhere (test_fit.py)
+
+
+@cache
+def _defaults(app: str, tmp: Path):
+    overrides = {"evaluate": [f"run={tmp}"], "fit": ["+fit=recipe"]}.get(app, [])
+    return compose_config(overrides, config_name=app)
+
+
+def _keys(cfg) -> dict[str, object]:
+    """Every key of a composed config with its default value: leaves, and MAPPINGS whole."""
+    out = {}
+
+    def walk(node, prefix):
+        for k, v in node.items():
+            key = f"{prefix}{k}"
+            if key in NOT_SCALAR:
+                continue
+            if isinstance(v, dict) and key not in MAPPINGS:
+                walk(v, f"{key}.")
+            else:
+                out[key] = v
+    walk(OmegaConf.to_container(cfg, resolve=True), "")
+    return out
+
+
+def _empty():
+    return st.sampled_from(["", None, [], {}])
+
+
+def _wrong_type(default):
+    """Values of another type than ``default``'s, as a YAML file or the command line could give."""
+    text = st.text(min_size=1, max_size=8).filter(lambda s: not s.strip().lstrip("-").replace(".", "").isdigit())
+    options = [text, st.lists(st.integers(), min_size=1, max_size=3), _empty()]
+    if not isinstance(default, bool):
+        options.append(st.booleans())
+    if isinstance(default, bool) or isinstance(default, str) or default is None:
+        options.append(st.floats(allow_nan=True, allow_infinity=True))
+    return st.one_of(options)
+
+
+def _bad(key: str, default):
+    """Out-of-range, wrong-type, NaN/inf and empty values for ``key`` (default ``default``)."""
+    wrong = _wrong_type(default)
+    if key in MAPPINGS:
+        return st.one_of(_empty(), st.text(max_size=5), st.lists(st.integers(), max_size=2),
+                         st.dictionaries(st.sampled_from(["stag", "walker", "cog.nope"]), st.just(-1.0), min_size=1))
+    if isinstance(default, bool):
+        return wrong
+    if isinstance(default, int):
+        return st.one_of(wrong, st.integers(max_value=-1), st.integers(min_value=2**63),
+                         st.floats(allow_nan=True, allow_infinity=True).filter(lambda f: not (math.isfinite(f) and f.is_integer() and f >= 0)))
+    if isinstance(default, float):
+        out = [wrong, st.sampled_from([math.nan, math.inf, -math.inf])]
+        if not key.startswith(SIGNED):
+            out.append(st.floats(max_value=-1e-9, allow_infinity=False))
+        if key in FRACTIONS:
+            out.append(st.floats(min_value=1.0001, allow_infinity=False))
+        return st.one_of(out)
+    if key in CHOICES:
+        return st.one_of(wrong, st.text(max_size=8))
+    if key == "run":
+        return st.one_of(_empty(), st.just("/nonexistent/run"), st.integers())
+    if key == "fit.storage":
+        return st.one_of(st.sampled_from(["", "not a url", "journal.log"]), st.integers(), st.lists(st.integers()))
+    if key in ("fit.name", "fit.study"):
+        return st.one_of(st.sampled_from(["", "a/b", "../x", "with space"]), st.integers(), st.lists(st.integers()))
+    raise AssertionError(f"no bad values for {key} = {default!r}: add them")
+
+
+def _refuses(app: str, data, tmp: Path, check):
+    cfg = _defaults(app, tmp)
+    keys = _keys(cfg)
+    key = data.draw(st.sampled_from(sorted(keys)), label="key")
+    value = data.draw(_bad(key, keys[key]), label="value")
+    plain = OmegaConf.create(OmegaConf.to_container(cfg, resolve=True))
+    OmegaConf.update(plain, key, value, merge=False, force_add=True)
+    before = sorted(tmp.rglob("*"))
+    COUNTS[app, "generated"] += 1
+    cwd = os.getcwd()
+    os.chdir(tmp)
+    try:
+        with pytest.raises(ConfigError) as err:
+            check(plain)
+    finally:
+        os.chdir(cwd)
+    assert f"'{key}'" in str(err.value) or key in str(err.value), (key, value, str(err.value))
+    assert sorted(tmp.rglob("*")) == before, "a refused config wrote a file"
+    COUNTS[app, "refused"] += 1
+
+
+# No shrinking: a failure's key and value are in its message already, and each fit example composes configs.
+SETTINGS = dict(deadline=None, phases=(Phase.explicit, Phase.reuse, Phase.generate),
+                suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+
+
+@pytest.mark.parametrize("app", ["train", "baselines", "evaluate"])
+@settings(max_examples=150, **SETTINGS)
+@given(data=st.data())
+def test_every_key_of_every_app_refuses_bad_values_naming_the_key(app, data, tmp_path):
+    _refuses(app, data, tmp_path, CHECKS[app])
+
+
+@settings(max_examples=8, **SETTINGS)  # each composes the trial configs and checks the space: seconds
+@given(data=st.data())
+def test_every_fit_key_refuses_bad_values_naming_the_key(data, tmp_path):
+    _refuses("fit", data, tmp_path, lambda cfg: check_fit(cfg, compose_config))
+
+
+def test_counts_of_the_property_tests(capsys):
+    """Prints how many bad inputs the property tests generated and refused (run it last, with -s)."""
+    with capsys.disabled():
+        print("\nbad inputs generated/refused:",
+              {app: (COUNTS[app, "generated"], COUNTS[app, "refused"]) for app in ("train", "baselines", "evaluate", "fit")})
+    assert all(COUNTS[a, "generated"] == COUNTS[a, "refused"] for a in ("train", "baselines", "evaluate", "fit"))
+
+
+def _app(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", *args], cwd=cwd, capture_output=True, text=True, timeout=300)
+
+
+def test_a_refused_command_writes_nothing_not_even_into_an_existing_run(tmp_path):
+    run = tmp_path / "run"
+    (run / ".hydra").mkdir(parents=True)
+    (run / ".hydra" / "config.yaml").write_text("the run's own\n")
+    for bad, key in (("+sed=3", "sed"), ("env.partner_mix={}", "env.partner_mix"), ("env.cell_px=100000", "GiB")):
+        done = _app("cogmodel.train", bad, f"hydra.run.dir={run}", cwd=ROOT)
+        assert done.returncode != 0 and key in done.stderr and "Traceback" not in done.stderr, done.stderr
+    assert sorted(p.name for p in run.rglob("*")) == [".hydra", "config.yaml"]
+    assert (run / ".hydra" / "config.yaml").read_text() == "the run's own\n"
+
+
+def test_a_multirun_checks_every_job_before_the_first(tmp_path):
+    done = _app("cogmodel.train", "-m", "experiment=smoke", "cog.rho_ocular=0.01,nan", f"hydra.sweep.dir={tmp_path / 'm'}",
+                cwd=ROOT)
+    assert done.returncode != 0 and "multirun job 1" in done.stderr and "cog.rho_ocular" in done.stderr, done.stderr
+    assert not (tmp_path / "m").exists()
+
+
+@pytest.mark.parametrize("overrides,message", [
+    (["fit.pruner.name=threshold"], "threshold pruner needs"),
+    (["fit.pruner.startup_trials=-1"], "fit.pruner.startup_trials"),
+    (["+fit.eval_seed=abc"], "fit.eval_seed"), (["+fit.eval_seed=-1"], "fit.eval_seed"),
+    (["fit.storage=''"], "fit.storage"), (["fit.space.train.lr.log='false'"], "fit.space.train.lr.log"),
+    (["fit.space.train.epochs.high=100000"], "draws 99999 integers"),
+])
+def test_bad_fit_keys_are_refused_before_any_training(overrides, message):
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        check_fit(compose_config(["+fit=recipe", *overrides], "fit"), compose_config)
+
+
+def test_a_fit_bound_is_overridden_on_the_command_line():
+    spec = check_fit(compose_config(["+fit=recovery", "fit.space.cog.rho_ocular.low=0.02"], "fit"), compose_config)
+    assert spec.space["cog.rho_ocular"].low == 0.02 and spec.truth == {"cog.rho_ocular": 0.05, "cog.fixation_ms": 300.0}
+
+
+@pytest.mark.parametrize("content,message", [(b"", "cannot be read"), (b"PAR1 not really", "cannot be read"),
+                                             (b"episode,length,outcome\n", "0 rows")])
+def test_an_unreadable_or_empty_target_is_refused_naming_it(tmp_path, content, message):
+    target = tmp_path / ("t.csv" if content.startswith(b"episode") or not content else "t.parquet")
+    target.write_bytes(content)
+    with pytest.raises(ConfigError, match=message):
+        check_fit(compose_config(["+fit=noise", f"fit.target={target}"], "fit"), compose_config)
+
+
+def test_a_truncated_model_or_a_foreign_config_is_refused_naming_the_file(tmp_path):
+    from cogmodel.agent.model import load_agent
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.yaml").write_text("just: a file\n")
+    (run / "model.pt").write_bytes(b"\x80\x02trunc")
+    with pytest.raises(ConfigError, match="config.yaml is not a training run's config"):
+        load_agent(run)
+    OmegaConf.save(compose_config(["experiment=smoke"]), run / "config.yaml")
+    with pytest.raises(ConfigError, match="model.pt cannot be loaded"):
+        load_agent(run)
+    with pytest.raises(ConfigError, match="'run'"):
+        CHECKS["evaluate"](compose_config([f"run={run / 'model.pt'}"], "evaluate"))
