@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import fcntl
 import fnmatch
+import functools
 import itertools
 import math
 import os
@@ -204,10 +205,13 @@ def check_space(space: dict[str, Dimension], overrides: list[str], base: DictCon
     else:
         corners = [tuple(p[0] for p in points), tuple(p[-1] for p in points)]
         grid = (c[:i] + (v,) + c[i + 1:] for c in corners for i, p in enumerate(points) for v in p)
-    scratch = OmegaConf.create(OmegaConf.to_container(base, resolve=False))  # updated in place, point by point
+    # A plain copy updated in place, point by point: parse_run reads plain mappings as well, and
+    # OmegaConf's own update and conversion cost about 1 ms a point, most of a large grid's time.
+    scratch = OmegaConf.to_container(base, resolve=True)
     for values in grid:
         for k, v in zip(keys, values):
-            OmegaConf.update(scratch, k, v)
+            *path, name = k.split(".")
+            functools.reduce(dict.__getitem__, path, scratch)[name] = v
         try:
             parse_run(scratch)
         except ConfigError as error:
