@@ -365,6 +365,7 @@ class RunConfig:
     agent: AgentConfig
     train: TrainConfig
     seed: int  # training game i is seeded seed * train.num_envs + i; also seeds the network and sampling
+    prior: PriorConfig | None  # per-game draws of the eyes and A's mix (conf/prior/); None: every game at cog's values
 
 
 def parse_run(cfg: Any) -> RunConfig:
@@ -373,4 +374,110 @@ def parse_run(cfg: Any) -> RunConfig:
     seed = cfg["seed"]
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise _bad("seed", seed, "an integer >= 0")
-    return RunConfig(env, cog, AgentConfig.from_cfg(cfg["agent"], cog), TrainConfig.from_cfg(cfg["train"]), seed)
+    return RunConfig(env, cog, AgentConfig.from_cfg(cfg["agent"], cog), TrainConfig.from_cfg(cfg["train"]), seed,
+                     parse_prior(cfg, env, cog))
+
+
+# ---- the prior: cognitive parameters drawn per game (conf/prior/) --------------------------------
+
+# What a prior may draw, one value per game at each reset, in the order of the engine's (B, n)
+# table of drawn values (``StagHunt.params``): five eye parameters of ``cog`` and A's stag probability.
+PRIOR_PARAMS = ("rho_ocular", "rho_smear", "fixation_ms", "gaze_cost_weight", "saccade_ms_per_deg",
+                "saccade_ms_intercept", "p_stag")
+PRIOR_DISTS = ("fixed", "uniform", "log_uniform")
+
+
+def fixed_values(env: EnvConfig, cog: CogConfig) -> tuple[float, ...]:
+    """Each of :data:`PRIOR_PARAMS` at the config's own value: ``cog.<name>``, and for ``p_stag``
+    the stag probability of ``env.partner_mix`` (0 where the mix leaves the stag policy out)."""
+    return tuple(dict(env.partner_mix).get("stag", 0.0) if name == "p_stag" else float(getattr(cog, name))
+                 for name in PRIOR_PARAMS)
+
+
+@dataclass(frozen=True)
+class ParamPrior:
+    """One parameter's distribution over [low, high], in the parameter's own unit (ms, deg/deg, px,
+    reward per second, a probability). ``fixed``: low == high, the config's own value."""
+
+    dist: str  # one of PRIOR_DISTS; log_uniform is uniform in log(value), low > 0
+    low: float
+    high: float
+
+    @property
+    def fixed(self) -> bool:
+        """Every game gets the same value (so the engine may keep the shared, cheaper code)."""
+        return self.low == self.high
+
+
+@dataclass(frozen=True)
+class PriorConfig:
+    """A distribution for each of :data:`PRIOR_PARAMS`, drawn per game at each reset (conf/prior/).
+    A parameter the config leaves out is fixed at its ``cog`` (or ``env.partner_mix``) value."""
+
+    params: tuple[ParamPrior, ...]  # one per PRIOR_PARAMS name, in that order
+
+    def __getitem__(self, name: str) -> ParamPrior:
+        return self.params[PRIOR_PARAMS.index(name)]
+
+    @property
+    def varying(self) -> tuple[str, ...]:
+        """The names whose values differ between games."""
+        return tuple(n for n, p in zip(PRIOR_PARAMS, self.params) if not p.fixed)
+
+    def outside(self, env: EnvConfig, cog: CogConfig) -> list[str]:
+        """The parameters whose config value lies outside this prior, as ``name = value not in
+        [low, high]`` (empty where the config's point is one the prior draws)."""
+        return [f"{n} = {v!r} not in [{p.low!r}, {p.high!r}]"
+                for n, v, p in zip(PRIOR_PARAMS, fixed_values(env, cog), self.params) if not p.low <= v <= p.high]
+
+    @classmethod
+    def from_cfg(cls, cfg: Any, env: EnvConfig, cog: CogConfig, prefix: str = "prior") -> "PriorConfig":
+        c = _plain(cfg)
+        if not isinstance(c, Mapping):
+            raise _bad(prefix, c, f"a mapping from parameter names among {list(PRIOR_PARAMS)} to distributions")
+        unknown = [k for k in c if k not in PRIOR_PARAMS]
+        if unknown:
+            raise ConfigError(f"config section '{prefix}' has unknown key(s) {unknown}; allowed {list(PRIOR_PARAMS)}")
+        params = []
+        for name, value in zip(PRIOR_PARAMS, fixed_values(env, cog)):
+            params.append(_param_prior(c[name], f"{prefix}.{name}", name, value) if name in c
+                          else ParamPrior("fixed", value, value))
+        prior = cls(tuple(params))
+        names = {n for n, _ in env.partner_mix}
+        if "p_stag" in prior.varying and names != {"stag", "plant"}:
+            raise _bad(f"{prefix}.p_stag", c["p_stag"], f"a fixed p_stag unless env.partner_mix names exactly 'stag' "
+                                                         f"and 'plant' (it names {sorted(names)})")
+        return prior
+
+
+def _param_prior(c: Any, key: str, name: str, value: float) -> ParamPrior:
+    """One entry of a prior: ``{dist: fixed}`` (at the config's ``value``) or ``{dist: uniform |
+    log_uniform, low: .., high: ..}``, each bound in the range the parameter's own key allows."""
+    if not isinstance(c, Mapping) or "dist" not in c:
+        raise _bad(key, c, f"a mapping with 'dist' among {list(PRIOR_DISTS)} (and low, high unless fixed)")
+    dist = c["dist"]
+    if dist not in PRIOR_DISTS:
+        raise _bad(f"{key}.dist", dist, f"one of {list(PRIOR_DISTS)}")
+    if dist == "fixed":  # the value lives once, in cog (or env.partner_mix)
+        _require(c, key, ("dist",))
+        return ParamPrior(dist, value, value)
+    _require(c, key, ("dist", "low", "high"))
+    check = _fraction if name == "p_stag" else _float  # the checks of the parameter's own key
+    low, high = check(c, key, "low"), check(c, key, "high")
+    if low > high:
+        raise _bad(key, f"low={low!r}, high={high!r}", "low <= high")
+    if dist == "log_uniform" and low <= 0.0:
+        raise _bad(f"{key}.low", low, "a number > 0 for a log_uniform prior")
+    return ParamPrior(dist, low, high)
+
+
+def parse_prior(cfg: Any, env: EnvConfig, cog: CogConfig) -> PriorConfig | None:
+    """The checked ``prior`` section of a composed config; None where it has none (``prior: null``,
+    the default, and every run made before priors existed)."""
+    prior = cfg.get("prior") if isinstance(cfg, (Mapping, DictConfig)) else None
+    return None if prior is None else PriorConfig.from_cfg(prior, env, cog)
+
+
+def load_prior(name: str, env: EnvConfig, cog: CogConfig) -> PriorConfig:
+    """The checked prior ``conf/prior/<name>.yaml`` around ``env`` and ``cog`` (outside a Hydra app)."""
+    return PriorConfig.from_cfg(OmegaConf.load(CONF_DIR / "prior" / f"{name}.yaml"), env, cog)

@@ -4,6 +4,7 @@ defaults:
   - _self_
   - env: stag_hunt
   - cog: human
+  - prior: null        # per-game draws of the cognitive parameters: prior=default (conf/prior/)
   - agent: lstm
   - train: ppo
   - experiment: null   # overlays in conf/experiment/: paper, smoke
