@@ -12,13 +12,13 @@ from typing import Any, Sequence
 
 import torch
 
-from cogmodel.config import CogConfig, EnvConfig, parse
+from cogmodel.config import PRIOR_PARAMS, CogConfig, EnvConfig, PriorConfig, fixed_values, parse, parse_prior
 from cogmodel.env import streams
 from cogmodel.env.paths import STAND, cell_index, distance_fields, step_pos
-from cogmodel.env.partner import choose_plant, partner_moves
+from cogmodel.env.partner import choose_plant, draw_policy, partner_moves
 from cogmodel.env.sprites import cell_type, draw_sprites, tile_image
-from cogmodel.vision.gaze import Gaze
-from cogmodel.vision.glimpse import GlimpseSensor
+from cogmodel.vision.gaze import EYE_PARAMS, EyeParams, Gaze
+from cogmodel.vision.glimpse import GlimpseSensor, scale_blurs
 
 # Every tensor that a game's future depends on: what a checkpoint must hold.
 _STATE = ("seeds", "episode", "key", "t", "a_pos", "b_pos", "stag", "plants", "partner_policy",
@@ -50,10 +50,18 @@ class StagHunt:
 
     Randomness is per game: game ``i`` draws from a stream keyed by its seed and episode index
     (cogmodel/env/streams.py), so the same seed gives the same games in any batch.
+
+    With a ``prior`` (cogmodel/config.py's :class:`PriorConfig`, conf/prior/), each game draws
+    its own values of :data:`cogmodel.config.PRIOR_PARAMS` (the eyes' ``rho_ocular``,
+    ``rho_smear``, ``fixation_ms``, ``gaze_cost_weight``, the saccade law's ms/deg and ms, and
+    A's stag probability ``p_stag``) at every reset, autoreset included, from its own stream:
+    ``params`` (B, n_params) float64 holds them, columns in ``param_names`` order, and is part of
+    the state. Without a prior (the default) ``params`` holds ``cog``'s values in every row and
+    the engine runs the shared-parameter code, unchanged.
     """
 
     def __init__(self, env: EnvConfig, cog: CogConfig, num_envs: int = 1, autoreset: bool = True,
-                 final_obs: bool = True):
+                 final_obs: bool = True, prior: PriorConfig | None = None):
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs = {num_envs!r} is invalid: allowed an integer >= 1")
         self.env, self.cog = env, cog
@@ -86,13 +94,27 @@ class StagHunt:
         # Distance fields to the stag (0) and to each plant (1..p), each around its obstacles.
         self.fields = torch.zeros(n, 1 + p, env.height + 2, env.width + 2)
         self.hunt_eta = torch.zeros(n, dtype=torch.long)  # step at which a hunting A reaches the stag
+        self.prior = prior
+        self.param_names = PRIOR_PARAMS
+        self.params = torch.tensor(fixed_values(env, cog), dtype=torch.float64).repeat(n, 1)
+        self._state = _STATE if prior is None else (*_STATE, "params")
+        # A fixed rho_smear keeps the shared blur; only a varying one pays for per-game matrices.
+        self.per_game_blur = prior is not None and not prior["rho_smear"].fixed
+        if prior is not None:
+            self._low = torch.tensor([p.low for p in prior.params], dtype=torch.float64)
+            self._high = torch.tensor([p.high for p in prior.params], dtype=torch.float64)
+            self._log = torch.tensor([p.dist == "log_uniform" for p in prior.params])
+        if self.per_game_blur:  # derived from params, so not in the state: rebuilt where params change
+            self.blur = torch.zeros(n, cog.n_scales, cog.patch_px, cog.patch_px)
+            self._set_blur(self.rows)
         self._seeded = False
 
     @classmethod
     def from_config(cls, cfg: Any, num_envs: int = 1, **kwargs) -> "StagHunt":
-        """An engine from a config with ``env`` and ``cog`` sections (checked first)."""
+        """An engine from a config with ``env`` and ``cog`` sections, and ``prior`` where it has
+        one (checked first)."""
         env, cog = parse(cfg)
-        return cls(env, cog, num_envs, **kwargs)
+        return cls(env, cog, num_envs, prior=parse_prior(cfg, env, cog), **kwargs)
 
     # ---- reset -------------------------------------------------------------------------------
 
@@ -132,7 +154,12 @@ class StagHunt:
         chosen = keys.topk(1 + env.n_plants, dim=1, largest=False).indices  # distinct random cells
         at = torch.stack([chosen // env.width, chosen % env.width], dim=-1)  # (n, 1 + P, 2)
         u = streams.uniform(key, 0, streams.PARTNER, 1).squeeze(1)
-        policy = torch.searchsorted(self.partner_cdf, u, right=True).clamp_(max=len(self.partner_names) - 1)
+        if self.prior is None:
+            policy = torch.searchsorted(self.partner_cdf, u, right=True).clamp_(max=len(self.partner_names) - 1)
+        else:
+            self.params = self.params.index_put((idx,), self._draw(key))
+            self._set_blur(idx)
+            policy = draw_policy(self.partner_names, self.params[idx, PRIOR_PARAMS.index("p_stag")], u)
         self.t = self.t.index_put((idx,), torch.zeros(n, dtype=torch.long))
         self.a_pos = self.a_pos.index_put((idx,), self.a_start.expand(n, 2))
         self.b_pos = self.b_pos.index_put((idx,), self.b_start.expand(n, 2))
@@ -143,13 +170,38 @@ class StagHunt:
         self.gaze_xy = self.gaze_xy.index_put((idx,), torch.zeros(n, 2))
         self.prev_gaze = self.prev_gaze.index_put((idx,), torch.full((n,), self.gaze.first_action))
 
+    def _draw(self, key: torch.Tensor) -> torch.Tensor:
+        """(n, n_params) values from the prior for the episodes ``key`` (n,): uniform on [low,
+        high], or uniform in log for log_uniform; a fixed parameter gets low (== high) exactly."""
+        u = streams.uniform(key, 0, streams.PRIOR, len(PRIOR_PARAMS))
+        linear = self._low + (self._high - self._low) * u
+        lo, hi = self._low.clamp(min=1e-300).log(), self._high.clamp(min=1e-300).log()
+        values = torch.where(self._log, (lo + (hi - lo) * u).exp(), linear)
+        # Keep exact bounds: exp(log(x)) may miss x by an ulp, and a fixed value must be exact.
+        return torch.minimum(torch.maximum(values, self._low), self._high)
+
+    def _set_blur(self, idx: torch.Tensor) -> None:
+        """Per-game blur matrices (B, S, p, p) of games ``idx`` from their ``rho_smear``."""
+        if self.per_game_blur:
+            rho_smear = self.params[idx, PRIOR_PARAMS.index("rho_smear")]
+            self.blur = self.blur.index_put((idx,), scale_blurs(rho_smear, self.cog.n_scales, self.cog.patch_px))
+
+    def _eyes(self) -> EyeParams | None:
+        """Each game's eye parameters, or None for the shared ``cog`` (no prior)."""
+        if self.prior is None:
+            return None
+        return EyeParams(**{name: self.params[:, PRIOR_PARAMS.index(name)].float() for name in EYE_PARAMS})
+
     def place(self, *, a_pos=None, b_pos=None, stag=None, plants=None, partner_policy=None,
-              gaze_xy=None, prev_gaze=None, t=None) -> dict[str, torch.Tensor]:
+              gaze_xy=None, prev_gaze=None, t=None, params=None) -> dict[str, torch.Tensor]:
         """Set the board of every game by hand (for tests and for scenarios built by a researcher);
-        each argument is a (B, ...) tensor or list like the attribute it replaces. Returns the
+        each argument is a (B, ...) tensor or list like the attribute it replaces (``params``
+        (B, n_params): each game's parameters, for an engine with a prior). Returns the
         observation of the new board. The caller keeps objects on distinct cells."""
+        if params is not None and self.prior is None:
+            raise ValueError("params are set per game only in an engine with a prior (StagHunt(..., prior=...))")
         given = dict(a_pos=a_pos, b_pos=b_pos, stag=stag, plants=plants, partner_policy=partner_policy,
-                     gaze_xy=gaze_xy, prev_gaze=prev_gaze, t=t)
+                     gaze_xy=gaze_xy, prev_gaze=prev_gaze, t=t, params=params)
         for name, value in given.items():
             if value is not None:
                 old = getattr(self, name)
@@ -160,22 +212,27 @@ class StagHunt:
         self.partner_target = choose_plant(self, self.rows)
         self._update_fields(self.rows)
         self._set_hunt_eta(self.rows)
+        self._set_blur(self.rows)
         return self._observe()
 
     def state_dict(self) -> dict[str, Any]:
         """The games' whole state, for a checkpoint (see :meth:`load_state_dict`)."""
-        return {**{name: getattr(self, name).clone() for name in _STATE}, "seeded": self._seeded}
+        return {**{name: getattr(self, name).clone() for name in self._state}, "seeded": self._seeded}
 
     def load_state_dict(self, state: dict[str, Any]) -> dict[str, torch.Tensor]:
         """Restore what :meth:`state_dict` saved (the same config and batch size) and return the
         observation of the restored boards, so the games go on exactly as they would have."""
-        for name in _STATE:
+        if ("params" in state) != (self.prior is not None):
+            raise ValueError(f"saved state was made by an engine {'with' if 'params' in state else 'without'} a "
+                             f"prior, this engine has {'one' if self.prior is not None else 'none'} (same prior needed)")
+        for name in self._state:
             old, new = getattr(self, name), state[name]
             if new.shape != old.shape or new.dtype != old.dtype:
                 raise ValueError(f"saved {name} has shape {tuple(new.shape)} {new.dtype}: this engine "
                                  f"needs {tuple(old.shape)} {old.dtype} (same config and num_envs)")
             setattr(self, name, new.clone())
         self._seeded = state["seeded"]
+        self._set_blur(self.rows)
         return self._observe()
 
     def steps_to_stag(self, pos: torch.Tensor, idx: torch.Tensor | None = None) -> torch.Tensor:
@@ -221,7 +278,7 @@ class StagHunt:
         t = self.t
         aim_xy = self.gaze.cell_xy[gaze]
         noise = streams.normal(self.key, t, streams.NOISE, 2).float()  # (x, y) landing noise
-        sacc = self.gaze.saccade(self.gaze_xy, gaze, self.prev_gaze, noise)
+        sacc = self.gaze.saccade(self.gaze_xy, gaze, self.prev_gaze, noise, self._eyes())
 
         a_move = partner_moves(self)  # A decides on the board before either agent moves
         a_pos = step_pos(self.a_pos, a_move, env.height, env.width)
@@ -301,6 +358,9 @@ class StagHunt:
 
     def _observe(self, idx: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
         gaze_xy = self.gaze_xy if idx is None else self.gaze_xy[idx]
+        if self.per_game_blur:
+            blur = self.blur if idx is None else self.blur[idx]
+            return {"glimpse": self.sensor.from_cells(self.cell_types(idx), gaze_xy, blur), "location": gaze_xy.clone()}
         return {"glimpse": self.sensor.from_cells(self.cell_types(idx), gaze_xy), "location": gaze_xy.clone()}
 
     def images(self, idx: torch.Tensor | None = None) -> torch.Tensor:

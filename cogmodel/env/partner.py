@@ -42,6 +42,16 @@ POLICIES: dict[str, Callable[["StagHunt"], torch.Tensor]] = {
 assert tuple(POLICIES) == PARTNER_POLICIES, "cogmodel.config.PARTNER_POLICIES names these policies"
 
 
+def draw_policy(names: tuple[str, ...], p_stag: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+    """(n,) index into ``names`` of the policy each game's A draws from a stag/plant mix with its
+    own stag probability ``p_stag`` (n,), by the uniform draws ``u`` (n,): the same inverse-CDF
+    rule as a shared mix, over each game's cumulative probabilities (names in config order)."""
+    stag = torch.tensor([name == "stag" for name in names])
+    probs = torch.where(stag, p_stag.double()[:, None], 1.0 - p_stag.double()[:, None])  # (n, K)
+    policy = torch.searchsorted(probs.cumsum(1), u.double()[:, None], right=True).squeeze(1)
+    return policy.clamp_(max=len(names) - 1)
+
+
 def partner_moves(game: "StagHunt") -> torch.Tensor:
     """A's move in every environment, by the policy A drew at reset."""
     moves = torch.stack([POLICIES[name](game) for name in game.partner_names], dim=1)

@@ -16,7 +16,7 @@ import torch
 M32 = 0xFFFFFFFF
 
 # What a draw is for; each purpose is its own stream.
-PLACE, PARTNER, NOISE, RESPAWN = 1, 2, 3, 4
+PLACE, PARTNER, NOISE, RESPAWN, PRIOR = 1, 2, 3, 4, 5  # PRIOR: the per-game parameters drawn at reset
 
 
 def pcg(v: torch.Tensor) -> torch.Tensor:

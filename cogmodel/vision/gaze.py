@@ -23,6 +23,21 @@ class Saccade:
     cost: torch.Tensor  # gaze cost (reward units, paid as a negative reward)
 
 
+@dataclass
+class EyeParams:
+    """Per-game values of the saccade law and the gaze cost, each a (B,) float32 tensor in the
+    unit of the ``cog`` key of the same name; :meth:`Gaze.saccade` reads them instead of ``cog``'s."""
+
+    rho_ocular: torch.Tensor  # deg/deg
+    saccade_ms_per_deg: torch.Tensor  # ms/deg
+    saccade_ms_intercept: torch.Tensor  # ms
+    fixation_ms: torch.Tensor  # ms
+    gaze_cost_weight: torch.Tensor  # reward per second of gaze time
+
+
+EYE_PARAMS = tuple(EyeParams.__dataclass_fields__)
+
+
 class Gaze:
     """Gaze geometry and the saccade law for one game and one set of eye parameters."""
 
@@ -45,14 +60,16 @@ class Gaze:
         return xy * self.deg_per_unit
 
     def saccade(self, gaze_xy: torch.Tensor, action: torch.Tensor, previous: torch.Tensor,
-                noise: torch.Tensor) -> Saccade:
+                noise: torch.Tensor, eyes: EyeParams | None = None) -> Saccade:
         """Apply gaze ``action`` (B,) from actual position ``gaze_xy`` (B, 2).
 
         The same action as ``previous`` holds fixation: no movement, noise or saccade time.
         Otherwise the eye lands at aim + N(0, (rho_ocular * amplitude)^2) degrees on each axis,
-        clipped to the image; ``noise`` (B, 2) holds the standard normal draws.
+        clipped to the image; ``noise`` (B, 2) holds the standard normal draws. ``eyes`` gives
+        each game its own parameters; without it every game has ``cog``'s (the same arithmetic,
+        on Python floats instead of (B,) tensors).
         """
-        cog = self.cog
+        cog = self.cog if eyes is None else eyes
         aim = self.cell_xy[action]
         hold = action == previous
         amplitude = torch.linalg.vector_norm(self.to_deg(aim - gaze_xy), dim=1)

@@ -35,6 +35,26 @@ def blur_matrix(size: int, sigma: float) -> torch.Tensor:
     return (w / w.sum(dim=1, keepdim=True)).float()
 
 
+def blur_matrices(size: int, sigma: torch.Tensor) -> torch.Tensor:
+    """(n, size, size) :func:`blur_matrix` for each of ``sigma`` (n,) px at once, the same
+    arithmetic in float64 (so each matrix is the one :func:`blur_matrix` makes at that sigma)."""
+    sigma = sigma.double()[:, None, None]
+    smear = sigma > 0.0
+    safe = torch.where(smear, sigma, 1.0)  # sigma 0 is the identity, not a division by 0
+    pos = torch.arange(size, dtype=torch.float64)
+    d = pos[:, None] - pos[None, :]
+    w = torch.exp(-0.5 * (d / safe) ** 2) * (d.abs() <= torch.ceil(3.0 * safe))
+    m = w / w.sum(dim=2, keepdim=True)
+    return torch.where(smear, m, torch.eye(size, dtype=torch.float64)).float()
+
+
+def scale_blurs(rho_smear: torch.Tensor, n_scales: int, size: int) -> torch.Tensor:
+    """(n, S, size, size) blur matrices of every scale i (sigma_i = rho_smear * 2**i px) for
+    each game's ``rho_smear`` (n,)."""
+    sigma = rho_smear.double()[:, None] * torch.tensor([2.0**i for i in range(n_scales)], dtype=torch.float64)
+    return blur_matrices(size, sigma.flatten()).view(-1, n_scales, size, size)
+
+
 def patch_origins(gaze_xy: torch.Tensor, half_px: torch.Tensor, block: torch.Tensor, patch_px: int) -> torch.Tensor:
     """(B, S, 2) top-left level px (x, y) of each patch at gaze ``gaze_xy`` (B, 2): the gaze in
     level px (``block`` (S,) image px per level px, ``half_px`` half the image's (width, height)),
@@ -85,8 +105,11 @@ class GlimpseSensor:
         """(B, S, 2) top-left level px (x, y) of each patch (see :func:`patch_origins`)."""
         return patch_origins(gaze_xy, self.half_px, self.block, self.cog.patch_px)
 
-    def from_cells(self, types: torch.Tensor, gaze_xy: torch.Tensor) -> torch.Tensor:
-        """The pyramid from cell types (B, H, W) (see cogmodel/env/sprites.py) at ``gaze_xy`` (B, 2)."""
+    def from_cells(self, types: torch.Tensor, gaze_xy: torch.Tensor, blur: torch.Tensor | None = None) -> torch.Tensor:
+        """The pyramid from cell types (B, H, W) (see cogmodel/env/sprites.py) at ``gaze_xy`` (B, 2).
+
+        ``blur`` (B, S, p, p) gives each game its own blur matrices (:func:`scale_blurs`);
+        without it every game is blurred at ``cog.rho_smear``."""
         b, h, w = types.shape
         pad, p, s = self.pad, self.cog.patch_px, self.cog.n_scales
         hp, wp = h + 2 * pad, w + 2 * pad
@@ -105,13 +128,19 @@ class GlimpseSensor:
         row_off = (self.level_offset + oy * m).permute(0, 2, 1)  # (S, y, B): table row of (level, y)
         index = cell_type.view(s, p, b, p) * (m * m)[..., None] + (row_off[..., None] + ox[:, None])
         patches = self.planes.index_select(1, index.view(-1)).view(3 * s, p * b, p)  # (RGB, S, y, B, x)
+        if blur is not None:  # per game: one small product per (game, scale), x first as below
+            per_game = patches.view(3, s, p, b, p).permute(3, 1, 2, 0, 4).reshape(b * s, p * 3, p)  # (B S, y RGB, x)
+            per_game = torch.bmm(per_game, blur.transpose(2, 3).reshape(b * s, p, p))
+            per_game = torch.bmm(blur.reshape(b * s, p, p), per_game.view(b * s, p, 3 * p))  # (B S, y, RGB x)
+            return per_game.view(b, s, p, 3, p).permute(0, 1, 3, 2, 4).reshape(b, s * 3, p, p)
         if self.smear:  # each blur is one matrix product per (channel, scale), in the gather's layout
             patches = torch.bmm(patches, self.blur_x)
             patches = torch.bmm(self.blur_y, patches.view(3 * s, p, b * p))
         return patches.view(3, s, p, b, p).permute(3, 1, 0, 2, 4).reshape(b, s * 3, p, p)
 
-    def from_image(self, image: torch.Tensor, gaze_xy: torch.Tensor) -> torch.Tensor:
-        """The pyramid from full images (B, 3, H_px, W_px) at ``gaze_xy`` (B, 2), level by level."""
+    def from_image(self, image: torch.Tensor, gaze_xy: torch.Tensor, blur: torch.Tensor | None = None) -> torch.Tensor:
+        """The pyramid from full images (B, 3, H_px, W_px) at ``gaze_xy`` (B, 2), level by level
+        (``blur`` as in :meth:`from_cells`)."""
         b = image.shape[0]
         p, s = self.cog.patch_px, self.cog.n_scales
         origins = self.origins(gaze_xy)
@@ -124,10 +153,13 @@ class GlimpseSensor:
             ys = (y0[:, None] + self.arange_p)[:, :, None]
             xs = (x0[:, None] + self.arange_p)[:, None, :]
             out.append(level[torch.arange(b)[:, None, None], :, ys, xs].permute(0, 3, 1, 2))
-        return self._smear(torch.stack(out, dim=1)).reshape(b, s * 3, p, p)
+        return self._smear(torch.stack(out, dim=1), blur).reshape(b, s * 3, p, p)
 
-    def _smear(self, patches: torch.Tensor) -> torch.Tensor:
-        """Blur (B, S, 3, p, p) patches, each scale with its own sigma."""
+    def _smear(self, patches: torch.Tensor, blur: torch.Tensor | None = None) -> torch.Tensor:
+        """Blur (B, S, 3, p, p) patches, each scale with its own sigma (each game with its own
+        matrices ``blur`` (B, S, p, p) where given)."""
+        if blur is not None:
+            return blur[:, :, None] @ patches @ blur.transpose(2, 3)[:, :, None]
         if not self.smear:
             return patches.contiguous()
         return self.blur[None, :, None] @ patches @ self.blur_t[None, :, None]
