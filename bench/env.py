@@ -2,8 +2,10 @@
 
 Measures, in one process and with the same random actions, the engine's batched step at
 several batch sizes and ``gymnasium.vector.SyncVectorEnv`` over single ``cogmodel/StagHunt-v0``
-envs, on one torch thread, and the engine at 256 games on two; each figure is the median over
-repeats (env steps per second: batched steps times games), and the JSON holds every repeat.
+envs, on one torch thread, and the engine at 256 games on two; ``engine_256_prior`` is the
+engine at 256 games drawing every game's parameters from ``conf/prior/default.yaml`` (per-game
+blur matrices and batched products where the shared engine has one blur). Each figure is the
+median over repeats (env steps per second: batched steps times games), and the JSON holds every repeat.
 """
 
 from __future__ import annotations
@@ -18,12 +20,13 @@ import gymnasium as gym
 import numpy as np
 import torch
 from bench.report import write
-from cogmodel.config import load_config
+from cogmodel.config import load_config, load_prior, parse
 from cogmodel.env.engine import StagHunt
 
 
-def engine_sps(num_envs: int, steps: int, seed: int) -> float:
-    game = StagHunt.from_config(load_config(), num_envs)
+def engine_sps(num_envs: int, steps: int, seed: int, prior: str | None = None) -> float:
+    env, cog = parse(load_config())
+    game = StagHunt(env, cog, num_envs, prior=None if prior is None else load_prior(prior, env, cog))
     game.reset(seed)
     gen = torch.Generator().manual_seed(seed)
     moves = torch.randint(0, 5, (steps, num_envs), generator=gen)
@@ -61,6 +64,7 @@ def main() -> None:
         torch.set_num_threads(1)  # the apps' default
         for n, steps in ((1, 400), (64, 200), (256, 100)):
             runs.setdefault(f"engine_{n}", []).append(engine_sps(n, steps, seed=0))
+        runs.setdefault("engine_256_prior", []).append(engine_sps(256, 100, seed=0, prior="default"))
         runs.setdefault(f"sync_vector_{args.sync_envs}", []).append(sync_sps(args.sync_envs, 30, seed=0))
         torch.set_num_threads(2)  # both cores of the target machine
         runs.setdefault("engine_256_2threads", []).append(engine_sps(256, 100, seed=0))

@@ -291,3 +291,26 @@ def test_a_varying_p_stag_needs_a_stag_and_plant_mix():
     with pytest.raises(ConfigError, match=r"prior\.p_stag.*allowed a fixed p_stag unless env\.partner_mix"):
         PriorConfig.from_cfg({"p_stag": {"dist": "uniform", "low": 0.5, "high": 1.0}}, env, cog)
     assert PriorConfig.from_cfg({"p_stag": {"dist": "fixed"}}, env, cog)["p_stag"].low == 1.0
+
+
+def test_training_over_the_default_prior_draws_per_game_and_evaluates_at_its_point(tmp_path):
+    """One update of ``prior=default``: the checkpoint's games hold drawn values, and the
+    evaluate app plays the run at its cog point, refusing a point outside its prior."""
+    from omegaconf import OmegaConf
+    from cogmodel.evaluate.runs import evaluate_runs
+    from cogmodel.rundir import CHECKPOINT, CONFIG
+    from cogmodel.train.loop import train
+    run = tmp_path / "run"
+    train(compose_smoke("prior=default", "train.total_steps=1024", "train.eval_episodes=4"), run)
+    assert OmegaConf.load(run / CONFIG).prior.fixation_ms.high == 400.0
+    params = torch.load(run / CHECKPOINT, weights_only=False)["game"]["params"]
+    assert params.shape == (32, len(PRIOR_PARAMS))
+    fixation = params[:, COL["fixation_ms"]]
+    assert fixation.min() >= 100.0 and fixation.max() <= 400.0 and fixation.std() > 10.0
+    settings = {"episodes": 4, "policy": "sampled", "seed": 1_000_000_000, "num_envs": 4}
+    assert evaluate_runs([run], settings) == [run]
+    cfg = OmegaConf.load(run / CONFIG)
+    cfg.cog.rho_ocular = 0.5
+    OmegaConf.save(cfg, run / CONFIG)
+    with pytest.raises(ConfigError, match=r"rho_ocular = 0\.5 not in \[0\.0, 0\.1\].*allowed"):
+        evaluate_runs([run], settings, replace=True)

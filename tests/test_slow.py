@@ -19,8 +19,8 @@ def test_bench_env_writes_its_figures(tmp_path):
                           cwd=ROOT, capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr
     figures = json.loads(out.read_text())
-    assert set(figures["steps_per_s"]) == {"engine_1", "engine_64", "engine_256", "sync_vector_64",
-                                           "engine_256_2threads"}
+    assert set(figures["steps_per_s"]) == {"engine_1", "engine_64", "engine_256", "engine_256_prior",
+                                           "sync_vector_64", "engine_256_2threads"}
     assert all(v > 0 for v in figures["steps_per_s"].values())
     assert figures["ratio_engine_256_vs_sync"] == pytest.approx(
         figures["steps_per_s"]["engine_256"] / figures["steps_per_s"]["sync_vector_64"])

@@ -6,6 +6,9 @@ Each trained run plays ``episodes`` evaluation episodes, written into its run di
 holds the run's id (its directory), seed, every ``cog`` parameter and A's mix (``cog.<key>``,
 ``env.partner_mix.<policy>``). A run already evaluated with the same settings is skipped; one
 evaluated with other settings is refused unless ``replace``.
+
+A run trained over a prior (conf/prior/) is evaluated at its config's point, the ``cog`` values
+and mix its rows name, and refused where that point lies outside the prior it was trained over.
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ import json
 from pathlib import Path
 
 import pandas as pd
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from cogmodel import rundir
 from cogmodel.agent.model import load_agent
@@ -52,6 +55,16 @@ def identity(cfg: DictConfig, run_dir: Path) -> dict:
             **{f"env.partner_mix.{k}": v for k, v in cfg.env.partner_mix.items()}}
 
 
+def check_point(run_dir: Path) -> None:
+    """Refuse a run trained over a prior whose ``cog`` values or mix lie outside that prior: its
+    agent never played there."""
+    run = parse_run(OmegaConf.load(run_dir / rundir.CONFIG))
+    outside = run.prior.outside(run.env, run.cog) if run.prior is not None else []
+    if outside:
+        raise ConfigError(f"{run_dir} was trained over a prior that does not hold its config's point ({'; '.join(outside)}): "
+                          f"allowed runs whose cog values and env.partner_mix lie inside their prior")
+
+
 def evaluate_run(run_dir: Path, settings: dict) -> tuple[pd.DataFrame, pd.DataFrame]:
     """(steps, episodes) of the trained agent in ``run_dir`` at ``settings``."""
     agent, cfg = load_agent(run_dir)
@@ -66,6 +79,7 @@ def evaluate_runs(runs: list[Path], settings: dict, replace: bool = False) -> li
     A run evaluated before with other settings is refused (before any work) unless ``replace``."""
     todo = []
     for run_dir in runs:
+        check_point(run_dir)
         done = run_dir / rundir.SETTINGS
         if done.is_file():
             before = json.loads(done.read_text())

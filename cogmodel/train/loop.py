@@ -75,7 +75,7 @@ class TrainState:
         torch.manual_seed(run.seed)  # the network's initial weights
         agent = Agent(run.env, run.cog, run.agent)
         n = run.train.num_envs
-        game = StagHunt(run.env, run.cog, n, final_obs=False)
+        game = StagHunt(run.env, run.cog, n, final_obs=False, prior=run.prior)
         obs = game.reset(run.seed * n)
         # fused: one kernel for all the weights, about a third of the per-tensor loop's time here
         optimizer = torch.optim.Adam(agent.parameters(), lr=run.train.lr, eps=1e-5, fused=True)
@@ -231,7 +231,9 @@ def log_row(ts: TrainState, ro: Rollout, losses: dict[str, float], lr: float, el
 
 
 def evaluation_rows(agent: Agent, run: RunConfig, update: int, env_steps: int) -> list[dict]:
-    """Greedy and sampled play of ``eval_episodes`` episodes on the fixed evaluation games."""
+    """Greedy and sampled play of ``eval_episodes`` episodes on the fixed evaluation games, at
+    the run's ``cog`` values and mix even where training draws them from a prior: the point
+    that references.json's players are measured at."""
     tc = run.train
     game = StagHunt(run.env, run.cog, min(tc.num_envs, tc.eval_episodes), final_obs=False)
     rows = []
@@ -245,6 +247,10 @@ def evaluation_rows(agent: Agent, run: RunConfig, update: int, env_steps: int) -
 def train(cfg: DictConfig, run_dir: Path, on_eval: Callable[[Agent, int, int], None] | None = None) -> dict:
     """Train agent B at the composed ``cfg`` (conf/train.yaml) into ``run_dir``; returns the
     summary also written to ``summary.json``. Every config error is raised before any work.
+
+    With a ``prior`` section (``prior=default``, conf/prior/) every training game draws its own
+    cognitive parameters at each reset; the agent is not told them (a parameter-conditioned
+    agent is issue 11's item 3), so it learns one policy for the whole prior.
 
     ``on_eval(agent, update, env_steps)`` is called after each evaluation (a fit reports its
     discrepancy there; an exception it raises, such as a pruned trial, ends the run after the
