@@ -104,7 +104,8 @@ def check_memory(need: dict[str, tuple[int, str]]) -> None:
 
 def check_train(cfg: Any) -> RunConfig:
     """conf/train.yaml: the run's config (config.parse_run), its threads and its memory."""
-    require_top(cfg, tuple(f.name for f in fields(RunConfig)))
+    # The defaults list's ``prior: null`` leaves the key out of the composed config.
+    require_top(cfg, tuple(f.name for f in fields(RunConfig) if f.name != "prior" or "prior" in cfg))
     run = parse_run(cfg)
     threads_of(cfg, "train.threads")
     check_memory(memory_needed(run))
