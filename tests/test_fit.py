@@ -316,7 +316,7 @@ def test_a_killed_fit_resumes_without_redoing_finished_trials(tmp_path, fit):
     assert sum(t.state.name == "COMPLETE" for t in after) == 3
     killed = [t for t in after if t.state.name == "FAIL" and not t.user_attrs.get("surplus")]
     assert len(killed) == 1
-    retry = [t for t in after if t.user_attrs.get("retry_of") == killed[0].number]
+    retry = [t for t in after if t.number != killed[0].number and fit_study.run_number(t) == killed[0].number]
     assert len(retry) == 1 and retry[0].params == killed[0].params and retry[0].state.name == "COMPLETE"
     assert not (fit_dir / "trials" / f"{retry[0].number:04d}").exists()  # it went on in the killed trial's run
     best = json.loads((fit_dir / "best.json").read_text())

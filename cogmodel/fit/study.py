@@ -12,18 +12,24 @@ it together by name.
 
 from __future__ import annotations
 
+import copy
 import fcntl
 import fnmatch
 import itertools
 import math
 import os
 import socket
+import time
+import warnings
+from collections import Counter
 from dataclasses import dataclass
+from datetime import datetime
 from pathlib import Path
 from typing import Any, Callable
 
 import optuna
 import pandas as pd
+import sqlalchemy.exc
 from omegaconf import DictConfig, OmegaConf
 
 from cogmodel import rundir
@@ -54,6 +60,9 @@ NOT_LEARNED = {
 INT_CHECKS = 64  # an integer range of at most this many values is checked at every value (divisibility rules)
 GRID_CHECKS = 4096  # most points of a space checked as a full grid of every key's check points
 KIND_NAMES = {bool: "true or false", int: "integers", float: "numbers", str: "strings"}  # what a search can draw
+# Times a trial whose worker died is run again; a trial that kills its worker every time (say, out of
+# memory) is then left FAIL and the study goes on with new points.
+MAX_RETRIES = 3
 
 
 def at_point(overrides: list[str], params: dict[str, Any]) -> list[str]:
@@ -193,6 +202,8 @@ class FitSpec:
     target_episodes: int | None  # episodes of the generated target; None for objective return
     curve_steps: int | None  # steps of the gaze-distance curves; None for objective return
     storage: str | None  # None: a journal file in the fit directory
+    heartbeat_s: int  # seconds between a running trial's heartbeats (RDB), and between a waiting worker's looks
+    grace_s: int  # seconds without a heartbeat (RDB) or owner (journal) after which a running trial is retried
     sampler_seed: int
     pruner: dict[str, Any]
 
@@ -210,7 +221,8 @@ class FitSpec:
         if unknown:
             raise ConfigError(f"config section 'fit' has unknown key(s) {unknown}; allowed {sorted(allowed)}")
         # Every fit file names these; the code keeps no second default for them.
-        required = ("name", "objective", "space", "n_trials", "eval_episodes", "storage", "sampler_seed", "pruner")
+        required = ("name", "objective", "space", "n_trials", "eval_episodes", "storage", "heartbeat_s", "grace_s",
+                    "sampler_seed", "pruner")
         missing = [k for k in required if k not in plain]
         if missing:
             raise ConfigError(f"config section 'fit' lacks key(s) {missing}; a fit file names {list(required)}")
@@ -223,11 +235,21 @@ class FitSpec:
             if given:
                 raise ConfigError(f"config key(s) {given} only apply to fit.objective 'discrepancy': objective "
                                   f"'return' reads no target; remove them or set them to null")
-        counts = ("n_trials", "eval_episodes") + (("target_episodes", "curve_steps") if discrepancy_keys else ())
+        counts = ("n_trials", "eval_episodes", "heartbeat_s", "grace_s") + (
+            ("target_episodes", "curve_steps") if discrepancy_keys else ())
         for key in counts:
             v = plain.get(key)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ConfigError(f"config key 'fit.{key}' = {v!r} is invalid: allowed an integer >= 1")
+        if plain["grace_s"] <= plain["heartbeat_s"]:
+            raise ConfigError(f"config key 'fit.grace_s' = {plain['grace_s']!r} is invalid: allowed an integer greater "
+                              f"than fit.heartbeat_s = {plain['heartbeat_s']!r} (a live trial misses no heartbeat "
+                              f"for a grace period)")
+        storage = plain["storage"]
+        if storage is not None and (not isinstance(storage, str) or "://" not in storage):
+            raise ConfigError(f"config key 'fit.storage' = {storage!r} is invalid: allowed null (a journal file in "
+                              f"the fit directory) or an RDB URL, e.g. postgresql+psycopg://user:password@host/db "
+                              f"or sqlite:///fits.db")
         overrides = list(plain.get("overrides") or [])
         base = compose(overrides)
         run = parse_run(base)  # the trials' common settings, checked, and each key's type
@@ -279,7 +301,8 @@ class FitSpec:
                    # The trials' own evaluation boards (train.eval_seed) unless the fit names others.
                    eval_seed=int(plain.get("eval_seed", run.train.eval_seed)),
                    target_episodes=plain.get("target_episodes"), curve_steps=plain.get("curve_steps"),
-                   storage=plain["storage"], sampler_seed=int(plain["sampler_seed"]), pruner=pruner)
+                   storage=storage, heartbeat_s=plain["heartbeat_s"], grace_s=plain["grace_s"],
+                   sampler_seed=int(plain["sampler_seed"]), pruner=pruner)
 
 
 def make_pruner(spec: FitSpec) -> optuna.pruners.BasePruner:
@@ -292,19 +315,43 @@ def make_pruner(spec: FitSpec) -> optuna.pruners.BasePruner:
     return optuna.pruners.NopPruner()
 
 
+def _retry() -> optuna.storages.RetryHeartbeatStaleTrialCallback:
+    """Optuna's retry of a trial whose worker died: a WAITING copy of it (same parameters, its
+    reports so far) that the next worker to ask for a trial takes up."""
+    with warnings.catch_warnings():  # experimental in Optuna 5.1, and the mechanism relied on here
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        return optuna.storages.RetryHeartbeatStaleTrialCallback(max_retry=MAX_RETRIES,
+                                                                inherit_intermediate_values=True)
+
+
+def make_storage(spec: FitSpec, fit_dir: Path) -> optuna.storages.BaseStorage:
+    """The fit's storage: a journal file ``<fit_dir>/journal.log`` (workers on this machine), or
+    the RDB at ``fit.storage`` (workers on any machine) with Optuna's heartbeat: each running
+    trial records one every ``heartbeat_s`` seconds, and a trial with none for ``grace_s``
+    seconds (by the database's clock) is failed and retried by the next worker that looks."""
+    if spec.storage is None:
+        fit_dir.mkdir(parents=True, exist_ok=True)
+        return optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(fit_dir / "journal.log")))
+    try:
+        with warnings.catch_warnings():  # heartbeat_interval is experimental in Optuna 5.1
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            return optuna.storages.RDBStorage(spec.storage, heartbeat_interval=spec.heartbeat_s,
+                                              grace_period=spec.grace_s, heartbeat_stale_trial_callback=_retry())
+    except (sqlalchemy.exc.ArgumentError, sqlalchemy.exc.OperationalError, ModuleNotFoundError) as error:
+        raise ConfigError(f"config key 'fit.storage' = {spec.storage!r} cannot be opened: {error}; allowed null (a "
+                          f"journal file) or the URL of a reachable database, e.g. "
+                          f"postgresql+psycopg://user:password@host/db") from None
+
+
 def open_study(spec: FitSpec, fit_dir: Path) -> tuple[optuna.Study, optuna.storages.BaseStorage]:
-    """The study by name in its storage, created by the first worker, joined by the others.
+    """The study by name in its storage (:func:`make_storage`), created by the first worker,
+    joined by the others.
 
     The worker that creates the study seeds its sampler with ``sampler_seed``, so a fit run by
     one process is reproducible; a joining worker adds its process id, so workers do not
     propose the same points. A study found in storage must have the fit's direction: a
     discrepancy study cannot go on as a return study, nor the other way round."""
-    if spec.storage is None:
-        fit_dir.mkdir(parents=True, exist_ok=True)
-        storage = optuna.storages.JournalStorage(
-            optuna.storages.journal.JournalFileBackend(str(fit_dir / "journal.log")))
-    else:
-        storage = optuna.storages.get_storage(spec.storage)
+    storage = make_storage(spec, fit_dir)
 
     def study(seed: int, load: bool) -> optuna.Study:
         return optuna.create_study(study_name=spec.study, storage=storage, direction=spec.direction,
@@ -354,19 +401,18 @@ def ensure_target(spec: FitSpec, fit_dir: Path, compose: Compose) -> Path:
     return path
 
 
-def _reap(study: optuna.Study, storage: optuna.storages.BaseStorage) -> None:
-    """Trials left running by a killed worker on this machine: failed, and their parameters
-    queued again so the study still finishes every trial it asked for. (Workers on other
-    machines cannot be checked from here; see docs/decisions.md.)"""
-    host = socket.gethostname()
-    study_id = storage.get_study_id_from_name(study.study_name)
-    for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
-        h, _, pid = t.user_attrs.get("worker", "").rpartition(":")
-        if h != host or not pid.isdigit() or _alive(int(pid)):
-            continue
-        trial_id = storage.get_trial_id_from_study_id_trial_number(study_id, t.number)
-        storage.set_trial_state_values(trial_id, optuna.trial.TrialState.FAIL)
-        study.enqueue_trial(t.params, user_attrs={"retry_of": t.number}, skip_if_exists=False)
+def run_number(trial: optuna.trial.FrozenTrial) -> int:
+    """The number of the trial whose run directory ``trial`` trains in: its own, or for a retry
+    (of a retry, ...) the first trial of its series, so every retry goes on from the latest
+    checkpoint of the series."""
+    with warnings.catch_warnings():  # experimental in Optuna 5.1
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        first = optuna.storages.RetryHeartbeatStaleTrialCallback.retried_trial_number(trial)
+    return trial.number if first is None else first
+
+
+def _worker() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
 
 
 def _alive(pid: int) -> bool:
@@ -374,15 +420,81 @@ def _alive(pid: int) -> bool:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
-    except PermissionError:
+    except PermissionError:  # another user's process
         return True
     return True
 
 
+def _reap(study: optuna.Study, storage: optuna.storages.BaseStorage, grace_s: int) -> None:
+    """A journal file's recovery of trials left RUNNING by a dead worker (the journal keeps no
+    heartbeat in Optuna 5.1): a trial whose ``worker`` (``host:pid``, on this host) is no longer
+    a process, or that has had no ``worker`` for ``grace_s`` seconds since it started (its
+    worker died between taking it and naming itself), is failed and retried as the RDB's
+    heartbeat would (:func:`_retry`). Of workers reaping together, only the one whose FAIL
+    lands first retries it."""
+    host = socket.gethostname()
+    study_id = storage.get_study_id_from_name(study.study_name)
+    now = datetime.now()  # the journal's times are this machine's local times
+    for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
+        h, _, pid = t.user_attrs.get("worker", "").rpartition(":")
+        if "worker" in t.user_attrs:
+            if h != host or not pid.isdigit() or _alive(int(pid)):
+                continue
+        elif t.datetime_start is None or (now - t.datetime_start).total_seconds() < grace_s:
+            continue
+        try:
+            storage.set_trial_state_values(storage.get_trial_id_from_study_id_trial_number(study_id, t.number),
+                                           optuna.trial.TrialState.FAIL)
+        except optuna.exceptions.UpdateFinishedTrialError:  # another worker reaped it first
+            continue
+        dead = copy.deepcopy(t)
+        dead.state = optuna.trial.TrialState.FAIL
+        # The retry names its own worker when taken; the dead one's name on it would get it reaped.
+        dead.user_attrs = {k: v for k, v in dead.user_attrs.items() if k != "worker"}
+        _retry()(study, dead)
+
+
+def _recover(study: optuna.Study, storage: optuna.storages.BaseStorage, spec: FitSpec) -> None:
+    """Fail and retry the trials of dead workers: Optuna's heartbeat check for an RDB, the
+    journal's own (:func:`_reap`) for a journal file."""
+    if spec.storage is None:
+        _reap(study, storage, spec.grace_s)
+        return
+    with warnings.catch_warnings():  # experimental in Optuna 5.1
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        optuna.storages.fail_stale_trials(study)
+
+
+def _trial_due(study: optuna.Study, storage: optuna.storages.BaseStorage, spec: FitSpec) -> bool:
+    """Wait until this worker has a trial to run (True: a retry waits, or the finished and
+    running trials leave room for another) or the study holds ``n_trials`` finished ones
+    (False). While other workers' running trials fill the room, look again every
+    ``heartbeat_s`` seconds: one of them may die, and its trial is then retried here."""
+    while True:
+        _recover(study, storage, spec)
+        count = Counter(t.state for t in study.get_trials(deepcopy=False))
+        finished = sum(count[s] for s in FINISHED)
+        if finished >= spec.n_trials:
+            return False
+        if count[optuna.trial.TrialState.WAITING] or finished + count[optuna.trial.TrialState.RUNNING] < spec.n_trials:
+            return True
+        time.sleep(spec.heartbeat_s)
+
+
+class Surplus(Exception):
+    """A trial asked for when the trials before it already make ``n_trials``."""
+
+
 def run_worker(spec: FitSpec, fit_dir: Path, compose: Compose) -> optuna.Study:
-    """Run trials until the study holds ``n_trials`` finished ones. A trial asked for when the
-    trials before it (running or finished) already make ``n_trials`` is told FAIL at once with
-    user attribute ``surplus``, so workers together never finish more than asked.
+    """Run trials until the study holds ``n_trials`` finished ones (complete or pruned), all
+    workers together, with Optuna's ``Study.optimize`` (which keeps an RDB trial's heartbeat).
+
+    A worker whose next trial would be one too many waits while other workers' trials run, and
+    takes up the retry of any whose worker dies (:func:`_trial_due`), so a survivor finishes
+    the study alone. A trial asked for when the trials before it (running, waiting or finished)
+    already make ``n_trials`` (two workers asked at once) is told FAIL at once with user
+    attribute ``surplus``. A retry trains in its series' first run directory
+    (:func:`run_number`) from the latest checkpoint there.
 
     Each report is the objective of one ``eval_episodes``-episode evaluation of the sampled
     policy on the fit's boards: its discrepancy to the target, or its mean return (reward per
@@ -391,18 +503,17 @@ def run_worker(spec: FitSpec, fit_dir: Path, compose: Compose) -> optuna.Study:
     if spec.objective == "discrepancy":
         target_steps, target_episodes = read_target(ensure_target(spec, fit_dir, compose))
         target = statistics(target_steps, target_episodes, spec.curve_steps)
-    _reap(study, storage)
     active = FINISHED + (optuna.trial.TrialState.RUNNING, optuna.trial.TrialState.WAITING)
-    while len(study.get_trials(deepcopy=False, states=FINISHED)) < spec.n_trials:
-        trial = study.ask()
-        before = [t for t in study.get_trials(deepcopy=False, states=active) if t.number < trial.number]
-        if len(before) >= spec.n_trials:
+
+    def objective(trial: optuna.Trial) -> float:
+        trial.set_user_attr("worker", _worker())  # first, so the journal's reaper knows the trial's owner
+        trials = study.get_trials(deepcopy=False)
+        if sum(t.number < trial.number and t.state in active for t in trials) >= spec.n_trials:
             trial.set_user_attr("surplus", True)
-            study.tell(trial, state=optuna.trial.TrialState.FAIL)
-            break
-        trial.set_user_attr("worker", f"{socket.gethostname()}:{os.getpid()}")
+            raise Surplus(f"trial {trial.number}: the trials before it already make fit.n_trials = {spec.n_trials}")
         params = {k: d.suggest(trial, k) for k, d in spec.space.items()}
         cfg = compose(at_point(spec.overrides, params))
+        total_steps = parse_run(cfg).train.total_steps
         reported: list[float] = []
 
         def on_eval(agent: Agent, update: int, env_steps: int) -> None:
@@ -414,25 +525,27 @@ def run_worker(spec: FitSpec, fit_dir: Path, compose: Compose) -> optuna.Study:
             reported.append(value)
             trial.report(value, env_steps)
             if trial.should_prune():
+                print(f"trial {trial.number} {params}: pruned, {spec.objective} {value:.3f} at {env_steps} steps",
+                      flush=True)
                 raise optuna.TrialPruned(f"{spec.objective} {value:.3f} at {env_steps} steps")
 
-        # A retried trial (its worker was killed) goes on from its own run's last checkpoint.
-        run_dir = fit_dir / "trials" / f"{trial.user_attrs.get('retry_of', trial.number):04d}"
+        run_dir = fit_dir / "trials" / f"{run_number(next(t for t in trials if t.number == trial.number)):04d}"
         cfg.train.resume = (run_dir / rundir.CHECKPOINT).is_file()
-        try:
-            if (run_dir / rundir.SUMMARY).is_file():  # trained to the end before the kill: report its model
-                on_eval(load_agent(run_dir)[0], -1, parse_run(cfg).train.total_steps)
-            else:
-                train(cfg, run_dir, on_eval)
-        except optuna.TrialPruned as pruned:
-            study.tell(trial, state=optuna.trial.TrialState.PRUNED)
-            print(f"trial {trial.number} {params}: pruned, {pruned}", flush=True)
-            continue
-        except BaseException:
-            study.tell(trial, state=optuna.trial.TrialState.FAIL)
-            raise
-        study.tell(trial, reported[-1])
+        if not (run_dir / rundir.SUMMARY).is_file():
+            train(cfg, run_dir, on_eval)
+        if not reported:
+            # Trained to its end before its worker was killed (while writing model.pt, or after):
+            # the final evaluation is that of the saved model.
+            on_eval(load_agent(run_dir)[0], -1, total_steps)
         print(f"trial {trial.number} {params}: {spec.objective} {reported[-1]:.3f}", flush=True)
+        return reported[-1]
+
+    def next_or_stop(study: optuna.Study, _: optuna.trial.FrozenTrial) -> None:
+        if not _trial_due(study, storage, spec):
+            study.stop()
+
+    if _trial_due(study, storage, spec):
+        study.optimize(objective, callbacks=[next_or_stop], catch=(Surplus,))
     return study
 
 

@@ -24,7 +24,9 @@ overrides:                   # of conf/train.yaml, for every trial
   - train.progress=false
 n_trials: 16                 # finished (complete or pruned) trials, all workers together
 eval_episodes: 500           # per return report
-storage: null                # null: fits/<study>/journal.log; or an RDB URL, e.g. postgresql://user@host/db
+storage: null                # null: fits/<study>/journal.log (one machine); or an RDB URL, e.g. postgresql+psycopg://user:password@host/db (any machines)
+heartbeat_s: 30              # a running trial's heartbeat (RDB) and a waiting worker's look, every 30 s
+grace_s: 120                 # a trial with no heartbeat for 2 min (its worker died) is run again
 sampler_seed: 0
 # Reports are at env steps; trials of different rollout lengths share those at multiples of
 # 262,144 steps, and none is pruned before the first of them.
