@@ -252,11 +252,62 @@ def test_a_trial_that_reports_badly_is_pruned(tmp_path):
     assert (tmp_path / "trials.csv").is_file() and (tmp_path / "history.png").is_file()
 
 
-def _fit_cmd(fit_dir, n_trials, fit="recovery"):
+def _fit_cmd(fit_dir, n_trials, fit="recovery", *extra, kill_at=None):
+    """The fit app's command line at smoke size; with ``kill_at=(file name, n)`` the worker
+    SIGKILLs itself as it is about to save that run file for the n-th time (KILL_AT_SAVE)."""
     recovery = ["fit.target_episodes=40"] if fit == "recovery" else []
-    return [sys.executable, "-m", "cogmodel.fit", f"+fit={fit}", f"hydra.run.dir={fit_dir}",
+    app = ["-m", "cogmodel.fit"] if kill_at is None else ["-c", KILL_AT_SAVE, kill_at[0], str(kill_at[1])]
+    return [sys.executable, *app, f"+fit={fit}", f"hydra.run.dir={fit_dir}",
             "fit.overrides=[" + ",".join(f"'{o}'" for o in SMOKE) + "]", f"fit.n_trials={n_trials}", "fit.eval_episodes=30",
-            *recovery, "fit.pruner.name=none"]
+            *recovery, "fit.pruner.name=none", *extra]
+
+
+# The fit app, killed with SIGKILL at a chosen save of a run file: a kill at a known point of a
+# trial (mid-training after a checkpoint, or while writing the final model.pt), not at a
+# moment a poll happened to catch.
+KILL_AT_SAVE = """
+import os, signal, sys
+from cogmodel import rundir
+name, nth = sys.argv.pop(1), int(sys.argv.pop(1))
+real, seen = rundir.save, []
+def save(obj, path):
+    seen.extend([path] if path.name == name else [])
+    if len(seen) == nth:
+        os.kill(os.getpid(), signal.SIGKILL)
+    real(obj, path)
+rundir.save = save
+import runpy
+runpy.run_module("cogmodel.fit", run_name="__main__", alter_sys=True)  # as python -m cogmodel.fit
+"""
+
+
+# The recipe search over train.lr alone: every trial trains smoke's 4 updates (its rollout_steps
+# would change the number of updates), evaluated at updates 2 and 4 (env steps 2048 and 4096).
+# (A space given as fit.space={...} is merged into the fit file's, so it is replaced whole.)
+LR_ONLY = ["~fit.space", "+fit.space={train.lr:{low:1e-4,high:1e-2,log:true}}"]
+
+
+def journal_trials(fit_dir, study="recipe"):
+    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(fit_dir / "journal.log")))
+    return optuna.load_study(study_name=study, storage=storage).get_trials()
+
+
+def check_killed_and_retried(trials, fit_dir, n_trials):
+    """Exactly ``n_trials`` complete, none left running, each killed trial retried to COMPLETE with
+    its parameters in its own run directory, and a run directory for each complete series only.
+    Returns the (killed, retry) pairs."""
+    states = [t.state.name for t in trials]
+    assert states.count("COMPLETE") == n_trials and "RUNNING" not in states and "WAITING" not in states
+    killed = [t for t in trials if t.state.name == "FAIL" and not t.user_attrs.get("surplus")]
+    pairs = []
+    for k in killed:
+        retries = [t for t in trials if t.number > k.number and fit_study.run_number(t) == fit_study.run_number(k)]
+        assert retries and retries[-1].state.name == "COMPLETE" and retries[-1].params == k.params
+        pairs.append((k, retries[-1]))
+    complete = [t for t in trials if t.state.name == "COMPLETE"]
+    assert sorted(p.name for p in (fit_dir / "trials").iterdir()) == sorted(
+        f"{fit_study.run_number(t):04d}" for t in complete)
+    return pairs
 
 
 def test_two_workers_finish_the_trials_exactly_once_between_them(tmp_path):
@@ -322,3 +373,69 @@ def test_a_killed_fit_resumes_without_redoing_finished_trials(tmp_path, fit):
     best = json.loads((fit_dir / "best.json").read_text())
     pick = max if fit == "recipe" else min
     assert best["best"]["number"] == pick((t for t in after if t.state.name == "COMPLETE"), key=lambda t: t.value).number
+
+
+def test_a_worker_killed_beside_another_leaves_the_survivor_to_finish_every_trial(tmp_path):
+    """Two workers; one is SIGKILLed during its first trial, after that trial's first checkpoint.
+    The survivor retries the killed trial from that checkpoint and finishes exactly n_trials."""
+    fit_dir = tmp_path / "fit"
+    killed = subprocess.Popen(_fit_cmd(fit_dir, 4, "recipe", *LR_ONLY, kill_at=(rundir.CHECKPOINT, 2)), cwd=ROOT,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    survivor = subprocess.run(_fit_cmd(fit_dir, 4, "recipe", *LR_ONLY), cwd=ROOT, capture_output=True, text=True, timeout=900)
+    assert killed.wait(timeout=60) == -signal.SIGKILL
+    assert survivor.returncode == 0, survivor.stderr
+    trials = journal_trials(fit_dir)
+    [(dead, retry)] = check_killed_and_retried(trials, fit_dir, 4)
+    assert retry.user_attrs["worker"].endswith(f":{survivor_pid(trials, dead)}")
+    assert sorted(retry.intermediate_values) == [2048, 4096]
+    best = json.loads((fit_dir / "best.json").read_text())
+    assert best["trials"]["COMPLETE"] == 4
+
+
+def survivor_pid(trials, dead):
+    """The process id of the worker that is not ``dead``'s."""
+    [pid] = {t.user_attrs["worker"].rpartition(":")[2] for t in trials} - {dead.user_attrs["worker"].rpartition(":")[2]}
+    return pid
+
+
+def test_a_trial_killed_twice_goes_on_from_its_latest_checkpoint(tmp_path):
+    """Killed at update 2 (checkpoint of update 1), its retry killed at update 3 (checkpoint of
+    update 2): the second retry resumes at update 2 in the first trial's run directory."""
+    fit_dir = tmp_path / "fit"
+    run_dir = fit_dir / "trials" / "0000"
+    for _ in range(2):
+        killed = subprocess.run(_fit_cmd(fit_dir, 1, "recipe", *LR_ONLY, kill_at=(rundir.CHECKPOINT, 2)), cwd=ROOT,
+                                capture_output=True, timeout=600)
+        assert killed.returncode == -signal.SIGKILL
+    before = pd.read_parquet(run_dir / rundir.METRICS)  # written just before each checkpoint, so one update ahead
+    assert before["update"].tolist() == [1, 2, 3]
+    last = subprocess.run(_fit_cmd(fit_dir, 1, "recipe", *LR_ONLY), cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert last.returncode == 0, last.stderr
+    trials = journal_trials(fit_dir)
+    assert [t.state.name for t in trials] == ["FAIL", "FAIL", "COMPLETE"]
+    [_, (_, retry)] = check_killed_and_retried(trials, fit_dir, 1)
+    assert [fit_study.run_number(t) for t in trials] == [0, 0, 0]
+    assert optuna.storages.RetryHeartbeatStaleTrialCallback.retry_history(retry) == [0, 1]
+    after = pd.read_parquet(run_dir / rundir.METRICS)
+    assert after["update"].tolist() == [1, 2, 3, 4]
+    # Update 1 is the first worker's row, update 2 the second's, timings and all: the last worker
+    # went on from the second's checkpoint, neither from the first's nor from scratch.
+    pd.testing.assert_frame_equal(after.iloc[:2], before.iloc[:2])
+    assert after.sps[2] != before.sps[2]  # update 3, past that checkpoint, was trained again
+    assert sorted(retry.intermediate_values) == [2048, 4096]  # the report at update 2 came with the retry
+
+
+def test_a_worker_killed_writing_the_final_model_is_finished_by_the_next(tmp_path):
+    """Killed as it saves model.pt (its last checkpoint and report done): a restart reports the
+    saved model's evaluation, the value the killed worker reported at that step."""
+    fit_dir = tmp_path / "fit"
+    killed = subprocess.run(_fit_cmd(fit_dir, 1, "recipe", *LR_ONLY, kill_at=(rundir.MODEL, 1)), cwd=ROOT,
+                            capture_output=True, timeout=600)
+    assert killed.returncode == -signal.SIGKILL
+    assert not (fit_dir / "trials" / "0000" / rundir.MODEL).exists()
+    again = subprocess.run(_fit_cmd(fit_dir, 1, "recipe", *LR_ONLY), cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stderr
+    trials = journal_trials(fit_dir)
+    [(dead, retry)] = check_killed_and_retried(trials, fit_dir, 1)
+    assert retry.value == dead.intermediate_values[4096]
+    assert json.loads((fit_dir / "best.json").read_text())["best"]["return"] == retry.value

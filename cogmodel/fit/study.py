@@ -416,13 +416,19 @@ def _worker() -> str:
 
 
 def _alive(pid: int) -> bool:
+    """Whether process ``pid`` of this machine runs; a zombie (killed, its parent not yet told)
+    does not."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
     except PermissionError:  # another user's process
         return True
-    return True
+    try:
+        # /proc/<pid>/stat: "pid (command) state ...", the command may hold spaces and brackets
+        return Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()[0] != "Z"
+    except (FileNotFoundError, IndexError):  # gone since, or a system without /proc (then kill's answer stands)
+        return not Path("/proc/self").exists()
 
 
 def _reap(study: optuna.Study, storage: optuna.storages.BaseStorage, grace_s: int) -> None:
