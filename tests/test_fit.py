@@ -107,6 +107,9 @@ def test_target_files_read_and_refused(tmp_path):
     ({"pruner": {"name": "hyperband"}}, "fit.pruner.name"),
     ({"pruner": {"name": "threshold"}}, "threshold pruner needs a number 'lower'"),
     ({"truth": {"cog.rho_ocular": 0.05}}, "lacks"),
+    ({"heartbeat_s": 0}, r"'fit.heartbeat_s' = 0 is invalid: allowed an integer >= 1"),
+    ({"grace_s": 30}, r"'fit.grace_s' = 30 is invalid: allowed an integer greater than fit.heartbeat_s = 30"),
+    ({"storage": ""}, r"'fit.storage' = '' is invalid: allowed null .* or an RDB URL"),
 ])
 def test_bad_fits_are_refused(change, message):
     with pytest.raises(ConfigError, match=message):
@@ -250,6 +253,13 @@ def test_a_trial_that_reports_badly_is_pruned(tmp_path):
     best = write_report(study, spec, tmp_path)
     assert best["best"] is None and best["trials"] == {"PRUNED": 2}
     assert (tmp_path / "trials.csv").is_file() and (tmp_path / "history.png").is_file()
+
+
+def test_an_unreachable_storage_is_refused_naming_it(tmp_path):
+    spec = FitSpec.from_cfg(_recipe(storage="postgresql+psycopg://fit@127.0.0.1:1/none"), compose_config)
+    with pytest.raises(ConfigError, match=r"(?s)'fit.storage' = 'postgresql\+psycopg://fit@127.0.0.1:1/none' cannot be "
+                                          r"opened: .*allowed null"):
+        fit_study.make_storage(spec, tmp_path)
 
 
 def _fit_cmd(fit_dir, n_trials, fit="recovery", *extra, kill_at=None):

@@ -22,9 +22,9 @@ import pytest
 from cogmodel import rundir
 from test_fit import LR_ONLY, ROOT, _fit_cmd, check_killed_and_retried
 
-# Heartbeats every second, a trial retried 15 s after its last: short for a test, yet far beyond
+# Heartbeats every second, a trial retried 10 s after its last: short for a test, yet far beyond
 # the heartbeat thread's stalls on a busy 2-core machine.
-HEARTBEAT = ["fit.heartbeat_s=1", "fit.grace_s=15"]
+HEARTBEAT = ["fit.heartbeat_s=1", "fit.grace_s=10"]
 
 
 def _as_postgres() -> list[str]:
@@ -82,17 +82,19 @@ def _trials(url, study):
     return optuna.load_study(study_name=study, storage=url).get_trials()
 
 
-def test_workers_on_postgresql_survive_a_sigkill_and_share_a_study(tmp_path, postgres_url):
+def test_a_worker_sigkilled_on_postgresql_is_retried_by_the_survivor(tmp_path, postgres_url):
+    """Two workers; one is SIGKILLed in its first trial. Its heartbeat stops, the survivor fails
+    the trial after fit.grace_s, retries it from its checkpoint and finishes exactly n_trials."""
     fit_dir = tmp_path / "killed"
     storage = [*LR_ONLY, f"fit.storage='{postgres_url}'", "fit.study=killed", *HEARTBEAT]
     started = time.perf_counter()
     # SIGKILLed in its first trial, after that trial's first checkpoint (update 1 of 4).
     killed = subprocess.Popen(_fit_cmd(fit_dir, 3, "recipe", *storage, kill_at=(rundir.CHECKPOINT, 2)), cwd=ROOT,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     survivor = subprocess.run(_fit_cmd(fit_dir, 3, "recipe", *storage), cwd=ROOT, capture_output=True, text=True,
                               timeout=600)
     wall_s = time.perf_counter() - started
-    assert killed.wait(timeout=60) == -signal.SIGKILL
+    assert killed.wait(timeout=60) == -signal.SIGKILL, killed.stderr.read()
     assert survivor.returncode == 0, survivor.stderr
     trials = _trials(postgres_url, "killed")
     [(dead, retry)] = check_killed_and_retried(trials, fit_dir, 3)
@@ -102,6 +104,10 @@ def test_workers_on_postgresql_survive_a_sigkill_and_share_a_study(tmp_path, pos
           f"{sum(t.state.name == 'COMPLETE' for t in trials)} complete, trial {dead.number} retried as "
           f"{retry.number}, {wall_s:.0f} s")
 
+
+@pytest.mark.slow  # three workers on a 2-core machine: about 60-75 s
+def test_three_workers_started_at_once_on_postgresql_share_a_study(tmp_path, postgres_url):
+    """Three workers started together finish exactly n_trials between them, each trial once."""
     fit_dir = tmp_path / "three"
     storage = [*LR_ONLY, f"fit.storage='{postgres_url}'", "fit.study=three", *HEARTBEAT]
     started = time.perf_counter()

@@ -63,6 +63,7 @@ KIND_NAMES = {bool: "true or false", int: "integers", float: "numbers", str: "st
 # Times a trial whose worker died is run again; a trial that kills its worker every time (say, out of
 # memory) is then left FAIL and the study goes on with new points.
 MAX_RETRIES = 3
+SCHEMA_TRIES = 5  # opening an RDB storage, at most, while other workers create its tables
 
 
 def at_point(overrides: list[str], params: dict[str, Any]) -> list[str]:
@@ -333,10 +334,19 @@ def make_storage(spec: FitSpec, fit_dir: Path) -> optuna.storages.BaseStorage:
         fit_dir.mkdir(parents=True, exist_ok=True)
         return optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(fit_dir / "journal.log")))
     try:
-        with warnings.catch_warnings():  # heartbeat_interval is experimental in Optuna 5.1
-            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-            return optuna.storages.RDBStorage(spec.storage, heartbeat_interval=spec.heartbeat_s,
-                                              grace_period=spec.grace_s, heartbeat_stale_trial_callback=_retry())
+        for attempt in range(SCHEMA_TRIES):
+            try:
+                with warnings.catch_warnings():  # heartbeat_interval is experimental in Optuna 5.1
+                    warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+                    return optuna.storages.RDBStorage(spec.storage, heartbeat_interval=spec.heartbeat_s,
+                                                      grace_period=spec.grace_s,
+                                                      heartbeat_stale_trial_callback=_retry())
+            except (sqlalchemy.exc.ProgrammingError, sqlalchemy.exc.IntegrityError):
+                # Workers started together on an empty database all create Optuna's tables; the
+                # losers fail ("relation already exists") and find the tables made on a second try.
+                if attempt == SCHEMA_TRIES - 1:
+                    raise
+                time.sleep(1.0 + attempt)
     except (sqlalchemy.exc.ArgumentError, sqlalchemy.exc.OperationalError, ModuleNotFoundError) as error:
         raise ConfigError(f"config key 'fit.storage' = {spec.storage!r} cannot be opened: {error}; allowed null (a "
                           f"journal file) or the URL of a reachable database, e.g. "
