@@ -21,7 +21,7 @@ eval_every: 100         # updates between evaluations (each ~3 s at 1000 episode
 eval_episodes: 1000     # per evaluation, for each of the greedy and the sampled policy
 eval_seed: 1000000000   # evaluation game i is seeded eval_seed + i in every run (common games across runs)
 checkpoint_every: 25    # updates between checkpoints
-threads: 2              # torch CPU threads (the network's matrix products use both cores)
+threads: 1              # torch CPU threads: one measured faster than two at the default config (docs/decisions.md, "Throughput")
 resume: false           # true: continue the run directory's last checkpoint
 progress: true          # progress bar on stderr
 tensorboard: true       # TensorBoard scalars in <run>/tb/ beside the Parquet tables (cogmodel/train/scalars.py)
