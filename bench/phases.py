@@ -101,9 +101,7 @@ def profile(overrides: list[str], updates: int) -> dict:
     for phase in dict.fromkeys(p for _, _, p in PHASES[:-1]):
         ms = 1e3 * statistics.median(r.get(phase, 0.0) for r in rows)
         result[phase] = {"ms": round(ms, 2), "share": round(ms / (1e3 * median), 3)}
-    top = {"engine step", "remap", "rollout forward", "sampling", "packing", "update forward", "backward", "clip",
-           "optimiser", "logging", "checkpoint"}
-    other = median - sum(result[p]["ms"] for p in top) / 1e3
+    other = median - sum(f["ms"] for p, f in result.items() if p != "glimpse") / 1e3  # glimpse: in the engine step
     result["other"] = {"ms": round(1e3 * other, 2), "share": round(other / median, 3)}
     per_update = evaluation_s / tc.eval_every  # one evaluation every eval_every updates
     result["evaluation"] = {"ms": round(1e3 * per_update, 2), "share": round(per_update / (median + per_update), 3),
