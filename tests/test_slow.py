@@ -63,8 +63,9 @@ def test_main_job_learns_to_beat_blind_stag_and_draws_its_figures(tmp_path):
     """The main job (make run) at its default budget: training, then evaluation and figures.
     Agent B ends above the best policy that ignores A's intent (always hunt, blind_stag), on
     the same evaluation boards, by 0.3: 2.4 of blind_stag's standard errors there (0.12), and
-    0.37 (4.5 seed s.d.) below the lowest of four seeds at this budget, which ended 0.67-0.84
-    above blind_stag (3.26-3.43, s.d. 0.08; docs/decisions.md, "Learning")."""
+    0.37 (5 seed s.d.) below the lowest of five seeds at this budget (3.26-3.43, s.d. 0.07);
+    this very run ended at 3.25 on this code. A run that collapses into waiting (one in seven
+    so far ended at 2.33) fails it (docs/decisions.md, "Learning")."""
     run = tmp_path / "runs" / "train" / "default"
     done = subprocess.run([sys.executable, "-m", "cogmodel.train", "train.progress=false", f"hydra.run.dir={run}"],
                           cwd=ROOT, capture_output=True, text=True, timeout=3000)  # CI's own limit (3000 s) comes first
