@@ -385,6 +385,7 @@ def test_a_killed_fit_resumes_without_redoing_finished_trials(tmp_path, fit):
     assert best["best"]["number"] == pick((t for t in after if t.state.name == "COMPLETE"), key=lambda t: t.value).number
 
 
+@pytest.mark.slow  # 20-40 s each (workers train and are killed); .ci/run runs the slow checks
 def test_a_worker_killed_beside_another_leaves_the_survivor_to_finish_every_trial(tmp_path):
     """Two workers; one is SIGKILLed during its first trial, after that trial's first checkpoint.
     The survivor retries the killed trial from that checkpoint and finishes exactly n_trials."""
@@ -408,6 +409,7 @@ def survivor_pid(trials, dead):
     return pid
 
 
+@pytest.mark.slow  # 20-40 s each (workers train and are killed); .ci/run runs the slow checks
 def test_a_trial_killed_twice_goes_on_from_its_latest_checkpoint(tmp_path):
     """Killed at update 2 (checkpoint of update 1), its retry killed at update 3 (checkpoint of
     update 2): the second retry resumes at update 2 in the first trial's run directory."""
@@ -435,6 +437,7 @@ def test_a_trial_killed_twice_goes_on_from_its_latest_checkpoint(tmp_path):
     assert sorted(retry.intermediate_values) == [2048, 4096]  # the report at update 2 came with the retry
 
 
+@pytest.mark.slow  # 20-40 s each (workers train and are killed); .ci/run runs the slow checks
 def test_a_worker_killed_writing_the_final_model_is_finished_by_the_next(tmp_path):
     """Killed as it saves model.pt (its last checkpoint and report done): a restart reports the
     saved model's evaluation, the value the killed worker reported at that step."""
