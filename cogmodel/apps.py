@@ -105,7 +105,7 @@ def check_memory(need: dict[str, tuple[int, str]]) -> None:
 def check_train(cfg: Any) -> RunConfig:
     """conf/train.yaml: the run's config (config.parse_run), its threads and its memory."""
     # The defaults list's ``prior: null`` leaves the key out of the composed config.
-    require_top(cfg, tuple(f.name for f in fields(RunConfig) if f.name != "prior" or "prior" in cfg))
+    require_top(cfg, tuple(f.name for f in fields(RunConfig)), optional=("prior",))
     run = parse_run(cfg)
     threads_of(cfg, "train.threads")
     check_memory(memory_needed(run))

@@ -340,12 +340,14 @@ class TrainConfig:
         return cls(**values)
 
 
-def _require(section: Any, prefix: str, keys: tuple[str, ...]) -> None:
-    """``section`` is a mapping holding exactly ``keys`` (prefix "": the top level of an app's config)."""
+def _require(section: Any, prefix: str, keys: tuple[str, ...], optional: tuple[str, ...] = ()) -> None:
+    """``section`` is a mapping holding exactly ``keys``, and any of ``optional`` (prefix "": the
+    top level of an app's config)."""
     where = f"config section '{prefix}'" if prefix else "the config"
     if not isinstance(section, Mapping):
         raise _bad(prefix, section, f"a mapping with keys {list(keys)}")
-    missing = [_key(prefix, k) for k in keys if k not in section or section[k] is None and k in SECTION_KEYS]
+    missing = [_key(prefix, k) for k in keys
+               if k not in optional and (k not in section or section[k] is None and k in SECTION_KEYS)]
     if missing:
         raise ConfigError(f"{where} lacks key(s) {missing}; it needs {list(keys)}")
     unknown = [_key(prefix, k) for k in section if k not in keys]
@@ -353,10 +355,10 @@ def _require(section: Any, prefix: str, keys: tuple[str, ...]) -> None:
         raise ConfigError(f"{where} has unknown key(s) {unknown}; allowed {list(keys)}")
 
 
-def require_top(cfg: Any, keys: tuple[str, ...]) -> None:
+def require_top(cfg: Any, keys: tuple[str, ...], optional: tuple[str, ...] = ()) -> None:
     """An app's composed config holds exactly ``keys`` at its top level (``+foo=1`` is refused,
-    ``cog=null`` too)."""
-    _require(cfg, "", keys)
+    ``cog=null`` too), of which ``optional`` may be absent (a defaults list's ``null`` group)."""
+    _require(cfg, "", keys, optional)
 
 
 def load_config(overrides: Mapping | None = None) -> DictConfig:
