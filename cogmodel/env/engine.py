@@ -358,10 +358,8 @@ class StagHunt:
 
     def _observe(self, idx: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
         gaze_xy = self.gaze_xy if idx is None else self.gaze_xy[idx]
-        if self.per_game_blur:
-            blur = self.blur if idx is None else self.blur[idx]
-            return {"glimpse": self.sensor.from_cells(self.cell_types(idx), gaze_xy, blur), "location": gaze_xy.clone()}
-        return {"glimpse": self.sensor.from_cells(self.cell_types(idx), gaze_xy), "location": gaze_xy.clone()}
+        blur = None if not self.per_game_blur else self.blur if idx is None else self.blur[idx]
+        return {"glimpse": self.sensor.from_cells(self.cell_types(idx), gaze_xy, blur), "location": gaze_xy.clone()}
 
     def images(self, idx: torch.Tensor | None = None) -> torch.Tensor:
         """Full state images (B, 3, H_px, W_px) float in [0, 1]."""

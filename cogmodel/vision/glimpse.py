@@ -26,13 +26,7 @@ from cogmodel.config import CogConfig, EnvConfig
 def blur_matrix(size: int, sigma: float) -> torch.Tensor:
     """(size, size) matrix M so that M @ x @ M.T blurs a size x size image x with a Gaussian of
     ``sigma`` px, truncated at 3 sigma and renormalised where it meets the border."""
-    if sigma == 0.0:
-        return torch.eye(size)
-    radius = min(math.ceil(3.0 * sigma), size)  # no pair of px is further apart than size (a huge sigma stays an int64)
-    pos = torch.arange(size, dtype=torch.float64)
-    d = pos[:, None] - pos[None, :]
-    w = torch.exp(-0.5 * (d / sigma) ** 2) * (d.abs() <= radius)
-    return (w / w.sum(dim=1, keepdim=True)).float()
+    return blur_matrices(size, torch.tensor([float(sigma)], dtype=torch.float64))[0]
 
 
 def blur_matrices(size: int, sigma: torch.Tensor) -> torch.Tensor:
