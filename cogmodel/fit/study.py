@@ -24,6 +24,7 @@ import socket
 import time
 import warnings
 from collections import Counter
+from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
@@ -395,11 +396,19 @@ def make_pruner(spec: FitSpec) -> optuna.pruners.BasePruner:
     return optuna.pruners.NopPruner()
 
 
+@contextmanager
+def _experimental():
+    """Optuna's heartbeat, its stale-trial check and retry callback are experimental in Optuna
+    5.1: their warnings are silenced where this module relies on them."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        yield
+
+
 def _retry() -> optuna.storages.RetryHeartbeatStaleTrialCallback:
     """Optuna's retry of a trial whose worker died: a WAITING copy of it (same parameters, its
     reports so far) that the next worker to ask for a trial takes up."""
-    with warnings.catch_warnings():  # experimental in Optuna 5.1, and the mechanism relied on here
-        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+    with _experimental():
         return optuna.storages.RetryHeartbeatStaleTrialCallback(max_retry=MAX_RETRIES,
                                                                 inherit_intermediate_values=True)
 
@@ -415,8 +424,7 @@ def make_storage(spec: FitSpec, fit_dir: Path) -> optuna.storages.BaseStorage:
     try:
         for attempt in range(SCHEMA_TRIES):
             try:
-                with warnings.catch_warnings():  # heartbeat_interval is experimental in Optuna 5.1
-                    warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+                with _experimental():  # heartbeat_interval among them
                     return optuna.storages.RDBStorage(spec.storage, heartbeat_interval=spec.heartbeat_s,
                                                       grace_period=spec.grace_s,
                                                       heartbeat_stale_trial_callback=_retry())
@@ -494,8 +502,7 @@ def run_number(trial: optuna.trial.FrozenTrial) -> int:
     """The number of the trial whose run directory ``trial`` trains in: its own, or for a retry
     (of a retry, ...) the first trial of its series, so every retry goes on from the latest
     checkpoint of the series."""
-    with warnings.catch_warnings():  # experimental in Optuna 5.1
-        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+    with _experimental():
         first = optuna.storages.RetryHeartbeatStaleTrialCallback.retried_trial_number(trial)
     return trial.number if first is None else first
 
@@ -555,8 +562,7 @@ def _recover(study: optuna.Study, storage: optuna.storages.BaseStorage, spec: Fi
     if spec.storage is None:
         _reap(study, storage, spec.grace_s)
         return
-    with warnings.catch_warnings():  # experimental in Optuna 5.1
-        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+    with _experimental():
         optuna.storages.fail_stale_trials(study)
 
 
