@@ -1,7 +1,8 @@
 """Loading any set of run directories and Hydra multirun directories into DataFrames.
 
-Runs are found by :func:`cogmodel.rundir.find_runs` (``config.yaml`` beside ``metrics.parquet``),
-so single runs, multiruns and directories of both load alike. Every table gets
+Runs are found by :func:`cogmodel.rundir.find_runs` (``config.yaml`` beside the table asked
+for), so single runs, multiruns, directories of both, and an amortized run's evaluations at
+points of its prior (``<run>/points/*/``, cogmodel/evaluate/runs.py) load alike. Every table gets
 the run's id (its directory) and its whole composed config flattened into columns named by
 their keys (``seed``, ``cog.rho_ocular``, ``env.partner_mix.stag``, ``train.total_steps``, ...).
 """
@@ -41,7 +42,7 @@ def load(roots: Iterable[str | Path], table: str) -> pd.DataFrame:
     columns. Runs that lack the table (an evaluation not yet made) are left out."""
     if table not in TABLES:
         raise ValueError(f"table {table!r} is unknown: allowed {sorted(TABLES)}")
-    runs = [r for r in find_runs(roots) if (r / TABLES[table]).is_file()]
+    runs = find_runs(roots, holding=TABLES[table])
     if not runs:
         return pd.DataFrame()
     config = run_table(runs)

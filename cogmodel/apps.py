@@ -24,11 +24,11 @@ from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, open_dict, read_write
 
 from cogmodel import rundir
-from cogmodel.agent.model import run_config, tile_shape
-from cogmodel.config import (ConfigError, PlayConfig, RunConfig, _int, check_play, parse, parse_run,
+from cogmodel.agent.model import tile_shape
+from cogmodel.config import (ConfigError, PlayConfig, RunConfig, _int, check_play, parse, parse_point, parse_run,
                              require_top)
 from cogmodel.env.sprites import N_TYPES, SUPERSAMPLE
-from cogmodel.evaluate.runs import settings_of, trained_runs
+from cogmodel.evaluate.runs import check_point, settings_of, trained_runs
 
 GIB = 2**30
 FLOAT = 4  # bytes of a float32 or int32, the tensors' type
@@ -128,15 +128,16 @@ def check_baselines(cfg: Any) -> PlayConfig:
 def check_evaluate(cfg: Any) -> dict:
     """conf/evaluate.yaml: the settings, and ``run``: an existing directory holding trained runs,
     each with a training run's config."""
-    require_top(cfg, ("run", "policy", "replace", *(f.name for f in fields(PlayConfig))))
+    require_top(cfg, ("run", "policy", "replace", "cog", "p_stag", *(f.name for f in fields(PlayConfig))))
     settings = settings_of(cfg)
     threads_of(cfg, "threads")
+    point = parse_point(cfg)
     root = cfg["run"]
     if not isinstance(root, str) or not root.strip():
         raise ConfigError(f"config key 'run' = {root!r} is invalid: allowed a directory holding training runs "
                           f"(run=runs/train/<date_time>, or a directory above runs)")
     for run_dir in trained_runs(Path(root)):
-        run = run_config(run_dir)[1]
+        run = parse_run(check_point(run_dir, point))
         need = game_bytes(run.env, run.cog, min(settings["num_envs"], settings["episodes"]))
         need["the per-step records"] = (settings["episodes"] * STEP_COLUMNS * LONG, "episodes")
         check_memory(need)

@@ -253,6 +253,7 @@ class AgentConfig:
     gaze: str  # "learned" (the gaze head chooses) or "centre" (eye movements disabled, an ablation)
     memory_norm: bool  # the heads read the LSTM's output through a LayerNorm
     frame: str  # where the encoder places each tile: "retinotopic" (patch position) or "spatiotopic" (board cell)
+    conditioned: bool  # told the episode's drawn parameters (normalised over the prior): an amortized agent
 
     @classmethod
     def from_cfg(cls, cfg: Any, cog: CogConfig, prefix: str = "agent") -> "AgentConfig":
@@ -267,7 +268,7 @@ class AgentConfig:
         return cls(kernel_px=kernel_px, channels=_int(c, prefix, "channels", 1),
                    hidden=_int(c, prefix, "hidden", 1), memory=_int(c, prefix, "memory", 1),
                    view=c["view"], gaze=c["gaze"], memory_norm=_bool(c, prefix, "memory_norm"),
-                   frame=c["frame"])
+                   frame=c["frame"], conditioned=_bool(c, prefix, "conditioned"))
 
 
 @dataclass(frozen=True)
@@ -428,7 +429,11 @@ def parse_run(cfg: Any) -> RunConfig:
     train = TrainConfig.from_cfg(cfg["train"])
     # Training game i is seeded seed * num_envs + i, a torch.long.
     seed = _int(cfg, "", "seed", 0, INT_MAX // train.num_envs - 1)
-    return RunConfig(env, cog, AgentConfig.from_cfg(cfg["agent"], cog), train, seed, parse_prior(cfg, env, cog))
+    agent, prior = AgentConfig.from_cfg(cfg["agent"], cog), parse_prior(cfg, env, cog)
+    if agent.conditioned and (prior is None or not prior.varying):
+        raise _bad("agent.conditioned", True, "false unless a prior draws some parameter per game (prior=default, "
+                                              "or experiment=amortized); there is nothing to tell the agent")
+    return RunConfig(env, cog, agent, train, seed, prior)
 
 
 # ---- the prior: cognitive parameters drawn per game (conf/prior/) --------------------------------
@@ -534,3 +539,37 @@ def parse_prior(cfg: Any, env: EnvConfig, cog: CogConfig) -> PriorConfig | None:
 def load_prior(name: str, env: EnvConfig, cog: CogConfig) -> PriorConfig:
     """The checked prior ``conf/prior/<name>.yaml`` around ``env`` and ``cog`` (outside a Hydra app)."""
     return PriorConfig.from_cfg(OmegaConf.load(CONF_DIR / "prior" / f"{name}.yaml"), env, cog)
+
+
+# ---- a point of a prior: where an amortized agent is evaluated (conf/evaluate.yaml, fits) -------
+
+def parse_point(cfg: Any) -> dict[str, float]:
+    """The point a config names: each of :data:`PRIOR_PARAMS` it sets, ``cog.<name>`` for the
+    eye parameters and the top-level ``p_stag`` for A's mix, checked as the parameter's own key
+    (null or absent: left out, the run's own value)."""
+    point = {}
+    cog = cfg.get("cog")
+    cog = _plain(cog) if isinstance(cog, (Mapping, DictConfig)) else cog
+    if cog is not None and not isinstance(cog, Mapping):
+        raise _bad("cog", cog, f"a mapping of some of {list(PRIOR_PARAMS[:-1])} to values (null: the run's own)")
+    for name in PRIOR_PARAMS[:-1]:
+        if cog is not None and cog.get(name) is not None:
+            point[name] = _float(cog, "cog", name)
+    if cfg.get("p_stag") is not None:
+        point["p_stag"] = _fraction(cfg, "", "p_stag")
+    return point
+
+
+def config_at(cfg: DictConfig, point: Mapping[str, float]) -> DictConfig:
+    """A copy of a training run's composed ``cfg`` moved to ``point`` (:func:`parse_point`): its
+    ``cog`` values replaced, and ``p_stag`` as the mix {stag: p_stag, plant: 1 - p_stag}."""
+    out = OmegaConf.create(OmegaConf.to_container(cfg, resolve=True))
+    for name, value in point.items():
+        if name != "p_stag":
+            out.cog[name] = value
+        elif set(out.env.partner_mix) != {"stag", "plant"}:
+            raise _bad("p_stag", value, f"null for a run whose env.partner_mix names {sorted(out.env.partner_mix)}, "
+                                        "not exactly 'stag' and 'plant'")
+        else:
+            out.env.partner_mix = {"stag": value, "plant": 1.0 - value}
+    return out

@@ -10,6 +10,16 @@ seed: 1000000000    # evaluation game j is seeded seed + j: train.eval_seed's bo
 num_envs: 250       # games stepped together (which episodes are kept depends on it: ceil(episodes / num_envs) per game)
 threads: 1          # torch CPU threads
 replace: false      # true: re-evaluate runs evaluated before with other settings (never silently)
+# Another point of the prior a run was trained over (experiment=amortized), written to
+# <run>/points/<name=value,...>/; null: the run's own value.
+cog:
+  rho_ocular: null            # deg/deg
+  rho_smear: null             # px of the reduced patch
+  fixation_ms: null           # ms
+  gaze_cost_weight: null      # reward per second of gaze time
+  saccade_ms_per_deg: null    # ms/deg
+  saccade_ms_intercept: null  # ms
+p_stag: null                  # A hunts the stag with p_stag, forages otherwise
 
 hydra:
   run:

@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 from omegaconf import OmegaConf
 
 from cogmodel.apps import CHECKS, check_fit
-from cogmodel.config import ConfigError
+from cogmodel.config import PRIOR_PARAMS, ConfigError
 from conftest import compose_config
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -28,6 +28,7 @@ SIGNED = ("env.rewards.",)  # keys that take any finite number, negative ones to
 FRACTIONS = ("train.gamma", "train.gae_lambda")
 CHOICES = ("policy", "agent.view", "agent.gaze", "agent.frame", "fit.objective", "fit.pruner.name")
 MAPPINGS = ("env.partner_mix", "fit.space")  # a mapping key: perturbed whole
+POINT = tuple(f"cog.{n}" for n in PRIOR_PARAMS[:-1]) + ("p_stag",)  # conf/evaluate.yaml's point keys
 NOT_SCALAR = ("fit.overrides", "fit.truth")  # fit lists and mappings checked elsewhere (test_fit.py)
 
 
@@ -72,6 +73,12 @@ def _wrong_type(default):
 def _bad(key: str, default):
     """Out-of-range, wrong-type, NaN/inf and empty values for ``key`` (default ``default``)."""
     wrong = _wrong_type(default)
+    if default is None and key in POINT:  # evaluate's point: null (the run's own value) or a number
+        out = [st.sampled_from(["", [], {}, math.nan, math.inf, -math.inf, True]), st.text(min_size=1, max_size=8),
+               st.floats(max_value=-1e-9, allow_infinity=False)]
+        if key == "p_stag":
+            out.append(st.floats(min_value=1.0001, allow_infinity=False))
+        return st.one_of(out)
     if key in MAPPINGS:
         return st.one_of(_empty(), st.text(max_size=5), st.lists(st.integers(), max_size=2),
                          st.dictionaries(st.sampled_from(["stag", "walker", "cog.nope"]), st.just(-1.0), min_size=1))

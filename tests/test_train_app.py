@@ -111,8 +111,13 @@ def test_same_seed_same_run_other_seed_other_run(tmp_path):
     assert not _same_params(_params(tmp_path / "a"), _params(tmp_path / "c"))
 
 
-def test_resumed_crash_reaches_the_uninterrupted_parameters(tmp_path, monkeypatch):
-    train(compose_smoke(), tmp_path / "whole")
+def _amortized_smoke(*overrides: str):
+    return compose_config(["experiment=amortized", "+experiment@_global_=smoke", *overrides])
+
+
+@pytest.mark.parametrize("compose", [compose_smoke, _amortized_smoke], ids=["default", "amortized"])
+def test_resumed_crash_reaches_the_uninterrupted_parameters(tmp_path, monkeypatch, compose):
+    train(compose(), tmp_path / "whole")
     save, saved = rundir.save, []
 
     def crash_after_second_checkpoint(obj, path):
@@ -123,14 +128,14 @@ def test_resumed_crash_reaches_the_uninterrupted_parameters(tmp_path, monkeypatc
 
     monkeypatch.setattr(rundir, "save", crash_after_second_checkpoint)
     with pytest.raises(RuntimeError, match="simulated crash"):
-        train(compose_smoke(), tmp_path / "broken")
+        train(compose(), tmp_path / "broken")
     monkeypatch.setattr(rundir, "save", save)
     assert torch.load(tmp_path / "broken" / rundir.CHECKPOINT, weights_only=False)["update"] == 2
     with pytest.raises(FileExistsError, match="train.resume=true"):
-        train(compose_smoke(), tmp_path / "broken")
+        train(compose(), tmp_path / "broken")
     with pytest.raises(ConfigError, match="cog.rho_ocular"):
-        train(compose_smoke("train.resume=true", "cog.rho_ocular=0.05"), tmp_path / "broken")
-    train(compose_smoke("train.resume=true"), tmp_path / "broken")
+        train(compose("train.resume=true", "cog.rho_ocular=0.05"), tmp_path / "broken")
+    train(compose("train.resume=true"), tmp_path / "broken")
     assert _same_params(_params(tmp_path / "whole"), _params(tmp_path / "broken"))
     pd.testing.assert_frame_equal(_results(tmp_path / "whole"), _results(tmp_path / "broken"))
 

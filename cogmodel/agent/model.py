@@ -19,7 +19,7 @@ from omegaconf import DictConfig, OmegaConf
 from torch import nn
 
 from cogmodel import rundir
-from cogmodel.config import AgentConfig, CogConfig, ConfigError, EnvConfig, RunConfig, parse_run
+from cogmodel.config import PRIOR_PARAMS, AgentConfig, CogConfig, ConfigError, EnvConfig, PriorConfig, RunConfig, parse_run
 from cogmodel.env.engine import StagHunt
 from cogmodel.env.paths import N_MOVES
 from cogmodel.env.sprites import N_TYPES, draw_sprites
@@ -123,6 +123,11 @@ class Agent(nn.Module):
     in the LSTM, 0.01 on the move and gaze heads, 1 on the value head, biases 0. The intent
     head gets 0.01 as well, so it starts near the uniform prediction.
 
+    An amortized agent (``agent.conditioned``, issue 11) is also told the parameters its game
+    drew this episode: each parameter its ``prior`` varies, mapped linearly (log-uniform ones in
+    log) from the prior's [low, high] to [-1, 1], enters the combined code through its own
+    linear layer beside the glimpse's and the location's (:meth:`conditions`).
+
     Two ablations (``agent.view``, ``agent.gaze``): with ``view="board"`` the encoder's tiles
     are the board's cells, each its one-hot cell type, in place of the glimpse's
     (nothing is hidden from B); with ``gaze="centre"`` the gaze head is replaced by a choice
@@ -130,7 +135,7 @@ class Agent(nn.Module):
     adds nothing to the action's log-probability or entropy).
     """
 
-    def __init__(self, env: EnvConfig, cog: CogConfig, agent: AgentConfig):
+    def __init__(self, env: EnvConfig, cog: CogConfig, agent: AgentConfig, prior: PriorConfig | None = None):
         super().__init__()
         self.kernel_px = agent.kernel_px
         self.view = agent.view
@@ -141,6 +146,17 @@ class Agent(nn.Module):
         self.conv = _init(nn.Linear(tile_values, agent.channels), relu)
         self.glimpse = _init(nn.Linear(n_tiles * agent.channels, agent.hidden), relu)
         self.location = _init(nn.Linear(2, agent.hidden), relu)
+        self.condition = None
+        if agent.conditioned:  # parse_run has checked that the prior varies something
+            told = [PRIOR_PARAMS.index(n) for n in prior.varying]
+            low = torch.tensor([prior.params[i].low for i in told], dtype=torch.float64)
+            high = torch.tensor([prior.params[i].high for i in told], dtype=torch.float64)
+            log = torch.tensor([prior.params[i].dist == "log_uniform" for i in told])
+            self.register_buffer("told", torch.tensor(told), persistent=False)
+            self.register_buffer("told_log", log, persistent=False)
+            self.register_buffer("told_low", torch.where(log, low.log(), low), persistent=False)
+            self.register_buffer("told_span", torch.where(log, high.log(), high) - self.told_low, persistent=False)
+            self.condition = _init(nn.Linear(len(told), agent.hidden), relu)
         self.lstm = nn.LSTM(agent.hidden, agent.memory)
         for name, param in self.lstm.named_parameters():
             if "weight" in name:
@@ -178,10 +194,21 @@ class Agent(nn.Module):
             return nn.functional.one_hot(game.cell_types().flatten(1), N_TYPES).float()
         return self.tiles(obs["glimpse"], obs["location"])
 
-    def encode(self, tiles: torch.Tensor, location: torch.Tensor) -> torch.Tensor:
-        """(N, tiles, values) and (N, 2) gaze location in image coordinates -> (N, hidden)."""
+    def conditions(self, game: StagHunt) -> torch.Tensor | None:
+        """(B, told) float32: the parameters ``game``'s games drew for their current episodes,
+        each in [-1, 1] over the prior's range; None for an agent that is not told them."""
+        if self.condition is None:
+            return None
+        value = game.params[:, self.told]  # float64, each parameter in its own unit
+        value = torch.where(self.told_log, value.clamp(min=1e-300).log(), value)
+        return (2.0 * (value - self.told_low) / self.told_span - 1.0).float()
+
+    def encode(self, tiles: torch.Tensor, location: torch.Tensor, condition: torch.Tensor | None = None) -> torch.Tensor:
+        """(N, tiles, values), (N, 2) gaze location in image coordinates and, for an amortized
+        agent, (N, told) :meth:`conditions` -> (N, hidden)."""
         x = torch.relu(self.conv(tiles)).flatten(1)
-        return torch.relu(self.glimpse(x) + self.location(location))
+        code = self.glimpse(x) + self.location(location)
+        return torch.relu(code if self.condition is None else code + self.condition(condition))
 
     def heads(self, h: torch.Tensor) -> Heads:
         """The heads from LSTM outputs ``h`` (N, memory)."""
@@ -193,27 +220,27 @@ class Agent(nn.Module):
         return torch.zeros(n, self.memory), torch.zeros(n, self.memory)
 
     def step(self, tiles: torch.Tensor, location: torch.Tensor, state: State,
-             first: torch.Tensor) -> tuple[Heads, State]:
+             first: torch.Tensor, condition: torch.Tensor | None = None) -> tuple[Heads, State]:
         """One time step for B games. ``first`` (B,) bool marks observations that start an
-        episode: their memory is zeroed before the step."""
+        episode: their memory is zeroed before the step. ``condition``: see :meth:`encode`."""
         keep = (~first).to(state[0].dtype)[:, None]
         h0, c0 = state[0] * keep, state[1] * keep
-        out, (h, c) = self.lstm(self.encode(tiles, location)[None], (h0[None], c0[None]))
+        out, (h, c) = self.lstm(self.encode(tiles, location, condition)[None], (h0[None], c0[None]))
         return self.heads(out[0]), (h[0], c[0])
 
     def unroll(self, tiles: torch.Tensor, location: torch.Tensor, batch_sizes: torch.Tensor,
-               state: State) -> Heads:
+               state: State, condition: torch.Tensor | None = None) -> Heads:
         """Whole sequences in one LSTM call: the inputs are the steps of K sequences packed
         time-major (see cogmodel/train/segments.py), ``batch_sizes`` (L,) how many sequences are
         still running at each time step, ``state`` the (K, memory) memory each starts from.
-        Returns the heads of every step in the same packed order."""
+        Returns the heads of every step in the same packed order (``condition``: :meth:`encode`)."""
         # Laid out padded (L, K, hidden), time-major: a sequence's padding comes after its last
         # step, so it never reaches an output read back. On this CPU the padded LSTM's forward
         # and backward take about 0.8 of the packed one's (docs/decisions.md, "Throughput").
         L, K = len(batch_sizes), len(state[0])
         # Row-major over (L, K) the running steps are in packed order (each row a prefix).
         at = (torch.arange(K)[None] < batch_sizes[:, None]).view(-1).nonzero().squeeze(1)
-        x = self.encode(tiles, location)
+        x = self.encode(tiles, location, condition)
         padded = x.new_zeros(L * K, x.shape[1]).index_copy(0, at, x)  # index ops: cheap backward
         out, _ = self.lstm(padded.view(L, K, -1), (state[0][None], state[1][None]))
         return self.heads(out.reshape(L * K, -1).index_select(0, at))
@@ -256,7 +283,7 @@ def choose(heads: Heads, generator: torch.Generator | None, greedy: bool = False
 def load_agent(run_dir: Path) -> tuple[Agent, DictConfig]:
     """The final network of a finished run in ``run_dir``, with the run's composed config."""
     cfg, run = run_config(run_dir)
-    agent = Agent(run.env, run.cog, run.agent)
+    agent = Agent(run.env, run.cog, run.agent, run.prior)
     path = run_dir / rundir.MODEL
     try:
         agent.load_state_dict(torch.load(path, weights_only=True)["agent"])
@@ -278,6 +305,8 @@ def run_config(run_dir: Path) -> tuple[DictConfig, RunConfig]:
         raise ConfigError(f"{path} holds {type(cfg).__name__}, not a training run's config (a mapping)")
     if "agent" in cfg and isinstance(cfg.agent, DictConfig) and "frame" not in cfg.agent:
         cfg.agent.frame = "retinotopic"  # trained before agent.frame existed: retinotopic
+    if "agent" in cfg and isinstance(cfg.agent, DictConfig) and "conditioned" not in cfg.agent:
+        cfg.agent.conditioned = False  # trained before amortized agents existed
     try:
         return cfg, parse_run(cfg)
     except (ConfigError, KeyError, TypeError) as error:

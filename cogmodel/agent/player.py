@@ -23,6 +23,7 @@ class AgentPlayer:
         if self.state is None:
             self.state = self.agent.initial_state(game.num_envs)
         tiles = self.agent.observe(game, obs)
-        self.last, self.state = self.agent.step(tiles, obs["location"], self.state, game.t == 0)
+        self.last, self.state = self.agent.step(tiles, obs["location"], self.state, game.t == 0,
+                                                self.agent.conditions(game))
         actions = choose(self.last, self.generator, self.greedy)
         return actions.move, actions.gaze

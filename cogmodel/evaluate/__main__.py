@@ -1,6 +1,7 @@
 """``python -m cogmodel.evaluate run=<dir> [overrides]``: every trained run under ``run`` plays
 ``episodes`` evaluation episodes, written into its run directory (conf/evaluate.yaml;
-cogmodel/evaluate/runs.py says what and how)."""
+cogmodel/evaluate/runs.py says what and how). ``cog.<name>=`` and ``p_stag=`` evaluate a run
+trained over a prior (``experiment=amortized``) at another point of it."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import torch
 from omegaconf import DictConfig
 
 from cogmodel.apps import check_evaluate
+from cogmodel.config import parse_point
 from cogmodel.evaluate.runs import evaluate_runs, trained_runs
 
 
@@ -19,7 +21,7 @@ from cogmodel.evaluate.runs import evaluate_runs, trained_runs
 def main(cfg: DictConfig) -> None:
     settings = check_evaluate(cfg)  # also checked before Hydra wrote anything
     torch.set_num_threads(cfg.threads)
-    evaluated = evaluate_runs(trained_runs(Path(cfg.run)), settings, cfg.replace)
+    evaluated = evaluate_runs(trained_runs(Path(cfg.run)), settings, cfg.replace, parse_point(cfg))
     print(json.dumps({"evaluated": [str(p) for p in evaluated]}))
 
 

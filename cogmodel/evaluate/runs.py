@@ -9,6 +9,10 @@ evaluated with other settings is refused unless ``replace``.
 
 A run trained over a prior (conf/prior/) is evaluated at its config's point, the ``cog`` values
 and mix its rows name, and refused where that point lies outside the prior it was trained over.
+The app's own ``cog.<name>`` and ``p_stag`` keys move the evaluation to another point of that
+prior (an amortized agent, ``experiment=amortized``, plays there as told): its tables then go to
+``<run>/points/<name=value,...>/``, beside a ``config.yaml`` of the run moved to the point, so
+the analysis reads each point as a run of its own.
 """
 
 from __future__ import annotations
@@ -20,8 +24,8 @@ import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
 from cogmodel import rundir
-from cogmodel.agent.model import load_agent
-from cogmodel.config import ConfigError, _bool, check_play, parse_run
+from cogmodel.agent.model import load_agent, run_config
+from cogmodel.config import PRIOR_PARAMS, ConfigError, _bad, _bool, check_play, config_at, parse_run
 from cogmodel.evaluate.records import evaluation_tables
 
 MODES = ("sampled", "greedy")  # how agent B's actions are drawn from its heads (the config key 'policy')
@@ -55,32 +59,58 @@ def identity(cfg: DictConfig, run_dir: Path) -> dict:
             **{f"env.partner_mix.{k}": v for k, v in cfg.env.partner_mix.items()}}
 
 
-def check_point(run_dir: Path) -> None:
-    """Refuse a run trained over a prior whose ``cog`` values or mix lie outside that prior: its
-    agent never played there."""
-    run = parse_run(OmegaConf.load(run_dir / rundir.CONFIG))
+POINTS = "points"  # a run directory's subdirectory of evaluations at other points of its prior
+
+
+def point_dir(run_dir: Path, point: dict[str, float]) -> Path:
+    """Where ``run_dir``'s evaluation at ``point`` is written: the run itself at its own point
+    (no point given), else ``<run>/points/<name=value,...>`` in :data:`PRIOR_PARAMS` order."""
+    if not point:
+        return run_dir
+    return run_dir / POINTS / ",".join(f"{n}={point[n]!r}" for n in PRIOR_PARAMS if n in point)
+
+
+def check_point(run_dir: Path, point: dict[str, float] | None = None) -> DictConfig:
+    """The run's config at ``point`` (none: its own). Refused: a point other than its own for a
+    run trained without a prior (it played one point only), and a point outside the prior a run
+    was trained over (its agent never played there)."""
+    cfg = run_config(run_dir)[0]  # a foreign config.yaml is refused there, naming it
+    point = point or {}
+    if point and cfg.get("prior") is None:
+        name = next(iter(point))
+        raise _bad("p_stag" if name == "p_stag" else f"cog.{name}", point[name],
+                   f"null for {run_dir}, trained at one point (no prior); evaluating it elsewhere needs a run "
+                   "trained over a prior (python -m cogmodel.train experiment=amortized)")
+    cfg = config_at(cfg, point)
+    run = parse_run(cfg)
     outside = run.prior.outside(run.env, run.cog) if run.prior is not None else []
     if outside:
-        raise ConfigError(f"{run_dir} was trained over a prior that does not hold its config's point ({'; '.join(outside)}): "
-                          f"allowed runs whose cog values and env.partner_mix lie inside their prior")
+        where = "the point asked for" if point else "its config's point"
+        raise ConfigError(f"{run_dir} was trained over a prior that does not hold {where} ({'; '.join(outside)}): "
+                          f"allowed points inside the run's prior")
+    return cfg
 
 
-def evaluate_run(run_dir: Path, settings: dict) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """(steps, episodes) of the trained agent in ``run_dir`` at ``settings``."""
-    agent, cfg = load_agent(run_dir)
+def evaluate_run(run_dir: Path, settings: dict, point: dict[str, float] | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """(steps, episodes) of the trained agent in ``run_dir`` at ``settings``, at ``point`` of its
+    prior (none: the run's own point); the rows name the directory :func:`point_dir` gives."""
+    agent = load_agent(run_dir)[0]
+    cfg = check_point(run_dir, point)
     steps, episodes = evaluation_tables(agent, parse_run(cfg), settings["episodes"], settings["seed"],
                                         settings["num_envs"], greedy=settings["policy"] == "greedy")
-    ident = pd.DataFrame([identity(cfg, run_dir)])
+    ident = pd.DataFrame([identity(cfg, point_dir(run_dir, point or {}))])
     return tuple(ident.merge(t, how="cross") for t in (steps, episodes))
 
 
-def evaluate_runs(runs: list[Path], settings: dict, replace: bool = False) -> list[Path]:
-    """Evaluate each of ``runs`` not yet evaluated at ``settings``; returns those evaluated.
-    A run evaluated before with other settings is refused (before any work) unless ``replace``."""
+def evaluate_runs(runs: list[Path], settings: dict, replace: bool = False,
+                  point: dict[str, float] | None = None) -> list[Path]:
+    """Evaluate each of ``runs`` not yet evaluated at ``settings`` (at ``point``, see
+    :func:`point_dir`); returns the directories written. One evaluated before with other
+    settings is refused (before any work) unless ``replace``."""
     todo = []
     for run_dir in runs:
-        check_point(run_dir)
-        done = run_dir / rundir.SETTINGS
+        check_point(run_dir, point)
+        done = point_dir(run_dir, point or {}) / rundir.SETTINGS
         if done.is_file():
             before = json.loads(done.read_text())
             if before == settings:
@@ -89,10 +119,16 @@ def evaluate_runs(runs: list[Path], settings: dict, replace: bool = False) -> li
                 raise ConfigError(f"{run_dir} was evaluated with {before}, not {settings}: pass replace=true "
                                   f"to replace its {rundir.STEPS} and {rundir.EPISODES}")
         todo.append(run_dir)
+    written = []
     for run_dir in todo:
-        steps, episodes = evaluate_run(run_dir, settings)
-        rundir.write_table(steps, run_dir / rundir.STEPS)
-        rundir.write_table(episodes, run_dir / rundir.EPISODES)
-        rundir.write_json(settings, run_dir / rundir.SETTINGS)  # last: it marks the evaluation complete
-        print(f"evaluated {run_dir}: mean return {episodes['return'].mean():.3f} over {len(episodes)} episodes")
-    return todo
+        steps, episodes = evaluate_run(run_dir, settings, point)
+        out = point_dir(run_dir, point or {})
+        if out != run_dir:
+            out.mkdir(parents=True, exist_ok=True)
+            OmegaConf.save(check_point(run_dir, point), out / rundir.CONFIG)
+        rundir.write_table(steps, out / rundir.STEPS)
+        rundir.write_table(episodes, out / rundir.EPISODES)
+        rundir.write_json(settings, out / rundir.SETTINGS)  # last: it marks the evaluation complete
+        print(f"evaluated {out}: mean return {episodes['return'].mean():.3f} over {len(episodes)} episodes")
+        written.append(out)
+    return written

@@ -73,7 +73,7 @@ class TrainState:
     def start(cls, run: RunConfig) -> "TrainState":
         """A fresh run's state: the network seeded with ``run.seed``, the games reset to theirs."""
         torch.manual_seed(run.seed)  # the network's initial weights
-        agent = Agent(run.env, run.cog, run.agent)
+        agent = Agent(run.env, run.cog, run.agent, run.prior)
         n = run.train.num_envs
         game = StagHunt(run.env, run.cog, n, final_obs=False, prior=run.prior)
         obs = game.reset(run.seed * n)
@@ -122,6 +122,7 @@ class Rollout:
 
     tiles: torch.Tensor  # (T, B, tiles, values) the encoder's input
     location: torch.Tensor  # (T, B, 2) where each glimpse was cut
+    condition: torch.Tensor | None  # (T, B, told) what an amortized agent is told (Agent.conditions), else None
     first: torch.Tensor  # (T, B) bool: an episode starts at the step
     move: torch.Tensor  # (T, B) long
     gaze: torch.Tensor  # (T, B) long
@@ -142,6 +143,7 @@ def collect(ts: TrainState, tc: TrainConfig) -> Rollout:
     T, B = tc.rollout_steps, tc.num_envs
     agent, game = ts.agent, ts.game
     tiles_buf, location_buf = torch.zeros(T, B, *agent.tile_shape), torch.zeros(T, B, 2)
+    condition_buf = None if agent.condition is None else torch.zeros(T, B, agent.condition.in_features)
     first_buf, done_buf, hit_buf = (torch.zeros(T, B, dtype=torch.bool) for _ in range(3))
     move_buf, gaze_buf, label_buf = (torch.zeros(T, B, dtype=torch.long) for _ in range(3))
     log_prob_buf, value_buf, reward_buf = torch.zeros(T, B), torch.zeros(T, B), torch.zeros(T, B)
@@ -150,7 +152,10 @@ def collect(ts: TrainState, tc: TrainConfig) -> Rollout:
         for t in range(T):
             tiles_buf[t], location_buf[t], first_buf[t] = ts.tiles, ts.obs["location"], ts.first
             label_buf[t] = game.partner_policy
-            heads, ts.state = agent.step(ts.tiles, ts.obs["location"], ts.state, ts.first)
+            condition = agent.conditions(game)  # this episode's draws: the reset that began it made them
+            if condition is not None:
+                condition_buf[t] = condition
+            heads, ts.state = agent.step(ts.tiles, ts.obs["location"], ts.state, ts.first, condition)
             actions = choose(heads, ts.generator)
             prev_gaze = game.prev_gaze
             ts.obs, reward, done, info = game.step(actions.move, actions.gaze)
@@ -168,11 +173,11 @@ def collect(ts: TrainState, tc: TrainConfig) -> Rollout:
                 ended["outcome"] += info["outcome"][done].tolist()
                 ts.episode_return = ts.episode_return.masked_fill(done, 0.0)
             ts.first = done
-        next_value = agent.step(ts.tiles, ts.obs["location"], ts.state, ts.first)[0].value
+        next_value = agent.step(ts.tiles, ts.obs["location"], ts.state, ts.first, agent.conditions(game))[0].value
         advantages, returns = compute_gae(reward_buf, value_buf, done_buf, next_value, tc.gamma, tc.gae_lambda)
     ts.env_steps += T * B
     ts.recent.extend(ended["return"])
-    return Rollout(tiles_buf, location_buf, first_buf, move_buf, gaze_buf, label_buf, log_prob_buf, value_buf,
+    return Rollout(tiles_buf, location_buf, condition_buf, first_buf, move_buf, gaze_buf, label_buf, log_prob_buf, value_buf,
                    hit_buf, advantages, returns, initial_state, ended, saccades, amplitude_deg)
 
 
@@ -182,6 +187,7 @@ def update(ts: TrainState, ro: Rollout, tc: TrainConfig) -> dict[str, float]:
     seg = segments(ro.first)
     flat = lambda x: x.reshape(T * B, *x.shape[2:])  # noqa: E731  (index t * B + b)
     tiles, location, move, gaze = flat(ro.tiles), flat(ro.location), flat(ro.move), flat(ro.gaze)
+    condition = None if ro.condition is None else flat(ro.condition)
     old_log_prob, old_value, label = flat(ro.log_prob), flat(ro.value), flat(ro.label)
     advantages, returns = flat(ro.advantages), flat(ro.returns)
     losses = []
@@ -192,7 +198,8 @@ def update(ts: TrainState, ro: Rollout, tc: TrainConfig) -> dict[str, float]:
             fresh, game_of = seg.fresh[mb.segments, None], seg.game[mb.segments]
             h0 = torch.where(fresh, 0.0, ro.initial_state[0][game_of])
             c0 = torch.where(fresh, 0.0, ro.initial_state[1][game_of])
-            heads = ts.agent.unroll(tiles[mb.index], location[mb.index], mb.batch_sizes, (h0, c0))
+            heads = ts.agent.unroll(tiles[mb.index], location[mb.index], mb.batch_sizes, (h0, c0),
+                                    None if condition is None else condition[mb.index])
             log_prob, entropy = log_prob_and_entropy(heads, move[mb.index], gaze[mb.index])
             loss = ppo_loss(log_prob, old_log_prob[mb.index], advantages[mb.index], heads.value, old_value[mb.index],
                             returns[mb.index], entropy, heads.intent, label[mb.index], clip=tc.clip,
@@ -249,8 +256,9 @@ def train(cfg: DictConfig, run_dir: Path, on_eval: Callable[[Agent, int, int], N
     summary also written to ``summary.json``. Every config error is raised before any work.
 
     With a ``prior`` section (``prior=default``, conf/prior/) every training game draws its own
-    cognitive parameters at each reset; the agent is not told them (a parameter-conditioned
-    agent is issue 11's item 3), so it learns one policy for the whole prior.
+    cognitive parameters at each reset. With ``agent.conditioned`` (``experiment=amortized``) the
+    agent is told them and learns a policy for each point of the prior; without it, one policy
+    for the whole prior.
 
     ``on_eval(agent, update, env_steps)`` is called after each evaluation (a fit reports its
     discrepancy there; an exception it raises, such as a pruned trial, ends the run after the

@@ -7,3 +7,4 @@ memory_norm: true  # the heads read the LSTM output through a LayerNorm (docs/de
 view: glimpse      # the encoder reads the glimpse (SPEC); board: every cell's type, one-hot (ablation: nothing hidden)
 frame: spatiotopic # the patches laid onto the board's cells (docs/decisions.md, "Learning"); retinotopic: as on the retina
 gaze: learned      # the gaze head chooses; centre: gaze pinned at the centre cell (ablation: no eye movements)
+conditioned: false # true: the network is told each episode's drawn parameters, normalised over the prior (experiment=amortized)
