@@ -13,9 +13,12 @@ import torch
 
 from cogmodel.env.engine import OUTCOMES, StagHunt
 
-# Agent B's player: (the games, their observation) -> (move, gaze) of every game.
+# Agent B's player: (the games, their observation) -> (move, gaze) of every game. A player
+# with memory of each game also has ``select(idx)``: play calls it when it drops games from the
+# batch, with the rows (of the batch the player saw last) that go on.
 Player = Callable[[StagHunt, dict], tuple[torch.Tensor, torch.Tensor]]
-# Called after every step with (move, gaze, reward, done, info) of all games, for per-step records.
+# Called after every step with (move, gaze, reward, done, info) of the games being played;
+# ``info["game"]`` holds each row's index in the batch given to play.
 StepHook = Callable[[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, dict], None]
 
 
@@ -23,34 +26,48 @@ def play(game: StagHunt, player: Player, episodes: int, seed: int,
          on_step: StepHook | None = None) -> dict[str, np.ndarray]:
     """Play exactly ``episodes`` episodes; one row each, ordered by (episode index, game).
 
-    Every game plays the same number of episodes and the first ``episodes`` by that order are
-    kept, so short episodes are not over-represented (as they would be by taking the first to
-    finish). Returns per-episode arrays: ``return``, ``length`` (steps), ``outcome`` (name),
-    ``partner_policy`` (name), ``game``, ``episode``. ``on_step`` sees every step of every
-    game, the steps of episodes beyond the quota included; the caller keeps the episodes
-    returned here by (game, episode).
+    Every game plays the same number of episodes, ``ceil(episodes / num_envs)``, but the
+    last of the games beyond the first ``episodes`` by that order, so short episodes are not
+    over-represented (as they would be by taking the first to finish). A game that has played
+    its share leaves the batch (:meth:`StagHunt.select`, and the player's ``select``): no
+    episode beyond them is played, and the others go on exactly as in the whole batch.
+    Returns per-episode arrays: ``return``, ``length`` (steps), ``outcome`` (name),
+    ``partner_policy`` (name), ``game``, ``episode``. ``on_step`` sees every step of these
+    episodes (see :data:`StepHook`).
     """
     n = game.num_envs
     quota = math.ceil(episodes / n)
+    share = torch.full((n,), quota)
+    share[episodes - (quota - 1) * n:] -= 1  # the first episodes by (episode index, game)
     obs = game.reset(seed)
+    index = torch.arange(n)  # each row's game in the batch given
     ret = torch.zeros(n, dtype=torch.float64)
     done_count = torch.zeros(n, dtype=torch.long)
     rows: list[dict[str, torch.Tensor]] = []
-    while bool((done_count < quota).any()):
+    while True:
+        going = done_count < share
+        if not bool(going.all()):  # drop the games that have played their share
+            if not bool(going.any()):
+                break
+            keep = going.nonzero().squeeze(1)
+            game, obs, index = game.select(keep), {k: v[keep] for k, v in obs.items()}, index[keep]
+            ret, done_count, share = ret[keep], done_count[keep], share[keep]
+            if hasattr(player, "select"):
+                player.select(keep)
         move, gaze = player(game, obs)
         obs, reward, done, info = game.step(move, gaze)
         if on_step is not None:
-            on_step(move, gaze, reward, done, info)
+            on_step(move, gaze, reward, done, {**info, "game": index})
         ret += reward.double()
         if done.any():
             idx = done.nonzero().squeeze(1)
-            keep = idx[done_count[idx] < quota]
-            rows.append({"return": ret[keep], "length": info["step"][keep], "outcome": info["outcome"][keep],
-                         "partner_policy": info["partner_policy"][keep], "game": keep, "episode": done_count[keep]})
+            rows.append({"return": ret[idx], "length": info["step"][idx], "outcome": info["outcome"][idx],
+                         "partner_policy": info["partner_policy"][idx], "game": index[idx],
+                         "episode": done_count[idx]})
             done_count[idx] += 1
             ret[idx] = 0.0
     cols = {k: torch.cat([r[k] for r in rows]).numpy() for k in rows[0]}
-    order = np.lexsort((cols["game"], cols["episode"]))[:episodes]
+    order = np.lexsort((cols["game"], cols["episode"]))
     out = {k: v[order] for k, v in cols.items()}
     out["outcome"] = np.asarray(OUTCOMES, dtype=object)[out["outcome"]]
     out["partner_policy"] = np.asarray(game.partner_names, dtype=object)[out["partner_policy"]]

@@ -110,6 +110,12 @@ class Observer:
         move = torch.where(hunter, _hunt(game), _take_plant(game))
         return torch.where(count > 1, STAND, move)
 
+    def select(self, idx: torch.Tensor) -> None:
+        """Keep the memory of the games ``idx`` of the last call's batch only (see
+        :func:`cogmodel.episodes.play`)."""
+        if self.t is not None:
+            self.fits, self.predicted, self.t = self.fits[idx], self.predicted[idx], self.t[idx]
+
 
 # Each entry makes the move rule for one run of games: the stateless rules are their own.
 REFERENCE_PLAYERS: dict[str, Callable[[], Moves]] = {
@@ -130,6 +136,8 @@ def reference_player(name: str) -> Player:
     def act(game: StagHunt, obs: dict) -> tuple[torch.Tensor, torch.Tensor]:
         return moves(game), torch.full((game.num_envs,), game.gaze.centre_action)
 
+    if hasattr(moves, "select"):  # a rule with memory of each game
+        act.select = moves.select
     return act
 
 

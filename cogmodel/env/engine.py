@@ -7,6 +7,7 @@ batch of one.
 
 from __future__ import annotations
 
+import copy
 import secrets
 from typing import Any, Sequence
 
@@ -234,6 +235,19 @@ class StagHunt:
         self._seeded = state["seeded"]
         self._set_blur(self.rows)
         return self._observe()
+
+    def select(self, idx: torch.Tensor) -> "StagHunt":
+        """Games ``idx`` (n,) of this batch as an engine of n games that goes on exactly as they
+        would have here: a game's randomness and rules read only its own state (its seed,
+        episode and step among it), never the other games'. Config, sprites and sensor are
+        shared, not rebuilt; this engine is left as it is."""
+        sub = copy.copy(self)
+        sub.num_envs, sub.rows = len(idx), torch.arange(len(idx))
+        for name in self._state:
+            setattr(sub, name, getattr(self, name)[idx])
+        if self.per_game_blur:  # derived from params, not in the state
+            sub.blur = self.blur[idx]
+        return sub
 
     def steps_to_stag(self, pos: torch.Tensor, idx: torch.Tensor | None = None) -> torch.Tensor:
         """(n,) steps from ``pos`` (n, 2) to the stag of games ``idx`` (default all) on the

@@ -30,8 +30,8 @@ class StepRecorder:
     def __init__(self, game: StagHunt, policy: AgentPlayer):
         self.game, self.policy = game, policy
         self.chunks: list[dict[str, np.ndarray]] = []
-        # The gaze action before each step: a repeat holds fixation (no saccade). play() resets
-        # the games first, so every game starts at the first fixation.
+        # Each game's gaze action before its next step: a repeat holds fixation (no saccade).
+        # play() resets the games first, so every game starts at the first fixation.
         self.prev = torch.full((game.num_envs,), game.gaze.first_action)
 
     def cell_deg(self, pos: torch.Tensor) -> torch.Tensor:
@@ -43,16 +43,18 @@ class StepRecorder:
         game = self.game
         env = game.env
         plants = info["plants"]
-        near = plants[game.rows, nearest(info["b_pos"], plants, env.width)]
+        index = info["game"]  # play() drops games that have played their share: rows are these games
+        near = plants[torch.arange(len(index)), nearest(info["b_pos"], plants, env.width)]
         at = dict(zip(OBJECTS, (info["stag"], near, info["a_pos"], info["b_pos"])))
         gaze_deg = info["gaze_deg"]
         offset = {name: gaze_deg - self.cell_deg(pos) for name, pos in at.items()}  # (B, 2) deg
         half_cell = torch.tensor([env.cell_px, env.cell_px]) / env.px_per_deg / 2
         intent = torch.softmax(self.policy.last.intent, -1)
-        moved = gaze != self.prev
-        self.prev = game.prev_gaze.clone()  # after an autoreset, the new episode's first fixation
+        moved = gaze != self.prev[index]
+        # After an autoreset, the new episode's first fixation (what the engine's prev_gaze holds).
+        self.prev[index] = torch.where(done, game.gaze.first_action, gaze)
         chunk = {
-            "game": game.rows, "episode": info["episode_index"], "step": info["step"] - 1,
+            "game": index, "episode": info["episode_index"], "step": info["step"] - 1,
             "partner_policy": info["partner_policy"],
             "a_row": info["a_pos"][:, 0], "a_col": info["a_pos"][:, 1],
             "b_row": info["b_pos"][:, 0], "b_col": info["b_pos"][:, 1],
@@ -92,7 +94,7 @@ def evaluation_tables(agent: Agent, run: RunConfig, episodes: int, seed: int, nu
     policy = AgentPlayer(agent, greedy=greedy, generator=torch.Generator().manual_seed(seed))
     recorder = StepRecorder(game, policy)
     played = pd.DataFrame(play(game, policy, episodes, seed, on_step=recorder))
-    steps = recorder.frame().merge(played[["game", "episode"]], on=["game", "episode"])  # drop surplus episodes
+    steps = recorder.frame()  # play() plays no episode beyond those it returns
     per_episode = steps.groupby(["game", "episode"]).agg(
         saccades=("saccade", "sum"), look_ms_stag=("on_stag", "sum"), look_ms_plant=("on_any_plant", "sum"),
         look_ms_a=("on_a", "sum"), look_ms_b=("on_b", "sum"))
