@@ -26,11 +26,13 @@ def play(game: StagHunt, player: Player, episodes: int, seed: int,
          on_step: StepHook | None = None) -> dict[str, np.ndarray]:
     """Play exactly ``episodes`` episodes; one row each, ordered by (episode index, game).
 
-    Every game plays the same number of episodes, ``ceil(episodes / num_envs)``, but the
-    last of the games beyond the first ``episodes`` by that order, so short episodes are not
-    over-represented (as they would be by taking the first to finish). A game that has played
-    its share leaves the batch (:meth:`StagHunt.select`, and the player's ``select``): no
-    episode beyond them is played, and the others go on exactly as in the whole batch.
+    The episodes played are the first ``episodes`` by that order: every game plays
+    ``ceil(episodes / num_envs)``, the last games one fewer where that would be too many, so
+    short episodes are not over-represented (as they would be by taking the first to finish).
+    A game that has played its share leaves the batch (:meth:`StagHunt.select`, and the
+    player's ``select``), so no surplus episode is stepped; the others go on exactly as in the
+    whole batch.
+
     Returns per-episode arrays: ``return``, ``length`` (steps), ``outcome`` (name),
     ``partner_policy`` (name), ``game``, ``episode``. ``on_step`` sees every step of these
     episodes (see :data:`StepHook`).
