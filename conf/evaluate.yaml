@@ -7,7 +7,7 @@ run: ???            # a training run directory, or any directory above runs (a H
 episodes: 1000      # per run
 policy: sampled     # sampled (the policy as trained) or greedy (most probable move and gaze)
 seed: 1000000000    # evaluation game j is seeded seed + j: train.eval_seed's boards, as references.json
-num_envs: 250       # games stepped together (which episodes are kept depends on it: ceil(episodes / num_envs) per game)
+num_envs: 250       # games stepped together (which episodes are played depends on it: the first by (episode, game))
 threads: 1          # torch CPU threads
 replace: false      # true: re-evaluate runs evaluated before with other settings (never silently)
 # Another point of the prior a run was trained over (experiment=amortized), written to
