@@ -6,14 +6,25 @@ envs, on one torch thread, and the engine at 256 games on two; ``engine_256_prio
 engine at 256 games drawing every game's parameters from ``conf/prior/default.yaml`` (per-game
 blur matrices and batched products where the shared engine has one blur). Each figure is the
 median over repeats (env steps per second: batched steps times games), and the JSON holds every repeat.
+
+``engine_floor`` in the JSON (issue 10, item 3): at 256 games on one thread, the share of a
+step's time of each of its phases (:func:`step_phases`: timers around the engine's methods and
+between the glimpse's stages), the minor page faults per step, and the floor of the 786,432
+values a step writes (:func:`floor_ms`: a fill, a copy, a gather, the cut from a given index),
+with the step's time over each (docs/decisions.md, "The engine's floor").
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import resource
 import statistics
 import time
+from collections import defaultdict
+from contextlib import ExitStack
 from pathlib import Path
+from unittest import mock
 
 import cogmodel  # noqa: F401  (registers the env; first, so OpenMP's wait policy is set before torch loads)
 import gymnasium as gym
@@ -21,7 +32,10 @@ import numpy as np
 import torch
 from bench.report import write
 from cogmodel.config import load_config, load_prior, parse
+from cogmodel.env import engine
 from cogmodel.env.engine import StagHunt
+from cogmodel.vision.gaze import Gaze
+from cogmodel.vision.glimpse import GlimpseSensor
 
 
 def engine_sps(num_envs: int, steps: int, seed: int, prior: str | None = None) -> float:
@@ -53,6 +67,170 @@ def sync_sps(num_envs: int, steps: int, seed: int) -> float:
     return steps * num_envs / (time.perf_counter() - start)
 
 
+# ---- where a step's time goes, and the floor (issue 10, item 3) --------------------------------
+
+STEP_PHASES = (  # (owner, attribute, phase); none of these calls another of them
+    (engine.streams, "normal", "gaze: landing noise and saccade"),
+    (Gaze, "saccade", "gaze: landing noise and saccade"),
+    (engine, "partner_moves", "A's move (policies)"),
+    (StagHunt, "_respawn", "plant respawn"),
+    (StagHunt, "_start", "new boards of finished games"),
+    (StagHunt, "_set_hunt_eta", "new boards of finished games"),
+    (StagHunt, "_update_fields", "distance fields"),
+    (StagHunt, "cell_types", "cell types"),
+)
+GLIMPSE = ("glimpse: index arithmetic", "glimpse: cell-type gather", "glimpse: table index",
+           "glimpse: colour gather", "glimpse: blur x (bmm)", "glimpse: blur y (bmm)",
+           "glimpse: layout copy")
+REST = "B's move, rules, rewards, info, checks"
+
+
+def colour_index(sensor: GlimpseSensor, types: torch.Tensor, gaze_xy: torch.Tensor,
+                 laps: list[float] | None = None) -> torch.Tensor:
+    """The flat table index of the colour gather in ``GlimpseSensor.from_cells``, by its own
+    operations; a time is appended to ``laps`` after each of the first three stages of :data:`GLIMPSE`."""
+    laps = [] if laps is None else laps
+    b, h, w = types.shape
+    pad, p, s = sensor.pad, sensor.cog.patch_px, sensor.cog.n_scales
+    hp, wp = h + 2 * pad, w + 2 * pad
+    padded = types.new_zeros(b, hp, wp, dtype=torch.int32)
+    padded[:, pad:pad + h, pad:pad + w] = types
+    level_px = sensor.origins(gaze_xy).permute(1, 2, 0).int()[..., None] + sensor.arange_p
+    cell = torch.div(level_px, sensor.cell_size, rounding_mode="floor")
+    inner = level_px - cell * sensor.cell_size
+    (xs, ys), (ox, oy) = (cell + pad).unbind(1), inner.unbind(1)
+    rows = ((ys + torch.arange(0, b * hp, hp, dtype=torch.int32)[:, None]) * wp).permute(0, 2, 1)
+    index = sensor.scratch("index", (s, p, b, p), torch.int32)
+    torch.add(rows[..., None], xs[:, None], out=index)
+    laps.append(time.perf_counter())
+    cell_type = torch.index_select(padded.view(-1), 0, index.view(-1),
+                                   out=sensor.scratch("cell_type", (s * p * b * p,), torch.int32))
+    laps.append(time.perf_counter())
+    m = sensor.cell_size[:, 0]
+    row_off = (sensor.level_offset + oy * m).permute(0, 2, 1)
+    torch.mul(cell_type.view(s, p, b, p), (m * m)[..., None], out=index)
+    index.add_(row_off[..., None]).add_(ox[:, None])
+    laps.append(time.perf_counter())
+    return index.view(-1)
+
+
+def glimpse_sections(sensor: GlimpseSensor, types: torch.Tensor, gaze_xy: torch.Tensor,
+                     spent: dict[str, float]) -> torch.Tensor:
+    """``GlimpseSensor.from_cells`` (shared blur), the same operations with a timer between its
+    stages (:data:`GLIMPSE`, added to ``spent``); :func:`step_phases` checks it against the real one."""
+    laps = [time.perf_counter()]
+    index = colour_index(sensor, types, gaze_xy, laps)
+    b, p, s = types.shape[0], sensor.cog.patch_px, sensor.cog.n_scales
+    patches = torch.index_select(sensor.planes, 1, index, out=sensor.scratch("patches", (3, s * p * b * p)))
+    laps.append(time.perf_counter())
+    blurred_x = torch.bmm(patches.view(3 * s, p * b, p), sensor.blur_x,
+                          out=sensor.scratch("blurred_x", (3 * s, p * b, p)))
+    laps.append(time.perf_counter())
+    patches = torch.bmm(sensor.blur_y, blurred_x.view(3 * s, p, b * p), out=sensor.scratch("patches", (3 * s, p, b * p)))
+    laps.append(time.perf_counter())
+    out = torch.empty(b, s * 3, p, p)
+    out.view(b, s, 3, p, p).copy_(patches.view(3, s, p, b, p).permute(3, 1, 0, 2, 4))
+    laps.append(time.perf_counter())
+    for phase, lap, before in zip(GLIMPSE, laps[1:], laps):
+        spent[phase] += lap - before
+    return out
+
+
+def _clocked(spent: dict[str, float], phase: str, fn):
+    def clocked(*args, **kwargs):
+        start = time.perf_counter()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            spent[phase] += time.perf_counter() - start
+    return clocked
+
+
+def step_phases(num_envs: int, steps: int, seed: int) -> dict:
+    """``ms``: mean ms per ``StagHunt.step`` of each phase (:data:`STEP_PHASES`, the glimpse's
+    stages :data:`GLIMPSE` and the rest of ``step``, :data:`REST`), at the default config with
+    random actions, as :func:`engine_sps` plays; "step" is the whole. The observation of
+    finished games (``final_obs``) is timed apart as "glimpse: final obs" (a smaller batch, all
+    stages). ``minor_faults``: the process's minor page faults per step meanwhile."""
+    env, cog = parse(load_config())
+    game = StagHunt(env, cog, num_envs)
+    game.reset(seed)
+    gen = torch.Generator().manual_seed(seed)
+    moves = torch.randint(0, 5, (steps, num_envs), generator=gen)
+    gazes = torch.randint(0, game.env.n_cells, (steps, num_envs), generator=gen)
+    for i in range(min(steps, 10)):  # warm-up
+        game.step(moves[i], gazes[i])
+    spent: dict[str, float] = defaultdict(float)
+    sensor, from_cells = game.sensor, game.sensor.from_cells
+    if sensor.smear:
+        types, gaze_xy = game.cell_types(), game.gaze_xy
+        if not torch.equal(glimpse_sections(sensor, types, gaze_xy, defaultdict(float)), from_cells(types, gaze_xy)):
+            raise AssertionError("glimpse_sections no longer matches GlimpseSensor.from_cells")
+
+    def glimpse(types, gaze_xy, blur=None):
+        if types.shape[0] < num_envs or blur is not None or not sensor.smear:
+            return _clocked(spent, "glimpse: final obs", from_cells)(types, gaze_xy, blur)
+        return glimpse_sections(sensor, types, gaze_xy, spent)
+
+    with ExitStack() as stack:
+        for owner, name, phase in STEP_PHASES:
+            stack.enter_context(mock.patch.object(owner, name, _clocked(spent, phase, getattr(owner, name))))
+        stack.enter_context(mock.patch.object(sensor, "from_cells", glimpse))
+        faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+        start = time.perf_counter()
+        for i in range(steps):
+            game.step(moves[i], gazes[i])
+        total = time.perf_counter() - start
+        faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt - faults
+    ms = {phase: 1e3 * spent[phase] / steps for phase in
+          dict.fromkeys([*(p for _, _, p in STEP_PHASES), *GLIMPSE, "glimpse: final obs"])}
+    ms[REST] = 1e3 * total / steps - sum(ms.values())
+    ms["step"] = 1e3 * total / steps
+    return {"ms": ms, "minor_faults": faults / steps}
+
+
+def floor_ms(num_envs: int, seed: int, calls: int = 50) -> dict[str, float]:
+    """Mean ms per call of the cheapest ways to produce the (num_envs, S * 3, p, p) float32
+    observation a step writes (786,432 values at 256 games), at the default config, each into a
+    new tensor as a step must: ``full`` one value everywhere, ``clone`` a copy of an
+    observation, ``gather`` its colour values looked up in the sprite table by an index
+    computed beforehand, ``cut`` that gather, both blur products and the layout copy (the
+    glimpse without its index arithmetic), ``glimpse`` the whole ``GlimpseSensor.from_cells``
+    from cell types computed beforehand."""
+    env, cog = parse(load_config())
+    game = StagHunt(env, cog, num_envs, final_obs=False)
+    obs = game.reset(seed)["glimpse"]
+    sensor, p, s = game.sensor, cog.patch_px, cog.n_scales
+    types, gaze_xy = game.cell_types(), game.gaze_xy
+    index = colour_index(sensor, types, gaze_xy).clone()
+    planes, blur_x, blur_y = sensor.planes, sensor.blur_x, sensor.blur_y
+    b = num_envs
+
+    def gather():
+        return planes.index_select(1, index)
+
+    def cut():
+        patches = torch.index_select(planes, 1, index, out=sensor.scratch("patches", (3, s * p * b * p)))
+        blurred_x = torch.bmm(patches.view(3 * s, p * b, p), blur_x,
+                              out=sensor.scratch("blurred_x", (3 * s, p * b, p)))
+        patches = torch.bmm(blur_y, blurred_x.view(3 * s, p, b * p), out=sensor.scratch("patches", (3 * s, p, b * p)))
+        out = torch.empty(b, s * 3, p, p)
+        out.view(b, s, 3, p, p).copy_(patches.view(3, s, p, b, p).permute(3, 1, 0, 2, 4))
+        return out
+
+    ways = {"full": lambda: torch.full(obs.shape, 0.5), "clone": obs.clone, "gather": gather,
+            "cut": cut, "glimpse": lambda: sensor.from_cells(types, gaze_xy)}
+    result = {}
+    for name, fn in ways.items():
+        for _ in range(3):
+            fn()
+        start = time.perf_counter()
+        for _ in range(calls):
+            fn()
+        result[name] = 1e3 * (time.perf_counter() - start) / calls
+    return result
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("bench/env.json"))
@@ -60,17 +238,42 @@ def main() -> None:
     parser.add_argument("--sync-envs", type=int, default=64)
     args = parser.parse_args()
     runs: dict[str, list[float]] = {}
+    phases: dict[str, list[float]] = defaultdict(list)
+    floors: dict[str, list[float]] = defaultdict(list)
+    faults: list[float] = []
     for _ in range(args.repeats):  # interleaved, so drift in machine load hits every figure alike
         torch.set_num_threads(1)  # the apps' default
         for n, steps in ((1, 400), (64, 200), (256, 100)):
             runs.setdefault(f"engine_{n}", []).append(engine_sps(n, steps, seed=0))
+        profile = step_phases(256, 100, seed=0)
+        faults.append(profile["minor_faults"])
+        for phase, ms in profile["ms"].items():
+            phases[phase].append(ms)
+        for way, ms in floor_ms(256, seed=0).items():
+            floors[way].append(ms)
         runs.setdefault("engine_256_prior", []).append(engine_sps(256, 100, seed=0, prior="default"))
         runs.setdefault(f"sync_vector_{args.sync_envs}", []).append(sync_sps(args.sync_envs, 30, seed=0))
         torch.set_num_threads(2)  # both cores of the target machine
         runs.setdefault("engine_256_2threads", []).append(engine_sps(256, 100, seed=0))
     median = {k: statistics.median(v) for k, v in runs.items()}
     ratio = median["engine_256"] / median[f"sync_vector_{args.sync_envs}"]
-    write(args.out, median, runs, "ratio_engine_256_vs_sync", ratio, torch_threads="1 unless the name says 2threads")
+    # Where a step's time goes at 256 games, and how close it comes to the floor of the values it writes.
+    step_ms = 256e3 / median["engine_256"]
+    phase_ms = {phase: statistics.median(v) for phase, v in phases.items()}
+    floor = {way: statistics.median(v) for way, v in floors.items()}
+    cog = parse(load_config())[1]
+    engine_floor = {
+        "values_per_step": 256 * cog.n_scales * 3 * cog.patch_px ** 2,
+        "step_ms": step_ms, "phase_ms": phase_ms,
+        "phase_share": {phase: ms / phase_ms["step"] for phase, ms in phase_ms.items()},
+        "minor_faults_per_step": statistics.median(faults),
+        "floor_ms": floor, "step_over_floor": {way: step_ms / ms for way, ms in floor.items()},
+        "repeats": {"phase_ms": phases, "floor_ms": floors, "minor_faults_per_step": faults},
+    }
+    write(args.out, median, runs, "ratio_engine_256_vs_sync", ratio, torch_threads="1 unless the name says 2threads",
+          engine_floor=engine_floor)
+    print(json.dumps({"step_ms": round(step_ms, 3), "floor_ms": {k: round(v, 3) for k, v in floor.items()},
+                      "phase_share": {k: round(v, 3) for k, v in engine_floor["phase_share"].items()}}))
 
 
 if __name__ == "__main__":

@@ -352,3 +352,31 @@ def test_image_shape_and_range():
     g = make_game(1, env={"width": 7, "height": 4})
     g.reset(0)
     assert g.images().shape == (1, 3, 128, 224)
+
+
+@pytest.mark.parametrize("cog", [{}, {"n_scales": 1}, {"rho_smear": 0.0}])
+@pytest.mark.parametrize("per_game", [False, True])
+def test_each_pyramid_is_a_new_tensor_that_later_cuts_leave_alone(cog, per_game):
+    """from_cells reuses buffers for its intermediates (GlimpseSensor.scratch), never for what it
+    returns: a kept pyramid keeps its values through later cuts of other batch sizes."""
+    from cogmodel.env.sprites import tile_image
+    from cogmodel.vision.glimpse import scale_blurs
+    e, c = parse(load_config({"cog": cog}))
+    sprites = draw_sprites(e.cell_px)
+    sensor = GlimpseSensor(e, c, sprites)
+    types = torch.randint(1, sprites.shape[0], (6, 5, 5))
+    gaze = torch.rand(6, 2) * 2 - 1
+    blur = scale_blurs(torch.full((6,), 0.4), sensor.cog.n_scales, sensor.cog.patch_px) if per_game else None
+    cuts = []
+    for n in (6, 2, 1, 1, 6):
+        flip = len(cuts) % 2 == 1
+        args = (types[:n].flip(1) if flip else types[:n], -gaze[:n] if flip else gaze[:n])
+        cuts.append((sensor.from_cells(*args, None if blur is None else blur[:n]), args))
+        cuts[-1] += (cuts[-1][0].clone(),)
+    buffers = {buf.untyped_storage().data_ptr() for buf in sensor._scratch.values()}
+    for pyramid, args, kept in cuts:
+        assert pyramid.is_contiguous() and pyramid.untyped_storage().data_ptr() not in buffers
+        assert torch.equal(pyramid, kept)
+        n = args[0].shape[0]
+        expected = sensor.from_image(tile_image(args[0], sprites), args[1], None if blur is None else blur[:n])
+        torch.testing.assert_close(pyramid, expected)

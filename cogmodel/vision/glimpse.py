@@ -94,6 +94,18 @@ class GlimpseSensor:
         self.arange_p = torch.arange(p, dtype=torch.int32)
         h_px, w_px = self.image_px
         self.half_px = torch.tensor([w_px / 2, h_px / 2])
+        self._scratch: dict[str, torch.Tensor] = {}
+
+    def scratch(self, name: str, shape: tuple[int, ...], dtype: torch.dtype = torch.float32) -> torch.Tensor:
+        """A contiguous buffer ``name`` of ``shape``, its contents undefined, reused from call to
+        call (grown where a call needs more). :meth:`from_cells` writes its intermediates here,
+        never its result: a new tensor of megabytes comes from fresh pages of memory, and at 256
+        games those page faults cost a third of a step (docs/decisions.md, "The engine's floor")."""
+        size = math.prod(shape)
+        buf = self._scratch.get(name)
+        if buf is None or buf.numel() < size or buf.dtype != dtype:
+            buf = self._scratch[name] = torch.empty(size, dtype=dtype)
+        return buf[:size].view(shape)
 
     def origins(self, gaze_xy: torch.Tensor) -> torch.Tensor:
         """(B, S, 2) top-left level px (x, y) of each patch (see :func:`patch_origins`)."""
@@ -115,22 +127,37 @@ class GlimpseSensor:
         cell = torch.div(level_px, self.cell_size, rounding_mode="floor")
         inner = level_px - cell * self.cell_size
         (xs, ys), (ox, oy) = (cell + pad).unbind(1), inner.unbind(1)
-        # Index layout (S, y, B, x): both blurs are then plain matrix products.
+        # Index layout (S, y, B, x): both blurs are then plain matrix products. The large
+        # intermediates go to reused buffers (:meth:`scratch`); integer sums are exact in any order.
         rows = ((ys + torch.arange(0, b * hp, hp, dtype=torch.int32)[:, None]) * wp).permute(0, 2, 1)
-        cell_type = padded.view(-1).index_select(0, (rows[..., None] + xs[:, None]).reshape(-1))
+        index = self.scratch("index", (s, p, b, p), torch.int32)
+        torch.add(rows[..., None], xs[:, None], out=index)
+        cell_type = torch.index_select(padded.view(-1), 0, index.view(-1),
+                                       out=self.scratch("cell_type", (s * p * b * p,), torch.int32))
         m = self.cell_size[:, 0]  # (S, 1, 1)
         row_off = (self.level_offset + oy * m).permute(0, 2, 1)  # (S, y, B): table row of (level, y)
-        index = cell_type.view(s, p, b, p) * (m * m)[..., None] + (row_off[..., None] + ox[:, None])
-        patches = self.planes.index_select(1, index.view(-1)).view(3 * s, p * b, p)  # (RGB, S, y, B, x)
+        torch.mul(cell_type.view(s, p, b, p), (m * m)[..., None], out=index)
+        index.add_(row_off[..., None]).add_(ox[:, None])
+        patches = torch.index_select(self.planes, 1, index.view(-1), out=self.scratch("patches", (3, s * p * b * p)))
+        patches = patches.view(3 * s, p * b, p)  # (RGB, S, y, B, x)
         if blur is not None:  # per game: one small product per (game, scale), x first as below
-            per_game = patches.view(3, s, p, b, p).permute(3, 1, 2, 0, 4).reshape(b * s, p * 3, p)  # (B S, y RGB, x)
-            per_game = torch.bmm(per_game, blur.transpose(2, 3).reshape(b * s, p, p))
-            per_game = torch.bmm(blur.reshape(b * s, p, p), per_game.view(b * s, p, 3 * p))  # (B S, y, RGB x)
-            return per_game.view(b, s, p, 3, p).permute(0, 1, 3, 2, 4).reshape(b, s * 3, p, p)
+            # Two float buffers in turn: each product reads one and writes the other.
+            per_game = self.scratch("blurred_x", (b * s, p * 3, p))  # (B S, y RGB, x)
+            per_game.view(b, s, p, 3, p).copy_(patches.view(3, s, p, b, p).permute(3, 1, 2, 0, 4))
+            blurred_x = torch.bmm(per_game, blur.transpose(2, 3).reshape(b * s, p, p),
+                                  out=self.scratch("patches", (b * s, p * 3, p)))
+            per_game = torch.bmm(blur.reshape(b * s, p, p), blurred_x.view(b * s, p, 3 * p),
+                                 out=self.scratch("blurred_x", (b * s, p, 3 * p)))  # (B S, y, RGB x)
+            out = torch.empty(b, s * 3, p, p)  # always a new tensor, never a view of a buffer
+            out.view(b, s, 3, p, p).copy_(per_game.view(b, s, p, 3, p).permute(0, 1, 3, 2, 4))
+            return out
         if self.smear:  # each blur is one matrix product per (channel, scale), in the gather's layout
-            patches = torch.bmm(patches, self.blur_x)
-            patches = torch.bmm(self.blur_y, patches.view(3 * s, p, b * p))
-        return patches.view(3, s, p, b, p).permute(3, 1, 0, 2, 4).reshape(b, s * 3, p, p)
+            blurred_x = torch.bmm(patches, self.blur_x, out=self.scratch("blurred_x", (3 * s, p * b, p)))
+            patches = torch.bmm(self.blur_y, blurred_x.view(3 * s, p, b * p),
+                                out=self.scratch("patches", (3 * s, p, b * p)))
+        out = torch.empty(b, s * 3, p, p)  # always a new tensor, never a view of a buffer
+        out.view(b, s, 3, p, p).copy_(patches.view(3, s, p, b, p).permute(3, 1, 0, 2, 4))
+        return out
 
     def from_image(self, image: torch.Tensor, gaze_xy: torch.Tensor, blur: torch.Tensor | None = None) -> torch.Tensor:
         """The pyramid from full images (B, 3, H_px, W_px) at ``gaze_xy`` (B, 2), level by level
