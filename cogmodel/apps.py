@@ -24,7 +24,7 @@ from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, open_dict, read_write
 
 from cogmodel import rundir
-from cogmodel.agent.model import tile_shape
+from cogmodel.agent.model import run_config, tile_shape
 from cogmodel.config import (ConfigError, PlayConfig, RunConfig, _int, check_play, parse, parse_point, parse_run,
                              require_top)
 from cogmodel.env.sprites import N_TYPES, SUPERSAMPLE
@@ -158,6 +158,13 @@ def check_fit(cfg: Any, compose: Callable[[list[str]], DictConfig] | None = None
         raise ConfigError(f"config key 'fit' = None is invalid: choose a fit with +fit=<name>, one of {names}")
     compose = compose or (lambda overrides: hydra.compose(config_name="train", overrides=overrides))
     spec = FitSpec.from_cfg(cfg["fit"], compose)
+    if spec.agent is not None:  # an amortized fit plays its agent's game: the evaluation's memory
+        run = parse_run(run_config(spec.agent)[0])
+        episodes = max(spec.eval_episodes, spec.target_episodes or 0)
+        need = game_bytes(run.env, run.cog, min(run.train.num_envs, episodes))
+        need["the per-step records"] = (episodes * STEP_COLUMNS * LONG, "fit.eval_episodes, fit.target_episodes")
+        check_memory(need)
+        return spec
     points = [spec.overrides] + ([at_point(spec.overrides, spec.truth)] if spec.truth else [])
     for overrides in points:  # the trials' common config and the truth's
         check_memory(memory_needed(parse_run(compose(overrides))))

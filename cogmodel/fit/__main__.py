@@ -9,6 +9,11 @@ finished ones, then writes into the fit directory (``fits/<study>/``) ``trials.c
 ``recovery.png``. Start it again in more processes, or on other machines with
 ``fit.storage=<RDB URL>``, to add workers to the same study; start it again after a kill to go
 on: finished trials are kept, a killed trial is run again from its last checkpoint.
+
+With ``fit.agent=<amortized run>`` (``+fit=amortized``) a trial trains nothing: it evaluates
+that agent at the trial's point of its prior. ``+fit=amortized_recovery`` fits many truths drawn
+from the prior that way, one study each (cogmodel/fit/recovery.py). A discrepancy fit's
+``best.json`` also holds a bootstrap interval of each parameter (cogmodel/fit/bootstrap.py).
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from cogmodel.apps import check_fit
+from cogmodel.fit.recovery import run_recovery
 from cogmodel.fit.study import run_worker, write_report
 
 
@@ -33,6 +39,11 @@ def compose_train(overrides: list[str]) -> DictConfig:
 def main(cfg: DictConfig) -> float | None:
     spec = check_fit(cfg, compose_train)  # every error before any training (also checked before Hydra wrote anything)
     fit_dir = Path(HydraConfig.get().runtime.output_dir)
+    if spec.truths or spec.specialists:  # an amortized recovery: one fit per truth, then their summary
+        summary = run_recovery(spec, fit_dir, compose_train)
+        print(f"fit in {fit_dir}")
+        print(json.dumps(summary))
+        return None
     study = run_worker(spec, fit_dir, compose_train)
     best = write_report(study, spec, fit_dir)
     print(f"fit in {fit_dir}")

@@ -19,6 +19,7 @@ its reaches that step) counts as ``MISSING_Z`` standard deviations off.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -99,3 +100,80 @@ def discrepancy(model: pd.DataFrame, target: pd.DataFrame) -> float:
     z = ((m - target["mean"]) / sd).fillna(MISSING_Z)
     z = z[target["mean"].notna()]
     return float((z ** 2).mean())
+
+
+@dataclass(frozen=True)
+class Moments:
+    """Each target episode's share of each summary statistic, so that the statistics of any
+    reweighting of the episodes (a bootstrap resample: weight = times drawn) are sums, not a new
+    pass over the records: for episode ``e`` and statistic ``k``, ``count[e, k]`` values of that
+    statistic, their ``total`` and their sum of squares ``squares``. ``ddof`` is the spread's
+    (0 for the episode statistics and the amplitude, 1 for the curves: pandas' defaults that
+    :func:`statistics` uses)."""
+
+    names: tuple[str, ...]
+    count: np.ndarray  # (episodes, statistics)
+    total: np.ndarray
+    squares: np.ndarray
+    ddof: np.ndarray  # (statistics,)
+
+    def statistics(self, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(mean, sd), each (resamples, statistics), of the episodes weighted by ``weights``
+        (resamples, episodes); NaN where no weighted episode holds the statistic (no spread
+        where too few do), as :func:`statistics` leaves a row out or its spread undefined."""
+        n, s, q = weights @ self.count, weights @ self.total, weights @ self.squares
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean = np.where(n > 0, s / n, np.nan)
+            dof = n - self.ddof
+            var = np.where(dof > 0, np.clip(q - n * mean ** 2, 0.0, None) / dof, np.nan)
+        return mean, np.sqrt(var)
+
+
+def moments(steps: pd.DataFrame | None, episodes: pd.DataFrame, curve_steps: int = 5) -> Moments:
+    """The :class:`Moments` of target records (as :func:`read_target` gives them), one row per
+    row of ``episodes``; at unit weights their statistics are :func:`statistics`'."""
+    columns: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, int]] = {}
+
+    def per_episode(name: str, x: np.ndarray) -> None:
+        columns[name] = (np.ones(len(x)), x, x ** 2, 0)
+
+    for outcome in OUTCOMES[1:]:
+        per_episode(f"rate_{outcome}", (episodes.outcome == outcome).to_numpy(float))
+    per_episode("length", episodes.length.to_numpy(float))
+    if "saccades" in episodes:
+        per_episode("saccades", episodes.saccades.to_numpy(float))
+    if steps is not None:
+        keys = _episode_keys(steps)
+        row = pd.Series(np.arange(len(episodes)), index=pd.MultiIndex.from_frame(episodes[keys]))
+        at = row.reindex(pd.MultiIndex.from_frame(steps[keys])).to_numpy()  # each step's episode row
+
+        def summed(name: str, mask: np.ndarray, x: np.ndarray, ddof: int) -> None:
+            e, v = at[mask], x[mask]
+            columns[name] = (np.bincount(e, minlength=len(episodes)).astype(float),
+                             np.bincount(e, v, len(episodes)), np.bincount(e, v ** 2, len(episodes)), ddof)
+
+        saccade = steps.saccade.to_numpy(bool)
+        amp = steps.saccade_amplitude_deg.to_numpy(float)
+        if saccade.any():
+            summed("amplitude", saccade, amp, 0)
+        early = steps.step.to_numpy() < curve_steps
+        cells = steps[early].groupby(["partner_policy", "step"]).size().index  # statistics()' order
+        for o in OBJECTS:
+            dist = steps[f"dist_{o}_deg"].to_numpy(float)
+            for policy, step in cells:
+                mask = early & (steps.partner_policy.to_numpy() == policy) & (steps.step.to_numpy() == step)
+                summed(f"dist_{o}|{policy}|{int(step)}", mask & ~np.isnan(dist), dist, 1)
+    names = tuple(columns)
+    stack = [np.stack([columns[n][i] for n in names], axis=1) for i in range(3)]
+    return Moments(names, *stack, np.array([columns[n][3] for n in names], dtype=float))
+
+
+def discrepancies(model: np.ndarray, mean: np.ndarray, sd: np.ndarray) -> np.ndarray:
+    """:func:`discrepancy` of each of some models' statistics (models, statistics; NaN where a
+    model has none) against each of some targets' (mean, sd: targets, statistics; NaN mean: the
+    target has no such statistic): (targets, models)."""
+    sd = np.clip(np.nan_to_num(sd, nan=0.0), SD_FLOOR, None)
+    z = (model[None] - mean[:, None]) / sd[:, None]
+    z = np.where(np.isnan(z), MISSING_Z, z)
+    held = ~np.isnan(mean)[:, None]  # (targets, 1, statistics)
+    return (np.where(held, z ** 2, 0.0).sum(-1) / held.sum(-1)).astype(float)

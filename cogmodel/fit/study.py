@@ -33,13 +33,16 @@ from typing import Any, Callable
 import optuna
 import pandas as pd
 import sqlalchemy.exc
+import torch
 from omegaconf import DictConfig, OmegaConf
 
 from cogmodel import rundir
-from cogmodel.agent.model import Agent, load_agent
+from cogmodel.agent.model import Agent, load_agent, run_config
 from cogmodel.config import ConfigError, parse_run
+from cogmodel.evaluate.runs import check_point
 from cogmodel.evaluate.records import evaluation_tables
-from cogmodel.fit.discrepancy import discrepancy, read_target, statistics
+from cogmodel.fit.bootstrap import STATS, bootstrap, stats_attr
+from cogmodel.fit.discrepancy import discrepancy, moments, read_target, statistics
 from cogmodel.train.loop import train
 
 Compose = Callable[[list[str]], DictConfig]  # overrides -> a composed conf/train.yaml
@@ -47,7 +50,7 @@ PRUNERS = ("median", "threshold", "none")
 FINISHED = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
 TARGET_STEPS = "target_steps.parquet"
 OBJECTIVES = {"discrepancy": "minimize", "return": "maximize"}  # fit.objective -> the study's direction
-DISCREPANCY_ONLY = ("target", "truth", "target_episodes", "curve_steps")  # fit keys only a discrepancy reads
+DISCREPANCY_ONLY = ("target", "truth", "target_episodes", "curve_steps", "bootstrap", "truths", "specialists")  # fit keys only a discrepancy reads
 SECTIONS = ("cog", "train", "agent")  # config sections a search space may name
 # Keys that change how a run is carried out or measured but not what it learns, each with why:
 # searching them would only fit evaluation noise or speed (patterns as fnmatch reads them).
@@ -66,7 +69,9 @@ KIND_NAMES = {bool: "true or false", int: "integers", float: "numbers", str: "st
 # Times a trial whose worker died is run again; a trial that kills its worker every time (say, out of
 # memory) is then left FAIL and the study goes on with new points.
 MAX_RETRIES = 3
-SCHEMA_TRIES = 5  # opening an RDB storage, at most, while other workers create its tables
+SCHEMA_TRIES = 5
+MAX_TRUTHS = 1000  # of an amortized recovery (each is a study of its own)
+MAX_RESAMPLES = 100_000  # bootstrap resamples (each a pass over the trials' statistics)  # opening an RDB storage, at most, while other workers create its tables
 
 
 def at_point(overrides: list[str], params: dict[str, Any]) -> list[str]:
@@ -253,6 +258,10 @@ class FitSpec:
     grace_s: int  # seconds without a heartbeat (RDB) or owner (journal) after which a running trial is retried
     sampler_seed: int
     pruner: dict[str, Any]
+    bootstrap: dict[str, Any] | None = None  # {resamples, level} of the intervals; None for objective return
+    agent: Path | None = None  # an amortized run: trials evaluate it at their point instead of training
+    truths: int = 0  # amortized recovery: this many truths drawn from the agent's prior, each fitted
+    specialists: tuple[Path, ...] = ()  # amortized recovery: runs trained at one point, each a truth
 
     @property
     def direction(self) -> str:
@@ -278,7 +287,7 @@ class FitSpec:
             raise ConfigError(f"config key 'fit.objective' = {objective!r} is invalid: allowed {list(OBJECTIVES)}")
         discrepancy_keys = objective == "discrepancy"
         if not discrepancy_keys:
-            given = [f"fit.{k}" for k in DISCREPANCY_ONLY if plain.get(k) not in (None, {})]
+            given = [f"fit.{k}" for k in DISCREPANCY_ONLY if plain.get(k) not in (None, {}, [], 0)]
             if given:
                 raise ConfigError(f"config key(s) {given} only apply to fit.objective 'discrepancy': objective "
                                   f"'return' reads no target; remove them or set them to null")
@@ -293,45 +302,73 @@ class FitSpec:
                               f"than fit.heartbeat_s = {plain['heartbeat_s']!r} (a live trial misses no heartbeat "
                               f"for a grace period)")
         overrides = list(plain.get("overrides") or [])
-        base = compose(overrides)
-        run = parse_run(base)  # the trials' common settings, checked, and each key's type
+        agent_dir = plain.get("agent")
         space_cfg = _flat(plain.get("space") or {}, "fit.space", _dim_leaf)
         if not space_cfg:
             raise ConfigError(f"config key 'fit.space' = {space_cfg!r} is invalid: allowed a mapping of cog, train or "
                               f"agent keys to {{low, high, log}} or {{choices: [...]}}, e.g. "
                               f"{{cog.rho_ocular: {{low: 0.0, high: 0.1}}}}")
-        space = {}
-        for key, dim in space_cfg.items():
-            why = _not_learned(key)
-            if why:
-                raise ConfigError(f"config key 'fit.space' names '{key}', which is not a setting of what a trial "
-                                  f"learns ({why}): a search may not name {sorted(NOT_LEARNED)}")
-            section, _, name = key.partition(".")
-            if section not in SECTIONS or name not in base[section]:
-                allowed = {s: [n for n in base[s] if not _not_learned(f"{s}.{n}")] for s in SECTIONS}
-                raise ConfigError(f"config key 'fit.space' names '{key}': allowed <section>.<key> for sections "
-                                  f"{list(SECTIONS)}, keys {allowed}")
-            space[key] = _dimension(key, dim, _kind(run, base, section, name))
-        check_space(space, overrides, base, compose)
         truth = _flat(plain.get("truth") or {}, "fit.truth", lambda v: not isinstance(v, dict))
+        if agent_dir is not None:  # an amortized fit: its trials evaluate the agent, none trains
+            agent_dir, base = _amortized_agent(agent_dir)
+            run = parse_run(base)
+            if objective != "discrepancy":
+                raise _fit_bad("objective", objective, "'discrepancy' with fit.agent (an amortized fit fits a target)")
+            if overrides:
+                raise _fit_bad("overrides", overrides, "[] with fit.agent: its trials play the agent's own game and "
+                                                       "eyes at the point drawn and train nothing")
+            space = _prior_space(space_cfg, agent_dir, run)
+            if truth:
+                _amortized_point(agent_dir, truth, "fit.truth")
+        else:
+            base = compose(overrides)
+            run = parse_run(base)  # the trials' common settings, checked, and each key's type
+            space = {}
+            for key, dim in space_cfg.items():
+                why = _not_learned(key)
+                if why:
+                    raise ConfigError(f"config key 'fit.space' names '{key}', which is not a setting of what a trial "
+                                      f"learns ({why}): a search may not name {sorted(NOT_LEARNED)}")
+                section, _, name = key.partition(".")
+                if section not in SECTIONS or name not in base[section]:
+                    allowed = {s: [n for n in base[s] if not _not_learned(f"{s}.{n}")] for s in SECTIONS}
+                    raise ConfigError(f"config key 'fit.space' names '{key}': allowed <section>.<key> for sections "
+                                      f"{list(SECTIONS)}, keys {allowed}")
+                space[key] = _dimension(key, dim, _kind(run, base, section, name))
+            check_space(space, overrides, base, compose)
+            if truth:
+                parse_run(compose(at_point(overrides, truth)))
+        truths, specialists = _recoveries(plain, agent_dir, base, space)
         target = plain.get("target")
-        if discrepancy_keys and target is None and not truth:
+        if target is not None and not isinstance(target, str):
+            raise _fit_bad("target", target, "a .parquet or .csv file of records, or null")
+        if discrepancy_keys and target is None and not truth and not truths and not specialists:
             raise ConfigError("config key 'fit.target' = None is invalid: allowed a .parquet or .csv file of "
                               "records, or give fit.truth to generate one (parameter recovery)")
         if target is not None:
+            if truths or specialists:
+                raise _fit_bad("target", target, "null with fit.truths or fit.specialists (a recovery makes its "
+                                                 "own targets)")
             read_target(target)  # its errors now, not after the first training
         if truth:
             missing = sorted(set(space) - set(truth))
             if missing:
                 raise ConfigError(f"config key 'fit.truth' lacks {missing}: a recovery needs a true value for every "
                                   f"key of fit.space")
-            parse_run(compose(at_point(overrides, truth)))
         pruner = _pruner(plain["pruner"])
+        if agent_dir is not None and pruner["name"] != "none":
+            raise _fit_bad("pruner.name", pruner["name"], "'none' with fit.agent: an amortized fit evaluates each "
+                                                          "trial once, with nothing to prune")
+        bootstrap = _bootstrap(plain.get("bootstrap")) if discrepancy_keys else None
         eval_seed = plain.get("eval_seed", run.train.eval_seed)  # the trials' own boards unless the fit names others
         checked = {"eval_seed": eval_seed, "sampler_seed": plain["sampler_seed"]}
         for key, v in checked.items():
             if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= 2**63 - 1 - plain["eval_episodes"]:
                 raise ConfigError(f"config key 'fit.{key}' = {v!r} is invalid: allowed an integer >= 0 and < 2**63")
+        if agent_dir is not None and eval_seed + plain["eval_episodes"] + plain["target_episodes"] > 2**63 - 1:
+            raise ConfigError(f"config key 'fit.eval_seed' = {eval_seed!r} is invalid: an amortized recovery's targets "
+                              f"are seeded from fit.eval_seed + fit.eval_episodes on; allowed an integer < 2**63 - "
+                              f"fit.eval_episodes - fit.target_episodes")
         storage = plain["storage"]
         if storage is not None and not (isinstance(storage, str) and re.fullmatch(r"[a-z][a-z0-9+]*://.+", storage)):
             raise ConfigError(f"config key 'fit.storage' = {storage!r} is invalid: allowed null (a journal file in "
@@ -348,7 +385,149 @@ class FitSpec:
                    eval_seed=eval_seed,
                    target_episodes=plain.get("target_episodes"), curve_steps=plain.get("curve_steps"),
                    storage=storage, heartbeat_s=plain["heartbeat_s"], grace_s=plain["grace_s"],
-                   sampler_seed=plain["sampler_seed"], pruner=pruner)
+                   sampler_seed=plain["sampler_seed"], pruner=pruner, bootstrap=bootstrap, agent=agent_dir,
+                   truths=truths, specialists=specialists)
+
+
+def _fit_bad(key: str, value: Any, allowed: str) -> ConfigError:
+    return ConfigError(f"config key 'fit.{key}' = {value!r} is invalid: allowed {allowed}")
+
+
+AMORTIZED = "an amortized run (python -m cogmodel.train experiment=amortized): a directory with model.pt and " \
+            "config.yaml, trained over a prior and told its parameters (agent.conditioned)"
+
+
+def _trained_run(path: Any, key: str) -> tuple[Path, DictConfig]:
+    """A finished training run's directory and saved config, refused naming ``key``."""
+    if not isinstance(path, str) or not path.strip() or path == "???":
+        raise ConfigError(f"config key '{key}' = {path!r} is invalid: allowed the directory of a trained run"
+                          + (f" ({AMORTIZED})" if key == "fit.agent" else ""))
+    run_dir = Path(path)
+    if not (run_dir / rundir.MODEL).is_file():
+        raise ConfigError(f"config key '{key}' = '{path}' is invalid: it holds no {rundir.MODEL} (no trained run "
+                          f"there); allowed the directory of a trained run")
+    try:
+        cfg = load_agent(run_dir)[1]  # the network loads: its errors now, not in the first trial
+    except ConfigError as error:
+        raise ConfigError(f"config key '{key}' = '{path}' is invalid: {error}") from None
+    return run_dir, cfg
+
+
+def _amortized_agent(path: Any) -> tuple[Path, DictConfig]:
+    """``fit.agent``: the run directory and saved config of an amortized run."""
+    run_dir, cfg = _trained_run(path, "fit.agent")
+    run = parse_run(cfg)
+    if run.prior is None or not run.agent.conditioned:
+        why = "trained at one point (no prior)" if run.prior is None else "not told its parameters (agent.conditioned false)"
+        raise ConfigError(f"config key 'fit.agent' = '{path}' is invalid: that run was {why}; allowed {AMORTIZED}")
+    return run_dir, cfg
+
+
+def prior_keys(run: Any) -> dict[str, str]:
+    """The search keys of an amortized run's prior, each with its parameter name: ``cog.<name>``
+    for the eyes' parameters its prior varies, ``p_stag`` for A's mix."""
+    return {("p_stag" if n == "p_stag" else f"cog.{n}"): n for n in run.prior.varying}
+
+
+def point_of(params: dict[str, Any]) -> dict[str, float]:
+    """A point of a prior (cogmodel.config.parse_point's form) from search keys and values."""
+    return {k.removeprefix("cog."): float(v) for k, v in params.items()}
+
+
+def _prior_space(space_cfg: dict[str, Any], agent_dir: Path, run: Any) -> dict[str, Dimension]:
+    """An amortized fit's space: the parameters the agent's prior varies, each within its prior."""
+    keys = prior_keys(run)
+    space = {}
+    for key, dim in space_cfg.items():
+        if key not in keys:
+            raise ConfigError(f"config key 'fit.space' names '{key}': an amortized fit searches the parameters its "
+                              f"agent's prior varies ({agent_dir}); allowed {sorted(keys)}")
+        d = _dimension(key, dim, float)
+        p = run.prior[keys[key]]
+        if not p.low <= d.low <= d.high <= p.high:
+            raise ConfigError(f"config key 'fit.space.{key}' = {dim!r} is invalid: it leaves the prior fit.agent "
+                              f"was trained over ({keys[key]} in [{p.low!r}, {p.high!r}]); allowed a range within it")
+        space[key] = d
+    return space
+
+
+def _amortized_point(agent_dir: Path, params: dict[str, Any], key: str) -> DictConfig:
+    """The agent's config at a point given as search keys (``fit.truth``, a specialist's point)."""
+    keys = prior_keys(parse_run(run_config(agent_dir)[0]))
+    bad = [k for k, v in params.items() if k not in keys or isinstance(v, bool) or not isinstance(v, (int, float))]
+    if bad:
+        raise ConfigError(f"config key '{key}' = {params!r} is invalid: allowed numbers for some of {sorted(keys)}")
+    try:
+        return check_point(agent_dir, point_of(params))
+    except ConfigError as error:
+        raise ConfigError(f"config key '{key}' = {params!r} is invalid: {error}") from None
+
+
+def trial_config(spec: "FitSpec", params: dict[str, Any]) -> DictConfig:
+    """An amortized fit's config of one point: the agent's own, moved there (checked in its prior)."""
+    return check_point(spec.agent, point_of(params))
+
+
+def target_seed(spec: "FitSpec") -> int:
+    """The first game seed of a generated amortized target: past every game the trials play
+    (seeded ``eval_seed`` + i, i < eval_episodes), so no trial shares a board or a draw with it."""
+    return spec.eval_seed + spec.eval_episodes
+
+
+def _recoveries(plain: dict, agent_dir: Path | None, base: DictConfig, space: dict) -> tuple[int, tuple[Path, ...]]:
+    """``fit.truths`` and ``fit.specialists`` checked: an amortized recovery's truths drawn from
+    the prior, and runs trained at one point each (of the agent's game and eyes, inside the space)."""
+    truths, specialists = plain.get("truths", 0), plain.get("specialists") or []
+    if isinstance(truths, bool) or not isinstance(truths, int) or not 0 <= truths <= MAX_TRUTHS:
+        raise _fit_bad("truths", truths, f"an integer >= 0 and <= {MAX_TRUTHS} (truths drawn from fit.agent's prior)")
+    if not isinstance(specialists, list):
+        raise _fit_bad("specialists", specialists, "a list of run directories, each trained at one point")
+    if (truths or specialists) and agent_dir is None:
+        raise _fit_bad("truths" if truths else "specialists", truths or specialists,
+                       "0 and [] without fit.agent (they recover an amortized agent's parameters)")
+    if (truths or specialists) and plain.get("truth"):
+        raise _fit_bad("truth", plain["truth"], "{} with fit.truths or fit.specialists (each truth is made there)")
+    out = []
+    for i, path in enumerate(specialists):
+        key = f"fit.specialists[{i}]"
+        run_dir, cfg = _trained_run(path, key)
+        if cfg.get("prior") is not None:
+            raise ConfigError(f"config key '{key}' = '{path}' is invalid: it was trained over a prior; allowed a run "
+                              f"trained at one point (a specialist)")
+        point = specialist_truth(cfg, space)
+        searched = {("env", "partner_mix") if k == "p_stag" else ("cog", k.removeprefix("cog.")) for k in space}
+        for section in ("env", "cog"):  # the agent's game and eyes, but for the space's parameters
+            for name, value in base[section].items():
+                if (section, name) not in searched and cfg[section].get(name) != value:
+                    raise ConfigError(f"config key '{key}' = '{path}' is invalid: its {section}.{name} = "
+                                      f"{cfg[section].get(name)!r} differs from fit.agent's {value!r}, and the fit "
+                                      f"does not search it; allowed runs of fit.agent's game and eyes")
+        bad = [f"{k} = {v!r} not in [{space[k].low!r}, {space[k].high!r}]" for k, v in point.items()
+               if not space[k].low <= v <= space[k].high]
+        if bad:
+            raise ConfigError(f"config key '{key}' = '{path}' is invalid: its point lies outside fit.space "
+                              f"({'; '.join(bad)}); allowed runs trained inside it")
+        out.append(run_dir)
+    return truths, tuple(out)
+
+
+def specialist_truth(cfg: DictConfig, space: dict) -> dict[str, float]:
+    """A specialist's own point, as search keys: its ``cog`` values and its mix's stag share."""
+    return {k: float(cfg.env.partner_mix.get("stag", 0.0) if k == "p_stag" else cfg.cog[k.removeprefix("cog.")])
+            for k in space}
+
+
+def _bootstrap(given: Any) -> dict[str, Any]:
+    """``fit.bootstrap``: {resamples: integer >= 0 (0: no intervals), level: in (0, 1)}."""
+    if not isinstance(given, dict) or set(given) != {"resamples", "level"}:
+        raise _fit_bad("bootstrap", given, "{resamples: <integer >= 0>, level: <number in (0, 1)>}, e.g. "
+                                           "{resamples: 200, level: 0.95}")
+    resamples, level = given["resamples"], given["level"]
+    if isinstance(resamples, bool) or not isinstance(resamples, int) or not 0 <= resamples <= MAX_RESAMPLES:
+        raise _fit_bad("bootstrap.resamples", resamples, f"an integer >= 0 (0: no intervals) and <= {MAX_RESAMPLES}")
+    if not _is(level, float) or not 0.0 < level < 1.0:
+        raise _fit_bad("bootstrap.level", level, "a number in (0, 1), e.g. 0.95")
+    return {"resamples": resamples, "level": float(level)}
 
 
 PRUNER_KEYS = {"median": {"startup_trials": "trials before any is pruned", "warmup_steps": "env steps"},
@@ -479,23 +658,43 @@ def model_records(agent: Agent, cfg: DictConfig, spec: FitSpec, episodes: int):
 
 def ensure_target(spec: FitSpec, fit_dir: Path, compose: Compose) -> Path:
     """The target records: the given file, or (recovery) the records of an agent trained at
-    ``truth``, generated once under a lock so workers starting together share it."""
+    ``truth`` (an amortized fit: of its agent at ``truth``, on boards no trial plays,
+    :func:`target_seed`), generated once under a lock so workers starting together share it."""
     if spec.target is not None:
         return spec.target
+
+    def make() -> pd.DataFrame:
+        if spec.agent is not None:
+            agent = load_agent(spec.agent)[0]
+            return target_records(agent, trial_config(spec, spec.truth), spec)
+        cfg = compose(at_point(spec.overrides, spec.truth))
+        truth_dir = fit_dir / "truth"
+        if not (truth_dir / rundir.SUMMARY).is_file():
+            cfg.train.resume = (truth_dir / rundir.CHECKPOINT).is_file()  # a killed fit goes on where it stopped
+            train(cfg, truth_dir)
+        agent, _ = load_agent(truth_dir)
+        return model_records(agent, cfg, spec, spec.target_episodes)[0]
+
+    return locked_target(fit_dir, make)
+
+
+def locked_target(fit_dir: Path, make: Callable[[], pd.DataFrame]) -> Path:
+    """``<fit_dir>/target_steps.parquet``, made by ``make`` (per-step records) by the first
+    worker to get the lock; the others wait and read it."""
     fit_dir.mkdir(parents=True, exist_ok=True)
     path = fit_dir / TARGET_STEPS
     with open(fit_dir / "target.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         if not path.is_file():
-            cfg = compose(at_point(spec.overrides, spec.truth))
-            truth_dir = fit_dir / "truth"
-            if not (truth_dir / rundir.SUMMARY).is_file():
-                cfg.train.resume = (truth_dir / rundir.CHECKPOINT).is_file()  # a killed fit goes on where it stopped
-                train(cfg, truth_dir)
-            agent, _ = load_agent(truth_dir)
-            steps, _ = model_records(agent, cfg, spec, spec.target_episodes)
-            rundir.write_table(steps, path)
+            rundir.write_table(make(), path)
     return path
+
+
+def target_records(agent: Agent, cfg: DictConfig, spec: FitSpec) -> pd.DataFrame:
+    """An amortized recovery's target: per-step records of ``fit.target_episodes`` episodes at
+    ``cfg``'s point, from :func:`target_seed` on."""
+    run = parse_run(cfg)
+    return evaluation_tables(agent, run, spec.target_episodes, target_seed(spec), run.train.num_envs)[0]
 
 
 def run_number(trial: optuna.trial.FrozenTrial) -> int:
@@ -605,6 +804,9 @@ def run_worker(spec: FitSpec, fit_dir: Path, compose: Compose) -> optuna.Study:
         target_steps, target_episodes = read_target(ensure_target(spec, fit_dir, compose))
         target = statistics(target_steps, target_episodes, spec.curve_steps)
     active = FINISHED + (optuna.trial.TrialState.RUNNING, optuna.trial.TrialState.WAITING)
+    if spec.agent is not None:
+        amortized, agent_cfg = load_agent(spec.agent)
+        torch.set_num_threads(parse_run(agent_cfg).train.threads)
 
     def objective(trial: optuna.Trial) -> float:
         trial.set_user_attr("worker", _worker())  # first, so the journal's reaper knows the trial's owner
@@ -613,16 +815,27 @@ def run_worker(spec: FitSpec, fit_dir: Path, compose: Compose) -> optuna.Study:
             trial.set_user_attr("surplus", True)
             raise Surplus(f"trial {trial.number}: the trials before it already make fit.n_trials = {spec.n_trials}")
         params = {k: d.suggest(trial, k) for k, d in spec.space.items()}
+        last_stats: list[dict] = []
+
+        def measure(agent: Agent, cfg: DictConfig) -> float:
+            steps, episodes = model_records(agent, cfg, spec, spec.eval_episodes)
+            if spec.objective == "return":
+                return float(episodes["return"].mean())
+            stats = statistics(steps, episodes, spec.curve_steps)
+            last_stats[:] = [stats_attr(stats)]  # the final report's, for the bootstrap
+            return discrepancy(stats, target)
+
+        if spec.agent is not None:  # evaluate the amortized agent at the point: no training, no reports
+            value = measure(amortized, trial_config(spec, params))
+            trial.set_user_attr(STATS, last_stats[0])
+            print(f"trial {trial.number} {params}: {spec.objective} {value:.3f}", flush=True)
+            return value
         cfg = compose(at_point(spec.overrides, params))
         total_steps = parse_run(cfg).train.total_steps
         reported: list[float] = []
 
         def on_eval(agent: Agent, update: int, env_steps: int) -> None:
-            steps, episodes = model_records(agent, cfg, spec, spec.eval_episodes)
-            if spec.objective == "return":
-                value = float(episodes["return"].mean())
-            else:
-                value = discrepancy(statistics(steps, episodes, spec.curve_steps), target)
+            value = measure(agent, cfg)
             reported.append(value)
             trial.report(value, env_steps)
             if trial.should_prune():
@@ -638,6 +851,8 @@ def run_worker(spec: FitSpec, fit_dir: Path, compose: Compose) -> optuna.Study:
             # Trained to its end before its worker was killed (while writing model.pt, or after):
             # the final evaluation is that of the saved model.
             on_eval(load_agent(run_dir)[0], -1, total_steps)
+        if last_stats:
+            trial.set_user_attr(STATS, last_stats[0])
         print(f"trial {trial.number} {params}: {spec.objective} {reported[-1]:.3f}", flush=True)
         return reported[-1]
 
@@ -648,6 +863,28 @@ def run_worker(spec: FitSpec, fit_dir: Path, compose: Compose) -> optuna.Study:
     if _trial_due(study, storage, spec):
         study.optimize(objective, callbacks=[next_or_stop], catch=(Surplus,))
     return study
+
+
+def intervals(complete: list, spec: FitSpec, fit_dir: Path) -> tuple[dict | None, dict]:
+    """The best point's intervals (cogmodel/fit/bootstrap.py), each parameter's [low, high] (or
+    choices), and what made them; writes each resample's refit to ``bootstrap.csv``. None with
+    the reason where there are none (``fit.bootstrap.resamples`` 0, or no trial recorded its
+    statistics)."""
+    about = {**spec.bootstrap, "unit": "target episodes, drawn with replacement",
+             "refit": "the completed trial of least discrepancy to the resample (no new evaluation)"}
+    if not spec.bootstrap["resamples"]:
+        return None, {**about, "note": "fit.bootstrap.resamples = 0: no intervals"}
+    steps, episodes = read_target(spec.target or fit_dir / TARGET_STEPS)
+    found, rows = bootstrap(complete, spec.space, moments(steps, episodes, spec.curve_steps),
+                            spec.bootstrap["resamples"], spec.bootstrap["level"], spec.sampler_seed)
+    if not found:
+        return None, {**about, "note": "no completed trial recorded its statistics (trials run before intervals "
+                                       "existed): no intervals"}
+    rundir.write_csv(rows, fit_dir / "bootstrap.csv")
+    best = min(complete, key=lambda t: t.value) if spec.direction == "minimize" else None
+    about.update(trials=int(sum(STATS in t.user_attrs for t in complete)),
+                 best_share=float((rows.number == best.number).mean()) if best is not None else None)
+    return found, about
 
 
 def write_report(study: optuna.Study, spec: FitSpec, fit_dir: Path) -> dict:
@@ -672,6 +909,8 @@ def write_report(study: optuna.Study, spec: FitSpec, fit_dir: Path) -> dict:
         b = study.best_trial
         best["best"] = {"number": b.number, spec.objective: b.value, "params": b.params,
                         "overrides": at_point([], b.params)}
+        if spec.bootstrap is not None:
+            best["best"]["interval"], best["bootstrap"] = intervals(complete, spec, fit_dir)
     rundir.write_json(best, fit_dir / "best.json")
     plots = [("history.png", optuna.visualization.matplotlib.plot_optimization_history)]
     if len(complete) >= 2:
@@ -684,7 +923,11 @@ def write_report(study: optuna.Study, spec: FitSpec, fit_dir: Path) -> dict:
             ax.figure.savefig(fit_dir / name, dpi=120, bbox_inches="tight")
             plt.close(ax.figure)
     if spec.truth and best["best"]:
+        found = best["best"].get("interval") or {}
         rows = [{"parameter": k, "true": spec.truth[k], "recovered": best["best"]["params"][k],
+                 "interval_low": found[k][0] if k in found else None,
+                 "interval_high": found[k][-1] if k in found else None,
+                 "covered": found[k][0] <= spec.truth[k] <= found[k][-1] if k in found else None,
                  "error": best["best"]["params"][k] - spec.truth[k],
                  "relative_error": (best["best"]["params"][k] - spec.truth[k]) / spec.truth[k] if spec.truth[k] else None,
                  "range_low": spec.space[k].low, "range_high": spec.space[k].high} for k in spec.space]
@@ -698,6 +941,10 @@ def write_report(study: optuna.Study, spec: FitSpec, fit_dir: Path) -> dict:
             ax.scatter(done[f"params_{row['parameter']}"], done["value"], s=18, color="0.4", label="completed trial")
             ax.axvline(row["true"], color="k", linewidth=1.5, label="true")
             ax.axvline(row["recovered"], color="tab:red", linestyle="--", linewidth=1.5, label="recovered (best)")
+            if row["interval_low"] is not None:
+                level = round(100 * spec.bootstrap["level"])
+                ax.axvspan(row["interval_low"], row["interval_high"], color="tab:red", alpha=0.15, linewidth=0,
+                           label=f"{level}% interval (bootstrap)")
             ax.set(xlim=(row["range_low"], row["range_high"]), xlabel=f"{row['parameter']} (search range)",
                    ylabel="discrepancy (mean squared z)")
         axes[0][-1].legend(loc="upper left", bbox_to_anchor=(1.02, 1), frameon=False)

@@ -1,0 +1,167 @@
+"""An amortized agent's parameter recovery over many truths (``+fit=amortized_recovery``).
+
+``fit.truths`` points are drawn from the agent's prior over the space's keys (within the
+space; seeded ``fit.sampler_seed``, so every worker draws the same), and each ``fit.specialists``
+run (trained at one point) adds its own point. Each truth is one fit of its own, run and
+reported as any fit is (cogmodel/fit/study.py) in ``truths/<i>/`` or ``specialists/<i>/``,
+study ``<study>-truth<i>`` or ``<study>-specialist<i>``: its target is the agent's own play at
+the truth (for a specialist, the specialist's play at its own point, behaviour the agent did
+not make), ``fit.target_episodes`` episodes on boards no trial plays. Over all of them the fit
+directory gets ``recovery.csv`` (one row per truth and parameter: true, recovered, interval,
+error), ``recovery.json`` (per parameter: median relative error, coverage of the intervals,
+whether the behaviour identifies it) and ``recovery.png`` (true against recovered, with the
+intervals).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from cogmodel import rundir
+from cogmodel.agent.model import load_agent, run_config
+from cogmodel.config import parse_run
+from cogmodel.evaluate.records import evaluation_tables
+from cogmodel.fit.study import (Compose, FitSpec, locked_target, prior_keys, run_worker, specialist_truth,
+                                target_seed, write_report)
+
+# A parameter the behaviour identifies: its recovered values follow the truths (Pearson r at
+# least this) and its intervals are narrower than this share of its range (median).
+IDENTIFIED_R = 0.5
+IDENTIFIED_WIDTH = 0.5
+
+
+def draw_truths(spec: FitSpec) -> list[dict[str, float]]:
+    """``fit.truths`` points of the agent's prior over the space's keys, each drawn as the prior
+    draws it (uniform, or uniform in log for a log-uniform prior) within the space's range."""
+    run = parse_run(run_config(spec.agent)[0])
+    names = prior_keys(run)
+    rng = np.random.default_rng(spec.sampler_seed)
+    truths = []
+    for _ in range(spec.truths):
+        point = {}
+        for key, dim in spec.space.items():
+            if dim.choices is not None:
+                point[key] = float(dim.choices[rng.integers(len(dim.choices))])
+            elif run.prior[names[key]].dist == "log_uniform":
+                point[key] = float(math.exp(rng.uniform(math.log(dim.low), math.log(dim.high))))
+            else:
+                point[key] = float(rng.uniform(dim.low, dim.high))
+        truths.append(point)
+    return truths
+
+
+def recovery_fits(spec: FitSpec, fit_dir: Path) -> list[tuple[str, FitSpec, Path]]:
+    """(source, the fit of one truth, its directory) of every truth: the agent's (``truths/<i>``)
+    then each specialist's (``specialists/<i>``, its target file named in its spec)."""
+    one = dict(truths=0, specialists=())
+    fits = [("agent", dataclasses.replace(spec, study=f"{spec.study}-truth{i:02d}", truth=truth, **one),
+             fit_dir / "truths" / f"{i:02d}") for i, truth in enumerate(draw_truths(spec))]
+    for i, run_dir in enumerate(spec.specialists):
+        sub_dir = fit_dir / "specialists" / f"{i:02d}"
+        truth = specialist_truth(run_config(run_dir)[0], spec.space)
+        fits.append((str(run_dir), dataclasses.replace(spec, study=f"{spec.study}-specialist{i:02d}", truth=truth,
+                                                       target=sub_dir / "target_steps.parquet", **one), sub_dir))
+    return fits
+
+
+def specialist_target(run_dir: Path, spec: FitSpec, sub_dir: Path) -> Path:
+    """A specialist's own play at its own point, ``fit.target_episodes`` episodes from
+    :func:`cogmodel.fit.study.target_seed` on, made once under the fit's lock."""
+    def make() -> pd.DataFrame:
+        agent, cfg = load_agent(run_dir)
+        run = parse_run(cfg)
+        return evaluation_tables(agent, run, spec.target_episodes, target_seed(spec), run.train.num_envs)[0]
+
+    return locked_target(sub_dir, make)
+
+
+def run_recovery(spec: FitSpec, fit_dir: Path, compose: Compose) -> dict:
+    """Fit every truth (each a study, :func:`recovery_fits`), then write the recovery's table,
+    summary and plot over all of them; returns the summary (recovery.json)."""
+    rows = []
+    for source, sub, sub_dir in recovery_fits(spec, fit_dir):
+        if source != "agent":
+            specialist_target(Path(source), sub, sub_dir)
+        best = write_report(run_worker(sub, sub_dir, compose), sub, sub_dir)
+        if best["best"] is None:
+            continue
+        found = best["best"].get("interval") or {}
+        for key, dim in sub.space.items():
+            true, got = sub.truth[key], best["best"]["params"][key]
+            low, high = found.get(key, [math.nan, math.nan])[0], found.get(key, [math.nan, math.nan])[-1]
+            rows.append({"truth": sub_dir.relative_to(fit_dir).as_posix(), "source": source, "parameter": key,
+                         "true": true, "recovered": got, "interval_low": low, "interval_high": high,
+                         "covered": bool(low <= true <= high) if key in found else None,
+                         "error": got - true, "relative_error": (got - true) / true if true else math.nan,
+                         "range_error": (got - true) / (dim.high - dim.low),
+                         "interval_width": (high - low) / (dim.high - dim.low),
+                         "discrepancy": best["best"]["discrepancy"]})
+    table = pd.DataFrame(rows)
+    rundir.write_csv(table, fit_dir / "recovery.csv")
+    summary = {"study": spec.study, "agent": str(spec.agent), "truths": spec.truths,
+               "specialists": [str(s) for s in spec.specialists], "level": spec.bootstrap["level"],
+               "parameters": summarise(table, spec)}
+    rundir.write_json(summary, fit_dir / "recovery.json")
+    plot_recovery(table, spec, fit_dir / "recovery.png")
+    return summary
+
+
+def summarise(table: pd.DataFrame, spec: FitSpec) -> dict:
+    """Per parameter and source (the agent's own truths, the specialists'): the truths fitted,
+    the median relative error |recovered - true| / true (truths at 0 left out), the median error
+    as a share of the range, the coverage of the intervals, their median width as a share of
+    the range, Pearson's r of recovered on true, and whether the behaviour identifies it
+    (r >= IDENTIFIED_R and median width <= IDENTIFIED_WIDTH)."""
+    out = {}
+    if not len(table):
+        return out
+    table = table.assign(kind=np.where(table.source == "agent", "agent", "specialists"))
+    for key in spec.space:
+        out[key] = {}
+        for kind, t in table[table.parameter == key].groupby("kind"):
+            r = float(np.corrcoef(t["true"], t["recovered"])[0, 1]) if len(t) > 2 and t["recovered"].std() > 0 \
+                else math.nan
+            width = float(t.interval_width.median())
+            covered = t.covered.dropna()
+            out[key][kind] = {
+                "truths": int(len(t)),
+                "median_relative_error": float(t.relative_error.abs().median()),
+                "median_range_error": float(t.range_error.abs().median()),
+                "coverage": float(covered.mean()) if len(covered) else None,
+                "median_interval_width": width, "r": r,
+                "identified": bool(r >= IDENTIFIED_R and width <= IDENTIFIED_WIDTH) if math.isfinite(r) else None}
+    return out
+
+
+def plot_recovery(table: pd.DataFrame, spec: FitSpec, path: Path) -> None:
+    """True against recovered per parameter, the intervals as bars, the identity line."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    keys = list(spec.space)
+    fig, axes = plt.subplots(1, len(keys), figsize=(4 * len(keys), 3.8), squeeze=False, layout="constrained")
+    level = round(100 * spec.bootstrap["level"])
+    for ax, key in zip(axes[0], keys):
+        dim = spec.space[key]
+        ax.plot([dim.low, dim.high], [dim.low, dim.high], color="0.6", linewidth=1, label="recovered = true")
+        t = table[table.parameter == key] if len(table) else table
+        for kind, colour, marker in (("agent", "tab:blue", "o"), ("specialists", "tab:orange", "s")):
+            part = t[(t.source == "agent") == (kind == "agent")] if len(t) else t
+            if not len(part):
+                continue
+            err = np.abs(np.vstack([part.recovered - part.interval_low, part.interval_high - part.recovered]))
+            ax.errorbar(part["true"], part["recovered"], yerr=np.nan_to_num(err), fmt=marker, color=colour,
+                        markersize=4, elinewidth=1, capsize=2,
+                        label=f"{'agent' if kind == 'agent' else 'specialist'} truths ({level}% interval)")
+        ax.set(xlim=(dim.low, dim.high), ylim=(dim.low, dim.high), xlabel=f"true {key}", ylabel=f"recovered {key}")
+    axes[0][-1].legend(loc="upper left", bbox_to_anchor=(1.02, 1), frameon=False)
+    fig.suptitle(f"Amortized recovery, study {spec.study}: {table.truth.nunique() if len(table) else 0} truths")
+    fig.savefig(path, dpi=120, bbox_inches="tight")
+    plt.close(fig)
