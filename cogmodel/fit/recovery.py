@@ -130,12 +130,18 @@ def summarise(table: pd.DataFrame, spec: FitSpec) -> dict:
             covered = t.covered.dropna()
             out[key][kind] = {
                 "truths": int(len(t)),
-                "median_relative_error": float(t.relative_error.abs().median()),
-                "median_range_error": float(t.range_error.abs().median()),
-                "coverage": float(covered.mean()) if len(covered) else None,
-                "median_interval_width": width, "r": r,
-                "identified": bool(r >= IDENTIFIED_R and width <= IDENTIFIED_WIDTH) if math.isfinite(r) else None}
+                "median_relative_error": _number(t.relative_error.abs().median()),
+                "median_range_error": _number(t.range_error.abs().median()),
+                "coverage": _number(covered.astype(float).mean()) if len(covered) else None,
+                "median_interval_width": _number(width), "r": _number(r),
+                "identified": bool(r >= IDENTIFIED_R and width <= IDENTIFIED_WIDTH)
+                if math.isfinite(r) and math.isfinite(width) else None}
     return out
+
+
+def _number(x: float) -> float | None:
+    """A JSON number, None for NaN (too few truths, or none with an interval)."""
+    return float(x) if math.isfinite(x) else None
 
 
 def plot_recovery(table: pd.DataFrame, spec: FitSpec, path: Path) -> None:

@@ -285,6 +285,8 @@ class FitSpec:
         objective = plain["objective"]
         if not isinstance(objective, str) or objective not in OBJECTIVES:
             raise ConfigError(f"config key 'fit.objective' = {objective!r} is invalid: allowed {list(OBJECTIVES)}")
+        if plain.get("agent") is not None and objective != "discrepancy":
+            raise _fit_bad("objective", objective, "'discrepancy' with fit.agent (an amortized fit fits a target)")
         discrepancy_keys = objective == "discrepancy"
         if not discrepancy_keys:
             given = [f"fit.{k}" for k in DISCREPANCY_ONLY if plain.get(k) not in (None, {}, [], 0)]
@@ -312,8 +314,6 @@ class FitSpec:
         if agent_dir is not None:  # an amortized fit: its trials evaluate the agent, none trains
             agent_dir, base = _amortized_agent(agent_dir)
             run = parse_run(base)
-            if objective != "discrepancy":
-                raise _fit_bad("objective", objective, "'discrepancy' with fit.agent (an amortized fit fits a target)")
             if overrides:
                 raise _fit_bad("overrides", overrides, "[] with fit.agent: its trials play the agent's own game and "
                                                        "eyes at the point drawn and train nothing")
@@ -397,8 +397,9 @@ AMORTIZED = "an amortized run (python -m cogmodel.train experiment=amortized): a
             "config.yaml, trained over a prior and told its parameters (agent.conditioned)"
 
 
-def _trained_run(path: Any, key: str) -> tuple[Path, DictConfig]:
-    """A finished training run's directory and saved config, refused naming ``key``."""
+def _trained_run(path: Any, key: str, amortized: bool = False) -> tuple[Path, DictConfig]:
+    """A finished training run's directory and saved config (``amortized``: of a run trained
+    over a prior and told its parameters), refused naming ``key``."""
     if not isinstance(path, str) or not path.strip() or path == "???":
         raise ConfigError(f"config key '{key}' = {path!r} is invalid: allowed the directory of a trained run"
                           + (f" ({AMORTIZED})" if key == "fit.agent" else ""))
@@ -407,7 +408,12 @@ def _trained_run(path: Any, key: str) -> tuple[Path, DictConfig]:
         raise ConfigError(f"config key '{key}' = '{path}' is invalid: it holds no {rundir.MODEL} (no trained run "
                           f"there); allowed the directory of a trained run")
     try:
-        cfg = load_agent(run_dir)[1]  # the network loads: its errors now, not in the first trial
+        cfg, run = run_config(run_dir)
+        if amortized and (run.prior is None or not run.agent.conditioned):
+            why = "trained at one point (no prior)" if run.prior is None else \
+                "not told its parameters (agent.conditioned false)"
+            raise ConfigError(f"that run was {why}; allowed {AMORTIZED}")
+        load_agent(run_dir)  # the network loads: its errors now, not in the first trial
     except ConfigError as error:
         raise ConfigError(f"config key '{key}' = '{path}' is invalid: {error}") from None
     return run_dir, cfg
@@ -415,12 +421,7 @@ def _trained_run(path: Any, key: str) -> tuple[Path, DictConfig]:
 
 def _amortized_agent(path: Any) -> tuple[Path, DictConfig]:
     """``fit.agent``: the run directory and saved config of an amortized run."""
-    run_dir, cfg = _trained_run(path, "fit.agent")
-    run = parse_run(cfg)
-    if run.prior is None or not run.agent.conditioned:
-        why = "trained at one point (no prior)" if run.prior is None else "not told its parameters (agent.conditioned false)"
-        raise ConfigError(f"config key 'fit.agent' = '{path}' is invalid: that run was {why}; allowed {AMORTIZED}")
-    return run_dir, cfg
+    return _trained_run(path, "fit.agent", amortized=True)
 
 
 def prior_keys(run: Any) -> dict[str, str]:

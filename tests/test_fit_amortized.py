@@ -1,0 +1,264 @@
+"""Fits that evaluate an amortized agent instead of training (issue 11 items 5 and 6): a fit
+through the app with a journal, resumed and with a dead worker's trial retried; its refusals;
+the bootstrap's arithmetic and intervals; a recovery over a few truths and a specialist."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import optuna
+import pandas as pd
+import pytest
+from omegaconf import OmegaConf
+
+from cogmodel import rundir
+from cogmodel.agent.model import load_agent
+from cogmodel.config import ConfigError, parse_run
+from cogmodel.evaluate.records import evaluation_tables
+from cogmodel.evaluate.runs import check_point
+from cogmodel.fit.bootstrap import STATS, full_sample
+from cogmodel.fit.discrepancy import moments, read_target, statistics
+from cogmodel.fit.recovery import draw_truths, recovery_fits, run_recovery
+from cogmodel.fit.study import FitSpec, model_records, run_worker, target_seed, trial_config, write_report
+from cogmodel.train.loop import train
+from conftest import compose_config
+
+ROOT = Path(__file__).resolve().parent.parent
+SMOKE = ["+experiment@_global_=smoke", "train.eval_episodes=16", "train.tensorboard=false"]
+TRUE = {"rho_ocular": 0.03, "rho_smear": 0.4, "fixation_ms": 250.0}
+SPECIALIST = {"rho_ocular": 0.05, "rho_smear": 0.5, "fixation_ms": 300.0}
+KEYS = ["cog.rho_ocular", "cog.rho_smear", "cog.fixation_ms"]
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """A smoke amortized agent, a smoke specialist trained at one point, and a 100-episode
+    target: the agent's own play at TRUE (on boards of their own, seed 7)."""
+    root = tmp_path_factory.mktemp("amfit")
+    train(compose_config(["experiment=amortized", *SMOKE]), root / "agent")
+    train(compose_config([*SMOKE, *(f"cog.{k}={v}" for k, v in SPECIALIST.items())]), root / "specialist")
+    agent = load_agent(root / "agent")[0]
+    steps, _ = evaluation_tables(agent, parse_run(check_point(root / "agent", TRUE)), 100, 7, 32)
+    rundir.write_table(steps, root / "target.parquet")
+    return root
+
+
+def _fit(runs, name="amortized", **changes):
+    fit = OmegaConf.load(ROOT / "sweeps" / "fit" / f"{name}.yaml")
+    fit.agent = str(runs / "agent")
+    if name == "amortized":
+        fit.target = str(runs / "target.parquet")
+    fit.n_trials, fit.eval_episodes, fit.target_episodes = 6, 40, 60
+    for k, v in changes.items():
+        fit[k] = v
+    return fit
+
+
+def _spec(runs, name="amortized", **changes) -> FitSpec:
+    return FitSpec.from_cfg(_fit(runs, name, **changes), compose_config)
+
+
+def _journal(fit_dir: Path, study: str = "amortized") -> list:
+    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(fit_dir / "journal.log")))
+    return optuna.load_study(study_name=study, storage=storage).get_trials()
+
+
+def test_an_amortized_fit_runs_through_the_app_and_writes_intervals(runs, tmp_path):
+    fit_dir = tmp_path / "fit"
+    done = subprocess.run([sys.executable, "-m", "cogmodel.fit", "+fit=amortized", f"fit.agent={runs / 'agent'}",
+                           f"fit.target={runs / 'target.parquet'}", "fit.n_trials=6", "fit.eval_episodes=40",
+                           f"hydra.run.dir={fit_dir}"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    best = json.loads((fit_dir / "best.json").read_text())
+    assert best["trials"] == {"COMPLETE": 6} and best["objective"] == "discrepancy"
+    assert set(best["best"]["interval"]) == set(KEYS)
+    assert best["bootstrap"]["resamples"] == 200 and best["bootstrap"]["level"] == 0.95
+    assert best["best"]["overrides"][0].startswith("cog.rho_ocular=")  # the evaluate app's point keys
+    assert {"journal.log", "trials.csv", "bootstrap.csv", "history.png", "importance.png"} <= {
+        p.name for p in fit_dir.iterdir()}
+    assert not (fit_dir / "trials").exists() and not (fit_dir / "truth").exists()  # nothing trained
+    assert len(pd.read_csv(fit_dir / "bootstrap.csv")) == 200
+    # A trial's value is the discrepancy of the agent played at its point on the fit's boards
+    spec = _spec(runs)
+    trials = _journal(fit_dir)
+    t = trials[0]
+    steps, episodes = model_records(load_agent(runs / "agent")[0], trial_config(spec, t.params), spec, 40)
+    target = statistics(*read_target(runs / "target.parquet"), spec.curve_steps)
+    from cogmodel.fit.discrepancy import discrepancy
+    assert t.value == pytest.approx(discrepancy(statistics(steps, episodes, spec.curve_steps), target))
+    assert all(STATS in t.user_attrs for t in trials)
+
+
+def test_a_fit_started_again_skips_its_finished_trials_and_retries_a_dead_worker_s(runs, tmp_path):
+    spec = _spec(runs, n_trials=3)
+    run_worker(spec, tmp_path, compose_config)
+    first = {t.number: (t.params, t.value, t.datetime_complete) for t in _journal(tmp_path)}
+    assert len(first) == 3
+    run_worker(spec, tmp_path, compose_config)  # done already: nothing is run
+    assert {t.number: (t.params, t.value, t.datetime_complete) for t in _journal(tmp_path)} == first
+    # A trial left RUNNING by a worker that died is failed and run again with its parameters
+    dead = subprocess.Popen(["true"])
+    dead.wait()
+    study = optuna.load_study(study_name="amortized", storage=optuna.storages.JournalStorage(
+        optuna.storages.journal.JournalFileBackend(str(tmp_path / "journal.log"))))
+    killed = study.ask({k: d for k, d in study.trials[0].distributions.items()})
+    killed.set_user_attr("worker", f"{socket.gethostname()}:{dead.pid}")
+    run_worker(FitSpec.from_cfg(_fit(runs, n_trials=5), compose_config), tmp_path, compose_config)
+    trials = _journal(tmp_path)
+    assert {t.number: (t.params, t.value, t.datetime_complete) for t in trials if t.number in first} == first
+    assert [t.state.name for t in trials].count("COMPLETE") == 5
+    [failed] = [t for t in trials if t.state.name == "FAIL"]
+    assert failed.number == killed.number
+    assert any(t.params == failed.params and t.state.name == "COMPLETE" for t in trials if t.number > failed.number)
+
+
+def _not_conditioned(runs, tmp_path):
+    fake = tmp_path / "unconditioned"
+    shutil.copytree(runs / "agent", fake)
+    cfg = OmegaConf.load(fake / "config.yaml")
+    cfg.agent.conditioned = False
+    OmegaConf.save(cfg, fake / "config.yaml")
+    return {"agent": str(fake)}
+
+
+def _other_game(runs, tmp_path):
+    fake = tmp_path / "other_game"
+    shutil.copytree(runs / "specialist", fake)
+    cfg = OmegaConf.load(fake / "config.yaml")
+    cfg.env.move_cost = 0.2
+    OmegaConf.save(cfg, fake / "config.yaml")
+    return {"target": None, "specialists": [str(fake)], "truths": 0}
+
+
+RECOVERY = {"target": None, "truths": 1}
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda r, t: {"agent": str(r / "specialist")}, r"'fit.agent' = .* trained at one point \(no prior\)"),
+    (_not_conditioned, r"'fit.agent' = .* not told its parameters \(agent.conditioned false\)"),
+    (lambda r, t: {"agent": str(t / "nowhere")}, r"'fit.agent' = .* holds no model.pt"),
+    (lambda r, t: {"agent": "???"}, r"'fit.agent' = '\?\?\?' is invalid: allowed the directory"),
+    (lambda r, t: {"space": {"cog.rho_ocular": {"low": 0.0, "high": 0.2}}},
+     r"'fit.space.cog.rho_ocular' = .* leaves the prior .* \(rho_ocular in \[0.0, 0.1\]\)"),
+    (lambda r, t: {"space": {"cog.gaze_cost_weight": {"low": 0.0, "high": 0.2}}},
+     r"names 'cog.gaze_cost_weight': an amortized fit searches the parameters its agent's prior varies .* allowed "
+     r"\['cog.fixation_ms', 'cog.rho_ocular', 'cog.rho_smear', 'p_stag'\]"),
+    (lambda r, t: {"space": {"train.lr": {"low": 1e-4, "high": 1e-3}}}, r"names 'train.lr': an amortized fit"),
+    (lambda r, t: {"objective": "return"}, r"'fit.objective' = 'return' is invalid: allowed 'discrepancy' with fit.agent"),
+    (lambda r, t: {"overrides": ["train.lr=0.01"]}, r"'fit.overrides' = \['train.lr=0.01'\] is invalid: allowed \[\]"),
+    (lambda r, t: {"pruner": {"name": "median", "startup_trials": 1, "warmup_steps": 1}},
+     r"'fit.pruner.name' = 'median' is invalid: allowed 'none' with fit.agent"),
+    (lambda r, t: {"target": None, "truth": {"cog.rho_ocular": 0.5, "cog.rho_smear": 0.3, "cog.fixation_ms": 200.0}},
+     r"'fit.truth' = .*\(rho_ocular = 0.5 not in \[0.0, 0.1\]"),
+    (lambda r, t: {"target": None, "truth": {"cog.rho_ocular": 0.05}}, r"'fit.truth' lacks"),
+    (lambda r, t: {"truths": 2}, r"'fit.target' = .* null with fit.truths"),
+    (lambda r, t: {**RECOVERY, "truths": -1}, r"'fit.truths' = -1 is invalid"),
+    (lambda r, t: {**RECOVERY, "specialists": "x"}, r"'fit.specialists' = 'x' is invalid: allowed a list"),
+    (lambda r, t: {**RECOVERY, "specialists": [str(r / "agent")]}, r"'fit.specialists\[0\]' = .* trained over a prior"),
+    (_other_game, r"'fit.specialists\[0\]' = .* env.move_cost = 0.2 differs from fit.agent's 0.1"),
+    (lambda r, t: {**RECOVERY, "specialists": [str(r / "specialist")],
+                   "space": {"cog.rho_ocular": {"low": 0.0, "high": 0.04}, "cog.rho_smear": {"low": 0.0, "high": 1.0},
+                             "cog.fixation_ms": {"low": 100.0, "high": 400.0}}},
+     r"'fit.specialists\[0\]' = .* outside fit.space \(cog.rho_ocular = 0.05 not in \[0.0, 0.04\]\)"),
+    (lambda r, t: {"bootstrap": {"resamples": -1, "level": 0.95}}, r"'fit.bootstrap.resamples' = -1 is invalid"),
+    (lambda r, t: {"bootstrap": {"resamples": 10, "level": 1.5}}, r"'fit.bootstrap.level' = 1.5 is invalid"),
+    (lambda r, t: {"bootstrap": None}, r"'fit.bootstrap' = None is invalid"),
+])
+def test_bad_amortized_fits_are_refused(runs, tmp_path, change, message):
+    with pytest.raises(ConfigError, match=message):
+        _spec(runs, **change(runs, tmp_path))
+
+
+def test_recoveries_of_many_truths_need_an_agent():
+    fit = OmegaConf.load(ROOT / "sweeps" / "fit" / "recovery.yaml")
+    fit.truth, fit.truths = {}, 2
+    with pytest.raises(ConfigError, match=r"'fit.truths' = 2 is invalid: allowed 0 and \[\] without fit.agent"):
+        FitSpec.from_cfg(fit, compose_config)
+
+
+def test_a_refused_amortized_fit_writes_nothing(runs, tmp_path):
+    fit_dir = tmp_path / "fit"
+    done = subprocess.run([sys.executable, "-m", "cogmodel.fit", "+fit=amortized", f"fit.agent={runs / 'specialist'}",
+                           f"fit.target={runs / 'target.parquet'}", f"hydra.run.dir={fit_dir}"], cwd=ROOT,
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode != 0 and "'fit.agent'" in done.stderr and "no prior" in done.stderr, done.stderr
+    assert {p.name for p in fit_dir.rglob("*")} <= {"__main__.log"}
+
+
+def test_the_target_s_moments_give_its_statistics_whole_and_resampled(runs):
+    steps, episodes = read_target(runs / "target.parquet")
+    whole = statistics(steps, episodes, 5)
+    m = moments(steps, episodes, 5)
+    assert m.names == tuple(whole.index)
+    mean, sd = m.statistics(np.ones((1, len(episodes))))
+    np.testing.assert_allclose(mean[0], whole["mean"], rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(sd[0], whole["sd"], rtol=1e-5, atol=1e-6)
+    # A resample's statistics are those of the records drawn, each episode as often as drawn
+    draw = np.random.default_rng(0).integers(0, len(episodes), len(episodes))
+    parts = []
+    for j, i in enumerate(draw):
+        game, episode = episodes.game.iloc[i], episodes.episode.iloc[i]
+        parts.append(steps[(steps.game == game) & (steps.episode == episode)].assign(game=0, episode=j))
+    drawn = pd.concat(parts, ignore_index=True)
+    redone = statistics(drawn, episodes.iloc[draw].assign(game=0, episode=range(len(draw))), 5)
+    mean, sd = m.statistics(np.bincount(draw, minlength=len(episodes))[None].astype(float))
+    got = pd.DataFrame({"mean": mean[0], "sd": sd[0]}, index=m.names).reindex(redone.index)
+    np.testing.assert_allclose(got["mean"], redone["mean"], rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(got["sd"], redone["sd"], rtol=1e-5, atol=1e-6)
+
+
+def test_the_bootstrap_s_interval_holds_the_best_point(runs, tmp_path):
+    spec = _spec(runs, n_trials=8)
+    study = run_worker(spec, tmp_path, compose_config)
+    best = write_report(study, spec, tmp_path)
+    complete = study.get_trials(states=(optuna.trial.TrialState.COMPLETE,))
+    m = moments(*read_target(runs / "target.parquet"), spec.curve_steps)
+    # The refit's arithmetic: at unit weights each trial's discrepancy is the value it reported
+    np.testing.assert_allclose(full_sample(complete, m), [t.value for t in complete], rtol=1e-5)
+    params = best["best"]["params"]
+    for key, (low, high) in best["best"]["interval"].items():
+        assert low <= params[key] <= high, key
+        assert spec.space[key].low <= low and high <= spec.space[key].high
+        values = {t.params[key] for t in complete}
+        assert min(values) <= low and high <= max(values)  # refits pick among the trials run
+    rows = pd.read_csv(tmp_path / "bootstrap.csv")
+    assert set(rows.number) <= {t.number for t in complete}
+    assert best["bootstrap"]["best_share"] == pytest.approx((rows.number == best["best"]["number"]).mean())
+    # No resamples: no intervals, said so
+    spec0 = _spec(runs, n_trials=8, bootstrap={"resamples": 0, "level": 0.95})
+    best0 = write_report(study, spec0, tmp_path)
+    assert best0["best"]["interval"] is None and "no intervals" in best0["bootstrap"]["note"]
+
+
+def test_an_amortized_recovery_of_two_truths_and_a_specialist_runs(runs, tmp_path):
+    spec = _spec(runs, "amortized_recovery", truths=2, n_trials=4, specialists=[str(runs / "specialist")])
+    truths = draw_truths(spec)
+    assert truths == draw_truths(spec) and len(truths) == 2  # seeded: every worker draws the same
+    assert all(spec.space[k].low <= v <= spec.space[k].high for t in truths for k, v in t.items())
+    summary = run_recovery(spec, tmp_path, compose_config)
+    table = pd.read_csv(tmp_path / "recovery.csv")
+    assert len(table) == 3 * 3 and set(table.parameter) == set(KEYS)
+    assert table.truth.tolist()[::3] == ["truths/00", "truths/01", "specialists/00"]
+    assert table[table.truth == "specialists/00"].set_index("parameter")["true"].to_dict() == {
+        f"cog.{k}": v for k, v in SPECIALIST.items()}
+    assert (table.interval_low <= table.recovered).all() and (table.recovered <= table.interval_high).all()
+    assert set(summary["parameters"]) == set(KEYS)
+    assert set(summary["parameters"]["cog.rho_ocular"]) == {"agent", "specialists"}
+    assert json.loads((tmp_path / "recovery.json").read_text()) == summary
+    assert (tmp_path / "recovery.png").is_file()
+    for sub in ("truths/00", "truths/01", "specialists/00"):
+        best = json.loads((tmp_path / sub / "best.json").read_text())
+        assert best["trials"] == {"COMPLETE": 4} and set(best["best"]["interval"]) == set(KEYS)
+    # A truth's target is the agent's own play there, on boards no trial plays
+    _, sub, sub_dir = recovery_fits(spec, tmp_path)[0]
+    assert target_seed(sub) >= sub.eval_seed + sub.eval_episodes
+    agent = load_agent(runs / "agent")[0]
+    run = parse_run(trial_config(sub, truths[0]))
+    want = evaluation_tables(agent, run, sub.target_episodes, target_seed(sub), run.train.num_envs)[0]
+    pd.testing.assert_frame_equal(pd.read_parquet(sub_dir / "target_steps.parquet"), want, check_dtype=False)
