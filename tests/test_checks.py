@@ -25,16 +25,25 @@ from conftest import compose_config
 ROOT = Path(__file__).resolve().parent.parent
 COUNTS: Counter = Counter()  # (app, "generated" | "refused") -> examples
 SIGNED = ("env.rewards.",)  # keys that take any finite number, negative ones too
-FRACTIONS = ("train.gamma", "train.gae_lambda")
+FRACTIONS = ("train.gamma", "train.gae_lambda", "fit.bootstrap.level")
 CHOICES = ("policy", "agent.view", "agent.gaze", "agent.frame", "fit.objective", "fit.pruner.name")
 MAPPINGS = ("env.partner_mix", "fit.space")  # a mapping key: perturbed whole
 POINT = tuple(f"cog.{n}" for n in PRIOR_PARAMS[:-1]) + ("p_stag",)  # conf/evaluate.yaml's point keys
-NOT_SCALAR = ("fit.overrides", "fit.truth")  # fit lists and mappings checked elsewhere (test_fit.py)
+NOT_SCALAR = ("fit.overrides", "fit.truth", "fit.specialists")  # fit lists and mappings checked elsewhere (test_fit*.py)
 
 
 @cache
-def _defaults(app: str, tmp: Path):
-    overrides = {"evaluate": [f"run={tmp}"], "fit": ["+fit=recipe"]}.get(app, [])
+def _defaults(app: str, tmp: Path, fit: str = "recipe", agent: Path | None = None):
+    """An app's default config; for the fit app that of ``+fit=<fit>``, with a target file (in
+    ``tmp``) and ``agent`` (an amortized run) where the fit needs them."""
+    extra = []
+    if fit in ("noise", "amortized"):
+        target = tmp / "target.csv"
+        target.write_text("episode,length,outcome\n0,5,stag_together\n1,7,plant\n")
+        extra.append(f"fit.target={target}")
+    if fit.startswith("amortized"):
+        extra.append(f"fit.agent={agent}")
+    overrides = {"evaluate": [f"run={tmp}"], "fit": [f"+fit={fit}", *extra]}.get(app, [])
     return compose_config(overrides, config_name=app)
 
 
@@ -98,6 +107,11 @@ def _bad(key: str, default):
         return st.one_of(wrong, st.text(max_size=8))
     if key == "run":
         return st.one_of(_empty(), st.just("/nonexistent/run"), st.integers())
+    if key == "fit.target":  # a records file (null for a recovery, which makes its own)
+        return st.one_of([st.sampled_from(["", "nowhere.parquet", "records.txt"]), st.integers(),
+                          st.lists(st.integers(), min_size=1)] + ([st.none()] if default is not None else []))
+    if key == "fit.agent":
+        return st.one_of(_empty(), st.sampled_from(["/nonexistent/run", "???"]), st.integers(), st.lists(st.integers()))
     if key == "fit.storage":
         return st.one_of(st.sampled_from(["", "not a url", "journal.log"]), st.integers(), st.lists(st.integers()))
     if key in ("fit.name", "fit.study"):
@@ -105,8 +119,8 @@ def _bad(key: str, default):
     raise AssertionError(f"no bad values for {key} = {default!r}: add them")
 
 
-def _refuses(app: str, data, tmp: Path, check):
-    cfg = _defaults(app, tmp)
+def _refuses(app: str, data, tmp: Path, check, **defaults):
+    cfg = _defaults(app, tmp, **defaults)
     keys = _keys(cfg)
     key = data.draw(st.sampled_from(sorted(keys)), label="key")
     value = data.draw(_bad(key, keys[key]), label="value")
@@ -142,6 +156,29 @@ def test_every_key_of_every_app_refuses_bad_values_naming_the_key(app, data, tmp
 @given(data=st.data())
 def test_every_fit_key_refuses_bad_values_naming_the_key(data, tmp_path):
     _refuses("fit", data, tmp_path, lambda cfg: check_fit(cfg, compose_config))
+
+
+@settings(max_examples=25, **SETTINGS)
+@given(data=st.data())
+def test_every_key_of_a_discrepancy_fit_refuses_bad_values_naming_the_key(data, tmp_path):
+    """+fit=noise: the target and bootstrap keys a return fit (recipe) has not."""
+    _refuses("fit", data, tmp_path, lambda cfg: check_fit(cfg, compose_config), fit="noise")
+
+
+@pytest.fixture(scope="module")
+def amortized_run(tmp_path_factory):
+    from cogmodel.train.loop import train
+
+    run = tmp_path_factory.mktemp("amortized") / "run"
+    train(compose_config(["experiment=amortized", "+experiment@_global_=smoke", "train.tensorboard=false"]), run)
+    return run
+
+
+@pytest.mark.parametrize("fit", ["amortized", "amortized_recovery"])
+@settings(max_examples=30, **SETTINGS)
+@given(data=st.data())
+def test_every_key_of_an_amortized_fit_refuses_bad_values_naming_the_key(fit, amortized_run, data, tmp_path):
+    _refuses("fit", data, tmp_path, lambda cfg: check_fit(cfg, compose_config), fit=fit, agent=amortized_run)
 
 
 def test_counts_of_the_property_tests(capsys):

@@ -96,7 +96,8 @@ def test_target_files_read_and_refused(tmp_path):
     ({"space": {"env.width": {"low": 3, "high": 7}}}, r"allowed <section>.<key> for sections \['cog', 'train', 'agent'\]"),
     ({"space": {"cog.nope": {"low": 0.0, "high": 1.0}}}, "names 'cog.nope': allowed"),
     ({"objective": "maximum"}, r"'fit.objective' = 'maximum' is invalid: allowed \['discrepancy', 'return'\]"),
-    ({"objective": "return"}, r"\['fit.truth', 'fit.target_episodes', 'fit.curve_steps'\] only apply to fit.objective"),
+    ({"objective": "return"}, r"\['fit.truth', 'fit.target_episodes', 'fit.curve_steps', 'fit.bootstrap'\] only apply to "
+                               r"fit.objective"),
     ({"space": {"cog.rho_ocular": {"low": 0.2, "high": 0.1}}}, "low < high"),
     ({"space": {"cog.rho_ocular": {"low": 0.0, "high": 0.1, "log": True}}}, "log scale needs low > 0"),
     ({"space": {"cog.fixation_ms": {"low": -100.0, "high": 100.0}}, "truth": {"cog.fixation_ms": 50.0}}, "fixation_ms"),
@@ -230,6 +231,21 @@ def test_a_return_fit_maximises_the_sampled_return(tmp_path):
     assert json.loads((tmp_path / "best.json").read_text()) == best
     assert {"trials.csv", "history.png", "importance.png"} <= {p.name for p in tmp_path.iterdir()}
     assert not {"target_steps.parquet", "truth", "recovery.csv"} & {p.name for p in tmp_path.iterdir()}
+
+
+def test_a_training_recovery_reports_bootstrap_intervals(tmp_path):
+    """A training fit's trials record their final statistics, so its best point gets intervals
+    as an amortized fit's does (tests/test_fit_amortized.py tests the bootstrap itself)."""
+    spec = FitSpec.from_cfg(_fit(pruner={"name": "none"}), compose_config)
+    study = run_worker(spec, tmp_path, compose_config)
+    assert all("stats" in t.user_attrs for t in study.get_trials())
+    best = write_report(study, spec, tmp_path)
+    params = best["best"]["params"]
+    assert set(best["best"]["interval"]) == set(spec.space)
+    assert all(low <= params[k] <= high for k, (low, high) in best["best"]["interval"].items())
+    table = pd.read_csv(tmp_path / "recovery.csv")
+    assert {"interval_low", "interval_high", "covered"} <= set(table.columns)
+    assert (tmp_path / "bootstrap.csv").is_file() and (tmp_path / "recovery.png").is_file()
 
 
 @pytest.mark.parametrize("make_fit, study, stored", [(_recipe, "recipe", "minimize"), (_fit, "recovery", "maximize")])

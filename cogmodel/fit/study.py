@@ -285,6 +285,8 @@ class FitSpec:
         objective = plain["objective"]
         if not isinstance(objective, str) or objective not in OBJECTIVES:
             raise ConfigError(f"config key 'fit.objective' = {objective!r} is invalid: allowed {list(OBJECTIVES)}")
+        if "agent" in plain and plain["agent"] is None:  # a fit file that names the key is an amortized fit
+            raise _fit_bad("agent", None, f"{AMORTIZED} (a fit that trains its trials names no fit.agent)")
         if plain.get("agent") is not None and objective != "discrepancy":
             raise _fit_bad("objective", objective, "'discrepancy' with fit.agent (an amortized fit fits a target)")
         discrepancy_keys = objective == "discrepancy"
