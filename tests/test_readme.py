@@ -28,9 +28,12 @@ def readme_commands() -> list[str]:
     return [line for line in lines if re.match(r"(\S*python -m cogmodel\.\w+|make (run|sweep|fit|baselines)\b)", line)]
 
 
-def app_and_overrides(line: str, target: Path) -> tuple[str, list[str], bool]:
+def app_and_overrides(line: str, target: Path, runs: dict[str, Path] | None = None) -> tuple[str, list[str], bool]:
     """(app, overrides, multirun) of a README line; ``make`` targets as the Makefile runs them,
-    placeholders (``<run>``, ``...``) replaced by a real target file or a name."""
+    placeholders (``<run>``, ``...``) replaced by a real target file, real runs (``runs``: an
+    amortized agent for ``fit.agent``, a specialist for ``fit.specialists``) or a name."""
+    for key, run in (runs or {}).items():
+        line = re.sub(rf"fit\.{key}=(\[?)[^\s\]\"']*<\w+>[^\s\]\"']*", rf"fit.{key}=\g<1>{run}", line)
     words = shlex.split(line.replace("fit.target=...", f"fit.target={target}"), comments=True)
     words = [re.sub(r"fit\.target=\S*<\w+>\S*", f"fit.target={target}", w) for w in words]
     words = [re.sub(r"<\w+>", "x", w) for w in words]
@@ -64,11 +67,25 @@ def test_the_readme_has_commands_to_check():
     assert len(lines) >= 15 and any(line.startswith("make sweep") for line in lines), lines
 
 
+@pytest.fixture(scope="module")
+def trained_runs(tmp_path_factory) -> dict[str, Path]:
+    """A smoke amortized agent and a smoke specialist of its game and eyes, for the fit lines
+    that name runs (trained once, for the first such line)."""
+    from cogmodel.train.loop import train
+
+    root = tmp_path_factory.mktemp("readme_runs")
+    smoke = ["+experiment@_global_=smoke", "train.tensorboard=false"]
+    train(compose_config(["experiment=amortized", *smoke]), root / "agent")
+    train(compose_config(smoke), root / "specialist")
+    return {"agent": root / "agent", "specialists": root / "specialist"}
+
+
 @pytest.mark.parametrize("line", readme_commands())
-def test_a_readme_command_composes_and_passes_its_checks(line, tmp_path):
+def test_a_readme_command_composes_and_passes_its_checks(line, tmp_path, request):
     target = tmp_path / "target.csv"
     target.write_text("episode,length,outcome\n0,5,stag_together\n1,7,plant\n")
-    app, overrides, multirun = app_and_overrides(line, target)
+    runs = request.getfixturevalue("trained_runs") if "fit.agent=" in line else None
+    app, overrides, multirun = app_and_overrides(line, target, runs)
     if app == "evaluate":
         pytest.skip("evaluate needs a trained run: tests/test_evaluate.py runs it")
     for job in jobs(app, overrides, multirun):
