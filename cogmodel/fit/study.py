@@ -50,7 +50,8 @@ PRUNERS = ("median", "threshold", "none")
 FINISHED = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
 TARGET_STEPS = "target_steps.parquet"
 OBJECTIVES = {"discrepancy": "minimize", "return": "maximize"}  # fit.objective -> the study's direction
-DISCREPANCY_ONLY = ("target", "truth", "target_episodes", "curve_steps", "bootstrap", "truths", "specialists")  # fit keys only a discrepancy reads
+# Fit keys only a discrepancy reads.
+DISCREPANCY_ONLY = ("target", "truth", "target_episodes", "curve_steps", "bootstrap", "truths", "specialists")
 SECTIONS = ("cog", "train", "agent")  # config sections a search space may name
 # Keys that change how a run is carried out or measured but not what it learns, each with why:
 # searching them would only fit evaluation noise or speed (patterns as fnmatch reads them).
@@ -69,9 +70,9 @@ KIND_NAMES = {bool: "true or false", int: "integers", float: "numbers", str: "st
 # Times a trial whose worker died is run again; a trial that kills its worker every time (say, out of
 # memory) is then left FAIL and the study goes on with new points.
 MAX_RETRIES = 3
-SCHEMA_TRIES = 5
+SCHEMA_TRIES = 5  # opening an RDB storage, at most, while other workers create its tables
 MAX_TRUTHS = 1000  # of an amortized recovery (each is a study of its own)
-MAX_RESAMPLES = 100_000  # bootstrap resamples (each a pass over the trials' statistics)  # opening an RDB storage, at most, while other workers create its tables
+MAX_RESAMPLES = 100_000  # bootstrap resamples (each a pass over the trials' statistics)
 
 
 def at_point(overrides: list[str], params: dict[str, Any]) -> list[str]:
