@@ -23,7 +23,7 @@ from cogmodel.config import ConfigError, parse_run
 from cogmodel.evaluate.records import evaluation_tables
 from cogmodel.evaluate.runs import check_point
 from cogmodel.fit.bootstrap import STATS, full_sample
-from cogmodel.fit.discrepancy import moments, read_target, statistics
+from cogmodel.fit.discrepancy import Moments, moments, read_target, statistics
 from cogmodel.fit.recovery import draw_truths, recovery_fits, run_recovery
 from cogmodel.fit.study import FitSpec, model_records, run_worker, target_seed, trial_config, write_report
 from cogmodel.train.loop import train
@@ -166,8 +166,10 @@ RECOVERY = {"target": None, "truths": 1}
                    "space": {"cog.rho_ocular": {"low": 0.0, "high": 0.04}, "cog.rho_smear": {"low": 0.0, "high": 1.0},
                              "cog.fixation_ms": {"low": 100.0, "high": 400.0}}},
      r"'fit.specialists\[0\]' = .* outside fit.space \(cog.rho_ocular = 0.05 not in \[0.0, 0.04\]\)"),
-    (lambda r, t: {"bootstrap": {"resamples": -1, "level": 0.95}}, r"'fit.bootstrap.resamples' = -1 is invalid"),
-    (lambda r, t: {"bootstrap": {"resamples": 10, "level": 1.5}}, r"'fit.bootstrap.level' = 1.5 is invalid"),
+    (lambda r, t: {"bootstrap": {"resamples": -1, "level": 0.95, "model": True}}, r"'fit.bootstrap.resamples' = -1 is"),
+    (lambda r, t: {"bootstrap": {"resamples": 10, "level": 1.5, "model": True}}, r"'fit.bootstrap.level' = 1.5 is"),
+    (lambda r, t: {"bootstrap": {"resamples": 10, "level": 0.9, "model": 1}}, r"'fit.bootstrap.model' = 1 is invalid"),
+    (lambda r, t: {"bootstrap": {"resamples": 10, "level": 0.9}}, r"'fit.bootstrap' = .* is invalid: allowed \{resamples"),
     (lambda r, t: {"bootstrap": None}, r"'fit.bootstrap' = None is invalid"),
 ])
 def test_bad_amortized_fits_are_refused(runs, tmp_path, change, message):
@@ -230,10 +232,30 @@ def test_the_bootstrap_s_interval_holds_the_best_point(runs, tmp_path):
     rows = pd.read_csv(tmp_path / "bootstrap.csv")
     assert set(rows.number) <= {t.number for t in complete}
     assert best["bootstrap"]["best_share"] == pytest.approx((rows.number == best["best"]["number"]).mean())
+    # Each resample also redrew every trial's own episodes, from the moments each trial saved
+    assert best["bootstrap"]["model"] and "each trial's own episodes" in best["bootstrap"]["unit"]
+    assert sorted(p.name for p in (tmp_path / "moments").iterdir()) == [f"{t.number:04d}.npz" for t in complete]
+    # The target's episodes alone: intervals too, and so where a trial's moments are missing (said so)
+    for spec1 in (_spec(runs, n_trials=8, bootstrap={"resamples": 200, "level": 0.95, "model": False}), spec):
+        if spec1 is spec:
+            (tmp_path / "moments" / f"{complete[0].number:04d}.npz").unlink()
+        best1 = write_report(study, spec1, tmp_path)
+        assert not best1["bootstrap"]["model"] and best1["bootstrap"]["unit"] == "target episodes, drawn with replacement"
+        assert all(low <= params[k] <= high for k, (low, high) in best1["best"]["interval"].items())
+    assert "were not redrawn" in best1["bootstrap"]["note"]
     # No resamples: no intervals, said so
-    spec0 = _spec(runs, n_trials=8, bootstrap={"resamples": 0, "level": 0.95})
+    spec0 = _spec(runs, n_trials=8, bootstrap={"resamples": 0, "level": 0.95, "model": True})
     best0 = write_report(study, spec0, tmp_path)
     assert best0["best"]["interval"] is None and "no intervals" in best0["bootstrap"]["note"]
+
+
+def test_a_trial_s_saved_moments_give_its_statistics(runs, tmp_path):
+    spec = _spec(runs, n_trials=1)
+    [t] = run_worker(spec, tmp_path, compose_config).get_trials()
+    own = Moments.load(tmp_path / "moments" / f"{t.number:04d}.npz")
+    mean, _ = own.statistics(np.ones((1, spec.eval_episodes)))
+    recorded = np.array([np.nan if t.user_attrs[STATS][n] is None else t.user_attrs[STATS][n] for n in own.names])
+    np.testing.assert_allclose(mean[0], recorded, rtol=1e-5, atol=1e-6)
 
 
 def test_an_amortized_recovery_of_two_truths_and_a_specialist_runs(runs, tmp_path):

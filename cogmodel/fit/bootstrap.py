@@ -9,8 +9,9 @@ the least. The interval of a number parameter is the central ``level`` share of 
 estimates (percentile bootstrap); of a parameter of choices, the values most often chosen,
 most first, until they make ``level`` of the resamples. No trial is evaluated again: the
 interval measures how far the target's own sampling noise moves the best point among those
-searched, not the model's evaluation noise, nor any point the search did not visit
-(docs/decisions.md, "Intervals").
+searched, and with ``fit.bootstrap.model`` also the model's own evaluation noise (each
+trial's episodes redrawn too, from the moments it saved), not any point the search did not
+visit (docs/decisions.md, "Intervals").
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import pandas as pd
 
 from cogmodel.fit.discrepancy import Moments, discrepancies
 
+CHUNK = 256  # resamples refitted together
 STATS = "stats"  # a completed discrepancy trial's user attribute: {statistic: the model's mean, None for NaN}
 
 
@@ -52,21 +54,29 @@ def interval(values: list, level: float, numeric: bool) -> list:
     return out
 
 
-def bootstrap(trials: list, space: dict, target: Moments, resamples: int, level: float,
-              seed: int) -> tuple[dict[str, list], pd.DataFrame]:
+def bootstrap(trials: list, space: dict, target: Moments, resamples: int, level: float, seed: int,
+              own: dict[int, Moments] | None = None) -> tuple[dict[str, list], pd.DataFrame]:
     """({key: interval}, one row per resample: its trial number, discrepancy and parameters) of
-    the completed ``trials`` that recorded their statistics; ``space`` the fit's dimensions."""
+    the completed ``trials`` that recorded their statistics; ``space`` the fit's dimensions.
+    With ``own`` (trial number -> the moments of that trial's evaluation episodes) each
+    resample also redraws every trial's own episodes, the same draws for every trial (episode
+    ``j`` of every trial is played on the same board, so their common boards stay common)."""
     done = [t for t in trials if STATS in t.user_attrs]
     if not done:
         return {}, pd.DataFrame()
     models = model_matrix(done, target.names)
+    rng = np.random.default_rng(seed)
     episodes = target.count.shape[0]
-    weights = np.random.default_rng(seed).multinomial(episodes, np.full(episodes, 1.0 / episodes), size=resamples)
+    weights = rng.multinomial(episodes, np.full(episodes, 1.0 / episodes), size=resamples).astype(float)
+    if own is not None:
+        aligned = [own[t.number].reindex(target.names) for t in done]
+        n_own = aligned[0].count.shape[0]
+        own_weights = rng.multinomial(n_own, np.full(n_own, 1.0 / n_own), size=resamples).astype(float)
     picks, values = [], []
-    for chunk in np.array_split(weights.astype(float), max(1, -(-resamples // 256))):  # bounded memory
-        if not len(chunk):
-            continue
-        d = discrepancies(models, *target.statistics(chunk))  # (resamples, trials)
+    for start in range(0, resamples, CHUNK):  # bounded memory: (chunk, trials, statistics) at a time
+        part = slice(start, start + CHUNK)
+        model = models if own is None else np.stack([m.statistics(own_weights[part])[0] for m in aligned], axis=1)
+        d = discrepancies(model, *target.statistics(weights[part]))  # (resamples, trials)
         best = np.argmin(d, axis=1)
         picks.extend(best.tolist())
         values.extend(d[np.arange(len(best)), best].tolist())

@@ -117,6 +117,33 @@ class Moments:
     squares: np.ndarray
     ddof: np.ndarray  # (statistics,)
 
+    def reindex(self, names: tuple[str, ...]) -> "Moments":
+        """The same episodes' moments of the statistics ``names``, in that order (none where
+        these records hold no such statistic: its mean is then NaN at every weighting)."""
+        at = {n: i for i, n in enumerate(self.names)}
+        take = np.array([at.get(n, -1) for n in names])
+
+        def pick(a: np.ndarray) -> np.ndarray:
+            out = np.zeros(a.shape[:-1] + (len(names),), dtype=a.dtype)
+            out[..., take >= 0] = a[..., take[take >= 0]]
+            return out
+
+        ddof = np.array([self.ddof[i] if i >= 0 else 0.0 for i in take])
+        return Moments(tuple(names), pick(self.count), pick(self.total), pick(self.squares), ddof)
+
+    def save(self, path: Path) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp.npz")
+        np.savez_compressed(tmp, names=np.array(self.names), ddof=self.ddof,  # float32: sums of <= 30 steps
+                            **{k: getattr(self, k).astype(np.float32) for k in ("count", "total", "squares")})
+        tmp.replace(path)  # whole or absent: a killed worker leaves no half file
+
+    @classmethod
+    def load(cls, path: Path) -> "Moments":
+        with np.load(path) as f:
+            return cls(tuple(str(n) for n in f["names"]), *(f[k].astype(float) for k in ("count", "total", "squares")),
+                       f["ddof"])
+
     def statistics(self, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(mean, sd), each (resamples, statistics), of the episodes weighted by ``weights``
         (resamples, episodes); NaN where no weighted episode holds the statistic (no spread
@@ -170,10 +197,11 @@ def moments(steps: pd.DataFrame | None, episodes: pd.DataFrame, curve_steps: int
 
 def discrepancies(model: np.ndarray, mean: np.ndarray, sd: np.ndarray) -> np.ndarray:
     """:func:`discrepancy` of each of some models' statistics (models, statistics; NaN where a
-    model has none) against each of some targets' (mean, sd: targets, statistics; NaN mean: the
-    target has no such statistic): (targets, models)."""
+    model has none; or one set per target: targets, models, statistics) against each of some
+    targets' (mean, sd: targets, statistics; NaN mean: the target has no such statistic):
+    (targets, models)."""
     sd = np.clip(np.nan_to_num(sd, nan=0.0), SD_FLOOR, None)
-    z = (model[None] - mean[:, None]) / sd[:, None]
+    z = ((model if model.ndim == 3 else model[None]) - mean[:, None]) / sd[:, None]
     z = np.where(np.isnan(z), MISSING_Z, z)
     held = ~np.isnan(mean)[:, None]  # (targets, 1, statistics)
     return (np.where(held, z ** 2, 0.0).sum(-1) / held.sum(-1)).astype(float)

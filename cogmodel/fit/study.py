@@ -42,7 +42,7 @@ from cogmodel.config import ConfigError, parse_run
 from cogmodel.evaluate.runs import check_point
 from cogmodel.evaluate.records import evaluation_tables
 from cogmodel.fit.bootstrap import STATS, bootstrap, stats_attr
-from cogmodel.fit.discrepancy import discrepancy, moments, read_target, statistics
+from cogmodel.fit.discrepancy import Moments, discrepancy, moments, read_target, statistics
 from cogmodel.train.loop import train
 
 Compose = Callable[[list[str]], DictConfig]  # overrides -> a composed conf/train.yaml
@@ -522,16 +522,20 @@ def specialist_truth(cfg: DictConfig, space: dict) -> dict[str, float]:
 
 
 def _bootstrap(given: Any) -> dict[str, Any]:
-    """``fit.bootstrap``: {resamples: integer >= 0 (0: no intervals), level: in (0, 1)}."""
-    if not isinstance(given, dict) or set(given) != {"resamples", "level"}:
-        raise _fit_bad("bootstrap", given, "{resamples: <integer >= 0>, level: <number in (0, 1)>}, e.g. "
-                                           "{resamples: 200, level: 0.95}")
-    resamples, level = given["resamples"], given["level"]
+    """``fit.bootstrap``: {resamples: integer >= 0 (0: no intervals), level: in (0, 1), model:
+    true or false (redraw each trial's own episodes too)}."""
+    if not isinstance(given, dict) or set(given) != {"resamples", "level", "model"}:
+        raise _fit_bad("bootstrap", given, "{resamples: <integer >= 0>, level: <number in (0, 1)>, model: <true or "
+                                           "false>}, e.g. {resamples: 200, level: 0.95, model: true}")
+    resamples, level, model = given["resamples"], given["level"], given["model"]
+    if not isinstance(model, bool):
+        raise _fit_bad("bootstrap.model", model, "true (redraw each trial's own evaluation episodes too) or false "
+                                                 "(the target's alone)")
     if isinstance(resamples, bool) or not isinstance(resamples, int) or not 0 <= resamples <= MAX_RESAMPLES:
         raise _fit_bad("bootstrap.resamples", resamples, f"an integer >= 0 (0: no intervals) and <= {MAX_RESAMPLES}")
     if not _is(level, float) or not 0.0 < level < 1.0:
         raise _fit_bad("bootstrap.level", level, "a number in (0, 1), e.g. 0.95")
-    return {"resamples": resamples, "level": float(level)}
+    return {"resamples": resamples, "level": float(level), "model": model}
 
 
 PRUNER_KEYS = {"median": {"startup_trials": "trials before any is pruned", "warmup_steps": "env steps"},
@@ -827,6 +831,8 @@ def run_worker(spec: FitSpec, fit_dir: Path, compose: Compose) -> optuna.Study:
                 return float(episodes["return"].mean())
             stats = statistics(steps, episodes, spec.curve_steps)
             last_stats[:] = [stats_attr(stats)]  # the final report's, for the bootstrap
+            if spec.bootstrap["model"]:  # the last report's episodes, for the bootstrap to redraw
+                moments(steps, episodes, spec.curve_steps).save(moments_path(fit_dir, trial.number))
             return discrepancy(stats, target)
 
         if spec.agent is not None:  # evaluate the amortized agent at the point: no training, no reports
@@ -869,6 +875,13 @@ def run_worker(spec: FitSpec, fit_dir: Path, compose: Compose) -> optuna.Study:
     return study
 
 
+MOMENTS = "moments"  # a fit directory's folder of each trial's evaluation moments (<number>.npz)
+
+
+def moments_path(fit_dir: Path, number: int) -> Path:
+    return fit_dir / MOMENTS / f"{number:04d}.npz"
+
+
 def intervals(complete: list, spec: FitSpec, fit_dir: Path) -> tuple[dict | None, dict]:
     """The best point's intervals (cogmodel/fit/bootstrap.py), each parameter's [low, high] (or
     choices), and what made them; writes each resample's refit to ``bootstrap.csv``. None with
@@ -879,8 +892,23 @@ def intervals(complete: list, spec: FitSpec, fit_dir: Path) -> tuple[dict | None
     if not spec.bootstrap["resamples"]:
         return None, {**about, "note": "fit.bootstrap.resamples = 0: no intervals"}
     steps, episodes = read_target(spec.target or fit_dir / TARGET_STEPS)
+    own = None
+    if spec.bootstrap["model"]:
+        paths = {t.number: moments_path(fit_dir, t.number) for t in complete if STATS in t.user_attrs}
+        if all(p.is_file() for p in paths.values()):
+            own = {n: Moments.load(p) for n, p in paths.items()}
+        if own and len({m.count.shape[0] for m in own.values()}) > 1:
+            own = None  # trials of different fit.eval_episodes: their episodes are not one draw's
+        if own is None:
+            about["model"] = False
+            about["note"] = (f"the trials' own episodes were not redrawn: some completed trials saved no moments "
+                             f"in {fit_dir / MOMENTS} (a worker on another machine, or trials run before) or they "
+                             f"played different numbers of episodes")
+        else:
+            about["unit"] = "target episodes and each trial's own episodes (the same draw for every trial), " \
+                            "drawn with replacement"
     found, rows = bootstrap(complete, spec.space, moments(steps, episodes, spec.curve_steps),
-                            spec.bootstrap["resamples"], spec.bootstrap["level"], spec.sampler_seed)
+                            spec.bootstrap["resamples"], spec.bootstrap["level"], spec.sampler_seed, own)
     if not found:
         return None, {**about, "note": "no completed trial recorded its statistics (trials run before intervals "
                                        "existed): no intervals"}

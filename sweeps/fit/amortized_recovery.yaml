@@ -22,7 +22,7 @@ n_trials: 40                 # per truth
 eval_episodes: 300           # per trial
 target_episodes: 500         # per truth's target
 curve_steps: 5
-bootstrap: {resamples: 200, level: 0.95}
+bootstrap: {resamples: 200, level: 0.95, model: true}   # 95% intervals (see amortized.yaml)
 storage: null                # null: a journal file in each truth's directory; or an RDB URL holding every truth's study
 heartbeat_s: 30
 grace_s: 120
