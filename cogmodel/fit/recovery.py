@@ -166,7 +166,9 @@ def plot_recovery(table: pd.DataFrame, spec: FitSpec, path: Path) -> None:
             ax.errorbar(part["true"], part["recovered"], yerr=np.nan_to_num(err), fmt=marker, color=colour,
                         markersize=4, elinewidth=1, capsize=2,
                         label=f"{'agent' if kind == 'agent' else 'specialist'} truths ({level}% interval)")
-        ax.set(xlim=(dim.low, dim.high), ylim=(dim.low, dim.high), xlabel=f"true {key}", ylabel=f"recovered {key}")
+        pad = 0.03 * (dim.high - dim.low)  # a truth at an end of the range stays in view
+        ax.set(xlim=(dim.low - pad, dim.high + pad), ylim=(dim.low - pad, dim.high + pad), xlabel=f"true {key}",
+               ylabel=f"recovered {key}")
     axes[0][-1].legend(loc="upper left", bbox_to_anchor=(1.02, 1), frameon=False)
     fig.suptitle(f"Amortized recovery, study {spec.study}: {table.truth.nunique() if len(table) else 0} truths")
     fig.savefig(path, dpi=120, bbox_inches="tight")
