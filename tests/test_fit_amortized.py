@@ -23,7 +23,7 @@ from cogmodel.config import ConfigError, parse_run
 from cogmodel.evaluate.records import evaluation_tables
 from cogmodel.evaluate.runs import check_point
 from cogmodel.fit.bootstrap import STATS, full_sample
-from cogmodel.fit.discrepancy import Moments, moments, read_target, statistics
+from cogmodel.fit.discrepancy import Moments, discrepancy, moments, read_target, statistics
 from cogmodel.fit.recovery import draw_truths, recovery_fits, run_recovery
 from cogmodel.fit.study import FitSpec, model_records, run_worker, target_seed, trial_config, write_report
 from cogmodel.train.loop import train
@@ -90,7 +90,6 @@ def test_an_amortized_fit_runs_through_the_app_and_writes_intervals(runs, tmp_pa
     t = trials[0]
     steps, episodes = model_records(load_agent(runs / "agent")[0], trial_config(spec, t.params), spec, 40)
     target = statistics(*read_target(runs / "target.parquet"), spec.curve_steps)
-    from cogmodel.fit.discrepancy import discrepancy
     assert t.value == pytest.approx(discrepancy(statistics(steps, episodes, spec.curve_steps), target))
     assert all(STATS in t.user_attrs for t in trials)
 
