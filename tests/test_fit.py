@@ -360,7 +360,8 @@ def test_two_workers_finish_the_trials_exactly_once_between_them(tmp_path):
         p.name for p in fit_dir.iterdir()}
 
 
-@pytest.mark.parametrize("fit", ["recovery", "recipe"])  # a discrepancy study and a return study
+# A discrepancy study and a return study; the first behind the slow marker (25-30 s each).
+@pytest.mark.parametrize("fit", [pytest.param("recovery", marks=pytest.mark.slow), "recipe"])
 def test_a_killed_fit_resumes_without_redoing_finished_trials(tmp_path, fit):
     fit_dir = tmp_path / "fit"
     first = subprocess.Popen(_fit_cmd(fit_dir, 3, fit), cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)

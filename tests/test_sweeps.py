@@ -65,6 +65,7 @@ def test_tiny_multirun_runs_and_loads(tmp_path, launcher):
     assert len(metrics) == 8 and set(metrics["cog.fixation_ms"]) == {100.0, 300.0}
 
 
+@pytest.mark.slow  # about 2 minutes (make, a multirun and its figures); .ci/run runs the slow checks
 def test_make_sweep_runs_its_jobs_then_draws_their_figures(tmp_path):
     out = tmp_path / "sweep"
     done = subprocess.run(["make", "--no-print-directory", "sweep", "SWEEP=fixation", f"SWEEP_DIR={out}",
