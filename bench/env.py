@@ -9,7 +9,7 @@ median over repeats (env steps per second: batched steps times games), and the J
 
 ``engine_floor`` in the JSON (issue 10, item 3): at 256 games on one thread, the share of a
 step's time of each of its phases (:func:`step_phases`: timers around the engine's methods and
-between the glimpse's stages), the minor page faults per step, and the floor of the 786,432
+the glimpse's two stages, ``GlimpseSensor.colour_index`` and ``cut``), the minor page faults per step, and the floor of the 786,432
 values a step writes (:func:`floor_ms`: a fill, a copy, a gather, the cut from a given index),
 with the step's time over each (docs/decisions.md, "The engine's floor").
 """
@@ -35,7 +35,6 @@ from cogmodel.config import load_config, load_prior, parse
 from cogmodel.env import engine
 from cogmodel.env.engine import StagHunt
 from cogmodel.vision.gaze import Gaze
-from cogmodel.vision.glimpse import GlimpseSensor
 
 
 def engine_sps(num_envs: int, steps: int, seed: int, prior: str | None = None) -> float:
@@ -79,61 +78,8 @@ STEP_PHASES = (  # (owner, attribute, phase); none of these calls another of the
     (StagHunt, "_update_fields", "distance fields"),
     (StagHunt, "cell_types", "cell types"),
 )
-GLIMPSE = ("glimpse: index arithmetic", "glimpse: cell-type gather", "glimpse: table index",
-           "glimpse: colour gather", "glimpse: blur x (bmm)", "glimpse: blur y (bmm)",
-           "glimpse: layout copy")
+GLIMPSE = (("colour_index", "glimpse: colour index"), ("cut", "glimpse: cut (gather, blurs, layout)"))
 REST = "B's move, rules, rewards, info, checks"
-
-
-def colour_index(sensor: GlimpseSensor, types: torch.Tensor, gaze_xy: torch.Tensor,
-                 laps: list[float] | None = None) -> torch.Tensor:
-    """The flat table index of the colour gather in ``GlimpseSensor.from_cells``, by its own
-    operations; a time is appended to ``laps`` after each of the first three stages of :data:`GLIMPSE`."""
-    laps = [] if laps is None else laps
-    b, h, w = types.shape
-    pad, p, s = sensor.pad, sensor.cog.patch_px, sensor.cog.n_scales
-    hp, wp = h + 2 * pad, w + 2 * pad
-    padded = types.new_zeros(b, hp, wp, dtype=torch.int32)
-    padded[:, pad:pad + h, pad:pad + w] = types
-    level_px = sensor.origins(gaze_xy).permute(1, 2, 0).int()[..., None] + sensor.arange_p
-    cell = torch.div(level_px, sensor.cell_size, rounding_mode="floor")
-    inner = level_px - cell * sensor.cell_size
-    (xs, ys), (ox, oy) = (cell + pad).unbind(1), inner.unbind(1)
-    rows = ((ys + torch.arange(0, b * hp, hp, dtype=torch.int32)[:, None]) * wp).permute(0, 2, 1)
-    index = sensor.scratch("index", (s, p, b, p), torch.int32)
-    torch.add(rows[..., None], xs[:, None], out=index)
-    laps.append(time.perf_counter())
-    cell_type = torch.index_select(padded.view(-1), 0, index.view(-1),
-                                   out=sensor.scratch("cell_type", (s * p * b * p,), torch.int32))
-    laps.append(time.perf_counter())
-    m = sensor.cell_size[:, 0]
-    row_off = (sensor.level_offset + oy * m).permute(0, 2, 1)
-    torch.mul(cell_type.view(s, p, b, p), (m * m)[..., None], out=index)
-    index.add_(row_off[..., None]).add_(ox[:, None])
-    laps.append(time.perf_counter())
-    return index.view(-1)
-
-
-def glimpse_sections(sensor: GlimpseSensor, types: torch.Tensor, gaze_xy: torch.Tensor,
-                     spent: dict[str, float]) -> torch.Tensor:
-    """``GlimpseSensor.from_cells`` (shared blur), the same operations with a timer between its
-    stages (:data:`GLIMPSE`, added to ``spent``); :func:`step_phases` checks it against the real one."""
-    laps = [time.perf_counter()]
-    index = colour_index(sensor, types, gaze_xy, laps)
-    b, p, s = types.shape[0], sensor.cog.patch_px, sensor.cog.n_scales
-    patches = torch.index_select(sensor.planes, 1, index, out=sensor.scratch("patches", (3, s * p * b * p)))
-    laps.append(time.perf_counter())
-    blurred_x = torch.bmm(patches.view(3 * s, p * b, p), sensor.blur_x,
-                          out=sensor.scratch("blurred_x", (3 * s, p * b, p)))
-    laps.append(time.perf_counter())
-    patches = torch.bmm(sensor.blur_y, blurred_x.view(3 * s, p, b * p), out=sensor.scratch("patches", (3 * s, p, b * p)))
-    laps.append(time.perf_counter())
-    out = torch.empty(b, s * 3, p, p)
-    out.view(b, s, 3, p, p).copy_(patches.view(3, s, p, b, p).permute(3, 1, 0, 2, 4))
-    laps.append(time.perf_counter())
-    for phase, lap, before in zip(GLIMPSE, laps[1:], laps):
-        spent[phase] += lap - before
-    return out
 
 
 def _clocked(spent: dict[str, float], phase: str, fn):
@@ -149,9 +95,8 @@ def _clocked(spent: dict[str, float], phase: str, fn):
 def step_phases(num_envs: int, steps: int, seed: int) -> dict:
     """``ms``: mean ms per ``StagHunt.step`` of each phase (:data:`STEP_PHASES`, the glimpse's
     stages :data:`GLIMPSE` and the rest of ``step``, :data:`REST`), at the default config with
-    random actions, as :func:`engine_sps` plays; "step" is the whole. The observation of
-    finished games (``final_obs``) is timed apart as "glimpse: final obs" (a smaller batch, all
-    stages). ``minor_faults``: the process's minor page faults per step meanwhile."""
+    random actions, as :func:`engine_sps` plays; "step" is the whole (the observations of
+    finished games, ``final_obs``, count in the glimpse's stages too). ``minor_faults``: the process's minor page faults per step meanwhile."""
     env, cog = parse(load_config())
     game = StagHunt(env, cog, num_envs)
     game.reset(seed)
@@ -161,21 +106,12 @@ def step_phases(num_envs: int, steps: int, seed: int) -> dict:
     for i in range(min(steps, 10)):  # warm-up
         game.step(moves[i], gazes[i])
     spent: dict[str, float] = defaultdict(float)
-    sensor, from_cells = game.sensor, game.sensor.from_cells
-    if sensor.smear:
-        types, gaze_xy = game.cell_types(), game.gaze_xy
-        if not torch.equal(glimpse_sections(sensor, types, gaze_xy, defaultdict(float)), from_cells(types, gaze_xy)):
-            raise AssertionError("glimpse_sections no longer matches GlimpseSensor.from_cells")
-
-    def glimpse(types, gaze_xy, blur=None):
-        if types.shape[0] < num_envs or blur is not None or not sensor.smear:
-            return _clocked(spent, "glimpse: final obs", from_cells)(types, gaze_xy, blur)
-        return glimpse_sections(sensor, types, gaze_xy, spent)
-
+    sensor = game.sensor
     with ExitStack() as stack:
         for owner, name, phase in STEP_PHASES:
             stack.enter_context(mock.patch.object(owner, name, _clocked(spent, phase, getattr(owner, name))))
-        stack.enter_context(mock.patch.object(sensor, "from_cells", glimpse))
+        for name, phase in GLIMPSE:  # the sensor's own two stages, timed where they run
+            stack.enter_context(mock.patch.object(sensor, name, _clocked(spent, phase, getattr(sensor, name))))
         faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
         start = time.perf_counter()
         for i in range(steps):
@@ -183,7 +119,7 @@ def step_phases(num_envs: int, steps: int, seed: int) -> dict:
         total = time.perf_counter() - start
         faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt - faults
     ms = {phase: 1e3 * spent[phase] / steps for phase in
-          dict.fromkeys([*(p for _, _, p in STEP_PHASES), *GLIMPSE, "glimpse: final obs"])}
+          dict.fromkeys([*(p for _, _, p in STEP_PHASES), *(p for _, p in GLIMPSE)])}
     ms[REST] = 1e3 * total / steps - sum(ms.values())
     ms["step"] = 1e3 * total / steps
     return {"ms": ms, "minor_faults": faults / steps}
@@ -200,26 +136,12 @@ def floor_ms(num_envs: int, seed: int, calls: int = 50) -> dict[str, float]:
     env, cog = parse(load_config())
     game = StagHunt(env, cog, num_envs, final_obs=False)
     obs = game.reset(seed)["glimpse"]
-    sensor, p, s = game.sensor, cog.patch_px, cog.n_scales
+    sensor = game.sensor
     types, gaze_xy = game.cell_types(), game.gaze_xy
-    index = colour_index(sensor, types, gaze_xy).clone()
-    planes, blur_x, blur_y = sensor.planes, sensor.blur_x, sensor.blur_y
-    b = num_envs
-
-    def gather():
-        return planes.index_select(1, index)
-
-    def cut():
-        patches = torch.index_select(planes, 1, index, out=sensor.scratch("patches", (3, s * p * b * p)))
-        blurred_x = torch.bmm(patches.view(3 * s, p * b, p), blur_x,
-                              out=sensor.scratch("blurred_x", (3 * s, p * b, p)))
-        patches = torch.bmm(blur_y, blurred_x.view(3 * s, p, b * p), out=sensor.scratch("patches", (3 * s, p, b * p)))
-        out = torch.empty(b, s * 3, p, p)
-        out.view(b, s, 3, p, p).copy_(patches.view(3, s, p, b, p).permute(3, 1, 0, 2, 4))
-        return out
-
-    ways = {"full": lambda: torch.full(obs.shape, 0.5), "clone": obs.clone, "gather": gather,
-            "cut": cut, "glimpse": lambda: sensor.from_cells(types, gaze_xy)}
+    index = sensor.colour_index(types, gaze_xy).clone()
+    ways = {"full": lambda: torch.full(obs.shape, 0.5), "clone": obs.clone,
+            "gather": lambda: sensor.planes.index_select(1, index), "cut": lambda: sensor.cut(index, num_envs),
+            "glimpse": lambda: sensor.from_cells(types, gaze_xy)}
     result = {}
     for name, fn in ways.items():
         for _ in range(3):

@@ -23,7 +23,6 @@ from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, open_dict, read_write
 
-from cogmodel import rundir
 from cogmodel.agent.model import run_config, tile_shape
 from cogmodel.config import (ConfigError, PlayConfig, RunConfig, _int, check_play, parse, parse_point, parse_run,
                              require_top)

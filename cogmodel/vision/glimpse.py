@@ -116,6 +116,12 @@ class GlimpseSensor:
 
         ``blur`` (B, S, p, p) gives each game its own blur matrices (:func:`scale_blurs`);
         without it every game is blurred at ``cog.rho_smear``."""
+        return self.cut(self.colour_index(types, gaze_xy), types.shape[0], blur)
+
+    def colour_index(self, types: torch.Tensor, gaze_xy: torch.Tensor) -> torch.Tensor:
+        """(S * p * B * p,) int32: for each reduced px of each patch, in the layout (S, y, B, x),
+        its row of the sprite table ``planes``, from cell types (B, H, W) at ``gaze_xy`` (B, 2).
+        A view of a reused buffer (:meth:`scratch`), valid until the next call."""
         b, h, w = types.shape
         pad, p, s = self.pad, self.cog.patch_px, self.cog.n_scales
         hp, wp = h + 2 * pad, w + 2 * pad
@@ -138,7 +144,14 @@ class GlimpseSensor:
         row_off = (self.level_offset + oy * m).permute(0, 2, 1)  # (S, y, B): table row of (level, y)
         torch.mul(cell_type.view(s, p, b, p), (m * m)[..., None], out=index)
         index.add_(row_off[..., None]).add_(ox[:, None])
-        patches = torch.index_select(self.planes, 1, index.view(-1), out=self.scratch("patches", (3, s * p * b * p)))
+        return index.view(-1)
+
+    def cut(self, index: torch.Tensor, b: int, blur: torch.Tensor | None = None) -> torch.Tensor:
+        """(B, S * 3, p, p) pyramid of ``b`` games from their :meth:`colour_index`: the colour
+        gather, both blurs (``blur`` as in :meth:`from_cells`) and the layout, always into a new
+        tensor (never a view of a buffer)."""
+        p, s = self.cog.patch_px, self.cog.n_scales
+        patches = torch.index_select(self.planes, 1, index, out=self.scratch("patches", (3, s * p * b * p)))
         patches = patches.view(3 * s, p * b, p)  # (RGB, S, y, B, x)
         if blur is not None:  # per game: one small product per (game, scale), x first as below
             # Two float buffers in turn: each product reads one and writes the other.
@@ -148,14 +161,14 @@ class GlimpseSensor:
                                   out=self.scratch("patches", (b * s, p * 3, p)))
             per_game = torch.bmm(blur.reshape(b * s, p, p), blurred_x.view(b * s, p, 3 * p),
                                  out=self.scratch("blurred_x", (b * s, p, 3 * p)))  # (B S, y, RGB x)
-            out = torch.empty(b, s * 3, p, p)  # always a new tensor, never a view of a buffer
+            out = torch.empty(b, s * 3, p, p)
             out.view(b, s, 3, p, p).copy_(per_game.view(b, s, p, 3, p).permute(0, 1, 3, 2, 4))
             return out
         if self.smear:  # each blur is one matrix product per (channel, scale), in the gather's layout
             blurred_x = torch.bmm(patches, self.blur_x, out=self.scratch("blurred_x", (3 * s, p * b, p)))
             patches = torch.bmm(self.blur_y, blurred_x.view(3 * s, p, b * p),
                                 out=self.scratch("patches", (3 * s, p, b * p)))
-        out = torch.empty(b, s * 3, p, p)  # always a new tensor, never a view of a buffer
+        out = torch.empty(b, s * 3, p, p)
         out.view(b, s, 3, p, p).copy_(patches.view(3, s, p, b, p).permute(3, 1, 0, 2, 4))
         return out
 
