@@ -30,22 +30,29 @@ import cogmodel  # noqa: F401  (registers the env; first, so OpenMP's wait polic
 import gymnasium as gym
 import numpy as np
 import torch
-from bench.report import write
+from bench.report import timed, write
 from cogmodel.config import load_config, load_prior, parse
 from cogmodel.env import engine
 from cogmodel.env.engine import StagHunt
 from cogmodel.vision.gaze import Gaze
 
 
-def engine_sps(num_envs: int, steps: int, seed: int, prior: str | None = None) -> float:
+def warm_game(num_envs: int, steps: int, seed: int, prior: str | None = None):
+    """(engine, moves, gazes): ``num_envs`` games at the default config, reset and stepped 10
+    times (warm-up), and ``steps`` random actions of each, all from ``seed``."""
     env, cog = parse(load_config())
     game = StagHunt(env, cog, num_envs, prior=None if prior is None else load_prior(prior, env, cog))
     game.reset(seed)
     gen = torch.Generator().manual_seed(seed)
     moves = torch.randint(0, 5, (steps, num_envs), generator=gen)
     gazes = torch.randint(0, game.env.n_cells, (steps, num_envs), generator=gen)
-    for i in range(min(steps, 10)):  # warm-up
+    for i in range(min(steps, 10)):
         game.step(moves[i], gazes[i])
+    return game, moves, gazes
+
+
+def engine_sps(num_envs: int, steps: int, seed: int, prior: str | None = None) -> float:
+    game, moves, gazes = warm_game(num_envs, steps, seed, prior)
     start = time.perf_counter()
     for i in range(steps):
         game.step(moves[i], gazes[i])
@@ -82,36 +89,20 @@ GLIMPSE = (("colour_index", "glimpse: colour index"), ("cut", "glimpse: cut (gat
 REST = "B's move, rules, rewards, info, checks"
 
 
-def _clocked(spent: dict[str, float], phase: str, fn):
-    def clocked(*args, **kwargs):
-        start = time.perf_counter()
-        try:
-            return fn(*args, **kwargs)
-        finally:
-            spent[phase] += time.perf_counter() - start
-    return clocked
-
-
 def step_phases(num_envs: int, steps: int, seed: int) -> dict:
     """``ms``: mean ms per ``StagHunt.step`` of each phase (:data:`STEP_PHASES`, the glimpse's
     stages :data:`GLIMPSE` and the rest of ``step``, :data:`REST`), at the default config with
     random actions, as :func:`engine_sps` plays; "step" is the whole (the observations of
-    finished games, ``final_obs``, count in the glimpse's stages too). ``minor_faults``: the process's minor page faults per step meanwhile."""
-    env, cog = parse(load_config())
-    game = StagHunt(env, cog, num_envs)
-    game.reset(seed)
-    gen = torch.Generator().manual_seed(seed)
-    moves = torch.randint(0, 5, (steps, num_envs), generator=gen)
-    gazes = torch.randint(0, game.env.n_cells, (steps, num_envs), generator=gen)
-    for i in range(min(steps, 10)):  # warm-up
-        game.step(moves[i], gazes[i])
+    finished games, ``final_obs``, count in the glimpse's stages too). ``minor_faults``: the
+    process's minor page faults per step meanwhile."""
+    game, moves, gazes = warm_game(num_envs, steps, seed)
     spent: dict[str, float] = defaultdict(float)
     sensor = game.sensor
     with ExitStack() as stack:
         for owner, name, phase in STEP_PHASES:
-            stack.enter_context(mock.patch.object(owner, name, _clocked(spent, phase, getattr(owner, name))))
+            stack.enter_context(mock.patch.object(owner, name, timed(spent, phase, getattr(owner, name))))
         for name, phase in GLIMPSE:  # the sensor's own two stages, timed where they run
-            stack.enter_context(mock.patch.object(sensor, name, _clocked(spent, phase, getattr(sensor, name))))
+            stack.enter_context(mock.patch.object(sensor, name, timed(spent, phase, getattr(sensor, name))))
         faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
         start = time.perf_counter()
         for i in range(steps):

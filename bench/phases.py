@@ -33,6 +33,7 @@ import cogmodel  # noqa: F401  (sets OpenMP's wait policy before torch loads)
 import torch
 from hydra import compose, initialize_config_dir
 
+from bench.report import timed
 from cogmodel import rundir
 from cogmodel.agent.model import Agent
 from cogmodel.config import CONF_DIR, parse_run
@@ -53,16 +54,6 @@ PHASES = [  # (owner, attribute, phase)
     (loop, "log_row", "logging"), (Scalars, "update", "logging"), (rundir, "save", "checkpoint"),
     (loop, "evaluation_rows", "evaluation"),
 ]
-
-
-def _timed(spent: dict[str, float], phase: str, fn):
-    def timed(*args, **kwargs):
-        start = time.perf_counter()
-        try:
-            return fn(*args, **kwargs)
-        finally:
-            spent[phase] += time.perf_counter() - start
-    return timed
 
 
 def profile(overrides: list[str], updates: int) -> dict:
@@ -88,7 +79,7 @@ def profile(overrides: list[str], updates: int) -> dict:
 
     with ExitStack() as stack, tempfile.TemporaryDirectory() as tmp:
         for owner, name, phase in PHASES:
-            stack.enter_context(mock.patch.object(owner, name, _timed(spent, phase, getattr(owner, name))))
+            stack.enter_context(mock.patch.object(owner, name, timed(spent, phase, getattr(owner, name))))
         stack.enter_context(mock.patch.object(loop, "collect", collect_timed))
         loop.train(cfg, Path(tmp) / "run")
     rows.append({**spent})  # the last update's evaluation (it never reached a next collect)

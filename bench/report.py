@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import platform
+import time
 from pathlib import Path
 
 import torch
@@ -18,3 +19,15 @@ def write(out: Path, median: dict[str, float], runs: dict[str, list[float]], rat
     out.write_text(json.dumps(result, indent=2))
     print(json.dumps({"steps_per_s": {k: round(v) for k, v in median.items()}, ratio_key: round(ratio, 1)}))
     return result
+
+
+def timed(spent: dict[str, float], phase: str, fn):
+    """``fn`` adding the seconds each call takes to ``spent[phase]`` (the phase timers of
+    bench.env and bench.phases)."""
+    def call(*args, **kwargs):
+        start = time.perf_counter()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            spent[phase] += time.perf_counter() - start
+    return call
