@@ -62,7 +62,7 @@ def identity(cfg: DictConfig, run_dir: Path) -> dict:
 POINTS = "points"  # a run directory's subdirectory of evaluations at other points of its prior
 
 
-def point_dir(run_dir: Path, point: dict[str, float]) -> Path:
+def point_dir(run_dir: Path, point: dict[str, float] | None) -> Path:
     """Where ``run_dir``'s evaluation at ``point`` is written: the run itself at its own point
     (no point given), else ``<run>/points/<name=value,...>`` in :data:`PRIOR_PARAMS` order."""
     if not point:
@@ -98,7 +98,7 @@ def evaluate_run(run_dir: Path, settings: dict, point: dict[str, float] | None =
     cfg = check_point(run_dir, point)
     steps, episodes = evaluation_tables(agent, parse_run(cfg), settings["episodes"], settings["seed"],
                                         settings["num_envs"], greedy=settings["policy"] == "greedy")
-    ident = pd.DataFrame([identity(cfg, point_dir(run_dir, point or {}))])
+    ident = pd.DataFrame([identity(cfg, point_dir(run_dir, point))])
     return tuple(ident.merge(t, how="cross") for t in (steps, episodes))
 
 
@@ -110,19 +110,19 @@ def evaluate_runs(runs: list[Path], settings: dict, replace: bool = False,
     todo = []
     for run_dir in runs:
         check_point(run_dir, point)
-        done = point_dir(run_dir, point or {}) / rundir.SETTINGS
+        done = point_dir(run_dir, point) / rundir.SETTINGS
         if done.is_file():
             before = json.loads(done.read_text())
             if before == settings:
                 continue
             if not replace:
-                raise ConfigError(f"{run_dir} was evaluated with {before}, not {settings}: pass replace=true "
+                raise ConfigError(f"{done.parent} was evaluated with {before}, not {settings}: pass replace=true "
                                   f"to replace its {rundir.STEPS} and {rundir.EPISODES}")
         todo.append(run_dir)
     written = []
     for run_dir in todo:
         steps, episodes = evaluate_run(run_dir, settings, point)
-        out = point_dir(run_dir, point or {})
+        out = point_dir(run_dir, point)
         if out != run_dir:
             out.mkdir(parents=True, exist_ok=True)
             OmegaConf.save(check_point(run_dir, point), out / rundir.CONFIG)
