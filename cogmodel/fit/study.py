@@ -38,7 +38,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from cogmodel import rundir
 from cogmodel.agent.model import Agent, load_agent, run_config
-from cogmodel.config import ConfigError, parse_run
+from cogmodel.config import PRIOR_PARAMS, ConfigError, fixed_values, parse, parse_run
 from cogmodel.evaluate.runs import check_point
 from cogmodel.evaluate.records import evaluation_tables
 from cogmodel.fit.bootstrap import STATS, bootstrap, stats_attr
@@ -457,7 +457,7 @@ def _prior_space(space_cfg: dict[str, Any], agent_dir: Path, run: Any) -> dict[s
 
 def _amortized_point(agent_dir: Path, params: dict[str, Any], key: str) -> DictConfig:
     """The agent's config at a point given as search keys (``fit.truth``, a specialist's point)."""
-    keys = prior_keys(parse_run(run_config(agent_dir)[0]))
+    keys = prior_keys(run_config(agent_dir)[1])
     bad = [k for k, v in params.items() if k not in keys or isinstance(v, bool) or not isinstance(v, (int, float))]
     if bad:
         raise ConfigError(f"config key '{key}' = {params!r} is invalid: allowed numbers for some of {sorted(keys)}")
@@ -517,8 +517,8 @@ def _recoveries(plain: dict, agent_dir: Path | None, base: DictConfig, space: di
 
 def specialist_truth(cfg: DictConfig, space: dict) -> dict[str, float]:
     """A specialist's own point, as search keys: its ``cog`` values and its mix's stag share."""
-    return {k: float(cfg.env.partner_mix.get("stag", 0.0) if k == "p_stag" else cfg.cog[k.removeprefix("cog.")])
-            for k in space}
+    values = dict(zip(PRIOR_PARAMS, fixed_values(*parse(cfg))))
+    return {k: values[k.removeprefix("cog.")] for k in space}
 
 
 def _bootstrap(given: Any) -> dict[str, Any]:
