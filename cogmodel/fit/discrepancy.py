@@ -94,12 +94,10 @@ def statistics(steps: pd.DataFrame | None, episodes: pd.DataFrame, curve_steps: 
 
 
 def discrepancy(model: pd.DataFrame, target: pd.DataFrame) -> float:
-    """Mean squared z-score of the model's statistics against the target's (see the module)."""
-    m = model["mean"].reindex(target.index)
-    sd = target["sd"].fillna(0.0).clip(lower=SD_FLOOR)
-    z = ((m - target["mean"]) / sd).fillna(MISSING_Z)
-    z = z[target["mean"].notna()]
-    return float((z ** 2).mean())
+    """Mean squared z-score of the model's statistics against the target's (see the module);
+    :func:`discrepancies` of one model and one target."""
+    m = model["mean"].reindex(target.index).to_numpy(float)
+    return float(discrepancies(m[None], target["mean"].to_numpy(float)[None], target["sd"].to_numpy(float)[None])[0, 0])
 
 
 @dataclass(frozen=True)
