@@ -24,10 +24,8 @@ import pandas as pd
 
 from cogmodel import rundir
 from cogmodel.agent.model import load_agent, run_config
-from cogmodel.config import parse_run
-from cogmodel.evaluate.records import evaluation_tables
 from cogmodel.fit.study import (Compose, FitSpec, locked_target, prior_keys, run_worker, specialist_truth,
-                                target_seed, write_report)
+                                target_records, write_report)
 
 # A parameter the behaviour identifies: its recovered values follow the truths (Pearson r at
 # least this) and its intervals are narrower than this share of its range (median).
@@ -38,7 +36,7 @@ IDENTIFIED_WIDTH = 0.5
 def draw_truths(spec: FitSpec) -> list[dict[str, float]]:
     """``fit.truths`` points of the agent's prior over the space's keys, each drawn as the prior
     draws it (uniform, or uniform in log for a log-uniform prior) within the space's range."""
-    run = parse_run(run_config(spec.agent)[0])
+    run = run_config(spec.agent)[1]
     names = prior_keys(run)
     rng = np.random.default_rng(spec.sampler_seed)
     truths = []
@@ -72,12 +70,7 @@ def recovery_fits(spec: FitSpec, fit_dir: Path) -> list[tuple[str, FitSpec, Path
 def specialist_target(run_dir: Path, spec: FitSpec, sub_dir: Path) -> Path:
     """A specialist's own play at its own point, ``fit.target_episodes`` episodes from
     :func:`cogmodel.fit.study.target_seed` on, made once under the fit's lock."""
-    def make() -> pd.DataFrame:
-        agent, cfg = load_agent(run_dir)
-        run = parse_run(cfg)
-        return evaluation_tables(agent, run, spec.target_episodes, target_seed(spec), run.train.num_envs)[0]
-
-    return locked_target(sub_dir, make)
+    return locked_target(sub_dir, lambda: target_records(*load_agent(run_dir), spec))
 
 
 def run_recovery(spec: FitSpec, fit_dir: Path, compose: Compose) -> dict:

@@ -699,7 +699,8 @@ def locked_target(fit_dir: Path, make: Callable[[], pd.DataFrame]) -> Path:
 
 
 def target_records(agent: Agent, cfg: DictConfig, spec: FitSpec) -> pd.DataFrame:
-    """An amortized recovery's target: per-step records of ``fit.target_episodes`` episodes at
+    """A generated target of an amortized recovery (``agent`` the amortized one, or a
+    specialist at its own point): per-step records of ``fit.target_episodes`` episodes at
     ``cfg``'s point, from :func:`target_seed` on."""
     run = parse_run(cfg)
     return evaluation_tables(agent, run, spec.target_episodes, target_seed(spec), run.train.num_envs)[0]
