@@ -136,11 +136,17 @@ def check_evaluate(cfg: Any) -> dict:
         raise ConfigError(f"config key 'run' = {root!r} is invalid: allowed a directory holding training runs "
                           f"(run=runs/train/<date_time>, or a directory above runs)")
     for run_dir in trained_runs(Path(root)):
-        run = parse_run(check_point(run_dir, point))
-        need = game_bytes(run.env, run.cog, min(settings["num_envs"], settings["episodes"]))
-        need["the per-step records"] = (settings["episodes"] * STEP_COLUMNS * LONG, "episodes")
-        check_memory(need)
+        check_evaluation_memory(parse_run(check_point(run_dir, point)), settings["episodes"], settings["num_envs"],
+                                "episodes")
     return settings
+
+
+def check_evaluation_memory(run: RunConfig, episodes: int, num_envs: int, keys: str) -> None:
+    """An evaluation of ``episodes`` episodes of ``run``'s game, ``num_envs`` games at a time,
+    with its per-step records (``keys``: the settings that size them, for the message)."""
+    need = game_bytes(run.env, run.cog, min(num_envs, episodes))
+    need["the per-step records"] = (episodes * STEP_COLUMNS * LONG, keys)
+    check_memory(need)
 
 
 def check_fit(cfg: Any, compose: Callable[[list[str]], DictConfig] | None = None):
@@ -158,11 +164,9 @@ def check_fit(cfg: Any, compose: Callable[[list[str]], DictConfig] | None = None
     compose = compose or (lambda overrides: hydra.compose(config_name="train", overrides=overrides))
     spec = FitSpec.from_cfg(cfg["fit"], compose)
     if spec.agent is not None:  # an amortized fit plays its agent's game: the evaluation's memory
-        run = parse_run(run_config(spec.agent)[0])
-        episodes = max(spec.eval_episodes, spec.target_episodes or 0)
-        need = game_bytes(run.env, run.cog, min(run.train.num_envs, episodes))
-        need["the per-step records"] = (episodes * STEP_COLUMNS * LONG, "fit.eval_episodes, fit.target_episodes")
-        check_memory(need)
+        run = run_config(spec.agent)[1]
+        check_evaluation_memory(run, max(spec.eval_episodes, spec.target_episodes or 0), run.train.num_envs,
+                                "fit.eval_episodes, fit.target_episodes")
         return spec
     points = [spec.overrides] + ([at_point(spec.overrides, spec.truth)] if spec.truth else [])
     for overrides in points:  # the trials' common config and the truth's
