@@ -243,7 +243,7 @@ class StagHunt:
         shared, not rebuilt; this engine is left as it is."""
         sub = copy.copy(self)
         sub.num_envs, sub.rows = len(idx), torch.arange(len(idx))
-        for name in (*self._state, "params") if self.prior is None else self._state:  # params: a row per game
+        for name in dict.fromkeys((*self._state, "params")):  # params: a row per game, state or not
             setattr(sub, name, getattr(self, name)[idx])
         if self.per_game_blur:  # derived from params, not in the state
             sub.blur = self.blur[idx]
