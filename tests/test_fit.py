@@ -191,7 +191,7 @@ def test_the_recipe_search_composes_and_its_space_passes_the_checks():
                           "train.epochs", "train.vf_coef", "train.gaze_ent_coef", "agent.memory_norm"}
     assert space["agent.memory_norm"].choices == (True, False)
     assert (space["train.lr"].low, space["train.lr"].high, space["train.lr"].log) == (3e-4, 3e-3, True)
-    assert (space["train.ent_coef"].low, space["train.ent_coef"].high, space["train.ent_coef"].log) == (1e-4, 3e-2, True)
+    assert (space["train.ent_coef"].low, space["train.ent_coef"].high, space["train.ent_coef"].log) == (1e-3, 1e-1, True)
     assert space["train.rollout_steps"].choices == (8, 16, 32)
     assert all(type(c) is int for c in space["train.rollout_steps"].choices)
     epochs = space["train.epochs"]

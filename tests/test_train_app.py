@@ -34,9 +34,9 @@ def test_every_experiment_composes_and_checks(experiment, steps):
 
 def test_spec_ppo_settings_are_the_defaults():
     tc = parse_run(compose_config()).train
-    assert (tc.gamma, tc.gae_lambda, tc.clip, tc.ent_coef, tc.vf_coef, tc.max_grad_norm) == (0.99, 0.95, 0.1, 0.01, 0.5, 0.5)
+    assert (tc.gamma, tc.gae_lambda, tc.clip, tc.gaze_ent_coef, tc.vf_coef, tc.max_grad_norm) == (0.99, 0.95, 0.1, 0.01, 0.5, 0.5)
     assert (tc.epochs, tc.minibatches, tc.anneal_lr, tc.norm_adv) == (4, 4, True, True)
-    assert (tc.num_envs, tc.rollout_steps, tc.lr) == (256, 8, 1e-3)  # chosen by measurement: docs/decisions.md
+    assert (tc.num_envs, tc.rollout_steps, tc.lr, tc.ent_coef) == (256, 8, 1e-3, 0.03)  # chosen by measurement: docs/decisions.md
 
 
 @pytest.mark.parametrize("override, key", [

@@ -9,7 +9,7 @@ gamma: 0.99
 gae_lambda: 0.95
 clip: 0.1               # ratio clip of the surrogate (and of the value change, if clip_value_loss)
 clip_value_loss: true
-ent_coef: 0.01          # weight of the move head's entropy bonus
+ent_coef: 0.03          # weight of the move head's entropy bonus (SPEC: 0.01; 0.03 ends the waiting: docs/decisions.md)
 gaze_ent_coef: 0.01     # weight of the gaze head's entropy bonus (SPEC: one weight for both)
 vf_coef: 0.5
 intent_coef: 0.5        # weight of the intent head's cross-entropy against A's drawn policy

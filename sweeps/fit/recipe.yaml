@@ -10,7 +10,7 @@ space:                       # keys of conf/train/ppo.yaml and conf/agent/lstm.y
   train:
     lr: {low: 3.0e-4, high: 3.0e-3, log: true}
     clip: {low: 0.1, high: 0.3}
-    ent_coef: {low: 1.0e-4, high: 3.0e-2, log: true}
+    ent_coef: {low: 1.0e-3, high: 1.0e-1, log: true}   # the move head's; the default 0.03 inside
     gae_lambda: {low: 0.9, high: 0.99}
     rollout_steps: {choices: [8, 16, 32]}
     epochs: {low: 2, high: 8}          # an integer key: drawn as integers
