@@ -62,10 +62,10 @@ def test_bench_train_writes_its_figures(tmp_path):
 def test_main_job_learns_to_beat_blind_stag_and_draws_its_figures(tmp_path):
     """The main job (make run) at its default budget: training, then evaluation and figures.
     Agent B ends above the best policy that ignores A's intent (always hunt, blind_stag), on
-    the same evaluation boards, by 0.3: 2.4 of blind_stag's standard errors there (0.12), and
-    0.37 (5 seed s.d.) below the lowest of five seeds at this budget (3.26-3.43, s.d. 0.07);
-    this very run ended at 3.25 on this code. A run that collapses into waiting (one in seven
-    so far ended at 2.33) fails it (docs/decisions.md, "Learning")."""
+    the same evaluation boards, by 0.5: 4 of blind_stag's standard errors there (0.12), and
+    0.32 (7 seed s.d.) below the lowest of five seeds at this budget (3.41-3.52, s.d. 0.045);
+    this very run (seed 0) ended at 3.45. A run that collapses into waiting (one in seven at
+    the old entropy weight ended at 2.33) fails it (docs/decisions.md, "Learning")."""
     run = tmp_path / "runs" / "train" / "default"
     done = subprocess.run([sys.executable, "-m", "cogmodel.train", "train.progress=false", f"hydra.run.dir={run}"],
                           cwd=ROOT, capture_output=True, text=True, timeout=3000)  # CI's own limit (3000 s) comes first
@@ -73,7 +73,7 @@ def test_main_job_learns_to_beat_blind_stag_and_draws_its_figures(tmp_path):
     summary = json.loads(done.stdout.strip().splitlines()[-1])
     references = json.loads((run / "references.json").read_text())
     blind_stag, oracle = references["blind_stag"], references["oracle"]
-    bar = blind_stag["mean_return"] + 0.3
+    bar = blind_stag["mean_return"] + 0.5
     assert summary["eval_return"] > bar, (summary, blind_stag)
     assert summary["eval_return"] < oracle["mean_return"] + 3 * oracle["se_return"]  # nothing beats the oracle
     figures = tmp_path / "figures"
