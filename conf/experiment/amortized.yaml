@@ -7,3 +7,9 @@ defaults:
   - override /prior: default
 agent:
   conditioned: true
+train:
+  # env steps. A prior is a larger task than one point: at seed 0 the specialists' mean return
+  # minus the amortized agent's fell with the budget, 0.28 / -0.04 / -0.12 at the default point
+  # and 0.55 / 0.19 / 0.07 at the sharp corner for 5M / 10M / 20M steps (docs/decisions.md,
+  # "The amortization gap against the budget"). About 75 minutes beside other work.
+  total_steps: 20000000
