@@ -30,6 +30,7 @@ update, no evaluation); the JSON holds every repeat.
 from __future__ import annotations
 
 import argparse
+import io
 import statistics
 import subprocess
 import sys
@@ -83,6 +84,13 @@ def competing(cmd: list[str], ready: Path | None = None):
         proc.wait()
 
 
+def logged_sps(run: Path) -> list[float]:
+    """Steps/s per update that a running training has logged. The file's bytes are read in one
+    open: the trainer replaces ``metrics.parquet`` after every update, and a read by path once
+    raced that replacement here ("Page was smaller than expected"); one open sees one version."""
+    return pd.read_parquet(io.BytesIO((run / "metrics.parquet").read_bytes())).sps.tolist()
+
+
 def side_by_side_sps(cfg, updates: int, overrides: list[str]) -> tuple[list[float], list[float]]:
     """Ours while a second default training (the train app, a process of its own) runs beside it:
     per-update steps/s of each, the competitor's from the updates it logged meanwhile."""
@@ -92,11 +100,11 @@ def side_by_side_sps(cfg, updates: int, overrides: list[str]) -> tuple[list[floa
                "train.total_steps=1000000000", "train.checkpoint_every=1", "train.eval_every=1000000",
                "train.tensorboard=false", *overrides]
         with competing(cmd, ready=other / "metrics.parquet"):
-            before = len(pd.read_parquet(other / "metrics.parquet"))
+            before = len(logged_sps(other))
             ours = ours_sps(cfg, updates)
             # At least one of its updates ran while ours did: wait for it to be logged.
             deadline = time.monotonic() + 300
-            while len(theirs := pd.read_parquet(other / "metrics.parquet").sps.tolist()[before:]) == 0:
+            while len(theirs := logged_sps(other)[before:]) == 0:
                 if time.monotonic() > deadline:
                     raise RuntimeError("the competing training logged no update while ours ran")
                 time.sleep(0.2)
