@@ -48,7 +48,7 @@ def load(roots: Iterable[str | Path], table: str) -> pd.DataFrame:
     config = run_table(runs)
     frames = []
     for run in runs:
-        frame = pd.read_parquet(run / TABLES[table])
+        frame = rundir.read_table(run / TABLES[table])  # a training may be replacing it
         frame = frame.drop(columns=[c for c in frame.columns if c in config.columns and c != "run"])
         frame["run"] = str(run)
         frames.append(frame)

@@ -30,7 +30,6 @@ update, no evaluation); the JSON holds every repeat.
 from __future__ import annotations
 
 import argparse
-import io
 import statistics
 import subprocess
 import sys
@@ -49,6 +48,7 @@ from hydra import compose, initialize_config_dir
 from bench.report import write
 from cogmodel.agent.model import Agent, choose, log_prob_and_entropy
 from cogmodel.config import CONF_DIR, parse_run
+from cogmodel.rundir import read_table
 from cogmodel.train.loop import train
 from cogmodel.train.ppo import ppo_loss
 
@@ -85,10 +85,8 @@ def competing(cmd: list[str], ready: Path | None = None):
 
 
 def logged_sps(run: Path) -> list[float]:
-    """Steps/s per update that a running training has logged. The file's bytes are read in one
-    open: the trainer replaces ``metrics.parquet`` after every update, and a read by path once
-    raced that replacement here ("Page was smaller than expected"); one open sees one version."""
-    return pd.read_parquet(io.BytesIO((run / "metrics.parquet").read_bytes())).sps.tolist()
+    """Steps/s per update that a running training has logged (it replaces the file each update)."""
+    return read_table(run / "metrics.parquet").sps.tolist()
 
 
 def side_by_side_sps(cfg, updates: int, overrides: list[str]) -> tuple[list[float], list[float]]:

@@ -20,6 +20,7 @@ The baselines app's directory holds ``baselines.json`` and ``board.png``.
 
 from __future__ import annotations
 
+import io
 import json
 import os
 from pathlib import Path
@@ -70,6 +71,13 @@ def write_json(obj: Any, path: Path) -> None:
 def write_table(rows: list[dict[str, Any]] | pd.DataFrame, path: Path) -> None:
     """Rows (or a table) as a Parquet table, atomically."""
     _atomic(path, lambda tmp: pd.DataFrame(rows).to_parquet(tmp, index=False))
+
+
+def read_table(path: Path) -> pd.DataFrame:
+    """A Parquet table that a running training may be replacing (``write_table``), read from
+    the bytes of one open: a read by path once raced the replacement ("Page was smaller than
+    expected"), while one open sees one version of the file."""
+    return pd.read_parquet(io.BytesIO(Path(path).read_bytes()))
 
 
 def write_csv(table: pd.DataFrame, path: Path) -> None:
