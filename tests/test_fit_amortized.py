@@ -22,10 +22,10 @@ from cogmodel.agent.model import load_agent
 from cogmodel.config import ConfigError, parse_run
 from cogmodel.evaluate.records import evaluation_tables
 from cogmodel.evaluate.runs import check_point
-from cogmodel.fit.bootstrap import STATS, full_sample
+from cogmodel.fit.bootstrap import STATS, bootstrap, confidence_set, full_sample, interval
 from cogmodel.fit.discrepancy import Moments, discrepancy, moments, read_target, statistics
 from cogmodel.fit.recovery import draw_truths, recovery_fits, run_recovery
-from cogmodel.fit.study import FitSpec, model_records, run_worker, target_seed, trial_config, write_report
+from cogmodel.fit.study import Dimension, FitSpec, model_records, run_worker, target_seed, trial_config, write_report
 from cogmodel.train.loop import train
 from conftest import compose_config
 
@@ -223,11 +223,16 @@ def test_the_bootstrap_s_interval_holds_the_best_point(runs, tmp_path):
     # The refit's arithmetic: at unit weights each trial's discrepancy is the value it reported
     np.testing.assert_allclose(full_sample(complete, m), [t.value for t in complete], rtol=1e-5)
     params = best["best"]["params"]
+    held = pd.read_csv(tmp_path / "confidence_set.csv")
+    assert sorted(held.number) == sorted(t.number for t in complete)
+    assert held.set_index("number").in_set[best["best"]["number"]]  # the best is never ruled out
+    assert best["bootstrap"]["set_trials"] == held.in_set.sum()
     for key, (low, high) in best["best"]["interval"].items():
         assert low <= params[key] <= high, key
-        assert spec.space[key].low <= low and high <= spec.space[key].high
-        values = {t.params[key] for t in complete}
-        assert min(values) <= low and high <= max(values)  # refits pick among the trials run
+        kept, searched = held.loc[held.in_set, key], held[key]
+        # the kept trials' range, to the space's bound where a kept trial is the searched extreme
+        assert low == (spec.space[key].low if kept.min() == searched.min() else kept.min()), key
+        assert high == (spec.space[key].high if kept.max() == searched.max() else kept.max()), key
     rows = pd.read_csv(tmp_path / "bootstrap.csv")
     assert set(rows.number) <= {t.number for t in complete}
     assert best["bootstrap"]["best_share"] == pytest.approx((rows.number == best["best"]["number"]).mean())
@@ -246,6 +251,53 @@ def test_the_bootstrap_s_interval_holds_the_best_point(runs, tmp_path):
     spec0 = _spec(runs, n_trials=8, bootstrap={"resamples": 0, "level": 0.95, "model": True})
     best0 = write_report(study, spec0, tmp_path)
     assert best0["best"]["interval"] is None and "no intervals" in best0["bootstrap"]["note"]
+
+
+def _synthetic(values: dict[str, np.ndarray], means: np.ndarray, episodes: int, rng) -> tuple[list, Moments]:
+    """Trials at ``values`` (key -> (trials,)) whose one statistic, 'length', has the model means
+    ``means``, and a target of ``episodes`` episodes drawn around a true mean of 0 (sd 1)."""
+    from types import SimpleNamespace
+    trials = [SimpleNamespace(number=i, params={k: float(v[i]) for k, v in values.items()},
+                              user_attrs={STATS: {"length": float(m)}}) for i, m in enumerate(means)]
+    x = rng.normal(0.0, 1.0, (episodes, 1))
+    return trials, Moments(("length",), np.ones_like(x), x, x ** 2, np.zeros(1))
+
+
+def test_the_interval_is_wide_where_behaviour_is_flat_and_narrow_where_it_moves():
+    """Statistics that follow b but not a, over a grid whose a values crowd into [0.6, 1] as TPE
+    crowds them: a's interval is its whole space, b's the grid's points near the truth, 0.3."""
+    rng = np.random.default_rng(0)
+    grid = np.array([(a, b) for a in [0.05, *np.linspace(0.6, 1.0, 9)] for b in np.linspace(0.0, 1.0, 11)])
+    trials, target = _synthetic({"a": grid[:, 0], "b": grid[:, 1]}, 4.0 * (grid[:, 1] - 0.3), 500, rng)
+    space = {k: Dimension(0.0, 1.0, False, False) for k in "ab"}
+    found, rows, held = bootstrap(trials, space, target, 400, 0.95, 0)
+    assert found["a"] == [0.0, 1.0]
+    low, high = found["b"]
+    assert 0.2 - 1e-9 <= low <= 0.3 + 1e-9 and 0.3 - 1e-9 <= high <= 0.4 + 1e-9  # the grid's b, in float
+    assert len(rows) == 400 and held.in_set.sum() < len(grid) / 2
+
+
+def test_the_confidence_set_holds_the_truth_s_trial_at_its_level():
+    """Over 200 targets drawn at a truth the search ran, the 95% set keeps that trial in at
+    least 90% of them (a slope small enough that several trials are within noise)."""
+    rng = np.random.default_rng(1)
+    b = np.linspace(0.0, 1.0, 21)
+    held = 0
+    for _ in range(200):
+        trials, target = _synthetic({"b": b}, 0.3 * (b - 0.5), 200, rng)
+        _, _, sets = bootstrap(trials, {"b": Dimension(0.0, 1.0, False, False)}, target, 200, 0.95,
+                               int(rng.integers(1 << 30)))
+        held += bool(sets.in_set[10])
+    assert held >= 180, held
+
+
+def test_the_interval_of_choices_keeps_what_was_not_ruled_out():
+    kept = np.array([True, False, True, False])
+    assert interval(["x", "y", "x", "y"], kept, Dimension(None, None, False, False, ("x", "y", "z"))) == ["x", "z"]
+    assert interval([1, 2, 4, 8], kept, Dimension(1, 16, False, True, (1, 2, 4, 8, 16))) == [1, 4]
+    assert interval([2, 4, 8, 16], np.array([False, True, False, True]), Dimension(1, 16, False, True)) == [4, 16]
+    # one trial equal to all: every trial stays in
+    assert confidence_set(np.zeros((50, 3)), np.zeros(3), 0.95).all()
 
 
 def test_a_trial_s_saved_moments_give_its_statistics(runs, tmp_path):

@@ -1,24 +1,27 @@
 """A discrepancy fit's intervals: a bootstrap over the target's episodes that refits on the
-trials already run.
+trials already run, and the trials it cannot rule out.
 
 Each resample draws the target's episodes with replacement (as many as it has), recomputes
 the target's statistics (:class:`cogmodel.fit.discrepancy.Moments`), and refits: every
 completed trial's discrepancy is recomputed against the resampled target from the statistics
-the trial recorded (user attribute ``stats``), and the resample's estimate is the trial with
-the least. The interval of a number parameter is the central ``level`` share of the resamples'
-estimates (percentile bootstrap); of a parameter of choices, the values most often chosen,
-most first, until they make ``level`` of the resamples. No trial is evaluated again: the
-interval measures how far the target's own sampling noise moves the best point among those
-searched, and with ``fit.bootstrap.model`` also the model's own evaluation noise (each
-trial's episodes redrawn too, from the moments it saved), not any point the search did not
-visit (docs/decisions.md, "Intervals").
+the trial recorded (user attribute ``stats``). With ``fit.bootstrap.model`` each resample also
+redraws every trial's own evaluation episodes (from the moments it saved), since a trial is as
+noisy as a target of that many episodes. No trial is evaluated again.
+
+The interval comes from a confidence set of trials (:func:`confidence_set`): those whose
+excess discrepancy over the best is within what the resamples show noise alone can make. A
+parameter's interval is the range of its values over the set, reaching the space's bound where
+the set holds the searched range's extreme. Where the behaviour cannot tell the parameter's
+values apart, the set spans everything searched and the interval the whole space: wide, not
+narrow and wrong. The percentile interval of the resamples' best trials, used before, measured
+the search's crowding instead: along a flat direction every trial is about as likely to refit
+best, so it gave the central 95% of where TPE happened to put its trials (docs/decisions.md,
+"Intervals").
 """
 
 from __future__ import annotations
 
 import math
-from collections import Counter
-
 import numpy as np
 import pandas as pd
 
@@ -40,30 +43,55 @@ def model_matrix(trials: list, names: tuple[str, ...]) -> np.ndarray:
     return np.array([[np.nan if r.get(n) is None else r[n] for n in names] for r in rows], dtype=float)
 
 
-def interval(values: list, level: float, numeric: bool) -> list:
-    """[low, high] of number estimates, or the choices covering ``level`` of them (most first)."""
-    if numeric:
-        tail = (1.0 - level) / 2.0
-        return [float(np.quantile(values, tail)), float(np.quantile(values, 1.0 - tail))]
-    out, covered = [], 0
-    for value, n in Counter(values).most_common():
-        out.append(value)
-        covered += n
-        if covered >= level * len(values):
-            break
-    return out
+def confidence_set(refits: np.ndarray, whole: np.ndarray, level: float) -> np.ndarray:
+    """(trials,) bool: the trials that the resamples cannot rule out as the best at ``level``.
+    ``refits`` is (resamples, trials) of discrepancies, ``whole`` (trials,) the full sample's.
+
+    Trial ``i`` is ruled out when its largest studentised excess over another trial,
+    max_j (d_i - d_j) / s_ij, exceeds the ``level`` quantile of the same maximum in the
+    resamples, centred on the full sample's differences: max_j ((D_i - D_j) - (d_i - d_j)) / s_ij,
+    with s_ij the resamples' spread of D_i - D_j. That is the max-statistic test of "i is as good
+    as every other trial" of Hansen, Lunde and Nason's model confidence set, in the one-step form
+    of Mogstad, Romano, Shaikh and Wilhelm's sets for an argmin. Studentised because a far
+    trial's large discrepancy is noisy in absolute terms (the target's spread is resampled too),
+    and unscaled it would swamp the test of every trial against it. The truth's trial, if the
+    search ran one, stays in with probability about ``level``; the best stays in always."""
+    keep = np.empty(whole.shape[0], dtype=bool)
+    for i in range(whole.shape[0]):
+        diff = whole[i] - whole
+        spread = (refits[:, [i]] - refits).std(axis=0)
+        scale = np.where(spread > 0, spread, np.inf)  # i against itself or its twin: no excess either way
+        null = (((refits[:, [i]] - refits) - diff) / scale).max(axis=1)
+        keep[i] = (diff / scale).max() <= np.quantile(null, level)
+    return keep
+
+
+def interval(values: list, kept: np.ndarray, dim) -> list:
+    """[low, high] of a number key (or of number choices) over the trials ``kept``, reaching the
+    space's bound where a kept trial is the searched range's own extreme (no trial beyond it was
+    run, so none was ruled out); of other choices, the choices not ruled out, in the space's order
+    (those kept and those never tried)."""
+    held = [v for v, k in zip(values, kept) if k]
+    if dim.choices is not None and not all(isinstance(c, (int, float)) and not isinstance(c, bool)
+                                           for c in dim.choices):
+        return [c for c in dim.choices if c in held or c not in values]
+    low = dim.low if min(held) == min(values) else min(held)
+    high = dim.high if max(held) == max(values) else max(held)
+    return [low, high]
 
 
 def bootstrap(trials: list, space: dict, target: Moments, resamples: int, level: float, seed: int,
-              own: dict[int, Moments] | None = None) -> tuple[dict[str, list], pd.DataFrame]:
-    """({key: interval}, one row per resample: its trial number, discrepancy and parameters) of
-    the completed ``trials`` that recorded their statistics; ``space`` the fit's dimensions.
-    With ``own`` (trial number -> the moments of that trial's evaluation episodes) each
-    resample also redraws every trial's own episodes, the same draws for every trial (episode
-    ``j`` of every trial is played on the same board, so their common boards stay common)."""
+              own: dict[int, Moments] | None = None) -> tuple[dict[str, list], pd.DataFrame, pd.DataFrame]:
+    """({key: interval}, one row per resample: the trial it refits to, its discrepancy and
+    parameters, one row per trial: its discrepancy, parameters and whether the confidence set
+    holds it) of the completed ``trials`` that recorded their statistics; ``space`` the fit's
+    dimensions. With ``own`` (trial number -> the moments of that trial's evaluation episodes)
+    each resample also redraws every trial's own episodes, the same draws for every trial
+    (episode ``j`` of every trial is played on the same board, so their common boards stay
+    common)."""
     done = [t for t in trials if STATS in t.user_attrs]
     if not done:
-        return {}, pd.DataFrame()
+        return {}, pd.DataFrame(), pd.DataFrame()
     models = model_matrix(done, target.names)
     rng = np.random.default_rng(seed)
     episodes = target.count.shape[0]
@@ -72,20 +100,20 @@ def bootstrap(trials: list, space: dict, target: Moments, resamples: int, level:
         aligned = [own[t.number].reindex(target.names) for t in done]
         n_own = aligned[0].count.shape[0]
         own_weights = rng.multinomial(n_own, np.full(n_own, 1.0 / n_own), size=resamples).astype(float)
-    picks, values = [], []
+    refits = np.empty((resamples, len(done)))
     for start in range(0, resamples, CHUNK):  # bounded memory: (chunk, trials, statistics) at a time
         part = slice(start, start + CHUNK)
         model = models if own is None else np.stack([m.statistics(own_weights[part])[0] for m in aligned], axis=1)
-        d = discrepancies(model, *target.statistics(weights[part]))  # (resamples, trials)
-        best = np.argmin(d, axis=1)
-        picks.extend(best.tolist())
-        values.extend(d[np.arange(len(best)), best].tolist())
-    rows = pd.DataFrame({"resample": range(len(picks)), "number": [done[i].number for i in picks],
-                         "discrepancy": values,
-                         **{k: [done[i].params[k] for i in picks] for k in space}})
-    numeric = {k: d.choices is None or all(isinstance(c, (int, float)) and not isinstance(c, bool)
-                                          for c in d.choices) for k, d in space.items()}
-    return {k: interval(rows[k].tolist(), level, numeric[k]) for k in space}, rows
+        refits[part] = discrepancies(model, *target.statistics(weights[part]))
+    picks = np.argmin(refits, axis=1)
+    params = {k: [t.params[k] for t in done] for k in space}
+    rows = pd.DataFrame({"resample": range(resamples), "number": [done[i].number for i in picks],
+                         "discrepancy": refits[np.arange(resamples), picks],
+                         **{k: [v[i] for i in picks] for k, v in params.items()}})
+    whole = full_sample(done, target)
+    kept = confidence_set(refits, whole, level)
+    held = pd.DataFrame({"number": [t.number for t in done], "discrepancy": whole, **params, "in_set": kept})
+    return {k: interval(params[k], kept, d) for k, d in space.items()}, rows, held
 
 
 def full_sample(trials: list, target: Moments) -> np.ndarray:

@@ -885,11 +885,14 @@ def moments_path(fit_dir: Path, number: int) -> Path:
 
 def intervals(complete: list, spec: FitSpec, fit_dir: Path) -> tuple[dict | None, dict]:
     """The best point's intervals (cogmodel/fit/bootstrap.py), each parameter's [low, high] (or
-    choices), and what made them; writes each resample's refit to ``bootstrap.csv``. None with
+    choices), and what made them; writes each resample's best trial to ``bootstrap.csv`` and
+    each trial's membership of the confidence set to ``confidence_set.csv``. None with
     the reason where there are none (``fit.bootstrap.resamples`` 0, or no trial recorded its
     statistics)."""
     about = {**spec.bootstrap, "unit": "target episodes, drawn with replacement",
-             "refit": "the completed trial of least discrepancy to the resample (no new evaluation)"}
+             "refit": "every completed trial's discrepancy to the resample (no new evaluation)",
+             "interval": "the range of the trials the resamples cannot rule out as the best (confidence_set.csv), "
+                         "to the space's bound where that holds the searched range's extreme"}
     if not spec.bootstrap["resamples"]:
         return None, {**about, "note": "fit.bootstrap.resamples = 0: no intervals"}
     steps, episodes = read_target(spec.target or fit_dir / TARGET_STEPS)
@@ -908,14 +911,15 @@ def intervals(complete: list, spec: FitSpec, fit_dir: Path) -> tuple[dict | None
         else:
             about["unit"] = "target episodes and each trial's own episodes (the same draw for every trial), " \
                             "drawn with replacement"
-    found, rows = bootstrap(complete, spec.space, moments(steps, episodes, spec.curve_steps),
-                            spec.bootstrap["resamples"], spec.bootstrap["level"], spec.sampler_seed, own)
+    found, rows, held = bootstrap(complete, spec.space, moments(steps, episodes, spec.curve_steps),
+                                  spec.bootstrap["resamples"], spec.bootstrap["level"], spec.sampler_seed, own)
     if not found:
         return None, {**about, "note": "no completed trial recorded its statistics (trials run before intervals "
                                        "existed): no intervals"}
     rundir.write_csv(rows, fit_dir / "bootstrap.csv")
+    rundir.write_csv(held, fit_dir / "confidence_set.csv")
     best = min(complete, key=lambda t: t.value) if spec.direction == "minimize" else None
-    about.update(trials=int(sum(STATS in t.user_attrs for t in complete)),
+    about.update(trials=len(held), set_trials=int(held.in_set.sum()),
                  best_share=float((rows.number == best.number).mean()) if best is not None else None)
     return found, about
 

@@ -20,7 +20,7 @@ n_trials: 40
 eval_episodes: 300
 target_episodes: 1000
 curve_steps: 5
-bootstrap: {resamples: 200, level: 0.95, model: true}   # 95% intervals: 200 resamples of the target's episodes (model: and of each trial's own), each refitted on the trials run (docs/decisions.md)
+bootstrap: {resamples: 200, level: 0.95, model: true}   # 95% intervals: 200 resamples of the target's episodes (model: and of each trial's own), the trials they cannot rule out give the range (docs/decisions.md)
 storage: null                # null: fits/<study>/journal.log (one machine); or an RDB URL, e.g. postgresql+psycopg://user:password@host/db (any machines)
 heartbeat_s: 30              # a running trial's heartbeat (RDB) and a waiting worker's look, every 30 s
 grace_s: 120                 # a trial with no heartbeat for 2 min (its worker died) is run again
