@@ -19,7 +19,7 @@ space:
     fixation_ms: {low: 100.0, high: 400.0}
 overrides: []
 n_trials: 40                 # per truth
-eval_episodes: 300           # per trial
+eval_episodes: 1000          # per trial (300 left every trial within noise of the best: docs/decisions.md)
 target_episodes: 500         # per truth's target
 curve_steps: 5
 bootstrap: {resamples: 200, level: 0.95, model: true}   # 95% intervals (see amortized.yaml)
