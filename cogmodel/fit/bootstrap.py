@@ -22,6 +22,7 @@ best, so it gave the central 95% of where TPE happened to put its trials (docs/d
 from __future__ import annotations
 
 import math
+
 import numpy as np
 import pandas as pd
 
