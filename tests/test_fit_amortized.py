@@ -22,7 +22,7 @@ from cogmodel.agent.model import load_agent
 from cogmodel.config import ConfigError, parse_run
 from cogmodel.evaluate.records import evaluation_tables
 from cogmodel.evaluate.runs import check_point
-from cogmodel.fit.bootstrap import STATS, bootstrap, confidence_set, full_sample, interval
+from cogmodel.fit.bootstrap import STATS, bootstrap, confidence_set, full_sample, intervals_of
 from cogmodel.fit.discrepancy import Moments, discrepancy, moments, read_target, statistics
 from cogmodel.fit.recovery import draw_truths, recovery_fits, run_recovery
 from cogmodel.fit.study import Dimension, FitSpec, model_records, run_worker, target_seed, trial_config, write_report
@@ -229,10 +229,9 @@ def test_the_bootstrap_s_interval_holds_the_best_point(runs, tmp_path):
     assert best["bootstrap"]["set_trials"] == held.in_set.sum()
     for key, (low, high) in best["best"]["interval"].items():
         assert low <= params[key] <= high, key
-        kept, searched = held.loc[held.in_set, key], held[key]
-        # the kept trials' range, to the space's bound where a kept trial is the searched extreme
-        assert low == (spec.space[key].low if kept.min() == searched.min() else kept.min()), key
-        assert high == (spec.space[key].high if kept.max() == searched.max() else kept.max()), key
+        kept = held.loc[held.in_set, key]
+        assert spec.space[key].low <= low <= kept.min() and kept.max() <= high <= spec.space[key].high, key
+        assert low in (spec.space[key].low, *held[key]) and high in (spec.space[key].high, *held[key]), key
     rows = pd.read_csv(tmp_path / "bootstrap.csv")
     assert set(rows.number) <= {t.number for t in complete}
     assert best["bootstrap"]["best_share"] == pytest.approx((rows.number == best["best"]["number"]).mean())
@@ -291,11 +290,17 @@ def test_the_confidence_set_holds_the_truth_s_trial_at_its_level():
     assert held >= 180, held
 
 
-def test_the_interval_of_choices_keeps_what_was_not_ruled_out():
-    kept = np.array([True, False, True, False])
-    assert interval(["x", "y", "x", "y"], kept, Dimension(None, None, False, False, ("x", "y", "z"))) == ["x", "z"]
-    assert interval([1, 2, 4, 8], kept, Dimension(1, 16, False, True, (1, 2, 4, 8, 16))) == [1, 4]
-    assert interval([2, 4, 8, 16], np.array([False, True, False, True]), Dimension(1, 16, False, True)) == [4, 16]
+def test_an_interval_ends_only_at_a_trial_ruled_out_for_its_own_key():
+    """A rejection counts against a key's value only where the trial's other keys lie inside the
+    kept trials' ranges; elsewhere the interval runs on to the space's bound."""
+    space = {"c": Dimension(None, None, False, False, ("x", "y", "z")), "n": Dimension(0.0, 1.0, False, False)}
+    params = {"c": ["x", "x", "x", "y", "z", "x"], "n": [0.5, 0.4, 0.6, 0.5, 0.9, 0.1]}
+    kept = np.array([True, True, True, False, False, False])
+    # y was ruled out at n = 0.5, inside the set's n: y is out. z only at n = 0.9, outside it: z stays in.
+    # n = 0.1 was ruled out at c = x, as in the set: n ends there; n = 0.9 at c = z says nothing about n.
+    assert intervals_of(params, kept, space) == {"c": ["x", "z"], "n": [0.1, 1.0]}
+    powers = {"k": Dimension(1, 16, False, True, (1, 2, 4, 8, 16))}
+    assert intervals_of({"k": [1, 2, 4, 8]}, np.array([True, False, True, False]), powers) == {"k": [1, 8]}
     # one trial equal to all: every trial stays in
     assert confidence_set(np.zeros((50, 3)), np.zeros(3), 0.95).all()
 

@@ -10,8 +10,8 @@ noisy as a target of that many episodes. No trial is evaluated again.
 
 The interval comes from a confidence set of trials (:func:`confidence_set`): those whose
 excess discrepancy over the best is within what the resamples show noise alone can make. A
-parameter's interval is the range of its values over the set, reaching the space's bound where
-the set holds the searched range's extreme. Where the behaviour cannot tell the parameter's
+parameter's interval spans the set's values and runs on to the nearest trial ruled out for
+this parameter's value alone, or to the space's bound (:func:`intervals_of`). Where the behaviour cannot tell the parameter's
 values apart, the set spans everything searched and the interval the whole space: wide, not
 narrow and wrong. The percentile interval of the resamples' best trials, used before, measured
 the search's crowding instead: along a flat direction every trial is about as likely to refit
@@ -67,18 +67,42 @@ def confidence_set(refits: np.ndarray, whole: np.ndarray, level: float) -> np.nd
     return keep
 
 
-def interval(values: list, kept: np.ndarray, dim) -> list:
-    """[low, high] of a number key (or of number choices) over the trials ``kept``, reaching the
-    space's bound where a kept trial is the searched range's own extreme (no trial beyond it was
-    run, so none was ruled out); of other choices, the choices not ruled out, in the space's order
-    (those kept and those never tried)."""
+def _named(dim) -> bool:
+    """A key of choices that are not all numbers (its interval lists choices, not a range)."""
+    return dim.choices is not None and not all(isinstance(c, (int, float)) and not isinstance(c, bool)
+                                               for c in dim.choices)
+
+
+def _inside(values: list, kept: np.ndarray, dim) -> np.ndarray:
+    """(trials,) bool: each trial's value within the range (or among the choices) of the kept trials'."""
     held = [v for v, k in zip(values, kept) if k]
-    if dim.choices is not None and not all(isinstance(c, (int, float)) and not isinstance(c, bool)
-                                           for c in dim.choices):
-        return [c for c in dim.choices if c in held or c not in values]
-    low = dim.low if min(held) == min(values) else min(held)
-    high = dim.high if max(held) == max(values) else max(held)
-    return [low, high]
+    if _named(dim):
+        return np.array([v in held for v in values])
+    return np.array([min(held) <= v <= max(held) for v in values])
+
+
+def intervals_of(params: dict[str, list], kept: np.ndarray, space: dict) -> dict[str, list]:
+    """{key: [low, high]} of number keys (and keys of number choices), or the choices not ruled out.
+
+    A key's interval holds the kept trials' values, and ends on each side at the nearest trial
+    ruled out that differs from the set only in this key (its other keys' values inside the kept
+    trials' ranges), or at the space's bound where there is none. A trial ruled out for another
+    key's value says nothing about this one's, and between the kept trials and the nearest
+    telling rejection no trial was run, so nothing there was ruled out."""
+    inside = {k: _inside(v, kept, space[k]) for k, v in params.items()}
+    out = {}
+    for k, dim in space.items():
+        values = params[k]
+        only_k = np.all([inside[j] for j in space if j != k], axis=0) if len(space) > 1 else np.ones(len(values), bool)
+        telling = [v for v, keep, other in zip(values, kept, only_k) if not keep and other]
+        held = [v for v, keep in zip(values, kept) if keep]
+        if _named(dim):
+            out[k] = [c for c in dim.choices if c in held or c not in telling]
+            continue
+        below = [v for v in telling if v < min(held)]
+        above = [v for v in telling if v > max(held)]
+        out[k] = [max(below) if below else dim.low, min(above) if above else dim.high]
+    return out
 
 
 def bootstrap(trials: list, space: dict, target: Moments, resamples: int, level: float, seed: int,
@@ -114,7 +138,7 @@ def bootstrap(trials: list, space: dict, target: Moments, resamples: int, level:
     whole = full_sample(done, target)
     kept = confidence_set(refits, whole, level)
     held = pd.DataFrame({"number": [t.number for t in done], "discrepancy": whole, **params, "in_set": kept})
-    return {k: interval(params[k], kept, d) for k, d in space.items()}, rows, held
+    return intervals_of(params, kept, space), rows, held
 
 
 def full_sample(trials: list, target: Moments) -> np.ndarray:

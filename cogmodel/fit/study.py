@@ -891,8 +891,8 @@ def intervals(complete: list, spec: FitSpec, fit_dir: Path) -> tuple[dict | None
     statistics)."""
     about = {**spec.bootstrap, "unit": "target episodes, drawn with replacement",
              "refit": "every completed trial's discrepancy to the resample (no new evaluation)",
-             "interval": "the range of the trials the resamples cannot rule out as the best (confidence_set.csv), "
-                         "to the space's bound where that holds the searched range's extreme"}
+             "interval": "the values of the trials the resamples cannot rule out as the best (confidence_set.csv), "
+                         "on to the nearest trial ruled out for this key's value alone, or the space's bound"}
     if not spec.bootstrap["resamples"]:
         return None, {**about, "note": "fit.bootstrap.resamples = 0: no intervals"}
     steps, episodes = read_target(spec.target or fit_dir / TARGET_STEPS)
