@@ -67,20 +67,6 @@ def confidence_set(refits: np.ndarray, whole: np.ndarray, level: float) -> np.nd
     return keep
 
 
-def _named(dim) -> bool:
-    """A key of choices that are not all numbers (its interval lists choices, not a range)."""
-    return dim.choices is not None and not all(isinstance(c, (int, float)) and not isinstance(c, bool)
-                                               for c in dim.choices)
-
-
-def _inside(values: list, kept: np.ndarray, dim) -> np.ndarray:
-    """(trials,) bool: each trial's value within the range (or among the choices) of the kept trials'."""
-    held = [v for v, k in zip(values, kept) if k]
-    if _named(dim):
-        return np.array([v in held for v in values])
-    return np.array([min(held) <= v <= max(held) for v in values])
-
-
 def intervals_of(params: dict[str, list], kept: np.ndarray, space: dict) -> dict[str, list]:
     """{key: [low, high]} of number keys (and keys of number choices), or the choices not ruled out.
 
@@ -89,18 +75,21 @@ def intervals_of(params: dict[str, list], kept: np.ndarray, space: dict) -> dict
     trials' ranges), or at the space's bound where there is none. A trial ruled out for another
     key's value says nothing about this one's, and between the kept trials and the nearest
     telling rejection no trial was run, so nothing there was ruled out."""
-    inside = {k: _inside(v, kept, space[k]) for k, v in params.items()}
+    # Choices that are not numbers have no low (Dimension): their interval lists choices.
+    named = {k: dim.low is None for k, dim in space.items()}
+    held = {k: [v for v, keep in zip(values, kept) if keep] for k, values in params.items()}
+    inside = {k: np.array([v in held[k] if named[k] else min(held[k]) <= v <= max(held[k]) for v in values])
+              for k, values in params.items()}
     out = {}
     for k, dim in space.items():
         values = params[k]
         only_k = np.all([inside[j] for j in space if j != k], axis=0) if len(space) > 1 else np.ones(len(values), bool)
         telling = [v for v, keep, other in zip(values, kept, only_k) if not keep and other]
-        held = [v for v, keep in zip(values, kept) if keep]
-        if _named(dim):
-            out[k] = [c for c in dim.choices if c in held or c not in telling]
+        if named[k]:
+            out[k] = [c for c in dim.choices if c in held[k] or c not in telling]
             continue
-        below = [v for v in telling if v < min(held)]
-        above = [v for v in telling if v > max(held)]
+        below = [v for v in telling if v < min(held[k])]
+        above = [v for v in telling if v > max(held[k])]
         out[k] = [max(below) if below else dim.low, min(above) if above else dim.high]
     return out
 
