@@ -460,6 +460,7 @@ class ParamPrior:
     dist: str  # one of PRIOR_DISTS; log_uniform is uniform in log(value), low > 0
     low: float
     high: float
+    edges: float = 0.0  # probability that a draw is a bound itself (low or high, half each), not from dist
 
     @property
     def fixed(self) -> bool:
@@ -510,7 +511,8 @@ class PriorConfig:
 
 def _param_prior(c: Any, key: str, name: str, value: float) -> ParamPrior:
     """One entry of a prior: ``{dist: fixed}`` (at the config's ``value``) or ``{dist: uniform |
-    log_uniform, low: .., high: ..}``, each bound in the range the parameter's own key allows."""
+    log_uniform, low: .., high: .., edges: ..}``, each bound in the range the parameter's own key
+    allows; ``edges`` (optional, in [0, 1], default 0) puts that probability on the two bounds."""
     if not isinstance(c, Mapping) or "dist" not in c:
         raise _bad(key, c, f"a mapping with 'dist' among {list(PRIOR_DISTS)} (and low, high unless fixed)")
     dist = c["dist"]
@@ -519,14 +521,15 @@ def _param_prior(c: Any, key: str, name: str, value: float) -> ParamPrior:
     if dist == "fixed":  # the value lives once, in cog (or env.partner_mix)
         _require(c, key, ("dist",))
         return ParamPrior(dist, value, value)
-    _require(c, key, ("dist", "low", "high"))
+    _require(c, key, ("dist", "low", "high", "edges"), optional=("edges",))
     check = _fraction if name == "p_stag" else _float  # the checks of the parameter's own key
     low, high = check(c, key, "low"), check(c, key, "high")
+    edges = _fraction(c, key, "edges") if "edges" in c else 0.0
     if low > high:
         raise _bad(key, f"low={low!r}, high={high!r}", "low <= high")
     if dist == "log_uniform" and low <= 0.0:
         raise _bad(f"{key}.low", low, "a number > 0 for a log_uniform prior")
-    return ParamPrior(dist, low, high)
+    return ParamPrior(dist, low, high, edges)
 
 
 def parse_prior(cfg: Any, env: EnvConfig, cog: CogConfig) -> PriorConfig | None:

@@ -192,6 +192,23 @@ def test_draws_lie_in_the_prior_and_fixed_parameters_keep_the_config_value():
         assert game.params[:, COL[name]].eq(getattr(game.cog, name)).all()
 
 
+def test_edges_put_their_probability_on_the_bounds_and_leave_the_other_draws_as_they_were():
+    with_edges = {**DEFAULT_PRIOR, "p_stag": {**DEFAULT_PRIOR["p_stag"], "edges": 0.4},
+                  "fixation_ms": {**DEFAULT_PRIOR["fixation_ms"], "edges": 1.0}}
+    plain, edged = engine(4000, DEFAULT_PRIOR), engine(4000, with_edges)
+    plain.reset(3)
+    edged.reset(3)
+    p, q = plain.params[:, COL["p_stag"]], edged.params[:, COL["p_stag"]]
+    at_low, at_high = q.eq(0.5), q.eq(1.0)
+    assert abs(at_low.double().mean().item() - 0.2) < 0.03 and abs(at_high.double().mean().item() - 0.2) < 0.03
+    inside = ~(at_low | at_high)
+    assert torch.equal(q[inside], p[inside])  # a draw not put at a bound is the plain prior's own
+    fix = edged.params[:, COL["fixation_ms"]]
+    assert set(fix.tolist()) == {100.0, 400.0} and abs(fix.eq(100.0).double().mean().item() - 0.5) < 0.03
+    others = [COL[n] for n in ("rho_ocular", "rho_smear")]
+    assert torch.equal(edged.params[:, others], plain.params[:, others])
+
+
 def test_a_game_redraws_at_its_autoreset_only_and_its_draws_do_not_depend_on_the_batch():
     n = 6
     batch = engine(n, DEFAULT_PRIOR, env={"max_steps": 5})
@@ -265,6 +282,8 @@ def test_train_app_composes_the_prior_group():
     ({"rho_ocular": {"dist": "fixed", "value": 0.05}}, ["prior.rho_ocular", "value", "dist"]),
     ({"rho_ocular": {"dist": "uniform", "low": 0.0}}, ["prior.rho_ocular", "high"]),
     ({"rho_ocular": 0.05}, ["prior.rho_ocular", "0.05", "dist"]),
+    ({"p_stag": {"dist": "uniform", "low": 0.5, "high": 1.0, "edges": 1.5}}, ["prior.p_stag.edges", "1.5", "[0, 1]"]),
+    ({"p_stag": {"dist": "fixed", "edges": 0.2}}, ["prior.p_stag", "edges", "dist"]),
 ])
 def test_bad_priors_name_key_value_and_what_is_allowed(entries, fragments):
     env, cog = parse(load_config())

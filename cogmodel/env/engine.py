@@ -105,6 +105,7 @@ class StagHunt:
             self._low = torch.tensor([p.low for p in prior.params], dtype=torch.float64)
             self._high = torch.tensor([p.high for p in prior.params], dtype=torch.float64)
             self._log = torch.tensor([p.dist == "log_uniform" for p in prior.params])
+            self._edges = torch.tensor([p.edges for p in prior.params], dtype=torch.float64)
         if self.per_game_blur:  # derived from params, so not in the state: rebuilt where params change
             self.blur = torch.zeros(n, cog.n_scales, cog.patch_px, cog.patch_px)
             self._set_blur(self.rows)
@@ -173,11 +174,15 @@ class StagHunt:
 
     def _draw(self, key: torch.Tensor) -> torch.Tensor:
         """(n, n_params) values from the prior for the episodes ``key`` (n,): uniform on [low,
-        high], or uniform in log for log_uniform; a fixed parameter gets low (== high) exactly."""
+        high], or uniform in log for log_uniform; a fixed parameter gets low (== high) exactly.
+        With probability ``edges`` a value is a bound instead, low or high (half each)."""
         u = streams.uniform(key, 0, streams.PRIOR, len(PRIOR_PARAMS))
         linear = self._low + (self._high - self._low) * u
         lo, hi = self._low.clamp(min=1e-300).log(), self._high.clamp(min=1e-300).log()
         values = torch.where(self._log, (lo + (hi - lo) * u).exp(), linear)
+        if self._edges.any():  # its own stream: a prior without edges draws exactly as before
+            e = streams.uniform(key, 0, streams.EDGES, len(PRIOR_PARAMS))
+            values = torch.where(e < self._edges, torch.where(e < self._edges / 2, self._low, self._high), values)
         # Keep exact bounds: exp(log(x)) may miss x by an ulp, and a fixed value must be exact.
         return torch.minimum(torch.maximum(values, self._low), self._high)
 
