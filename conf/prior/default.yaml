@@ -1,7 +1,8 @@
 # The prior over cognitive parameters that training draws per game at each reset (issue 11):
 # python -m cogmodel.train prior=default. Each entry is {dist: fixed} (the cog / env.partner_mix
 # value), {dist: uniform, low, high} or {dist: log_uniform, low, high} (uniform in log, low > 0),
-# in the parameter's own unit. A parameter left out is fixed at its cog value.
+# in the parameter's own unit; a uniform or log_uniform entry may add edges: w, the probability
+# that a draw is one of its two bounds (half each). A parameter left out is fixed at its cog value.
 rho_ocular:            # landing s.d. per degree of saccade amplitude (deg/deg)
   dist: uniform
   low: 0.0
