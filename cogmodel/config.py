@@ -254,6 +254,7 @@ class AgentConfig:
     memory_norm: bool  # the heads read the LSTM's output through a LayerNorm
     frame: str  # where the encoder places each tile: "retinotopic" (patch position) or "spatiotopic" (board cell)
     conditioned: bool  # told the episode's drawn parameters (normalised over the prior): an amortized agent
+    told_heads: bool  # the heads read the told parameters too, beside the memory (conditioned agents only)
 
     @classmethod
     def from_cfg(cls, cfg: Any, cog: CogConfig, prefix: str = "agent") -> "AgentConfig":
@@ -265,10 +266,14 @@ class AgentConfig:
         for key, allowed in (("view", VIEWS), ("gaze", GAZES), ("frame", FRAMES)):
             if c[key] not in allowed:
                 raise _bad(f"{prefix}.{key}", c[key], f"one of {list(allowed)}")
+        if _bool(c, prefix, "told_heads") and not _bool(c, prefix, "conditioned"):
+            raise _bad(f"{prefix}.told_heads", True, f"false unless {prefix}.conditioned is true (experiment=amortized): "
+                                                    "only a conditioned agent is told anything")
         return cls(kernel_px=kernel_px, channels=_int(c, prefix, "channels", 1),
                    hidden=_int(c, prefix, "hidden", 1), memory=_int(c, prefix, "memory", 1),
                    view=c["view"], gaze=c["gaze"], memory_norm=_bool(c, prefix, "memory_norm"),
-                   frame=c["frame"], conditioned=_bool(c, prefix, "conditioned"))
+                   frame=c["frame"], conditioned=_bool(c, prefix, "conditioned"),
+                   told_heads=_bool(c, prefix, "told_heads"))
 
 
 @dataclass(frozen=True)

@@ -25,15 +25,16 @@ PRIOR = {"rho_ocular": {"dist": "uniform", "low": 0.0, "high": 0.1},
          "fixation_ms": {"dist": "log_uniform", "low": 100.0, "high": 400.0},
          "p_stag": {"dist": "uniform", "low": 0.5, "high": 1.0}}
 WIDTHS = {"kernel_px": 4, "channels": 8, "hidden": 32, "memory": 16, "view": "glimpse", "gaze": "learned",
-          "memory_norm": True, "frame": "spatiotopic", "conditioned": True}
+          "memory_norm": True, "frame": "spatiotopic", "conditioned": True, "told_heads": False}
 SETTINGS = {"episodes": 24, "policy": "sampled", "seed": 1_000_000_000, "num_envs": 8}
 
 
-def _setup(conditioned: bool = True):
+def _setup(conditioned: bool = True, told_heads: bool = False):
     env, cog = parse(load_config())
     prior = PriorConfig.from_cfg(PRIOR, env, cog)
     torch.manual_seed(0)
-    agent = Agent(env, cog, AgentConfig.from_cfg({**WIDTHS, "conditioned": conditioned}, cog), prior)
+    widths = {**WIDTHS, "conditioned": conditioned, "told_heads": told_heads}
+    agent = Agent(env, cog, AgentConfig.from_cfg(widths, cog), prior)
     return agent, StagHunt(env, cog, 3, prior=prior)
 
 
@@ -55,10 +56,11 @@ def test_the_agent_is_told_the_varying_parameters_mapped_from_the_prior_to_minus
     assert agent.condition.in_features == 3  # the parameters the prior fixes carry nothing and are left out
 
 
-def test_what_the_agent_is_told_changes_its_heads_only_when_it_is_conditioned():
+@pytest.mark.parametrize("told_heads", [False, True])
+def test_what_the_agent_is_told_changes_its_heads_only_when_it_is_conditioned(told_heads):
     loc = torch.zeros(3, 2)
     for conditioned in (True, False):
-        agent, game = _setup(conditioned)
+        agent, game = _setup(conditioned, told_heads and conditioned)
         x = torch.rand(3, *agent.tile_shape)
         game.reset(0)
         heads = []
@@ -71,8 +73,9 @@ def test_what_the_agent_is_told_changes_its_heads_only_when_it_is_conditioned():
         assert same != conditioned
 
 
-def test_conditioned_unrolls_equal_the_step_by_step_recurrence():
-    agent = _setup()[0]
+@pytest.mark.parametrize("told_heads", [False, True])
+def test_conditioned_unrolls_equal_the_step_by_step_recurrence(told_heads):
+    agent = _setup(told_heads=told_heads)[0]
     T, B, shape = 7, 4, agent.tile_shape
     x, loc = torch.rand(T, B, *shape), torch.rand(T, B, 2) * 2 - 1
     cond = torch.rand(T, B, 3) * 2 - 1
@@ -91,6 +94,20 @@ def test_conditioned_unrolls_equal_the_step_by_step_recurrence():
     for field in Heads._fields:
         want = torch.stack([getattr(h, field) for h in stepped]).reshape(T * B, -1)[mb.index]
         assert torch.allclose(getattr(unrolled, field).reshape(len(mb.index), -1), want, atol=1e-5), field
+
+
+def test_told_heads_give_the_heads_the_told_values_beside_the_memory():
+    h = torch.randn(3, WIDTHS["memory"])
+    told = torch.tensor([[-1.0, 0.0, 1.0], [-1.0, 0.0, -1.0], [1.0, 1.0, 1.0]])
+    plain, direct = _setup()[0], _setup(told_heads=True)[0]
+    with torch.no_grad():
+        a, b = plain.heads(h, told), plain.heads(h, told.flip(0))
+        assert torch.equal(a.move, b.move) and torch.equal(a.value, b.value)  # only through the LSTM
+        a, b = direct.heads(h, told), direct.heads(h, told.flip(0))
+        assert not torch.allclose(a.move, b.move) and not torch.allclose(a.value, b.value)
+    with pytest.raises(ConfigError, match=r"'agent.told_heads' = True .*agent.conditioned"):
+        parse_run(compose_smoke("agent.told_heads=true"))
+    assert parse_run(compose_config(["experiment=amortized", "agent.told_heads=true"])).agent.told_heads
 
 
 def test_a_conditioned_agent_needs_a_prior_that_varies_something():

@@ -126,7 +126,9 @@ class Agent(nn.Module):
     An amortized agent (``agent.conditioned``, issue 11) is also told the parameters its game
     drew this episode: each parameter its ``prior`` varies, mapped linearly (log-uniform ones in
     log) from the prior's [low, high] to [-1, 1], enters the combined code through its own
-    linear layer beside the glimpse's and the location's (:meth:`conditions`).
+    linear layer beside the glimpse's and the location's (:meth:`conditions`). With
+    ``agent.told_heads`` they also reach the heads, through a linear layer (orthogonal, gain 1)
+    added to the memory's normalised output.
 
     Two ablations (``agent.view``, ``agent.gaze``): with ``view="board"`` the encoder's tiles
     are the board's cells, each its one-hot cell type, in place of the glimpse's
@@ -157,6 +159,9 @@ class Agent(nn.Module):
             self.register_buffer("told_low", torch.where(log, low.log(), low), persistent=False)
             self.register_buffer("told_span", torch.where(log, high.log(), high) - self.told_low, persistent=False)
             self.condition = _init(nn.Linear(len(told), agent.hidden), relu)
+        # agent.told_heads: the told values also reach the heads directly, added to the memory's
+        # normalised output, so a policy can switch with them without the LSTM carrying them.
+        self.condition_heads = _init(nn.Linear(len(told), agent.memory), 1.0) if agent.told_heads else None
         self.lstm = nn.LSTM(agent.hidden, agent.memory)
         for name, param in self.lstm.named_parameters():
             if "weight" in name:
@@ -210,9 +215,12 @@ class Agent(nn.Module):
         code = self.glimpse(x) + self.location(location)
         return torch.relu(code if self.condition is None else code + self.condition(condition))
 
-    def heads(self, h: torch.Tensor) -> Heads:
-        """The heads from LSTM outputs ``h`` (N, memory)."""
+    def heads(self, h: torch.Tensor, condition: torch.Tensor | None = None) -> Heads:
+        """The heads from LSTM outputs ``h`` (N, memory), and with ``agent.told_heads`` the told
+        values ``condition`` (N, told) of :meth:`conditions`."""
         h = self.memory_norm(h)
+        if self.condition_heads is not None:
+            h = h + self.condition_heads(condition)
         gaze = self.gaze(h) if self.pinned_gaze is None else self.pinned_gaze.expand(h.shape[0], -1)
         return Heads(self.move(h), gaze, self.value(h).squeeze(-1), self.intent(h))
 
@@ -226,7 +234,7 @@ class Agent(nn.Module):
         keep = (~first).to(state[0].dtype)[:, None]
         h0, c0 = state[0] * keep, state[1] * keep
         out, (h, c) = self.lstm(self.encode(tiles, location, condition)[None], (h0[None], c0[None]))
-        return self.heads(out[0]), (h[0], c[0])
+        return self.heads(out[0], condition), (h[0], c[0])
 
     def unroll(self, tiles: torch.Tensor, location: torch.Tensor, batch_sizes: torch.Tensor,
                state: State, condition: torch.Tensor | None = None) -> Heads:
@@ -243,7 +251,7 @@ class Agent(nn.Module):
         x = self.encode(tiles, location, condition)
         padded = x.new_zeros(L * K, x.shape[1]).index_copy(0, at, x)  # index ops: cheap backward
         out, _ = self.lstm(padded.view(L, K, -1), (state[0][None], state[1][None]))
-        return self.heads(out.reshape(L * K, -1).index_select(0, at))
+        return self.heads(out.reshape(L * K, -1).index_select(0, at), condition)
 
 
 class Actions(NamedTuple):
@@ -307,6 +315,8 @@ def run_config(run_dir: Path) -> tuple[DictConfig, RunConfig]:
         cfg.agent.frame = "retinotopic"  # trained before agent.frame existed: retinotopic
     if "agent" in cfg and isinstance(cfg.agent, DictConfig) and "conditioned" not in cfg.agent:
         cfg.agent.conditioned = False  # trained before amortized agents existed
+    if "agent" in cfg and isinstance(cfg.agent, DictConfig) and "told_heads" not in cfg.agent:
+        cfg.agent.told_heads = False  # trained before agent.told_heads existed
     try:
         return cfg, parse_run(cfg)
     except (ConfigError, KeyError, TypeError) as error:
