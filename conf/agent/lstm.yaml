@@ -7,5 +7,5 @@ memory_norm: true  # the heads read the LSTM output through a LayerNorm (docs/de
 view: glimpse      # the encoder reads the glimpse (SPEC); board: every cell's type, one-hot (ablation: nothing hidden)
 frame: spatiotopic # the patches laid onto the board's cells (docs/decisions.md, "Learning"); retinotopic: as on the retina
 gaze: learned      # the gaze head chooses; centre: gaze pinned at the centre cell (ablation: no eye movements)
-told_heads: false  # true (with conditioned): the heads read the told values as well, added after the memory's LayerNorm
 conditioned: false # true: the network is told each episode's drawn parameters, normalised over the prior (experiment=amortized)
+told_heads: false  # true (with conditioned): the heads read the told values as well, added after the memory's LayerNorm
