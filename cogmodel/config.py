@@ -519,7 +519,7 @@ def _param_prior(c: Any, key: str, name: str, value: float) -> ParamPrior:
     log_uniform, low: .., high: .., edges: ..}``, each bound in the range the parameter's own key
     allows; ``edges`` (optional, in [0, 1], default 0) puts that probability on the two bounds."""
     if not isinstance(c, Mapping) or "dist" not in c:
-        raise _bad(key, c, f"a mapping with 'dist' among {list(PRIOR_DISTS)} (and low, high unless fixed)")
+        raise _bad(key, c, f"a mapping with 'dist' among {list(PRIOR_DISTS)} (and low, high, optionally edges, unless fixed)")
     dist = c["dist"]
     if dist not in PRIOR_DISTS:
         raise _bad(f"{key}.dist", dist, f"one of {list(PRIOR_DISTS)}")
