@@ -266,14 +266,14 @@ class AgentConfig:
         for key, allowed in (("view", VIEWS), ("gaze", GAZES), ("frame", FRAMES)):
             if c[key] not in allowed:
                 raise _bad(f"{prefix}.{key}", c[key], f"one of {list(allowed)}")
-        if _bool(c, prefix, "told_heads") and not _bool(c, prefix, "conditioned"):
+        conditioned, told_heads = _bool(c, prefix, "conditioned"), _bool(c, prefix, "told_heads")
+        if told_heads and not conditioned:
             raise _bad(f"{prefix}.told_heads", True, f"false unless {prefix}.conditioned is true (experiment=amortized): "
                                                     "only a conditioned agent is told anything")
         return cls(kernel_px=kernel_px, channels=_int(c, prefix, "channels", 1),
                    hidden=_int(c, prefix, "hidden", 1), memory=_int(c, prefix, "memory", 1),
                    view=c["view"], gaze=c["gaze"], memory_norm=_bool(c, prefix, "memory_norm"),
-                   frame=c["frame"], conditioned=_bool(c, prefix, "conditioned"),
-                   told_heads=_bool(c, prefix, "told_heads"))
+                   frame=c["frame"], conditioned=conditioned, told_heads=told_heads)
 
 
 @dataclass(frozen=True)

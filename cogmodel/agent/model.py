@@ -301,6 +301,11 @@ def load_agent(run_dir: Path) -> tuple[Agent, DictConfig]:
     return agent, cfg
 
 
+# What a run trained before an agent key existed had: agent.frame (retinotopic), agent.conditioned
+# (amortized agents) and agent.told_heads.
+_BEFORE_KEYS = {"frame": "retinotopic", "conditioned": False, "told_heads": False}
+
+
 def run_config(run_dir: Path) -> tuple[DictConfig, RunConfig]:
     """A run directory's saved config, composed and checked; a file that is not a run's config
     is refused, naming it."""
@@ -311,12 +316,10 @@ def run_config(run_dir: Path) -> tuple[DictConfig, RunConfig]:
         raise ConfigError(f"{path} is not a YAML config ({type(error).__name__}: {str(error)[:200]})") from None
     if not isinstance(cfg, DictConfig):
         raise ConfigError(f"{path} holds {type(cfg).__name__}, not a training run's config (a mapping)")
-    if "agent" in cfg and isinstance(cfg.agent, DictConfig) and "frame" not in cfg.agent:
-        cfg.agent.frame = "retinotopic"  # trained before agent.frame existed: retinotopic
-    if "agent" in cfg and isinstance(cfg.agent, DictConfig) and "conditioned" not in cfg.agent:
-        cfg.agent.conditioned = False  # trained before amortized agents existed
-    if "agent" in cfg and isinstance(cfg.agent, DictConfig) and "told_heads" not in cfg.agent:
-        cfg.agent.told_heads = False  # trained before agent.told_heads existed
+    if "agent" in cfg and isinstance(cfg.agent, DictConfig):
+        for key, value in _BEFORE_KEYS.items():
+            if key not in cfg.agent:
+                cfg.agent[key] = value
     try:
         return cfg, parse_run(cfg)
     except (ConfigError, KeyError, TypeError) as error:

@@ -105,7 +105,8 @@ class StagHunt:
             self._low = torch.tensor([p.low for p in prior.params], dtype=torch.float64)
             self._high = torch.tensor([p.high for p in prior.params], dtype=torch.float64)
             self._log = torch.tensor([p.dist == "log_uniform" for p in prior.params])
-            self._edges = torch.tensor([p.edges for p in prior.params], dtype=torch.float64)
+            edges = [p.edges for p in prior.params]  # None without edges: a reset then skips their draw
+            self._edges = torch.tensor(edges, dtype=torch.float64) if any(edges) else None
         if self.per_game_blur:  # derived from params, so not in the state: rebuilt where params change
             self.blur = torch.zeros(n, cog.n_scales, cog.patch_px, cog.patch_px)
             self._set_blur(self.rows)
@@ -180,7 +181,7 @@ class StagHunt:
         linear = self._low + (self._high - self._low) * u
         lo, hi = self._low.clamp(min=1e-300).log(), self._high.clamp(min=1e-300).log()
         values = torch.where(self._log, (lo + (hi - lo) * u).exp(), linear)
-        if self._edges.any():  # its own stream: a prior without edges draws exactly as before
+        if self._edges is not None:  # its own stream: a prior without edges draws exactly as before
             e = streams.uniform(key, 0, streams.EDGES, len(PRIOR_PARAMS))
             values = torch.where(e < self._edges, torch.where(e < self._edges / 2, self._low, self._high), values)
         # Keep exact bounds: exp(log(x)) may miss x by an ulp, and a fixed value must be exact.
