@@ -178,6 +178,8 @@ def test_an_amortized_run_is_evaluated_at_points_of_its_prior_into_tables_of_the
     (["cog.rho_ocular=0.5"], ["does not hold the point", "rho_ocular = 0.5 not in [0.0, 0.1]"]),
     (["p_stag=0.2"], ["p_stag = 0.2 not in [0.5, 1.0]"]),
     (["cog.fixation_ms=-3"], ["'cog.fixation_ms' = -3", ">= 0"]),
+    # the prior fixes it at the run's 0.1: the agent never played at another value
+    (["cog.gaze_cost_weight=0.5"], ["does not hold the point", "gaze_cost_weight = 0.5 not in [0.1, 0.1]"]),
 ])
 def test_the_evaluate_app_refuses_points_outside_the_prior(amortized, overrides, fragments):
     cfg = compose_config([f"run={amortized}", *overrides], "evaluate")
