@@ -38,6 +38,9 @@ def _jobs(sweep: str) -> list[dict]:
                for o, s, seed in itertools.product([0.0, 0.01, 0.05, 0.1], [0.0, 0.3, 1.0], [0, 1, 2])]),
     ("fixation", [{"fixation_ms": f, "seed": seed} for f, seed in itertools.product([100, 200, 300, 400], [0, 1, 2])]),
     ("mix", [{"mix": m, "seed": seed} for m, seed in itertools.product(MIXES, [0, 1, 2])]),
+    ("gap", [{"rho_ocular": o, "rho_smear": s, "fixation_ms": f, "mix": {"stag": p, "plant": round(1 - p, 1)}, "seed": seed}
+             for (o, s, f, p), seed in itertools.product([(0.01, 0.3, 200.0, 0.8), (0.0, 0.0, 100.0, 1.0),
+                                                          (0.1, 1.0, 400.0, 0.5), (0.0, 0.0, 400.0, 0.5)], [0, 1, 2])]),
 ])
 def test_sweeps_expand_to_their_jobs(sweep, expected):
     jobs = _jobs(sweep)
