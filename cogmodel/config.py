@@ -255,6 +255,7 @@ class AgentConfig:
     frame: str  # where the encoder places each tile: "retinotopic" (patch position) or "spatiotopic" (board cell)
     conditioned: bool  # told the episode's drawn parameters (normalised over the prior): an amortized agent
     told_heads: bool  # the heads read the told parameters too, beside the memory (conditioned agents only)
+    told_memory: bool  # an episode's memory starts from the told parameters, not zeros (conditioned agents only)
 
     @classmethod
     def from_cfg(cls, cfg: Any, cog: CogConfig, prefix: str = "agent") -> "AgentConfig":
@@ -266,14 +267,16 @@ class AgentConfig:
         for key, allowed in (("view", VIEWS), ("gaze", GAZES), ("frame", FRAMES)):
             if c[key] not in allowed:
                 raise _bad(f"{prefix}.{key}", c[key], f"one of {list(allowed)}")
-        conditioned, told_heads = _bool(c, prefix, "conditioned"), _bool(c, prefix, "told_heads")
-        if told_heads and not conditioned:
-            raise _bad(f"{prefix}.told_heads", True, f"false unless {prefix}.conditioned is true (experiment=amortized): "
+        conditioned = _bool(c, prefix, "conditioned")
+        told = {key: _bool(c, prefix, key) for key in ("told_heads", "told_memory")}
+        for key, value in told.items():
+            if value and not conditioned:
+                raise _bad(f"{prefix}.{key}", True, f"false unless {prefix}.conditioned is true (experiment=amortized): "
                                                     "only a conditioned agent is told anything")
         return cls(kernel_px=kernel_px, channels=_int(c, prefix, "channels", 1),
                    hidden=_int(c, prefix, "hidden", 1), memory=_int(c, prefix, "memory", 1),
                    view=c["view"], gaze=c["gaze"], memory_norm=_bool(c, prefix, "memory_norm"),
-                   frame=c["frame"], conditioned=conditioned, told_heads=told_heads)
+                   frame=c["frame"], conditioned=conditioned, **told)
 
 
 @dataclass(frozen=True)

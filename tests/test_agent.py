@@ -13,7 +13,7 @@ from cogmodel.train.segments import pack, segments
 
 def _widths(**widths) -> dict:
     return {"kernel_px": 4, "channels": 8, "hidden": 32, "memory": 16, "view": "glimpse", "gaze": "learned",
-            "memory_norm": False, "frame": "retinotopic", "conditioned": False, "told_heads": False, **widths}
+            "memory_norm": False, "frame": "retinotopic", "conditioned": False, "told_heads": False, "told_memory": False, **widths}
 
 
 def _agent(**widths) -> Agent:

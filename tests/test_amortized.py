@@ -25,15 +25,16 @@ PRIOR = {"rho_ocular": {"dist": "uniform", "low": 0.0, "high": 0.1},
          "fixation_ms": {"dist": "log_uniform", "low": 100.0, "high": 400.0},
          "p_stag": {"dist": "uniform", "low": 0.5, "high": 1.0}}
 WIDTHS = {"kernel_px": 4, "channels": 8, "hidden": 32, "memory": 16, "view": "glimpse", "gaze": "learned",
-          "memory_norm": True, "frame": "spatiotopic", "conditioned": True, "told_heads": False}
+          "memory_norm": True, "frame": "spatiotopic", "conditioned": True, "told_heads": False,
+          "told_memory": False}
 SETTINGS = {"episodes": 24, "policy": "sampled", "seed": 1_000_000_000, "num_envs": 8}
 
 
-def _setup(conditioned: bool = True, told_heads: bool = False):
+def _setup(conditioned: bool = True, told_heads: bool = False, told_memory: bool = False):
     env, cog = parse(load_config())
     prior = PriorConfig.from_cfg(PRIOR, env, cog)
     torch.manual_seed(0)
-    widths = {**WIDTHS, "conditioned": conditioned, "told_heads": told_heads}
+    widths = {**WIDTHS, "conditioned": conditioned, "told_heads": told_heads, "told_memory": told_memory}
     agent = Agent(env, cog, AgentConfig.from_cfg(widths, cog), prior)
     return agent, StagHunt(env, cog, 3, prior=prior)
 
@@ -73,9 +74,9 @@ def test_what_the_agent_is_told_changes_its_heads_only_when_it_is_conditioned(to
         assert same != conditioned
 
 
-@pytest.mark.parametrize("told_heads", [False, True])
-def test_conditioned_unrolls_equal_the_step_by_step_recurrence(told_heads):
-    agent = _setup(told_heads=told_heads)[0]
+@pytest.mark.parametrize("told", [{}, {"told_heads": True}, {"told_memory": True}])
+def test_conditioned_unrolls_equal_the_step_by_step_recurrence(told):
+    agent = _setup(**told)[0]
     T, B, shape = 7, 4, agent.tile_shape
     x, loc = torch.rand(T, B, *shape), torch.rand(T, B, 2) * 2 - 1
     cond = torch.rand(T, B, 3) * 2 - 1
@@ -88,9 +89,11 @@ def test_conditioned_unrolls_equal_the_step_by_step_recurrence(told_heads):
             stepped.append(heads)
         seg = segments(first)
         mb = pack(seg, torch.arange(len(seg.game)), B)
-        zeros = torch.zeros(len(mb.segments), 16)
+        # every segment starts an episode (first[0] is all True): from the episode's first memory
+        starts = cond.reshape(T * B, 3)[seg.start[mb.segments] * B + seg.game[mb.segments]]
         unrolled = agent.unroll(x.reshape(T * B, *shape)[mb.index], loc.reshape(T * B, 2)[mb.index],
-                                mb.batch_sizes, (zeros, zeros), cond.reshape(T * B, 3)[mb.index])
+                                mb.batch_sizes, agent.start_state(starts, len(mb.segments)),
+                                cond.reshape(T * B, 3)[mb.index])
     for field in Heads._fields:
         want = torch.stack([getattr(h, field) for h in stepped]).reshape(T * B, -1)[mb.index]
         assert torch.allclose(getattr(unrolled, field).reshape(len(mb.index), -1), want, atol=1e-5), field
@@ -108,6 +111,23 @@ def test_told_heads_give_the_heads_the_told_values_beside_the_memory():
     with pytest.raises(ConfigError, match=r"'agent.told_heads' = True .*agent.conditioned"):
         parse_run(compose_smoke("agent.told_heads=true"))
     assert parse_run(compose_config(["experiment=amortized", "agent.told_heads=true"])).agent.told_heads
+
+
+def test_told_memory_starts_each_episode_from_the_told_values_not_zeros():
+    plain, told = _setup()[0], _setup(told_memory=True)[0]
+    cond = torch.tensor([[-1.0, 0.0, 1.0], [1.0, 1.0, -1.0]])
+    with torch.no_grad():
+        assert all(torch.equal(s, torch.zeros(2, WIDTHS["memory"])) for s in plain.start_state(cond, 2))
+        h, c = told.start_state(cond, 2)
+        assert not torch.allclose(h[0], h[1]) and not torch.allclose(c[0], c[1]) and h.abs().max() < 1
+        # a step that starts an episode replaces the memory it is given; one that goes on keeps it
+        x, loc, old = torch.rand(2, *told.tile_shape), torch.zeros(2, 2), (torch.randn(2, 16), torch.randn(2, 16))
+        started = told.step(x, loc, old, torch.tensor([True, False]), cond)[1]
+        fresh = told.step(x, loc, (h, c), torch.tensor([False, False]), cond)[1]
+        kept = told.step(x, loc, old, torch.tensor([False, False]), cond)[1]
+        assert torch.equal(started[0][0], fresh[0][0]) and torch.equal(started[0][1], kept[0][1])
+    with pytest.raises(ConfigError, match=r"'agent.told_memory' = True .*agent.conditioned"):
+        parse_run(compose_smoke("agent.told_memory=true"))
 
 
 def test_a_conditioned_agent_needs_a_prior_that_varies_something():

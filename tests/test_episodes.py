@@ -76,7 +76,7 @@ def assert_same(new, reference):
 def _agent(game, conditioned: bool = False) -> Agent:
     torch.manual_seed(3)
     widths = {"kernel_px": 4, "channels": 8, "hidden": 32, "memory": 16, "view": "glimpse", "gaze": "learned",
-              "memory_norm": True, "frame": "spatiotopic", "conditioned": conditioned, "told_heads": False}
+              "memory_norm": True, "frame": "spatiotopic", "conditioned": conditioned, "told_heads": False, "told_memory": False}
     prior = PriorConfig.from_cfg(DEFAULT_PRIOR, game.env, game.cog) if conditioned else None
     return Agent(game.env, game.cog, AgentConfig.from_cfg(widths, game.cog), prior)
 

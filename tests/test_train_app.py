@@ -115,7 +115,12 @@ def _amortized_smoke(*overrides: str):
     return compose_config(["experiment=amortized", "+experiment@_global_=smoke", *overrides])
 
 
-@pytest.mark.parametrize("compose", [compose_smoke, _amortized_smoke], ids=["default", "amortized"])
+def _told_memory_smoke(*overrides: str):
+    return _amortized_smoke("agent.told_memory=true", *overrides)
+
+
+@pytest.mark.parametrize("compose", [compose_smoke, _amortized_smoke, _told_memory_smoke],
+                         ids=["default", "amortized", "told_memory"])
 def test_resumed_crash_reaches_the_uninterrupted_parameters(tmp_path, monkeypatch, compose):
     train(compose(), tmp_path / "whole")
     save, saved = rundir.save, []

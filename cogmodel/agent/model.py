@@ -128,7 +128,8 @@ class Agent(nn.Module):
     log) from the prior's [low, high] to [-1, 1], enters the combined code through its own
     linear layer beside the glimpse's and the location's (:meth:`conditions`). With
     ``agent.told_heads`` they also reach the heads, through a linear layer (orthogonal, gain 1)
-    added to the memory's normalised output.
+    added to the memory's normalised output. With ``agent.told_memory`` an episode's memory
+    starts from them (:meth:`start_state`) instead of zeros.
 
     Two ablations (``agent.view``, ``agent.gaze``): with ``view="board"`` the encoder's tiles
     are the board's cells, each its one-hot cell type, in place of the glimpse's
@@ -162,6 +163,9 @@ class Agent(nn.Module):
         # agent.told_heads: the told values also reach the heads directly, added to the memory's
         # normalised output, so a policy can switch with them without the LSTM carrying them.
         self.condition_heads = _init(nn.Linear(len(told), agent.memory), 1.0) if agent.told_heads else None
+        # agent.told_memory: an episode's first memory (h, c) is made from the told values, so the
+        # LSTM carries them from before its first step rather than learning to keep them.
+        self.condition_memory = _init(nn.Linear(len(told), 2 * agent.memory), 1.0) if agent.told_memory else None
         self.lstm = nn.LSTM(agent.hidden, agent.memory)
         for name, param in self.lstm.named_parameters():
             if "weight" in name:
@@ -227,12 +231,25 @@ class Agent(nn.Module):
     def initial_state(self, n: int) -> State:
         return torch.zeros(n, self.memory), torch.zeros(n, self.memory)
 
+    def start_state(self, condition: torch.Tensor | None, n: int) -> State:
+        """The memory (n, memory) x 2 an episode starts from: zeros, or with ``agent.told_memory``
+        (tanh of, and) a linear map of its told values ``condition`` (n, told)."""
+        if self.condition_memory is None:
+            return self.initial_state(n)
+        h, c = self.condition_memory(condition).chunk(2, dim=-1)
+        return torch.tanh(h), c
+
     def step(self, tiles: torch.Tensor, location: torch.Tensor, state: State,
              first: torch.Tensor, condition: torch.Tensor | None = None) -> tuple[Heads, State]:
         """One time step for B games. ``first`` (B,) bool marks observations that start an
-        episode: their memory is zeroed before the step. ``condition``: see :meth:`encode`."""
-        keep = (~first).to(state[0].dtype)[:, None]
-        h0, c0 = state[0] * keep, state[1] * keep
+        episode: their memory is reset to :meth:`start_state` before the step. ``condition``:
+        see :meth:`encode`."""
+        if self.condition_memory is None:
+            keep = (~first).to(state[0].dtype)[:, None]
+            h0, c0 = state[0] * keep, state[1] * keep
+        else:
+            start = self.start_state(condition, len(first))
+            h0, c0 = (torch.where(first[:, None], s, x) for s, x in zip(start, state))
         out, (h, c) = self.lstm(self.encode(tiles, location, condition)[None], (h0[None], c0[None]))
         return self.heads(out[0], condition), (h[0], c[0])
 
@@ -302,8 +319,8 @@ def load_agent(run_dir: Path) -> tuple[Agent, DictConfig]:
 
 
 # What a run trained before an agent key existed had: agent.frame (retinotopic), agent.conditioned
-# (amortized agents) and agent.told_heads.
-_BEFORE_KEYS = {"frame": "retinotopic", "conditioned": False, "told_heads": False}
+# (amortized agents), agent.told_heads and agent.told_memory.
+_BEFORE_KEYS = {"frame": "retinotopic", "conditioned": False, "told_heads": False, "told_memory": False}
 
 
 def run_config(run_dir: Path) -> tuple[DictConfig, RunConfig]:

@@ -196,8 +196,10 @@ def update(ts: TrainState, ro: Rollout, tc: TrainConfig) -> dict[str, float]:
         for chosen in order.tensor_split(tc.minibatches):
             mb = pack(seg, chosen, B)
             fresh, game_of = seg.fresh[mb.segments, None], seg.game[mb.segments]
-            h0 = torch.where(fresh, 0.0, ro.initial_state[0][game_of])
-            c0 = torch.where(fresh, 0.0, ro.initial_state[1][game_of])
+            told = None if condition is None else condition[seg.start[mb.segments] * B + game_of]
+            start = ts.agent.start_state(told, len(game_of))  # an episode's first memory
+            h0 = torch.where(fresh, start[0], ro.initial_state[0][game_of])
+            c0 = torch.where(fresh, start[1], ro.initial_state[1][game_of])
             heads = ts.agent.unroll(tiles[mb.index], location[mb.index], mb.batch_sizes, (h0, c0),
                                     None if condition is None else condition[mb.index])
             log_prob, entropy = log_prob_and_entropy(heads, move[mb.index], gaze[mb.index])

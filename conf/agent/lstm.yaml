@@ -9,3 +9,4 @@ frame: spatiotopic # the patches laid onto the board's cells (docs/decisions.md,
 gaze: learned      # the gaze head chooses; centre: gaze pinned at the centre cell (ablation: no eye movements)
 conditioned: false # true: the network is told each episode's drawn parameters, normalised over the prior (experiment=amortized)
 told_heads: false  # true (with conditioned): the heads read the told values as well, added after the memory's LayerNorm
+told_memory: false # true (with conditioned): an episode's LSTM memory starts from the told values instead of zeros
