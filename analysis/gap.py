@@ -62,8 +62,8 @@ def point_of(run_dir: Path, varying: tuple[str, ...]) -> dict[str, float]:
 
 def group_specialists(amortized: Path, specialists: list[Path]) -> dict[str, tuple[dict[str, float], list[Path]]]:
     """{point name: (point, its specialists)}, in the order first found. Checked before any
-    work: the amortized run has a prior, every specialist's whole point lies inside it, and every
-    point has at least two specialists."""
+    work: the amortized run has a prior, no specialist has one, every specialist's whole point
+    lies inside the amortized run's prior, and every point has at least two specialists."""
     cfg = run_config(amortized)[0]
     run = parse_run(cfg)
     if run.prior is None or not run.agent.conditioned:
@@ -74,7 +74,11 @@ def group_specialists(amortized: Path, specialists: list[Path]) -> dict[str, tup
     for spec in specialists:
         if spec.resolve() == amortized.resolve():
             continue  # a directory above both: the amortized run is no specialist of its own
-        whole = dict(zip(PRIOR_PARAMS, fixed_values(*parse(run_config(spec)[0]))))
+        spec_cfg = run_config(spec)[0]
+        if spec_cfg.get("prior") is not None:
+            raise ConfigError(f"{spec} was trained over a prior, not at one point: allowed specialists, runs trained "
+                              "without a prior (make sweep SWEEP=gap)")
+        whole = dict(zip(PRIOR_PARAMS, fixed_values(*parse(spec_cfg))))
         check_point(amortized, whole)  # refuses a specialist outside the prior, naming what is outside
         point = point_of(spec, varying)
         groups.setdefault(point_dir(Path(), point).name, (point, []))[1].append(spec)

@@ -1,6 +1,7 @@
 """The amortization gap (analysis/gap.py): an amortized run against specialists grouped by point."""
 
 import json
+import shutil
 
 import pandas as pd
 import pytest
@@ -76,6 +77,9 @@ def test_a_point_with_one_specialist_or_outside_the_prior_is_refused_before_any_
     train(compose_config(_smoke("cog.rho_ocular=0.5")), outside)
     with pytest.raises(SystemExit, match=r"rho_ocular = 0.5 not in \[0.0, 0.1\]"):
         gap.main([str(runs / "amortized"), str(outside), str(lone), "--out", str(tmp_path / "b")])
+    with pytest.raises(SystemExit, match="trained over a prior, not at one point"):
+        gap.main([str(runs / "amortized"), str(shutil.copytree(runs / "amortized", tmp_path / "another")),
+                  "--out", str(tmp_path / "d")])
     with pytest.raises(SystemExit, match="not an amortized run"):
         gap.main([str(lone), str(runs / "specialists"), "--out", str(tmp_path / "c")])
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists() and not (outside / "eval_steps.parquet").exists()
