@@ -33,6 +33,7 @@ import itertools
 import json
 import sys
 from pathlib import Path
+from statistics import mean
 
 import pandas as pd
 import torch
@@ -47,17 +48,6 @@ from cogmodel.fit.discrepancy import discrepancy, read_target, statistics
 RETURN_GOAL = 0.15  # issue 11: the amortized return within this of the specialists' mean
 RATIO_GOAL = 1.5  # issue 11: the amortized discrepancy at most this times the seed-to-seed one
 GAP_CSV, GAP_JSON = "gap.csv", "gap.json"
-
-
-def point_of(run_dir: Path, varying: tuple[str, ...]) -> dict[str, float]:
-    """A specialist's point: each of ``varying`` (the amortized prior's) at the run's own value."""
-    cfg = run_config(run_dir)[0]
-    mix = set(cfg.env.partner_mix)
-    if not mix <= {"stag", "plant"}:
-        raise ConfigError(f"specialist {run_dir} has env.partner_mix over {sorted(mix)}: allowed a mix of 'stag' and "
-                          "'plant' only, which p_stag describes")
-    values = dict(zip(PRIOR_PARAMS, fixed_values(*parse(cfg))))
-    return {name: values[name] for name in varying}
 
 
 def group_specialists(amortized: Path, specialists: list[Path]) -> dict[str, tuple[dict[str, float], list[Path]]]:
@@ -78,9 +68,13 @@ def group_specialists(amortized: Path, specialists: list[Path]) -> dict[str, tup
         if spec_cfg.get("prior") is not None:
             raise ConfigError(f"{spec} was trained over a prior, not at one point: allowed specialists, runs trained "
                               "without a prior (make sweep SWEEP=gap)")
+        mix = set(spec_cfg.env.partner_mix)
+        if not mix <= {"stag", "plant"}:
+            raise ConfigError(f"specialist {spec} has env.partner_mix over {sorted(mix)}: allowed a mix of 'stag' and "
+                              "'plant' only, which p_stag describes")
         whole = dict(zip(PRIOR_PARAMS, fixed_values(*parse(spec_cfg))))
         check_point(amortized, whole)  # refuses a specialist outside the prior, naming what is outside
-        point = point_of(spec, varying)
+        point = {name: whole[name] for name in varying}  # as cogmodel.evaluate names the point
         groups.setdefault(point_dir(Path(), point).name, (point, []))[1].append(spec)
     if not groups:
         raise ConfigError("no specialist runs were given: allowed directories holding runs trained at one point "
@@ -109,13 +103,13 @@ def gap_rows(amortized: Path, groups: dict, settings: dict) -> list[dict]:
         spec = [_records(s) for s in specs]
         disc_am = [discrepancy(am_stats, target) for target, _ in spec]
         disc_seeds = [discrepancy(model, target) for (model, _), (target, _) in itertools.permutations(spec, 2)]
-        spec_return = sum(r for _, r in spec) / len(spec)
-        ratio = (sum(disc_am) / len(disc_am)) / (sum(disc_seeds) / len(disc_seeds))
+        spec_return = mean(r for _, r in spec)
+        ratio = mean(disc_am) / mean(disc_seeds)
         rows.append({"point": name, **point, "specialists": len(specs),
                      "amortized_return": am_return, "specialist_return": spec_return,
                      "specialist_returns": [r for _, r in spec], "return_gap": spec_return - am_return,
-                     "disc_amortized": sum(disc_am) / len(disc_am), "disc_amortized_each": disc_am,
-                     "disc_seeds": sum(disc_seeds) / len(disc_seeds), "ratio": ratio,
+                     "disc_amortized": mean(disc_am), "disc_amortized_each": disc_am,
+                     "disc_seeds": mean(disc_seeds), "ratio": ratio,
                      "return_ok": spec_return - am_return <= RETURN_GOAL, "ratio_ok": ratio <= RATIO_GOAL})
     return rows
 
