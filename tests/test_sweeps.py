@@ -84,4 +84,6 @@ def test_make_sweep_runs_its_jobs_then_draws_their_figures(tmp_path):
 def test_make_sweep_without_a_name_lists_the_sweeps():
     done = subprocess.run(["make", "--no-print-directory", "sweep"], cwd=ROOT, capture_output=True, text=True,
                           timeout=60)
-    assert done.returncode != 0 and "fixation mix noise" in done.stdout
+    listed = done.stdout.split("sweeps:")[-1].split()
+    assert done.returncode != 0 and sorted(listed) == sorted(p.stem for p in (ROOT / "sweeps" / "sweep").glob("*.yaml"))
+    assert {"ablation", "fixation", "gap", "mix", "noise"} <= set(listed)
