@@ -41,7 +41,7 @@ from omegaconf import OmegaConf
 
 from cogmodel import rundir
 from cogmodel.agent.model import run_config
-from cogmodel.config import CONF_DIR, PRIOR_PARAMS, ConfigError, fixed_values, parse, parse_run
+from cogmodel.config import CONF_DIR, PRIOR_PARAMS, ConfigError, fixed_values, parse
 from cogmodel.evaluate.runs import check_point, evaluate_runs, point_dir, settings_of, trained_runs
 from cogmodel.fit.discrepancy import discrepancy, read_target, statistics
 
@@ -54,8 +54,7 @@ def group_specialists(amortized: Path, specialists: list[Path]) -> dict[str, tup
     """{point name: (point, its specialists)}, in the order first found. Checked before any
     work: the amortized run has a prior, no specialist has one, every specialist's whole point
     lies inside the amortized run's prior, and every point has at least two specialists."""
-    cfg = run_config(amortized)[0]
-    run = parse_run(cfg)
+    run = run_config(amortized)[1]
     if run.prior is None or not run.agent.conditioned:
         raise ConfigError(f"{amortized} is not an amortized run (a prior and agent.conditioned): allowed a run of "
                           "python -m cogmodel.train experiment=amortized")

@@ -74,17 +74,17 @@ def check_point(run_dir: Path, point: dict[str, float] | None = None) -> DictCon
     """The run's config at ``point`` (none: its own). Refused: a point other than its own for a
     run trained without a prior (it played one point only), and a point outside the prior a run
     was trained over (its agent never played there), a parameter that prior fixes moved included."""
-    cfg = run_config(run_dir)[0]  # a foreign config.yaml is refused there, naming it
+    cfg, trained = run_config(run_dir)  # a foreign config.yaml is refused there, naming it
     point = point or {}
     if point and cfg.get("prior") is None:
         name = next(iter(point))
         raise _bad("p_stag" if name == "p_stag" else f"cog.{name}", point[name],
                    f"null for {run_dir}, trained at one point (no prior); evaluating it elsewhere needs a run "
                    "trained over a prior (python -m cogmodel.train experiment=amortized)")
-    trained_over = parse_run(cfg).prior  # before the move: a fixed entry is the run's own value
     cfg = config_at(cfg, point)
     run = parse_run(cfg)
-    outside = trained_over.outside(run.env, run.cog) if trained_over is not None else []
+    # the prior as trained, not as re-read at the point: a fixed entry is the run's own value
+    outside = trained.prior.outside(run.env, run.cog) if trained.prior is not None else []
     if outside:
         where = "the point asked for" if point else "its config's point"
         raise ConfigError(f"{run_dir} was trained over a prior that does not hold {where} ({'; '.join(outside)}): "
