@@ -300,6 +300,7 @@ class TrainConfig:
     epochs: int
     minibatches: int
     norm_adv: bool
+    told_advantages: bool  # advantages scaled by their size at the game's told values (conditioned agents only)
     eval_every: int  # updates between evaluations (and one at the end)
     eval_episodes: int  # per evaluation and mode (greedy, sampled)
     eval_seed: int  # evaluation game i is seeded eval_seed + i, the same for every run
@@ -325,7 +326,7 @@ class TrainConfig:
                 "eval_episodes", "checkpoint_every", "threads")
         floats = ("lr", "clip", "ent_coef", "gaze_ent_coef", "vf_coef", "intent_coef", "max_grad_norm")
         fractions = ("gamma", "gae_lambda")
-        bools = ("anneal_lr", "clip_value_loss", "norm_adv", "resume", "progress", "tensorboard")
+        bools = ("anneal_lr", "clip_value_loss", "norm_adv", "told_advantages", "resume", "progress", "tensorboard")
         _require(c, prefix, _keys(cls))
         values = {k: _int(c, prefix, k, 1) for k in ints}
         values.update({k: _float(c, prefix, k) for k in floats})
@@ -441,6 +442,9 @@ def parse_run(cfg: Any) -> RunConfig:
     if agent.conditioned and (prior is None or not prior.varying):
         raise _bad("agent.conditioned", True, "false unless a prior draws some parameter per game (prior=default, "
                                               "or experiment=amortized); there is nothing to tell the agent")
+    if train.told_advantages and not agent.conditioned:
+        raise _bad("train.told_advantages", True, "false unless agent.conditioned is true (experiment=amortized): "
+                                                  "the advantages are scaled by what the agent is told")
     return RunConfig(env, cog, agent, train, seed, prior)
 
 

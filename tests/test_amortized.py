@@ -130,6 +130,12 @@ def test_told_memory_starts_each_episode_from_the_told_values_not_zeros():
         parse_run(compose_smoke("agent.told_memory=true"))
 
 
+def test_told_advantages_need_a_conditioned_agent():
+    with pytest.raises(ConfigError, match=r"'train.told_advantages' = True .*agent.conditioned"):
+        parse_run(compose_smoke("train.told_advantages=true"))
+    assert parse_run(compose_config(["experiment=amortized", "train.told_advantages=true"])).train.told_advantages
+
+
 def test_a_conditioned_agent_needs_a_prior_that_varies_something():
     for overrides in ([], ["prior=none"], ["prior=default", "~prior.rho_ocular", "~prior.rho_smear",
                                           "~prior.fixation_ms", "~prior.p_stag"]):

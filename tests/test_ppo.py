@@ -5,7 +5,7 @@ import math
 import pytest
 import torch
 
-from cogmodel.train.ppo import compute_gae, explained_variance, ppo_loss
+from cogmodel.train.ppo import compute_gae, explained_variance, ppo_loss, scale_by_told
 
 
 def test_gae_one_game_without_an_end_bootstraps_from_the_next_value():
@@ -107,3 +107,31 @@ def test_explained_variance():
     assert explained_variance(y, y) == pytest.approx(1.0)
     assert explained_variance(torch.full((3,), 2.0), y) == pytest.approx(0.0)
     assert math.isnan(explained_variance(y, torch.ones(3)))
+
+
+def _rms(x):
+    return float(x.pow(2).mean().sqrt())
+
+
+def test_told_scaling_evens_the_advantages_size_across_the_prior():
+    g = torch.Generator().manual_seed(0)
+    told = torch.rand(8000, 2, generator=g) * 2 - 1
+    size = told[:, 0].exp()  # the stakes grow along the first told value, e^2 = 7.4x end to end
+    adv = size * torch.randn(8000, generator=g)
+    scaled = scale_by_told(adv, told)
+    low, high = told[:, 0] < -0.5, told[:, 0] > 0.5
+    assert _rms(adv[high]) / _rms(adv[low]) > 4
+    assert 0.85 < _rms(scaled[high]) / _rms(scaled[low]) < 1.15
+    assert _rms(scaled) == pytest.approx(_rms(adv), rel=1e-5)  # the scale stays the rollout's
+    assert torch.equal(scaled.sign(), adv.sign())  # a gain per step, never a sign change
+
+
+def test_told_scaling_leaves_an_even_rollout_as_it_was_and_caps_the_gain():
+    g = torch.Generator().manual_seed(1)
+    told = torch.rand(8000, 3, generator=g) * 2 - 1
+    adv = 2.0 * torch.randn(8000, generator=g)
+    gain = scale_by_told(adv, told) / adv
+    assert gain.max() / gain.min() < 1.3  # no told value matters: the fit is nearly flat
+    steep = (6.0 * told[:, 0]).exp() * adv
+    gain = scale_by_told(steep, told, max_gain=10.0) / steep
+    assert gain.max() / gain.min() == pytest.approx(10.0, rel=1e-4)

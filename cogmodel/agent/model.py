@@ -318,9 +318,10 @@ def load_agent(run_dir: Path) -> tuple[Agent, DictConfig]:
     return agent, cfg
 
 
-# What a run trained before an agent key existed had: agent.frame (retinotopic), agent.conditioned
-# (amortized agents), agent.told_heads and agent.told_memory.
-_BEFORE_KEYS = {"frame": "retinotopic", "conditioned": False, "told_heads": False, "told_memory": False}
+# What a run trained before a key existed had: agent.frame (retinotopic), agent.conditioned
+# (amortized agents), agent.told_heads, agent.told_memory and train.told_advantages.
+_BEFORE_KEYS = {"agent": {"frame": "retinotopic", "conditioned": False, "told_heads": False, "told_memory": False},
+                "train": {"told_advantages": False}}
 
 
 def run_config(run_dir: Path) -> tuple[DictConfig, RunConfig]:
@@ -333,10 +334,11 @@ def run_config(run_dir: Path) -> tuple[DictConfig, RunConfig]:
         raise ConfigError(f"{path} is not a YAML config ({type(error).__name__}: {str(error)[:200]})") from None
     if not isinstance(cfg, DictConfig):
         raise ConfigError(f"{path} holds {type(cfg).__name__}, not a training run's config (a mapping)")
-    if "agent" in cfg and isinstance(cfg.agent, DictConfig):
-        for key, value in _BEFORE_KEYS.items():
-            if key not in cfg.agent:
-                cfg.agent[key] = value
+    for section, before in _BEFORE_KEYS.items():
+        if isinstance(cfg.get(section), DictConfig):
+            for key, value in before.items():
+                if key not in cfg[section]:
+                    cfg[section][key] = value
     try:
         return cfg, parse_run(cfg)
     except (ConfigError, KeyError, TypeError) as error:

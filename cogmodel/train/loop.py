@@ -29,7 +29,7 @@ from cogmodel.config import RunConfig, TrainConfig, parse_run
 from cogmodel.env.engine import OUTCOMES, StagHunt
 from cogmodel.episodes import play, summarise
 from cogmodel.references import reference_summaries
-from cogmodel.train.ppo import Loss, compute_gae, explained_variance, ppo_loss
+from cogmodel.train.ppo import Loss, compute_gae, explained_variance, ppo_loss, scale_by_told
 from cogmodel.train.scalars import Scalars
 from cogmodel.train.segments import pack, segments
 
@@ -190,6 +190,8 @@ def update(ts: TrainState, ro: Rollout, tc: TrainConfig) -> dict[str, float]:
     condition = None if ro.condition is None else flat(ro.condition)
     old_log_prob, old_value, label = flat(ro.log_prob), flat(ro.value), flat(ro.label)
     advantages, returns = flat(ro.advantages), flat(ro.returns)
+    if tc.told_advantages:  # config checks that the agent is told something
+        advantages = scale_by_told(advantages, condition)
     losses = []
     for epoch in range(tc.epochs):
         order = torch.randperm(len(seg.game), generator=ts.generator)

@@ -28,6 +28,30 @@ def compute_gae(rewards: torch.Tensor, values: torch.Tensor, dones: torch.Tensor
     return advantages, advantages + values
 
 
+def scale_by_told(advantages: torch.Tensor, told: torch.Tensor, max_gain: float = 10.0) -> torch.Tensor:
+    """(N,) ``advantages`` divided by their typical size at each step's told values ``told`` (N, k)
+    (``train.told_advantages``, amortized agents), rescaled to the input's RMS.
+
+    The size is exp(fit / 2), where the fit is the least-squares fit of log A^2 on 1, the told values
+    and their pairwise products, over the rollout. A single normalisation over a prior lets the
+    games with the largest stakes set the advantages' scale. Games whose outcome hardly varies (A
+    always hunts) then get small advantages, against an entropy bonus of the same weight everywhere.
+    This is PopArt's point (Hessel et al. 2019), made continuous over the told values. No game's gain
+    exceeds ``max_gain`` times the smallest, so a near-constant region cannot blow up noise.
+    """
+    x = told.double()
+    i, j = torch.triu_indices(x.shape[1], x.shape[1])
+    features = torch.cat([torch.ones_like(x[:, :1]), x, x[:, i] * x[:, j]], dim=1)
+    square = advantages.double() ** 2
+    floor = 1e-12 * float(square.mean()) + 1e-30  # log of an exact zero
+    fit = torch.linalg.lstsq(features, (square + floor).log()[:, None]).solution
+    gain = (-0.5 * (features @ fit)).squeeze(1).exp()
+    gain = gain.clamp(max=float(gain.min()) * max_gain)
+    scaled = advantages.double() * gain
+    rms = square.mean().sqrt() / (scaled.pow(2).mean().sqrt() + 1e-30)
+    return (scaled * rms).to(advantages.dtype)
+
+
 class Loss(NamedTuple):
     """The PPO loss and its parts; every field but ``total`` is a column of metrics.parquet, by this name."""
 
