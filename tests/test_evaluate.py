@@ -150,14 +150,14 @@ def test_analysis_app_evaluates_and_draws_everything(evaluated, tmp_path):
 
 
 def test_a_run_from_before_agent_frame_loads_as_the_retinotopic_agent_it_was(tmp_path):
-    """Runs trained before ``agent.frame`` existed have no such key; their encoder read
-    retinotopic tiles, so that is how they load."""
+    """Runs trained before ``agent.frame`` (or ``train.told_advantages``) existed have no such key;
+    their encoder read retinotopic tiles (their advantages were not scaled), so that is how they load."""
     from omegaconf import OmegaConf
     from cogmodel.agent.model import load_agent
     cfg = compose_smoke("agent.frame=retinotopic", "train.total_steps=1024", "train.eval_episodes=4")
     train(cfg, tmp_path)
     old = OmegaConf.load(tmp_path / "config.yaml")
-    del old.agent["frame"]
+    del old.agent["frame"], old.train["told_advantages"]
     OmegaConf.save(old, tmp_path / "config.yaml")
     agent, loaded = load_agent(tmp_path)
-    assert agent.remap is None and loaded.agent.frame == "retinotopic"
+    assert agent.remap is None and loaded.agent.frame == "retinotopic" and loaded.train.told_advantages is False

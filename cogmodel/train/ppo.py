@@ -48,8 +48,8 @@ def scale_by_told(advantages: torch.Tensor, told: torch.Tensor, max_gain: float 
     gain = (-0.5 * (features @ fit)).squeeze(1).exp()
     gain = gain.clamp(max=float(gain.min()) * max_gain)
     scaled = advantages.double() * gain
-    rms = square.mean().sqrt() / (scaled.pow(2).mean().sqrt() + 1e-30)
-    return (scaled * rms).to(advantages.dtype)
+    back = square.mean().sqrt() / (scaled.pow(2).mean().sqrt() + 1e-30)  # to the rollout's own RMS
+    return (scaled * back).to(advantages.dtype)
 
 
 class Loss(NamedTuple):
