@@ -301,6 +301,7 @@ class TrainConfig:
     minibatches: int
     norm_adv: bool
     told_advantages: bool  # advantages scaled by their size at the game's told values (conditioned agents only)
+    told_gaze_entropy: bool  # gaze entropy bonus weighted by the advantages' size there (conditioned agents only)
     eval_every: int  # updates between evaluations (and one at the end)
     eval_episodes: int  # per evaluation and mode (greedy, sampled)
     eval_seed: int  # evaluation game i is seeded eval_seed + i, the same for every run
@@ -326,7 +327,8 @@ class TrainConfig:
                 "eval_episodes", "checkpoint_every", "threads")
         floats = ("lr", "clip", "ent_coef", "gaze_ent_coef", "vf_coef", "intent_coef", "max_grad_norm")
         fractions = ("gamma", "gae_lambda")
-        bools = ("anneal_lr", "clip_value_loss", "norm_adv", "told_advantages", "resume", "progress", "tensorboard")
+        bools = ("anneal_lr", "clip_value_loss", "norm_adv", "told_advantages", "told_gaze_entropy", "resume", "progress",
+                 "tensorboard")
         _require(c, prefix, _keys(cls))
         values = {k: _int(c, prefix, k, 1) for k in ints}
         values.update({k: _float(c, prefix, k) for k in floats})
@@ -445,6 +447,9 @@ def parse_run(cfg: Any) -> RunConfig:
     if train.told_advantages and not agent.conditioned:
         raise _bad("train.told_advantages", True, "false unless agent.conditioned is true (experiment=amortized): "
                                                   "the advantages are scaled by what the agent is told")
+    if train.told_gaze_entropy and not agent.conditioned:
+        raise _bad("train.told_gaze_entropy", True, "false unless agent.conditioned is true (experiment=amortized): "
+                                                    "the gaze entropy is weighted by what the agent is told")
     return RunConfig(env, cog, agent, train, seed, prior)
 
 

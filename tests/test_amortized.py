@@ -136,6 +136,12 @@ def test_told_advantages_need_a_conditioned_agent():
     assert parse_run(compose_config(["experiment=amortized", "train.told_advantages=true"])).train.told_advantages
 
 
+def test_told_gaze_entropy_needs_a_conditioned_agent():
+    with pytest.raises(ConfigError, match=r"'train.told_gaze_entropy' = True .*agent.conditioned"):
+        parse_run(compose_smoke("train.told_gaze_entropy=true"))
+    assert parse_run(compose_config(["experiment=amortized", "train.told_gaze_entropy=true"])).train.told_gaze_entropy
+
+
 def test_a_conditioned_agent_needs_a_prior_that_varies_something():
     for overrides in ([], ["prior=none"], ["prior=default", "~prior.rho_ocular", "~prior.rho_smear",
                                           "~prior.fixation_ms", "~prior.p_stag"]):

@@ -157,7 +157,8 @@ def test_a_run_from_before_agent_frame_loads_as_the_retinotopic_agent_it_was(tmp
     cfg = compose_smoke("agent.frame=retinotopic", "train.total_steps=1024", "train.eval_episodes=4")
     train(cfg, tmp_path)
     old = OmegaConf.load(tmp_path / "config.yaml")
-    del old.agent["frame"], old.train["told_advantages"]
+    del old.agent["frame"], old.train["told_advantages"], old.train["told_gaze_entropy"]
     OmegaConf.save(old, tmp_path / "config.yaml")
     agent, loaded = load_agent(tmp_path)
     assert agent.remap is None and loaded.agent.frame == "retinotopic" and loaded.train.told_advantages is False
+    assert loaded.train.told_gaze_entropy is False

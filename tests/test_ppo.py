@@ -5,7 +5,7 @@ import math
 import pytest
 import torch
 
-from cogmodel.train.ppo import compute_gae, explained_variance, ppo_loss, scale_by_told
+from cogmodel.train.ppo import compute_gae, explained_variance, ppo_loss, scale_by_told, told_size
 
 
 def test_gae_one_game_without_an_end_bootstraps_from_the_next_value():
@@ -92,6 +92,17 @@ def test_each_head_entropy_has_its_own_weight():
     assert out.entropy.item() == pytest.approx(5.5)
 
 
+def test_entropy_weights_scale_each_step_and_head_and_leave_the_logged_entropy():
+    t = torch.zeros(2)
+    entropy = torch.tensor([[1.0, 3.0], [2.0, 5.0]])
+    weight = torch.tensor([[1.0, 0.5], [1.0, 2.0]])  # the gaze head's steps weighted 0.5 and 2
+    out = ppo_loss(t, t, t, t, t, t, entropy, torch.zeros(2, 2), torch.zeros(2, dtype=torch.long), clip=0.2,
+                   clip_value_loss=False, ent_coef=(0.1, 0.01), vf_coef=0.0, intent_coef=0.0, norm_adv=False,
+                   ent_weight=weight)
+    assert out.total.item() == pytest.approx(-(0.1 * 1.5 + 0.01 * (0.5 * 3.0 + 2.0 * 5.0) / 2))
+    assert out.entropy.item() == pytest.approx(5.5)
+
+
 def test_advantages_are_normalised_within_the_minibatch():
     out = _loss([0.0, 0.0], [0.0, 0.0], [1.0, 3.0], norm_adv=True)
     # normalised to (-1/sqrt2, 1/sqrt2) with the sample s.d.; at ratio 1 the mean is 0
@@ -135,3 +146,17 @@ def test_told_scaling_leaves_an_even_rollout_as_it_was_and_caps_the_gain():
     steep = (6.0 * told[:, 0]).exp() * adv
     gain = scale_by_told(steep, told, max_gain=10.0) / steep
     assert gain.max() / gain.min() == pytest.approx(10.0, rel=1e-4)
+
+
+def test_told_size_is_each_steps_advantage_size_over_the_rollouts():
+    g = torch.Generator().manual_seed(2)
+    told = torch.rand(8000, 2, generator=g) * 2 - 1
+    adv = told[:, 0].exp() * torch.randn(8000, generator=g)  # stakes e^2 = 7.4x larger at one end
+    size = told_size(adv, told)
+    low, high = told[:, 0] < -0.5, told[:, 0] > 0.5
+    true = told[:, 0].exp()
+    ratio = size / true  # proportional to the true size, one constant over the rollout
+    assert float(ratio.max() / ratio.min()) < 1.25
+    assert 4 < float(size[high].mean() / size[low].mean()) < 9
+    assert _rms(adv / size) == pytest.approx(_rms(adv), rel=1e-5)  # the rollout's RMS kept
+    assert torch.allclose(scale_by_told(adv, told), (adv.double() / size).float())

@@ -123,16 +123,23 @@ def _told_advantages_smoke(*overrides: str):
     return _amortized_smoke("train.told_advantages=true", *overrides)
 
 
-def test_told_advantages_change_the_updates_not_the_first_rollout(tmp_path):
+def _told_gaze_entropy_smoke(*overrides: str):
+    return _amortized_smoke("train.told_gaze_entropy=true", *overrides)
+
+
+@pytest.mark.parametrize("compose", [_told_advantages_smoke, _told_gaze_entropy_smoke],
+                         ids=["told_advantages", "told_gaze_entropy"])
+def test_told_scaling_changes_the_updates_not_the_first_rollout(tmp_path, compose):
     train(_amortized_smoke(), tmp_path / "plain")
-    train(_told_advantages_smoke(), tmp_path / "told")
+    train(compose(), tmp_path / "told")
     plain, told = pd.read_parquet(tmp_path / "plain" / rundir.METRICS), pd.read_parquet(tmp_path / "told" / rundir.METRICS)
     assert plain.episodic_return[0] == told.episodic_return[0]  # the same games, played before any update
     assert not _same_params(_params(tmp_path / "plain"), _params(tmp_path / "told"))
 
 
-@pytest.mark.parametrize("compose", [compose_smoke, _amortized_smoke, _told_memory_smoke, _told_advantages_smoke],
-                         ids=["default", "amortized", "told_memory", "told_advantages"])
+@pytest.mark.parametrize("compose", [compose_smoke, _amortized_smoke, _told_memory_smoke, _told_advantages_smoke,
+                                     _told_gaze_entropy_smoke],
+                         ids=["default", "amortized", "told_memory", "told_advantages", "told_gaze_entropy"])
 def test_resumed_crash_reaches_the_uninterrupted_parameters(tmp_path, monkeypatch, compose):
     train(compose(), tmp_path / "whole")
     save, saved = rundir.save, []

@@ -319,9 +319,9 @@ def load_agent(run_dir: Path) -> tuple[Agent, DictConfig]:
 
 
 # What a run trained before a key existed had: agent.frame (retinotopic), agent.conditioned
-# (amortized agents), agent.told_heads, agent.told_memory and train.told_advantages.
+# (amortized agents), agent.told_heads, agent.told_memory, train.told_advantages and train.told_gaze_entropy.
 _BEFORE_KEYS = {"agent": {"frame": "retinotopic", "conditioned": False, "told_heads": False, "told_memory": False},
-                "train": {"told_advantages": False}}
+                "train": {"told_advantages": False, "told_gaze_entropy": False}}
 
 
 def run_config(run_dir: Path) -> tuple[DictConfig, RunConfig]:

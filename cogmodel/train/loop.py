@@ -29,7 +29,7 @@ from cogmodel.config import RunConfig, TrainConfig, parse_run
 from cogmodel.env.engine import OUTCOMES, StagHunt
 from cogmodel.episodes import play, summarise
 from cogmodel.references import reference_summaries
-from cogmodel.train.ppo import Loss, compute_gae, explained_variance, ppo_loss, scale_by_told
+from cogmodel.train.ppo import Loss, compute_gae, explained_variance, ppo_loss, scale_by_told, told_size
 from cogmodel.train.scalars import Scalars
 from cogmodel.train.segments import pack, segments
 
@@ -190,6 +190,10 @@ def update(ts: TrainState, ro: Rollout, tc: TrainConfig) -> dict[str, float]:
     condition = None if ro.condition is None else flat(ro.condition)
     old_log_prob, old_value, label = flat(ro.log_prob), flat(ro.value), flat(ro.label)
     advantages, returns = flat(ro.advantages), flat(ro.returns)
+    ent_weight = None
+    if tc.told_gaze_entropy:  # the raw advantages' size at the told values (config checks the agent is told)
+        ent_weight = torch.ones(T * B, 2)
+        ent_weight[:, 1] = told_size(advantages, condition).float()
     if tc.told_advantages:  # config checks that the agent is told something
         advantages = scale_by_told(advantages, condition)
     losses = []
@@ -208,7 +212,8 @@ def update(ts: TrainState, ro: Rollout, tc: TrainConfig) -> dict[str, float]:
             loss = ppo_loss(log_prob, old_log_prob[mb.index], advantages[mb.index], heads.value, old_value[mb.index],
                             returns[mb.index], entropy, heads.intent, label[mb.index], clip=tc.clip,
                             clip_value_loss=tc.clip_value_loss, ent_coef=(tc.ent_coef, tc.gaze_ent_coef),
-                            vf_coef=tc.vf_coef, intent_coef=tc.intent_coef, norm_adv=tc.norm_adv)
+                            vf_coef=tc.vf_coef, intent_coef=tc.intent_coef, norm_adv=tc.norm_adv,
+                            ent_weight=None if ent_weight is None else ent_weight[mb.index])
             _check_finite(ts.update, "loss", loss.total.detach())
             ts.optimizer.zero_grad()
             loss.total.backward()

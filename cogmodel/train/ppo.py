@@ -28,16 +28,14 @@ def compute_gae(rewards: torch.Tensor, values: torch.Tensor, dones: torch.Tensor
     return advantages, advantages + values
 
 
-def scale_by_told(advantages: torch.Tensor, told: torch.Tensor, max_gain: float = 10.0) -> torch.Tensor:
-    """(N,) ``advantages`` divided by their typical size at each step's told values ``told`` (N, k)
-    (``train.told_advantages``, amortized agents), rescaled to the input's RMS.
+def told_size(advantages: torch.Tensor, told: torch.Tensor, max_gain: float = 10.0) -> torch.Tensor:
+    """(N,) the typical size of each step's advantage at its told values ``told`` (N, k), as a
+    fraction of the rollout's (amortized agents): 1 everywhere when no told value matters.
 
     The size is exp(fit / 2), where the fit is the least-squares fit of log A^2 on 1, the told values
-    and their pairwise products, over the rollout. A single normalisation over a prior lets the
-    games with the largest stakes set the advantages' scale. Games whose outcome hardly varies (A
-    always hunts) then get small advantages, against an entropy bonus of the same weight everywhere.
-    This is PopArt's point (Hessel et al. 2019), made continuous over the told values. No game's gain
-    exceeds ``max_gain`` times the smallest, so a near-constant region cannot blow up noise.
+    and their pairwise products, over the rollout; the fraction is taken so that the advantages
+    divided by it keep the rollout's RMS. No step's size is below 1 / ``max_gain`` times the
+    largest, so a near-constant region cannot blow up noise.
     """
     x = told.double()
     i, j = torch.triu_indices(x.shape[1], x.shape[1])
@@ -47,9 +45,20 @@ def scale_by_told(advantages: torch.Tensor, told: torch.Tensor, max_gain: float 
     fit = torch.linalg.lstsq(features, (square + floor).log()[:, None]).solution
     gain = (-0.5 * (features @ fit)).squeeze(1).exp()
     gain = gain.clamp(max=float(gain.min()) * max_gain)
-    scaled = advantages.double() * gain
-    back = square.mean().sqrt() / (scaled.pow(2).mean().sqrt() + 1e-30)  # to the rollout's own RMS
-    return (scaled * back).to(advantages.dtype)
+    back = square.mean().sqrt() / ((advantages.double() * gain).pow(2).mean().sqrt() + 1e-30)
+    return 1.0 / (gain * back)
+
+
+def scale_by_told(advantages: torch.Tensor, told: torch.Tensor, max_gain: float = 10.0) -> torch.Tensor:
+    """(N,) ``advantages`` divided by their :func:`told_size` (``train.told_advantages``), so every
+    part of the prior gets advantages of the rollout's RMS.
+
+    A single normalisation over a prior lets the games with the largest stakes set the advantages'
+    scale. Games whose outcome hardly varies (A always hunts) then get small advantages, against an
+    entropy bonus of the same weight everywhere. This is PopArt's point (Hessel et al. 2019), made
+    continuous over the told values.
+    """
+    return (advantages.double() / told_size(advantages, told, max_gain)).to(advantages.dtype)
 
 
 class Loss(NamedTuple):
@@ -67,11 +76,14 @@ class Loss(NamedTuple):
 def ppo_loss(log_prob: torch.Tensor, old_log_prob: torch.Tensor, advantages: torch.Tensor,
              value: torch.Tensor, old_value: torch.Tensor, returns: torch.Tensor, entropy: torch.Tensor,
              intent_logits: torch.Tensor, intent_label: torch.Tensor, *, clip: float, clip_value_loss: bool,
-             ent_coef: tuple[float, ...], vf_coef: float, intent_coef: float, norm_adv: bool) -> Loss:
+             ent_coef: tuple[float, ...], vf_coef: float, intent_coef: float, norm_adv: bool,
+             ent_weight: torch.Tensor | None = None) -> Loss:
     """Clipped surrogate + vf_coef * value loss - sum_h ent_coef[h] * entropy[:, h] + intent_coef
     * intent cross-entropy, each a mean over the minibatch's steps (CleanRL's definitions: the
     value loss is half the squared error, clipped as the ratio is when ``clip_value_loss``).
-    ``entropy`` is (N, heads), one column per action head; the logged entropy is their sum."""
+    ``entropy`` is (N, heads), one column per action head; the logged entropy is their sum.
+    ``ent_weight`` (N, heads), if given, multiplies each step's entropy in the bonus
+    (``train.told_gaze_entropy``); the logged entropy stays unweighted."""
     log_ratio = log_prob - old_log_prob
     ratio = log_ratio.exp()
     if norm_adv:
@@ -83,7 +95,8 @@ def ppo_loss(log_prob: torch.Tensor, old_log_prob: torch.Tensor, advantages: tor
     else:
         value_loss = 0.5 * ((value - returns) ** 2).mean()
     per_head = entropy.mean(0)
-    bonus = (per_head * per_head.new_tensor(ent_coef)).sum()
+    weighted = per_head if ent_weight is None else (entropy * ent_weight).mean(0)
+    bonus = (weighted * per_head.new_tensor(ent_coef)).sum()
     intent = torch.nn.functional.cross_entropy(intent_logits, intent_label)
     total = policy + vf_coef * value_loss - bonus + intent_coef * intent
     with torch.no_grad():
