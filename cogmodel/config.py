@@ -301,7 +301,7 @@ class TrainConfig:
     minibatches: int
     norm_adv: bool
     told_advantages: bool  # advantages scaled by their size at the game's told values (conditioned agents only)
-    told_gaze_entropy: bool  # gaze entropy bonus weighted by the advantages' size there (conditioned agents only)
+    told_gaze_entropy: bool  # gaze entropy bonus weighted by the advantages' size at the told values (conditioned only)
     eval_every: int  # updates between evaluations (and one at the end)
     eval_episodes: int  # per evaluation and mode (greedy, sampled)
     eval_seed: int  # evaluation game i is seeded eval_seed + i, the same for every run

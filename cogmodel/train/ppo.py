@@ -31,6 +31,8 @@ def compute_gae(rewards: torch.Tensor, values: torch.Tensor, dones: torch.Tensor
 def told_size(advantages: torch.Tensor, told: torch.Tensor, max_gain: float = 10.0) -> torch.Tensor:
     """(N,) the typical size of each step's advantage at its told values ``told`` (N, k), as a
     fraction of the rollout's (amortized agents): 1 everywhere when no told value matters.
+    ``train.told_advantages`` divides the advantages by it; ``train.told_gaze_entropy`` weights
+    each step's gaze entropy bonus by it, as a specialist's normalisation would.
 
     The size is exp(fit / 2), where the fit is the least-squares fit of log A^2 on 1, the told values
     and their pairwise products, over the rollout; the fraction is taken so that the advantages
