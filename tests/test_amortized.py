@@ -151,6 +151,19 @@ def test_a_conditioned_agent_needs_a_prior_that_varies_something():
     assert run.agent.conditioned and set(run.prior.varying) == {"rho_ocular", "rho_smear", "fixation_ms", "p_stag"}
 
 
+def test_the_amortized_experiment_trains_the_measured_recipe():
+    """experiment=amortized: a quarter of the games at each bound of A's mix and the eyes, the
+    told values in the heads, the advantages and gaze entropy scaled at them (docs/decisions.md,
+    session 15); each can still be switched off."""
+    run = parse_run(compose_config(["experiment=amortized"]))
+    assert [run.prior[n].edges for n in ("rho_ocular", "rho_smear", "fixation_ms", "p_stag")] == [0.5, 0.5, 0.0, 0.5]
+    assert run.agent.told_heads and run.train.told_advantages and run.train.told_gaze_entropy
+    plain = parse_run(compose_config(["experiment=amortized", "agent.told_heads=false", "train.told_advantages=false",
+                                      "train.told_gaze_entropy=false", "~prior.rho_ocular.edges"]))
+    assert not (plain.agent.told_heads or plain.train.told_advantages or plain.train.told_gaze_entropy)
+    assert plain.prior["rho_ocular"].edges == 0.0 and plain.prior["p_stag"].edges == 0.5
+
+
 def test_points_are_checked_as_their_own_keys_and_move_a_config():
     base = compose_config(["experiment=amortized"])
     assert parse_point(compose_config(["run=x"], "evaluate")) == {}
