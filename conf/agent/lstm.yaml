@@ -8,5 +8,5 @@ view: glimpse      # the encoder reads the glimpse (SPEC); board: every cell's t
 frame: spatiotopic # the patches laid onto the board's cells (docs/decisions.md, "Learning"); retinotopic: as on the retina
 gaze: learned      # the gaze head chooses; centre: gaze pinned at the centre cell (ablation: no eye movements)
 conditioned: false # true: the network is told each episode's drawn parameters, normalised over the prior (experiment=amortized)
-told_heads: false  # true (with conditioned): the heads read the told values as well, added after the memory's LayerNorm
+told_heads: false  # true (with conditioned; experiment=amortized): the heads read the told values as well, added after the memory's LayerNorm
 told_memory: false # true (with conditioned): an episode's LSTM memory starts from the told values instead of zeros
