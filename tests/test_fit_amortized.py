@@ -122,6 +122,8 @@ def _not_conditioned(runs, tmp_path):
     shutil.copytree(runs / "agent", fake)
     cfg = OmegaConf.load(fake / "config.yaml")
     cfg.agent.conditioned = False
+    # the options only a conditioned agent may have (experiment=amortized turns them on)
+    cfg.agent.told_heads = cfg.train.told_advantages = cfg.train.told_gaze_entropy = False
     OmegaConf.save(cfg, fake / "config.yaml")
     return {"agent": str(fake)}
 

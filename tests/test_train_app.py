@@ -112,34 +112,31 @@ def test_same_seed_same_run_other_seed_other_run(tmp_path):
 
 
 def _amortized_smoke(*overrides: str):
+    """experiment=amortized at smoke size: the recipe, told heads, told advantages and told gaze entropy on."""
     return compose_config(["experiment=amortized", "+experiment@_global_=smoke", *overrides])
+
+
+def _untold_smoke(*overrides: str):
+    """A conditioned agent told its values through the encoder alone, PPO's normalisation as a specialist's."""
+    return _amortized_smoke("agent.told_heads=false", "train.told_advantages=false", "train.told_gaze_entropy=false",
+                            *overrides)
 
 
 def _told_memory_smoke(*overrides: str):
     return _amortized_smoke("agent.told_memory=true", *overrides)
 
 
-def _told_advantages_smoke(*overrides: str):
-    return _amortized_smoke("train.told_advantages=true", *overrides)
-
-
-def _told_gaze_entropy_smoke(*overrides: str):
-    return _amortized_smoke("train.told_gaze_entropy=true", *overrides)
-
-
-@pytest.mark.parametrize("compose", [_told_advantages_smoke, _told_gaze_entropy_smoke],
-                         ids=["told_advantages", "told_gaze_entropy"])
-def test_told_scaling_changes_the_updates_not_the_first_rollout(tmp_path, compose):
-    train(_amortized_smoke(), tmp_path / "plain")
-    train(compose(), tmp_path / "told")
+@pytest.mark.parametrize("option", ["told_advantages", "told_gaze_entropy"])
+def test_told_scaling_changes_the_updates_not_the_first_rollout(tmp_path, option):
+    train(_amortized_smoke(f"train.{option}=false"), tmp_path / "plain")
+    train(_amortized_smoke(), tmp_path / "told")
     plain, told = pd.read_parquet(tmp_path / "plain" / rundir.METRICS), pd.read_parquet(tmp_path / "told" / rundir.METRICS)
     assert plain.episodic_return[0] == told.episodic_return[0]  # the same games, played before any update
     assert not _same_params(_params(tmp_path / "plain"), _params(tmp_path / "told"))
 
 
-@pytest.mark.parametrize("compose", [compose_smoke, _amortized_smoke, _told_memory_smoke, _told_advantages_smoke,
-                                     _told_gaze_entropy_smoke],
-                         ids=["default", "amortized", "told_memory", "told_advantages", "told_gaze_entropy"])
+@pytest.mark.parametrize("compose", [compose_smoke, _amortized_smoke, _untold_smoke, _told_memory_smoke],
+                         ids=["default", "amortized", "untold", "told_memory"])
 def test_resumed_crash_reaches_the_uninterrupted_parameters(tmp_path, monkeypatch, compose):
     train(compose(), tmp_path / "whole")
     save, saved = rundir.save, []
