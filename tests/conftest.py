@@ -31,6 +31,11 @@ def compose_config(overrides: Sequence[str] = (), config_name: str = "train",
         return compose(config_name=config_name, overrides=list(overrides), return_hydra_config=return_hydra_config)
 
 
+# experiment=amortized's told options switched off: a conditioned agent told its values through
+# the encoder alone, its advantages and gaze entropy as a specialist's.
+UNTOLD = ("agent.told_heads=false", "train.told_advantages=false", "train.told_gaze_entropy=false")
+
+
 def compose_smoke(*overrides: str) -> DictConfig:
     """conf/train.yaml at ``experiment=smoke`` (a training of seconds) with ``overrides``."""
     return compose_config(["experiment=smoke", *overrides])

@@ -19,7 +19,7 @@ from cogmodel.env.engine import StagHunt
 from cogmodel.evaluate.runs import evaluate_runs, trained_runs
 from cogmodel.train.loop import train
 from cogmodel.train.segments import pack, segments
-from conftest import compose_config, compose_smoke
+from conftest import UNTOLD, compose_config, compose_smoke
 
 PRIOR = {"rho_ocular": {"dist": "uniform", "low": 0.0, "high": 0.1},
          "fixation_ms": {"dist": "log_uniform", "low": 100.0, "high": 400.0},
@@ -158,8 +158,7 @@ def test_the_amortized_experiment_trains_the_measured_recipe():
     run = parse_run(compose_config(["experiment=amortized"]))
     assert [run.prior[n].edges for n in ("rho_ocular", "rho_smear", "fixation_ms", "p_stag")] == [0.5, 0.5, 0.0, 0.5]
     assert run.agent.told_heads and run.train.told_advantages and run.train.told_gaze_entropy
-    plain = parse_run(compose_config(["experiment=amortized", "agent.told_heads=false", "train.told_advantages=false",
-                                      "train.told_gaze_entropy=false", "~prior.rho_ocular.edges"]))
+    plain = parse_run(compose_config(["experiment=amortized", *UNTOLD, "~prior.rho_ocular.edges"]))
     assert not (plain.agent.told_heads or plain.train.told_advantages or plain.train.told_gaze_entropy)
     assert plain.prior["rho_ocular"].edges == 0.0 and plain.prior["p_stag"].edges == 0.5
 

@@ -15,7 +15,7 @@ from cogmodel.config import ConfigError, parse_run
 from cogmodel.env.engine import OUTCOMES
 from cogmodel import rundir
 from cogmodel.train.loop import train
-from conftest import compose_config, compose_smoke
+from conftest import UNTOLD, compose_config, compose_smoke
 
 ROOT = Path(__file__).resolve().parent.parent
 METRIC_COLUMNS = {"update", "env_steps", "wall_s", "sps", "episodes", "episodic_return", "return_100", "episode_length",
@@ -118,8 +118,7 @@ def _amortized_smoke(*overrides: str):
 
 def _untold_smoke(*overrides: str):
     """A conditioned agent told its values through the encoder alone, PPO's normalisation as a specialist's."""
-    return _amortized_smoke("agent.told_heads=false", "train.told_advantages=false", "train.told_gaze_entropy=false",
-                            *overrides)
+    return _amortized_smoke(*UNTOLD, *overrides)
 
 
 def _told_memory_smoke(*overrides: str):
