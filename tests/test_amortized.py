@@ -152,11 +152,11 @@ def test_a_conditioned_agent_needs_a_prior_that_varies_something():
 
 
 def test_the_amortized_experiment_trains_the_measured_recipe():
-    """experiment=amortized: a quarter of the games at each bound of A's mix and the eyes, the
+    """experiment=amortized: a quarter of the games at each bound of every varied parameter, the
     told values in the heads, the advantages and gaze entropy scaled at them (docs/decisions.md,
-    session 15); each can still be switched off."""
+    sessions 15-16); each can still be switched off."""
     run = parse_run(compose_config(["experiment=amortized"]))
-    assert [run.prior[n].edges for n in ("rho_ocular", "rho_smear", "fixation_ms", "p_stag")] == [0.5, 0.5, 0.0, 0.5]
+    assert [run.prior[n].edges for n in ("rho_ocular", "rho_smear", "fixation_ms", "p_stag")] == [0.5, 0.5, 0.5, 0.5]
     assert run.agent.told_heads and run.train.told_advantages and run.train.told_gaze_entropy
     plain = parse_run(compose_config(["experiment=amortized", *UNTOLD, "~prior.rho_ocular.edges"]))
     assert not (plain.agent.told_heads or plain.train.told_advantages or plain.train.told_gaze_entropy)

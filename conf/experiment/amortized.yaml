@@ -8,9 +8,10 @@ defaults:
 agent:
   conditioned: true
   # The told values also reach the heads, and (below) each game's advantages and gaze entropy
-  # are scaled by their size at its told values: on three seeds this cut the sharp corner's
-  # discrepancy to its specialists from 4.2-5.2x their seed-to-seed one to 2.6-3.9x, with the
-  # returns and the even-mix corners' gaze kept (docs/decisions.md, sessions 14-15).
+  # are scaled by their size at its told values: with the prior's edges, on three seeds, this
+  # cut the sharp corner's discrepancy to its specialists from 4.2-5.2x their seed-to-seed one
+  # to 2.6-3.3x, with the returns and the even-mix corners' gaze kept (docs/decisions.md,
+  # sessions 14-16).
   told_heads: true
 train:
   told_advantages: true

@@ -3,8 +3,8 @@
 # value), {dist: uniform, low, high} or {dist: log_uniform, low, high} (uniform in log, low > 0),
 # in the parameter's own unit; a uniform or log_uniform entry may add edges: w, the probability
 # that a draw is one of its two bounds (half each). A parameter left out is fixed at its cog value.
-# edges 0.5 on A's mix and the eyes: a quarter of the games at each bound, so the corners of the
-# prior are trained, not only extrapolated (docs/decisions.md, sessions 13-15).
+# edges 0.5 on every varied parameter: a quarter of the games at each bound, so the corners of the
+# prior are trained, not only extrapolated (docs/decisions.md, sessions 13-16).
 rho_ocular:            # landing s.d. per degree of saccade amplitude (deg/deg)
   dist: uniform
   low: 0.0
@@ -19,6 +19,7 @@ fixation_ms:           # duration of every fixation (ms)
   dist: uniform
   low: 100.0
   high: 400.0
+  edges: 0.5
 p_stag:                # probability that A hunts the stag (the rest: A forages); env.partner_mix must name both
   dist: uniform
   low: 0.5
