@@ -27,7 +27,7 @@ from cogmodel.fit.discrepancy import Moments, discrepancy, moments, read_target,
 from cogmodel.fit.recovery import draw_truths, recovery_fits, run_recovery
 from cogmodel.fit.study import Dimension, FitSpec, model_records, run_worker, target_seed, trial_config, write_report
 from cogmodel.train.loop import train
-from conftest import compose_config
+from conftest import UNTOLD, compose_config
 
 ROOT = Path(__file__).resolve().parent.parent
 SMOKE = ["+experiment@_global_=smoke", "train.eval_episodes=16", "train.tensorboard=false"]
@@ -120,10 +120,8 @@ def test_a_fit_started_again_skips_its_finished_trials_and_retries_a_dead_worker
 def _not_conditioned(runs, tmp_path):
     fake = tmp_path / "unconditioned"
     shutil.copytree(runs / "agent", fake)
-    cfg = OmegaConf.load(fake / "config.yaml")
-    cfg.agent.conditioned = False
-    # the options only a conditioned agent may have (experiment=amortized turns them on)
-    cfg.agent.told_heads = cfg.train.told_advantages = cfg.train.told_gaze_entropy = False
+    # not conditioned, so without the options only a conditioned agent may have (UNTOLD)
+    cfg = OmegaConf.merge(OmegaConf.load(fake / "config.yaml"), OmegaConf.from_dotlist(["agent.conditioned=false", *UNTOLD]))
     OmegaConf.save(cfg, fake / "config.yaml")
     return {"agent": str(fake)}
 
