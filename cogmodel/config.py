@@ -9,7 +9,7 @@ value and raise :class:`ConfigError` naming the key, the value and what is allow
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -95,9 +95,108 @@ def _fraction(section: Mapping, prefix: str, key: str) -> float:
     return value
 
 
+# ---- the schema: each key's default, type, range, unit and meaning, in one place ------------------
+
+CHECKS = ("int", "float", "number", "fraction", "bool", "choice", "mix")
+
+
+def key(default: Any, doc: str, unit: str = "", check: str = "float", lo: float | None = None,
+        hi: float | None = None, strict: bool = False, choices: tuple[str, ...] = (), name: str = "",
+        note: str = "") -> Any:
+    """A config key's one definition, as a dataclass field's metadata.
+
+    ``default`` is the value ``conf/`` holds (its group YAML is generated from these fields by
+    ``python -m cogmodel.config``, never typed by hand), ``doc`` its meaning, ``unit`` its unit.
+    ``check`` says how :meth:`check` reads the value: an ``int`` in [lo, hi], a ``float`` >= lo (>
+    lo if ``strict``), any finite ``number``, a ``fraction`` in [0, 1], a ``bool``, a ``choice``
+    among ``choices``, or A's ``mix``. ``name`` is the key's path inside its section where it
+    differs from the field's name (``rewards.plant``); ``note`` names the checks that involve
+    other keys, which the section's ``from_cfg`` makes.
+    """
+    if check not in CHECKS:
+        raise ValueError(f"check {check!r} not in {CHECKS}")
+    return field(metadata=dict(default=default, doc=doc, unit=unit, check=check, lo=lo, hi=hi, strict=strict,
+                               choices=choices, name=name, note=note))
+
+
+def _name(f: Any) -> str:
+    """A field's key inside its section: ``rewards.plant`` for a nested one."""
+    return f.metadata.get("name") or f.name
+
+
 def _keys(cls: type) -> tuple[str, ...]:
-    """The config keys of a section: its dataclass's fields, in order (each key named once, there)."""
-    return tuple(f.name for f in fields(cls))
+    """The top-level config keys of a section, in order (each key defined once, in its field)."""
+    return tuple(dict.fromkeys(_name(f).split(".")[0] for f in fields(cls)))
+
+
+def _check(section: Mapping, prefix: str, f: Any) -> Any:
+    """The value of field ``f`` in ``section``, checked as its metadata says (error: ConfigError)."""
+    m = f.metadata
+    *path, leaf = _name(f).split(".")
+    for part in path:
+        section, prefix = section[part], _key(prefix, part)
+    kind = m["check"]
+    if kind == "int":
+        lo, hi = int(m["lo"] if m["lo"] is not None else 0), m["hi"]
+        return _int(section, prefix, leaf, lo, INT_MAX if hi is None else int(hi))
+    if kind == "float":
+        return _float(section, prefix, leaf, m["lo"] or 0.0, m["strict"])
+    if kind == "number":
+        return _number(section, prefix, leaf)
+    if kind == "fraction":
+        return _fraction(section, prefix, leaf)
+    if kind == "bool":
+        return _bool(section, prefix, leaf)
+    if kind == "choice":
+        if section[leaf] not in m["choices"]:
+            raise _bad(_key(prefix, leaf), section[leaf], f"one of {list(m['choices'])}")
+        return section[leaf]
+    return _mix(section[leaf], _key(prefix, leaf))
+
+
+def _checked(cls: type, c: Mapping, prefix: str, **given: Any) -> dict[str, Any]:
+    """Every field of ``cls`` read from section ``c`` by :func:`_check`, except those ``given``
+    (``c`` holds exactly the section's keys: :func:`_require`)."""
+    return {f.name: given[f.name] if f.name in given else _check(c, prefix, f) for f in fields(cls)}
+
+
+def _range(m: Mapping) -> str:
+    """What a key allows, in words, from its metadata."""
+    kind = m["check"]
+    if kind == "int":
+        lo = int(m["lo"] if m["lo"] is not None else 0)
+        return f"integer >= {lo}" + (f" and <= {int(m['hi'])}" if m["hi"] is not None else "")
+    if kind == "float":
+        return f"number {'>' if m['strict'] else '>='} {m['lo'] or 0.0:g}"
+    return {"number": "any finite number", "fraction": "number in [0, 1]", "bool": "true or false",
+            "choice": " or ".join(m["choices"]),
+            "mix": f"mapping from {' and '.join(PARTNER_POLICIES)} to probabilities summing to 1"}[kind]
+
+
+def defaults(cls: type) -> dict[str, Any]:
+    """A section's default values, nested as its YAML holds them."""
+    out: dict[str, Any] = {}
+    for f in fields(cls):
+        *path, leaf = _name(f).split(".")
+        node = out
+        for part in path:
+            node = node.setdefault(part, {})
+        node[leaf] = f.metadata["default"]
+    return out
+
+
+def _mix(mix: Any, key: str) -> tuple[tuple[str, float], ...]:
+    """A's policy mix: a mapping from names in :data:`PARTNER_POLICIES` to probabilities summing to 1."""
+    if not isinstance(mix, Mapping) or not mix:
+        raise _bad(key, mix, f"a mapping from {PARTNER_POLICIES} to probabilities")
+    for name, p in mix.items():
+        if name not in PARTNER_POLICIES:
+            raise _bad(f"{key}.{name}", p, f"policy names among {PARTNER_POLICIES}")
+        _float(mix, key, name)
+    total = sum(float(p) for p in mix.values())
+    if abs(total - 1.0) > 1e-6:
+        raise _bad(key, mix, f"probabilities summing to 1 (they sum to {total:g})")
+    return tuple((str(k), float(v)) for k, v in mix.items())
 
 
 def _plain(cfg: Any) -> dict:
@@ -108,19 +207,25 @@ def _plain(cfg: Any) -> dict:
 
 @dataclass(frozen=True)
 class EnvConfig:
-    """The game (SPEC section 1) and its display (section 2)."""
+    """The game (the model, section 1) and its display (section 2)."""
 
-    width: int  # cells
-    height: int  # cells
-    n_plants: int
-    max_steps: int  # T, steps
-    cell_px: int  # px
-    deg_per_image: float  # degrees spanned by the image's longer side
-    reward_stag_together: float
-    reward_stag_alone: float
-    reward_plant: float
-    move_cost: float
-    partner_mix: tuple[tuple[str, float], ...]  # (policy name, probability), in config order
+    width: int = key(5, "board width", "cells", "int", lo=2, note="width x height >= n_plants + 3")
+    height: int = key(5, "board height", "cells", "int", lo=1)
+    n_plants: int = key(2, "plants on the board", "", "int", lo=1)
+    max_steps: int = key(30, "T: the episode ends after this many steps at the latest (a terminal, not a truncation)",
+                         "steps", "int", lo=1)
+    cell_px: int = key(32, "side of a cell; the state image is (cell_px x height) x (cell_px x width) x 3",
+                       "px", "int", lo=1)
+    deg_per_image: float = key(4.0, "visual angle spanned by the image's longer side (160 px: 40 px/deg)", "deg",
+                               strict=True, note="< 180, and one px at least a normal float32 angle")
+    reward_stag_together: float = key(5.0, "B's payoff for reaching the stag with A there too", "reward", "number",
+                                      name="rewards.stag_together")
+    reward_stag_alone: float = key(-5.0, "B's payoff for reaching the stag without A", "reward", "number",
+                                   name="rewards.stag_alone")
+    reward_plant: float = key(1.0, "B's payoff for reaching a plant", "reward", "number", name="rewards.plant")
+    move_cost: float = key(0.1, "paid by B for each of UP, DOWN, LEFT, RIGHT; STAND is free", "reward")
+    partner_mix: tuple[tuple[str, float], ...] = key(
+        {"stag": 0.8, "plant": 0.2}, "agent A's policies and the probability of drawing each at reset", "", "mix")
 
     @property
     def image_px(self) -> tuple[int, int]:
@@ -138,12 +243,8 @@ class EnvConfig:
     @classmethod
     def from_cfg(cls, cfg: Any, prefix: str = "env") -> "EnvConfig":
         c = _plain(cfg)
-        # The three reward_<outcome> fields are read from one mapping, env.rewards.<outcome>.
-        rewards_keys = tuple(k.removeprefix("reward_") for k in _keys(cls) if k.startswith("reward_"))
-        _require(c, prefix, tuple(dict.fromkeys("rewards" if k.startswith("reward_") else k for k in _keys(cls))))
-        width = _int(c, prefix, "width", 2)
-        height = _int(c, prefix, "height", 1)
-        n_plants = _int(c, prefix, "n_plants", 1)
+        _require(c, prefix, _keys(cls))
+        width, height, n_plants = (_check(c, prefix, f) for f in fields(cls)[:3])
         # Reset needs the stag and every plant off the two start cells; a respawn needs one cell
         # free of both agents, the stag and the other plants.
         if width * height < n_plants + 3:
@@ -151,54 +252,39 @@ class EnvConfig:
                        f"at least {prefix}.n_plants + 3 = {n_plants + 3} cells for 2 agents, "
                        f"the stag and {n_plants} plant(s)")
         rewards = c["rewards"]
-        _require(rewards, f"{prefix}.rewards", rewards_keys)
-        mix = c["partner_mix"]
-        if not isinstance(mix, Mapping) or not mix:
-            raise _bad(f"{prefix}.partner_mix", mix, f"a mapping from {PARTNER_POLICIES} to probabilities")
-        for name, p in mix.items():
-            if name not in PARTNER_POLICIES:
-                raise _bad(f"{prefix}.partner_mix.{name}", p, f"policy names among {PARTNER_POLICIES}")
-            _float(mix, f"{prefix}.partner_mix", name)
-        total = sum(float(p) for p in mix.values())
-        if abs(total - 1.0) > 1e-6:
-            raise _bad(f"{prefix}.partner_mix", mix, f"probabilities summing to 1 (they sum to {total:g})")
-        cell_px = _int(c, prefix, "cell_px", 1)
-        deg_per_image = _float(c, prefix, "deg_per_image", strict=True)
-        longest_px = max(width, height) * cell_px
+        _require(rewards, f"{prefix}.rewards", tuple(_name(f).split(".")[1] for f in fields(cls)
+                                                     if _name(f).startswith("rewards.")))
+        values = _checked(cls, c, prefix, width=width, height=height, n_plants=n_plants)
+        longest_px = max(width, height) * values["cell_px"]
+        deg_per_image = values["deg_per_image"]
         # A flat image in front of the eye spans less than 180 degrees, and one px must span a
         # normal float32 angle (the gaze is computed in float32 degrees).
         if deg_per_image >= 180.0 or deg_per_image / longest_px < FLOAT32_TINY:
             raise _bad(f"{prefix}.deg_per_image", deg_per_image,
                        f"a number < 180 (degrees of visual angle) and >= {longest_px} px x {FLOAT32_TINY:.3g} "
                        f"(one px a normal float32 angle)")
-        return cls(
-            width=width,
-            height=height,
-            n_plants=n_plants,
-            max_steps=_int(c, prefix, "max_steps", 1),
-            cell_px=cell_px,
-            deg_per_image=deg_per_image,
-            reward_stag_together=_number(rewards, f"{prefix}.rewards", "stag_together"),
-            reward_stag_alone=_number(rewards, f"{prefix}.rewards", "stag_alone"),
-            reward_plant=_number(rewards, f"{prefix}.rewards", "plant"),
-            move_cost=_float(c, prefix, "move_cost"),
-            partner_mix=tuple((str(k), float(v)) for k, v in mix.items()),
-        )
+        return cls(**values)
 
 
 @dataclass(frozen=True)
 class CogConfig:
-    """Agent B's eyes (SPEC sections 2 and 3)."""
+    """Agent B's eyes (the model, sections 2 and 3): the cognitive parameters a researcher sweeps and fits."""
 
-    rho_ocular: float  # landing s.d. per unit amplitude (deg/deg)
-    saccade_ms_per_deg: float  # ms/deg
-    saccade_ms_intercept: float  # ms
-    fixation_ms: float  # ms
-    gaze_cost_weight: float  # reward per second of gaze time
-    patch_px: int  # px
-    n_scales: int
-    scale_factor: int
-    rho_smear: float  # blur sigma of patch i = rho_smear * 2**i, px of the reduced patch
+    rho_ocular: float = key(0.01, "ocular motor noise: landing s.d. per axis = rho_ocular x saccade amplitude",
+                            "deg/deg")
+    saccade_ms_per_deg: float = key(2.7, "saccade duration = saccade_ms_per_deg x amplitude + saccade_ms_intercept",
+                                    "ms/deg")
+    saccade_ms_intercept: float = key(37.0, "saccade duration at zero amplitude", "ms")
+    fixation_ms: float = key(200.0, "duration of every fixation, paid every step", "ms")
+    gaze_cost_weight: float = key(0.1, "gaze cost per step = weight x (saccade_ms + fixation_ms) / 1000",
+                                  "reward/s")
+    patch_px: int = key(16, "side of every reduced glimpse patch", "px", "int", lo=1,
+                        note="at most the image's shorter side")
+    n_scales: int = key(4, "patches in the pyramid", "", "int", lo=1,
+                        note="rho_smear x 2**(n_scales-1) a float32")
+    scale_factor: int = key(2, "patch i covers patch_px x scale_factor**i image px", "", "int", lo=1,
+                            note="scale_factor**(n_scales-1) divides env.cell_px")
+    rho_smear: float = key(0.3, "peripheral smearing: blur sigma of patch i = rho_smear x 2**i", "px of the reduced patch")
 
     def block_px(self, i: int) -> int:
         """Image px averaged into one px of patch i (per side)."""
@@ -208,12 +294,12 @@ class CogConfig:
     def from_cfg(cls, cfg: Any, env: EnvConfig, prefix: str = "cog") -> "CogConfig":
         c = _plain(cfg)
         _require(c, prefix, _keys(cls))
-        patch_px = _int(c, prefix, "patch_px", 1)
+        f = {x.name: x for x in fields(cls)}
+        patch_px = _check(c, prefix, f["patch_px"])
         if patch_px > min(env.image_px):
             raise _bad(f"{prefix}.patch_px", patch_px,
                        f"at most the image's shorter side, {min(env.image_px)} px (env.cell_px x cells)")
-        n_scales = _int(c, prefix, "n_scales", 1)
-        scale_factor = _int(c, prefix, "scale_factor", 1)
+        n_scales, scale_factor = _check(c, prefix, f["n_scales"]), _check(c, prefix, f["scale_factor"])
         # Each pyramid level averages whole blocks of a cell's sprite (cogmodel/vision/glimpse.py),
         # so the widest block must tile a cell exactly.
         # (Past cell_px's bit length the power exceeds cell_px: refused without computing it.)
@@ -223,93 +309,90 @@ class CogConfig:
             raise _bad(f"{prefix}.scale_factor", scale_factor,
                        f"a value whose power scale_factor**(n_scales-1) = {shown} divides "
                        f"env.cell_px = {env.cell_px}")
-        rho_smear = _float(c, prefix, "rho_smear")
+        rho_smear = _check(c, prefix, f["rho_smear"])
         if rho_smear * 2.0 ** min(n_scales - 1, 1000) > FLOAT32_MAX:
             raise _bad(f"{prefix}.n_scales", n_scales,
                        f"a count whose widest blur, {prefix}.rho_smear x 2**(n_scales-1), is a float32 "
                        f"(at most {FLOAT32_MAX:.3g} px)")
-        return cls(
-            rho_ocular=_float(c, prefix, "rho_ocular"),
-            saccade_ms_per_deg=_float(c, prefix, "saccade_ms_per_deg"),
-            saccade_ms_intercept=_float(c, prefix, "saccade_ms_intercept"),
-            fixation_ms=_float(c, prefix, "fixation_ms"),
-            gaze_cost_weight=_float(c, prefix, "gaze_cost_weight"),
-            patch_px=patch_px,
-            n_scales=n_scales,
-            scale_factor=scale_factor,
-            rho_smear=rho_smear,
-        )
+        return cls(**_checked(cls, c, prefix, patch_px=patch_px, n_scales=n_scales, scale_factor=scale_factor,
+                              rho_smear=rho_smear))
 
 
 @dataclass(frozen=True)
 class AgentConfig:
-    """Widths of agent B's network (SPEC section 4; cogmodel/agent/model.py)."""
+    """Agent B's network (the model, section 4; cogmodel/agent/model.py), sized for speed on a 2-core CPU."""
 
-    kernel_px: int  # side of the encoder's square convolution kernel, also its stride, px of a patch
-    channels: int  # convolution output channels
-    hidden: int  # width of the combined glimpse + location code
-    memory: int  # LSTM hidden units
-    view: str  # what the encoder reads: "glimpse" (SPEC's eyes) or "board" (every cell, an ablation)
-    gaze: str  # "learned" (the gaze head chooses) or "centre" (eye movements disabled, an ablation)
-    memory_norm: bool  # the heads read the LSTM's output through a LayerNorm
-    frame: str  # where the encoder places each tile: "retinotopic" (patch position) or "spatiotopic" (board cell)
-    conditioned: bool  # told the episode's drawn parameters (normalised over the prior): an amortized agent
-    told_heads: bool  # the heads read the told parameters too, beside the memory (conditioned agents only)
-    told_memory: bool  # an episode's memory starts from the told parameters, not zeros (conditioned agents only)
+    kernel_px: int = key(4, "retinotopic frame: the convolution's kernel side and stride", "px of a patch", "int",
+                         lo=1, note="a divisor of cog.patch_px")
+    channels: int = key(16, "output channels of the first layer, per tile (a board cell)", "", "int", lo=1)
+    hidden: int = key(128, "units of the glimpse + location code fed to the memory", "", "int", lo=1)
+    memory: int = key(64, "LSTM hidden units", "", "int", lo=1)
+    view: str = key("glimpse", "what the encoder reads: the glimpse, or every cell's type one-hot (board: an "
+                    "ablation, nothing hidden)", "", "choice", choices=VIEWS)
+    gaze: str = key("learned", "the gaze head chooses, or the gaze is pinned at the centre cell (centre: an "
+                    "ablation, no eye movements)", "", "choice", choices=GAZES)
+    memory_norm: bool = key(True, "the heads read the LSTM's output through a LayerNorm", "", "bool")
+    frame: str = key("spatiotopic", "where the encoder places each tile: on its board cell, or as on the retina",
+                     "", "choice", choices=FRAMES)
+    conditioned: bool = key(False, "told each episode's drawn parameters, normalised over the prior: an amortized "
+                            "agent (experiment=amortized)", "", "bool", note="true needs a prior that varies")
+    told_heads: bool = key(False, "the heads read the told values too, beside the memory", "", "bool",
+                           note="true needs agent.conditioned")
+    told_memory: bool = key(False, "an episode's memory starts from the told values, not zeros", "", "bool",
+                            note="true needs agent.conditioned")
 
     @classmethod
     def from_cfg(cls, cfg: Any, cog: CogConfig, prefix: str = "agent") -> "AgentConfig":
         c = _plain(cfg)
         _require(c, prefix, _keys(cls))
-        kernel_px = _int(c, prefix, "kernel_px", 1)
-        if cog.patch_px % kernel_px:
-            raise _bad(f"{prefix}.kernel_px", kernel_px, f"a divisor of cog.patch_px = {cog.patch_px}")
-        for key, allowed in (("view", VIEWS), ("gaze", GAZES), ("frame", FRAMES)):
-            if c[key] not in allowed:
-                raise _bad(f"{prefix}.{key}", c[key], f"one of {list(allowed)}")
-        conditioned = _bool(c, prefix, "conditioned")
-        told = {key: _bool(c, prefix, key) for key in ("told_heads", "told_memory")}
-        for key, value in told.items():
-            if value and not conditioned:
-                raise _bad(f"{prefix}.{key}", True, f"false unless {prefix}.conditioned is true (experiment=amortized): "
-                                                    "only a conditioned agent is told anything")
-        return cls(kernel_px=kernel_px, channels=_int(c, prefix, "channels", 1),
-                   hidden=_int(c, prefix, "hidden", 1), memory=_int(c, prefix, "memory", 1),
-                   view=c["view"], gaze=c["gaze"], memory_norm=_bool(c, prefix, "memory_norm"),
-                   frame=c["frame"], conditioned=conditioned, **told)
+        values = _checked(cls, c, prefix)
+        if cog.patch_px % values["kernel_px"]:
+            raise _bad(f"{prefix}.kernel_px", values["kernel_px"], f"a divisor of cog.patch_px = {cog.patch_px}")
+        for name in ("told_heads", "told_memory"):
+            if values[name] and not values["conditioned"]:
+                raise _bad(f"{prefix}.{name}", True, f"false unless {prefix}.conditioned is true (experiment=amortized): "
+                                                     "only a conditioned agent is told anything")
+        return cls(**values)
 
 
 @dataclass(frozen=True)
 class TrainConfig:
-    """PPO and the run around it (SPEC section 4; cogmodel/train/loop.py)."""
+    """PPO and the run around it (the model, section 4; cogmodel/train/loop.py)."""
 
-    total_steps: int  # env steps over all games
-    num_envs: int  # games stepped together
-    rollout_steps: int  # steps per game between updates
-    lr: float  # Adam step size at the start
-    anneal_lr: bool  # linearly to 0 over the run
-    gamma: float
-    gae_lambda: float
-    clip: float  # PPO ratio clip
-    clip_value_loss: bool
-    ent_coef: float  # weight of the move head's entropy
-    gaze_ent_coef: float  # weight of the gaze head's entropy
-    vf_coef: float
-    intent_coef: float  # weight of the intent head's cross-entropy
-    max_grad_norm: float
-    epochs: int
-    minibatches: int
-    norm_adv: bool
-    told_advantages: bool  # advantages scaled by their size at the game's told values (conditioned agents only)
-    told_gaze_entropy: bool  # gaze entropy bonus weighted by the advantages' size at the told values (conditioned only)
-    eval_every: int  # updates between evaluations (and one at the end)
-    eval_episodes: int  # per evaluation and mode (greedy, sampled)
-    eval_seed: int  # evaluation game i is seeded eval_seed + i, the same for every run
-    checkpoint_every: int  # updates between checkpoints
-    threads: int  # torch CPU threads
-    resume: bool  # continue the run directory's last checkpoint
-    progress: bool  # show a progress bar
-    tensorboard: bool  # write TensorBoard scalars into the run directory
+    total_steps: int = key(5000000, "env steps, all games together (experiment=paper: 17M)", "steps", "int", lo=1,
+                           note="at least num_envs x rollout_steps")
+    num_envs: int = key(256, "games stepped together", "games", "int", lo=1)
+    rollout_steps: int = key(8, "steps per game between updates (2,048 steps per update)", "steps", "int", lo=1)
+    lr: float = key(1.0e-3, "Adam's step size at the start", "", note="> 0")
+    anneal_lr: bool = key(True, "the step size falls linearly to 0 at the last update", "", "bool")
+    gamma: float = key(0.99, "discount per step", "", "fraction")
+    gae_lambda: float = key(0.95, "GAE's lambda", "", "fraction")
+    clip: float = key(0.1, "ratio clip of the surrogate (and of the value change, if clip_value_loss)", "")
+    clip_value_loss: bool = key(True, "clip the value function's change as PPO's ratio", "", "bool")
+    ent_coef: float = key(0.03, "weight of the move head's entropy bonus", "")
+    gaze_ent_coef: float = key(0.01, "weight of the gaze head's entropy bonus", "")
+    vf_coef: float = key(0.5, "weight of the value loss", "")
+    intent_coef: float = key(0.5, "weight of the intent head's cross-entropy against A's drawn policy", "")
+    max_grad_norm: float = key(0.5, "gradient norm clip", "", note="> 0")
+    epochs: int = key(4, "passes over each rollout", "", "int", lo=1)
+    minibatches: int = key(4, "minibatches per pass, each of whole episode segments", "", "int", lo=1,
+                           note="at most num_envs")
+    norm_adv: bool = key(True, "advantages normalised per minibatch", "", "bool")
+    told_advantages: bool = key(False, "advantages first divided by their size at the game's told values", "",
+                                "bool", note="true needs agent.conditioned")
+    told_gaze_entropy: bool = key(False, "gaze entropy bonus weighted per step by the advantages' size at the "
+                                  "game's told values", "", "bool", note="true needs agent.conditioned")
+    eval_every: int = key(100, "updates between evaluations (and one after the last)", "updates", "int", lo=1)
+    eval_episodes: int = key(1000, "episodes per evaluation, for each of the greedy and the sampled policy",
+                             "episodes", "int", lo=1, note="at most total_steps")
+    eval_seed: int = key(1000000000, "evaluation game i is seeded eval_seed + i in every run (common games across "
+                         "runs)", "", "int", lo=0, note="eval_seed + eval_episodes < 2**63")
+    checkpoint_every: int = key(25, "updates between checkpoints", "updates", "int", lo=1)
+    threads: int = key(1, "torch CPU threads (one measured faster than two at the default config)", "threads",
+                       "int", lo=1)
+    resume: bool = key(False, "continue the run directory's last checkpoint", "", "bool")
+    progress: bool = key(True, "progress bar on stderr", "", "bool")
+    tensorboard: bool = key(True, "TensorBoard scalars in <run>/tb/ beside the Parquet tables", "", "bool")
 
     @property
     def batch_steps(self) -> int:
@@ -323,21 +406,12 @@ class TrainConfig:
     @classmethod
     def from_cfg(cls, cfg: Any, prefix: str = "train") -> "TrainConfig":
         c = _plain(cfg)
-        ints = ("total_steps", "num_envs", "rollout_steps", "epochs", "minibatches", "eval_every",
-                "eval_episodes", "checkpoint_every", "threads")
-        floats = ("lr", "clip", "ent_coef", "gaze_ent_coef", "vf_coef", "intent_coef", "max_grad_norm")
-        fractions = ("gamma", "gae_lambda")
-        bools = ("anneal_lr", "clip_value_loss", "norm_adv", "told_advantages", "told_gaze_entropy", "resume", "progress",
-                 "tensorboard")
         _require(c, prefix, _keys(cls))
-        values = {k: _int(c, prefix, k, 1) for k in ints}
-        values.update({k: _float(c, prefix, k) for k in floats})
-        values.update({k: _fraction(c, prefix, k) for k in fractions})
-        values.update({k: _bool(c, prefix, k) for k in bools})
+        values = _checked(cls, c, prefix, eval_seed=0)
         values["eval_seed"] = _int(c, prefix, "eval_seed", 0, INT_MAX - values["eval_episodes"])
-        for key in ("lr", "max_grad_norm"):  # at 0 the weights never move
-            if values[key] == 0.0:
-                raise _bad(f"{prefix}.{key}", 0.0, "a finite number > 0")
+        for name in ("lr", "max_grad_norm"):  # at 0 the weights never move
+            if values[name] == 0.0:
+                raise _bad(f"{prefix}.{name}", 0.0, "a finite number > 0")
         if values["total_steps"] < values["num_envs"] * values["rollout_steps"]:
             raise _bad(f"{prefix}.total_steps", values["total_steps"],
                        f"at least one update's steps, {prefix}.num_envs x {prefix}.rollout_steps = "
@@ -400,18 +474,20 @@ def load_config(overrides: Mapping | None = None) -> DictConfig:
 @dataclass(frozen=True)
 class PlayConfig:
     """The keys every app that plays episodes has at its top level (conf/baselines.yaml,
-    conf/evaluate.yaml)."""
+    conf/evaluate.yaml, each with its own defaults)."""
 
-    episodes: int  # per player (baselines) or per run (evaluate)
-    num_envs: int  # games stepped together
-    seed: int  # game j is seeded seed + j
-    threads: int  # torch CPU threads
+    episodes: int = key(None, "episodes per player (baselines) or per run (evaluate)", "episodes", "int", lo=1)
+    num_envs: int = key(None, "games stepped together", "games", "int", lo=1)
+    seed: int = key(None, "evaluation game j is seeded seed + j (cogmodel.train: training game i is seeded "
+                    "seed x train.num_envs + i, and the network and sampling from seed)", "", "int", lo=0,
+                    note="seed + episodes < 2**63")
+    threads: int = key(None, "torch CPU threads", "threads", "int", lo=1)
 
 
 def check_play(cfg: Any) -> PlayConfig:
     """``episodes``, ``num_envs`` and ``threads`` at least 1, ``seed`` at least 0, and every
     game's seed ``seed + episodes`` below 2**63 (seeds are torch.long)."""
-    values = {k: _int(cfg, "", k, 1) for k in ("episodes", "num_envs", "threads")}
+    values = {f.name: _check(cfg, "", f) for f in fields(PlayConfig) if f.name != "seed"}
     values["seed"] = _int(cfg, "", "seed", 0, INT_MAX - values["episodes"])
     return PlayConfig(**values)
 
@@ -593,3 +669,86 @@ def config_at(cfg: DictConfig, point: Mapping[str, float]) -> DictConfig:
         else:
             out.env.partner_mix = {"stag": value, "plant": 1.0 - value}
     return out
+
+
+# ---- the group files and the reference, both made from the schema -------------------------------
+
+# Each config group's one file in conf/ and the dataclass that defines its keys.
+GROUPS = {"env": (DEFAULT_ENV, EnvConfig), "cog": (DEFAULT_COG, CogConfig), "agent": ("lstm", AgentConfig),
+          "train": ("ppo", TrainConfig)}
+
+
+def _yaml(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return repr(value) if isinstance(value, (int, float)) else str(value)
+
+
+def group_yaml(group: str) -> str:
+    """The text of ``conf/<group>/<name>.yaml``, generated from the group's dataclass: each key
+    with its default, and its unit and meaning as the comment."""
+    name, cls = GROUPS[group]
+    lines = [f"# Generated from cogmodel/config.py ({cls.__name__}) by `python -m cogmodel.config`:",
+             "# change a default, a range or a meaning there, not here.",
+             f"# {cls.__doc__.splitlines()[0]}"]
+    open_nodes: list[str] = []
+    for f in fields(cls):
+        m = f.metadata
+        *path, leaf = _name(f).split(".")
+        if path != open_nodes:
+            lines += [f"{'  ' * i}{part}:" for i, part in enumerate(path)]
+            open_nodes = path
+        indent = "  " * len(path)
+        comment = f"  # {m['unit'] + ': ' if m['unit'] else ''}{m['doc']}"
+        if isinstance(m["default"], Mapping):
+            lines.append(f"{indent}{leaf}:{comment}")
+            lines += [f"{indent}  {k}: {_yaml(v)}" for k, v in m["default"].items()]
+        else:
+            lines.append(f"{indent}{leaf}: {_yaml(m['default'])}{comment}")
+    return "\n".join(lines) + "\n"
+
+
+def write_groups(conf_dir: Path = CONF_DIR) -> list[Path]:
+    """Write every group's file (:func:`group_yaml`) under ``conf_dir``; the paths written."""
+    out = []
+    for group, (name, _) in GROUPS.items():
+        path = conf_dir / group / f"{name}.yaml"
+        path.write_text(group_yaml(group))
+        out.append(path)
+    return out
+
+
+PRIOR_ENTRY = {  # the keys of one prior entry, prior.<name>.<key> (conf/prior/)
+    "dist": ("one of " + ", ".join(PRIOR_DISTS), "fixed: the cog (or env.partner_mix) value; uniform; "
+             "log_uniform: uniform in log(value)"),
+    "low": ("in the range of the parameter's own key", "the lowest value drawn, in the parameter's unit"),
+    "high": ("in the range of the parameter's own key, >= low", "the highest value drawn"),
+    "edges": ("number in [0, 1], default 0", "the probability that a draw is one of the bounds (half each)"),
+}
+
+
+def reference() -> list[dict[str, Any]]:
+    """Every config key, as rows of ``key``, ``default``, ``type``, ``range``, ``unit`` and ``doc``:
+    the groups' keys from their dataclasses, the prior's entries, and the keys every playing
+    app holds at its top level (their defaults differ by app, so none is given)."""
+    rows = []
+    for group, (_, cls) in GROUPS.items():
+        for f in fields(cls):
+            m = f.metadata
+            rng = _range(m) + (f"; {m['note']}" if m["note"] else "")
+            rows.append(dict(key=f"{group}.{_name(f)}", default=m["default"], type=m["check"], range=rng,
+                             unit=m["unit"], doc=m["doc"]))
+    for name in PRIOR_PARAMS:
+        for entry, (rng, doc) in PRIOR_ENTRY.items():
+            rows.append(dict(key=f"prior.{name}.{entry}", default=None, type="str" if entry == "dist" else "float",
+                             range=rng, unit="", doc=doc))
+    for f in fields(PlayConfig):
+        m = f.metadata
+        rows.append(dict(key=f.name, default=None, type=m["check"],
+                         range=_range(m) + (f"; {m['note']}" if m["note"] else ""), unit=m["unit"], doc=m["doc"]))
+    return rows
+
+
+if __name__ == "__main__":
+    for written in write_groups():
+        print(written)

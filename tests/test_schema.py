@@ -1,0 +1,48 @@
+"""Each config key is defined once, in cogmodel/config.py: the group files in conf/ are generated
+from it, and the reference lists every key an app composes."""
+
+from __future__ import annotations
+
+from dataclasses import fields
+
+import pytest
+from omegaconf import OmegaConf
+
+from cogmodel.config import CONF_DIR, GROUPS, PlayConfig, defaults, group_yaml, reference
+from conftest import compose_config
+
+
+@pytest.mark.parametrize("group", sorted(GROUPS))
+def test_group_file_is_generated_from_the_schema(group):
+    name, cls = GROUPS[group]
+    text = (CONF_DIR / group / f"{name}.yaml").read_text()
+    assert text == group_yaml(group), f"conf/{group}/{name}.yaml differs from the schema: run python -m cogmodel.config"
+    assert OmegaConf.to_container(OmegaConf.create(text)) == defaults(cls)
+
+
+def _leaves(node, prefix=""):
+    for k, v in node.items():
+        if isinstance(v, dict) and k != "partner_mix":
+            yield from _leaves(v, f"{prefix}{k}.")
+        else:
+            yield f"{prefix}{k}"
+
+
+def test_reference_lists_every_key_the_apps_compose():
+    rows = reference()
+    keys = [r["key"] for r in rows]
+    assert len(keys) == len(set(keys))
+    assert all(r["doc"] and r["range"] and r["type"] for r in rows)
+    cfg = OmegaConf.to_container(compose_config(["prior=default"], "train"), resolve=True)
+    composed = {k for k in _leaves(cfg) if not k.startswith("prior.")} | {
+        f"prior.{name}.{entry}" for name in cfg["prior"] for entry in ("dist", "low", "high", "edges")}
+    composed -= {"seed"}
+    assert composed <= set(keys), sorted(composed - set(keys))
+    assert {f.name for f in fields(PlayConfig)} <= set(keys)
+
+
+def test_a_default_is_typed_once():
+    # The default of cog.rho_ocular, as the reference gives it, is the group file's.
+    row = next(r for r in reference() if r["key"] == "cog.rho_ocular")
+    assert row["default"] == OmegaConf.load(CONF_DIR / "cog" / "human.yaml").rho_ocular == 0.01
+    assert row["unit"] == "deg/deg" and row["range"] == "number >= 0"
