@@ -18,7 +18,7 @@ One row per point (``gap.csv``; ``gap.json`` adds the settings and the runs):
   target; ``disc_seeds``: the mean over ordered pairs of specialists of one against the other;
   ``ratio``: the first over the second;
 - ``return_ok`` (``return_gap`` at most :data:`RETURN_GOAL`) and ``ratio_ok`` (``ratio`` at most
-  :data:`RATIO_GOAL`): issue 11's goals.
+  :data:`RATIO_GOAL`): the amortized agent's goals.
 
 A point needs at least two specialists (the seed-to-seed figure), and each must lie inside the
 amortized run's prior; both are checked before any evaluation. ``--out`` (default
@@ -45,8 +45,8 @@ from cogmodel.config import CONF_DIR, PRIOR_PARAMS, ConfigError, fixed_values, p
 from cogmodel.evaluate.runs import check_point, evaluate_runs, point_dir, settings_of, trained_runs
 from cogmodel.fit.discrepancy import discrepancy, read_target, statistics
 
-RETURN_GOAL = 0.15  # issue 11: the amortized return within this of the specialists' mean
-RATIO_GOAL = 1.5  # issue 11: the amortized discrepancy at most this times the seed-to-seed one
+RETURN_GOAL = 0.15  # the amortized return within this of the specialists' mean
+RATIO_GOAL = 1.5  # the amortized discrepancy at most this times the seed-to-seed one
 GAP_CSV, GAP_JSON = "gap.csv", "gap.json"
 
 

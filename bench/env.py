@@ -7,7 +7,7 @@ engine at 256 games drawing every game's parameters from ``conf/prior/default.ya
 blur matrices and batched products where the shared engine has one blur). Each figure is the
 median over repeats (env steps per second: batched steps times games), and the JSON holds every repeat.
 
-``engine_floor`` in the JSON (issue 10, item 3): at 256 games on one thread, the share of a
+``engine_floor`` in the JSON: at 256 games on one thread, the share of a
 step's time of each of its phases (:func:`step_phases`: timers around the engine's methods and
 the glimpse's two stages, ``GlimpseSensor.colour_index`` and ``cut``), the minor page faults per step, and the floor of the 786,432
 values a step writes (:func:`floor_ms`: a fill, a copy, a gather, the cut from a given index),
@@ -73,7 +73,7 @@ def sync_sps(num_envs: int, steps: int, seed: int) -> float:
     return steps * num_envs / (time.perf_counter() - start)
 
 
-# ---- where a step's time goes, and the floor (issue 10, item 3) --------------------------------
+# ---- where a step's time goes, and the floor --------------------------------------------------
 
 STEP_PHASES = (  # (owner, attribute, phase); none of these calls another of them
     (engine.streams, "normal", "gaze: landing noise and saccade"),
