@@ -1,6 +1,6 @@
-"""The README's command lines compose and pass their app's checks, so they cannot drift from
-the config (nothing is trained: each job's config is composed and checked, as the apps' Hydra
-callback does before any work)."""
+"""The command lines of the README and of every docs page compose and pass their app's checks, so
+they cannot drift from the config (nothing is trained: each job's config is composed and checked,
+as the apps' Hydra callback does before any work)."""
 
 from __future__ import annotations
 
@@ -20,12 +20,16 @@ APPS = {"cogmodel.train": "train", "cogmodel.baselines": "baselines", "cogmodel.
         "cogmodel.fit": "fit"}
 
 
+PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+
+
 def readme_commands() -> list[str]:
-    """Every ``python -m cogmodel.<app>`` or ``make`` line of the README's code blocks, with its
-    continuation lines joined."""
-    blocks = re.findall(r"```[a-z]*\n(.*?)```", (ROOT / "README.md").read_text(), re.S)
+    """Every ``python -m cogmodel.<app>`` or ``make`` line of the code blocks of the README and
+    the docs pages, with its continuation lines joined, each line once."""
+    blocks = [b for page in PAGES for b in re.findall(r"```[a-z]*\n(.*?)```", page.read_text(), re.S)]
     lines = [line.strip() for b in blocks for line in b.replace("\\\n", " ").splitlines()]
-    return [line for line in lines if re.match(r"(\S*python -m cogmodel\.\w+|make (run|sweep|fit|baselines)\b)", line)]
+    return list(dict.fromkeys(line for line in lines
+                              if re.match(r"(\S*python -m cogmodel\.\w+|make (run|sweep|fit|baselines)\b)", line)))
 
 
 def app_and_overrides(line: str, target: Path, runs: dict[str, Path] | None = None) -> tuple[str, list[str], bool]:
