@@ -1,7 +1,7 @@
 """Third-party clients of ``cogmodel/StagHunt-v0``, used as their authors intend, with no
 wrapper of ours: Gymnasium's episode statistics and vector env, Stable-Baselines3's Monitor,
-VecMonitor and check_env, sb3-contrib's RecurrentPPO, and the two snippets of README.md's
-"Use it from Stable-Baselines3 / CleanRL", run exactly as written there."""
+VecMonitor and check_env, sb3-contrib's RecurrentPPO, and the two snippets of docs/environment.md's
+"Third-party clients: Stable-Baselines3 and CleanRL", run exactly as written there."""
 
 from __future__ import annotations
 
@@ -20,8 +20,8 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 import cogmodel  # noqa: F401  (registers the environment)
 from cogmodel.env.gym_api import ENV_ID, RESERVED_INFO_KEYS
 
-README = Path(__file__).resolve().parent.parent / "README.md"
-SECTION = "## Use it from Stable-Baselines3 / CleanRL"
+README = Path(__file__).resolve().parent.parent / "docs" / "environment.md"
+SECTION = "## Third-party clients: Stable-Baselines3 and CleanRL"
 SHORT = {"env": {"max_steps": 6}}  # short games: many episode ends in few steps
 
 
