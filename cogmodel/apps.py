@@ -150,11 +150,12 @@ def check_evaluation_memory(run: RunConfig, episodes: int, num_envs: int, keys: 
 
 
 def check_fit(cfg: Any, compose: Callable[[list[str]], DictConfig] | None = None):
-    """conf/fit.yaml: ``fit`` chosen, and every key of it (cogmodel/fit/study.py's FitSpec, which
+    """conf/fit.yaml: ``fit`` chosen, and every key of it (cogmodel/fit/spec.py's FitSpec, which
     composes and checks the trials' configs with ``compose``, by default Hydra's)."""
     from importlib import resources
 
-    from cogmodel.fit.study import FitSpec, at_point
+    from cogmodel.fit.space import at_point
+    from cogmodel.fit.spec import FitSpec
 
     require_top(cfg, ("fit",))
     if cfg["fit"] is None:

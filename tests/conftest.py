@@ -26,7 +26,7 @@ def compose_config(overrides: Sequence[str] = (), config_name: str = "train",
                    return_hydra_config: bool = False) -> DictConfig:
     """The config an app composes: conf/``config_name``.yaml with Hydra ``overrides``, through
     Hydra's compose API (the one way every test builds an app's config). With the default
-    ``config_name`` it is a :data:`cogmodel.fit.study.Compose`."""
+    ``config_name`` it is a :data:`cogmodel.fit.space.Compose`."""
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         return compose(config_name=config_name, overrides=list(overrides), return_hydra_config=return_hydra_config)
 

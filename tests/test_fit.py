@@ -16,8 +16,13 @@ from omegaconf import OmegaConf
 
 from cogmodel.config import ConfigError
 from cogmodel.fit.discrepancy import MISSING_Z, SD_FLOOR, discrepancy, episodes_of, read_target, statistics
-from cogmodel.fit import study as fit_study
-from cogmodel.fit.study import FitSpec, at_point, model_records, run_worker, write_report
+from cogmodel.fit import space as fit_space
+from cogmodel.fit.report import write_report
+from cogmodel.fit.space import at_point
+from cogmodel.fit.spec import FitSpec
+from cogmodel.fit.storage import make_storage, run_number
+from cogmodel.fit.target import model_records
+from cogmodel.fit.worker import run_worker
 from cogmodel import rundir
 from cogmodel.agent.model import load_agent
 from conftest import compose_config
@@ -145,7 +150,7 @@ def test_keys_that_do_not_change_what_is_learned_are_not_searched(key):
 
 
 def test_a_large_space_is_still_checked_at_every_point_of_each_key(monkeypatch):
-    monkeypatch.setattr(fit_study, "GRID_CHECKS", 1)  # one key at a time, the others at their ends
+    monkeypatch.setattr(fit_space, "GRID_CHECKS", 1)  # one key at a time, the others at their ends
     with pytest.raises(ConfigError, match=r"'agent.kernel_px': 3\}.*divisor"):
         FitSpec.from_cfg(_recipe(space={"train.lr": {"low": 1e-4, "high": 1e-2},
                                         "agent.kernel_px": {"low": 1, "high": 4}}), compose_config)
@@ -275,7 +280,7 @@ def test_an_unreachable_storage_is_refused_naming_it(tmp_path):
     spec = FitSpec.from_cfg(_recipe(storage="postgresql+psycopg://fit@127.0.0.1:1/none"), compose_config)
     with pytest.raises(ConfigError, match=r"(?s)'fit.storage' = 'postgresql\+psycopg://fit@127.0.0.1:1/none' cannot be "
                                           r"opened: .*allowed null"):
-        fit_study.make_storage(spec, tmp_path)
+        make_storage(spec, tmp_path)
 
 
 def _fit_cmd(fit_dir, n_trials, fit="recovery", *extra, kill_at=None):
@@ -327,12 +332,12 @@ def check_killed_and_retried(trials, fit_dir, n_trials):
     killed = [t for t in trials if t.state.name == "FAIL" and not t.user_attrs.get("surplus")]
     pairs = []
     for k in killed:
-        retries = [t for t in trials if t.number > k.number and fit_study.run_number(t) == fit_study.run_number(k)]
+        retries = [t for t in trials if t.number > k.number and run_number(t) == run_number(k)]
         assert retries and retries[-1].state.name == "COMPLETE" and retries[-1].params == k.params
         pairs.append((k, retries[-1]))
     complete = [t for t in trials if t.state.name == "COMPLETE"]
     assert sorted(p.name for p in (fit_dir / "trials").iterdir()) == sorted(
-        f"{fit_study.run_number(t):04d}" for t in complete)
+        f"{run_number(t):04d}" for t in complete)
     return pairs
 
 
@@ -394,7 +399,7 @@ def test_a_killed_fit_resumes_without_redoing_finished_trials(tmp_path, fit):
     assert sum(t.state.name == "COMPLETE" for t in after) == 3
     killed = [t for t in after if t.state.name == "FAIL" and not t.user_attrs.get("surplus")]
     assert len(killed) == 1
-    retry = [t for t in after if t.number != killed[0].number and fit_study.run_number(t) == killed[0].number]
+    retry = [t for t in after if t.number != killed[0].number and run_number(t) == killed[0].number]
     assert len(retry) == 1 and retry[0].params == killed[0].params and retry[0].state.name == "COMPLETE"
     assert not (fit_dir / "trials" / f"{retry[0].number:04d}").exists()  # it went on in the killed trial's run
     best = json.loads((fit_dir / "best.json").read_text())
@@ -443,7 +448,7 @@ def test_a_trial_killed_twice_goes_on_from_its_latest_checkpoint(tmp_path):
     trials = journal_trials(fit_dir)
     assert [t.state.name for t in trials] == ["FAIL", "FAIL", "COMPLETE"]
     [_, (_, retry)] = check_killed_and_retried(trials, fit_dir, 1)
-    assert [fit_study.run_number(t) for t in trials] == [0, 0, 0]
+    assert [run_number(t) for t in trials] == [0, 0, 0]
     assert optuna.storages.RetryHeartbeatStaleTrialCallback.retry_history(retry) == [0, 1]
     after = pd.read_parquet(run_dir / rundir.METRICS)
     assert after["update"].tolist() == [1, 2, 3, 4]

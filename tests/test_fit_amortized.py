@@ -25,7 +25,11 @@ from cogmodel.evaluate.runs import check_point
 from cogmodel.fit.bootstrap import STATS, bootstrap, confidence_set, full_sample, intervals_of
 from cogmodel.fit.discrepancy import Moments, discrepancy, moments, read_target, statistics
 from cogmodel.fit.recovery import draw_truths, recovery_fits, run_recovery
-from cogmodel.fit.study import Dimension, FitSpec, model_records, run_worker, target_seed, trial_config, write_report
+from cogmodel.fit.report import write_report
+from cogmodel.fit.space import Dimension
+from cogmodel.fit.spec import FitSpec, trial_config
+from cogmodel.fit.target import model_records, target_seed
+from cogmodel.fit.worker import run_worker
 from cogmodel.train.loop import train
 from conftest import UNTOLD, compose_config
 

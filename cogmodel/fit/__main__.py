@@ -27,7 +27,8 @@ from omegaconf import DictConfig
 
 from cogmodel.apps import check_fit
 from cogmodel.fit.recovery import run_recovery
-from cogmodel.fit.study import run_worker, write_report
+from cogmodel.fit.report import write_report
+from cogmodel.fit.worker import run_worker
 
 
 def compose_train(overrides: list[str]) -> DictConfig:

@@ -3,14 +3,14 @@
 ``fit.truths`` points are drawn from the agent's prior over the space's keys (within the
 space; seeded ``fit.sampler_seed``, so every worker draws the same), and each ``fit.specialists``
 run (trained at one point) adds its own point. Each truth is one fit of its own, run and
-reported as any fit is (cogmodel/fit/study.py) in ``truths/<i>/`` or ``specialists/<i>/``,
-study ``<study>-truth<i>`` or ``<study>-specialist<i>``: its target is the agent's own play at
-the truth (for a specialist, the specialist's play at its own point, behaviour the agent did
-not make), ``fit.target_episodes`` episodes on boards no trial plays. Over all of them the fit
-directory gets ``recovery.csv`` (one row per truth and parameter: true, recovered, interval,
-error), ``recovery.json`` (per parameter: median relative error, coverage of the intervals,
-whether the behaviour identifies it) and ``recovery.png`` (true against recovered, with the
-intervals).
+reported as any fit is (cogmodel/fit/worker.py, cogmodel/fit/report.py) in ``truths/<i>/`` or
+``specialists/<i>/``, study ``<study>-truth<i>`` or ``<study>-specialist<i>``: its target is the
+agent's own play at the truth (for a specialist, the specialist's play at its own point,
+behaviour the agent did not make), ``fit.target_episodes`` episodes on boards no trial plays.
+Over all of them the fit directory gets ``recovery.csv`` (one row per truth and parameter: true,
+recovered, interval, error), ``recovery.json`` (per parameter: median relative error, coverage
+of the intervals, whether the behaviour identifies it) and ``recovery.png`` (true against
+recovered, with the intervals).
 """
 
 from __future__ import annotations
@@ -24,8 +24,11 @@ import pandas as pd
 
 from cogmodel import rundir
 from cogmodel.agent.model import load_agent, run_config
-from cogmodel.fit.study import (Compose, FitSpec, locked_target, prior_keys, run_worker, specialist_truth,
-                                target_records, write_report)
+from cogmodel.fit.report import write_report
+from cogmodel.fit.space import Compose
+from cogmodel.fit.spec import FitSpec, prior_keys, specialist_truth
+from cogmodel.fit.target import locked_target, target_records
+from cogmodel.fit.worker import run_worker
 
 # A parameter the behaviour identifies: its recovered values follow the truths (Pearson r at
 # least this) and its intervals are narrower than this share of its range (median).
@@ -69,7 +72,7 @@ def recovery_fits(spec: FitSpec, fit_dir: Path) -> list[tuple[str, FitSpec, Path
 
 def specialist_target(run_dir: Path, spec: FitSpec, sub_dir: Path) -> Path:
     """A specialist's own play at its own point, ``fit.target_episodes`` episodes from
-    :func:`cogmodel.fit.study.target_seed` on, made once under the fit's lock."""
+    :func:`cogmodel.fit.target.target_seed` on, made once under the fit's lock."""
     return locked_target(sub_dir, lambda: target_records(*load_agent(run_dir), spec))
 
 

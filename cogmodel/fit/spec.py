@@ -1,0 +1,362 @@
+"""A checked fit definition (:class:`FitSpec`, sweeps/fit/<name>.yaml under the key ``fit``).
+
+Every key is checked before any work, each refused with the key, its value and what is allowed:
+the objective, the counts and seeds, the search space (cogmodel/fit/space.py), the target or
+the truth it is generated from, the storage, the pruner and the bootstrap; and for an amortized
+fit (``fit.agent``) its agent, the agent's prior the space must lie in, and a recovery's truths
+and specialists.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from omegaconf import DictConfig, OmegaConf
+
+from cogmodel import rundir
+from cogmodel.agent.model import load_agent, run_config
+from cogmodel.config import PRIOR_PARAMS, ConfigError, fixed_values, parse, parse_run
+from cogmodel.evaluate.runs import check_point
+from cogmodel.fit.discrepancy import read_target
+from cogmodel.fit.space import (NOT_LEARNED, SECTIONS, Compose, Dimension, _dim_leaf, _dimension, _flat, _is, _kind,
+                                _not_learned, at_point, check_space)
+
+
+PRUNERS = ("median", "threshold", "none")
+OBJECTIVES = {"discrepancy": "minimize", "return": "maximize"}  # fit.objective -> the study's direction
+# Fit keys only a discrepancy reads.
+DISCREPANCY_ONLY = ("target", "truth", "target_episodes", "curve_steps", "bootstrap", "truths", "specialists")
+MAX_TRUTHS = 1000  # of an amortized recovery (each is a study of its own)
+MAX_RESAMPLES = 100_000  # bootstrap resamples (each a pass over the trials' statistics)
+
+
+@dataclass(frozen=True)
+class FitSpec:
+    """A checked fit definition (sweeps/fit/<name>.yaml, under the key ``fit``)."""
+
+    name: str
+    study: str
+    objective: str  # "discrepancy" (to the target, minimised) or "return" (sampled policy's mean, maximised)
+    target: Path | None  # None: generated from ``truth`` (parameter recovery), or no target (objective return)
+    truth: dict[str, Any]
+    space: dict[str, Dimension]
+    overrides: list[str]  # of conf/train.yaml, for every trial and the truth's training
+    n_trials: int  # finished (complete or pruned) trials wanted in the study, all workers together
+    eval_episodes: int  # per report
+    eval_seed: int
+    target_episodes: int | None  # episodes of the generated target; None for objective return
+    curve_steps: int | None  # steps of the gaze-distance curves; None for objective return
+    storage: str | None  # None: a journal file in the fit directory
+    heartbeat_s: int  # seconds between a running trial's heartbeats (RDB), and between a waiting worker's looks
+    grace_s: int  # seconds without a heartbeat (RDB) or owner (journal) after which a running trial is retried
+    sampler_seed: int
+    pruner: dict[str, Any]
+    bootstrap: dict[str, Any] | None = None  # {resamples, level} of the intervals; None for objective return
+    agent: Path | None = None  # an amortized run: trials evaluate it at their point instead of training
+    truths: int = 0  # amortized recovery: this many truths drawn from the agent's prior, each fitted
+    specialists: tuple[Path, ...] = ()  # amortized recovery: runs trained at one point, each a truth
+
+    @property
+    def direction(self) -> str:
+        """The study's direction: "minimize" a discrepancy, "maximize" a return."""
+        return OBJECTIVES[self.objective]
+
+    @classmethod
+    def from_cfg(cls, fit: DictConfig, compose: Compose) -> "FitSpec":
+        """Check every key before any work; ``compose`` builds trial configs to check the space."""
+        plain = OmegaConf.to_container(fit, resolve=True)
+        allowed = {f.name for f in cls.__dataclass_fields__.values()}
+        unknown = sorted(set(plain) - allowed)
+        if unknown:
+            raise ConfigError(f"config section 'fit' has unknown key(s) {unknown}; allowed {sorted(allowed)}")
+        # Every fit file names these; the code keeps no second default for them.
+        required = ("name", "objective", "space", "n_trials", "eval_episodes", "storage", "heartbeat_s", "grace_s",
+                    "sampler_seed", "pruner")
+        missing = [k for k in required if k not in plain]
+        if missing:
+            raise ConfigError(f"config section 'fit' lacks key(s) {missing}; a fit file names {list(required)}")
+        objective = plain["objective"]
+        if not isinstance(objective, str) or objective not in OBJECTIVES:
+            raise ConfigError(f"config key 'fit.objective' = {objective!r} is invalid: allowed {list(OBJECTIVES)}")
+        if "agent" in plain and plain["agent"] is None:  # a fit file that names the key is an amortized fit
+            raise _fit_bad("agent", None, f"{AMORTIZED} (a fit that trains its trials names no fit.agent)")
+        if plain.get("agent") is not None and objective != "discrepancy":
+            raise _fit_bad("objective", objective, "'discrepancy' with fit.agent (an amortized fit fits a target)")
+        discrepancy_keys = objective == "discrepancy"
+        if not discrepancy_keys:
+            given = [f"fit.{k}" for k in DISCREPANCY_ONLY if plain.get(k) not in (None, {}, [], 0)]
+            if given:
+                raise ConfigError(f"config key(s) {given} only apply to fit.objective 'discrepancy': objective "
+                                  f"'return' reads no target; remove them or set them to null")
+        counts = ("n_trials", "eval_episodes", "heartbeat_s", "grace_s") + (
+            ("target_episodes", "curve_steps") if discrepancy_keys else ())
+        for key in counts:
+            v = plain.get(key)
+            if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v < 2**62:
+                raise ConfigError(f"config key 'fit.{key}' = {v!r} is invalid: allowed an integer >= 1 and < 2**62")
+        if plain["grace_s"] <= plain["heartbeat_s"]:
+            raise ConfigError(f"config key 'fit.grace_s' = {plain['grace_s']!r} is invalid: allowed an integer greater "
+                              f"than fit.heartbeat_s = {plain['heartbeat_s']!r} (a live trial misses no heartbeat "
+                              f"for a grace period)")
+        overrides = list(plain.get("overrides") or [])
+        agent_dir = plain.get("agent")
+        space_cfg = _flat(plain.get("space") or {}, "fit.space", _dim_leaf)
+        if not space_cfg:
+            raise ConfigError(f"config key 'fit.space' = {space_cfg!r} is invalid: allowed a mapping of cog, train or "
+                              f"agent keys to {{low, high, log}} or {{choices: [...]}}, e.g. "
+                              f"{{cog.rho_ocular: {{low: 0.0, high: 0.1}}}}")
+        truth = _flat(plain.get("truth") or {}, "fit.truth", lambda v: not isinstance(v, dict))
+        if agent_dir is not None:  # an amortized fit: its trials evaluate the agent, none trains
+            agent_dir, base = _amortized_agent(agent_dir)
+            run = parse_run(base)
+            if overrides:
+                raise _fit_bad("overrides", overrides, "[] with fit.agent: its trials play the agent's own game and "
+                                                       "eyes at the point drawn and train nothing")
+            space = _prior_space(space_cfg, agent_dir, run)
+            if truth:
+                _amortized_point(agent_dir, truth, "fit.truth")
+        else:
+            base = compose(overrides)
+            run = parse_run(base)  # the trials' common settings, checked, and each key's type
+            space = {}
+            for key, dim in space_cfg.items():
+                why = _not_learned(key)
+                if why:
+                    raise ConfigError(f"config key 'fit.space' names '{key}', which is not a setting of what a trial "
+                                      f"learns ({why}): a search may not name {sorted(NOT_LEARNED)}")
+                section, _, name = key.partition(".")
+                if section not in SECTIONS or name not in base[section]:
+                    allowed = {s: [n for n in base[s] if not _not_learned(f"{s}.{n}")] for s in SECTIONS}
+                    raise ConfigError(f"config key 'fit.space' names '{key}': allowed <section>.<key> for sections "
+                                      f"{list(SECTIONS)}, keys {allowed}")
+                space[key] = _dimension(key, dim, _kind(run, base, section, name))
+            check_space(space, overrides, base, compose)
+            if truth:
+                parse_run(compose(at_point(overrides, truth)))
+        truths, specialists = _recoveries(plain, agent_dir, base, space)
+        target = plain.get("target")
+        if target is not None and not isinstance(target, str):
+            raise _fit_bad("target", target, "a .parquet or .csv file of records, or null")
+        if discrepancy_keys and target is None and not truth and not truths and not specialists:
+            raise ConfigError("config key 'fit.target' = None is invalid: allowed a .parquet or .csv file of "
+                              "records, or give fit.truth to generate one (parameter recovery)")
+        if target is not None:
+            if truths or specialists:
+                raise _fit_bad("target", target, "null with fit.truths or fit.specialists (a recovery makes its "
+                                                 "own targets)")
+            read_target(target)  # its errors now, not after the first training
+        if truth:
+            missing = sorted(set(space) - set(truth))
+            if missing:
+                raise ConfigError(f"config key 'fit.truth' lacks {missing}: a recovery needs a true value for every "
+                                  f"key of fit.space")
+        pruner = _pruner(plain["pruner"])
+        if agent_dir is not None and pruner["name"] != "none":
+            raise _fit_bad("pruner.name", pruner["name"], "'none' with fit.agent: an amortized fit evaluates each "
+                                                          "trial once, with nothing to prune")
+        bootstrap = _bootstrap(plain.get("bootstrap")) if discrepancy_keys else None
+        eval_seed = plain.get("eval_seed", run.train.eval_seed)  # the trials' own boards unless the fit names others
+        checked = {"eval_seed": eval_seed, "sampler_seed": plain["sampler_seed"]}
+        for key, v in checked.items():
+            if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= 2**63 - 1 - plain["eval_episodes"]:
+                raise ConfigError(f"config key 'fit.{key}' = {v!r} is invalid: allowed an integer >= 0 and < 2**63")
+        if agent_dir is not None and eval_seed + plain["eval_episodes"] + plain["target_episodes"] > 2**63 - 1:
+            raise ConfigError(f"config key 'fit.eval_seed' = {eval_seed!r} is invalid: an amortized recovery's targets "
+                              f"are seeded from fit.eval_seed + fit.eval_episodes on; allowed an integer < 2**63 - "
+                              f"fit.eval_episodes - fit.target_episodes")
+        storage = plain["storage"]
+        if storage is not None and not (isinstance(storage, str) and re.fullmatch(r"[a-z][a-z0-9+]*://.+", storage)):
+            raise ConfigError(f"config key 'fit.storage' = {storage!r} is invalid: allowed null (a journal file in "
+                              f"the fit directory) or an RDB URL such as postgresql://user@host/db or "
+                              f"sqlite:///fit.db")
+        for key in ("name", "study"):
+            v = plain.get(key, "name")
+            if v is not None and (not isinstance(v, str) or not re.fullmatch(r"[A-Za-z0-9._-]+", v)):
+                raise ConfigError(f"config key 'fit.{key}' = {v!r} is invalid: allowed a non-empty name of letters, "
+                                  f"digits, '.', '_' and '-' (it names the fit's directory)")
+        return cls(name=plain["name"], study=plain.get("study") or plain["name"], objective=objective,
+                   target=Path(target) if target is not None else None, truth=truth, space=space,
+                   overrides=overrides, n_trials=plain["n_trials"], eval_episodes=plain["eval_episodes"],
+                   eval_seed=eval_seed,
+                   target_episodes=plain.get("target_episodes"), curve_steps=plain.get("curve_steps"),
+                   storage=storage, heartbeat_s=plain["heartbeat_s"], grace_s=plain["grace_s"],
+                   sampler_seed=plain["sampler_seed"], pruner=pruner, bootstrap=bootstrap, agent=agent_dir,
+                   truths=truths, specialists=specialists)
+
+
+def _fit_bad(key: str, value: Any, allowed: str) -> ConfigError:
+    return ConfigError(f"config key 'fit.{key}' = {value!r} is invalid: allowed {allowed}")
+
+
+AMORTIZED = "an amortized run (python -m cogmodel.train experiment=amortized): a directory with model.pt and " \
+            "config.yaml, trained over a prior and told its parameters (agent.conditioned)"
+
+
+def _trained_run(path: Any, key: str, amortized: bool = False) -> tuple[Path, DictConfig]:
+    """A finished training run's directory and saved config (``amortized``: of a run trained
+    over a prior and told its parameters), refused naming ``key``."""
+    if not isinstance(path, str) or not path.strip() or path == "???":
+        raise ConfigError(f"config key '{key}' = {path!r} is invalid: allowed the directory of a trained run"
+                          + (f" ({AMORTIZED})" if key == "fit.agent" else ""))
+    run_dir = Path(path)
+    if not (run_dir / rundir.MODEL).is_file():
+        raise ConfigError(f"config key '{key}' = '{path}' is invalid: it holds no {rundir.MODEL} (no trained run "
+                          f"there); allowed the directory of a trained run")
+    try:
+        cfg, run = run_config(run_dir)
+        if amortized and (run.prior is None or not run.agent.conditioned):
+            why = "trained at one point (no prior)" if run.prior is None else \
+                "not told its parameters (agent.conditioned false)"
+            raise ConfigError(f"that run was {why}; allowed {AMORTIZED}")
+        load_agent(run_dir)  # the network loads: its errors now, not in the first trial
+    except ConfigError as error:
+        raise ConfigError(f"config key '{key}' = '{path}' is invalid: {error}") from None
+    return run_dir, cfg
+
+
+def _amortized_agent(path: Any) -> tuple[Path, DictConfig]:
+    """``fit.agent``: the run directory and saved config of an amortized run."""
+    return _trained_run(path, "fit.agent", amortized=True)
+
+
+def prior_keys(run: Any) -> dict[str, str]:
+    """The search keys of an amortized run's prior, each with its parameter name: ``cog.<name>``
+    for the eyes' parameters its prior varies, ``p_stag`` for A's mix."""
+    return {("p_stag" if n == "p_stag" else f"cog.{n}"): n for n in run.prior.varying}
+
+
+def point_of(params: dict[str, Any]) -> dict[str, float]:
+    """A point of a prior (cogmodel.config.parse_point's form) from search keys and values."""
+    return {k.removeprefix("cog."): float(v) for k, v in params.items()}
+
+
+def _prior_space(space_cfg: dict[str, Any], agent_dir: Path, run: Any) -> dict[str, Dimension]:
+    """An amortized fit's space: the parameters the agent's prior varies, each within its prior."""
+    keys = prior_keys(run)
+    space = {}
+    for key, dim in space_cfg.items():
+        if key not in keys:
+            raise ConfigError(f"config key 'fit.space' names '{key}': an amortized fit searches the parameters its "
+                              f"agent's prior varies ({agent_dir}); allowed {sorted(keys)}")
+        d = _dimension(key, dim, float)
+        p = run.prior[keys[key]]
+        if not p.low <= d.low <= d.high <= p.high:
+            raise ConfigError(f"config key 'fit.space.{key}' = {dim!r} is invalid: it leaves the prior fit.agent "
+                              f"was trained over ({keys[key]} in [{p.low!r}, {p.high!r}]); allowed a range within it")
+        space[key] = d
+    return space
+
+
+def _amortized_point(agent_dir: Path, params: dict[str, Any], key: str) -> DictConfig:
+    """The agent's config at a point given as search keys (``fit.truth``, a specialist's point)."""
+    keys = prior_keys(run_config(agent_dir)[1])
+    bad = [k for k, v in params.items() if k not in keys or isinstance(v, bool) or not isinstance(v, (int, float))]
+    if bad:
+        raise ConfigError(f"config key '{key}' = {params!r} is invalid: allowed numbers for some of {sorted(keys)}")
+    try:
+        return check_point(agent_dir, point_of(params))
+    except ConfigError as error:
+        raise ConfigError(f"config key '{key}' = {params!r} is invalid: {error}") from None
+
+
+def trial_config(spec: "FitSpec", params: dict[str, Any]) -> DictConfig:
+    """An amortized fit's config of one point: the agent's own, moved there (checked in its prior)."""
+    return check_point(spec.agent, point_of(params))
+
+
+def _recoveries(plain: dict, agent_dir: Path | None, base: DictConfig, space: dict) -> tuple[int, tuple[Path, ...]]:
+    """``fit.truths`` and ``fit.specialists`` checked: an amortized recovery's truths drawn from
+    the prior, and runs trained at one point each (of the agent's game and eyes, inside the space)."""
+    truths, specialists = plain.get("truths", 0), plain.get("specialists") or []
+    if isinstance(truths, bool) or not isinstance(truths, int) or not 0 <= truths <= MAX_TRUTHS:
+        raise _fit_bad("truths", truths, f"an integer >= 0 and <= {MAX_TRUTHS} (truths drawn from fit.agent's prior)")
+    if not isinstance(specialists, list):
+        raise _fit_bad("specialists", specialists, "a list of run directories, each trained at one point")
+    if (truths or specialists) and agent_dir is None:
+        raise _fit_bad("truths" if truths else "specialists", truths or specialists,
+                       "0 and [] without fit.agent (they recover an amortized agent's parameters)")
+    if (truths or specialists) and plain.get("truth"):
+        raise _fit_bad("truth", plain["truth"], "{} with fit.truths or fit.specialists (each truth is made there)")
+    out = []
+    for i, path in enumerate(specialists):
+        key = f"fit.specialists[{i}]"
+        run_dir, cfg = _trained_run(path, key)
+        if cfg.get("prior") is not None:
+            raise ConfigError(f"config key '{key}' = '{path}' is invalid: it was trained over a prior; allowed a run "
+                              f"trained at one point (a specialist)")
+        point = specialist_truth(cfg, space)
+        searched = {("env", "partner_mix") if k == "p_stag" else ("cog", k.removeprefix("cog.")) for k in space}
+        for section in ("env", "cog"):  # the agent's game and eyes, but for the space's parameters
+            for name, value in base[section].items():
+                if (section, name) not in searched and cfg[section].get(name) != value:
+                    raise ConfigError(f"config key '{key}' = '{path}' is invalid: its {section}.{name} = "
+                                      f"{cfg[section].get(name)!r} differs from fit.agent's {value!r}, and the fit "
+                                      f"does not search it; allowed runs of fit.agent's game and eyes")
+        bad = [f"{k} = {v!r} not in [{space[k].low!r}, {space[k].high!r}]" for k, v in point.items()
+               if not space[k].low <= v <= space[k].high]
+        if bad:
+            raise ConfigError(f"config key '{key}' = '{path}' is invalid: its point lies outside fit.space "
+                              f"({'; '.join(bad)}); allowed runs trained inside it")
+        out.append(run_dir)
+    return truths, tuple(out)
+
+
+def specialist_truth(cfg: DictConfig, space: dict) -> dict[str, float]:
+    """A specialist's own point, as search keys: its ``cog`` values and its mix's stag share."""
+    values = dict(zip(PRIOR_PARAMS, fixed_values(*parse(cfg))))
+    return {k: values[k.removeprefix("cog.")] for k in space}
+
+
+def _bootstrap(given: Any) -> dict[str, Any]:
+    """``fit.bootstrap``: {resamples: integer >= 0 (0: no intervals), level: in (0, 1), model:
+    true or false (redraw each trial's own episodes too)}."""
+    if not isinstance(given, dict) or set(given) != {"resamples", "level", "model"}:
+        raise _fit_bad("bootstrap", given, "{resamples: <integer >= 0>, level: <number in (0, 1)>, model: <true or "
+                                           "false>}, e.g. {resamples: 200, level: 0.95, model: true}")
+    resamples, level, model = given["resamples"], given["level"], given["model"]
+    if not isinstance(model, bool):
+        raise _fit_bad("bootstrap.model", model, "true (redraw each trial's own evaluation episodes too) or false "
+                                                 "(the target's alone)")
+    if isinstance(resamples, bool) or not isinstance(resamples, int) or not 0 <= resamples <= MAX_RESAMPLES:
+        raise _fit_bad("bootstrap.resamples", resamples, f"an integer >= 0 (0: no intervals) and <= {MAX_RESAMPLES}")
+    if not _is(level, float) or not 0.0 < level < 1.0:
+        raise _fit_bad("bootstrap.level", level, "a number in (0, 1), e.g. 0.95")
+    return {"resamples": resamples, "level": float(level), "model": model}
+
+
+PRUNER_KEYS = {"median": {"startup_trials": "trials before any is pruned", "warmup_steps": "env steps"},
+               "threshold": {"lower": "prunes a return below it", "upper": "prunes a discrepancy above it"},
+               "none": {}}
+
+
+def _pruner(given: Any) -> dict[str, Any]:
+    """The checked ``fit.pruner``: its name and exactly that pruner's keys, counts >= 0 or finite bounds."""
+    pruner = dict(given) if isinstance(given, dict) else {"name": given}
+    name = pruner.get("name")
+    if name not in PRUNERS:
+        raise ConfigError(f"config key 'fit.pruner.name' = {name!r} is invalid: allowed {list(PRUNERS)}")
+    keys = PRUNER_KEYS[name]
+    # Another pruner's keys are left unread, so fit.pruner.name=threshold can switch a file's median pruner.
+    known = {k for ks in PRUNER_KEYS.values() for k in ks}
+    unknown = sorted(set(pruner) - {"name"} - known)
+    if unknown:
+        raise ConfigError(f"config key 'fit.pruner' = {pruner!r} is invalid: no pruner has key(s) {unknown}; "
+                          f"allowed name and {sorted(known)}")
+    if name == "median":
+        for key in keys:
+            v = pruner.get(key)
+            if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < 2**62:
+                raise ConfigError(f"config key 'fit.pruner.{key}' = {v!r} is invalid: allowed an integer >= 0 and "
+                                  f"< 2**62 ({keys[key]})")
+    if name == "threshold":
+        bounds = {k: pruner[k] for k in keys if pruner.get(k) is not None}
+        if not bounds:
+            raise ConfigError(f"config key 'fit.pruner' = {pruner!r} is invalid: a threshold pruner needs a number "
+                              f"'lower' (prunes a return below it) or 'upper' (a discrepancy above it)")
+        for key, v in bounds.items():
+            if not _is(v, float):
+                raise ConfigError(f"config key 'fit.pruner.{key}' = {v!r} is invalid: allowed a finite number")
+    return pruner

@@ -1,0 +1,81 @@
+"""A fit's target behaviour and the records compared with it.
+
+The target is the given file of records, or for a parameter recovery the play at ``fit.truth``
+of an agent trained there (an amortized fit: of its agent, on boards no trial plays), generated
+once under a lock so that workers starting together share it. A model's records are those of
+its sampled policy on the fit's evaluation boards.
+"""
+
+from __future__ import annotations
+
+import fcntl
+from pathlib import Path
+from typing import Callable
+
+import pandas as pd
+from omegaconf import DictConfig
+
+from cogmodel import rundir
+from cogmodel.agent.model import Agent, load_agent
+from cogmodel.config import parse_run
+from cogmodel.evaluate.records import evaluation_tables
+from cogmodel.fit.space import Compose, at_point
+from cogmodel.fit.spec import FitSpec, trial_config
+from cogmodel.train.loop import train
+
+
+TARGET_STEPS = "target_steps.parquet"
+
+
+def target_seed(spec: "FitSpec") -> int:
+    """The first game seed of a generated amortized target: past every game the trials play
+    (seeded ``eval_seed`` + i, i < eval_episodes), so no trial shares a board or a draw with it."""
+    return spec.eval_seed + spec.eval_episodes
+
+
+def model_records(agent: Agent, cfg: DictConfig, spec: FitSpec, episodes: int):
+    """(steps, episodes) of ``agent`` on the fit's evaluation boards, sampled policy."""
+    run = parse_run(cfg)
+    return evaluation_tables(agent, run, episodes, spec.eval_seed, run.train.num_envs)
+
+
+def ensure_target(spec: FitSpec, fit_dir: Path, compose: Compose) -> Path:
+    """The target records: the given file, or (recovery) the records of an agent trained at
+    ``truth`` (an amortized fit: of its agent at ``truth``, on boards no trial plays,
+    :func:`target_seed`), generated once under a lock so workers starting together share it."""
+    if spec.target is not None:
+        return spec.target
+
+    def make() -> pd.DataFrame:
+        if spec.agent is not None:
+            agent = load_agent(spec.agent)[0]
+            return target_records(agent, trial_config(spec, spec.truth), spec)
+        cfg = compose(at_point(spec.overrides, spec.truth))
+        truth_dir = fit_dir / "truth"
+        if not (truth_dir / rundir.SUMMARY).is_file():
+            cfg.train.resume = (truth_dir / rundir.CHECKPOINT).is_file()  # a killed fit goes on where it stopped
+            train(cfg, truth_dir)
+        agent, _ = load_agent(truth_dir)
+        return model_records(agent, cfg, spec, spec.target_episodes)[0]
+
+    return locked_target(fit_dir, make)
+
+
+def locked_target(fit_dir: Path, make: Callable[[], pd.DataFrame]) -> Path:
+    """``<fit_dir>/target_steps.parquet``, made by ``make`` (per-step records) by the first
+    worker to get the lock; the others wait and read it."""
+    fit_dir.mkdir(parents=True, exist_ok=True)
+    path = fit_dir / TARGET_STEPS
+    with open(fit_dir / "target.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not path.is_file():
+            rundir.write_table(make(), path)
+    return path
+
+
+def target_records(agent: Agent, cfg: DictConfig, spec: FitSpec) -> pd.DataFrame:
+    """A generated target of an amortized recovery (``agent`` the amortized one, or a
+    specialist at its own point): per-step records of ``fit.target_episodes`` episodes at
+    ``cfg``'s point, from :func:`target_seed` on."""
+    run = parse_run(cfg)
+    return evaluation_tables(agent, run, spec.target_episodes, target_seed(spec), run.train.num_envs)[0]
