@@ -27,7 +27,7 @@ from cogmodel.agent.model import load_agent, run_config
 from cogmodel.fit.report import write_report
 from cogmodel.fit.space import Compose
 from cogmodel.fit.spec import FitSpec, prior_keys, specialist_truth
-from cogmodel.fit.target import locked_target, target_records
+from cogmodel.fit.target import TARGET_STEPS, locked_target, target_records
 from cogmodel.fit.worker import run_worker
 
 # A parameter the behaviour identifies: its recovered values follow the truths (Pearson r at
@@ -66,7 +66,7 @@ def recovery_fits(spec: FitSpec, fit_dir: Path) -> list[tuple[str, FitSpec, Path
         sub_dir = fit_dir / "specialists" / f"{i:02d}"
         truth = specialist_truth(run_config(run_dir)[0], spec.space)
         fits.append((str(run_dir), dataclasses.replace(spec, study=f"{spec.study}-specialist{i:02d}", truth=truth,
-                                                       target=sub_dir / "target_steps.parquet", **one), sub_dir))
+                                                       target=sub_dir / TARGET_STEPS, **one), sub_dir))
     return fits
 
 

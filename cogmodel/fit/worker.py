@@ -5,9 +5,9 @@ Every trial trains agent B at one point of the search space (``cog.*``, ``train.
 evaluation after each of the training's evaluations, and is pruned when it reports badly. The
 objective (``fit.objective``) is either the discrepancy (cogmodel/fit/discrepancy.py) to target
 behaviour, minimised (fitting cognitive parameters), or the sampled policy's mean return,
-maximised (tuning the training recipe). The study lives in an Optuna storage, so any number of
-worker processes, on one machine (the default journal file) or several (an RDB URL), can run
-it together by name.
+maximised (tuning the training recipe). The study lives in an Optuna storage
+(cogmodel/fit/storage.py), so any number of worker processes, on one machine (the default
+journal file) or several (an RDB URL), can run it together by name.
 """
 
 from __future__ import annotations
