@@ -103,7 +103,8 @@ class Observer:
         env = game.env
         self.fits, self.t = fits, game.t.clone()
         # A decides on this board, before either agent moves: exactly what the engine will do.
-        self.predicted = torch.stack([step_pos(game.a_pos, POLICIES[name](game), env.height, env.width)
+        board = game.board()
+        self.predicted = torch.stack([step_pos(game.a_pos, POLICIES[name](board), env.height, env.width)
                                       for name in game.partner_names], dim=1)
         count = fits.sum(1)
         hunter = (count == 1) & (fits & _hunters(game)).any(1)

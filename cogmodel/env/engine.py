@@ -16,7 +16,7 @@ import torch
 from cogmodel.config import PRIOR_PARAMS, CogConfig, EnvConfig, PriorConfig, fixed_values, parse, parse_prior
 from cogmodel.env import streams
 from cogmodel.env.paths import STAND, cell_index, distance_fields, step_pos
-from cogmodel.env.partner import choose_plant, draw_policy, partner_moves
+from cogmodel.env.partner import Board, choose_plant, draw_policy, partner_moves
 from cogmodel.env.sprites import cell_type, draw_sprites, tile_image
 from cogmodel.vision.gaze import EYE_PARAMS, EyeParams, Gaze
 from cogmodel.vision.glimpse import GlimpseSensor, scale_blurs
@@ -169,7 +169,7 @@ class StagHunt:
         self.stag = self.stag.index_put((idx,), at[:, 0])
         self.plants = self.plants.index_put((idx,), at[:, 1:])
         self.partner_policy = self.partner_policy.index_put((idx,), policy)
-        self.partner_target = self.partner_target.index_put((idx,), choose_plant(self, idx))
+        self.partner_target = self.partner_target.index_put((idx,), choose_plant(self.a_pos[idx], self.plants[idx], env.width))
         self.gaze_xy = self.gaze_xy.index_put((idx,), torch.zeros(n, 2))
         self.prev_gaze = self.prev_gaze.index_put((idx,), torch.full((n,), self.gaze.first_action))
 
@@ -216,7 +216,7 @@ class StagHunt:
                 if value.shape != old.shape:
                     raise ValueError(f"{name} has shape {tuple(value.shape)}: allowed {tuple(old.shape)}")
                 setattr(self, name, value.clone())
-        self.partner_target = choose_plant(self, self.rows)
+        self.partner_target = choose_plant(self.a_pos, self.plants, self.env.width)
         self._update_fields(self.rows)
         self._set_hunt_eta(self.rows)
         self._set_blur(self.rows)
@@ -300,7 +300,7 @@ class StagHunt:
         noise = streams.normal(self.key, t, streams.NOISE, 2).float()  # (x, y) landing noise
         sacc = self.gaze.saccade(self.gaze_xy, gaze, self.prev_gaze, noise, self._eyes())
 
-        a_move = partner_moves(self)  # A decides on the board before either agent moves
+        a_move = partner_moves(self.board(), self.partner_names, self.partner_policy)  # A decides before either agent moves
         a_pos = step_pos(self.a_pos, a_move, env.height, env.width)
         b_pos = step_pos(self.b_pos, move, env.height, env.width)
         b_stag = (b_pos == self.stag).all(1)
@@ -359,7 +359,11 @@ class StagHunt:
         sub[harvest[idx]] = new
         plants[idx] = sub
         self.plants = plants
-        self.partner_target = self.partner_target.index_put((idx,), choose_plant(self, idx))
+        self.partner_target = self.partner_target.index_put((idx,), choose_plant(self.a_pos[idx], self.plants[idx], env.width))
+
+    def board(self) -> Board:
+        """What A's policies read of every game (cogmodel/env/partner.py)."""
+        return Board(self.a_pos, self.stag, self.plants, self.fields, self.partner_target)
 
     # ---- what B sees -------------------------------------------------------------------------
 

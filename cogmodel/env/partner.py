@@ -1,41 +1,51 @@
 """Agent A's scripted policies (SPEC section 1), batched.
 
-Each policy maps the board to one move per environment. The mix in ``env.partner_mix`` names
-policies from :data:`POLICIES`; adding a policy means adding a function here and its name to
-:data:`cogmodel.config.PARTNER_POLICIES`, which the config checks against.
+Each policy maps a :class:`Board`, the few tensors of the games that A reads, to one move per
+game; the engine builds the board (``StagHunt.board``), so this module never imports it. The mix
+in ``env.partner_mix`` names policies from :data:`POLICIES`; adding a policy means adding a
+function here and its name to :data:`cogmodel.config.PARTNER_POLICIES`, which the config checks
+against.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Callable
+from typing import Callable, NamedTuple
 
 import torch
 
 from cogmodel.config import PARTNER_POLICIES
 from cogmodel.env.paths import move_along, nearest
 
-if TYPE_CHECKING:
-    from cogmodel.env.engine import StagHunt
+
+class Board(NamedTuple):
+    """What A's policies read of n games, each a tensor with the games along its first axis."""
+
+    a_pos: torch.Tensor  # (n, 2) long: A's (row, col)
+    stag: torch.Tensor  # (n, 2) long
+    plants: torch.Tensor  # (n, P, 2) long
+    fields: torch.Tensor  # (n, 1 + P, H + 2, W + 2): steps to the stag (0) and to each plant (1..P), round obstacles
+    target: torch.Tensor  # (n,) long: the plant a forager A heads for (:func:`choose_plant`)
 
 
-def hunt_stag(game: "StagHunt") -> torch.Tensor:
+def hunt_stag(board: Board) -> torch.Tensor:
     """Shortest path to the stag around the plants, then STAND on it."""
-    return move_along(game.a_pos, game.fields[:, 0], game.stag)
+    return move_along(board.a_pos, board.fields[:, 0], board.stag)
 
 
-def forage(game: "StagHunt") -> torch.Tensor:
+def forage(board: Board) -> torch.Tensor:
     """Shortest path around the stag and the other plants to the plant A chose: the one nearest
-    to A (Manhattan) at reset and again after each harvest (``game.partner_target``)."""
-    j = game.partner_target
-    return move_along(game.a_pos, game.fields[game.rows, 1 + j], game.plants[game.rows, j])
+    to A (Manhattan) at reset and again after each harvest (``board.target``)."""
+    rows, j = torch.arange(len(board.target)), board.target
+    return move_along(board.a_pos, board.fields[rows, 1 + j], board.plants[rows, j])
 
 
-def choose_plant(game: "StagHunt", idx: torch.Tensor) -> torch.Tensor:
-    """The forager's target in games ``idx``: the plant nearest to A by Manhattan distance."""
-    return nearest(game.a_pos[idx], game.plants[idx], game.env.width)
+def choose_plant(a_pos: torch.Tensor, plants: torch.Tensor, width: int) -> torch.Tensor:
+    """(n,) the forager's target: of each game's plants (n, P, 2), the one nearest to A's
+    ``a_pos`` (n, 2) by Manhattan distance, on a board ``width`` cells wide."""
+    return nearest(a_pos, plants, width)
 
 
-POLICIES: dict[str, Callable[["StagHunt"], torch.Tensor]] = {
+POLICIES: dict[str, Callable[[Board], torch.Tensor]] = {
     "stag": hunt_stag,
     "plant": forage,
 }
@@ -52,7 +62,8 @@ def draw_policy(names: tuple[str, ...], p_stag: torch.Tensor, u: torch.Tensor) -
     return policy.clamp_(max=len(names) - 1)
 
 
-def partner_moves(game: "StagHunt") -> torch.Tensor:
-    """A's move in every environment, by the policy A drew at reset."""
-    moves = torch.stack([POLICIES[name](game) for name in game.partner_names], dim=1)
-    return moves.gather(1, game.partner_policy[:, None]).squeeze(1)
+def partner_moves(board: Board, names: tuple[str, ...], policy: torch.Tensor) -> torch.Tensor:
+    """(n,) A's move in every game, by the policy ``policy`` (n,) (an index into ``names``,
+    the mix's policy names) that A drew at reset."""
+    moves = torch.stack([POLICIES[name](board) for name in names], dim=1)
+    return moves.gather(1, policy[:, None]).squeeze(1)
