@@ -19,7 +19,7 @@ from matplotlib import animation
 from omegaconf import OmegaConf
 
 from cogmodel import rundir
-from cogmodel.agent.model import load_agent
+from cogmodel.agent.load import load_agent
 from cogmodel.agent.player import AgentPlayer
 from cogmodel.config import parse, parse_run
 from cogmodel.env.engine import OUTCOMES, StagHunt
@@ -93,7 +93,7 @@ def replay(run_dir: Path, seed: int | None = None, greedy: bool = False) -> list
     agent, cfg = load_agent(run_dir)
     run = parse_run(cfg)
     seed = run.train.eval_seed if seed is None else seed
-    game = StagHunt(run.env, run.cog, 1, autoreset=False, final_obs=False)
+    game = StagHunt(run.env, run.cog, 1, autoreset=False, final_obs=False, observe=agent.observes)
     policy = AgentPlayer(agent, greedy=greedy, generator=torch.Generator().manual_seed(seed))
     obs = game.reset(seed)
     frames, done = [], False

@@ -40,7 +40,7 @@ import torch
 from omegaconf import OmegaConf
 
 from cogmodel import rundir
-from cogmodel.agent.model import run_config
+from cogmodel.agent.load import run_config
 from cogmodel.config import CONF_DIR, PRIOR_PARAMS, ConfigError, fixed_values, parse
 from cogmodel.evaluate.runs import check_point, evaluate_runs, point_dir, settings_of, trained_runs
 from cogmodel.fit.discrepancy import discrepancy, read_target, statistics

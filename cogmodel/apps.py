@@ -23,7 +23,8 @@ from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, open_dict, read_write
 
-from cogmodel.agent.model import run_config, tile_shape
+from cogmodel.agent.load import run_config
+from cogmodel.agent.model import tile_shape
 from cogmodel.config import (ConfigError, PlayConfig, RunConfig, _int, check_play, parse, parse_point, parse_run,
                              require_top)
 from cogmodel.env.sprites import N_TYPES, SUPERSAMPLE
@@ -84,7 +85,7 @@ def memory_needed(run: RunConfig) -> dict[str, tuple[int, str]]:
         "the network and Adam's moments": (4 * weights * FLOAT, "env.width, env.height, agent.hidden, agent.memory"),
         "the evaluation's episodes": (3 * tr.eval_episodes * PLAY_COLUMNS * LONG, "train.eval_episodes"),
     })
-    if agent.view == "glimpse" and agent.frame == "spatiotopic":
+    if agent.view == "glimpse":
         need["one step's spatiotopic remapping"] = (tr.num_envs * run.cog.n_scales * env.n_cells * 12 * FLOAT,
                                                     "env.width, env.height, cog.n_scales, train.num_envs")
     return need

@@ -24,7 +24,6 @@ DEFAULT_COG = "human"
 PARTNER_POLICIES = ("stag", "plant")
 VIEWS = ("glimpse", "board")  # agent.view
 GAZES = ("learned", "centre")  # agent.gaze
-FRAMES = ("retinotopic", "spatiotopic")  # agent.frame
 # Keys that do not change what a run computes, so a resumed run may set them differently.
 FREE_KEYS = ("train.resume", "train.progress", "train.tensorboard")
 # Keys that say how a run was carried out, measured or logged, not what was trained: left out
@@ -245,38 +244,31 @@ class CogConfig:
 class AgentConfig:
     """Widths of agent B's network (SPEC section 4; cogmodel/agent/model.py)."""
 
-    kernel_px: int  # side of the encoder's square convolution kernel, also its stride, px of a patch
-    channels: int  # convolution output channels
+    channels: int  # first layer's output channels, per board cell
     hidden: int  # width of the combined glimpse + location code
     memory: int  # LSTM hidden units
     view: str  # what the encoder reads: "glimpse" (SPEC's eyes) or "board" (every cell, an ablation)
     gaze: str  # "learned" (the gaze head chooses) or "centre" (eye movements disabled, an ablation)
     memory_norm: bool  # the heads read the LSTM's output through a LayerNorm
-    frame: str  # where the encoder places each tile: "retinotopic" (patch position) or "spatiotopic" (board cell)
     conditioned: bool  # told the episode's drawn parameters (normalised over the prior): an amortized agent
-    told_heads: bool  # the heads read the told parameters too, beside the memory (conditioned agents only)
-    told_memory: bool  # an episode's memory starts from the told parameters, not zeros (conditioned agents only)
+    told: bool  # heads read the told values too, PPO scales advantages and gaze entropy at them (conditioned only)
 
     @classmethod
-    def from_cfg(cls, cfg: Any, cog: CogConfig, prefix: str = "agent") -> "AgentConfig":
+    def from_cfg(cls, cfg: Any, prefix: str = "agent") -> "AgentConfig":
         c = _plain(cfg)
         _require(c, prefix, _keys(cls))
-        kernel_px = _int(c, prefix, "kernel_px", 1)
-        if cog.patch_px % kernel_px:
-            raise _bad(f"{prefix}.kernel_px", kernel_px, f"a divisor of cog.patch_px = {cog.patch_px}")
-        for key, allowed in (("view", VIEWS), ("gaze", GAZES), ("frame", FRAMES)):
+        for key, allowed in (("view", VIEWS), ("gaze", GAZES)):
             if c[key] not in allowed:
                 raise _bad(f"{prefix}.{key}", c[key], f"one of {list(allowed)}")
         conditioned = _bool(c, prefix, "conditioned")
-        told = {key: _bool(c, prefix, key) for key in ("told_heads", "told_memory")}
-        for key, value in told.items():
-            if value and not conditioned:
-                raise _bad(f"{prefix}.{key}", True, f"false unless {prefix}.conditioned is true (experiment=amortized): "
-                                                    "only a conditioned agent is told anything")
-        return cls(kernel_px=kernel_px, channels=_int(c, prefix, "channels", 1),
+        told = _bool(c, prefix, "told")
+        if told and not conditioned:
+            raise _bad(f"{prefix}.told", True, f"false unless {prefix}.conditioned is true (experiment=amortized): "
+                                               "only a conditioned agent is told anything")
+        return cls(channels=_int(c, prefix, "channels", 1),
                    hidden=_int(c, prefix, "hidden", 1), memory=_int(c, prefix, "memory", 1),
                    view=c["view"], gaze=c["gaze"], memory_norm=_bool(c, prefix, "memory_norm"),
-                   frame=c["frame"], conditioned=conditioned, **told)
+                   conditioned=conditioned, told=told)
 
 
 @dataclass(frozen=True)
@@ -300,8 +292,6 @@ class TrainConfig:
     epochs: int
     minibatches: int
     norm_adv: bool
-    told_advantages: bool  # advantages scaled by their size at the game's told values (conditioned agents only)
-    told_gaze_entropy: bool  # gaze entropy bonus weighted by the advantages' size at the told values (conditioned only)
     eval_every: int  # updates between evaluations (and one at the end)
     eval_episodes: int  # per evaluation and mode (greedy, sampled)
     eval_seed: int  # evaluation game i is seeded eval_seed + i, the same for every run
@@ -327,8 +317,7 @@ class TrainConfig:
                 "eval_episodes", "checkpoint_every", "threads")
         floats = ("lr", "clip", "ent_coef", "gaze_ent_coef", "vf_coef", "intent_coef", "max_grad_norm")
         fractions = ("gamma", "gae_lambda")
-        bools = ("anneal_lr", "clip_value_loss", "norm_adv", "told_advantages", "told_gaze_entropy", "resume", "progress",
-                 "tensorboard")
+        bools = ("anneal_lr", "clip_value_loss", "norm_adv", "resume", "progress", "tensorboard")
         _require(c, prefix, _keys(cls))
         values = {k: _int(c, prefix, k, 1) for k in ints}
         values.update({k: _float(c, prefix, k) for k in floats})
@@ -440,16 +429,10 @@ def parse_run(cfg: Any) -> RunConfig:
     train = TrainConfig.from_cfg(cfg["train"])
     # Training game i is seeded seed * num_envs + i, a torch.long.
     seed = _int(cfg, "", "seed", 0, INT_MAX // train.num_envs - 1)
-    agent, prior = AgentConfig.from_cfg(cfg["agent"], cog), parse_prior(cfg, env, cog)
+    agent, prior = AgentConfig.from_cfg(cfg["agent"]), parse_prior(cfg, env, cog)
     if agent.conditioned and (prior is None or not prior.varying):
         raise _bad("agent.conditioned", True, "false unless a prior draws some parameter per game (prior=default, "
                                               "or experiment=amortized); there is nothing to tell the agent")
-    if train.told_advantages and not agent.conditioned:
-        raise _bad("train.told_advantages", True, "false unless agent.conditioned is true (experiment=amortized): "
-                                                  "the advantages are scaled by what the agent is told")
-    if train.told_gaze_entropy and not agent.conditioned:
-        raise _bad("train.told_gaze_entropy", True, "false unless agent.conditioned is true (experiment=amortized): "
-                                                    "the gaze entropy is weighted by what the agent is told")
     return RunConfig(env, cog, agent, train, seed, prior)
 
 

@@ -31,9 +31,9 @@ def compose_config(overrides: Sequence[str] = (), config_name: str = "train",
         return compose(config_name=config_name, overrides=list(overrides), return_hydra_config=return_hydra_config)
 
 
-# experiment=amortized's told options switched off: a conditioned agent told its values through
+# experiment=amortized's told block switched off: a conditioned agent told its values through
 # the encoder alone, its advantages and gaze entropy as a specialist's.
-UNTOLD = ("agent.told_heads=false", "train.told_advantages=false", "train.told_gaze_entropy=false")
+UNTOLD = "agent.told=false"
 
 
 def compose_smoke(*overrides: str) -> DictConfig:
@@ -42,10 +42,11 @@ def compose_smoke(*overrides: str) -> DictConfig:
 
 
 def make_game(num_envs: int = 1, env: dict | None = None, cog: dict | None = None,
-              autoreset: bool = True) -> StagHunt:
-    """An engine at the default config with ``env`` / ``cog`` overrides."""
+              autoreset: bool = True, observe: Sequence[str] = ()) -> StagHunt:
+    """An engine at the default config with ``env`` / ``cog`` overrides, making the observation
+    entries ``observe`` as well (cogmodel/env/engine.py's EXTRA_OBS)."""
     e, c = parse(load_config({"env": env or {}, "cog": cog or {}}))
-    return StagHunt(e, c, num_envs, autoreset=autoreset)
+    return StagHunt(e, c, num_envs, autoreset=autoreset, observe=observe)
 
 
 def long(*values) -> torch.Tensor:

@@ -1,4 +1,4 @@
-"""Agent B's network: the tile convolution, initial gains, actions, and whole-segment unrolls
+"""Agent B's network: the spatiotopic encoder, initial gains, actions, and whole-segment unrolls
 that equal the step-by-step recurrence."""
 
 import math
@@ -6,29 +6,20 @@ import math
 import pytest
 import torch
 
-from cogmodel.agent.model import Agent, Heads, Spatiotopic, choose, log_prob_and_entropy, tiles
+from cogmodel.agent.model import Agent, Heads, Spatiotopic, choose, log_prob_and_entropy
 from cogmodel.config import AgentConfig, load_config, parse
 from cogmodel.train.segments import pack, segments
 
 
 def _widths(**widths) -> dict:
-    return {"kernel_px": 4, "channels": 8, "hidden": 32, "memory": 16, "view": "glimpse", "gaze": "learned",
-            "memory_norm": False, "frame": "retinotopic", "conditioned": False, "told_heads": False, "told_memory": False, **widths}
+    return {"channels": 8, "hidden": 32, "memory": 16, "view": "glimpse", "gaze": "learned",
+            "memory_norm": False, "conditioned": False, "told": False, **widths}
 
 
 def _agent(**widths) -> Agent:
     env, cog = parse(load_config())
     torch.manual_seed(0)
-    return Agent(env, cog, AgentConfig.from_cfg(_widths(**widths), cog))
-
-
-def test_tile_encoder_is_a_strided_convolution():
-    agent = _agent()
-    x = torch.rand(3, 12, 16, 16)
-    weight = agent.conv.weight.view(8, 12, 4, 4)  # (out, channel, row, col)
-    conv = torch.nn.functional.conv2d(x, weight, agent.conv.bias, stride=4)  # (3, 8, 4, 4)
-    ours = agent.conv(tiles(x, 4)).view(3, 4, 4, 8).permute(0, 3, 1, 2)
-    assert torch.allclose(ours, conv, atol=1e-5)
+    return Agent(env, cog, AgentConfig.from_cfg(_widths(**widths)))
 
 
 @pytest.mark.parametrize("name, gain", [("move", 0.01), ("gaze", 0.01), ("value", 1.0), ("intent", 0.01),
@@ -96,10 +87,9 @@ def test_segments_split_columns_at_episode_starts():
     assert mb.index.tolist() == [0 * 3 + 0, 2 * 3 + 1, 0 * 3 + 2, 1 * 3 + 0, 3 * 3 + 1, 2 * 3 + 0]
 
 
-@pytest.mark.parametrize("frame", ["retinotopic", "spatiotopic"])
-def test_unrolled_segments_equal_the_step_by_step_recurrence(frame):
+def test_unrolled_segments_equal_the_step_by_step_recurrence():
     torch.manual_seed(1)
-    agent = _agent(frame=frame)
+    agent = _agent()
     T, B = 9, 5
     x = torch.rand(T, B, 12, 16, 16)
     loc = torch.rand(T, B, 2) * 2 - 1
@@ -129,9 +119,9 @@ def test_board_view_reads_every_cell_one_hot():
     from cogmodel.env.sprites import N_TYPES
     env, cog = parse(load_config())
     agent = _agent(view="board")
-    game = StagHunt(env, cog, 3)
+    game = StagHunt(env, cog, 3, observe=agent.observes)
     obs = game.reset(0)
-    x = agent.observe(game, obs)
+    x = agent.observe(obs)
     assert x.shape == (3, env.n_cells, N_TYPES) and bool((x.sum(-1) == 1).all())
     assert torch.equal(x.argmax(-1), game.cell_types().flatten(1))
     heads, _ = agent.step(x, obs["location"], agent.initial_state(3), torch.ones(3, dtype=torch.bool))
@@ -212,12 +202,12 @@ def test_spatiotopic_code_of_a_cell_in_view_does_not_depend_on_the_gaze():
     view has its sprite's mean colour (standardised), wherever B looks."""
     from cogmodel.env.engine import StagHunt
     env, cog = parse(load_config({"cog": {"rho_smear": 0.0, "rho_ocular": 0.0}}))
-    agent = Agent(env, cog, AgentConfig.from_cfg({**_widths(), "frame": "spatiotopic"}, cog))
+    agent = Agent(env, cog, AgentConfig.from_cfg(_widths()))
     game = StagHunt(env, cog, 1)
     game.reset(3)
     for gaze in range(env.n_cells):
         obs = game.step(torch.tensor([4]), torch.tensor([gaze]))[0]
-        cells = agent.observe(game, obs).view(env.height, env.width, cog.n_scales, 4)
+        cells = agent.observe(obs).view(env.height, env.width, cog.n_scales, 4)
         colour = game.images()[0].reshape(3, env.height, env.cell_px, env.width, env.cell_px).mean((2, 4))
         full = cells[..., 3] == 1.0  # (H, W, S)
         checked = 0
@@ -229,10 +219,10 @@ def test_spatiotopic_code_of_a_cell_in_view_does_not_depend_on_the_gaze():
         assert checked >= 4
 
 
-@pytest.mark.parametrize("widths", [{"frame": "retinotopic"}, {"frame": "spatiotopic"}, {"view": "board"}])
+@pytest.mark.parametrize("widths", [{}, {"view": "board"}])
 def test_tile_shape_is_the_shape_observe_gives(widths):
     from cogmodel.env.engine import StagHunt
     env, cog = parse(load_config())
     agent = _agent(**widths)
-    game = StagHunt(env, cog, 3)
-    assert agent.observe(game, game.reset(0)).shape == (3, *agent.tile_shape)
+    game = StagHunt(env, cog, 3, observe=agent.observes)
+    assert agent.observe(game.reset(0)).shape == (3, *agent.tile_shape)

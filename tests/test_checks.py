@@ -26,7 +26,7 @@ ROOT = Path(__file__).resolve().parent.parent
 COUNTS: Counter = Counter()  # (app, "generated" | "refused") -> examples
 SIGNED = ("env.rewards.",)  # keys that take any finite number, negative ones too
 FRACTIONS = ("train.gamma", "train.gae_lambda", "fit.bootstrap.level")
-CHOICES = ("policy", "agent.view", "agent.gaze", "agent.frame", "fit.objective", "fit.pruner.name")
+CHOICES = ("policy", "agent.view", "agent.gaze", "fit.objective", "fit.pruner.name")
 MAPPINGS = ("env.partner_mix", "fit.space")  # a mapping key: perturbed whole
 POINT = tuple(f"cog.{n}" for n in PRIOR_PARAMS[:-1]) + ("p_stag",)  # conf/evaluate.yaml's point keys
 NOT_SCALAR = ("fit.overrides", "fit.truth", "fit.specialists")  # fit lists and mappings checked elsewhere (test_fit*.py)
@@ -238,7 +238,7 @@ def test_an_unreadable_or_empty_target_is_refused_naming_it(tmp_path, content, m
 
 
 def test_a_truncated_model_or_a_foreign_config_is_refused_naming_the_file(tmp_path):
-    from cogmodel.agent.model import load_agent
+    from cogmodel.agent.load import load_agent
 
     run = tmp_path / "run"
     run.mkdir()

@@ -75,23 +75,23 @@ def assert_same(new, reference):
 
 def _agent(game, conditioned: bool = False) -> Agent:
     torch.manual_seed(3)
-    widths = {"kernel_px": 4, "channels": 8, "hidden": 32, "memory": 16, "view": "glimpse", "gaze": "learned",
-              "memory_norm": True, "frame": "spatiotopic", "conditioned": conditioned, "told_heads": False, "told_memory": False}
+    widths = {"channels": 8, "hidden": 32, "memory": 16, "view": "glimpse", "gaze": "learned",
+              "memory_norm": True, "conditioned": conditioned, "told": False}
     prior = PriorConfig.from_cfg(DEFAULT_PRIOR, game.env, game.cog) if conditioned else None
-    return Agent(game.env, game.cog, AgentConfig.from_cfg(widths, game.cog), prior)
+    return Agent(game.env, game.cog, AgentConfig.from_cfg(widths), prior)
 
 
 @pytest.mark.parametrize("greedy, conditioned", [(True, False), (False, False), (False, True)])
 def test_agent_episodes_and_steps_are_the_plain_loops(greedy, conditioned):
     # 29 episodes of 8 games: 5 games play 4, 3 play 3; games leave the batch one by one. An
     # amortized agent reads each game's parameters, which must follow the games kept.
-    game = make_game(8)
-    agent = _agent(game, conditioned)
+    agent = _agent(make_game(8), conditioned)
+    game = make_game(8, observe=agent.observes)  # the entries the network reads: the parameters, when told
 
     def player():
         return AgentPlayer(agent, greedy=greedy, generator=torch.Generator().manual_seed(7))
 
-    new = recorded_play(make_game(8), player(), 29, seed=11)
+    new = recorded_play(make_game(8, observe=agent.observes), player(), 29, seed=11)
     assert_same(new, plain_play(game, player(), 29, seed=11))
     assert len(new[0]["return"]) == 29 and sorted(np.bincount(new[0]["game"])) == [3, 3, 3, 4, 4, 4, 4, 4]
 

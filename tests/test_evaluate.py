@@ -147,18 +147,3 @@ def test_analysis_app_evaluates_and_draws_everything(evaluated, tmp_path):
     for stem in ("learning_curves", "figure2_entropy", "figure2_mix", "gaze_heatmap", "outcomes", "film_strip"):
         assert {f"{stem}.png", f"{stem}.pdf"} <= names, stem
     assert {"film.gif", "runs.csv", "episodes_by_run.csv"} <= names
-
-
-def test_a_run_from_before_agent_frame_loads_as_the_retinotopic_agent_it_was(tmp_path):
-    """Runs trained before ``agent.frame`` (or ``train.told_advantages``) existed have no such key;
-    their encoder read retinotopic tiles (their advantages were not scaled), so that is how they load."""
-    from omegaconf import OmegaConf
-    from cogmodel.agent.model import load_agent
-    cfg = compose_smoke("agent.frame=retinotopic", "train.total_steps=1024", "train.eval_episodes=4")
-    train(cfg, tmp_path)
-    old = OmegaConf.load(tmp_path / "config.yaml")
-    del old.agent["frame"], old.train["told_advantages"], old.train["told_gaze_entropy"]
-    OmegaConf.save(old, tmp_path / "config.yaml")
-    agent, loaded = load_agent(tmp_path)
-    assert agent.remap is None and loaded.agent.frame == "retinotopic" and loaded.train.told_advantages is False
-    assert loaded.train.told_gaze_entropy is False

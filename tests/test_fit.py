@@ -19,7 +19,7 @@ from cogmodel.fit.discrepancy import MISSING_Z, SD_FLOOR, discrepancy, episodes_
 from cogmodel.fit import study as fit_study
 from cogmodel.fit.study import FitSpec, at_point, model_records, run_worker, write_report
 from cogmodel import rundir
-from cogmodel.agent.model import load_agent
+from cogmodel.agent.load import load_agent
 from conftest import compose_config
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -125,8 +125,8 @@ def test_bad_fits_are_refused(change, message):
     ({"train.rollout_steps": {"choices": [8, 8]}}, "distinct"),
     ({"train.lr": {"low": 0.0, "high": 1e-2}}, r"can draw \{'train.lr': 0.0\}.*'train.lr' = 0.0"),
     ({"agent.memory": {"low": 0, "high": 8}}, r"'agent.memory' = 0 is invalid"),
-    # A value inside the range that config.py refuses: 3 px does not divide the 16 px patch
-    ({"agent.kernel_px": {"low": 1, "high": 4}}, r"can draw \{'agent.kernel_px': 3\}.*divisor of cog.patch_px"),
+    # A value inside the range that config.py refuses: 3**3 = 27 px blocks do not tile a 32 px cell
+    ({"cog.scale_factor": {"low": 1, "high": 4}}, r"can draw \{'cog.scale_factor': 3\}.*divides env.cell_px"),
     # A combination refused where neither value is alone: 4 minibatches of 1 game
     ({"train.num_envs": {"low": 1, "high": 32}, "train.minibatches": {"choices": [1, 4]}},
      r"can draw \{'train.num_envs': 1, 'train.minibatches': 4\}.*at most train.num_envs"),
@@ -146,9 +146,9 @@ def test_keys_that_do_not_change_what_is_learned_are_not_searched(key):
 
 def test_a_large_space_is_still_checked_at_every_point_of_each_key(monkeypatch):
     monkeypatch.setattr(fit_study, "GRID_CHECKS", 1)  # one key at a time, the others at their ends
-    with pytest.raises(ConfigError, match=r"'agent.kernel_px': 3\}.*divisor"):
+    with pytest.raises(ConfigError, match=r"'cog.scale_factor': 3\}.*divides"):
         FitSpec.from_cfg(_recipe(space={"train.lr": {"low": 1e-4, "high": 1e-2},
-                                        "agent.kernel_px": {"low": 1, "high": 4}}), compose_config)
+                                        "cog.scale_factor": {"low": 1, "high": 4}}), compose_config)
 
 
 def test_draws_are_of_each_key_s_type_and_compose_to_it():

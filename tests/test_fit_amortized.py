@@ -18,7 +18,7 @@ import pytest
 from omegaconf import OmegaConf
 
 from cogmodel import rundir
-from cogmodel.agent.model import load_agent
+from cogmodel.agent.load import load_agent
 from cogmodel.config import ConfigError, parse_run
 from cogmodel.evaluate.records import evaluation_tables
 from cogmodel.evaluate.runs import check_point
@@ -121,7 +121,7 @@ def _not_conditioned(runs, tmp_path):
     fake = tmp_path / "unconditioned"
     shutil.copytree(runs / "agent", fake)
     # not conditioned, so without the options only a conditioned agent may have (UNTOLD)
-    cfg = OmegaConf.merge(OmegaConf.load(fake / "config.yaml"), OmegaConf.from_dotlist(["agent.conditioned=false", *UNTOLD]))
+    cfg = OmegaConf.merge(OmegaConf.load(fake / "config.yaml"), OmegaConf.from_dotlist(["agent.conditioned=false", UNTOLD]))
     OmegaConf.save(cfg, fake / "config.yaml")
     return {"agent": str(fake)}
 

@@ -42,7 +42,7 @@ def test_spec_ppo_settings_are_the_defaults():
 @pytest.mark.parametrize("override, key", [
     ("train.lr=0", "train.lr"), ("train.max_grad_norm=0", "train.max_grad_norm"), ("train.gamma=1.5", "train.gamma"), ("train.epochs=0", "train.epochs"),
     ("train.resume=maybe", "train.resume"), ("train.total_steps=10", "train.total_steps"),
-    ("train.minibatches=64", "train.minibatches"), ("agent.kernel_px=3", "agent.kernel_px"),
+    ("train.minibatches=64", "train.minibatches"),
     ("agent.view=retina", "agent.view"), ("agent.gaze=random", "agent.gaze"), ("agent.memory_norm=1", "agent.memory_norm"),
     ("train.gaze_ent_coef=-0.1", "train.gaze_ent_coef"), ("seed=-1", "seed"), ("cog.rho_ocular=-0.1", "cog.rho_ocular"),
 ])
@@ -118,24 +118,27 @@ def _amortized_smoke(*overrides: str):
 
 def _untold_smoke(*overrides: str):
     """A conditioned agent told its values through the encoder alone, PPO's normalisation as a specialist's."""
-    return _amortized_smoke(*UNTOLD, *overrides)
+    return _amortized_smoke(UNTOLD, *overrides)
 
 
-def _told_memory_smoke(*overrides: str):
-    return _amortized_smoke("agent.told_memory=true", *overrides)
-
-
-@pytest.mark.parametrize("option", ["told_advantages", "told_gaze_entropy"])
-def test_told_scaling_changes_the_updates_not_the_first_rollout(tmp_path, option):
-    train(_amortized_smoke(f"train.{option}=false"), tmp_path / "plain")
+@pytest.mark.parametrize("scaling", ["scale_by_told", "told_size"])
+def test_told_scaling_changes_the_updates_not_the_first_rollout(tmp_path, monkeypatch, scaling):
+    """agent.told scales the advantages (scale_by_told) and weights the gaze entropy (told_size):
+    with either left out, the same games are played before any update, and the updates differ."""
+    from cogmodel.train import loop
+    with monkeypatch.context() as patch:
+        neutral = {"scale_by_told": lambda advantages, told: advantages,
+                   "told_size": lambda advantages, told: torch.ones_like(advantages)}
+        patch.setattr(loop, scaling, neutral[scaling])
+        train(_amortized_smoke(), tmp_path / "plain")
     train(_amortized_smoke(), tmp_path / "told")
     plain, told = pd.read_parquet(tmp_path / "plain" / rundir.METRICS), pd.read_parquet(tmp_path / "told" / rundir.METRICS)
     assert plain.episodic_return[0] == told.episodic_return[0]  # the same games, played before any update
     assert not _same_params(_params(tmp_path / "plain"), _params(tmp_path / "told"))
 
 
-@pytest.mark.parametrize("compose", [compose_smoke, _amortized_smoke, _untold_smoke, _told_memory_smoke],
-                         ids=["default", "amortized", "untold", "told_memory"])
+@pytest.mark.parametrize("compose", [compose_smoke, _amortized_smoke, _untold_smoke],
+                         ids=["default", "amortized", "untold"])
 def test_resumed_crash_reaches_the_uninterrupted_parameters(tmp_path, monkeypatch, compose):
     train(compose(), tmp_path / "whole")
     save, saved = rundir.save, []
@@ -161,8 +164,7 @@ def test_resumed_crash_reaches_the_uninterrupted_parameters(tmp_path, monkeypatc
 
 
 @pytest.mark.parametrize("overrides", [("+ablation=board_view",), ("+ablation=centre_gaze",), ("+ablation=perfect_eyes",),
-                                       ("+ablation=no_intent",), ("agent.memory_norm=false",),
-                                       ("agent.frame=retinotopic",)])
+                                       ("+ablation=no_intent",), ("agent.memory_norm=false",)])
 def test_ablations_train_end_to_end(tmp_path, overrides):
     """Every ablation of sweeps/sweep/ablation.yaml composes and trains; with the gaze pinned B
     never makes a saccade, and the board view reads every cell."""

@@ -1,26 +1,22 @@
 """Agent B's network (SPEC section 4): glimpse encoder, LSTM memory and four heads.
 
-The encoder reads "tiles", cut once per observation and reused by every PPO epoch: by default
-(``agent.frame="spatiotopic"``) one per board cell, the glimpse's patches laid onto the board
-(:class:`Spatiotopic`); with ``agent.frame="retinotopic"`` the glimpse's own k x k tiles, so
-that a convolution with kernel = stride = ``agent.kernel_px`` is one ``Linear`` on each (a
-matrix product's backward pass is several times faster than a strided convolution's on this
-CPU). Either way the first layer is one ``Linear`` applied to every tile.
+The network reads only its observation (``StagHunt``'s, with the entries :attr:`Agent.observes`
+names). The encoder reads one "tile" per board cell, cut once per observation and reused by
+every PPO epoch: the glimpse's patches laid onto the board (:class:`Spatiotopic`), or in the
+board-view ablation each cell's one-hot type. The first layer is one ``Linear`` applied to
+every tile (a matrix product's backward pass is several times faster than a strided
+convolution's on this CPU).
 """
 
 from __future__ import annotations
 
 import math
-from pathlib import Path
 from typing import NamedTuple
 
 import torch
-from omegaconf import DictConfig, OmegaConf
 from torch import nn
 
-from cogmodel import rundir
-from cogmodel.config import PRIOR_PARAMS, AgentConfig, CogConfig, ConfigError, EnvConfig, PriorConfig, RunConfig, parse_run
-from cogmodel.env.engine import StagHunt
+from cogmodel.config import PRIOR_PARAMS, AgentConfig, CogConfig, EnvConfig, PriorConfig
 from cogmodel.env.paths import N_MOVES
 from cogmodel.env.sprites import N_TYPES, draw_sprites
 from cogmodel.vision.gaze import Gaze
@@ -34,14 +30,6 @@ class Heads(NamedTuple):
     gaze: torch.Tensor  # (N, W*H) logits
     value: torch.Tensor  # (N,)
     intent: torch.Tensor  # (N, len(env.partner_mix)) logits
-
-
-def tiles(glimpse: torch.Tensor, k: int) -> torch.Tensor:
-    """(N, C, p, p) glimpse -> (N, (p/k)**2, C*k*k): its k x k tiles, row-major, each flattened
-    in the (channel, row, col) order of a convolution kernel."""
-    n, c, h, w = glimpse.shape
-    x = glimpse.reshape(n, c, h // k, k, w // k, k).permute(0, 2, 4, 1, 3, 5)
-    return x.reshape(n, (h // k) * (w // k), c * k * k)
 
 
 def _init(layer: nn.Linear, gain: float) -> nn.Linear:
@@ -107,13 +95,10 @@ class Spatiotopic(nn.Module):
 
 def tile_shape(env: EnvConfig, cog: CogConfig, agent: AgentConfig) -> tuple[int, int]:
     """(tiles, values per tile) of one observation's encoder input: the board's cells, each its
-    one-hot type (view board) or its colour and visibility per scale (spatiotopic frame), or
-    the patch's kernel_px x kernel_px tiles (retinotopic frame)."""
+    one-hot type (view board) or its colour and visibility per scale (view glimpse)."""
     if agent.view == "board":
         return env.n_cells, N_TYPES
-    if agent.frame == "spatiotopic":
-        return env.n_cells, cog.n_scales * 4
-    return (cog.patch_px // agent.kernel_px) ** 2, cog.n_scales * 3 * agent.kernel_px**2
+    return env.n_cells, cog.n_scales * 4
 
 
 class Agent(nn.Module):
@@ -123,27 +108,24 @@ class Agent(nn.Module):
     in the LSTM, 0.01 on the move and gaze heads, 1 on the value head, biases 0. The intent
     head gets 0.01 as well, so it starts near the uniform prediction.
 
-    An amortized agent (``agent.conditioned``, issue 11) is also told the parameters its game
-    drew this episode: each parameter its ``prior`` varies, mapped linearly (log-uniform ones in
-    log) from the prior's [low, high] to [-1, 1], enters the combined code through its own
-    linear layer beside the glimpse's and the location's (:meth:`conditions`). With
-    ``agent.told_heads`` they also reach the heads, through a linear layer (orthogonal, gain 1)
-    added to the memory's normalised output. With ``agent.told_memory`` an episode's memory
-    starts from them (:meth:`start_state`) instead of zeros.
+    An amortized agent (``agent.conditioned``) is also told the parameters its game drew this
+    episode (the observation's ``params``): each parameter its ``prior`` varies, mapped
+    linearly (log-uniform ones in log) from the prior's [low, high] to [-1, 1], enters the
+    combined code through its own linear layer beside the glimpse's and the location's
+    (:meth:`conditions`). With ``agent.told`` they also reach the heads, through a linear layer
+    (orthogonal, gain 1) added to the memory's normalised output.
 
     Two ablations (``agent.view``, ``agent.gaze``): with ``view="board"`` the encoder's tiles
-    are the board's cells, each its one-hot cell type, in place of the glimpse's
-    (nothing is hidden from B); with ``gaze="centre"`` the gaze head is replaced by a choice
-    that is always the cell nearest the image centre (B never moves its eyes, and the gaze
-    adds nothing to the action's log-probability or entropy).
+    are the board's cells, each its one-hot cell type (the observation's ``board``), in place
+    of the glimpse's (nothing is hidden from B); with ``gaze="centre"`` the gaze head is
+    replaced by a choice that is always the cell nearest the image centre (B never moves its
+    eyes, and the gaze adds nothing to the action's log-probability or entropy).
     """
 
     def __init__(self, env: EnvConfig, cog: CogConfig, agent: AgentConfig, prior: PriorConfig | None = None):
         super().__init__()
-        self.kernel_px = agent.kernel_px
-        self.view = agent.view
         relu = math.sqrt(2.0)
-        self.remap = Spatiotopic(env, cog) if agent.view == "glimpse" and agent.frame == "spatiotopic" else None
+        self.remap = Spatiotopic(env, cog) if agent.view == "glimpse" else None
         n_tiles, tile_values = tile_shape(env, cog, agent)
         self.tile_shape = (n_tiles, tile_values)  # of one observation's encoder input, :meth:`observe`
         self.conv = _init(nn.Linear(tile_values, agent.channels), relu)
@@ -160,12 +142,12 @@ class Agent(nn.Module):
             self.register_buffer("told_low", torch.where(log, low.log(), low), persistent=False)
             self.register_buffer("told_span", torch.where(log, high.log(), high) - self.told_low, persistent=False)
             self.condition = _init(nn.Linear(len(told), agent.hidden), relu)
-        # agent.told_heads: the told values also reach the heads directly, added to the memory's
+        # agent.told: the told values also reach the heads directly, added to the memory's
         # normalised output, so a policy can switch with them without the LSTM carrying them.
-        self.condition_heads = _init(nn.Linear(len(told), agent.memory), 1.0) if agent.told_heads else None
-        # agent.told_memory: an episode's first memory (h, c) is made from the told values, so the
-        # LSTM carries them from before its first step rather than learning to keep them.
-        self.condition_memory = _init(nn.Linear(len(told), 2 * agent.memory), 1.0) if agent.told_memory else None
+        self.condition_heads = _init(nn.Linear(len(told), agent.memory), 1.0) if agent.told else None
+        # The observation entries beyond glimpse and location that this network reads
+        # (cogmodel/env/engine.py's EXTRA_OBS): its engine is built to produce them.
+        self.observes = (("board",) if agent.view == "board" else ()) + (("params",) if agent.conditioned else ())
         self.lstm = nn.LSTM(agent.hidden, agent.memory)
         for name, param in self.lstm.named_parameters():
             if "weight" in name:
@@ -188,27 +170,32 @@ class Agent(nn.Module):
             pinned[Gaze(env, cog).centre_action] = 0.0
         self.register_buffer("pinned_gaze", pinned, persistent=False)
 
-    def tiles(self, glimpse: torch.Tensor, location: torch.Tensor) -> torch.Tensor:
-        """The encoder's input tiles of a (N, C, p, p) glimpse at gaze ``location`` (N, 2): the
-        board's cells (:class:`Spatiotopic`), or with ``agent.frame="retinotopic"`` the patch's
-        k x k tiles (see :func:`tiles`)."""
-        if self.remap is not None:
-            return self.remap(glimpse, location)
-        return tiles(glimpse, self.kernel_px)
+    def _entry(self, obs: dict[str, torch.Tensor], name: str) -> torch.Tensor:
+        if name not in obs:
+            raise KeyError(f"this network reads the observation entry {name!r}, which its engine does not make: "
+                           f"build the engine with StagHunt(..., observe=agent.observes) = {self.observes}")
+        return obs[name]
 
-    def observe(self, game: StagHunt, obs: dict[str, torch.Tensor]) -> torch.Tensor:
-        """The encoder's input tiles for the observation ``obs`` that ``game`` just returned:
-        the glimpse's tiles, or with ``agent.view="board"`` its (B, cells, cell types) one-hot board."""
-        if self.view == "board":
-            return nn.functional.one_hot(game.cell_types().flatten(1), N_TYPES).float()
+    def tiles(self, glimpse: torch.Tensor, location: torch.Tensor) -> torch.Tensor:
+        """The encoder's input tiles (N, cells, n_scales * 4) of a (N, C, p, p) glimpse at gaze
+        ``location`` (N, 2): its patches laid onto the board's cells (:class:`Spatiotopic`)."""
+        if self.remap is None:
+            raise ValueError("a board-view network (agent.view=board) reads no glimpse: see Agent.observe")
+        return self.remap(glimpse, location)
+
+    def observe(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
+        """The encoder's input tiles (B, cells, values) of an observation ``obs``: the glimpse's
+        (:meth:`tiles`), or with ``agent.view="board"`` the one-hot types of its ``board``."""
+        if self.remap is None:
+            return nn.functional.one_hot(self._entry(obs, "board").flatten(1), N_TYPES).float()
         return self.tiles(obs["glimpse"], obs["location"])
 
-    def conditions(self, game: StagHunt) -> torch.Tensor | None:
-        """(B, told) float32: the parameters ``game``'s games drew for their current episodes,
-        each in [-1, 1] over the prior's range; None for an agent that is not told them."""
+    def conditions(self, obs: dict[str, torch.Tensor]) -> torch.Tensor | None:
+        """(B, told) float32: the parameters of the observed games' current episodes (``obs``'s
+        ``params``), each in [-1, 1] over the prior's range; None for an agent that is not told them."""
         if self.condition is None:
             return None
-        value = game.params[:, self.told]  # float64, each parameter in its own unit
+        value = self._entry(obs, "params")[:, self.told]  # float64, each parameter in its own unit
         value = torch.where(self.told_log, value.clamp(min=1e-300).log(), value)
         return (2.0 * (value - self.told_low) / self.told_span - 1.0).float()
 
@@ -220,7 +207,7 @@ class Agent(nn.Module):
         return torch.relu(code if self.condition is None else code + self.condition(condition))
 
     def heads(self, h: torch.Tensor, condition: torch.Tensor | None = None) -> Heads:
-        """The heads from LSTM outputs ``h`` (N, memory), and with ``agent.told_heads`` the told
+        """The heads from LSTM outputs ``h`` (N, memory), and with ``agent.told`` the told
         values ``condition`` (N, told) of :meth:`conditions`."""
         h = self.memory_norm(h)
         if self.condition_heads is not None:
@@ -229,27 +216,16 @@ class Agent(nn.Module):
         return Heads(self.move(h), gaze, self.value(h).squeeze(-1), self.intent(h))
 
     def initial_state(self, n: int) -> State:
+        """The memory (n, memory) x 2 an episode starts from: zeros."""
         return torch.zeros(n, self.memory), torch.zeros(n, self.memory)
-
-    def start_state(self, condition: torch.Tensor | None, n: int) -> State:
-        """The memory (n, memory) x 2 an episode starts from: zeros, or with ``agent.told_memory``
-        (tanh of, and) a linear map of its told values ``condition`` (n, told)."""
-        if self.condition_memory is None:
-            return self.initial_state(n)
-        h, c = self.condition_memory(condition).chunk(2, dim=-1)
-        return torch.tanh(h), c
 
     def step(self, tiles: torch.Tensor, location: torch.Tensor, state: State,
              first: torch.Tensor, condition: torch.Tensor | None = None) -> tuple[Heads, State]:
         """One time step for B games. ``first`` (B,) bool marks observations that start an
-        episode: their memory is reset to :meth:`start_state` before the step. ``condition``:
+        episode: their memory is reset to :meth:`initial_state` before the step. ``condition``:
         see :meth:`encode`."""
-        if self.condition_memory is None:
-            keep = (~first).to(state[0].dtype)[:, None]
-            h0, c0 = state[0] * keep, state[1] * keep
-        else:
-            start = self.start_state(condition, len(first))
-            h0, c0 = (torch.where(first[:, None], s, x) for s, x in zip(start, state))
+        keep = (~first).to(state[0].dtype)[:, None]
+        h0, c0 = state[0] * keep, state[1] * keep
         out, (h, c) = self.lstm(self.encode(tiles, location, condition)[None], (h0[None], c0[None]))
         return self.heads(out[0], condition), (h[0], c[0])
 
@@ -303,43 +279,3 @@ def choose(heads: Heads, generator: torch.Generator | None, greedy: bool = False
         gaze = torch.multinomial(torch.softmax(heads.gaze, -1), 1, generator=generator).squeeze(1)
     # No entropy here: the rollout never reads it, and PPO's update computes its own.
     return Actions(move, gaze, _log_prob(heads.move, move) + _log_prob(heads.gaze, gaze))
-
-
-def load_agent(run_dir: Path) -> tuple[Agent, DictConfig]:
-    """The final network of a finished run in ``run_dir``, with the run's composed config."""
-    cfg, run = run_config(run_dir)
-    agent = Agent(run.env, run.cog, run.agent, run.prior)
-    path = run_dir / rundir.MODEL
-    try:
-        agent.load_state_dict(torch.load(path, weights_only=True)["agent"])
-    except Exception as error:  # truncated, foreign or of another network: name the file, whatever torch says
-        raise ConfigError(f"{path} cannot be loaded as this run's network ({type(error).__name__}: "
-                          f"{str(error)[:200]}): it is truncated or not this run's; train the run again") from None
-    return agent, cfg
-
-
-# What a run trained before a key existed had: agent.frame (retinotopic), agent.conditioned
-# (amortized agents), agent.told_heads, agent.told_memory, train.told_advantages and train.told_gaze_entropy.
-_BEFORE_KEYS = {"agent": {"frame": "retinotopic", "conditioned": False, "told_heads": False, "told_memory": False},
-                "train": {"told_advantages": False, "told_gaze_entropy": False}}
-
-
-def run_config(run_dir: Path) -> tuple[DictConfig, RunConfig]:
-    """A run directory's saved config, composed and checked; a file that is not a run's config
-    is refused, naming it."""
-    path = run_dir / rundir.CONFIG
-    try:
-        cfg = OmegaConf.load(path)
-    except Exception as error:
-        raise ConfigError(f"{path} is not a YAML config ({type(error).__name__}: {str(error)[:200]})") from None
-    if not isinstance(cfg, DictConfig):
-        raise ConfigError(f"{path} holds {type(cfg).__name__}, not a training run's config (a mapping)")
-    for section, before in _BEFORE_KEYS.items():
-        if isinstance(cfg.get(section), DictConfig):
-            for key, value in before.items():
-                if key not in cfg[section]:
-                    cfg[section][key] = value
-    try:
-        return cfg, parse_run(cfg)
-    except (ConfigError, KeyError, TypeError) as error:
-        raise ConfigError(f"{path} is not a training run's config: {error}") from None

@@ -11,7 +11,9 @@ from cogmodel.env.engine import StagHunt
 class AgentPlayer:
     """Plays ``agent`` in a game: keeps each game's memory, zeroes it when an episode starts
     (the engine's step counter is 0) and samples from the heads with ``generator``, or takes
-    their modes when ``greedy``. ``last`` holds the heads of the latest step.
+    their modes when ``greedy``. ``last`` holds the heads of the latest step. The game's
+    engine makes the observation entries the network reads (``StagHunt(...,
+    observe=agent.observes)``).
 
     After :meth:`select` the network still runs on the whole first batch, the dropped games'
     rows filled with zeros: a matrix product's rows change in the last bits with the batch's
@@ -40,8 +42,8 @@ class AgentPlayer:
         def whole(x: torch.Tensor) -> torch.Tensor:  # the games' rows in the whole batch
             return x if len(rows) == n else x.new_zeros((n, *x.shape[1:])).index_copy_(0, rows, x)
 
-        tiles = self.agent.observe(game, obs)
-        condition = self.agent.conditions(game)
+        tiles = self.agent.observe(obs)
+        condition = self.agent.conditions(obs)
         heads, self.state = self.agent.step(whole(tiles), whole(obs["location"]), self.state, whole(game.t == 0),
                                             None if condition is None else whole(condition))
         actions = choose(heads, self.generator, self.greedy)

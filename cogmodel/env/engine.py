@@ -25,6 +25,10 @@ from cogmodel.vision.glimpse import GlimpseSensor, scale_blurs
 _STATE = ("seeds", "episode", "key", "t", "a_pos", "b_pos", "stag", "plants", "partner_policy",
           "partner_target", "gaze_xy", "prev_gaze", "fields", "hunt_eta")
 
+# Observation entries beyond the glimpse and its location, each made only for an engine asked for
+# it (``observe``): a player that reads none of them costs the engine nothing for them.
+EXTRA_OBS = ("board", "params")
+
 OUTCOMES = ("running", "stag_together", "stag_alone", "plant", "time_limit")
 RUNNING, STAG_TOGETHER, STAG_ALONE, PLANT, TIME_LIMIT = range(len(OUTCOMES))
 
@@ -59,12 +63,22 @@ class StagHunt:
     ``params`` (B, n_params) float64 holds them, columns in ``param_names`` order, and is part of
     the state. Without a prior (the default) ``params`` holds ``cog``'s values in every row and
     the engine runs the shared-parameter code, unchanged.
+
+    Every observation holds ``glimpse`` (B, n_scales * 3, patch_px, patch_px) and ``location``
+    (B, 2), where the gaze landed, image coordinates x, y in [-1, 1]; ``observe`` names entries of
+    :data:`EXTRA_OBS` it holds as well: ``board`` (B, H, W) long, each cell's type
+    (cogmodel/env/sprites.py), what a player that sees every cell reads; ``params`` (B,
+    n_params) float64, the rows of ``params`` the games play the episode at, what an amortized
+    player is told.
     """
 
     def __init__(self, env: EnvConfig, cog: CogConfig, num_envs: int = 1, autoreset: bool = True,
-                 final_obs: bool = True, prior: PriorConfig | None = None):
+                 final_obs: bool = True, prior: PriorConfig | None = None, observe: Sequence[str] = ()):
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs = {num_envs!r} is invalid: allowed an integer >= 1")
+        if isinstance(observe, str) or any(name not in EXTRA_OBS for name in observe):
+            raise ValueError(f"observe = {observe!r} is invalid: allowed a sequence of names from {list(EXTRA_OBS)}")
+        self.extra_obs = tuple(observe)
         self.env, self.cog = env, cog
         self.num_envs = num_envs
         self.autoreset = autoreset
@@ -381,9 +395,16 @@ class StagHunt:
         return cell_type(obj, agents).view(n, env.height, env.width)
 
     def _observe(self, idx: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+        """The observation of games ``idx`` (default all): see the class's docstring."""
         gaze_xy = self.gaze_xy if idx is None else self.gaze_xy[idx]
         blur = None if not self.per_game_blur else self.blur if idx is None else self.blur[idx]
-        return {"glimpse": self.sensor.from_cells(self.cell_types(idx), gaze_xy, blur), "location": gaze_xy.clone()}
+        types = self.cell_types(idx)
+        obs = {"glimpse": self.sensor.from_cells(types, gaze_xy, blur), "location": gaze_xy.clone()}
+        if "board" in self.extra_obs:
+            obs["board"] = types
+        if "params" in self.extra_obs:
+            obs["params"] = self.params.clone() if idx is None else self.params[idx]
+        return obs
 
     def images(self, idx: torch.Tensor | None = None) -> torch.Tensor:
         """Full state images (B, 3, H_px, W_px) float in [0, 1]."""

@@ -90,7 +90,7 @@ def evaluation_tables(agent: Agent, run: RunConfig, episodes: int, seed: int, nu
     and, for each object, the fixation time (ms) spent with the gaze on it (``look_ms_stag``,
     ``look_ms_plant`` (any plant), ``look_ms_a``, ``look_ms_b``).
     """
-    game = StagHunt(run.env, run.cog, min(num_envs, episodes), final_obs=False)
+    game = StagHunt(run.env, run.cog, min(num_envs, episodes), final_obs=False, observe=agent.observes)
     policy = AgentPlayer(agent, greedy=greedy, generator=torch.Generator().manual_seed(seed))
     recorder = StepRecorder(game, policy)
     played = pd.DataFrame(play(game, policy, episodes, seed, on_step=recorder))

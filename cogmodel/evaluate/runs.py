@@ -24,7 +24,7 @@ import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
 from cogmodel import rundir
-from cogmodel.agent.model import load_agent, run_config
+from cogmodel.agent.load import load_agent, run_config
 from cogmodel.config import PRIOR_PARAMS, ConfigError, _bad, _bool, check_play, config_at, parse_run
 from cogmodel.evaluate.records import evaluation_tables
 

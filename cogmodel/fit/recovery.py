@@ -23,7 +23,7 @@ import numpy as np
 import pandas as pd
 
 from cogmodel import rundir
-from cogmodel.agent.model import load_agent, run_config
+from cogmodel.agent.load import load_agent, run_config
 from cogmodel.fit.study import (Compose, FitSpec, locked_target, prior_keys, run_worker, specialist_truth,
                                 target_records, write_report)
 

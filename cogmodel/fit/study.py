@@ -37,7 +37,8 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from cogmodel import rundir
-from cogmodel.agent.model import Agent, load_agent, run_config
+from cogmodel.agent.load import load_agent, run_config
+from cogmodel.agent.model import Agent
 from cogmodel.config import PRIOR_PARAMS, ConfigError, fixed_values, parse, parse_run
 from cogmodel.evaluate.runs import check_point
 from cogmodel.evaluate.records import evaluation_tables

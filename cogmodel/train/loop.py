@@ -75,12 +75,12 @@ class TrainState:
         torch.manual_seed(run.seed)  # the network's initial weights
         agent = Agent(run.env, run.cog, run.agent, run.prior)
         n = run.train.num_envs
-        game = StagHunt(run.env, run.cog, n, final_obs=False, prior=run.prior)
+        game = StagHunt(run.env, run.cog, n, final_obs=False, prior=run.prior, observe=agent.observes)
         obs = game.reset(run.seed * n)
         # fused: one kernel for all the weights, about a third of the per-tensor loop's time here
         optimizer = torch.optim.Adam(agent.parameters(), lr=run.train.lr, eps=1e-5, fused=True)
         return cls(agent=agent, optimizer=optimizer,
-                   generator=torch.Generator().manual_seed(run.seed), game=game, obs=obs, tiles=agent.observe(game, obs),
+                   generator=torch.Generator().manual_seed(run.seed), game=game, obs=obs, tiles=agent.observe(obs),
                    state=agent.initial_state(n), first=torch.ones(n, dtype=torch.bool),
                    episode_return=torch.zeros(n), recent=deque(maxlen=RECENT), update=0, env_steps=0, wall_s=0.0,
                    metrics=[], evals=[])
@@ -105,7 +105,7 @@ class TrainState:
                 value.load_state_dict(entry)
             else:
                 setattr(self, f.name, entry)
-        self.tiles = self.agent.observe(self.game, self.obs)
+        self.tiles = self.agent.observe(self.obs)
 
 
 def _saved(value):
@@ -152,14 +152,14 @@ def collect(ts: TrainState, tc: TrainConfig) -> Rollout:
         for t in range(T):
             tiles_buf[t], location_buf[t], first_buf[t] = ts.tiles, ts.obs["location"], ts.first
             label_buf[t] = game.partner_policy
-            condition = agent.conditions(game)  # this episode's draws: the reset that began it made them
+            condition = agent.conditions(ts.obs)  # this episode's draws: the reset that began it made them
             if condition is not None:
                 condition_buf[t] = condition
             heads, ts.state = agent.step(ts.tiles, ts.obs["location"], ts.state, ts.first, condition)
             actions = choose(heads, ts.generator)
             prev_gaze = game.prev_gaze
             ts.obs, reward, done, info = game.step(actions.move, actions.gaze)
-            ts.tiles = agent.observe(game, ts.obs)
+            ts.tiles = agent.observe(ts.obs)
             move_buf[t], gaze_buf[t], log_prob_buf[t] = actions.move, actions.gaze, actions.log_prob
             value_buf[t], reward_buf[t], done_buf[t] = heads.value, reward, done
             hit_buf[t] = heads.intent.argmax(-1) == label_buf[t]
@@ -173,7 +173,7 @@ def collect(ts: TrainState, tc: TrainConfig) -> Rollout:
                 ended["outcome"] += info["outcome"][done].tolist()
                 ts.episode_return = ts.episode_return.masked_fill(done, 0.0)
             ts.first = done
-        next_value = agent.step(ts.tiles, ts.obs["location"], ts.state, ts.first, agent.conditions(game))[0].value
+        next_value = agent.step(ts.tiles, ts.obs["location"], ts.state, ts.first, agent.conditions(ts.obs))[0].value
         advantages, returns = compute_gae(reward_buf, value_buf, done_buf, next_value, tc.gamma, tc.gae_lambda)
     ts.env_steps += T * B
     ts.recent.extend(ended["return"])
@@ -181,8 +181,10 @@ def collect(ts: TrainState, tc: TrainConfig) -> Rollout:
                    hit_buf, advantages, returns, initial_state, ended, saccades, amplitude_deg)
 
 
-def update(ts: TrainState, ro: Rollout, tc: TrainConfig) -> dict[str, float]:
-    """``epochs`` x ``minibatches`` PPO steps over whole episode segments; the mean of each of :data:`LOSSES`."""
+def update(ts: TrainState, ro: Rollout, tc: TrainConfig, told: bool = False) -> dict[str, float]:
+    """``epochs`` x ``minibatches`` PPO steps over whole episode segments; the mean of each of :data:`LOSSES`.
+    With ``told`` (``agent.told``) each step's advantages are divided by their size at its told
+    values, and its gaze entropy weighted by that size (cogmodel/train/ppo.py)."""
     T, B = ro.move.shape
     seg = segments(ro.first)
     flat = lambda x: x.reshape(T * B, *x.shape[2:])  # noqa: E731  (index t * B + b)
@@ -191,10 +193,9 @@ def update(ts: TrainState, ro: Rollout, tc: TrainConfig) -> dict[str, float]:
     old_log_prob, old_value, label = flat(ro.log_prob), flat(ro.value), flat(ro.label)
     advantages, returns = flat(ro.advantages), flat(ro.returns)
     ent_weight = None
-    if tc.told_gaze_entropy:  # the raw advantages' size at the told values (config checks the agent is told)
+    if told:  # config checks that the agent is told something
         ent_weight = torch.ones(T * B, 2)
-        ent_weight[:, 1] = told_size(advantages, condition).float()
-    if tc.told_advantages:  # config checks that the agent is told something
+        ent_weight[:, 1] = told_size(advantages, condition).float()  # the raw advantages' size at the told values
         advantages = scale_by_told(advantages, condition)
     losses = []
     for epoch in range(tc.epochs):
@@ -202,8 +203,7 @@ def update(ts: TrainState, ro: Rollout, tc: TrainConfig) -> dict[str, float]:
         for chosen in order.tensor_split(tc.minibatches):
             mb = pack(seg, chosen, B)
             fresh, game_of = seg.fresh[mb.segments, None], seg.game[mb.segments]
-            told = None if condition is None else condition[seg.start[mb.segments] * B + game_of]
-            start = ts.agent.start_state(told, len(game_of))  # an episode's first memory
+            start = ts.agent.initial_state(len(game_of))  # an episode's first memory
             h0 = torch.where(fresh, start[0], ro.initial_state[0][game_of])
             c0 = torch.where(fresh, start[1], ro.initial_state[1][game_of])
             heads = ts.agent.unroll(tiles[mb.index], location[mb.index], mb.batch_sizes, (h0, c0),
@@ -251,7 +251,7 @@ def evaluation_rows(agent: Agent, run: RunConfig, update: int, env_steps: int) -
     the run's ``cog`` values and mix even where training draws them from a prior: the point
     that references.json's players are measured at."""
     tc = run.train
-    game = StagHunt(run.env, run.cog, min(tc.num_envs, tc.eval_episodes), final_obs=False)
+    game = StagHunt(run.env, run.cog, min(tc.num_envs, tc.eval_episodes), final_obs=False, observe=agent.observes)
     rows = []
     for mode in ("greedy", "sampled"):
         player = AgentPlayer(agent, greedy=mode == "greedy", generator=torch.Generator().manual_seed(tc.eval_seed))
@@ -300,7 +300,7 @@ def train(cfg: DictConfig, run_dir: Path, on_eval: Callable[[Agent, int, int], N
         for group in ts.optimizer.param_groups:
             group["lr"] = lr
         rollout = collect(ts, tc)
-        row = log_row(ts, rollout, update(ts, rollout, tc), lr, time.perf_counter() - started)
+        row = log_row(ts, rollout, update(ts, rollout, tc, run.agent.told), lr, time.perf_counter() - started)
         ts.metrics.append(row)
         scalars.update(row)
         bar.update(tc.batch_steps)

@@ -31,8 +31,8 @@ def compute_gae(rewards: torch.Tensor, values: torch.Tensor, dones: torch.Tensor
 def told_size(advantages: torch.Tensor, told: torch.Tensor, max_gain: float = 10.0) -> torch.Tensor:
     """(N,) the typical size of each step's advantage at its told values ``told`` (N, k), as a
     fraction of the rollout's (amortized agents): 1 everywhere when no told value matters.
-    ``train.told_advantages`` divides the advantages by it; ``train.told_gaze_entropy`` weights
-    each step's gaze entropy bonus by it, as a specialist's normalisation would.
+    With ``agent.told`` the advantages are divided by it, and each step's gaze entropy bonus is
+    weighted by it, as a specialist's normalisation would.
 
     The size is exp(fit / 2), where the fit is the least-squares fit of log A^2 on 1, the told values
     and their pairwise products, over the rollout; the fraction is taken so that the advantages
@@ -52,7 +52,7 @@ def told_size(advantages: torch.Tensor, told: torch.Tensor, max_gain: float = 10
 
 
 def scale_by_told(advantages: torch.Tensor, told: torch.Tensor, max_gain: float = 10.0) -> torch.Tensor:
-    """(N,) ``advantages`` divided by their :func:`told_size` (``train.told_advantages``), so every
+    """(N,) ``advantages`` divided by their :func:`told_size` (``agent.told``), so every
     part of the prior gets advantages of the rollout's RMS.
 
     A single normalisation over a prior lets the games with the largest stakes set the advantages'
@@ -85,7 +85,7 @@ def ppo_loss(log_prob: torch.Tensor, old_log_prob: torch.Tensor, advantages: tor
     value loss is half the squared error, clipped as the ratio is when ``clip_value_loss``).
     ``entropy`` is (N, heads), one column per action head; the logged entropy is their sum.
     ``ent_weight`` (N, heads), if given, multiplies each step's entropy in the bonus
-    (``train.told_gaze_entropy``); the logged entropy stays unweighted."""
+    (``agent.told``: :func:`told_size`); the logged entropy stays unweighted."""
     log_ratio = log_prob - old_log_prob
     ratio = log_ratio.exp()
     if norm_adv:

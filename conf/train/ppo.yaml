@@ -17,8 +17,6 @@ max_grad_norm: 0.5
 epochs: 4
 minibatches: 4
 norm_adv: true          # advantages normalised per minibatch
-told_advantages: false  # true (experiment=amortized; conditioned agents only): first divided by their size at the game's told values (train/ppo.py scale_by_told)
-told_gaze_entropy: false  # true (experiment=amortized; conditioned agents only): gaze entropy weighted per step by the advantages' size at the game's told values (train/ppo.py told_size)
 eval_every: 100         # updates between evaluations (each ~3 s at 1000 episodes); one more after the last
 eval_episodes: 1000     # per evaluation, for each of the greedy and the sampled policy
 eval_seed: 1000000000   # evaluation game i is seeded eval_seed + i in every run (common games across runs)

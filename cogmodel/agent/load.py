@@ -1,0 +1,41 @@
+"""A finished run's network and config, read back from its run directory (cogmodel/rundir.py)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from cogmodel import rundir
+from cogmodel.agent.model import Agent
+from cogmodel.config import ConfigError, RunConfig, parse_run
+
+
+def load_agent(run_dir: Path) -> tuple[Agent, DictConfig]:
+    """The final network of a finished run in ``run_dir``, with the run's composed config."""
+    cfg, run = run_config(run_dir)
+    agent = Agent(run.env, run.cog, run.agent, run.prior)
+    path = run_dir / rundir.MODEL
+    try:
+        agent.load_state_dict(torch.load(path, weights_only=True)["agent"])
+    except Exception as error:  # truncated, foreign or of another network: name the file, whatever torch says
+        raise ConfigError(f"{path} cannot be loaded as this run's network ({type(error).__name__}: "
+                          f"{str(error)[:200]}): it is truncated or not this run's; train the run again") from None
+    return agent, cfg
+
+
+def run_config(run_dir: Path) -> tuple[DictConfig, RunConfig]:
+    """A run directory's saved config, composed and checked; a file that is not a run's config
+    is refused, naming it."""
+    path = run_dir / rundir.CONFIG
+    try:
+        cfg = OmegaConf.load(path)
+    except Exception as error:
+        raise ConfigError(f"{path} is not a YAML config ({type(error).__name__}: {str(error)[:200]})") from None
+    if not isinstance(cfg, DictConfig):
+        raise ConfigError(f"{path} holds {type(cfg).__name__}, not a training run's config (a mapping)")
+    try:
+        return cfg, parse_run(cfg)
+    except (ConfigError, KeyError, TypeError) as error:
+        raise ConfigError(f"{path} is not a training run's config: {error}") from None
