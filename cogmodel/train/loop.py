@@ -6,6 +6,8 @@ passes over minibatches of whole episode segments, each run through the LSTM in 
 (cogmodel/train/segments.py); :func:`log_row` summarises the update in one row of
 ``metrics.parquet``. Everything carried from one update to the next is one
 :class:`TrainState`, so a checkpoint is its ``state_dict`` (PureJaxRL's ``runner_state``).
+:func:`train` is the whole run: :func:`begin` (a fresh state or the checkpoint's), then one
+:func:`advance` per update, its rows going to :class:`RunLog`, with checkpoints between.
 """
 
 from __future__ import annotations
@@ -260,6 +262,72 @@ def evaluation_rows(agent: Agent, run: RunConfig, update: int, env_steps: int) -
     return rows
 
 
+class RunLog:
+    """Where a run's rows go: ``metrics.parquet`` and ``eval.parquet`` (the state's lists, written
+    at each checkpoint), TensorBoard and the progress bar."""
+
+    def __init__(self, ts: TrainState, tc: TrainConfig, run_dir: Path):
+        self.ts, self.tc, self.run_dir = ts, tc, run_dir
+        self.scalars = Scalars(run_dir, ts.env_steps, enabled=tc.tensorboard)  # TensorBoard, from where this run goes on
+        self.bar = tqdm(total=tc.num_updates * tc.batch_steps, initial=ts.env_steps, unit="step",
+                        disable=not tc.progress, dynamic_ncols=True)
+
+    def metrics(self, row: dict) -> None:
+        self.ts.metrics.append(row)
+        self.scalars.update(row)
+        self.bar.update(self.tc.batch_steps)
+        self.bar.set_postfix(sps=f"{row['sps']:.0f}", return_100=f"{row['return_100']:.2f}")
+
+    def evaluation(self, rows: list[dict]) -> None:
+        self.ts.evals += rows
+        self.scalars.evaluation(rows)
+
+    def write(self) -> None:
+        rundir.write_table(self.ts.metrics, self.run_dir / rundir.METRICS)
+        rundir.write_table(self.ts.evals, self.run_dir / rundir.EVAL)
+        self.scalars.flush()  # TensorBoard's files then hold at least what the tables hold
+
+    def close(self) -> None:
+        self.bar.close()
+        self.scalars.close()
+
+
+def begin(cfg: DictConfig, run: RunConfig, run_dir: Path) -> tuple[TrainState, dict]:
+    """The state to train from, in a prepared ``run_dir``: a fresh run's (its references.json
+    written), or its last checkpoint's with ``train.resume``; and the plain config that the
+    run directory and the model keep."""
+    tc = run.train
+    plain = OmegaConf.to_container(cfg, resolve=True)
+    plain.pop("hydra", None)
+    checkpoint = rundir.prepare(run_dir, plain, tc.resume)
+    torch.set_num_threads(tc.threads)
+    ts = TrainState.start(run)
+    if checkpoint is None:
+        rundir.write_json(reference_summaries(run.env, run.cog, tc.eval_episodes, tc.eval_seed, tc.num_envs),
+                          run_dir / rundir.REFERENCES)
+    else:
+        ts.load_state_dict(checkpoint)
+    return ts, plain
+
+
+def advance(ts: TrainState, run: RunConfig, log: RunLog) -> bool:
+    """One update: the step size of its schedule, a rollout, PPO on it, its log row, and the
+    evaluation due after it (every ``eval_every`` updates and at the last); whether it evaluated."""
+    tc = run.train
+    ts.update += 1
+    started = time.perf_counter()
+    lr = tc.lr * (1.0 - (ts.update - 1) / tc.num_updates) if tc.anneal_lr else tc.lr
+    for group in ts.optimizer.param_groups:
+        group["lr"] = lr
+    rollout = collect(ts, tc)
+    log.metrics(log_row(ts, rollout, update(ts, rollout, tc, run.agent.told), lr, time.perf_counter() - started))
+    evaluated = ts.update % tc.eval_every == 0 or ts.update == tc.num_updates
+    if evaluated:
+        log.evaluation(evaluation_rows(ts.agent, run, ts.update, ts.env_steps))
+    ts.wall_s += time.perf_counter() - started
+    return evaluated
+
+
 def train(cfg: DictConfig, run_dir: Path, on_eval: Callable[[Agent, int, int], None] | None = None) -> dict:
     """Train agent B at the composed ``cfg`` (conf/train.yaml) into ``run_dir``; returns the
     summary also written to ``summary.json``. Every config error is raised before any work.
@@ -274,56 +342,21 @@ def train(cfg: DictConfig, run_dir: Path, on_eval: Callable[[Agent, int, int], N
     metrics and evaluations so far are written)."""
     run = parse_run(cfg)
     tc = run.train
-    plain = OmegaConf.to_container(cfg, resolve=True)
-    plain.pop("hydra", None)
-    checkpoint = rundir.prepare(run_dir, plain, tc.resume)
-    torch.set_num_threads(tc.threads)
-    ts = TrainState.start(run)
-    if checkpoint is None:
-        rundir.write_json(reference_summaries(run.env, run.cog, tc.eval_episodes, tc.eval_seed, tc.num_envs),
-                          run_dir / rundir.REFERENCES)
-    else:
-        ts.load_state_dict(checkpoint)
-    scalars = Scalars(run_dir, ts.env_steps, enabled=tc.tensorboard)  # TensorBoard, from where this run goes on
-
-    def write_logs() -> None:
-        rundir.write_table(ts.metrics, run_dir / rundir.METRICS)
-        rundir.write_table(ts.evals, run_dir / rundir.EVAL)
-        scalars.flush()  # TensorBoard's files then hold at least what the tables hold
-
-    bar = tqdm(total=tc.num_updates * tc.batch_steps, initial=ts.env_steps, unit="step", disable=not tc.progress,
-               dynamic_ncols=True)
+    ts, plain = begin(cfg, run, run_dir)
+    log = RunLog(ts, tc, run_dir)
     while ts.update < tc.num_updates:
-        ts.update += 1
-        started = time.perf_counter()
-        lr = tc.lr * (1.0 - (ts.update - 1) / tc.num_updates) if tc.anneal_lr else tc.lr
-        for group in ts.optimizer.param_groups:
-            group["lr"] = lr
-        rollout = collect(ts, tc)
-        row = log_row(ts, rollout, update(ts, rollout, tc, run.agent.told), lr, time.perf_counter() - started)
-        ts.metrics.append(row)
-        scalars.update(row)
-        bar.update(tc.batch_steps)
-        bar.set_postfix(sps=f"{row['sps']:.0f}", return_100=f"{row['return_100']:.2f}")
-        last = ts.update == tc.num_updates
-        evaluated = ts.update % tc.eval_every == 0 or last
-        if evaluated:
-            evaluation = evaluation_rows(ts.agent, run, ts.update, ts.env_steps)
-            ts.evals += evaluation
-            scalars.evaluation(evaluation)
-        ts.wall_s += time.perf_counter() - started
+        evaluated = advance(ts, run, log)
         if evaluated and on_eval is not None:
             try:
                 on_eval(ts.agent, ts.update, ts.env_steps)
             except BaseException:
-                write_logs()
-                scalars.close()
+                log.write()
+                log.close()
                 raise
-        if ts.update % tc.checkpoint_every == 0 or last:
-            write_logs()
+        if ts.update % tc.checkpoint_every == 0 or ts.update == tc.num_updates:
+            log.write()
             rundir.save(ts.state_dict(), run_dir / rundir.CHECKPOINT)
-    bar.close()
-    scalars.close()
+    log.close()
     rundir.save({"agent": ts.agent.state_dict(), "config": plain}, run_dir / rundir.MODEL)
     return _summary(ts, tc, run_dir)
 
