@@ -24,7 +24,6 @@ DEFAULT_COG = "human"
 PARTNER_POLICIES = ("stag", "plant")
 VIEWS = ("glimpse", "board")  # agent.view
 GAZES = ("learned", "centre")  # agent.gaze
-FRAMES = ("retinotopic", "spatiotopic")  # agent.frame
 # Keys that do not change what a run computes, so a resumed run may set them differently.
 FREE_KEYS = ("train.resume", "train.progress", "train.tensorboard")
 # Keys that say how a run was carried out, measured or logged, not what was trained: left out
@@ -322,36 +321,28 @@ class CogConfig:
 class AgentConfig:
     """Agent B's network (the model, section 4; cogmodel/agent/model.py), sized for speed on a 2-core CPU."""
 
-    kernel_px: int = key(4, "retinotopic frame: the convolution's kernel side and stride", "px of a patch", "int",
-                         lo=1, note="a divisor of cog.patch_px")
-    channels: int = key(16, "output channels of the first layer, per tile (a board cell)", "", "int", lo=1)
+    channels: int = key(16, "output channels of the first layer, per board cell", "", "int", lo=1)
     hidden: int = key(128, "units of the glimpse + location code fed to the memory", "", "int", lo=1)
     memory: int = key(64, "LSTM hidden units", "", "int", lo=1)
-    view: str = key("glimpse", "what the encoder reads: the glimpse, or every cell's type one-hot (board: an "
-                    "ablation, nothing hidden)", "", "choice", choices=VIEWS)
+    view: str = key("glimpse", "what the encoder reads: the glimpse, its patches laid onto the board's cells, or "
+                    "every cell's type one-hot (board: an ablation, nothing hidden)", "", "choice", choices=VIEWS)
     gaze: str = key("learned", "the gaze head chooses, or the gaze is pinned at the centre cell (centre: an "
                     "ablation, no eye movements)", "", "choice", choices=GAZES)
     memory_norm: bool = key(True, "the heads read the LSTM's output through a LayerNorm", "", "bool")
-    frame: str = key("spatiotopic", "where the encoder places each tile: on its board cell, or as on the retina",
-                     "", "choice", choices=FRAMES)
     conditioned: bool = key(False, "told each episode's drawn parameters, normalised over the prior: an amortized "
                             "agent (experiment=amortized)", "", "bool", note="true needs a prior that varies")
-    told_heads: bool = key(False, "the heads read the told values too, beside the memory", "", "bool",
-                           note="true needs agent.conditioned")
-    told_memory: bool = key(False, "an episode's memory starts from the told values, not zeros", "", "bool",
-                            note="true needs agent.conditioned")
+    told: bool = key(False, "the heads read the told values too, beside the memory, and PPO scales each game's "
+                     "advantages, and weights its gaze entropy bonus, by the advantages' size at its told values "
+                     "(experiment=amortized)", "", "bool", note="true needs agent.conditioned")
 
     @classmethod
-    def from_cfg(cls, cfg: Any, cog: CogConfig, prefix: str = "agent") -> "AgentConfig":
+    def from_cfg(cls, cfg: Any, prefix: str = "agent") -> "AgentConfig":
         c = _plain(cfg)
         _require(c, prefix, _keys(cls))
         values = _checked(cls, c, prefix)
-        if cog.patch_px % values["kernel_px"]:
-            raise _bad(f"{prefix}.kernel_px", values["kernel_px"], f"a divisor of cog.patch_px = {cog.patch_px}")
-        for name in ("told_heads", "told_memory"):
-            if values[name] and not values["conditioned"]:
-                raise _bad(f"{prefix}.{name}", True, f"false unless {prefix}.conditioned is true (experiment=amortized): "
-                                                     "only a conditioned agent is told anything")
+        if values["told"] and not values["conditioned"]:
+            raise _bad(f"{prefix}.told", True, f"false unless {prefix}.conditioned is true (experiment=amortized): "
+                                               "only a conditioned agent is told anything")
         return cls(**values)
 
 
@@ -378,10 +369,6 @@ class TrainConfig:
     minibatches: int = key(4, "minibatches per pass, each of whole episode segments", "", "int", lo=1,
                            note="at most num_envs")
     norm_adv: bool = key(True, "advantages normalised per minibatch", "", "bool")
-    told_advantages: bool = key(False, "advantages first divided by their size at the game's told values", "",
-                                "bool", note="true needs agent.conditioned")
-    told_gaze_entropy: bool = key(False, "gaze entropy bonus weighted per step by the advantages' size at the "
-                                  "game's told values", "", "bool", note="true needs agent.conditioned")
     eval_every: int = key(100, "updates between evaluations (and one after the last)", "updates", "int", lo=1)
     eval_episodes: int = key(1000, "episodes per evaluation, for each of the greedy and the sampled policy",
                              "episodes", "int", lo=1, note="at most total_steps")
@@ -516,16 +503,10 @@ def parse_run(cfg: Any) -> RunConfig:
     train = TrainConfig.from_cfg(cfg["train"])
     # Training game i is seeded seed * num_envs + i, a torch.long.
     seed = _int(cfg, "", "seed", 0, INT_MAX // train.num_envs - 1)
-    agent, prior = AgentConfig.from_cfg(cfg["agent"], cog), parse_prior(cfg, env, cog)
+    agent, prior = AgentConfig.from_cfg(cfg["agent"]), parse_prior(cfg, env, cog)
     if agent.conditioned and (prior is None or not prior.varying):
         raise _bad("agent.conditioned", True, "false unless a prior draws some parameter per game (prior=default, "
                                               "or experiment=amortized); there is nothing to tell the agent")
-    if train.told_advantages and not agent.conditioned:
-        raise _bad("train.told_advantages", True, "false unless agent.conditioned is true (experiment=amortized): "
-                                                  "the advantages are scaled by what the agent is told")
-    if train.told_gaze_entropy and not agent.conditioned:
-        raise _bad("train.told_gaze_entropy", True, "false unless agent.conditioned is true (experiment=amortized): "
-                                                    "the gaze entropy is weighted by what the agent is told")
     return RunConfig(env, cog, agent, train, seed, prior)
 
 

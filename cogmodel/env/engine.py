@@ -16,7 +16,7 @@ import torch
 from cogmodel.config import PRIOR_PARAMS, CogConfig, EnvConfig, PriorConfig, fixed_values, parse, parse_prior
 from cogmodel.env import streams
 from cogmodel.env.paths import STAND, cell_index, distance_fields, step_pos
-from cogmodel.env.partner import choose_plant, draw_policy, partner_moves
+from cogmodel.env.partner import Board, choose_plant, draw_policy, partner_moves
 from cogmodel.env.sprites import cell_type, draw_sprites, tile_image
 from cogmodel.vision.gaze import EYE_PARAMS, EyeParams, Gaze
 from cogmodel.vision.glimpse import GlimpseSensor, scale_blurs
@@ -24,6 +24,10 @@ from cogmodel.vision.glimpse import GlimpseSensor, scale_blurs
 # Every tensor that a game's future depends on: what a checkpoint must hold.
 _STATE = ("seeds", "episode", "key", "t", "a_pos", "b_pos", "stag", "plants", "partner_policy",
           "partner_target", "gaze_xy", "prev_gaze", "fields", "hunt_eta")
+
+# Observation entries beyond the glimpse and its location, each made only for an engine asked for
+# it (``observe``): a player that reads none of them costs the engine nothing for them.
+EXTRA_OBS = ("board", "params")
 
 OUTCOMES = ("running", "stag_together", "stag_alone", "plant", "time_limit")
 RUNNING, STAG_TOGETHER, STAG_ALONE, PLANT, TIME_LIMIT = range(len(OUTCOMES))
@@ -59,12 +63,22 @@ class StagHunt:
     ``params`` (B, n_params) float64 holds them, columns in ``param_names`` order, and is part of
     the state. Without a prior (the default) ``params`` holds ``cog``'s values in every row and
     the engine runs the shared-parameter code, unchanged.
+
+    Every observation holds ``glimpse`` (B, n_scales * 3, patch_px, patch_px) and ``location``
+    (B, 2), where the gaze landed, image coordinates x, y in [-1, 1]; ``observe`` names entries of
+    :data:`EXTRA_OBS` it holds as well: ``board`` (B, H, W) long, each cell's type
+    (cogmodel/env/sprites.py), what a player that sees every cell reads; ``params`` (B,
+    n_params) float64, the rows of ``params`` the games play the episode at, what an amortized
+    player is told.
     """
 
     def __init__(self, env: EnvConfig, cog: CogConfig, num_envs: int = 1, autoreset: bool = True,
-                 final_obs: bool = True, prior: PriorConfig | None = None):
+                 final_obs: bool = True, prior: PriorConfig | None = None, observe: Sequence[str] = ()):
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs = {num_envs!r} is invalid: allowed an integer >= 1")
+        if isinstance(observe, str) or any(name not in EXTRA_OBS for name in observe):
+            raise ValueError(f"observe = {observe!r} is invalid: allowed a sequence of names from {list(EXTRA_OBS)}")
+        self.extra_obs = tuple(observe)
         self.env, self.cog = env, cog
         self.num_envs = num_envs
         self.autoreset = autoreset
@@ -169,7 +183,7 @@ class StagHunt:
         self.stag = self.stag.index_put((idx,), at[:, 0])
         self.plants = self.plants.index_put((idx,), at[:, 1:])
         self.partner_policy = self.partner_policy.index_put((idx,), policy)
-        self.partner_target = self.partner_target.index_put((idx,), choose_plant(self, idx))
+        self.partner_target = self.partner_target.index_put((idx,), choose_plant(self.a_pos[idx], self.plants[idx], env.width))
         self.gaze_xy = self.gaze_xy.index_put((idx,), torch.zeros(n, 2))
         self.prev_gaze = self.prev_gaze.index_put((idx,), torch.full((n,), self.gaze.first_action))
 
@@ -216,7 +230,7 @@ class StagHunt:
                 if value.shape != old.shape:
                     raise ValueError(f"{name} has shape {tuple(value.shape)}: allowed {tuple(old.shape)}")
                 setattr(self, name, value.clone())
-        self.partner_target = choose_plant(self, self.rows)
+        self.partner_target = choose_plant(self.a_pos, self.plants, self.env.width)
         self._update_fields(self.rows)
         self._set_hunt_eta(self.rows)
         self._set_blur(self.rows)
@@ -300,7 +314,7 @@ class StagHunt:
         noise = streams.normal(self.key, t, streams.NOISE, 2).float()  # (x, y) landing noise
         sacc = self.gaze.saccade(self.gaze_xy, gaze, self.prev_gaze, noise, self._eyes())
 
-        a_move = partner_moves(self)  # A decides on the board before either agent moves
+        a_move = partner_moves(self.board(), self.partner_names, self.partner_policy)  # A decides before either agent moves
         a_pos = step_pos(self.a_pos, a_move, env.height, env.width)
         b_pos = step_pos(self.b_pos, move, env.height, env.width)
         b_stag = (b_pos == self.stag).all(1)
@@ -359,7 +373,11 @@ class StagHunt:
         sub[harvest[idx]] = new
         plants[idx] = sub
         self.plants = plants
-        self.partner_target = self.partner_target.index_put((idx,), choose_plant(self, idx))
+        self.partner_target = self.partner_target.index_put((idx,), choose_plant(self.a_pos[idx], self.plants[idx], env.width))
+
+    def board(self) -> Board:
+        """What A's policies read of every game (cogmodel/env/partner.py)."""
+        return Board(self.a_pos, self.stag, self.plants, self.fields, self.partner_target)
 
     # ---- what B sees -------------------------------------------------------------------------
 
@@ -377,9 +395,16 @@ class StagHunt:
         return cell_type(obj, agents).view(n, env.height, env.width)
 
     def _observe(self, idx: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+        """The observation of games ``idx`` (default all): see the class's docstring."""
         gaze_xy = self.gaze_xy if idx is None else self.gaze_xy[idx]
         blur = None if not self.per_game_blur else self.blur if idx is None else self.blur[idx]
-        return {"glimpse": self.sensor.from_cells(self.cell_types(idx), gaze_xy, blur), "location": gaze_xy.clone()}
+        types = self.cell_types(idx)
+        obs = {"glimpse": self.sensor.from_cells(types, gaze_xy, blur), "location": gaze_xy.clone()}
+        if "board" in self.extra_obs:
+            obs["board"] = types
+        if "params" in self.extra_obs:
+            obs["params"] = self.params.clone() if idx is None else self.params[idx]
+        return obs
 
     def images(self, idx: torch.Tensor | None = None) -> torch.Tensor:
         """Full state images (B, 3, H_px, W_px) float in [0, 1]."""

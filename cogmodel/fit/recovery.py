@@ -23,7 +23,7 @@ import numpy as np
 import pandas as pd
 
 from cogmodel import rundir
-from cogmodel.agent.model import load_agent, run_config
+from cogmodel.agent.load import load_agent, run_config
 from cogmodel.fit.report import write_report
 from cogmodel.fit.space import Compose
 from cogmodel.fit.spec import FitSpec, prior_keys, specialist_truth

@@ -170,7 +170,7 @@ def check_space(space: dict[str, Dimension], overrides: list[str], base: DictCon
 
     Every combination of the keys' check points (:meth:`Dimension.check_points`) is checked,
     which covers every point: config.py's limits on a number are bounds, met by a whole range
-    once met at its ends, and its rules on divisors (agent.kernel_px, cog.scale_factor) are
+    once met at its ends, and its rules on divisors (cog.scale_factor) are
     checked at every value of a narrow integer range. A space of more than ``GRID_CHECKS``
     combinations is checked one key at a time, each key's points with the other keys at their
     lows and then at their highs, which can miss a refused mix of several keys' extremes. The

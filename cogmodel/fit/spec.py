@@ -17,7 +17,7 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 
 from cogmodel import rundir
-from cogmodel.agent.model import load_agent, run_config
+from cogmodel.agent.load import load_agent, run_config
 from cogmodel.config import PRIOR_PARAMS, ConfigError, fixed_values, parse, parse_run
 from cogmodel.evaluate.runs import check_point
 from cogmodel.fit.discrepancy import read_target

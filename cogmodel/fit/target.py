@@ -16,7 +16,8 @@ import pandas as pd
 from omegaconf import DictConfig
 
 from cogmodel import rundir
-from cogmodel.agent.model import Agent, load_agent
+from cogmodel.agent.load import load_agent
+from cogmodel.agent.model import Agent
 from cogmodel.config import parse_run
 from cogmodel.evaluate.records import evaluation_tables
 from cogmodel.fit.space import Compose, at_point

@@ -19,7 +19,8 @@ import torch
 from omegaconf import DictConfig
 
 from cogmodel import rundir
-from cogmodel.agent.model import Agent, load_agent
+from cogmodel.agent.load import load_agent
+from cogmodel.agent.model import Agent
 from cogmodel.config import parse_run
 from cogmodel.fit.bootstrap import STATS, stats_attr
 from cogmodel.fit.discrepancy import discrepancy, moments, read_target, statistics

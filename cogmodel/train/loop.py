@@ -6,6 +6,8 @@ passes over minibatches of whole episode segments, each run through the LSTM in 
 (cogmodel/train/segments.py); :func:`log_row` summarises the update in one row of
 ``metrics.parquet``. Everything carried from one update to the next is one
 :class:`TrainState`, so a checkpoint is its ``state_dict`` (PureJaxRL's ``runner_state``).
+:func:`train` is the whole run: :func:`begin` (a fresh state or the checkpoint's), then one
+:func:`advance` per update, its rows going to :class:`RunLog`, with checkpoints between.
 """
 
 from __future__ import annotations
@@ -75,12 +77,12 @@ class TrainState:
         torch.manual_seed(run.seed)  # the network's initial weights
         agent = Agent(run.env, run.cog, run.agent, run.prior)
         n = run.train.num_envs
-        game = StagHunt(run.env, run.cog, n, final_obs=False, prior=run.prior)
+        game = StagHunt(run.env, run.cog, n, final_obs=False, prior=run.prior, observe=agent.observes)
         obs = game.reset(run.seed * n)
         # fused: one kernel for all the weights, about a third of the per-tensor loop's time here
         optimizer = torch.optim.Adam(agent.parameters(), lr=run.train.lr, eps=1e-5, fused=True)
         return cls(agent=agent, optimizer=optimizer,
-                   generator=torch.Generator().manual_seed(run.seed), game=game, obs=obs, tiles=agent.observe(game, obs),
+                   generator=torch.Generator().manual_seed(run.seed), game=game, obs=obs, tiles=agent.observe(obs),
                    state=agent.initial_state(n), first=torch.ones(n, dtype=torch.bool),
                    episode_return=torch.zeros(n), recent=deque(maxlen=RECENT), update=0, env_steps=0, wall_s=0.0,
                    metrics=[], evals=[])
@@ -105,7 +107,7 @@ class TrainState:
                 value.load_state_dict(entry)
             else:
                 setattr(self, f.name, entry)
-        self.tiles = self.agent.observe(self.game, self.obs)
+        self.tiles = self.agent.observe(self.obs)
 
 
 def _saved(value):
@@ -152,14 +154,14 @@ def collect(ts: TrainState, tc: TrainConfig) -> Rollout:
         for t in range(T):
             tiles_buf[t], location_buf[t], first_buf[t] = ts.tiles, ts.obs["location"], ts.first
             label_buf[t] = game.partner_policy
-            condition = agent.conditions(game)  # this episode's draws: the reset that began it made them
+            condition = agent.conditions(ts.obs)  # this episode's draws: the reset that began it made them
             if condition is not None:
                 condition_buf[t] = condition
             heads, ts.state = agent.step(ts.tiles, ts.obs["location"], ts.state, ts.first, condition)
             actions = choose(heads, ts.generator)
             prev_gaze = game.prev_gaze
             ts.obs, reward, done, info = game.step(actions.move, actions.gaze)
-            ts.tiles = agent.observe(game, ts.obs)
+            ts.tiles = agent.observe(ts.obs)
             move_buf[t], gaze_buf[t], log_prob_buf[t] = actions.move, actions.gaze, actions.log_prob
             value_buf[t], reward_buf[t], done_buf[t] = heads.value, reward, done
             hit_buf[t] = heads.intent.argmax(-1) == label_buf[t]
@@ -173,7 +175,7 @@ def collect(ts: TrainState, tc: TrainConfig) -> Rollout:
                 ended["outcome"] += info["outcome"][done].tolist()
                 ts.episode_return = ts.episode_return.masked_fill(done, 0.0)
             ts.first = done
-        next_value = agent.step(ts.tiles, ts.obs["location"], ts.state, ts.first, agent.conditions(game))[0].value
+        next_value = agent.step(ts.tiles, ts.obs["location"], ts.state, ts.first, agent.conditions(ts.obs))[0].value
         advantages, returns = compute_gae(reward_buf, value_buf, done_buf, next_value, tc.gamma, tc.gae_lambda)
     ts.env_steps += T * B
     ts.recent.extend(ended["return"])
@@ -181,8 +183,10 @@ def collect(ts: TrainState, tc: TrainConfig) -> Rollout:
                    hit_buf, advantages, returns, initial_state, ended, saccades, amplitude_deg)
 
 
-def update(ts: TrainState, ro: Rollout, tc: TrainConfig) -> dict[str, float]:
-    """``epochs`` x ``minibatches`` PPO steps over whole episode segments; the mean of each of :data:`LOSSES`."""
+def update(ts: TrainState, ro: Rollout, tc: TrainConfig, told: bool = False) -> dict[str, float]:
+    """``epochs`` x ``minibatches`` PPO steps over whole episode segments; the mean of each of :data:`LOSSES`.
+    With ``told`` (``agent.told``) each step's advantages are divided by their size at its told
+    values, and its gaze entropy weighted by that size (cogmodel/train/ppo.py)."""
     T, B = ro.move.shape
     seg = segments(ro.first)
     flat = lambda x: x.reshape(T * B, *x.shape[2:])  # noqa: E731  (index t * B + b)
@@ -191,10 +195,9 @@ def update(ts: TrainState, ro: Rollout, tc: TrainConfig) -> dict[str, float]:
     old_log_prob, old_value, label = flat(ro.log_prob), flat(ro.value), flat(ro.label)
     advantages, returns = flat(ro.advantages), flat(ro.returns)
     ent_weight = None
-    if tc.told_gaze_entropy:  # the raw advantages' size at the told values (config checks the agent is told)
+    if told:  # config checks that the agent is told something
         ent_weight = torch.ones(T * B, 2)
-        ent_weight[:, 1] = told_size(advantages, condition).float()
-    if tc.told_advantages:  # config checks that the agent is told something
+        ent_weight[:, 1] = told_size(advantages, condition).float()  # the raw advantages' size at the told values
         advantages = scale_by_told(advantages, condition)
     losses = []
     for epoch in range(tc.epochs):
@@ -202,8 +205,7 @@ def update(ts: TrainState, ro: Rollout, tc: TrainConfig) -> dict[str, float]:
         for chosen in order.tensor_split(tc.minibatches):
             mb = pack(seg, chosen, B)
             fresh, game_of = seg.fresh[mb.segments, None], seg.game[mb.segments]
-            told = None if condition is None else condition[seg.start[mb.segments] * B + game_of]
-            start = ts.agent.start_state(told, len(game_of))  # an episode's first memory
+            start = ts.agent.initial_state(len(game_of))  # an episode's first memory
             h0 = torch.where(fresh, start[0], ro.initial_state[0][game_of])
             c0 = torch.where(fresh, start[1], ro.initial_state[1][game_of])
             heads = ts.agent.unroll(tiles[mb.index], location[mb.index], mb.batch_sizes, (h0, c0),
@@ -251,13 +253,79 @@ def evaluation_rows(agent: Agent, run: RunConfig, update: int, env_steps: int) -
     the run's ``cog`` values and mix even where training draws them from a prior: the point
     that references.json's players are measured at."""
     tc = run.train
-    game = StagHunt(run.env, run.cog, min(tc.num_envs, tc.eval_episodes), final_obs=False)
+    game = StagHunt(run.env, run.cog, min(tc.num_envs, tc.eval_episodes), final_obs=False, observe=agent.observes)
     rows = []
     for mode in ("greedy", "sampled"):
         player = AgentPlayer(agent, greedy=mode == "greedy", generator=torch.Generator().manual_seed(tc.eval_seed))
         rows.append({"update": update, "env_steps": env_steps, "policy": mode,  # eval.parquet's name for the mode
                      **summarise(play(game, player, tc.eval_episodes, tc.eval_seed))})
     return rows
+
+
+class RunLog:
+    """Where a run's rows go: ``metrics.parquet`` and ``eval.parquet`` (the state's lists, written
+    at each checkpoint), TensorBoard and the progress bar."""
+
+    def __init__(self, ts: TrainState, tc: TrainConfig, run_dir: Path):
+        self.ts, self.tc, self.run_dir = ts, tc, run_dir
+        self.scalars = Scalars(run_dir, ts.env_steps, enabled=tc.tensorboard)  # TensorBoard, from where this run goes on
+        self.bar = tqdm(total=tc.num_updates * tc.batch_steps, initial=ts.env_steps, unit="step",
+                        disable=not tc.progress, dynamic_ncols=True)
+
+    def metrics(self, row: dict) -> None:
+        self.ts.metrics.append(row)
+        self.scalars.update(row)
+        self.bar.update(self.tc.batch_steps)
+        self.bar.set_postfix(sps=f"{row['sps']:.0f}", return_100=f"{row['return_100']:.2f}")
+
+    def evaluation(self, rows: list[dict]) -> None:
+        self.ts.evals += rows
+        self.scalars.evaluation(rows)
+
+    def write(self) -> None:
+        rundir.write_table(self.ts.metrics, self.run_dir / rundir.METRICS)
+        rundir.write_table(self.ts.evals, self.run_dir / rundir.EVAL)
+        self.scalars.flush()  # TensorBoard's files then hold at least what the tables hold
+
+    def close(self) -> None:
+        self.bar.close()
+        self.scalars.close()
+
+
+def begin(cfg: DictConfig, run: RunConfig, run_dir: Path) -> tuple[TrainState, dict]:
+    """The state to train from, in a prepared ``run_dir``: a fresh run's (its references.json
+    written), or its last checkpoint's with ``train.resume``; and the plain config that the
+    run directory and the model keep."""
+    tc = run.train
+    plain = OmegaConf.to_container(cfg, resolve=True)
+    plain.pop("hydra", None)
+    checkpoint = rundir.prepare(run_dir, plain, tc.resume)
+    torch.set_num_threads(tc.threads)
+    ts = TrainState.start(run)
+    if checkpoint is None:
+        rundir.write_json(reference_summaries(run.env, run.cog, tc.eval_episodes, tc.eval_seed, tc.num_envs),
+                          run_dir / rundir.REFERENCES)
+    else:
+        ts.load_state_dict(checkpoint)
+    return ts, plain
+
+
+def advance(ts: TrainState, run: RunConfig, log: RunLog) -> bool:
+    """One update: the step size of its schedule, a rollout, PPO on it, its log row, and the
+    evaluation due after it (every ``eval_every`` updates and at the last); whether it evaluated."""
+    tc = run.train
+    ts.update += 1
+    started = time.perf_counter()
+    lr = tc.lr * (1.0 - (ts.update - 1) / tc.num_updates) if tc.anneal_lr else tc.lr
+    for group in ts.optimizer.param_groups:
+        group["lr"] = lr
+    rollout = collect(ts, tc)
+    log.metrics(log_row(ts, rollout, update(ts, rollout, tc, run.agent.told), lr, time.perf_counter() - started))
+    evaluated = ts.update % tc.eval_every == 0 or ts.update == tc.num_updates
+    if evaluated:
+        log.evaluation(evaluation_rows(ts.agent, run, ts.update, ts.env_steps))
+    ts.wall_s += time.perf_counter() - started
+    return evaluated
 
 
 def train(cfg: DictConfig, run_dir: Path, on_eval: Callable[[Agent, int, int], None] | None = None) -> dict:
@@ -274,56 +342,21 @@ def train(cfg: DictConfig, run_dir: Path, on_eval: Callable[[Agent, int, int], N
     metrics and evaluations so far are written)."""
     run = parse_run(cfg)
     tc = run.train
-    plain = OmegaConf.to_container(cfg, resolve=True)
-    plain.pop("hydra", None)
-    checkpoint = rundir.prepare(run_dir, plain, tc.resume)
-    torch.set_num_threads(tc.threads)
-    ts = TrainState.start(run)
-    if checkpoint is None:
-        rundir.write_json(reference_summaries(run.env, run.cog, tc.eval_episodes, tc.eval_seed, tc.num_envs),
-                          run_dir / rundir.REFERENCES)
-    else:
-        ts.load_state_dict(checkpoint)
-    scalars = Scalars(run_dir, ts.env_steps, enabled=tc.tensorboard)  # TensorBoard, from where this run goes on
-
-    def write_logs() -> None:
-        rundir.write_table(ts.metrics, run_dir / rundir.METRICS)
-        rundir.write_table(ts.evals, run_dir / rundir.EVAL)
-        scalars.flush()  # TensorBoard's files then hold at least what the tables hold
-
-    bar = tqdm(total=tc.num_updates * tc.batch_steps, initial=ts.env_steps, unit="step", disable=not tc.progress,
-               dynamic_ncols=True)
+    ts, plain = begin(cfg, run, run_dir)
+    log = RunLog(ts, tc, run_dir)
     while ts.update < tc.num_updates:
-        ts.update += 1
-        started = time.perf_counter()
-        lr = tc.lr * (1.0 - (ts.update - 1) / tc.num_updates) if tc.anneal_lr else tc.lr
-        for group in ts.optimizer.param_groups:
-            group["lr"] = lr
-        rollout = collect(ts, tc)
-        row = log_row(ts, rollout, update(ts, rollout, tc), lr, time.perf_counter() - started)
-        ts.metrics.append(row)
-        scalars.update(row)
-        bar.update(tc.batch_steps)
-        bar.set_postfix(sps=f"{row['sps']:.0f}", return_100=f"{row['return_100']:.2f}")
-        last = ts.update == tc.num_updates
-        evaluated = ts.update % tc.eval_every == 0 or last
-        if evaluated:
-            evaluation = evaluation_rows(ts.agent, run, ts.update, ts.env_steps)
-            ts.evals += evaluation
-            scalars.evaluation(evaluation)
-        ts.wall_s += time.perf_counter() - started
+        evaluated = advance(ts, run, log)
         if evaluated and on_eval is not None:
             try:
                 on_eval(ts.agent, ts.update, ts.env_steps)
             except BaseException:
-                write_logs()
-                scalars.close()
+                log.write()
+                log.close()
                 raise
-        if ts.update % tc.checkpoint_every == 0 or last:
-            write_logs()
+        if ts.update % tc.checkpoint_every == 0 or ts.update == tc.num_updates:
+            log.write()
             rundir.save(ts.state_dict(), run_dir / rundir.CHECKPOINT)
-    bar.close()
-    scalars.close()
+    log.close()
     rundir.save({"agent": ts.agent.state_dict(), "config": plain}, run_dir / rundir.MODEL)
     return _summary(ts, tc, run_dir)
 

@@ -1,14 +1,11 @@
 # Generated from cogmodel/config.py (AgentConfig) by `python -m cogmodel.config`:
 # change a default, a range or a meaning there, not here.
 # Agent B's network (the model, section 4; cogmodel/agent/model.py), sized for speed on a 2-core CPU.
-kernel_px: 4  # px of a patch: retinotopic frame: the convolution's kernel side and stride
-channels: 16  # output channels of the first layer, per tile (a board cell)
+channels: 16  # output channels of the first layer, per board cell
 hidden: 128  # units of the glimpse + location code fed to the memory
 memory: 64  # LSTM hidden units
-view: glimpse  # what the encoder reads: the glimpse, or every cell's type one-hot (board: an ablation, nothing hidden)
+view: glimpse  # what the encoder reads: the glimpse, its patches laid onto the board's cells, or every cell's type one-hot (board: an ablation, nothing hidden)
 gaze: learned  # the gaze head chooses, or the gaze is pinned at the centre cell (centre: an ablation, no eye movements)
 memory_norm: true  # the heads read the LSTM's output through a LayerNorm
-frame: spatiotopic  # where the encoder places each tile: on its board cell, or as on the retina
 conditioned: false  # told each episode's drawn parameters, normalised over the prior: an amortized agent (experiment=amortized)
-told_heads: false  # the heads read the told values too, beside the memory
-told_memory: false  # an episode's memory starts from the told values, not zeros
+told: false  # the heads read the told values too, beside the memory, and PPO scales each game's advantages, and weights its gaze entropy bonus, by the advantages' size at its told values (experiment=amortized)

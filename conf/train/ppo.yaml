@@ -18,8 +18,6 @@ max_grad_norm: 0.5  # gradient norm clip
 epochs: 4  # passes over each rollout
 minibatches: 4  # minibatches per pass, each of whole episode segments
 norm_adv: true  # advantages normalised per minibatch
-told_advantages: false  # advantages first divided by their size at the game's told values
-told_gaze_entropy: false  # gaze entropy bonus weighted per step by the advantages' size at the game's told values
 eval_every: 100  # updates: updates between evaluations (and one after the last)
 eval_episodes: 1000  # episodes: episodes per evaluation, for each of the greedy and the sampled policy
 eval_seed: 1000000000  # evaluation game i is seeded eval_seed + i in every run (common games across runs)
