@@ -3,6 +3,16 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+DOCS_STAMP := $(VENV)/.docs-installed
+# The exact builds (the CPU torch, ruff); pyproject.toml holds the supported ranges.
+PIP_INSTALL := $(BIN)/pip install --quiet -c constraints.txt
+# The named sweeps and fits: the YAML files under sweeps/sweep/ and sweeps/fit/.
+SWEEPS := $(sort $(basename $(notdir $(wildcard sweeps/sweep/*.yaml))))
+FITS := $(sort $(basename $(notdir $(wildcard sweeps/fit/*.yaml))))
+# make test: pytest-xdist workers (CI's machines have 2 cores); each keeps torch at 1 thread.
+TEST_JOBS ?= 2
+# make test-slow: seconds per slow test (pytest-timeout); the fast ones' limit is in pyproject.toml.
+SLOW_TEST_TIMEOUT ?= 1200
 
 SWEEP ?=
 LAUNCHER ?= basic
@@ -12,15 +22,23 @@ NOW := $(shell date +%Y-%m-%d_%H-%M-%S)
 SWEEP_DIR ?= multirun/$(SWEEP)/$(NOW)
 FIT ?=
 
-.PHONY: run figures sweep fit baselines test test-slow bench bench-env bench-train bench-phases clean
+.PHONY: help run figures sweep fit baselines test test-slow lint docs bench bench-env bench-train bench-phases clean
+
+help:  ## every target, with what it does
+	@grep -hE '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed -e 's/:.*## /\t/' -e 's/$$(SWEEPS)/$(subst $(eval) ,|,$(SWEEPS))/' \
+	  -e 's/$$(FITS)/$(subst $(eval) ,|,$(FITS))/' | expand -t 14
 
 RUNS ?= runs
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[test,bench]'
+	$(PIP_INSTALL) -e '.[test,bench,lint]'
 	touch $(STAMP)
+
+$(DOCS_STAMP): $(STAMP)
+	$(PIP_INSTALL) -e '.[test,bench,lint,docs]'
+	touch $(DOCS_STAMP)
 
 run: $(STAMP)  ## the main job on its default config: train agent B, evaluate it, draw the figures
 	$(BIN)/python -m cogmodel.train
@@ -29,23 +47,30 @@ run: $(STAMP)  ## the main job on its default config: train agent B, evaluate it
 figures: $(STAMP)  ## evaluate what needs it and draw every figure for the runs under RUNS into figures/
 	$(BIN)/python -m analysis $(RUNS) --out figures
 
-sweep: $(STAMP)  ## a named sweep (SWEEP=noise|fixation|mix, LAUNCHER=basic|joblib|submitit_slurm, ARGS=overrides), then its figures
-	@test -n "$(SWEEP)" || { echo "usage: make sweep SWEEP=<name> [LAUNCHER=joblib] [ARGS='seed=0 ...']; sweeps: $$(ls sweeps/sweep | sed 's/.yaml//' | tr '\n' ' ')"; exit 2; }
+sweep: $(STAMP)  ## a named sweep (SWEEP=$(SWEEPS), LAUNCHER=basic|joblib|submitit_slurm, ARGS=overrides), then its figures
+	@test -n "$(SWEEP)" || { echo "usage: make sweep SWEEP=<name> [LAUNCHER=joblib] [ARGS='seed=0 ...']; sweeps: $(SWEEPS)"; exit 2; }
 	$(BIN)/python -m cogmodel.train --multirun +sweep=$(SWEEP) hydra/launcher=$(LAUNCHER) hydra.sweep.dir=$(SWEEP_DIR) $(ARGS)
 	$(BIN)/python -m analysis $(SWEEP_DIR) --out $(SWEEP_DIR)/figures
 
-fit: $(STAMP)  ## an Optuna fit (FIT=recipe|recovery|noise, ARGS=overrides); run it again in another shell to add a worker
-	@test -n "$(FIT)" || { echo "usage: make fit FIT=<name> [ARGS='fit.n_trials=32 ...']; fits: $$(ls sweeps/fit | sed 's/.yaml//' | tr '\n' ' ')"; exit 2; }
+fit: $(STAMP)  ## an Optuna fit (FIT=$(FITS), ARGS=overrides); run it again in another shell to add a worker
+	@test -n "$(FIT)" || { echo "usage: make fit FIT=<name> [ARGS='fit.n_trials=32 ...']; fits: $(FITS)"; exit 2; }
 	$(BIN)/python -m cogmodel.fit +fit=$(FIT) $(ARGS)
 
 baselines: $(STAMP)  ## the reference policies' returns
 	$(BIN)/python -m cogmodel.baselines
 
-test: $(STAMP)  ## the fast test suite
-	$(BIN)/python -m pytest -q
+test: $(STAMP)  ## the fast test suite, on TEST_JOBS workers (default 2)
+	$(BIN)/python -m pytest -q -n $(TEST_JOBS)
 
-test-slow: $(STAMP)  ## the long checks behind the slow marker (none selected is no failure)
-	$(BIN)/python -m pytest -q -m slow || [ $$? -eq 5 ]
+test-slow: $(STAMP)  ## the long checks behind the slow marker, SLOW_TEST_TIMEOUT s each (none selected is no failure)
+	$(BIN)/python -m pytest -q -m slow --timeout $(SLOW_TEST_TIMEOUT) || [ $$? -eq 5 ]
+
+lint: $(STAMP)  ## ruff's lint rules and formatting check (pyproject.toml's [tool.ruff]); changes no file
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
+docs: $(DOCS_STAMP)  ## the documentation site of mkdocs.yml into site/ (strict: a broken link fails)
+	$(BIN)/mkdocs build --strict --site-dir site
 
 bench: bench-env bench-train bench-phases  ## every benchmark, JSON figures under bench/
 
@@ -58,5 +83,5 @@ bench-train: $(STAMP)  ## our trainer against a CleanRL-style loop (same network
 bench-phases: $(STAMP)  ## where one training update's time goes (engine, glimpse, forward, backward, ...)
 	$(BIN)/python -m bench.phases --out bench/phases.json
 
-clean:
-	rm -rf $(VENV) .pytest_cache
+clean:  ## remove the virtual environment and the caches (runs, fits and figures stay)
+	rm -rf $(VENV) .pytest_cache .ruff_cache site

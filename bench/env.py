@@ -27,6 +27,7 @@ from pathlib import Path
 from unittest import mock
 
 import cogmodel  # noqa: F401  (registers the env; first, so OpenMP's wait policy is set before torch loads)
+# isort: split
 import gymnasium as gym
 import numpy as np
 import torch

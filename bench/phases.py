@@ -30,6 +30,7 @@ from pathlib import Path
 from unittest import mock
 
 import cogmodel  # noqa: F401  (sets OpenMP's wait policy before torch loads)
+# isort: split
 import torch
 from hydra import compose, initialize_config_dir
 

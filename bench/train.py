@@ -39,6 +39,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import cogmodel  # noqa: F401  (registers the env; first, so OpenMP's wait policy is set before torch loads)
+# isort: split
 import gymnasium as gym
 import numpy as np
 import pandas as pd

@@ -158,7 +158,7 @@ def check_fit(cfg: Any, compose: Callable[[list[str]], DictConfig] | None = None
 
     require_top(cfg, ("fit",))
     if cfg["fit"] is None:
-        names = sorted(p.name.removesuffix(".yaml") for p in resources.files("sweeps").joinpath("fit").iterdir()
+        names = sorted(p.name.removesuffix(".yaml") for p in resources.files("cogmodel.sweeps").joinpath("fit").iterdir()
                        if p.name.endswith(".yaml"))
         raise ConfigError(f"config key 'fit' = None is invalid: choose a fit with +fit=<name>, one of {names}")
     compose = compose or (lambda overrides: hydra.compose(config_name="train", overrides=overrides))

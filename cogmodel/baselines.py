@@ -40,7 +40,7 @@ def run_baselines(cfg: DictConfig) -> dict[str, dict[str, float]]:
     return reference_summaries(env, cog, play.episodes, play.seed, play.num_envs)
 
 
-@hydra.main(config_path="../conf", config_name="baselines", version_base="1.3")
+@hydra.main(config_path="pkg://cogmodel.conf", config_name="baselines", version_base="1.3")
 def main(cfg: DictConfig) -> float:
     out = Path(HydraConfig.get().runtime.output_dir)
     if (out / rundir.BASELINES).exists():

@@ -10,12 +10,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
 
 from omegaconf import DictConfig, OmegaConf
 
-CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
+# conf/ of the source tree, installed as the package cogmodel.conf (pyproject.toml's package-dir):
+# a directory on disk in the wheel and the editable install alike.
+CONF_DIR = Path(str(resources.files("cogmodel.conf")))
 DEFAULT_ENV = "stag_hunt"
 DEFAULT_COG = "human"
 

@@ -9,7 +9,7 @@ fit: null   # chosen with +fit=<name> (sweeps/fit/<name>.yaml)
 
 hydra:
   searchpath:
-    - pkg://sweeps
+    - pkg://cogmodel.sweeps   # sweeps/ in the source tree: +fit=<name> (sweeps/fit/)
   run:
     dir: fits/${oc.select:fit.study,unnamed}   # the study's directory: every worker of one study writes here
   output_subdir: null

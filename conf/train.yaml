@@ -13,4 +13,4 @@ seed: 0   # training game i is seeded seed * train.num_envs + i; also seeds the 
 
 hydra:
   searchpath:
-    - pkg://sweeps   # named sweeps: +sweep=<name> (sweeps/sweep/)
+    - pkg://cogmodel.sweeps   # sweeps/ in the source tree: +sweep=<name> (sweeps/sweep/), +ablation, +point

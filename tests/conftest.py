@@ -10,6 +10,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig
 
 import cogmodel  # noqa: F401  (first, so OpenMP's wait policy is set before torch loads)
+# isort: split
 import torch
 from cogmodel.config import CONF_DIR, load_config, parse
 from cogmodel.env.engine import StagHunt

@@ -17,7 +17,7 @@ from cogmodel.config import parse_point
 from cogmodel.evaluate.runs import evaluate_runs, trained_runs
 
 
-@hydra.main(config_path="../../conf", config_name="evaluate", version_base="1.3")
+@hydra.main(config_path="pkg://cogmodel.conf", config_name="evaluate", version_base="1.3")
 def main(cfg: DictConfig) -> None:
     settings = check_evaluate(cfg)  # also checked before Hydra wrote anything
     torch.set_num_threads(cfg.threads)

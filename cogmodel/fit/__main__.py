@@ -35,7 +35,7 @@ def compose_train(overrides: list[str]) -> DictConfig:
     return hydra.compose(config_name="train", overrides=overrides)
 
 
-@hydra.main(config_path="../../conf", config_name="fit", version_base="1.3")
+@hydra.main(config_path="pkg://cogmodel.conf", config_name="fit", version_base="1.3")
 def main(cfg: DictConfig) -> float | None:
     spec = check_fit(cfg, compose_train)  # every error before any training (also checked before Hydra wrote anything)
     fit_dir = Path(HydraConfig.get().runtime.output_dir)

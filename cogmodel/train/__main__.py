@@ -18,7 +18,7 @@ from omegaconf import DictConfig
 from cogmodel.train.loop import train
 
 
-@hydra.main(config_path="../../conf", config_name="train", version_base="1.3")
+@hydra.main(config_path="pkg://cogmodel.conf", config_name="train", version_base="1.3")
 def main(cfg: DictConfig) -> float:
     out = Path(HydraConfig.get().runtime.output_dir)
     summary = train(cfg, out)
