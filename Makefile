@@ -9,7 +9,9 @@ PIP_INSTALL := $(BIN)/pip install --quiet -c constraints.txt
 # The named sweeps and fits: the YAML files under sweeps/sweep/ and sweeps/fit/.
 SWEEPS := $(sort $(basename $(notdir $(wildcard sweeps/sweep/*.yaml))))
 FITS := $(sort $(basename $(notdir $(wildcard sweeps/fit/*.yaml))))
-# make test: pytest-xdist workers (CI's machines have 2 cores); each keeps torch at 1 thread.
+# make test: pytest-xdist workers (CI's machines have 2 cores); each keeps torch at 1 thread
+# (tests/conftest.py). A module's tests share a worker, so its module fixtures (smoke trainings)
+# run once.
 TEST_JOBS ?= 2
 # make test-slow: seconds per slow test (pytest-timeout); the fast ones' limit is in pyproject.toml.
 SLOW_TEST_TIMEOUT ?= 1200
@@ -60,7 +62,7 @@ baselines: $(STAMP)  ## the reference policies' returns
 	$(BIN)/python -m cogmodel.baselines
 
 test: $(STAMP)  ## the fast test suite, on TEST_JOBS workers (default 2)
-	$(BIN)/python -m pytest -q -n $(TEST_JOBS)
+	$(BIN)/python -m pytest -q -n $(TEST_JOBS) --dist loadscope
 
 test-slow: $(STAMP)  ## the long checks behind the slow marker, SLOW_TEST_TIMEOUT s each (none selected is no failure)
 	$(BIN)/python -m pytest -q -m slow --timeout $(SLOW_TEST_TIMEOUT) || [ $$? -eq 5 ]

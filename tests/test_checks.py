@@ -152,12 +152,14 @@ def test_every_key_of_every_app_refuses_bad_values_naming_the_key(app, data, tmp
     _refuses(app, data, tmp_path, CHECKS[app])
 
 
-@settings(max_examples=40, **SETTINGS)  # each composes the trial configs and checks the space
+@pytest.mark.slow  # about a minute: each example composes the trial configs and checks the space
+@settings(max_examples=40, **SETTINGS)
 @given(data=st.data())
 def test_every_fit_key_refuses_bad_values_naming_the_key(data, tmp_path):
     _refuses("fit", data, tmp_path, lambda cfg: check_fit(cfg, compose_config))
 
 
+@pytest.mark.slow  # about 30 s: as the fit keys' test above
 @settings(max_examples=25, **SETTINGS)
 @given(data=st.data())
 def test_every_key_of_a_discrepancy_fit_refuses_bad_values_naming_the_key(data, tmp_path):

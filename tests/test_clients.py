@@ -234,6 +234,7 @@ def test_sb3_monitor_and_vec_monitor_report_the_summed_rewards():
 
 # ---- the README's snippets -------------------------------------------------------------------
 
+@pytest.mark.slow  # about 25 s of RecurrentPPO; the other clients' snippets stay in the fast suite
 def test_readme_sb3_snippet_trains_recurrent_ppo_and_logs_a_finite_return(capsys):
     code = readme_snippets()["sb3"]
     # What the snippet must show: sb3-contrib's recurrent PPO through make_vec_env, no wrapper of ours.

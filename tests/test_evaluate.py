@@ -138,6 +138,9 @@ def test_make_figures_without_runs_says_how_to_make_them(tmp_path):
     assert not (tmp_path / "f").exists()
 
 
+# About 20 s (a process evaluating two runs, then every figure): the same figures draw in-process
+# above, and tests/test_analysis.py runs the app's film options in the fast suite.
+@pytest.mark.slow
 def test_analysis_app_evaluates_and_draws_everything(evaluated, tmp_path):
     out = tmp_path / "figs"
     done = subprocess.run([sys.executable, "-m", "analysis", str(evaluated), "--out", str(out), "--episodes", "40"],

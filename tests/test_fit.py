@@ -336,6 +336,7 @@ def check_killed_and_retried(trials, fit_dir, n_trials):
     return pairs
 
 
+@pytest.mark.slow  # about 45 s: two worker processes, four smoke trainings
 def test_two_workers_finish_the_trials_exactly_once_between_them(tmp_path):
     fit_dir = tmp_path / "fit"
     workers = [subprocess.Popen(_fit_cmd(fit_dir, 4), cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -360,8 +361,9 @@ def test_two_workers_finish_the_trials_exactly_once_between_them(tmp_path):
         p.name for p in fit_dir.iterdir()}
 
 
-# A discrepancy study and a return study; the first behind the slow marker (25-30 s each).
-@pytest.mark.parametrize("fit", [pytest.param("recovery", marks=pytest.mark.slow), "recipe"])
+# A discrepancy study and a return study (25-30 s each).
+@pytest.mark.slow
+@pytest.mark.parametrize("fit", ["recovery", "recipe"])
 def test_a_killed_fit_resumes_without_redoing_finished_trials(tmp_path, fit):
     fit_dir = tmp_path / "fit"
     first = subprocess.Popen(_fit_cmd(fit_dir, 3, fit), cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)

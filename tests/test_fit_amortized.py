@@ -314,6 +314,7 @@ def test_a_trial_s_saved_moments_give_its_statistics(runs, tmp_path):
     np.testing.assert_allclose(mean[0], recorded, rtol=1e-5, atol=1e-6)
 
 
+@pytest.mark.slow  # about 12 s; the amortized fit through the app above stays in the fast suite
 def test_an_amortized_recovery_of_two_truths_and_a_specialist_runs(runs, tmp_path):
     spec = _spec(runs, "amortized_recovery", truths=2, n_trials=4, specialists=[str(runs / "specialist")])
     truths = draw_truths(spec)

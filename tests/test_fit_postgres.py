@@ -82,6 +82,7 @@ def _trials(url, study):
     return optuna.load_study(study_name=study, storage=url).get_trials()
 
 
+@pytest.mark.slow  # two workers and a PostgreSQL server: about 35 s
 def test_a_worker_sigkilled_on_postgresql_is_retried_by_the_survivor(tmp_path, postgres_url):
     """Two workers; one is SIGKILLed in its first trial. Its heartbeat stops, the survivor fails
     the trial after fit.grace_s, retries it from its checkpoint and finishes exactly n_trials."""

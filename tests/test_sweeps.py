@@ -49,7 +49,10 @@ def test_sweeps_expand_to_their_jobs(sweep, expected):
     assert got == sorted(repr(e) for e in expected)
 
 
-@pytest.mark.parametrize("launcher", ["basic", "joblib", "submitit_local"])  # submitit_local: the SLURM plugin, run here
+# submitit_local: the SLURM plugin, run here. The basic launcher's run is fast; the other two start
+# worker processes (10-15 s each), so they wait for the slow checks.
+@pytest.mark.parametrize("launcher", ["basic", pytest.param("joblib", marks=pytest.mark.slow),
+                                      pytest.param("submitit_local", marks=pytest.mark.slow)])
 def test_tiny_multirun_runs_and_loads(tmp_path, launcher):
     out = tmp_path / "sweep"
     cmd = [sys.executable, "-m", "cogmodel.train", "--multirun", "+sweep=fixation", "experiment=smoke",
