@@ -71,3 +71,16 @@ def test_the_wheel_installs_and_trains_from_any_directory(tmp_path):
     summary = json.loads(done.stdout.strip().splitlines()[-1])
     assert summary["env_steps"] == 4096 and json.loads((run / rundir.SUMMARY).read_text()) == summary
     assert all((run / name).is_file() for name in (rundir.CONFIG, rundir.MODEL, rundir.METRICS, rundir.EVAL))
+
+    # The other apps, each at a small size, from the same directory: their configs and the named
+    # sweeps and fits come from the installed package.
+    bin_ = venv / "bin"
+    for command, made, printed in (
+            ([bin_ / "python", "-m", "analysis", "runs", "--out", "figures", "--episodes", "8"], "figures/film.gif", ""),
+            ([bin_ / "cogmodel-baselines", "episodes=16", "num_envs=4", "hydra.run.dir=baselines"],
+             f"baselines/{rundir.BASELINES}", "oracle"),
+            ([bin_ / "cogmodel-fit", "+fit=recipe", "--cfg", "job"], None, "name: recipe"),
+            ([bin_ / "cogmodel-train", "+sweep=gap", "--cfg", "hydra"], None, "+point: default,sharp_fast")):
+        done = subprocess.run([str(c) for c in command], cwd=work, capture_output=True, text=True, timeout=600, env=env)
+        assert done.returncode == 0 and printed in done.stdout, (command, done.stdout + done.stderr)
+        assert made is None or (work / made).is_file(), (command, made)
