@@ -50,7 +50,7 @@ def bin_column(df: pd.DataFrame, column: str, bins: int | np.ndarray = 8, name: 
 
 def mix_entropy(df: pd.DataFrame, prefix: str = "env.partner_mix.") -> pd.Series:
     """Entropy (nats) of A's policy mix of each row's configuration: the across-configuration
-    reading of uncertainty about A (SPEC section 5)."""
+    reading of uncertainty about A (the model, section 5)."""
     p = df[[c for c in df.columns if c.startswith(prefix)]].to_numpy(dtype=float)
     p = p / p.sum(1, keepdims=True)
     with np.errstate(divide="ignore", invalid="ignore"):

@@ -20,7 +20,7 @@ from analysis.aggregate import across_runs, bin_column, long_distances, mix_entr
 from cogmodel.config import NOT_TRAINED
 from cogmodel.evaluate.records import OBJECTS
 
-FOVEAL_DEG, PARAFOVEAL_DEG = (1.0, 1.5), (1.5, 3.0)  # SPEC section 5's shaded bands
+FOVEAL_DEG, PARAFOVEAL_DEG = (1.0, 1.5), (1.5, 3.0)  # the model's section 5: its shaded bands
 OBJECT_ORDER = ("stag", "plant nearest B", "agent A", "agent B")
 DISTANCES = [f"dist_{o}_deg" for o in OBJECTS]  # the step table's gaze-distance columns
 # Line style of each reference policy's return (cogmodel.references.REFERENCE_PLAYERS); observer: dash-dot-dot.
@@ -79,7 +79,7 @@ def _distance_panels(dist: pd.DataFrame, x: str, xlabel: str, title: str) -> plt
 
 
 def figure2_entropy(steps: pd.DataFrame, bins: int = 8) -> plt.Figure:
-    """SPEC Figure 2, reading (a): distance from the gaze to the stag, the plant nearest B, A and
+    """The paper's Figure 2, reading (a): distance from the gaze to the stag, the plant nearest B, A and
     B against the intent head's entropy at that step (binned), across seeds."""
     cols = ["run", "partner_policy", "intent_entropy", *DISTANCES]
     dist = long_distances(bin_column(steps[cols], "intent_entropy", bins))
@@ -88,7 +88,7 @@ def figure2_entropy(steps: pd.DataFrame, bins: int = 8) -> plt.Figure:
 
 
 def figure2_mix(steps: pd.DataFrame) -> plt.Figure:
-    """SPEC Figure 2, reading (b): the same distances against the entropy of A's mix that each
+    """The paper's Figure 2, reading (b): the same distances against the entropy of A's mix that each
     agent was trained and evaluated at (one point per configuration), across seeds."""
     mix = [c for c in steps.columns if c.startswith("env.partner_mix.")]
     cols = ["run", "partner_policy", *DISTANCES, *mix]

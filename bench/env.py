@@ -11,7 +11,7 @@ median over repeats (env steps per second: batched steps times games), and the J
 step's time of each of its phases (:func:`step_phases`: timers around the engine's methods and
 the glimpse's two stages, ``GlimpseSensor.colour_index`` and ``cut``), the minor page faults per step, and the floor of the 786,432
 values a step writes (:func:`floor_ms`: a fill, a copy, a gather, the cut from a given index),
-with the step's time over each (docs/decisions.md, "The engine's floor").
+with the step's time over each (docs/decisions.md, "The eyes and the glimpse").
 """
 
 from __future__ import annotations

@@ -10,7 +10,7 @@ It also sets OpenMP's wait policy to ``PASSIVE`` unless the environment already 
 Torch's OpenMP runtime (libgomp) reads ``OMP_WAIT_POLICY`` once, when torch is first imported;
 by default its threads spin while they wait for each other, and a training whose threads
 cannot all run (another busy process, a second training) then falls from thousands to
-hundreds of steps/s. Passive threads sleep instead (docs/decisions.md, "Threads"). Every app,
+hundreds of steps/s. Passive threads sleep instead (docs/decisions.md, "Throughput"). Every app,
 sweep job and fit worker imports this package before torch, so the setting is in place before
 torch's thread pool starts; a script that imported torch first gets a warning.
 """

@@ -1,4 +1,4 @@
-"""Reference players for agent B that see the whole board (SPEC section 6), batched.
+"""Reference players for agent B that see the whole board (the model, section 6), batched.
 
 They act through the same engine as the learner and hold fixation all episode (gaze at the
 cell nearest the image centre: on an odd grid that is the first fixation, so they pay fixation

@@ -1,4 +1,4 @@
-# python -m cogmodel.baselines [overrides]: the reference policies' returns (SPEC section 6).
+# python -m cogmodel.baselines [overrides]: the reference policies' returns (the model, section 6).
 defaults:
   - hydra: default     # run and sweep directories (conf/hydra/default.yaml)
   - env: stag_hunt

@@ -1,4 +1,4 @@
-# python -m cogmodel.train [overrides]: train agent B with PPO (SPEC section 4).
+# python -m cogmodel.train [overrides]: train agent B with PPO (the model, section 4).
 defaults:
   - hydra: default     # run and sweep directories (conf/hydra/default.yaml)
   - _self_

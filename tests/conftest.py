@@ -91,7 +91,7 @@ def bfs(height: int, width: int, target, blocked: set) -> dict:
 
 
 def reference_move(height: int, width: int, pos, target, blocked: set) -> int:
-    """The move SPEC section 1 asks for: a shortest path around ``blocked`` to ``target``, ties
+    """The move the model's section 1 asks for: a shortest path around ``blocked`` to ``target``, ties
     UP, DOWN, LEFT, RIGHT; the plain Manhattan path (rows first) when walled in; STAND on it."""
     pos, target = tuple(pos), tuple(target)
     if pos == target:

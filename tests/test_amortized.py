@@ -177,7 +177,7 @@ def test_an_amortized_run_is_evaluated_at_points_of_its_prior_into_tables_of_the
     assert (at_low.partner_policy == "stag").all() and len(at_low) == SETTINGS["episodes"]
     at_high = episodes[episodes.run == str(written[1])]
     assert (at_high["env.partner_mix.stag"] == 0.5).all() and (at_high.partner_policy == "plant").any()
-    # Each step's gaze cost (SPEC: 0.1 * (saccade_ms + fixation_ms) / 1000) is at the point's
+    # Each step's gaze cost (the model: 0.1 * (saccade_ms + fixation_ms) / 1000) is at the point's
     # fixation; what is left of a running step's reward is the move cost, 0 or -0.1.
     steps = load([amortized], "steps")
     for where, fixation in ((written[0], 100.0), (written[1], 400.0)):

@@ -1,4 +1,4 @@
-"""Config checking (every error is a ConfigError naming key, value and range) and SPEC defaults."""
+"""Config checking (every error is a ConfigError naming key, value and range) and the model's defaults."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Fits that evaluate an amortized agent instead of training (issue 11 items 5 and 6): a fit
+"""Fits that evaluate an amortized agent instead of training: a fit
 through the app with a journal, resumed and with a dead worker's trial retried; its refusals;
 the bootstrap's arithmetic and intervals; a recovery over a few truths and a specialist."""
 

@@ -1,4 +1,4 @@
-"""Gaze: fixation holding, saccade law, amplitudes, motor noise, clipping (SPEC section 2)."""
+"""Gaze: fixation holding, saccade law, amplitudes, motor noise, clipping (the model, section 2)."""
 
 from __future__ import annotations
 
@@ -254,7 +254,7 @@ def test_first_fixation_resets_at_autoreset():
 
 
 def test_reused_gaze_buffer_is_still_a_saccade():
-    # SPEC 2: a gaze action other than the previous one is a saccade, however it is passed.
+    # The model, section 2: a gaze action other than the previous one is a saccade, however it is passed.
     game = make_game(1, cog={"rho_ocular": 0.0}, autoreset=False)
     game.reset(0)
     quiet(game)

@@ -1,4 +1,4 @@
-"""The glimpse sensor (SPEC section 3): geometry, area averaging, blur, fast path == slow path."""
+"""The glimpse sensor (the model, section 3): geometry, area averaging, blur, fast path == slow path."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The observer reference policy (SPEC section 6): it reads A's policy from A's moves."""
+"""The observer reference policy (the model, section 6): it reads A's policy from A's moves."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Agent A's paths (SPEC section 1): shortest paths around objects, tie rules, fallback."""
+"""Agent A's paths (the model, section 1): shortest paths around objects, tie rules, fallback."""
 
 from __future__ import annotations
 
@@ -229,7 +229,7 @@ def _reference_a_move(game, i):
 def test_a_moves_match_reference_on_random_boards(env):
     # Every A move over many random games equals the plain-Python reference. A forager's target
     # is fixed when it is chosen (at reset and after each harvest); moves are compared only while
-    # the Manhattan-nearest plant is still that target, so either reading of SPEC agrees.
+    # the Manhattan-nearest plant is still that target, so either reading of the rule agrees.
     n = 48
     game = make_game(n, env=dict(env, max_steps=25), autoreset=False)
     game.reset(2024)

@@ -1,4 +1,4 @@
-"""Reference policies (SPEC section 6) through cogmodel.episodes.play and summarise."""
+"""Reference policies (the model, section 6) through cogmodel.episodes.play and summarise."""
 
 from __future__ import annotations
 

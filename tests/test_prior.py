@@ -1,4 +1,4 @@
-"""Per-game cognitive parameters drawn from a prior (issue 11): fixed values are today's engine
+"""Per-game cognitive parameters drawn from a prior: fixed values are today's engine
 bit for bit, each game uses its own values only, draws are per game and part of the state, and
 bad priors are refused like bad values."""
 

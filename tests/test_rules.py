@@ -1,4 +1,4 @@
-"""Payoffs, termination, costs, harvest/respawn and reset layout (SPEC sections 1 and 2)."""
+"""Payoffs, termination, costs, harvest/respawn and reset layout (the model, sections 1 and 2)."""
 
 from __future__ import annotations
 

@@ -65,7 +65,7 @@ def test_main_job_learns_to_beat_blind_stag_and_draws_its_figures(tmp_path):
     the same evaluation boards, by 0.5: 4 of blind_stag's standard errors there (0.12), and
     0.32 (7 seed s.d.) below the lowest of five seeds at this budget (3.41-3.52, s.d. 0.045);
     this very run (seed 0) ended at 3.45. A run that collapses into waiting (one in seven at
-    the old entropy weight ended at 2.33) fails it (docs/decisions.md, "Learning")."""
+    the old entropy weight ended at 2.33) fails it (docs/decisions.md, "The agent and its training")."""
     run = tmp_path / "runs" / "train" / "default"
     done = subprocess.run([sys.executable, "-m", "cogmodel.train", "train.progress=false", f"hydra.run.dir={run}"],
                           cwd=ROOT, capture_output=True, text=True, timeout=3000)  # CI's own limit (3000 s) comes first

@@ -1,4 +1,4 @@
-"""The display (SPEC section 2): cell sprites, the state image, agents drawn on top."""
+"""The display (the model, section 2): cell sprites, the state image, agents drawn on top."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Agent B's network (SPEC section 4): glimpse encoder, LSTM memory and four heads.
+"""Agent B's network (the model, section 4): glimpse encoder, LSTM memory and four heads.
 
 The network reads only its observation (``StagHunt``'s, with the entries :attr:`Agent.observes`
 names). The encoder reads one "tile" per board cell, cut once per observation and reused by
@@ -44,8 +44,8 @@ class Spatiotopic(nn.Module):
 
     B knows where its eye landed (the landing point is its location input), so the glimpse can
     be remapped from retinal to board coordinates by geometry alone; a learned encoder found
-    that binding the hardest part of seeing (docs/decisions.md, "Learning"). It has no
-    weights: a fixed function of the patches and the gaze (SPEC section 3,
+    that binding the hardest part of seeing (docs/decisions.md, "The agent and its training"). It has no
+    weights: a fixed function of the patches and the gaze (the model, section 3,
     cogmodel/vision/glimpse.py). Patch px i of scale s covers image px
     [k (o + i), k (o + i + 1)) with k = scale_factor**s and o the patch's origin.
     """

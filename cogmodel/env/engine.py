@@ -1,6 +1,6 @@
 """The one rules engine: ``num_envs`` Stag Hunt games stepped together as tensors.
 
-Everything the game does (SPEC sections 1-3) happens here, for a whole batch at once; the
+Everything the game does (the model, sections 1-3) happens here, for a whole batch at once; the
 Gymnasium classes in ``gym_api`` and the reference policies only call it. A single game is the
 batch of one.
 """
@@ -299,7 +299,7 @@ class StagHunt:
         """Advance every game by one step.
 
         move, gaze: (B,) long actions. Returns (obs, reward (B,) float32, terminated (B,) bool,
-        info): the episode's end, time limit included, is always ``terminated`` (SPEC section 1).
+        info): the episode's end, time limit included, is always ``terminated`` (the model, section 1).
         """
         env = self.env
         move = torch.as_tensor(move, dtype=torch.long)

@@ -1,4 +1,4 @@
-"""Agent A's scripted policies (SPEC section 1), batched.
+"""Agent A's scripted policies (the model, section 1), batched.
 
 Each policy maps a :class:`Board`, the few tensors of the games that A reads, to one move per
 game; the engine builds the board (``StagHunt.board``), so this module never imports it. The mix

@@ -1,6 +1,6 @@
 """Shortest paths on the grid, batched: distance fields and the move that follows them.
 
-Tie rule (SPEC section 1 asks for a fixed one): among equally short next steps the first of
+Tie rule (the model, section 1, asks for a fixed one): among equally short next steps the first of
 UP, DOWN, LEFT, RIGHT is taken, so an unobstructed path first closes the row gap, then the
 column gap; among equally near cells (Manhattan) the first in row-major order is taken.
 """

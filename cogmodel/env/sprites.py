@@ -1,4 +1,4 @@
-"""What each cell looks like, drawn by the project itself (SPEC section 2).
+"""What each cell looks like, drawn by the project itself (the model, section 2).
 
 A cell shows one object (nothing, the stag or a plant) and any agents on top of it (none, A,
 B, or both side by side). Each combination is one *cell type* with its own RGB sprite, so the

@@ -3,7 +3,7 @@
 The last line printed is one JSON object, the run's summary. The app returns the final
 evaluation return of the sampled policy, the figure a Hydra sweeper optimises. With
 ``prior=default`` (conf/prior/) each training game draws its own cognitive parameters at every
-reset; the agent is not yet told them (issue 11, item 3).
+reset, and with ``experiment=amortized`` the agent is told them (``agent.conditioned``).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""PPO with an LSTM for agent B (SPEC section 4), read top to bottom as CleanRL's loop.
+"""PPO with an LSTM for agent B (the model, section 4), read top to bottom as CleanRL's loop.
 
 Each update: :func:`collect` rolls out ``rollout_steps`` steps of ``num_envs`` games and
 computes advantages that never bootstrap across an episode end; :func:`update` makes ``epochs``

@@ -1,4 +1,4 @@
-"""PPO's arithmetic (SPEC section 4): advantages and the loss, as plain functions of tensors."""
+"""PPO's arithmetic (the model, section 4): advantages and the loss, as plain functions of tensors."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ def compute_gae(rewards: torch.Tensor, values: torch.Tensor, dones: torch.Tensor
                 gamma: float, lam: float) -> tuple[torch.Tensor, torch.Tensor]:
     """Generalised advantage estimates and returns of a (T, B) rollout.
 
-    ``dones[t]`` marks steps whose action ended the episode (the time limit included: SPEC
-    treats it as the task's end), so nothing is bootstrapped across an episode boundary;
+    ``dones[t]`` marks steps whose action ended the episode (the time limit included: the
+    model treats it as the task's end), so nothing is bootstrapped across an episode boundary;
     ``next_value`` (B,) is the value of the observation after the last step, used only where
     that step did not end its episode.
     """

@@ -1,4 +1,4 @@
-"""Gaze: aiming at cells, saccades with ocular motor noise, their durations and costs (SPEC section 2).
+"""Gaze: aiming at cells, saccades with ocular motor noise, their durations and costs (the model, section 2).
 
 Positions are image coordinates x, y in [-1, 1] (x to the right, y down; -1 and 1 are the image
 edges). Degrees are visual angle from the image centre along the same axes.

@@ -1,4 +1,4 @@
-"""The glimpse sensor: a retina-like pyramid of patches around the gaze (SPEC section 3).
+"""The glimpse sensor: a retina-like pyramid of patches around the gaze (the model, section 3).
 
 Level i of the pyramid is the image averaged over blocks of k = scale_factor**i px; patch i is
 the patch_px x patch_px window of level i nearest to centring on the gaze (its origin is
@@ -100,7 +100,7 @@ class GlimpseSensor:
         """A contiguous buffer ``name`` of ``shape``, its contents undefined, reused from call to
         call (grown where a call needs more). :meth:`from_cells` writes its intermediates here,
         never its result: a new tensor of megabytes comes from fresh pages of memory, and at 256
-        games those page faults cost a third of a step (docs/decisions.md, "The engine's floor")."""
+        games those page faults cost a third of a step (docs/decisions.md, "The eyes and the glimpse")."""
         size = math.prod(shape)
         buf = self._scratch.get(name)
         if buf is None or buf.numel() < size or buf.dtype != dtype:

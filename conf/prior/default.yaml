@@ -1,10 +1,10 @@
-# The prior over cognitive parameters that training draws per game at each reset (issue 11):
+# The prior over cognitive parameters that training draws per game at each reset:
 # python -m cogmodel.train prior=default. Each entry is {dist: fixed} (the cog / env.partner_mix
 # value), {dist: uniform, low, high} or {dist: log_uniform, low, high} (uniform in log, low > 0),
 # in the parameter's own unit; a uniform or log_uniform entry may add edges: w, the probability
 # that a draw is one of its two bounds (half each). A parameter left out is fixed at its cog value.
 # edges 0.5 on every varied parameter: a quarter of the games at each bound, so the corners of the
-# prior are trained, not only extrapolated (docs/decisions.md, sessions 13-16).
+# prior are trained, not only extrapolated (docs/decisions.md, "The amortized agent").
 rho_ocular:            # landing s.d. per degree of saccade amplitude (deg/deg)
   dist: uniform
   low: 0.0
