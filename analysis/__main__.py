@@ -27,14 +27,26 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("roots", nargs="*", default=["runs"], help="run or sweep directories (default: runs)")
     parser.add_argument("--out", type=Path, default=Path("figures"))
     parser.add_argument("--episodes", type=int, default=None, help="evaluation episodes per run (default: conf)")
-    parser.add_argument("--film-policy", nargs="+", default=None, metavar="POLICY",
-                        help="film the first evaluation board on which A follows each POLICY (default: every "
-                             "policy of positive probability in the film run's env.partner_mix, unless "
-                             "--film-episode is given)")
-    parser.add_argument("--film-episode", nargs="+", type=int, default=[], metavar="N",
-                        help="film evaluation board N, the first episode of the game seeded seed + N")
-    parser.add_argument("--film-run", type=Path, default=None, metavar="DIR",
-                        help="the trained run to film (default: the first found)")
+    parser.add_argument(
+        "--film-policy",
+        nargs="+",
+        default=None,
+        metavar="POLICY",
+        help="film the first evaluation board on which A follows each POLICY (default: every "
+        "policy of positive probability in the film run's env.partner_mix, unless "
+        "--film-episode is given)",
+    )
+    parser.add_argument(
+        "--film-episode",
+        nargs="+",
+        type=int,
+        default=[],
+        metavar="N",
+        help="film evaluation board N, the first episode of the game seeded seed + N",
+    )
+    parser.add_argument(
+        "--film-run", type=Path, default=None, metavar="DIR", help="the trained run to film (default: the first found)"
+    )
     args = parser.parse_args(argv)
     matplotlib.use("Agg")  # files only, whatever display the shell has
     missing = [r for r in args.roots if not Path(r).exists()]

@@ -8,8 +8,8 @@ any number drawn. The film strip replays episodes of one trained run (:mod:`anal
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import pandas as pd
 import torch
@@ -23,8 +23,10 @@ from cogmodel.config import CONF_DIR
 from cogmodel.evaluate.runs import evaluate_runs, settings_of
 from cogmodel.rundir import find_runs
 
-NO_RUNS = ("no training runs under {roots}. Train one with `make run` (trains, evaluates, draws) or "
-           "`python -m cogmodel.train`, then run `make figures RUNS=<dir>`.")
+NO_RUNS = (
+    "no training runs under {roots}. Train one with `make run` (trains, evaluates, draws) or "
+    "`python -m cogmodel.train`, then run `make figures RUNS=<dir>`."
+)
 
 
 def film_run_of(trained: list[Path], film_run: Path | None, roots: list[str]) -> Path:
@@ -33,13 +35,21 @@ def film_run_of(trained: list[Path], film_run: Path | None, roots: list[str]) ->
         return trained[0]
     found = [r for r in trained if r.resolve() == film_run.resolve()]
     if not found:
-        raise SystemExit(f"--film-run = '{film_run}' is invalid: allowed one of the trained runs (directories with "
-                         f"{rundir.MODEL}) under {', '.join(roots)}: {[str(r) for r in trained]}")
+        raise SystemExit(
+            f"--film-run = '{film_run}' is invalid: allowed one of the trained runs (directories with "
+            f"{rundir.MODEL}) under {', '.join(roots)}: {[str(r) for r in trained]}"
+        )
     return found[0]
 
 
-def draw_all(roots: list[str], out: Path, episodes: int | None = None, film_policies: Sequence[str] | None = None,
-             film_episodes: Sequence[int] = (), film_run: Path | None = None) -> list[Path]:
+def draw_all(
+    roots: list[str],
+    out: Path,
+    episodes: int | None = None,
+    film_policies: Sequence[str] | None = None,
+    film_episodes: Sequence[int] = (),
+    film_run: Path | None = None,
+) -> list[Path]:
     """Evaluate what needs it, then draw every figure for the runs under ``roots`` into ``out``.
     The film strip's run, ``film_run``, and boards, ``film_policies`` and ``film_episodes``, are
     checked first (:func:`analysis.film.choose_films`); a bad one stops with SystemExit."""
@@ -54,8 +64,10 @@ def draw_all(roots: list[str], out: Path, episodes: int | None = None, film_poli
     trained = [r for r in runs if (r / rundir.MODEL).is_file()]
     films = []
     if not trained and (film_policies is not None or film_episodes or film_run is not None):
-        raise SystemExit(f"--film-policy, --film-episode and --film-run choose what to film, but no run under "
-                         f"{', '.join(roots)} holds a trained model ({rundir.MODEL}) to film")
+        raise SystemExit(
+            f"--film-policy, --film-episode and --film-run choose what to film, but no run under "
+            f"{', '.join(roots)} holds a trained model ({rundir.MODEL}) to film"
+        )
     if trained:
         film_dir = film_run_of(trained, film_run, roots)
         try:
@@ -76,8 +88,9 @@ def draw_all(roots: list[str], out: Path, episodes: int | None = None, film_poli
         first = table.iloc[0]
         w_deg = first["env.deg_per_image"] * min(1.0, first["env.width"] / first["env.height"])
         h_deg = first["env.deg_per_image"] * min(1.0, first["env.height"] / first["env.width"])
-        written += figures.save(figures.gaze_heatmap(steps, w_deg, h_deg, (first["env.height"], first["env.width"])),
-                                out, "gaze_heatmap")
+        written += figures.save(
+            figures.gaze_heatmap(steps, w_deg, h_deg, (first["env.height"], first["env.width"])), out, "gaze_heatmap"
+        )
         params = figures.swept(table) or [None]
         for p in params:
             name = "outcomes" if p is None else f"outcomes_by_{p.replace('.', '_')}"
@@ -85,14 +98,27 @@ def draw_all(roots: list[str], out: Path, episodes: int | None = None, film_poli
         summary = episodes_.groupby("run")[["return", "length", "saccades"]].mean()
         summary.to_csv(out / "episodes_by_run.csv")
     if films:
-        frames = [replay(film_dir, seed=settings["seed"] + f.board, greedy=settings["policy"] == "greedy")
-                  for f in films]
-        titles = [f"Board {f.board} ({f.choice}): A follows the {e[0]['partner']} policy"
-                  for f, e in zip(films, frames)]
-        pd.DataFrame([{"run": str(film_dir), "choice": f.choice, "board": f.board,
-                       "board_seed": settings["seed"] + f.board, "partner_policy": e[0]["partner"],
-                       "outcome": e[-1]["outcome"], "length": len(e) - 1, "return": sum(x["reward"] for x in e[:-1])}
-                      for f, e in zip(films, frames)]).to_csv(out / "film.csv", index=False)
+        frames = [
+            replay(film_dir, seed=settings["seed"] + f.board, greedy=settings["policy"] == "greedy") for f in films
+        ]
+        titles = [
+            f"Board {f.board} ({f.choice}): A follows the {e[0]['partner']} policy" for f, e in zip(films, frames)
+        ]
+        pd.DataFrame(
+            [
+                {
+                    "run": str(film_dir),
+                    "choice": f.choice,
+                    "board": f.board,
+                    "board_seed": settings["seed"] + f.board,
+                    "partner_policy": e[0]["partner"],
+                    "outcome": e[-1]["outcome"],
+                    "length": len(e) - 1,
+                    "return": sum(x["reward"] for x in e[:-1]),
+                }
+                for f, e in zip(films, frames)
+            ]
+        ).to_csv(out / "film.csv", index=False)
         written += figures.save(film_strip(frames, titles=titles), out, "film_strip")
         written.append(film_gif(frames, out / "film.gif", titles=titles))
     return written

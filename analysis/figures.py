@@ -83,8 +83,12 @@ def figure2_entropy(steps: pd.DataFrame, bins: int = 8) -> plt.Figure:
     B against the intent head's entropy at that step (binned), across seeds."""
     cols = ["run", "partner_policy", "intent_entropy", *DISTANCES]
     dist = long_distances(bin_column(steps[cols], "intent_entropy", bins))
-    return _distance_panels(dist, "intent_entropy_bin", "intent head entropy (nats, binned)",
-                            "Where agent B looks as its uncertainty about A changes (within episodes)")
+    return _distance_panels(
+        dist,
+        "intent_entropy_bin",
+        "intent head entropy (nats, binned)",
+        "Where agent B looks as its uncertainty about A changes (within episodes)",
+    )
 
 
 def figure2_mix(steps: pd.DataFrame) -> plt.Figure:
@@ -93,8 +97,12 @@ def figure2_mix(steps: pd.DataFrame) -> plt.Figure:
     mix = [c for c in steps.columns if c.startswith("env.partner_mix.")]
     cols = ["run", "partner_policy", *DISTANCES, *mix]
     data = steps[cols].assign(mix_entropy=mix_entropy(steps[cols]).round(4))
-    return _distance_panels(long_distances(data.drop(columns=mix)), "mix_entropy", "entropy of A's policy mix (nats)",
-                            "Where agent B looks as its uncertainty about A changes (across configurations)")
+    return _distance_panels(
+        long_distances(data.drop(columns=mix)),
+        "mix_entropy",
+        "entropy of A's policy mix (nats)",
+        "Where agent B looks as its uncertainty about A changes (across configurations)",
+    )
 
 
 def _label(row: pd.Series, keys: list[str]) -> str:
@@ -117,8 +125,9 @@ def learning_curves(metrics: pd.DataFrame, runs: pd.DataFrame, points: int = 200
         col = f"references.{name}.mean_return"
         if col in runs:
             ax.axhline(runs[col].mean(), color="0.3", linestyle=style, linewidth=1, label=name)
-    ax.set(xlabel="environment steps", ylabel="mean return of the last 100 episodes",
-           title="Learning curves of agent B")
+    ax.set(
+        xlabel="environment steps", ylabel="mean return of the last 100 episodes", title="Learning curves of agent B"
+    )
     ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1), frameon=False)
     return fig
 
@@ -139,8 +148,15 @@ def outcomes_by_parameter(episodes: pd.DataFrame, parameter: str | None) -> plt.
             _band(left, s.sort_values(x), x, o.replace("_", " "), colour, marker="o")
         else:  # side by side at each configuration, so the outcomes do not hide each other
             at = np.array([categories.index(str(v)) for v in s[x]]) + (k - (len(outcomes) - 1) / 2) * 0.12
-            left.errorbar(at, s["mean"], yerr=[s["mean"] - s.ci_low, s.ci_high - s["mean"]],
-                          fmt="o", color=colour, label=o.replace("_", " "), capsize=3)
+            left.errorbar(
+                at,
+                s["mean"],
+                yerr=[s["mean"] - s.ci_low, s.ci_high - s["mean"]],
+                fmt="o",
+                color=colour,
+                label=o.replace("_", " "),
+                capsize=3,
+            )
     if not numeric:
         left.set_xticks(range(len(categories)), categories)
         left.set_xlim(-0.5, len(categories) - 0.5)
@@ -150,8 +166,9 @@ def outcomes_by_parameter(episodes: pd.DataFrame, parameter: str | None) -> plt.
     if numeric:
         _band(right, s.sort_values(x), x, "return", sns.color_palette("deep")[0], marker="o")
     else:
-        right.errorbar(s[x].astype(str), s["mean"], yerr=[s["mean"] - s.ci_low, s.ci_high - s["mean"]], fmt="o",
-                       capsize=3)
+        right.errorbar(
+            s[x].astype(str), s["mean"], yerr=[s["mean"] - s.ci_low, s.ci_high - s["mean"]], fmt="o", capsize=3
+        )
     right.set(xlabel=x, ylabel="mean episode return", title="Return")
     fig.suptitle(f"Outcomes and return by {x} (mean and 95% CI across seeds)")
     fig.tight_layout()

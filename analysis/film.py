@@ -8,9 +8,9 @@ first on which A follows a given policy, or one given by its index.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -41,8 +41,13 @@ class Film:
     board: int
 
 
-def choose_films(run_dir: Path, seed: int, policies: Sequence[str] | None = None,
-                 episodes: Sequence[int] = (), limit: int = FILM_SEARCH) -> list[Film]:
+def choose_films(
+    run_dir: Path,
+    seed: int,
+    policies: Sequence[str] | None = None,
+    episodes: Sequence[int] = (),
+    limit: int = FILM_SEARCH,
+) -> list[Film]:
     """The boards to film with the run in ``run_dir`` at evaluation ``seed``: for each of
     ``policies`` the first board (smallest j < ``limit``) on which A follows it, then each
     board index of ``episodes``. ``policies=None`` takes every policy of positive probability
@@ -60,8 +65,10 @@ def choose_films(run_dir: Path, seed: int, policies: Sequence[str] | None = None
         policies = [] if episodes else possible
     for j in episodes:
         if isinstance(j, bool) or not isinstance(j, int) or j < 0:
-            raise ValueError(f"--film-episode = {j!r} is invalid: allowed a board index >= 0 "
-                             f"(board j is the first episode of the evaluation game seeded {seed} + j)")
+            raise ValueError(
+                f"--film-episode = {j!r} is invalid: allowed a board index >= 0 "
+                f"(board j is the first episode of the evaluation game seeded {seed} + j)"
+            )
     for name in policies:
         if name not in possible:
             why = "A follows it with probability 0 in" if name in mix else "it is not a policy in"
@@ -72,17 +79,20 @@ def choose_films(run_dir: Path, seed: int, policies: Sequence[str] | None = None
         if set(policies) <= set(first):
             break
         game.reset(seed + start)
-        drawn = [game.partner_names[i] for i in game.partner_policy.tolist()][:limit - start]
+        drawn = [game.partner_names[i] for i in game.partner_policy.tolist()][: limit - start]
         for j, name in enumerate(drawn):
             first.setdefault(name, start + j)
     for name in policies:
         if name not in first:
             found = [n for n in possible if n in first]
-            raise ValueError(f"--film-policy = {name!r} is invalid: A follows it on none of the first {limit} "
-                             f"evaluation boards, under {where}; allowed one of {found} (the policies A follows "
-                             f"on them), or a board by index with --film-episode")
+            raise ValueError(
+                f"--film-policy = {name!r} is invalid: A follows it on none of the first {limit} "
+                f"evaluation boards, under {where}; allowed one of {found} (the policies A follows "
+                f"on them), or a board by index with --film-episode"
+            )
     return [Film(f"--film-policy {name}", first[name]) for name in policies] + [
-        Film(f"--film-episode {j}", j) for j in episodes]
+        Film(f"--film-episode {j}", j) for j in episodes
+    ]
 
 
 def replay(run_dir: Path, seed: int | None = None, greedy: bool = False) -> list[dict]:
@@ -105,12 +115,28 @@ def replay(run_dir: Path, seed: int | None = None, greedy: bool = False) -> list
         intent = torch.softmax(policy.last.intent[0], -1)
         obs, reward, terminated, info = game.step(move, gaze)
         done = bool(terminated[0])
-        frames.append({"board": board, "glimpse": glimpse, "move": MOVE_NAMES[int(move[0])], "reward": float(reward[0]),
-                       "intent": dict(zip(game.partner_names, intent.tolist())),
-                       "partner": game.partner_names[int(info["partner_policy"][0])],
-                       "outcome": OUTCOMES[int(info["outcome"][0])]})
-    frames.append({"board": render_frames(game)[0], "glimpse": None, "move": None, "reward": None, "intent": None,
-                   "partner": frames[-1]["partner"], "outcome": frames[-1]["outcome"]})
+        frames.append(
+            {
+                "board": board,
+                "glimpse": glimpse,
+                "move": MOVE_NAMES[int(move[0])],
+                "reward": float(reward[0]),
+                "intent": dict(zip(game.partner_names, intent.tolist())),
+                "partner": game.partner_names[int(info["partner_policy"][0])],
+                "outcome": OUTCOMES[int(info["outcome"][0])],
+            }
+        )
+    frames.append(
+        {
+            "board": render_frames(game)[0],
+            "glimpse": None,
+            "move": None,
+            "reward": None,
+            "intent": None,
+            "partner": frames[-1]["partner"],
+            "outcome": frames[-1]["outcome"],
+        }
+    )
     return frames
 
 
@@ -147,8 +173,9 @@ def _titles(episodes: list[list[dict]], titles: Sequence[str] | None) -> list[st
     return list(titles)
 
 
-def film_strip(frames: list[dict] | Sequence[list[dict]], max_rows: int = 12,
-               titles: Sequence[str] | None = None) -> plt.Figure:
+def film_strip(
+    frames: list[dict] | Sequence[list[dict]], max_rows: int = 12, titles: Sequence[str] | None = None
+) -> plt.Figure:
     """Rows of (board, the glimpse's patches finest first) for the steps of an episode's
     ``frames``: the first ``max_rows - 1`` and the final board. A list of episodes gives one
     strip per episode, side by side, each headed by its title (default: A's policy)."""
@@ -158,22 +185,23 @@ def film_strip(frames: list[dict] | Sequence[list[dict]], max_rows: int = 12,
     shown = []
     for episode in episodes:
         steps = list(range(len(episode)))
-        shown.append(steps[:max_rows - 1] + steps[-1:] if len(steps) > max_rows else steps)
+        shown.append(steps[: max_rows - 1] + steps[-1:] if len(steps) > max_rows else steps)
     n_rows = max(map(len, shown))
     fig = plt.figure(figsize=((1.6 * (1 + n_scales) + 1.2) * len(episodes), 1.9 * n_rows + 0.5), layout="constrained")
     for sub, episode, steps, title in zip(fig.subfigures(1, len(episodes), squeeze=False)[0], episodes, shown, titles):
         axes = sub.subplots(n_rows, 1 + n_scales, gridspec_kw={"width_ratios": [2.2] + [1] * n_scales}, squeeze=False)
         for row, t in zip(axes, steps):
             _draw(row, episode[t], t, n_scales)
-        for ax in axes[len(steps):].flat:  # a shorter episode leaves its last rows empty
+        for ax in axes[len(steps) :].flat:  # a shorter episode leaves its last rows empty
             ax.axis("off")
         sub.suptitle(title, fontsize=9)
     fig.suptitle("The board with gaze (cross) and glimpse squares; what B saw", fontsize=9)
     return fig
 
 
-def film_gif(frames: list[dict] | Sequence[list[dict]], path: Path, ms_per_frame: int = 700,
-             titles: Sequence[str] | None = None) -> Path:
+def film_gif(
+    frames: list[dict] | Sequence[list[dict]], path: Path, ms_per_frame: int = 700, titles: Sequence[str] | None = None
+) -> Path:
     """The episode as an animated GIF (Pillow, matplotlib's own writer) at ``path``; a list of
     episodes plays side by side, each headed by its title (default: A's policy), an episode
     that ended holding its final board."""

@@ -56,8 +56,10 @@ def group_specialists(amortized: Path, specialists: list[Path]) -> dict[str, tup
     lies inside the amortized run's prior, and every point has at least two specialists."""
     run = run_config(amortized)[1]
     if run.prior is None or not run.agent.conditioned:
-        raise ConfigError(f"{amortized} is not an amortized run (a prior and agent.conditioned): allowed a run of "
-                          "python -m cogmodel.train experiment=amortized")
+        raise ConfigError(
+            f"{amortized} is not an amortized run (a prior and agent.conditioned): allowed a run of "
+            "python -m cogmodel.train experiment=amortized"
+        )
     varying = run.prior.varying
     groups: dict[str, tuple[dict[str, float], list[Path]]] = {}
     for spec in specialists:
@@ -65,23 +67,31 @@ def group_specialists(amortized: Path, specialists: list[Path]) -> dict[str, tup
             continue  # a directory above both: the amortized run is no specialist of its own
         spec_cfg = run_config(spec)[0]
         if spec_cfg.get("prior") is not None:
-            raise ConfigError(f"{spec} was trained over a prior, not at one point: allowed specialists, runs trained "
-                              "without a prior (make sweep SWEEP=gap)")
+            raise ConfigError(
+                f"{spec} was trained over a prior, not at one point: allowed specialists, runs trained "
+                "without a prior (make sweep SWEEP=gap)"
+            )
         mix = set(spec_cfg.env.partner_mix)
         if not mix <= {"stag", "plant"}:
-            raise ConfigError(f"specialist {spec} has env.partner_mix over {sorted(mix)}: allowed a mix of 'stag' and "
-                              "'plant' only, which p_stag describes")
+            raise ConfigError(
+                f"specialist {spec} has env.partner_mix over {sorted(mix)}: allowed a mix of 'stag' and "
+                "'plant' only, which p_stag describes"
+            )
         whole = dict(zip(PRIOR_PARAMS, fixed_values(*parse(spec_cfg))))
         check_point(amortized, whole)  # refuses a specialist outside the prior, naming what is outside
         point = {name: whole[name] for name in varying}  # as cogmodel.evaluate names the point
         groups.setdefault(point_dir(Path(), point).name, (point, []))[1].append(spec)
     if not groups:
-        raise ConfigError("no specialist runs were given: allowed directories holding runs trained at one point "
-                          "(make sweep SWEEP=gap)")
+        raise ConfigError(
+            "no specialist runs were given: allowed directories holding runs trained at one point "
+            "(make sweep SWEEP=gap)"
+        )
     alone = {name: [str(r) for r in runs] for name, (_, runs) in groups.items() if len(runs) < 2}
     if alone:
-        raise ConfigError(f"points with a single specialist have no seed-to-seed discrepancy: {alone}; allowed "
-                          "at least two specialists (seeds) per point")
+        raise ConfigError(
+            f"points with a single specialist have no seed-to-seed discrepancy: {alone}; allowed "
+            "at least two specialists (seeds) per point"
+        )
     return groups
 
 
@@ -104,24 +114,44 @@ def gap_rows(amortized: Path, groups: dict, settings: dict) -> list[dict]:
         disc_seeds = [discrepancy(model, target) for (model, _), (target, _) in itertools.permutations(spec, 2)]
         spec_return = mean(r for _, r in spec)
         ratio = mean(disc_am) / mean(disc_seeds)
-        rows.append({"point": name, **point, "specialists": len(specs),
-                     "amortized_return": am_return, "specialist_return": spec_return,
-                     "specialist_returns": [r for _, r in spec], "return_gap": spec_return - am_return,
-                     "disc_amortized": mean(disc_am), "disc_amortized_each": disc_am,
-                     "disc_seeds": mean(disc_seeds), "ratio": ratio,
-                     "return_ok": spec_return - am_return <= RETURN_GOAL, "ratio_ok": ratio <= RATIO_GOAL})
+        rows.append(
+            {
+                "point": name,
+                **point,
+                "specialists": len(specs),
+                "amortized_return": am_return,
+                "specialist_return": spec_return,
+                "specialist_returns": [r for _, r in spec],
+                "return_gap": spec_return - am_return,
+                "disc_amortized": mean(disc_am),
+                "disc_amortized_each": disc_am,
+                "disc_seeds": mean(disc_seeds),
+                "ratio": ratio,
+                "return_ok": spec_return - am_return <= RETURN_GOAL,
+                "ratio_ok": ratio <= RATIO_GOAL,
+            }
+        )
     return rows
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("amortized", type=Path, help="the amortized training run (experiment=amortized)")
-    parser.add_argument("specialists", type=Path, nargs="+", help="runs trained at one point each, or directories "
-                                                                 "above them (a make sweep SWEEP=gap multirun)")
-    parser.add_argument("--out", type=Path, default=None, help="where gap.csv and gap.json go (default: "
-                                                               "<amortized run>/gap)")
-    parser.add_argument("--episodes", type=int, default=None, help="evaluation episodes per agent and point "
-                                                                   "(default: conf/evaluate.yaml's)")
+    parser.add_argument(
+        "specialists",
+        type=Path,
+        nargs="+",
+        help="runs trained at one point each, or directories above them (a make sweep SWEEP=gap multirun)",
+    )
+    parser.add_argument(
+        "--out", type=Path, default=None, help="where gap.csv and gap.json go (default: <amortized run>/gap)"
+    )
+    parser.add_argument(
+        "--episodes",
+        type=int,
+        default=None,
+        help="evaluation episodes per agent and point (default: conf/evaluate.yaml's)",
+    )
     parser.add_argument("--replace", action="store_true", help="replace a gap of other runs or settings in --out")
     args = parser.parse_args(argv)
     cfg = OmegaConf.load(CONF_DIR / "evaluate.yaml")
@@ -137,14 +167,19 @@ def main(argv: list[str] | None = None) -> None:
         specialists = sorted({r for root in args.specialists for r in trained_runs(root)})
         groups = group_specialists(amortized, specialists)
         out = args.out or amortized / "gap"
-        made = {"amortized": str(amortized), "specialists": [str(r) for _, runs in groups.values() for r in runs],
-                "settings": settings}
+        made = {
+            "amortized": str(amortized),
+            "specialists": [str(r) for _, runs in groups.values() for r in runs],
+            "settings": settings,
+        }
         before = out / GAP_JSON
         if before.is_file() and not args.replace:
             old = json.loads(before.read_text())
             if {k: old.get(k) for k in made} != made:
-                raise ConfigError(f"{out} holds the gap of other runs or settings: pass --replace to replace it, or "
-                                  "--out another directory")
+                raise ConfigError(
+                    f"{out} holds the gap of other runs or settings: pass --replace to replace it, or "
+                    "--out another directory"
+                )
     except ConfigError as error:
         sys.exit(f"error: {error}")
     torch.set_num_threads(cfg.threads)
@@ -152,7 +187,9 @@ def main(argv: list[str] | None = None) -> None:
     out.mkdir(parents=True, exist_ok=True)
     table = pd.DataFrame(rows)
     table.drop(columns=["specialist_returns", "disc_amortized_each"]).to_csv(out / GAP_CSV, index=False)
-    rundir.write_json({**made, "goals": {"return_gap": RETURN_GOAL, "ratio": RATIO_GOAL}, "points": rows}, out / GAP_JSON)
+    rundir.write_json(
+        {**made, "goals": {"return_gap": RETURN_GOAL, "ratio": RATIO_GOAL}, "points": rows}, out / GAP_JSON
+    )
     shown = ["point", "amortized_return", "specialist_return", "return_gap", "disc_amortized", "disc_seeds", "ratio"]
     print(table[shown].to_string(index=False, float_format=lambda x: f"{x:.3f}"))
     print(json.dumps({"gap": str(out / GAP_CSV)}))

@@ -10,8 +10,8 @@ their keys (``seed``, ``cog.rho_ocular``, ``env.partner_mix.stag``, ``train.tota
 from __future__ import annotations
 
 import json
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Iterable
 
 import pandas as pd
 from omegaconf import OmegaConf
@@ -27,8 +27,12 @@ def run_table(runs: Iterable[Path]) -> pd.DataFrame:
     and references (``references.<policy>.<figure>``) where written."""
     rows = []
     for run in runs:
-        row = {"run": str(run), **pd.json_normalize(OmegaConf.to_container(OmegaConf.load(run / rundir.CONFIG),
-                                                                            resolve=True), sep=".").iloc[0].to_dict()}
+        row = {
+            "run": str(run),
+            **pd.json_normalize(OmegaConf.to_container(OmegaConf.load(run / rundir.CONFIG), resolve=True), sep=".")
+            .iloc[0]
+            .to_dict(),
+        }
         for name, prefix in ((rundir.SUMMARY, "summary"), (rundir.REFERENCES, "references")):
             if (run / name).is_file():
                 flat = pd.json_normalize(json.loads((run / name).read_text()), sep=".").iloc[0].to_dict()

@@ -23,36 +23,91 @@ import pandas as pd  # noqa: E402
 # (figure name, title, x column, x label, [(panel title, [recipe, ...]), ...]); a recipe's rows at
 # other budgets than the panel's first row are left out only where the panel names its budget.
 FIGURES = [
-    ("encoder", "The glimpse encoder", "eval_return", "final sampled return", [
-        ("easy game (A always hunts), 400k steps", [
-            "easy game: retinotopic", "easy game: retinotopic + LayerNorm",
-            "easy game: spatiotopic, remapped tile codes", "easy game: spatiotopic, raw cell colours",
-            "easy game: spatiotopic, standardised colours", "easy game: board in full view"]),
-        ("default game, 1M steps (the LayerNorm row: 2M)", [
-            "default game, short: retinotopic", "default game, short: retinotopic + LayerNorm",
-            "default game, short: spatiotopic", "default game, short: board in full view"]),
-    ]),
-    ("entropy", "The move head's entropy weight (default game, 5M and 17M steps)", "eval_return", "final sampled return", [
-        ("5M steps", ["spatiotopic at move entropy 0.01", "default recipe"]),
-        ("17M steps (experiment=paper)", ["paper budget at move entropy 0.01", "default recipe, paper budget"]),
-    ]),
-    ("ablation", "Where the return comes from (default game, 5M steps)", "eval_return", "final sampled return", [
-        ("move entropy 0.03 (the default recipe)", [
-            "ablation: perfect eyes", "ablation: default", "ablation: no intent loss",
-            "ablation: gaze pinned at the centre", "ablation: board in full view"]),
-        ("move entropy 0.01", [
-            "ablation at move entropy 0.01: perfect eyes", "ablation at move entropy 0.01: default",
-            "ablation at move entropy 0.01: no intent loss", "ablation at move entropy 0.01: gaze pinned at the centre",
-            "ablation at move entropy 0.01: board in full view"]),
-    ]),
-    ("amortized", "The amortized agent at the sharp corner (20M steps unless named)", "sharp_corner_ratio",
-     "discrepancy over the specialists' seed-to-seed discrepancy (goal 1.5)", [
-        ("", ["amortized, plain", "amortized, edges and told advantages",
-              "amortized, edges, told advantages, gaze entropy halved",
-              "amortized, edges, told advantages, told gaze entropy",
-              "amortized, edges, told advantages, told gaze entropy, told heads",
-              "amortized recipe (experiment=amortized)"]),
-    ]),
+    (
+        "encoder",
+        "The glimpse encoder",
+        "eval_return",
+        "final sampled return",
+        [
+            (
+                "easy game (A always hunts), 400k steps",
+                [
+                    "easy game: retinotopic",
+                    "easy game: retinotopic + LayerNorm",
+                    "easy game: spatiotopic, remapped tile codes",
+                    "easy game: spatiotopic, raw cell colours",
+                    "easy game: spatiotopic, standardised colours",
+                    "easy game: board in full view",
+                ],
+            ),
+            (
+                "default game, 1M steps (the LayerNorm row: 2M)",
+                [
+                    "default game, short: retinotopic",
+                    "default game, short: retinotopic + LayerNorm",
+                    "default game, short: spatiotopic",
+                    "default game, short: board in full view",
+                ],
+            ),
+        ],
+    ),
+    (
+        "entropy",
+        "The move head's entropy weight (default game, 5M and 17M steps)",
+        "eval_return",
+        "final sampled return",
+        [
+            ("5M steps", ["spatiotopic at move entropy 0.01", "default recipe"]),
+            ("17M steps (experiment=paper)", ["paper budget at move entropy 0.01", "default recipe, paper budget"]),
+        ],
+    ),
+    (
+        "ablation",
+        "Where the return comes from (default game, 5M steps)",
+        "eval_return",
+        "final sampled return",
+        [
+            (
+                "move entropy 0.03 (the default recipe)",
+                [
+                    "ablation: perfect eyes",
+                    "ablation: default",
+                    "ablation: no intent loss",
+                    "ablation: gaze pinned at the centre",
+                    "ablation: board in full view",
+                ],
+            ),
+            (
+                "move entropy 0.01",
+                [
+                    "ablation at move entropy 0.01: perfect eyes",
+                    "ablation at move entropy 0.01: default",
+                    "ablation at move entropy 0.01: no intent loss",
+                    "ablation at move entropy 0.01: gaze pinned at the centre",
+                    "ablation at move entropy 0.01: board in full view",
+                ],
+            ),
+        ],
+    ),
+    (
+        "amortized",
+        "The amortized agent at the sharp corner (20M steps unless named)",
+        "sharp_corner_ratio",
+        "discrepancy over the specialists' seed-to-seed discrepancy (goal 1.5)",
+        [
+            (
+                "",
+                [
+                    "amortized, plain",
+                    "amortized, edges and told advantages",
+                    "amortized, edges, told advantages, gaze entropy halved",
+                    "amortized, edges, told advantages, told gaze entropy",
+                    "amortized, edges, told advantages, told gaze entropy, told heads",
+                    "amortized recipe (experiment=amortized)",
+                ],
+            ),
+        ],
+    ),
 ]
 
 
@@ -72,10 +127,18 @@ def strip(ax, runs: pd.DataFrame, recipes: list[str], x: str, goal: float | None
         ax.scatter(values, [y] * len(values), color="C0", zorder=3, s=22)
         if len(values):
             ax.plot([values.mean()] * 2, [y - 0.3, y + 0.3], color="C3", lw=2)
-            ax.annotate(f"n={len(values)}", (1.0, y), xycoords=("axes fraction", "data"), xytext=(4, -3),
-                        textcoords="offset points", fontsize=7, color="0.4")
-    ax.set_yticks(range(len(recipes)), [r.split(": ", 1)[-1].removeprefix("amortized, ") for r in reversed(recipes)],
-                  fontsize=8)
+            ax.annotate(
+                f"n={len(values)}",
+                (1.0, y),
+                xycoords=("axes fraction", "data"),
+                xytext=(4, -3),
+                textcoords="offset points",
+                fontsize=7,
+                color="0.4",
+            )
+    ax.set_yticks(
+        range(len(recipes)), [r.split(": ", 1)[-1].removeprefix("amortized, ") for r in reversed(recipes)], fontsize=8
+    )
     if goal is not None:
         ax.axvline(goal, color="0.5", ls="--", lw=1)
     ax.grid(axis="x", alpha=0.3)
@@ -92,8 +155,9 @@ def draw(table: Path, out: Path) -> list[Path]:
     written = []
     for name, title, x, xlabel, panels in FIGURES:
         heights = [0.45 * len(recipes) + 0.9 for _, recipes in panels]
-        fig, axes = plt.subplots(len(panels), 1, figsize=(7.5, sum(heights)), squeeze=False,
-                                 gridspec_kw={"height_ratios": heights})
+        fig, axes = plt.subplots(
+            len(panels), 1, figsize=(7.5, sum(heights)), squeeze=False, gridspec_kw={"height_ratios": heights}
+        )
         for ax, (panel, recipes) in zip(axes[:, 0], panels):
             strip(ax, runs, recipes, x, goal=1.5 if x == "sharp_corner_ratio" else None)
             ax.set_title(panel, fontsize=9, loc="left")

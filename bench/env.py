@@ -27,10 +27,12 @@ from pathlib import Path
 from unittest import mock
 
 import cogmodel  # noqa: F401  (registers the env; first, so OpenMP's wait policy is set before torch loads)
+
 # isort: split
 import gymnasium as gym
 import numpy as np
 import torch
+
 from bench.report import timed, write
 from cogmodel.config import load_config, load_prior, parse
 from cogmodel.env import engine
@@ -61,8 +63,10 @@ def engine_sps(num_envs: int, steps: int, seed: int, prior: str | None = None) -
 
 
 def sync_sps(num_envs: int, steps: int, seed: int) -> float:
-    envs = gym.vector.SyncVectorEnv([lambda: gym.make("cogmodel/StagHunt-v0") for _ in range(num_envs)],
-                                    autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+    envs = gym.vector.SyncVectorEnv(
+        [lambda: gym.make("cogmodel/StagHunt-v0") for _ in range(num_envs)],
+        autoreset_mode=gym.vector.AutoresetMode.SAME_STEP,
+    )
     envs.reset(seed=seed)
     rng = np.random.default_rng(seed)
     actions = np.stack([rng.integers(0, 5, (steps, num_envs)), rng.integers(0, 25, (steps, num_envs))], -1)
@@ -110,8 +114,10 @@ def step_phases(num_envs: int, steps: int, seed: int) -> dict:
             game.step(moves[i], gazes[i])
         total = time.perf_counter() - start
         faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt - faults
-    ms = {phase: 1e3 * spent[phase] / steps for phase in
-          dict.fromkeys([*(p for _, _, p in STEP_PHASES), *(p for _, p in GLIMPSE)])}
+    ms = {
+        phase: 1e3 * spent[phase] / steps
+        for phase in dict.fromkeys([*(p for _, _, p in STEP_PHASES), *(p for _, p in GLIMPSE)])
+    }
     ms[REST] = 1e3 * total / steps - sum(ms.values())
     ms["step"] = 1e3 * total / steps
     return {"ms": ms, "minor_faults": faults / steps}
@@ -131,9 +137,13 @@ def floor_ms(num_envs: int, seed: int, calls: int = 50) -> dict[str, float]:
     sensor = game.sensor
     types, gaze_xy = game.cell_types(), game.gaze_xy
     index = sensor.colour_index(types, gaze_xy).clone()
-    ways = {"full": lambda: torch.full(obs.shape, 0.5), "clone": obs.clone,
-            "gather": lambda: sensor.planes.index_select(1, index), "cut": lambda: sensor.cut(index, num_envs),
-            "glimpse": lambda: sensor.from_cells(types, gaze_xy)}
+    ways = {
+        "full": lambda: torch.full(obs.shape, 0.5),
+        "clone": obs.clone,
+        "gather": lambda: sensor.planes.index_select(1, index),
+        "cut": lambda: sensor.cut(index, num_envs),
+        "glimpse": lambda: sensor.from_cells(types, gaze_xy),
+    }
     result = {}
     for name, fn in ways.items():
         for _ in range(3):
@@ -177,17 +187,33 @@ def main() -> None:
     floor = {way: statistics.median(v) for way, v in floors.items()}
     cog = parse(load_config())[1]
     engine_floor = {
-        "values_per_step": 256 * cog.n_scales * 3 * cog.patch_px ** 2,
-        "step_ms": step_ms, "phase_ms": phase_ms,
+        "values_per_step": 256 * cog.n_scales * 3 * cog.patch_px**2,
+        "step_ms": step_ms,
+        "phase_ms": phase_ms,
         "phase_share": {phase: ms / phase_ms["step"] for phase, ms in phase_ms.items()},
         "minor_faults_per_step": statistics.median(faults),
-        "floor_ms": floor, "step_over_floor": {way: step_ms / ms for way, ms in floor.items()},
+        "floor_ms": floor,
+        "step_over_floor": {way: step_ms / ms for way, ms in floor.items()},
         "repeats": {"phase_ms": phases, "floor_ms": floors, "minor_faults_per_step": faults},
     }
-    write(args.out, median, runs, "ratio_engine_256_vs_sync", ratio, torch_threads="1 unless the name says 2threads",
-          engine_floor=engine_floor)
-    print(json.dumps({"step_ms": round(step_ms, 3), "floor_ms": {k: round(v, 3) for k, v in floor.items()},
-                      "phase_share": {k: round(v, 3) for k, v in engine_floor["phase_share"].items()}}))
+    write(
+        args.out,
+        median,
+        runs,
+        "ratio_engine_256_vs_sync",
+        ratio,
+        torch_threads="1 unless the name says 2threads",
+        engine_floor=engine_floor,
+    )
+    print(
+        json.dumps(
+            {
+                "step_ms": round(step_ms, 3),
+                "floor_ms": {k: round(v, 3) for k, v in floor.items()},
+                "phase_share": {k: round(v, 3) for k, v in engine_floor["phase_share"].items()},
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

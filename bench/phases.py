@@ -30,6 +30,7 @@ from pathlib import Path
 from unittest import mock
 
 import cogmodel  # noqa: F401  (sets OpenMP's wait policy before torch loads)
+
 # isort: split
 import torch
 from hydra import compose, initialize_config_dir
@@ -45,14 +46,22 @@ from cogmodel.vision.glimpse import GlimpseSensor
 
 UPDATE = "update"
 PHASES = [  # (owner, attribute, phase)
-    (StagHunt, "step", "engine step"), (GlimpseSensor, "from_cells", "glimpse"),
-    (Agent, "observe", "remap"), (Agent, "step", "rollout forward"), (loop, "choose", "sampling"),
-    (loop, "segments", "packing"), (loop, "pack", "packing"),
-    (Agent, "unroll", "update forward"), (loop, "log_prob_and_entropy", "update forward"),
+    (StagHunt, "step", "engine step"),
+    (GlimpseSensor, "from_cells", "glimpse"),
+    (Agent, "observe", "remap"),
+    (Agent, "step", "rollout forward"),
+    (loop, "choose", "sampling"),
+    (loop, "segments", "packing"),
+    (loop, "pack", "packing"),
+    (Agent, "unroll", "update forward"),
+    (loop, "log_prob_and_entropy", "update forward"),
     (loop, "ppo_loss", "update forward"),
-    (torch.Tensor, "backward", "backward"), (torch.nn.utils, "clip_grad_norm_", "clip"),
+    (torch.Tensor, "backward", "backward"),
+    (torch.nn.utils, "clip_grad_norm_", "clip"),
     (torch.optim.Adam, "step", "optimiser"),
-    (loop, "log_row", "logging"), (Scalars, "update", "logging"), (rundir, "save", "checkpoint"),
+    (loop, "log_row", "logging"),
+    (Scalars, "update", "logging"),
+    (rundir, "save", "checkpoint"),
     (loop, "evaluation_rows", "evaluation"),
 ]
 
@@ -96,10 +105,18 @@ def profile(overrides: list[str], updates: int) -> dict:
     other = median - sum(f["ms"] for p, f in result.items() if p != "glimpse") / 1e3  # glimpse: in the engine step
     result["other"] = {"ms": round(1e3 * other, 2), "share": round(other / median, 3)}
     per_update = evaluation_s / tc.eval_every  # one evaluation every eval_every updates
-    result["evaluation"] = {"ms": round(1e3 * per_update, 2), "share": round(per_update / (median + per_update), 3),
-                            "each_s": round(evaluation_s, 2)}
-    return {"phases": result, "update_ms": round(1e3 * median, 2), "steps_per_s": round(tc.batch_steps / median),
-            "updates": len(rows), "threads": tc.threads}
+    result["evaluation"] = {
+        "ms": round(1e3 * per_update, 2),
+        "share": round(per_update / (median + per_update), 3),
+        "each_s": round(evaluation_s, 2),
+    }
+    return {
+        "phases": result,
+        "update_ms": round(1e3 * median, 2),
+        "steps_per_s": round(tc.batch_steps / median),
+        "updates": len(rows),
+        "threads": tc.threads,
+    }
 
 
 def main() -> None:

@@ -10,11 +10,19 @@ from pathlib import Path
 import torch
 
 
-def write(out: Path, median: dict[str, float], runs: dict[str, list[float]], ratio_key: str, ratio: float,
-          **extra) -> dict:
+def write(
+    out: Path, median: dict[str, float], runs: dict[str, list[float]], ratio_key: str, ratio: float, **extra
+) -> dict:
     """Write the figures to ``out`` and print their rounded summary as one JSON line."""
-    result = {"steps_per_s": median, ratio_key: ratio, "repeats": runs, **extra, "torch": torch.__version__,
-              "machine": platform.machine(), "python": platform.python_version()}
+    result = {
+        "steps_per_s": median,
+        ratio_key: ratio,
+        "repeats": runs,
+        **extra,
+        "torch": torch.__version__,
+        "machine": platform.machine(),
+        "python": platform.python_version(),
+    }
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=2))
     print(json.dumps({"steps_per_s": {k: round(v) for k, v in median.items()}, ratio_key: round(ratio, 1)}))
@@ -24,10 +32,12 @@ def write(out: Path, median: dict[str, float], runs: dict[str, list[float]], rat
 def timed(spent: dict[str, float], phase: str, fn):
     """``fn`` adding the seconds each call takes to ``spent[phase]`` (the phase timers of
     bench.env and bench.phases)."""
+
     def call(*args, **kwargs):
         start = time.perf_counter()
         try:
             return fn(*args, **kwargs)
         finally:
             spent[phase] += time.perf_counter() - start
+
     return call

@@ -39,6 +39,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import cogmodel  # noqa: F401  (registers the env; first, so OpenMP's wait policy is set before torch loads)
+
 # isort: split
 import gymnasium as gym
 import numpy as np
@@ -95,9 +96,18 @@ def side_by_side_sps(cfg, updates: int, overrides: list[str]) -> tuple[list[floa
     per-update steps/s of each, the competitor's from the updates it logged meanwhile."""
     with tempfile.TemporaryDirectory() as tmp:
         other = Path(tmp) / "other"
-        cmd = [sys.executable, "-m", "cogmodel.train", f"hydra.run.dir={other}", "train.progress=false",
-               "train.total_steps=1000000000", "train.checkpoint_every=1", "train.eval_every=1000000",
-               "train.tensorboard=false", *overrides]
+        cmd = [
+            sys.executable,
+            "-m",
+            "cogmodel.train",
+            f"hydra.run.dir={other}",
+            "train.progress=false",
+            "train.total_steps=1000000000",
+            "train.checkpoint_every=1",
+            "train.eval_every=1000000",
+            "train.tensorboard=false",
+            *overrides,
+        ]
         with competing(cmd, ready=other / "metrics.parquet"):
             before = len(logged_sps(other))
             ours = ours_sps(cfg, updates)
@@ -118,8 +128,10 @@ def reference_sps(cfg, updates: int) -> list[float]:
     torch.manual_seed(run.seed)
     N, T = tc.num_envs, tc.rollout_steps
     game_cfg = {"env": cfg.env, "cog": cfg.cog}
-    envs = gym.vector.SyncVectorEnv([lambda: gym.make("cogmodel/StagHunt-v0", config=game_cfg) for _ in range(N)],
-                                    autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+    envs = gym.vector.SyncVectorEnv(
+        [lambda: gym.make("cogmodel/StagHunt-v0", config=game_cfg) for _ in range(N)],
+        autoreset_mode=gym.vector.AutoresetMode.SAME_STEP,
+    )
     agent = Agent(run.env, run.cog, run.agent)
     optimizer = torch.optim.Adam(agent.parameters(), lr=tc.lr, eps=1e-5)
     gen = torch.Generator().manual_seed(run.seed)
@@ -140,14 +152,20 @@ def reference_sps(cfg, updates: int) -> list[float]:
             with torch.no_grad():
                 heads, state = agent.step(agent.tiles(obs_g[step], obs_l[step]), obs_l[step], state, next_done.bool())
                 a = choose(heads, gen)
-            actions[step, :, 0], actions[step, :, 1], logprobs[step], values[step] = a.move, a.gaze, a.log_prob, heads.value
+            actions[step, :, 0], actions[step, :, 1], logprobs[step], values[step] = (
+                a.move,
+                a.gaze,
+                a.log_prob,
+                heads.value,
+            )
             next_obs, reward, term, trunc, _ = envs.step(np.stack([a.move.numpy(), a.gaze.numpy()], 1))
             rewards[step] = torch.as_tensor(reward, dtype=torch.float32)
             next_done = torch.as_tensor(np.logical_or(term, trunc), dtype=torch.float32)
         with torch.no_grad():  # CleanRL's GAE: dones mark observations that start an episode
             location = torch.from_numpy(next_obs["location"])
-            heads, _ = agent.step(agent.tiles(torch.from_numpy(next_obs["glimpse"]), location),
-                                  location, state, next_done.bool())
+            heads, _ = agent.step(
+                agent.tiles(torch.from_numpy(next_obs["glimpse"]), location), location, state, next_done.bool()
+            )
             advantages, last = torch.zeros(T, N), 0
             for t in reversed(range(T)):
                 nonterminal = 1.0 - (next_done if t == T - 1 else dones[t + 1])
@@ -159,20 +177,34 @@ def reference_sps(cfg, updates: int) -> list[float]:
         for _ in range(tc.epochs):
             perm = torch.randperm(N, generator=gen)
             for i in range(0, N, envs_per_mb):
-                cols = perm[i:i + envs_per_mb]
+                cols = perm[i : i + envs_per_mb]
                 s = (initial_state[0][cols], initial_state[1][cols])
                 outs = []
                 for t in range(T):  # CleanRL's get_states: one LSTM step at a time, masked at starts
-                    heads, s = agent.step(agent.tiles(obs_g[t, cols], obs_l[t, cols]), obs_l[t, cols], s, dones[t, cols].bool())
+                    heads, s = agent.step(
+                        agent.tiles(obs_g[t, cols], obs_l[t, cols]), obs_l[t, cols], s, dones[t, cols].bool()
+                    )
                     outs.append(heads)
                 cat = type(heads)(*(torch.cat([getattr(h, f) for h in outs]) for f in heads._fields))
                 idx = (slice(None), cols)
                 lp, ent = log_prob_and_entropy(cat, actions[idx][..., 0].reshape(-1), actions[idx][..., 1].reshape(-1))
-                loss = ppo_loss(lp, logprobs[idx].reshape(-1), advantages[idx].reshape(-1), cat.value,
-                                values[idx].reshape(-1), returns[idx].reshape(-1), ent, cat.intent,
-                                torch.zeros(len(lp), dtype=torch.long), clip=tc.clip,
-                                clip_value_loss=tc.clip_value_loss, ent_coef=(tc.ent_coef, tc.gaze_ent_coef), vf_coef=tc.vf_coef,
-                                intent_coef=tc.intent_coef, norm_adv=tc.norm_adv)
+                loss = ppo_loss(
+                    lp,
+                    logprobs[idx].reshape(-1),
+                    advantages[idx].reshape(-1),
+                    cat.value,
+                    values[idx].reshape(-1),
+                    returns[idx].reshape(-1),
+                    ent,
+                    cat.intent,
+                    torch.zeros(len(lp), dtype=torch.long),
+                    clip=tc.clip,
+                    clip_value_loss=tc.clip_value_loss,
+                    ent_coef=(tc.ent_coef, tc.gaze_ent_coef),
+                    vf_coef=tc.vf_coef,
+                    intent_coef=tc.intent_coef,
+                    norm_adv=tc.norm_adv,
+                )
                 optimizer.zero_grad()
                 loss.total.backward()
                 torch.nn.utils.clip_grad_norm_(agent.parameters(), tc.max_grad_norm)
@@ -193,8 +225,9 @@ def sb3_sps(cfg, updates: int) -> list[float]:
 
     run = parse_run(cfg)
     torch.set_num_threads(run.train.threads)
-    envs = make_vec_env("cogmodel/StagHunt-v0", n_envs=SB3_ENVS, seed=run.seed,
-                        env_kwargs={"config": {"env": cfg.env, "cog": cfg.cog}})
+    envs = make_vec_env(
+        "cogmodel/StagHunt-v0", n_envs=SB3_ENVS, seed=run.seed, env_kwargs={"config": {"env": cfg.env, "cog": cfg.cog}}
+    )
     model = RecurrentPPO("MultiInputLstmPolicy", envs, seed=run.seed, device="cpu")
     starts: list[float] = []
 
@@ -218,15 +251,27 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--updates", type=int, default=8, help="updates of ours per repeat")
     parser.add_argument("--reference-updates", type=int, default=1, help="updates of the reference per repeat")
-    parser.add_argument("--sb3-updates", type=int, default=1, help="iterations of RecurrentPPO per repeat (0: no SB3 row)")
-    parser.add_argument("--no-contention", dest="contention", action="store_false",
-                        help="skip the cases with a busy process and with a second training beside ours")
+    parser.add_argument(
+        "--sb3-updates", type=int, default=1, help="iterations of RecurrentPPO per repeat (0: no SB3 row)"
+    )
+    parser.add_argument(
+        "--no-contention",
+        dest="contention",
+        action="store_false",
+        help="skip the cases with a busy process and with a second training beside ours",
+    )
     parser.add_argument("overrides", nargs="*", help="Hydra overrides of conf/train.yaml")
     args = parser.parse_args()
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose(config_name="train", overrides=["train.progress=false", *args.overrides])
-    runs: dict[str, list[float]] = {"ours": [], "cleanrl_reference": [], "sb3_recurrent_ppo": [],
-                                    "ours_one_busy_process": [], "ours_side_by_side": [], "other_side_by_side": []}
+    runs: dict[str, list[float]] = {
+        "ours": [],
+        "cleanrl_reference": [],
+        "sb3_recurrent_ppo": [],
+        "ours_one_busy_process": [],
+        "ours_side_by_side": [],
+        "other_side_by_side": [],
+    }
     for _ in range(args.repeats):  # interleaved, so drift in machine load hits every case alike
         runs["ours"] += ours_sps(cfg.copy(), args.updates)[1:]  # the first update warms up
         runs["cleanrl_reference"] += reference_sps(cfg.copy(), args.reference_updates)
@@ -243,12 +288,25 @@ def main() -> None:
     tc = parse_run(cfg).train
     kept = {}
     if args.contention:  # shares of the alone figure kept under contention
-        kept = {"kept_with_one_busy_process": median["ours_one_busy_process"] / median["ours"],
-                "kept_side_by_side": min(median["ours_side_by_side"], median["other_side_by_side"]) / median["ours"]}
-    write(args.out, median, runs, "ratio_ours_vs_reference", median["ours"] / median["cleanrl_reference"],
-          **({"ratio_ours_vs_sb3": median["ours"] / median["sb3_recurrent_ppo"]} if args.sb3_updates else {}), **kept,
-          config={"num_envs": tc.num_envs, "rollout_steps": tc.rollout_steps, "threads": tc.threads,
-                  "overrides": args.overrides})
+        kept = {
+            "kept_with_one_busy_process": median["ours_one_busy_process"] / median["ours"],
+            "kept_side_by_side": min(median["ours_side_by_side"], median["other_side_by_side"]) / median["ours"],
+        }
+    write(
+        args.out,
+        median,
+        runs,
+        "ratio_ours_vs_reference",
+        median["ours"] / median["cleanrl_reference"],
+        **({"ratio_ours_vs_sb3": median["ours"] / median["sb3_recurrent_ppo"]} if args.sb3_updates else {}),
+        **kept,
+        config={
+            "num_envs": tc.num_envs,
+            "rollout_steps": tc.rollout_steps,
+            "threads": tc.threads,
+            "overrides": args.overrides,
+        },
+    )
 
 
 if __name__ == "__main__":

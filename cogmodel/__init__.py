@@ -23,9 +23,13 @@ import warnings
 
 if "OMP_WAIT_POLICY" not in os.environ:
     if "torch" in sys.modules:
-        warnings.warn("torch was imported before cogmodel, so OpenMP threads keep spinning while they wait and "
-                      "training slows sharply when the cores are busy; import cogmodel first, or set "
-                      "OMP_WAIT_POLICY=PASSIVE in the environment", RuntimeWarning, stacklevel=2)
+        warnings.warn(
+            "torch was imported before cogmodel, so OpenMP threads keep spinning while they wait and "
+            "training slows sharply when the cores are busy; import cogmodel first, or set "
+            "OMP_WAIT_POLICY=PASSIVE in the environment",
+            RuntimeWarning,
+            stacklevel=2,
+        )
     else:
         os.environ["OMP_WAIT_POLICY"] = "PASSIVE"
 
@@ -36,8 +40,11 @@ def register(gym=None) -> None:
     """Register :data:`ENV_ID` with Gymnasium (``gym``, the imported module), by entry-point strings."""
     gym = gym or sys.modules["gymnasium"]
     if ENV_ID not in gym.registry:
-        gym.register(id=ENV_ID, entry_point="cogmodel.env.gym_api:StagHuntEnv",
-                     vector_entry_point="cogmodel.env.gym_api:StagHuntVectorEnv")
+        gym.register(
+            id=ENV_ID,
+            entry_point="cogmodel.env.gym_api:StagHuntEnv",
+            vector_entry_point="cogmodel.env.gym_api:StagHuntVectorEnv",
+        )
 
 
 class _RegisterOnImport(importlib.abc.MetaPathFinder, importlib.abc.Loader):

@@ -14,9 +14,10 @@ from __future__ import annotations
 import copy
 import os
 import sys
+from collections.abc import Callable
 from dataclasses import fields
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import hydra
 from hydra.core.override_parser.overrides_parser import OverridesParser
@@ -25,8 +26,17 @@ from omegaconf import DictConfig, open_dict, read_write
 
 from cogmodel.agent.load import run_config
 from cogmodel.agent.model import tile_shape
-from cogmodel.config import (ConfigError, PlayConfig, RunConfig, _int, check_play, parse, parse_point, parse_run,
-                             require_top)
+from cogmodel.config import (
+    ConfigError,
+    PlayConfig,
+    RunConfig,
+    _int,
+    check_play,
+    parse,
+    parse_point,
+    parse_run,
+    require_top,
+)
 from cogmodel.env.sprites import N_TYPES, SUPERSAMPLE
 from cogmodel.evaluate.runs import check_point, settings_of, trained_runs
 
@@ -57,8 +67,10 @@ def game_bytes(run_env, cog, num_envs: int) -> dict[str, tuple[int, str]]:
     return {
         "the cell sprites": (5 * LONG * sub, "env.cell_px"),
         "the glimpse tables": (cog.n_scales * N_TYPES * run_env.cell_px**2 * 3 * FLOAT, "env.cell_px, cog.n_scales"),
-        "one step's glimpses": (num_envs * cog.n_scales * cog.patch_px**2 * (3 * FLOAT + 2 * FLOAT),
-                                "cog.n_scales, cog.patch_px, num_envs"),
+        "one step's glimpses": (
+            num_envs * cog.n_scales * cog.patch_px**2 * (3 * FLOAT + 2 * FLOAT),
+            "cog.n_scales, cog.patch_px, num_envs",
+        ),
     }
 
 
@@ -77,17 +89,28 @@ def memory_needed(run: RunConfig) -> dict[str, tuple[int, str]]:
     weights += n_tiles * agent.channels * agent.hidden + 4 * agent.memory * (agent.hidden + agent.memory)
     weights += agent.memory * (env.n_cells + 16)
     need = game_bytes(env, run.cog, tr.num_envs)
-    need.update({
-        "the rollout's encoder inputs": (steps * n_tiles * tile_values * FLOAT,
-                                         "train.rollout_steps, train.num_envs, env.width, env.height, cog.n_scales"),
-        "the gaze head over a minibatch": (3 * minibatch * env.n_cells * FLOAT,
-                                          "env.width, env.height, train.rollout_steps, train.num_envs"),
-        "the network and Adam's moments": (4 * weights * FLOAT, "env.width, env.height, agent.hidden, agent.memory"),
-        "the evaluation's episodes": (3 * tr.eval_episodes * PLAY_COLUMNS * LONG, "train.eval_episodes"),
-    })
+    need.update(
+        {
+            "the rollout's encoder inputs": (
+                steps * n_tiles * tile_values * FLOAT,
+                "train.rollout_steps, train.num_envs, env.width, env.height, cog.n_scales",
+            ),
+            "the gaze head over a minibatch": (
+                3 * minibatch * env.n_cells * FLOAT,
+                "env.width, env.height, train.rollout_steps, train.num_envs",
+            ),
+            "the network and Adam's moments": (
+                4 * weights * FLOAT,
+                "env.width, env.height, agent.hidden, agent.memory",
+            ),
+            "the evaluation's episodes": (3 * tr.eval_episodes * PLAY_COLUMNS * LONG, "train.eval_episodes"),
+        }
+    )
     if agent.view == "glimpse":
-        need["one step's spatiotopic remapping"] = (tr.num_envs * run.cog.n_scales * env.n_cells * 12 * FLOAT,
-                                                    "env.width, env.height, cog.n_scales, train.num_envs")
+        need["one step's spatiotopic remapping"] = (
+            tr.num_envs * run.cog.n_scales * env.n_cells * 12 * FLOAT,
+            "env.width, env.height, cog.n_scales, train.num_envs",
+        )
     return need
 
 
@@ -97,9 +120,11 @@ def check_memory(need: dict[str, tuple[int, str]]) -> None:
     total, have = sum(b for b, _ in need.values()), machine_bytes()
     if total > have:
         what, (size, keys) = max(need.items(), key=lambda kv: kv[1][0])
-        raise ConfigError(f"config key(s) {keys} ask for about {total / GIB:.3g} GiB of memory at least "
-                          f"({what}: {size / GIB:.3g} GiB), more than this machine's {have / GIB:.3g} GiB: "
-                          f"allowed values whose buffers fit")
+        raise ConfigError(
+            f"config key(s) {keys} ask for about {total / GIB:.3g} GiB of memory at least "
+            f"({what}: {size / GIB:.3g} GiB), more than this machine's {have / GIB:.3g} GiB: "
+            f"allowed values whose buffers fit"
+        )
 
 
 def check_train(cfg: Any) -> RunConfig:
@@ -134,11 +159,14 @@ def check_evaluate(cfg: Any) -> dict:
     point = parse_point(cfg)
     root = cfg["run"]
     if not isinstance(root, str) or not root.strip():
-        raise ConfigError(f"config key 'run' = {root!r} is invalid: allowed a directory holding training runs "
-                          f"(run=runs/train/<date_time>, or a directory above runs)")
+        raise ConfigError(
+            f"config key 'run' = {root!r} is invalid: allowed a directory holding training runs "
+            f"(run=runs/train/<date_time>, or a directory above runs)"
+        )
     for run_dir in trained_runs(Path(root)):
-        check_evaluation_memory(parse_run(check_point(run_dir, point)), settings["episodes"], settings["num_envs"],
-                                "episodes")
+        check_evaluation_memory(
+            parse_run(check_point(run_dir, point)), settings["episodes"], settings["num_envs"], "episodes"
+        )
     return settings
 
 
@@ -160,15 +188,22 @@ def check_fit(cfg: Any, compose: Callable[[list[str]], DictConfig] | None = None
 
     require_top(cfg, ("fit",))
     if cfg["fit"] is None:
-        names = sorted(p.name.removesuffix(".yaml") for p in resources.files("cogmodel.sweeps").joinpath("fit").iterdir()
-                       if p.name.endswith(".yaml"))
+        names = sorted(
+            p.name.removesuffix(".yaml")
+            for p in resources.files("cogmodel.sweeps").joinpath("fit").iterdir()
+            if p.name.endswith(".yaml")
+        )
         raise ConfigError(f"config key 'fit' = None is invalid: choose a fit with +fit=<name>, one of {names}")
     compose = compose or (lambda overrides: hydra.compose(config_name="train", overrides=overrides))
     spec = FitSpec.from_cfg(cfg["fit"], compose)
     if spec.agent is not None:  # an amortized fit plays its agent's game: the evaluation's memory
         run = run_config(spec.agent)[1]
-        check_evaluation_memory(run, max(spec.eval_episodes, spec.target_episodes or 0), run.train.num_envs,
-                                "fit.eval_episodes, fit.target_episodes")
+        check_evaluation_memory(
+            run,
+            max(spec.eval_episodes, spec.target_episodes or 0),
+            run.train.num_envs,
+            "fit.eval_episodes, fit.target_episodes",
+        )
         return spec
     points = [spec.overrides] + ([at_point(spec.overrides, spec.truth)] if spec.truth else [])
     for overrides in points:  # the trials' common config and the truth's
@@ -176,8 +211,12 @@ def check_fit(cfg: Any, compose: Callable[[list[str]], DictConfig] | None = None
     return spec
 
 
-CHECKS: dict[str, Callable[[Any], Any]] = {"train": check_train, "baselines": check_baselines,
-                                           "evaluate": check_evaluate, "fit": check_fit}
+CHECKS: dict[str, Callable[[Any], Any]] = {
+    "train": check_train,
+    "baselines": check_baselines,
+    "evaluate": check_evaluate,
+    "fit": check_fit,
+}
 
 
 def check_overrides(overrides: list[str]) -> None:
@@ -189,8 +228,10 @@ def check_overrides(overrides: list[str]) -> None:
         value = override.value()
         if isinstance(value, dict) and not value:
             key = override.get_key_element().lstrip("+~")
-            raise ConfigError(f"config key '{key}' = {{}} is invalid: an empty mapping on the command line is "
-                              f"merged into the defaults and changes nothing; allowed a non-empty mapping")
+            raise ConfigError(
+                f"config key '{key}' = {{}} is invalid: an empty mapping on the command line is "
+                f"merged into the defaults and changes nothing; allowed a non-empty mapping"
+            )
 
 
 def sweep_jobs(config: DictConfig) -> list[list[str]]:
@@ -214,8 +255,12 @@ class CheckConfig(Callback):
         if config.hydra.sweeper.get("_target_") != "hydra._internal.core_plugins.basic_sweeper.BasicSweeper":
             return  # another sweeper draws its own jobs; each is checked when it starts, by the app
         for number, job in enumerate(sweep_jobs(config)):
-            self._check(config_name, job, lambda job=job: hydra.compose(config_name=config_name, overrides=job),
-                        f"multirun job {number} ({' '.join(job)}): ")
+            self._check(
+                config_name,
+                job,
+                lambda job=job: hydra.compose(config_name=config_name, overrides=job),
+                f"multirun job {number} ({' '.join(job)}): ",
+            )
 
     @staticmethod
     def _task(config: DictConfig) -> Callable[[], DictConfig]:
@@ -224,11 +269,13 @@ class CheckConfig(Callback):
             with read_write(cfg), open_dict(cfg):
                 del cfg["hydra"]
             return cfg
+
         return task
 
     @staticmethod
-    def _check(config_name: str | None, overrides: list[str], compose: Callable[[], DictConfig],
-               where: str = "") -> None:
+    def _check(
+        config_name: str | None, overrides: list[str], compose: Callable[[], DictConfig], where: str = ""
+    ) -> None:
         check = CHECKS.get(config_name or "")
         if check is None:
             return

@@ -9,10 +9,11 @@ value and raise :class:`ConfigError` naming the key, the value and what is allow
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from importlib import resources
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
@@ -31,8 +32,13 @@ GAZES = ("learned", "centre")  # agent.gaze
 FREE_KEYS = ("train.resume", "train.progress", "train.tensorboard")
 # Keys that say how a run was carried out, measured or logged, not what was trained: left out
 # when finding what a set of runs varies (seed too, whose runs are replications).
-NOT_TRAINED = FREE_KEYS + ("train.threads", "train.eval_every", "train.eval_episodes", "train.eval_seed",
-                           "train.checkpoint_every")
+NOT_TRAINED = FREE_KEYS + (
+    "train.threads",
+    "train.eval_every",
+    "train.eval_episodes",
+    "train.eval_seed",
+    "train.checkpoint_every",
+)
 
 
 INT_MAX = 2**63 - 1  # torch.long: every seed, count and step counter is one
@@ -63,8 +69,11 @@ def _int(section: Mapping, prefix: str, key: str, lo: int, hi: int = INT_MAX) ->
     if isinstance(value, float) and math.isfinite(value) and value.is_integer():
         value = int(value)
     if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
-        raise _bad(_key(prefix, key), section[key], f"an integer >= {lo}" + (f" and <= {hi}" if hi < INT_MAX else
-                                                                              f" and < 2**63"))
+        raise _bad(
+            _key(prefix, key),
+            section[key],
+            f"an integer >= {lo}" + (f" and <= {hi}" if hi < INT_MAX else " and < 2**63"),
+        )
     return value
 
 
@@ -102,9 +111,18 @@ def _fraction(section: Mapping, prefix: str, key: str) -> float:
 CHECKS = ("int", "float", "number", "fraction", "bool", "choice", "mix")
 
 
-def key(default: Any, doc: str, unit: str = "", check: str = "float", lo: float | None = None,
-        hi: float | None = None, strict: bool = False, choices: tuple[str, ...] = (), name: str = "",
-        note: str = "") -> Any:
+def key(
+    default: Any,
+    doc: str,
+    unit: str = "",
+    check: str = "float",
+    lo: float | None = None,
+    hi: float | None = None,
+    strict: bool = False,
+    choices: tuple[str, ...] = (),
+    name: str = "",
+    note: str = "",
+) -> Any:
     """A config key's one definition, as a dataclass field's metadata.
 
     ``default`` is the value ``conf/`` holds (its group YAML is generated from these fields by
@@ -117,8 +135,20 @@ def key(default: Any, doc: str, unit: str = "", check: str = "float", lo: float 
     """
     if check not in CHECKS:
         raise ValueError(f"check {check!r} not in {CHECKS}")
-    return field(metadata=dict(default=default, doc=doc, unit=unit, check=check, lo=lo, hi=hi, strict=strict,
-                               choices=choices, name=name, note=note))
+    return field(
+        metadata=dict(
+            default=default,
+            doc=doc,
+            unit=unit,
+            check=check,
+            lo=lo,
+            hi=hi,
+            strict=strict,
+            choices=choices,
+            name=name,
+            note=note,
+        )
+    )
 
 
 def _name(f: Any) -> str:
@@ -170,9 +200,13 @@ def _range(m: Mapping) -> str:
         return f"integer >= {lo}" + (f" and <= {int(m['hi'])}" if m["hi"] is not None else "")
     if kind == "float":
         return f"number {'>' if m['strict'] else '>='} {m['lo'] or 0.0:g}"
-    return {"number": "any finite number", "fraction": "number in [0, 1]", "bool": "true or false",
-            "choice": " or ".join(m["choices"]),
-            "mix": f"mapping from {' and '.join(PARTNER_POLICIES)} to probabilities summing to 1"}[kind]
+    return {
+        "number": "any finite number",
+        "fraction": "number in [0, 1]",
+        "bool": "true or false",
+        "choice": " or ".join(m["choices"]),
+        "mix": f"mapping from {' and '.join(PARTNER_POLICIES)} to probabilities summing to 1",
+    }[kind]
 
 
 def defaults(cls: type) -> dict[str, Any]:
@@ -214,20 +248,34 @@ class EnvConfig:
     width: int = key(5, "board width", "cells", "int", lo=2, note="width x height >= n_plants + 3")
     height: int = key(5, "board height", "cells", "int", lo=1)
     n_plants: int = key(2, "plants on the board", "", "int", lo=1)
-    max_steps: int = key(30, "T: the episode ends after this many steps at the latest (a terminal, not a truncation)",
-                         "steps", "int", lo=1)
-    cell_px: int = key(32, "side of a cell; the state image is (cell_px x height) x (cell_px x width) x 3",
-                       "px", "int", lo=1)
-    deg_per_image: float = key(4.0, "visual angle spanned by the image's longer side (160 px: 40 px/deg)", "deg",
-                               strict=True, note="< 180, and one px at least a normal float32 angle")
-    reward_stag_together: float = key(5.0, "B's payoff for reaching the stag with A there too", "reward", "number",
-                                      name="rewards.stag_together")
-    reward_stag_alone: float = key(-5.0, "B's payoff for reaching the stag without A", "reward", "number",
-                                   name="rewards.stag_alone")
+    max_steps: int = key(
+        30,
+        "T: the episode ends after this many steps at the latest (a terminal, not a truncation)",
+        "steps",
+        "int",
+        lo=1,
+    )
+    cell_px: int = key(
+        32, "side of a cell; the state image is (cell_px x height) x (cell_px x width) x 3", "px", "int", lo=1
+    )
+    deg_per_image: float = key(
+        4.0,
+        "visual angle spanned by the image's longer side (160 px: 40 px/deg)",
+        "deg",
+        strict=True,
+        note="< 180, and one px at least a normal float32 angle",
+    )
+    reward_stag_together: float = key(
+        5.0, "B's payoff for reaching the stag with A there too", "reward", "number", name="rewards.stag_together"
+    )
+    reward_stag_alone: float = key(
+        -5.0, "B's payoff for reaching the stag without A", "reward", "number", name="rewards.stag_alone"
+    )
     reward_plant: float = key(1.0, "B's payoff for reaching a plant", "reward", "number", name="rewards.plant")
     move_cost: float = key(0.1, "paid by B for each of UP, DOWN, LEFT, RIGHT; STAND is free", "reward")
     partner_mix: tuple[tuple[str, float], ...] = key(
-        {"stag": 0.8, "plant": 0.2}, "agent A's policies and the probability of drawing each at reset", "", "mix")
+        {"stag": 0.8, "plant": 0.2}, "agent A's policies and the probability of drawing each at reset", "", "mix"
+    )
 
     @property
     def image_px(self) -> tuple[int, int]:
@@ -243,28 +291,36 @@ class EnvConfig:
         return self.width * self.height
 
     @classmethod
-    def from_cfg(cls, cfg: Any, prefix: str = "env") -> "EnvConfig":
+    def from_cfg(cls, cfg: Any, prefix: str = "env") -> EnvConfig:
         c = _plain(cfg)
         _require(c, prefix, _keys(cls))
         width, height, n_plants = (_check(c, prefix, f) for f in fields(cls)[:3])
         # Reset needs the stag and every plant off the two start cells; a respawn needs one cell
         # free of both agents, the stag and the other plants.
         if width * height < n_plants + 3:
-            raise _bad(f"{prefix}.width x {prefix}.height", f"{width} x {height}",
-                       f"at least {prefix}.n_plants + 3 = {n_plants + 3} cells for 2 agents, "
-                       f"the stag and {n_plants} plant(s)")
+            raise _bad(
+                f"{prefix}.width x {prefix}.height",
+                f"{width} x {height}",
+                f"at least {prefix}.n_plants + 3 = {n_plants + 3} cells for 2 agents, the stag and {n_plants} plant(s)",
+            )
         rewards = c["rewards"]
-        _require(rewards, f"{prefix}.rewards", tuple(_name(f).split(".")[1] for f in fields(cls)
-                                                     if _name(f).startswith("rewards.")))
+        _require(
+            rewards,
+            f"{prefix}.rewards",
+            tuple(_name(f).split(".")[1] for f in fields(cls) if _name(f).startswith("rewards.")),
+        )
         values = _checked(cls, c, prefix, width=width, height=height, n_plants=n_plants)
         longest_px = max(width, height) * values["cell_px"]
         deg_per_image = values["deg_per_image"]
         # A flat image in front of the eye spans less than 180 degrees, and one px must span a
         # normal float32 angle (the gaze is computed in float32 degrees).
         if deg_per_image >= 180.0 or deg_per_image / longest_px < FLOAT32_TINY:
-            raise _bad(f"{prefix}.deg_per_image", deg_per_image,
-                       f"a number < 180 (degrees of visual angle) and >= {longest_px} px x {FLOAT32_TINY:.3g} "
-                       f"(one px a normal float32 angle)")
+            raise _bad(
+                f"{prefix}.deg_per_image",
+                deg_per_image,
+                f"a number < 180 (degrees of visual angle) and >= {longest_px} px x {FLOAT32_TINY:.3g} "
+                f"(one px a normal float32 angle)",
+            )
         return cls(**values)
 
 
@@ -272,35 +328,47 @@ class EnvConfig:
 class CogConfig:
     """Agent B's eyes (the model, sections 2 and 3): the cognitive parameters a researcher sweeps and fits."""
 
-    rho_ocular: float = key(0.01, "ocular motor noise: landing s.d. per axis = rho_ocular x saccade amplitude",
-                            "deg/deg")
-    saccade_ms_per_deg: float = key(2.7, "saccade duration = saccade_ms_per_deg x amplitude + saccade_ms_intercept",
-                                    "ms/deg")
+    rho_ocular: float = key(
+        0.01, "ocular motor noise: landing s.d. per axis = rho_ocular x saccade amplitude", "deg/deg"
+    )
+    saccade_ms_per_deg: float = key(
+        2.7, "saccade duration = saccade_ms_per_deg x amplitude + saccade_ms_intercept", "ms/deg"
+    )
     saccade_ms_intercept: float = key(37.0, "saccade duration at zero amplitude", "ms")
     fixation_ms: float = key(200.0, "duration of every fixation, paid every step", "ms")
-    gaze_cost_weight: float = key(0.1, "gaze cost per step = weight x (saccade_ms + fixation_ms) / 1000",
-                                  "reward/s")
-    patch_px: int = key(16, "side of every reduced glimpse patch", "px", "int", lo=1,
-                        note="at most the image's shorter side")
-    n_scales: int = key(4, "patches in the pyramid", "", "int", lo=1,
-                        note="rho_smear x 2**(n_scales-1) a float32")
-    scale_factor: int = key(2, "patch i covers patch_px x scale_factor**i image px", "", "int", lo=1,
-                            note="scale_factor**(n_scales-1) divides env.cell_px")
-    rho_smear: float = key(0.3, "peripheral smearing: blur sigma of patch i = rho_smear x 2**i", "px of the reduced patch")
+    gaze_cost_weight: float = key(0.1, "gaze cost per step = weight x (saccade_ms + fixation_ms) / 1000", "reward/s")
+    patch_px: int = key(
+        16, "side of every reduced glimpse patch", "px", "int", lo=1, note="at most the image's shorter side"
+    )
+    n_scales: int = key(4, "patches in the pyramid", "", "int", lo=1, note="rho_smear x 2**(n_scales-1) a float32")
+    scale_factor: int = key(
+        2,
+        "patch i covers patch_px x scale_factor**i image px",
+        "",
+        "int",
+        lo=1,
+        note="scale_factor**(n_scales-1) divides env.cell_px",
+    )
+    rho_smear: float = key(
+        0.3, "peripheral smearing: blur sigma of patch i = rho_smear x 2**i", "px of the reduced patch"
+    )
 
     def block_px(self, i: int) -> int:
         """Image px averaged into one px of patch i (per side)."""
         return self.scale_factor**i
 
     @classmethod
-    def from_cfg(cls, cfg: Any, env: EnvConfig, prefix: str = "cog") -> "CogConfig":
+    def from_cfg(cls, cfg: Any, env: EnvConfig, prefix: str = "cog") -> CogConfig:
         c = _plain(cfg)
         _require(c, prefix, _keys(cls))
         f = {x.name: x for x in fields(cls)}
         patch_px = _check(c, prefix, f["patch_px"])
         if patch_px > min(env.image_px):
-            raise _bad(f"{prefix}.patch_px", patch_px,
-                       f"at most the image's shorter side, {min(env.image_px)} px (env.cell_px x cells)")
+            raise _bad(
+                f"{prefix}.patch_px",
+                patch_px,
+                f"at most the image's shorter side, {min(env.image_px)} px (env.cell_px x cells)",
+            )
         n_scales, scale_factor = _check(c, prefix, f["n_scales"]), _check(c, prefix, f["scale_factor"])
         # Each pyramid level averages whole blocks of a cell's sprite (cogmodel/vision/glimpse.py),
         # so the widest block must tile a cell exactly.
@@ -308,16 +376,24 @@ class CogConfig:
         widest = scale_factor ** min(n_scales - 1, env.cell_px.bit_length())
         if env.cell_px % widest:
             shown = widest if n_scales - 1 <= env.cell_px.bit_length() else f"{scale_factor}**{n_scales - 1}"
-            raise _bad(f"{prefix}.scale_factor", scale_factor,
-                       f"a value whose power scale_factor**(n_scales-1) = {shown} divides "
-                       f"env.cell_px = {env.cell_px}")
+            raise _bad(
+                f"{prefix}.scale_factor",
+                scale_factor,
+                f"a value whose power scale_factor**(n_scales-1) = {shown} divides env.cell_px = {env.cell_px}",
+            )
         rho_smear = _check(c, prefix, f["rho_smear"])
         if rho_smear * 2.0 ** min(n_scales - 1, 1000) > FLOAT32_MAX:
-            raise _bad(f"{prefix}.n_scales", n_scales,
-                       f"a count whose widest blur, {prefix}.rho_smear x 2**(n_scales-1), is a float32 "
-                       f"(at most {FLOAT32_MAX:.3g} px)")
-        return cls(**_checked(cls, c, prefix, patch_px=patch_px, n_scales=n_scales, scale_factor=scale_factor,
-                              rho_smear=rho_smear))
+            raise _bad(
+                f"{prefix}.n_scales",
+                n_scales,
+                f"a count whose widest blur, {prefix}.rho_smear x 2**(n_scales-1), is a float32 "
+                f"(at most {FLOAT32_MAX:.3g} px)",
+            )
+        return cls(
+            **_checked(
+                cls, c, prefix, patch_px=patch_px, n_scales=n_scales, scale_factor=scale_factor, rho_smear=rho_smear
+            )
+        )
 
 
 @dataclass(frozen=True)
@@ -327,25 +403,51 @@ class AgentConfig:
     channels: int = key(16, "output channels of the first layer, per board cell", "", "int", lo=1)
     hidden: int = key(128, "units of the glimpse + location code fed to the memory", "", "int", lo=1)
     memory: int = key(64, "LSTM hidden units", "", "int", lo=1)
-    view: str = key("glimpse", "what the encoder reads: the glimpse, its patches laid onto the board's cells, or "
-                    "every cell's type one-hot (board: an ablation, nothing hidden)", "", "choice", choices=VIEWS)
-    gaze: str = key("learned", "the gaze head chooses, or the gaze is pinned at the centre cell (centre: an "
-                    "ablation, no eye movements)", "", "choice", choices=GAZES)
+    view: str = key(
+        "glimpse",
+        "what the encoder reads: the glimpse, its patches laid onto the board's cells, or "
+        "every cell's type one-hot (board: an ablation, nothing hidden)",
+        "",
+        "choice",
+        choices=VIEWS,
+    )
+    gaze: str = key(
+        "learned",
+        "the gaze head chooses, or the gaze is pinned at the centre cell (centre: an ablation, no eye movements)",
+        "",
+        "choice",
+        choices=GAZES,
+    )
     memory_norm: bool = key(True, "the heads read the LSTM's output through a LayerNorm", "", "bool")
-    conditioned: bool = key(False, "told each episode's drawn parameters, normalised over the prior: an amortized "
-                            "agent (experiment=amortized)", "", "bool", note="true needs a prior that varies")
-    told: bool = key(False, "the heads read the told values too, beside the memory, and PPO scales each game's "
-                     "advantages, and weights its gaze entropy bonus, by the advantages' size at its told values "
-                     "(experiment=amortized)", "", "bool", note="true needs agent.conditioned")
+    conditioned: bool = key(
+        False,
+        "told each episode's drawn parameters, normalised over the prior: an amortized agent (experiment=amortized)",
+        "",
+        "bool",
+        note="true needs a prior that varies",
+    )
+    told: bool = key(
+        False,
+        "the heads read the told values too, beside the memory, and PPO scales each game's "
+        "advantages, and weights its gaze entropy bonus, by the advantages' size at its told values "
+        "(experiment=amortized)",
+        "",
+        "bool",
+        note="true needs agent.conditioned",
+    )
 
     @classmethod
-    def from_cfg(cls, cfg: Any, prefix: str = "agent") -> "AgentConfig":
+    def from_cfg(cls, cfg: Any, prefix: str = "agent") -> AgentConfig:
         c = _plain(cfg)
         _require(c, prefix, _keys(cls))
         values = _checked(cls, c, prefix)
         if values["told"] and not values["conditioned"]:
-            raise _bad(f"{prefix}.told", True, f"false unless {prefix}.conditioned is true (experiment=amortized): "
-                                               "only a conditioned agent is told anything")
+            raise _bad(
+                f"{prefix}.told",
+                True,
+                f"false unless {prefix}.conditioned is true (experiment=amortized): "
+                "only a conditioned agent is told anything",
+            )
         return cls(**values)
 
 
@@ -353,8 +455,14 @@ class AgentConfig:
 class TrainConfig:
     """PPO and the run around it (the model, section 4; cogmodel/train/loop.py)."""
 
-    total_steps: int = key(5000000, "env steps, all games together (experiment=paper: 17M)", "steps", "int", lo=1,
-                           note="at least num_envs x rollout_steps")
+    total_steps: int = key(
+        5000000,
+        "env steps, all games together (experiment=paper: 17M)",
+        "steps",
+        "int",
+        lo=1,
+        note="at least num_envs x rollout_steps",
+    )
     num_envs: int = key(256, "games stepped together", "games", "int", lo=1)
     rollout_steps: int = key(8, "steps per game between updates (2,048 steps per update)", "steps", "int", lo=1)
     lr: float = key(1.0e-3, "Adam's step size at the start", "", note="> 0")
@@ -369,17 +477,31 @@ class TrainConfig:
     intent_coef: float = key(0.5, "weight of the intent head's cross-entropy against A's drawn policy", "")
     max_grad_norm: float = key(0.5, "gradient norm clip", "", note="> 0")
     epochs: int = key(4, "passes over each rollout", "", "int", lo=1)
-    minibatches: int = key(4, "minibatches per pass, each of whole episode segments", "", "int", lo=1,
-                           note="at most num_envs")
+    minibatches: int = key(
+        4, "minibatches per pass, each of whole episode segments", "", "int", lo=1, note="at most num_envs"
+    )
     norm_adv: bool = key(True, "advantages normalised per minibatch", "", "bool")
     eval_every: int = key(100, "updates between evaluations (and one after the last)", "updates", "int", lo=1)
-    eval_episodes: int = key(1000, "episodes per evaluation, for each of the greedy and the sampled policy",
-                             "episodes", "int", lo=1, note="at most total_steps")
-    eval_seed: int = key(1000000000, "evaluation game i is seeded eval_seed + i in every run (common games across "
-                         "runs)", "", "int", lo=0, note="eval_seed + eval_episodes < 2**63")
+    eval_episodes: int = key(
+        1000,
+        "episodes per evaluation, for each of the greedy and the sampled policy",
+        "episodes",
+        "int",
+        lo=1,
+        note="at most total_steps",
+    )
+    eval_seed: int = key(
+        1000000000,
+        "evaluation game i is seeded eval_seed + i in every run (common games across runs)",
+        "",
+        "int",
+        lo=0,
+        note="eval_seed + eval_episodes < 2**63",
+    )
     checkpoint_every: int = key(25, "updates between checkpoints", "updates", "int", lo=1)
-    threads: int = key(1, "torch CPU threads (one measured faster than two at the default config)", "threads",
-                       "int", lo=1)
+    threads: int = key(
+        1, "torch CPU threads (one measured faster than two at the default config)", "threads", "int", lo=1
+    )
     resume: bool = key(False, "continue the run directory's last checkpoint", "", "bool")
     progress: bool = key(True, "progress bar on stderr", "", "bool")
     tensorboard: bool = key(True, "TensorBoard scalars in <run>/tb/ beside the Parquet tables", "", "bool")
@@ -394,7 +516,7 @@ class TrainConfig:
         return max(1, self.total_steps // self.batch_steps)
 
     @classmethod
-    def from_cfg(cls, cfg: Any, prefix: str = "train") -> "TrainConfig":
+    def from_cfg(cls, cfg: Any, prefix: str = "train") -> TrainConfig:
         c = _plain(cfg)
         _require(c, prefix, _keys(cls))
         values = _checked(cls, c, prefix, eval_seed=0)
@@ -403,16 +525,25 @@ class TrainConfig:
             if values[name] == 0.0:
                 raise _bad(f"{prefix}.{name}", 0.0, "a finite number > 0")
         if values["total_steps"] < values["num_envs"] * values["rollout_steps"]:
-            raise _bad(f"{prefix}.total_steps", values["total_steps"],
-                       f"at least one update's steps, {prefix}.num_envs x {prefix}.rollout_steps = "
-                       f"{values['num_envs'] * values['rollout_steps']}")
+            raise _bad(
+                f"{prefix}.total_steps",
+                values["total_steps"],
+                f"at least one update's steps, {prefix}.num_envs x {prefix}.rollout_steps = "
+                f"{values['num_envs'] * values['rollout_steps']}",
+            )
         if values["eval_episodes"] > values["total_steps"]:
-            raise _bad(f"{prefix}.eval_episodes", values["eval_episodes"],
-                       f"at most {prefix}.total_steps = {values['total_steps']} (an evaluation of more episodes "
-                       f"than the training has steps measures more than it trains)")
+            raise _bad(
+                f"{prefix}.eval_episodes",
+                values["eval_episodes"],
+                f"at most {prefix}.total_steps = {values['total_steps']} (an evaluation of more episodes "
+                f"than the training has steps measures more than it trains)",
+            )
         if values["minibatches"] > values["num_envs"]:
-            raise _bad(f"{prefix}.minibatches", values["minibatches"],
-                       f"at most {prefix}.num_envs = {values['num_envs']} (each holds whole episode segments)")
+            raise _bad(
+                f"{prefix}.minibatches",
+                values["minibatches"],
+                f"at most {prefix}.num_envs = {values['num_envs']} (each holds whole episode segments)",
+            )
         return cls(**values)
 
 
@@ -422,8 +553,11 @@ def _require(section: Any, prefix: str, keys: tuple[str, ...], optional: tuple[s
     where = f"config section '{prefix}'" if prefix else "the config"
     if not isinstance(section, Mapping):
         raise _bad(prefix, section, f"a mapping with keys {list(keys)}")
-    missing = [_key(prefix, k) for k in keys
-               if k not in optional and (k not in section or section[k] is None and k in SECTION_KEYS)]
+    missing = [
+        _key(prefix, k)
+        for k in keys
+        if k not in optional and (k not in section or section[k] is None and k in SECTION_KEYS)
+    ]
     if missing:
         raise ConfigError(f"{where} lacks key(s) {missing}; it needs {list(keys)}")
     unknown = [_key(prefix, k) for k in section if k not in keys]
@@ -443,10 +577,12 @@ def load_config(overrides: Mapping | None = None) -> DictConfig:
     ``overrides`` is a nested mapping such as ``{"env": {"width": 7}, "cog": {"rho_ocular": 0.05}}``,
     or a composed Hydra config holding those two sections.
     """
-    base = OmegaConf.create({
-        "env": OmegaConf.load(CONF_DIR / "env" / f"{DEFAULT_ENV}.yaml"),
-        "cog": OmegaConf.load(CONF_DIR / "cog" / f"{DEFAULT_COG}.yaml"),
-    })
+    base = OmegaConf.create(
+        {
+            "env": OmegaConf.load(CONF_DIR / "env" / f"{DEFAULT_ENV}.yaml"),
+            "cog": OmegaConf.load(CONF_DIR / "cog" / f"{DEFAULT_COG}.yaml"),
+        }
+    )
     if overrides:
         extra = {k: v for k, v in _plain(overrides).items() if k not in ("env", "cog")}
         if extra:
@@ -468,9 +604,15 @@ class PlayConfig:
 
     episodes: int = key(None, "episodes per player (baselines) or per run (evaluate)", "episodes", "int", lo=1)
     num_envs: int = key(None, "games stepped together", "games", "int", lo=1)
-    seed: int = key(None, "evaluation game j is seeded seed + j (cogmodel.train: training game i is seeded "
-                    "seed x train.num_envs + i, and the network and sampling from seed)", "", "int", lo=0,
-                    note="seed + episodes < 2**63")
+    seed: int = key(
+        None,
+        "evaluation game j is seeded seed + j (cogmodel.train: training game i is seeded "
+        "seed x train.num_envs + i, and the network and sampling from seed)",
+        "",
+        "int",
+        lo=0,
+        note="seed + episodes < 2**63",
+    )
     threads: int = key(None, "torch CPU threads", "threads", "int", lo=1)
 
 
@@ -508,8 +650,12 @@ def parse_run(cfg: Any) -> RunConfig:
     seed = _int(cfg, "", "seed", 0, INT_MAX // train.num_envs - 1)
     agent, prior = AgentConfig.from_cfg(cfg["agent"]), parse_prior(cfg, env, cog)
     if agent.conditioned and (prior is None or not prior.varying):
-        raise _bad("agent.conditioned", True, "false unless a prior draws some parameter per game (prior=default, "
-                                              "or experiment=amortized); there is nothing to tell the agent")
+        raise _bad(
+            "agent.conditioned",
+            True,
+            "false unless a prior draws some parameter per game (prior=default, "
+            "or experiment=amortized); there is nothing to tell the agent",
+        )
     return RunConfig(env, cog, agent, train, seed, prior)
 
 
@@ -517,16 +663,25 @@ def parse_run(cfg: Any) -> RunConfig:
 
 # What a prior may draw, one value per game at each reset, in the order of the engine's (B, n)
 # table of drawn values (``StagHunt.params``): five eye parameters of ``cog`` and A's stag probability.
-PRIOR_PARAMS = ("rho_ocular", "rho_smear", "fixation_ms", "gaze_cost_weight", "saccade_ms_per_deg",
-                "saccade_ms_intercept", "p_stag")
+PRIOR_PARAMS = (
+    "rho_ocular",
+    "rho_smear",
+    "fixation_ms",
+    "gaze_cost_weight",
+    "saccade_ms_per_deg",
+    "saccade_ms_intercept",
+    "p_stag",
+)
 PRIOR_DISTS = ("fixed", "uniform", "log_uniform")
 
 
 def fixed_values(env: EnvConfig, cog: CogConfig) -> tuple[float, ...]:
     """Each of :data:`PRIOR_PARAMS` at the config's own value: ``cog.<name>``, and for ``p_stag``
     the stag probability of ``env.partner_mix`` (0 where the mix leaves the stag policy out)."""
-    return tuple(dict(env.partner_mix).get("stag", 0.0) if name == "p_stag" else float(getattr(cog, name))
-                 for name in PRIOR_PARAMS)
+    return tuple(
+        dict(env.partner_mix).get("stag", 0.0) if name == "p_stag" else float(getattr(cog, name))
+        for name in PRIOR_PARAMS
+    )
 
 
 @dataclass(frozen=True)
@@ -563,11 +718,14 @@ class PriorConfig:
     def outside(self, env: EnvConfig, cog: CogConfig) -> list[str]:
         """The parameters whose config value lies outside this prior, as ``name = value not in
         [low, high]`` (empty where the config's point is one the prior draws)."""
-        return [f"{n} = {v!r} not in [{p.low!r}, {p.high!r}]"
-                for n, v, p in zip(PRIOR_PARAMS, fixed_values(env, cog), self.params) if not p.low <= v <= p.high]
+        return [
+            f"{n} = {v!r} not in [{p.low!r}, {p.high!r}]"
+            for n, v, p in zip(PRIOR_PARAMS, fixed_values(env, cog), self.params)
+            if not p.low <= v <= p.high
+        ]
 
     @classmethod
-    def from_cfg(cls, cfg: Any, env: EnvConfig, cog: CogConfig, prefix: str = "prior") -> "PriorConfig":
+    def from_cfg(cls, cfg: Any, env: EnvConfig, cog: CogConfig, prefix: str = "prior") -> PriorConfig:
         c = _plain(cfg)
         if not isinstance(c, Mapping):
             raise _bad(prefix, c, f"a mapping from parameter names among {list(PRIOR_PARAMS)} to distributions")
@@ -576,13 +734,19 @@ class PriorConfig:
             raise ConfigError(f"config section '{prefix}' has unknown key(s) {unknown}; allowed {list(PRIOR_PARAMS)}")
         params = []
         for name, value in zip(PRIOR_PARAMS, fixed_values(env, cog)):
-            params.append(_param_prior(c[name], f"{prefix}.{name}", name, value) if name in c
-                          else ParamPrior("fixed", value, value))
+            params.append(
+                _param_prior(c[name], f"{prefix}.{name}", name, value)
+                if name in c
+                else ParamPrior("fixed", value, value)
+            )
         prior = cls(tuple(params))
         names = {n for n, _ in env.partner_mix}
         if "p_stag" in prior.varying and names != {"stag", "plant"}:
-            raise _bad(f"{prefix}.p_stag", c["p_stag"], f"a fixed p_stag unless env.partner_mix names exactly 'stag' "
-                                                         f"and 'plant' (it names {sorted(names)})")
+            raise _bad(
+                f"{prefix}.p_stag",
+                c["p_stag"],
+                f"a fixed p_stag unless env.partner_mix names exactly 'stag' and 'plant' (it names {sorted(names)})",
+            )
         return prior
 
 
@@ -591,7 +755,9 @@ def _param_prior(c: Any, key: str, name: str, value: float) -> ParamPrior:
     log_uniform, low: .., high: .., edges: ..}``, each bound in the range the parameter's own key
     allows; ``edges`` (optional, in [0, 1], default 0) puts that probability on the two bounds."""
     if not isinstance(c, Mapping) or "dist" not in c:
-        raise _bad(key, c, f"a mapping with 'dist' among {list(PRIOR_DISTS)} (and low, high, optionally edges, unless fixed)")
+        raise _bad(
+            key, c, f"a mapping with 'dist' among {list(PRIOR_DISTS)} (and low, high, optionally edges, unless fixed)"
+        )
     dist = c["dist"]
     if dist not in PRIOR_DISTS:
         raise _bad(f"{key}.dist", dist, f"one of {list(PRIOR_DISTS)}")
@@ -623,6 +789,7 @@ def load_prior(name: str, env: EnvConfig, cog: CogConfig) -> PriorConfig:
 
 # ---- a point of a prior: where an amortized agent is evaluated (conf/evaluate.yaml, fits) -------
 
+
 def parse_point(cfg: Any) -> dict[str, float]:
     """The point a config names: each of :data:`PRIOR_PARAMS` it sets, ``cog.<name>`` for the
     eye parameters and the top-level ``p_stag`` for A's mix, checked as the parameter's own key
@@ -648,8 +815,12 @@ def config_at(cfg: DictConfig, point: Mapping[str, float]) -> DictConfig:
         if name != "p_stag":
             out.cog[name] = value
         elif set(out.env.partner_mix) != {"stag", "plant"}:
-            raise _bad("p_stag", value, f"null for a run whose env.partner_mix names {sorted(out.env.partner_mix)}, "
-                                        "not exactly 'stag' and 'plant'")
+            raise _bad(
+                "p_stag",
+                value,
+                f"null for a run whose env.partner_mix names {sorted(out.env.partner_mix)}, "
+                "not exactly 'stag' and 'plant'",
+            )
         else:
             out.env.partner_mix = {"stag": value, "plant": 1.0 - value}
     return out
@@ -658,8 +829,12 @@ def config_at(cfg: DictConfig, point: Mapping[str, float]) -> DictConfig:
 # ---- the group files and the reference, both made from the schema -------------------------------
 
 # Each config group's one file in conf/ and the dataclass that defines its keys.
-GROUPS = {"env": (DEFAULT_ENV, EnvConfig), "cog": (DEFAULT_COG, CogConfig), "agent": ("lstm", AgentConfig),
-          "train": ("ppo", TrainConfig)}
+GROUPS = {
+    "env": (DEFAULT_ENV, EnvConfig),
+    "cog": (DEFAULT_COG, CogConfig),
+    "agent": ("lstm", AgentConfig),
+    "train": ("ppo", TrainConfig),
+}
 
 
 def _yaml(value: Any) -> str:
@@ -672,9 +847,11 @@ def group_yaml(group: str) -> str:
     """The text of ``conf/<group>/<name>.yaml``, generated from the group's dataclass: each key
     with its default, and its unit and meaning as the comment."""
     name, cls = GROUPS[group]
-    lines = [f"# Generated from cogmodel/config.py ({cls.__name__}) by `python -m cogmodel.config`:",
-             "# change a default, a range or a meaning there, not here.",
-             f"# {cls.__doc__.splitlines()[0]}"]
+    lines = [
+        f"# Generated from cogmodel/config.py ({cls.__name__}) by `python -m cogmodel.config`:",
+        "# change a default, a range or a meaning there, not here.",
+        f"# {cls.__doc__.splitlines()[0]}",
+    ]
     open_nodes: list[str] = []
     for f in fields(cls):
         m = f.metadata
@@ -703,8 +880,10 @@ def write_groups(conf_dir: Path = CONF_DIR) -> list[Path]:
 
 
 PRIOR_ENTRY = {  # the keys of one prior entry, prior.<name>.<key> (conf/prior/)
-    "dist": ("one of " + ", ".join(PRIOR_DISTS), "fixed: the cog (or env.partner_mix) value; uniform; "
-             "log_uniform: uniform in log(value)"),
+    "dist": (
+        "one of " + ", ".join(PRIOR_DISTS),
+        "fixed: the cog (or env.partner_mix) value; uniform; log_uniform: uniform in log(value)",
+    ),
     "low": ("in the range of the parameter's own key", "the lowest value drawn, in the parameter's unit"),
     "high": ("in the range of the parameter's own key, >= low", "the highest value drawn"),
     "edges": ("number in [0, 1], default 0", "the probability that a draw is one of the bounds (half each)"),
@@ -720,16 +899,40 @@ def reference() -> list[dict[str, Any]]:
         for f in fields(cls):
             m = f.metadata
             rng = _range(m) + (f"; {m['note']}" if m["note"] else "")
-            rows.append(dict(key=f"{group}.{_name(f)}", default=m["default"], type=m["check"], range=rng,
-                             unit=m["unit"], doc=m["doc"]))
+            rows.append(
+                dict(
+                    key=f"{group}.{_name(f)}",
+                    default=m["default"],
+                    type=m["check"],
+                    range=rng,
+                    unit=m["unit"],
+                    doc=m["doc"],
+                )
+            )
     for name in PRIOR_PARAMS:
         for entry, (rng, doc) in PRIOR_ENTRY.items():
-            rows.append(dict(key=f"prior.{name}.{entry}", default=None, type="str" if entry == "dist" else "float",
-                             range=rng, unit="", doc=doc))
+            rows.append(
+                dict(
+                    key=f"prior.{name}.{entry}",
+                    default=None,
+                    type="str" if entry == "dist" else "float",
+                    range=rng,
+                    unit="",
+                    doc=doc,
+                )
+            )
     for f in fields(PlayConfig):
         m = f.metadata
-        rows.append(dict(key=f.name, default=None, type=m["check"],
-                         range=_range(m) + (f"; {m['note']}" if m["note"] else ""), unit=m["unit"], doc=m["doc"]))
+        rows.append(
+            dict(
+                key=f.name,
+                default=None,
+                type=m["check"],
+                range=_range(m) + (f"; {m['note']}" if m["note"] else ""),
+                unit=m["unit"],
+                doc=m["doc"],
+            )
+        )
     return rows
 
 

@@ -6,7 +6,7 @@
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 import torch
@@ -22,8 +22,9 @@ Player = Callable[[StagHunt, dict], tuple[torch.Tensor, torch.Tensor]]
 StepHook = Callable[[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, dict], None]
 
 
-def play(game: StagHunt, player: Player, episodes: int, seed: int,
-         on_step: StepHook | None = None) -> dict[str, np.ndarray]:
+def play(
+    game: StagHunt, player: Player, episodes: int, seed: int, on_step: StepHook | None = None
+) -> dict[str, np.ndarray]:
     """Play exactly ``episodes`` episodes; one row each, ordered by (episode index, game).
 
     The episodes played are the first ``episodes`` by that order: every game plays
@@ -40,7 +41,7 @@ def play(game: StagHunt, player: Player, episodes: int, seed: int,
     n = game.num_envs
     quota = math.ceil(episodes / n)
     share = torch.full((n,), quota)
-    share[episodes - (quota - 1) * n:] -= 1  # the first episodes by (episode index, game)
+    share[episodes - (quota - 1) * n :] -= 1  # the first episodes by (episode index, game)
     obs = game.reset(seed)
     index = torch.arange(n)  # each row's game in the batch given
     ret = torch.zeros(n, dtype=torch.float64)
@@ -63,9 +64,16 @@ def play(game: StagHunt, player: Player, episodes: int, seed: int,
         ret += reward.double()
         if done.any():
             idx = done.nonzero().squeeze(1)
-            rows.append({"return": ret[idx], "length": info["step"][idx], "outcome": info["outcome"][idx],
-                         "partner_policy": info["partner_policy"][idx], "game": index[idx],
-                         "episode": done_count[idx]})
+            rows.append(
+                {
+                    "return": ret[idx],
+                    "length": info["step"][idx],
+                    "outcome": info["outcome"][idx],
+                    "partner_policy": info["partner_policy"][idx],
+                    "game": index[idx],
+                    "episode": done_count[idx],
+                }
+            )
             done_count[idx] += 1
             ret[idx] = 0.0
     cols = {k: torch.cat([r[k] for r in rows]).numpy() for k in rows[0]}
@@ -79,9 +87,12 @@ def play(game: StagHunt, player: Player, episodes: int, seed: int,
 def summarise(episodes: dict[str, np.ndarray]) -> dict[str, float]:
     """Mean return with its standard error, mean length and the rate of each outcome."""
     r = episodes["return"]
-    out = {"episodes": int(len(r)), "mean_return": float(r.mean()),
-           "se_return": float(r.std(ddof=1) / math.sqrt(len(r))) if len(r) > 1 else float("nan"),
-           "mean_length": float(episodes["length"].mean())}
+    out = {
+        "episodes": int(len(r)),
+        "mean_return": float(r.mean()),
+        "se_return": float(r.std(ddof=1) / math.sqrt(len(r))) if len(r) > 1 else float("nan"),
+        "mean_length": float(episodes["length"].mean()),
+    }
     for name in OUTCOMES[1:]:
         out[f"rate_{name}"] = float((episodes["outcome"] == name).mean())
     return out

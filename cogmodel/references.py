@@ -20,7 +20,7 @@ where B is walled off from every plant)."""
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import torch
 
@@ -104,8 +104,9 @@ class Observer:
         self.fits, self.t = fits, game.t.clone()
         # A decides on this board, before either agent moves: exactly what the engine will do.
         board = game.board()
-        self.predicted = torch.stack([step_pos(game.a_pos, POLICIES[name](board), env.height, env.width)
-                                      for name in game.partner_names], dim=1)
+        self.predicted = torch.stack(
+            [step_pos(game.a_pos, POLICIES[name](board), env.height, env.width) for name in game.partner_names], dim=1
+        )
         count = fits.sum(1)
         hunter = (count == 1) & (fits & _hunters(game)).any(1)
         move = torch.where(hunter, _hunt(game), _take_plant(game))
@@ -142,8 +143,9 @@ def reference_player(name: str) -> Player:
     return act
 
 
-def reference_summaries(env: EnvConfig, cog: CogConfig, episodes: int, seed: int,
-                        num_envs: int) -> dict[str, dict[str, float]]:
+def reference_summaries(
+    env: EnvConfig, cog: CogConfig, episodes: int, seed: int, num_envs: int
+) -> dict[str, dict[str, float]]:
     """Each reference player's summary (see :func:`cogmodel.episodes.summarise`) over
     ``episodes`` episodes of games seeded ``seed + i``, ``num_envs`` games at a time."""
     game = StagHunt(env, cog, min(num_envs, episodes))

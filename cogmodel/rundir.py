@@ -23,8 +23,9 @@ from __future__ import annotations
 import io
 import json
 import os
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 import pandas as pd
 from omegaconf import OmegaConf
@@ -95,8 +96,7 @@ def _comparable(cfg: dict) -> dict:
 
 def _differences(a: Any, b: Any, prefix: str = "") -> list[str]:
     if isinstance(a, dict) and isinstance(b, dict):
-        return [d for k in sorted(set(a) | set(b), key=str)
-                for d in _differences(a.get(k), b.get(k), f"{prefix}{k}.")]
+        return [d for k in sorted(set(a) | set(b), key=str) for d in _differences(a.get(k), b.get(k), f"{prefix}{k}.")]
     return [] if a == b else [f"{prefix[:-1]}: saved {a!r}, now {b!r}"]
 
 
@@ -111,20 +111,23 @@ def prepare(run_dir: Path, cfg: dict, resume: bool) -> dict | None:
     run_dir.mkdir(parents=True, exist_ok=True)
     found = [name for name in RESULTS if (run_dir / name).exists()]
     if found and not resume:
-        raise FileExistsError(f"{run_dir} already holds results ({', '.join(found)}): choose another "
-                              f"hydra.run.dir, or set train.resume=true to continue its last checkpoint")
+        raise FileExistsError(
+            f"{run_dir} already holds results ({', '.join(found)}): choose another "
+            f"hydra.run.dir, or set train.resume=true to continue its last checkpoint"
+        )
     if resume and (run_dir / SUMMARY).exists():
         raise FileExistsError(f"{run_dir} holds a finished run ({SUMMARY}): there is nothing to resume")
     if resume and (run_dir / CONFIG).exists():
         try:
             saved = OmegaConf.to_container(OmegaConf.load(run_dir / CONFIG), resolve=True)
         except Exception as error:
-            raise ConfigError(f"config key 'train.resume' = True cannot go on: {run_dir / CONFIG} is not a "
-                              f"readable config ({type(error).__name__}: {str(error)[:200]})") from None
+            raise ConfigError(
+                f"config key 'train.resume' = True cannot go on: {run_dir / CONFIG} is not a "
+                f"readable config ({type(error).__name__}: {str(error)[:200]})"
+            ) from None
         diff = _differences(_comparable(saved), _comparable(cfg))
         if diff:
-            raise ConfigError(f"config key(s) differ from the run being resumed in {run_dir}: "
-                              + "; ".join(diff))
+            raise ConfigError(f"config key(s) differ from the run being resumed in {run_dir}: " + "; ".join(diff))
     checkpoint = None
     if resume and (run_dir / CHECKPOINT).exists():
         import torch
@@ -132,8 +135,10 @@ def prepare(run_dir: Path, cfg: dict, resume: bool) -> dict | None:
         try:
             checkpoint = torch.load(run_dir / CHECKPOINT, weights_only=False)
         except Exception as error:  # truncated or foreign: name the file, whatever torch says
-            raise ConfigError(f"config key 'train.resume' = True cannot go on: {run_dir / CHECKPOINT} cannot be "
-                              f"loaded ({type(error).__name__}: {str(error)[:200]}); it is truncated or not a "
-                              f"checkpoint. Remove it to train {run_dir} from the start") from None
+            raise ConfigError(
+                f"config key 'train.resume' = True cannot go on: {run_dir / CHECKPOINT} cannot be "
+                f"loaded ({type(error).__name__}: {str(error)[:200]}); it is truncated or not a "
+                f"checkpoint. Remove it to train {run_dir} from the start"
+            ) from None
     _atomic(run_dir / CONFIG, lambda tmp: OmegaConf.save(OmegaConf.create(cfg), tmp))
     return checkpoint

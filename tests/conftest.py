@@ -3,15 +3,17 @@
 from __future__ import annotations
 
 from collections import deque
-from typing import Sequence
+from collections.abc import Sequence
 
 import pytest
 from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig
 
 import cogmodel  # noqa: F401  (first, so OpenMP's wait policy is set before torch loads)
+
 # isort: split
 import torch
+
 from cogmodel.config import CONF_DIR, load_config, parse
 from cogmodel.env.engine import StagHunt
 from cogmodel.env.paths import DOWN, LEFT, RIGHT, STAND, UP
@@ -23,8 +25,9 @@ INF = float("inf")
 DELTA = {UP: (-1, 0), DOWN: (1, 0), LEFT: (0, -1), RIGHT: (0, 1), STAND: (0, 0)}
 
 
-def compose_config(overrides: Sequence[str] = (), config_name: str = "train",
-                   return_hydra_config: bool = False) -> DictConfig:
+def compose_config(
+    overrides: Sequence[str] = (), config_name: str = "train", return_hydra_config: bool = False
+) -> DictConfig:
     """The config an app composes: conf/``config_name``.yaml with Hydra ``overrides``, through
     Hydra's compose API (the one way every test builds an app's config). With the default
     ``config_name`` it is a :data:`cogmodel.fit.space.Compose`."""
@@ -42,8 +45,13 @@ def compose_smoke(*overrides: str) -> DictConfig:
     return compose_config(["experiment=smoke", *overrides])
 
 
-def make_game(num_envs: int = 1, env: dict | None = None, cog: dict | None = None,
-              autoreset: bool = True, observe: Sequence[str] = ()) -> StagHunt:
+def make_game(
+    num_envs: int = 1,
+    env: dict | None = None,
+    cog: dict | None = None,
+    autoreset: bool = True,
+    observe: Sequence[str] = (),
+) -> StagHunt:
     """An engine at the default config with ``env`` / ``cog`` overrides, making the observation
     entries ``observe`` as well (cogmodel/env/engine.py's EXTRA_OBS)."""
     e, c = parse(load_config({"env": env or {}, "cog": cog or {}}))
@@ -62,9 +70,14 @@ def centre_action(game: StagHunt) -> int:
 def place1(game: StagHunt, a, b, stag, plants, policy: str = "stag", **kwargs):
     """Set the board of a one-game engine from plain (row, col) tuples."""
     assert game.num_envs == 1
-    return game.place(a_pos=[list(a)], b_pos=[list(b)], stag=[list(stag)],
-                      plants=[[list(p) for p in plants]],
-                      partner_policy=[game.partner_names.index(policy)], **kwargs)
+    return game.place(
+        a_pos=[list(a)],
+        b_pos=[list(b)],
+        stag=[list(stag)],
+        plants=[[list(p) for p in plants]],
+        partner_policy=[game.partner_names.index(policy)],
+        **kwargs,
+    )
 
 
 def step1(game: StagHunt, move: int, gaze: int | None = None):

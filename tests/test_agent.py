@@ -12,8 +12,17 @@ from cogmodel.train.segments import pack, segments
 
 
 def _widths(**widths) -> dict:
-    return {"channels": 8, "hidden": 32, "memory": 16, "view": "glimpse", "gaze": "learned",
-            "memory_norm": False, "conditioned": False, "told": False, **widths}
+    return {
+        "channels": 8,
+        "hidden": 32,
+        "memory": 16,
+        "view": "glimpse",
+        "gaze": "learned",
+        "memory_norm": False,
+        "conditioned": False,
+        "told": False,
+        **widths,
+    }
 
 
 def _agent(**widths) -> Agent:
@@ -22,8 +31,17 @@ def _agent(**widths) -> Agent:
     return Agent(env, cog, AgentConfig.from_cfg(_widths(**widths)))
 
 
-@pytest.mark.parametrize("name, gain", [("move", 0.01), ("gaze", 0.01), ("value", 1.0), ("intent", 0.01),
-                                        ("conv", math.sqrt(2)), ("glimpse", math.sqrt(2))])
+@pytest.mark.parametrize(
+    "name, gain",
+    [
+        ("move", 0.01),
+        ("gaze", 0.01),
+        ("value", 1.0),
+        ("intent", 0.01),
+        ("conv", math.sqrt(2)),
+        ("glimpse", math.sqrt(2)),
+    ],
+)
 def test_layers_are_orthogonal_with_the_papers_gains(name, gain):
     layer = getattr(_agent(), name)
     w = layer.weight.detach().double()
@@ -43,8 +61,12 @@ def test_lstm_weights_orthogonal_biases_zero():
 def test_heads_have_the_spec_sizes():
     agent = _agent()
     state = agent.initial_state(4)
-    heads, (h, c) = agent.step(agent.tiles(torch.rand(4, 12, 16, 16), torch.zeros(4, 2)), torch.zeros(4, 2), state,
-                               torch.ones(4, dtype=torch.bool))
+    heads, (h, c) = agent.step(
+        agent.tiles(torch.rand(4, 12, 16, 16), torch.zeros(4, 2)),
+        torch.zeros(4, 2),
+        state,
+        torch.ones(4, dtype=torch.bool),
+    )
     assert heads.move.shape == (4, 5) and heads.gaze.shape == (4, 25)
     assert heads.value.shape == (4,) and heads.intent.shape == (4, 2) and h.shape == (4, 16)
 
@@ -63,8 +85,12 @@ def test_action_log_prob_and_entropy_sum_over_move_and_gaze():
 
 
 def test_sampling_follows_the_probabilities_and_the_generator():
-    heads = Heads(torch.log(torch.tensor([[0.7, 0.1, 0.1, 0.05, 0.05]])).expand(20000, 5),
-                  torch.zeros(20000, 25), torch.zeros(20000), torch.zeros(20000, 2))
+    heads = Heads(
+        torch.log(torch.tensor([[0.7, 0.1, 0.1, 0.05, 0.05]])).expand(20000, 5),
+        torch.zeros(20000, 25),
+        torch.zeros(20000),
+        torch.zeros(20000, 2),
+    )
     a = choose(heads, torch.Generator().manual_seed(3))
     b = choose(heads, torch.Generator().manual_seed(3))
     assert torch.equal(a.move, b.move) and torch.equal(a.gaze, b.gaze)
@@ -72,10 +98,9 @@ def test_sampling_follows_the_probabilities_and_the_generator():
 
 
 def test_segments_split_columns_at_episode_starts():
-    first = torch.tensor([[True, False, False],
-                          [False, False, True],
-                          [False, True, False],
-                          [True, False, False]])  # (T=4, B=3)
+    first = torch.tensor(
+        [[True, False, False], [False, False, True], [False, True, False], [True, False, False]]
+    )  # (T=4, B=3)
     seg = segments(first)
     assert seg.game.tolist() == [0, 0, 1, 1, 2, 2]
     assert seg.start.tolist() == [0, 3, 0, 2, 0, 1]
@@ -117,6 +142,7 @@ def test_unrolled_segments_equal_the_step_by_step_recurrence():
 def test_board_view_reads_every_cell_one_hot():
     from cogmodel.env.engine import StagHunt
     from cogmodel.env.sprites import N_TYPES
+
     env, cog = parse(load_config())
     agent = _agent(view="board")
     game = StagHunt(env, cog, 3, observe=agent.observes)
@@ -130,11 +156,13 @@ def test_board_view_reads_every_cell_one_hot():
 
 def test_pinned_gaze_always_chooses_the_centre_cell_at_no_log_probability():
     from cogmodel.vision.gaze import Gaze
+
     env, cog = parse(load_config())
     agent = _agent(gaze="centre")
     loc = torch.rand(64, 2) * 2 - 1
-    heads, _ = agent.step(agent.tiles(torch.rand(64, 12, 16, 16), loc), loc, agent.initial_state(64),
-                          torch.ones(64, dtype=torch.bool))
+    heads, _ = agent.step(
+        agent.tiles(torch.rand(64, 12, 16, 16), loc), loc, agent.initial_state(64), torch.ones(64, dtype=torch.bool)
+    )
     actions = choose(heads, torch.Generator().manual_seed(0))
     assert bool((actions.gaze == Gaze(env, cog).centre_action).all())
     free = log_prob_and_entropy(heads._replace(gaze=torch.zeros_like(heads.gaze)), actions.move, actions.gaze)
@@ -176,8 +204,11 @@ def test_spatiotopic_cells_are_the_mean_colour_of_what_each_patch_shows():
     glimpse = torch.rand(4, cog.n_scales * 3, cog.patch_px, cog.patch_px)
     ours = remap(glimpse, location).view(4, env.height, env.width, cog.n_scales, 4)
     h_px, w_px = env.image_px
-    origin = torch.floor(((location + 1) * torch.tensor([w_px / 2, h_px / 2]))[:, None, :]
-                         / remap.block[None, :, None].float() + 0.5 - cog.patch_px / 2).long()
+    origin = torch.floor(
+        ((location + 1) * torch.tensor([w_px / 2, h_px / 2]))[:, None, :] / remap.block[None, :, None].float()
+        + 0.5
+        - cog.patch_px / 2
+    ).long()
     c, p = env.cell_px, cog.patch_px
     for n in range(4):
         for s in range(cog.n_scales):
@@ -187,10 +218,12 @@ def test_spatiotopic_cells_are_the_mean_colour_of_what_each_patch_shows():
                 for j in range(p):
                     y0, x0 = k * (int(origin[n, s, 1]) + i), k * (int(origin[n, s, 0]) + j)
                     if y0 + k > 0 and x0 + k > 0:
-                        image[:, max(y0, 0):y0 + k, max(x0, 0):x0 + k] = glimpse[n, 3 * s:3 * s + 3, i, j, None, None]
+                        image[:, max(y0, 0) : y0 + k, max(x0, 0) : x0 + k] = glimpse[
+                            n, 3 * s : 3 * s + 3, i, j, None, None
+                        ]
             for y in range(env.height):
                 for x in range(env.width):
-                    cell = image[:, y * c:(y + 1) * c, x * c:(x + 1) * c].reshape(3, -1)
+                    cell = image[:, y * c : (y + 1) * c, x * c : (x + 1) * c].reshape(3, -1)
                     shown = cell[:, ~cell[0].isnan()]
                     assert abs(float(ours[n, y, x, s, 3]) - shown.shape[1] / c**2) < 1e-6
                     want = (shown.mean(1) - remap.colour_mean) / remap.colour_sd if shown.shape[1] else torch.zeros(3)
@@ -201,6 +234,7 @@ def test_spatiotopic_code_of_a_cell_in_view_does_not_depend_on_the_gaze():
     """Sharp eyes (no smear, no motor noise): at every scale finer than a cell, a cell fully in
     view has its sprite's mean colour (standardised), wherever B looks."""
     from cogmodel.env.engine import StagHunt
+
     env, cog = parse(load_config({"cog": {"rho_smear": 0.0, "rho_ocular": 0.0}}))
     agent = Agent(env, cog, AgentConfig.from_cfg(_widths()))
     game = StagHunt(env, cog, 1)
@@ -222,6 +256,7 @@ def test_spatiotopic_code_of_a_cell_in_view_does_not_depend_on_the_gaze():
 @pytest.mark.parametrize("widths", [{}, {"view": "board"}])
 def test_tile_shape_is_the_shape_observe_gives(widths):
     from cogmodel.env.engine import StagHunt
+
     env, cog = parse(load_config())
     agent = _agent(**widths)
     game = StagHunt(env, cog, 3, observe=agent.observes)

@@ -14,18 +14,39 @@ from analysis.load import load
 from cogmodel.agent.load import load_agent
 from cogmodel.agent.model import Agent, Heads
 from cogmodel.apps import CHECKS
-from cogmodel.config import PRIOR_PARAMS, AgentConfig, ConfigError, PriorConfig, config_at, load_config, parse, parse_point, parse_run
+from cogmodel.config import (
+    PRIOR_PARAMS,
+    AgentConfig,
+    ConfigError,
+    PriorConfig,
+    config_at,
+    load_config,
+    parse,
+    parse_point,
+    parse_run,
+)
 from cogmodel.env.engine import StagHunt
 from cogmodel.evaluate.runs import evaluate_runs, trained_runs
 from cogmodel.train.loop import train
 from cogmodel.train.segments import pack, segments
+
 from conftest import UNTOLD, compose_config, compose_smoke
 
-PRIOR = {"rho_ocular": {"dist": "uniform", "low": 0.0, "high": 0.1},
-         "fixation_ms": {"dist": "log_uniform", "low": 100.0, "high": 400.0},
-         "p_stag": {"dist": "uniform", "low": 0.5, "high": 1.0}}
-WIDTHS = {"channels": 8, "hidden": 32, "memory": 16, "view": "glimpse", "gaze": "learned",
-          "memory_norm": True, "conditioned": True, "told": False}
+PRIOR = {
+    "rho_ocular": {"dist": "uniform", "low": 0.0, "high": 0.1},
+    "fixation_ms": {"dist": "log_uniform", "low": 100.0, "high": 400.0},
+    "p_stag": {"dist": "uniform", "low": 0.5, "high": 1.0},
+}
+WIDTHS = {
+    "channels": 8,
+    "hidden": 32,
+    "memory": 16,
+    "view": "glimpse",
+    "gaze": "learned",
+    "memory_norm": True,
+    "conditioned": True,
+    "told": False,
+}
 SETTINGS = {"episodes": 24, "policy": "sampled", "seed": 1_000_000_000, "num_envs": 8}
 
 
@@ -67,8 +88,11 @@ def test_what_the_agent_is_told_changes_its_heads_only_when_it_is_conditioned(to
         for fixation in ([100.0] * 3, [400.0] * 3):
             obs = _set(game, fixation_ms=fixation)
             with torch.no_grad():
-                heads.append(agent.step(x, loc, agent.initial_state(3), torch.ones(3, dtype=torch.bool),
-                                        agent.conditions(obs))[0])
+                heads.append(
+                    agent.step(x, loc, agent.initial_state(3), torch.ones(3, dtype=torch.bool), agent.conditions(obs))[
+                        0
+                    ]
+                )
         same = torch.equal(heads[0].move, heads[1].move) and torch.equal(heads[0].value, heads[1].value)
         assert same != conditioned
 
@@ -89,9 +113,13 @@ def test_conditioned_unrolls_equal_the_step_by_step_recurrence(told):
         seg = segments(first)
         mb = pack(seg, torch.arange(len(seg.game)), B)
         # every segment starts an episode (first[0] is all True): from the episode's first memory
-        unrolled = agent.unroll(x.reshape(T * B, *shape)[mb.index], loc.reshape(T * B, 2)[mb.index],
-                                mb.batch_sizes, agent.initial_state(len(mb.segments)),
-                                cond.reshape(T * B, 3)[mb.index])
+        unrolled = agent.unroll(
+            x.reshape(T * B, *shape)[mb.index],
+            loc.reshape(T * B, 2)[mb.index],
+            mb.batch_sizes,
+            agent.initial_state(len(mb.segments)),
+            cond.reshape(T * B, 3)[mb.index],
+        )
     for field in Heads._fields:
         want = torch.stack([getattr(h, field) for h in stepped]).reshape(T * B, -1)[mb.index]
         assert torch.allclose(getattr(unrolled, field).reshape(len(mb.index), -1), want, atol=1e-5), field
@@ -112,8 +140,11 @@ def test_a_told_agent_s_heads_read_the_told_values_beside_the_memory():
 
 
 def test_a_conditioned_agent_needs_a_prior_that_varies_something():
-    for overrides in ([], ["prior=none"], ["prior=default", "~prior.rho_ocular", "~prior.rho_smear",
-                                          "~prior.fixation_ms", "~prior.p_stag"]):
+    for overrides in (
+        [],
+        ["prior=none"],
+        ["prior=default", "~prior.rho_ocular", "~prior.rho_smear", "~prior.fixation_ms", "~prior.p_stag"],
+    ):
         with pytest.raises(ConfigError, match=r"'agent.conditioned' = True .*prior=default"):
             parse_run(compose_smoke("agent.conditioned=true", *overrides))
     run = parse_run(compose_config(["experiment=amortized"]))
@@ -140,8 +171,12 @@ def test_points_are_checked_as_their_own_keys_and_move_a_config():
     moved = config_at(base, point)
     assert moved.cog.rho_ocular == 0.05 and dict(moved.env.partner_mix) == {"stag": 0.7, "plant": pytest.approx(0.3)}
     assert base.cog.rho_ocular != 0.05  # a copy
-    for bad, key in (({"cog": {"rho_ocular": -1.0}}, "cog.rho_ocular"), ({"p_stag": 1.5}, "p_stag"),
-                     ({"cog": {"fixation_ms": math.nan}}, "cog.fixation_ms"), ({"cog": 3}, "cog")):
+    for bad, key in (
+        ({"cog": {"rho_ocular": -1.0}}, "cog.rho_ocular"),
+        ({"p_stag": 1.5}, "p_stag"),
+        ({"cog": {"fixation_ms": math.nan}}, "cog.fixation_ms"),
+        ({"cog": 3}, "cog"),
+    ):
         with pytest.raises(ConfigError, match=f"'{key}'"):
             parse_point(OmegaConf.create(bad))
 
@@ -187,13 +222,16 @@ def test_an_amortized_run_is_evaluated_at_points_of_its_prior_into_tables_of_the
     assert json.loads((written[0] / "evaluation.json").read_text()) == SETTINGS
 
 
-@pytest.mark.parametrize("overrides, fragments", [
-    (["cog.rho_ocular=0.5"], ["does not hold the point", "rho_ocular = 0.5 not in [0.0, 0.1]"]),
-    (["p_stag=0.2"], ["p_stag = 0.2 not in [0.5, 1.0]"]),
-    (["cog.fixation_ms=-3"], ["'cog.fixation_ms' = -3", ">= 0"]),
-    # the prior fixes it at the run's 0.1: the agent never played at another value
-    (["cog.gaze_cost_weight=0.5"], ["does not hold the point", "gaze_cost_weight = 0.5 not in [0.1, 0.1]"]),
-])
+@pytest.mark.parametrize(
+    "overrides, fragments",
+    [
+        (["cog.rho_ocular=0.5"], ["does not hold the point", "rho_ocular = 0.5 not in [0.0, 0.1]"]),
+        (["p_stag=0.2"], ["p_stag = 0.2 not in [0.5, 1.0]"]),
+        (["cog.fixation_ms=-3"], ["'cog.fixation_ms' = -3", ">= 0"]),
+        # the prior fixes it at the run's 0.1: the agent never played at another value
+        (["cog.gaze_cost_weight=0.5"], ["does not hold the point", "gaze_cost_weight = 0.5 not in [0.1, 0.1]"]),
+    ],
+)
 def test_the_evaluate_app_refuses_points_outside_the_prior(amortized, overrides, fragments):
     cfg = compose_config([f"run={amortized}", *overrides], "evaluate")
     with pytest.raises(ConfigError) as err:

@@ -12,14 +12,15 @@ from scipy import stats
 
 from analysis.__main__ import main as analysis_app
 from analysis.aggregate import across_runs, bin_column, long_distances, mix_entropy
+from analysis.figures import REFERENCE_LINES, learning_curves, swept
 from analysis.film import Film, choose_films, replay
 from analysis.load import load, run_table
-from cogmodel.rundir import find_runs
-from analysis.figures import REFERENCE_LINES, learning_curves, swept
 from cogmodel.config import CONF_DIR
 from cogmodel.env.engine import OUTCOMES, StagHunt
 from cogmodel.references import REFERENCE_PLAYERS
+from cogmodel.rundir import find_runs
 from cogmodel.train.loop import train
+
 from conftest import compose_smoke
 
 EVAL_SEED = OmegaConf.load(CONF_DIR / "evaluate.yaml").seed  # the boards the analysis app films
@@ -37,8 +38,9 @@ def test_across_runs_averages_within_a_run_first():
 
 
 def test_across_runs_splits_by_group_and_one_run_has_no_interval():
-    df = pd.DataFrame({"run": [0, 1, 0, 0], "partner_policy": ["stag", "stag", "plant", "plant"],
-                       "d": [1.0, 3.0, 5.0, 7.0]})
+    df = pd.DataFrame(
+        {"run": [0, 1, 0, 0], "partner_policy": ["stag", "stag", "plant", "plant"], "d": [1.0, 3.0, 5.0, 7.0]}
+    )
     out = across_runs(df, ["partner_policy"], "d").set_index("partner_policy")
     assert out.loc["stag", "mean"] == 2.0 and out.loc["stag", "n"] == 2
     assert out.loc["plant", "mean"] == 6.0 and out.loc["plant", "n"] == 1 and np.isnan(out.loc["plant", "ci_low"])
@@ -61,16 +63,26 @@ def test_mix_entropy_in_nats():
 
 
 def test_long_distances_names_the_objects():
-    steps = pd.DataFrame({"seed": [0], "dist_stag_deg": [1.0], "dist_plant_deg": [2.0], "dist_a_deg": [3.0],
-                          "dist_b_deg": [4.0]})
+    steps = pd.DataFrame(
+        {"seed": [0], "dist_stag_deg": [1.0], "dist_plant_deg": [2.0], "dist_a_deg": [3.0], "dist_b_deg": [4.0]}
+    )
     out = long_distances(steps).set_index("object").distance_deg.to_dict()
     assert out == {"stag": 1.0, "plant nearest B": 2.0, "agent A": 3.0, "agent B": 4.0}
 
 
 def _fake_run(path, seed, rho, returns):
     path.mkdir(parents=True)
-    OmegaConf.save(OmegaConf.create({"seed": seed, "cog": {"rho_ocular": rho}, "env": {"partner_mix": {"stag": 0.8}},
-                                     "train": {"total_steps": 100, "progress": False}}), path / "config.yaml")
+    OmegaConf.save(
+        OmegaConf.create(
+            {
+                "seed": seed,
+                "cog": {"rho_ocular": rho},
+                "env": {"partner_mix": {"stag": 0.8}},
+                "train": {"total_steps": 100, "progress": False},
+            }
+        ),
+        path / "config.yaml",
+    )
     pd.DataFrame({"env_steps": [50, 100], "return_100": returns}).to_parquet(path / "metrics.parquet")
 
 
@@ -87,7 +99,8 @@ def test_loads_multirun_and_single_run_layouts(tmp_path):
     assert find_runs([tmp_path, sweep]) == find_runs(roots)  # nested roots find each run once
     metrics = load(roots, "metrics")
     assert len(metrics) == 6 and {"run", "seed", "cog.rho_ocular", "env.partner_mix.stag", "train.total_steps"} <= set(
-        metrics.columns)
+        metrics.columns
+    )
     by_rho = metrics[metrics.env_steps == 100].groupby("cog.rho_ocular").return_100.mean().to_dict()
     assert by_rho == {0.01: 2.0, 0.05: 2.0}
     assert swept(run_table(find_runs(roots))) == ["cog.rho_ocular"]
@@ -100,8 +113,13 @@ def test_learning_curves_draw_every_reference_policy_in_its_own_style():
     assert set(REFERENCE_LINES) == set(REFERENCE_PLAYERS)
     assert len({str(style) for style in REFERENCE_LINES.values()}) == len(REFERENCE_LINES)  # told apart in the legend
     metrics = pd.DataFrame({"run": "r", "seed": 0, "env_steps": np.arange(5) * 100, "return_100": np.arange(5.0)})
-    runs = pd.DataFrame({"run": ["r"], "seed": [0], **{f"references.{name}.mean_return": [1.0 + k]
-                                                       for k, name in enumerate(REFERENCE_PLAYERS)}})
+    runs = pd.DataFrame(
+        {
+            "run": ["r"],
+            "seed": [0],
+            **{f"references.{name}.mean_return": [1.0 + k] for k, name in enumerate(REFERENCE_PLAYERS)},
+        }
+    )
     fig = learning_curves(metrics, runs)
     lines = {line.get_label(): line for line in fig.axes[0].lines}
     plt.close(fig)
@@ -137,13 +155,18 @@ def test_film_boards_are_the_first_on_which_a_follows_each_policy(trained):
     # the two first boards differ, so the later one lies past board 0: a search that stops short misses it
     late = max(films, key=lambda f: f.board)
     name = late.choice.split()[-1]
-    with pytest.raises(ValueError, match=rf"--film-policy = '{name}' is invalid: A follows it on none of the "
-                                         rf"first {late.board} evaluation boards"):
+    with pytest.raises(
+        ValueError,
+        match=rf"--film-policy = '{name}' is invalid: A follows it on none of the "
+        rf"first {late.board} evaluation boards",
+    ):
         choose_films(trained, EVAL_SEED, [name], limit=late.board)
     assert choose_films(trained, EVAL_SEED, [name], limit=late.board + 1) == [late]
     # explicit boards replace the default policies, or follow the policies named
-    assert choose_films(trained, EVAL_SEED, episodes=[3, 0]) == [Film("--film-episode 3", 3),
-                                                                  Film("--film-episode 0", 0)]
+    assert choose_films(trained, EVAL_SEED, episodes=[3, 0]) == [
+        Film("--film-episode 3", 3),
+        Film("--film-episode 0", 0),
+    ]
     assert choose_films(trained, EVAL_SEED, ["stag"], [7]) == [films[0], Film("--film-episode 7", 7)]
 
 
@@ -159,8 +182,19 @@ def test_analysis_app_films_a_stag_and_a_plant_episode_or_the_boards_asked(train
     assert (table.length >= 1).all() and set(table.outcome) <= set(OUTCOMES[1:])
 
     out = tmp_path / "chosen"
-    analysis_app([str(trained.parent), "--out", str(out), "--film-episode", "5", "--film-policy", "plant",
-                  "--film-run", str(trained)])
+    analysis_app(
+        [
+            str(trained.parent),
+            "--out",
+            str(out),
+            "--film-episode",
+            "5",
+            "--film-policy",
+            "plant",
+            "--film-run",
+            str(trained),
+        ]
+    )
     table = pd.read_csv(out / "film.csv")
     assert table.choice.tolist() == ["--film-policy plant", "--film-episode 5"]
     assert table.board.tolist()[1] == 5 and table.partner_policy.tolist() == ["plant", _policy_on_board(trained, 5)]
@@ -180,19 +214,22 @@ def test_analysis_app_refuses_bad_film_options_before_any_work(trained, tmp_path
     refused = {
         ("--film-episode", "-1"): r"--film-episode = -1 is invalid: allowed a board index >= 0",
         ("--film-policy", "hunt"): r"--film-policy = 'hunt' is invalid: it is not a policy in the env.partner_mix "
-                                   r"of the film run .*stag_only \(stag: 1, plant: 0\); allowed one of \['stag'\]",
+        r"of the film run .*stag_only \(stag: 1, plant: 0\); allowed one of \['stag'\]",
         ("--film-policy", "stag", "plant"): r"--film-policy = 'plant' is invalid: A follows it with probability 0 "
-                                            r"in the env.partner_mix .*; allowed one of \['stag'\]",
+        r"in the env.partner_mix .*; allowed one of \['stag'\]",
         ("--film-run", str(trained)): r"--film-run = '.*' is invalid: allowed one of the trained runs \(directories "
-                                      r"with model.pt\) under .*: \['.*stag_only'\]",
+        r"with model.pt\) under .*: \['.*stag_only'\]",
     }
     for options, message in refused.items():
         with pytest.raises(SystemExit, match=message):
             analysis_app([str(stag_only.parent), "--out", str(out), "--episodes", "16", *options])
     assert not out.exists() and not (stag_only / "evaluation.json").exists()
     _fake_run(tmp_path / "untrained" / "r", 0, 0.01, [0.0, 1.0])  # metrics but no model
-    with pytest.raises(SystemExit, match=r"--film-policy, --film-episode and --film-run choose what to film, but no "
-                                         r"run under .*untrained holds a trained model \(model.pt\)"):
+    with pytest.raises(
+        SystemExit,
+        match=r"--film-policy, --film-episode and --film-run choose what to film, but no "
+        r"run under .*untrained holds a trained model \(model.pt\)",
+    ):
         analysis_app([str(tmp_path / "untrained"), "--out", str(out), "--film-episode", "0"])
     assert not out.exists()
     assert choose_films(stag_only, EVAL_SEED) == choose_films(stag_only, EVAL_SEED, ["stag"])  # plant is left out

@@ -9,14 +9,16 @@ import pytest
 
 from cogmodel.baselines import run_baselines
 from cogmodel.config import ConfigError
+
 from conftest import compose_config
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
 def _app(*args, cwd=ROOT):
-    return subprocess.run([sys.executable, "-m", "cogmodel.baselines", *args], cwd=cwd,
-                          capture_output=True, text=True, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "cogmodel.baselines", *args], cwd=cwd, capture_output=True, text=True, timeout=300
+    )
 
 
 def test_composed_defaults_are_the_spec_numbers():
@@ -40,8 +42,9 @@ def test_run_baselines_orders_the_bounds():
 
 
 def test_p_stag_one_makes_blind_stag_the_oracle():
-    res = run_baselines(compose_config(["episodes=200", "env.partner_mix.stag=1.0", "env.partner_mix.plant=0.0"],
-                                       "baselines"))
+    res = run_baselines(
+        compose_config(["episodes=200", "env.partner_mix.stag=1.0", "env.partner_mix.plant=0.0"], "baselines")
+    )
     assert res["blind_stag"]["mean_return"] == pytest.approx(res["oracle"]["mean_return"])
     assert res["oracle"]["rate_stag_together"] == 1.0
     # The observer is not told the mix: it still waits for A's moves, and pays for it.
@@ -72,12 +75,15 @@ def test_same_seed_same_results_different_seed_differs():
     assert a["oracle"]["mean_return"] != c["oracle"]["mean_return"]
 
 
-@pytest.mark.parametrize("override, key", [
-    ("env.partner_mix.stag=0.5", "env.partner_mix"),
-    ("cog.rho_ocular=-0.1", "cog.rho_ocular"),
-    ("episodes=0", "episodes"),
-    ("seed=-5", "'seed'"),
-])
+@pytest.mark.parametrize(
+    "override, key",
+    [
+        ("env.partner_mix.stag=0.5", "env.partner_mix"),
+        ("cog.rho_ocular=-0.1", "cog.rho_ocular"),
+        ("episodes=0", "episodes"),
+        ("seed=-5", "'seed'"),
+    ],
+)
 def test_bad_config_is_refused_before_any_game(override, key):
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
         run_baselines(compose_config([override], "baselines"))

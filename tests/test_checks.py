@@ -4,22 +4,22 @@ file written (property-based, hypothesis); the refusals the apps make before Hyd
 from __future__ import annotations
 
 import math
-import re
 import os
+import re
 import subprocess
 import sys
 from collections import Counter
+from functools import cache
 from pathlib import Path
 
 import pytest
-from functools import cache
-
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 from omegaconf import OmegaConf
 
 from cogmodel.apps import CHECKS, check_fit
 from cogmodel.config import PRIOR_PARAMS, ConfigError
+
 from conftest import compose_config
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -29,7 +29,11 @@ FRACTIONS = ("train.gamma", "train.gae_lambda", "fit.bootstrap.level")
 CHOICES = ("policy", "agent.view", "agent.gaze", "fit.objective", "fit.pruner.name")
 MAPPINGS = ("env.partner_mix", "fit.space")  # a mapping key: perturbed whole
 POINT = tuple(f"cog.{n}" for n in PRIOR_PARAMS[:-1]) + ("p_stag",)  # conf/evaluate.yaml's point keys
-NOT_SCALAR = ("fit.overrides", "fit.truth", "fit.specialists")  # fit lists and mappings checked elsewhere (test_fit*.py)
+NOT_SCALAR = (
+    "fit.overrides",
+    "fit.truth",
+    "fit.specialists",
+)  # fit lists and mappings checked elsewhere (test_fit*.py)
 
 
 @cache
@@ -60,6 +64,7 @@ def _keys(cfg) -> dict[str, object]:
                 walk(v, f"{key}.")
             else:
                 out[key] = v
+
     walk(OmegaConf.to_container(cfg, resolve=True), "")
     return out
 
@@ -83,19 +88,32 @@ def _bad(key: str, default):
     """Out-of-range, wrong-type, NaN/inf and empty values for ``key`` (default ``default``)."""
     wrong = _wrong_type(default)
     if default is None and key in POINT:  # evaluate's point: null (the run's own value) or a number
-        out = [st.sampled_from(["", [], {}, math.nan, math.inf, -math.inf, True]), st.text(min_size=1, max_size=8),
-               st.floats(max_value=-1e-9, allow_infinity=False)]
+        out = [
+            st.sampled_from(["", [], {}, math.nan, math.inf, -math.inf, True]),
+            st.text(min_size=1, max_size=8),
+            st.floats(max_value=-1e-9, allow_infinity=False),
+        ]
         if key == "p_stag":
             out.append(st.floats(min_value=1.0001, allow_infinity=False))
         return st.one_of(out)
     if key in MAPPINGS:
-        return st.one_of(_empty(), st.text(max_size=5), st.lists(st.integers(), max_size=2),
-                         st.dictionaries(st.sampled_from(["stag", "walker", "cog.nope"]), st.just(-1.0), min_size=1))
+        return st.one_of(
+            _empty(),
+            st.text(max_size=5),
+            st.lists(st.integers(), max_size=2),
+            st.dictionaries(st.sampled_from(["stag", "walker", "cog.nope"]), st.just(-1.0), min_size=1),
+        )
     if isinstance(default, bool):
         return wrong
     if isinstance(default, int):
-        return st.one_of(wrong, st.integers(max_value=-1), st.integers(min_value=2**63),
-                         st.floats(allow_nan=True, allow_infinity=True).filter(lambda f: not (math.isfinite(f) and f.is_integer() and f >= 0)))
+        return st.one_of(
+            wrong,
+            st.integers(max_value=-1),
+            st.integers(min_value=2**63),
+            st.floats(allow_nan=True, allow_infinity=True).filter(
+                lambda f: not (math.isfinite(f) and f.is_integer() and f >= 0)
+            ),
+        )
     if isinstance(default, float):
         out = [wrong, st.sampled_from([math.nan, math.inf, -math.inf])]
         if not key.startswith(SIGNED):
@@ -108,8 +126,14 @@ def _bad(key: str, default):
     if key == "run":
         return st.one_of(_empty(), st.just("/nonexistent/run"), st.integers())
     if key == "fit.target":  # a records file (null for a recovery, which makes its own)
-        return st.one_of([st.sampled_from(["", "nowhere.parquet", "records.txt"]), st.integers(),
-                          st.lists(st.integers(), min_size=1)] + ([st.none()] if default is not None else []))
+        return st.one_of(
+            [
+                st.sampled_from(["", "nowhere.parquet", "records.txt"]),
+                st.integers(),
+                st.lists(st.integers(), min_size=1),
+            ]
+            + ([st.none()] if default is not None else [])
+        )
     if key == "fit.agent":
         return st.one_of(_empty(), st.sampled_from(["/nonexistent/run", "???"]), st.integers(), st.lists(st.integers()))
     if key == "fit.storage":
@@ -141,8 +165,11 @@ def _refuses(app: str, data, tmp: Path, check, **defaults):
 
 
 # No shrinking: a failure's key and value are in its message already, and each fit example composes configs.
-SETTINGS = dict(deadline=None, phases=(Phase.explicit, Phase.reuse, Phase.generate),
-                suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+SETTINGS = dict(
+    deadline=None,
+    phases=(Phase.explicit, Phase.reuse, Phase.generate),
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)
 
 
 @pytest.mark.parametrize("app", ["train", "baselines", "evaluate"])
@@ -186,8 +213,13 @@ def test_every_key_of_an_amortized_fit_refuses_bad_values_naming_the_key(fit, am
 def test_counts_of_the_property_tests(capsys):
     """Prints how many bad inputs the property tests generated and refused (run it last, with -s)."""
     with capsys.disabled():
-        print("\nbad inputs generated/refused:",
-              {app: (COUNTS[app, "generated"], COUNTS[app, "refused"]) for app in ("train", "baselines", "evaluate", "fit")})
+        print(
+            "\nbad inputs generated/refused:",
+            {
+                app: (COUNTS[app, "generated"], COUNTS[app, "refused"])
+                for app in ("train", "baselines", "evaluate", "fit")
+            },
+        )
     assert all(COUNTS[a, "generated"] == COUNTS[a, "refused"] for a in ("train", "baselines", "evaluate", "fit"))
 
 
@@ -207,19 +239,30 @@ def test_a_refused_command_writes_nothing_not_even_into_an_existing_run(tmp_path
 
 
 def test_a_multirun_checks_every_job_before_the_first(tmp_path):
-    done = _app("cogmodel.train", "-m", "experiment=smoke", "cog.rho_ocular=0.01,nan", f"hydra.sweep.dir={tmp_path / 'm'}",
-                cwd=ROOT)
+    done = _app(
+        "cogmodel.train",
+        "-m",
+        "experiment=smoke",
+        "cog.rho_ocular=0.01,nan",
+        f"hydra.sweep.dir={tmp_path / 'm'}",
+        cwd=ROOT,
+    )
     assert done.returncode != 0 and "multirun job 1" in done.stderr and "cog.rho_ocular" in done.stderr, done.stderr
     assert not (tmp_path / "m").exists()
 
 
-@pytest.mark.parametrize("overrides,message", [
-    (["fit.pruner.name=threshold"], "threshold pruner needs"),
-    (["fit.pruner.startup_trials=-1"], "fit.pruner.startup_trials"),
-    (["+fit.eval_seed=abc"], "fit.eval_seed"), (["+fit.eval_seed=-1"], "fit.eval_seed"),
-    (["fit.storage=''"], "fit.storage"), (["fit.space.train.lr.log='false'"], "fit.space.train.lr.log"),
-    (["fit.space.train.epochs.high=100000"], "draws 99999 integers"),
-])
+@pytest.mark.parametrize(
+    "overrides,message",
+    [
+        (["fit.pruner.name=threshold"], "threshold pruner needs"),
+        (["fit.pruner.startup_trials=-1"], "fit.pruner.startup_trials"),
+        (["+fit.eval_seed=abc"], "fit.eval_seed"),
+        (["+fit.eval_seed=-1"], "fit.eval_seed"),
+        (["fit.storage=''"], "fit.storage"),
+        (["fit.space.train.lr.log='false'"], "fit.space.train.lr.log"),
+        (["fit.space.train.epochs.high=100000"], "draws 99999 integers"),
+    ],
+)
 def test_bad_fit_keys_are_refused_before_any_training(overrides, message):
     with pytest.raises(ConfigError, match=re.escape(message)):
         check_fit(compose_config(["+fit=recipe", *overrides], "fit"), compose_config)
@@ -230,8 +273,10 @@ def test_a_fit_bound_is_overridden_on_the_command_line():
     assert spec.space["cog.rho_ocular"].low == 0.02 and spec.truth == {"cog.rho_ocular": 0.05, "cog.fixation_ms": 300.0}
 
 
-@pytest.mark.parametrize("content,message", [(b"", "cannot be read"), (b"PAR1 not really", "cannot be read"),
-                                             (b"episode,length,outcome\n", "0 rows")])
+@pytest.mark.parametrize(
+    "content,message",
+    [(b"", "cannot be read"), (b"PAR1 not really", "cannot be read"), (b"episode,length,outcome\n", "0 rows")],
+)
 def test_an_unreadable_or_empty_target_is_refused_naming_it(tmp_path, content, message):
     target = tmp_path / ("t.csv" if content.startswith(b"episode") or not content else "t.parquet")
     target.write_bytes(content)

@@ -47,6 +47,7 @@ def vector_env(n: int, config: dict | None = None):
 
 # ---- info keys -------------------------------------------------------------------------------
 
+
 def test_the_env_uses_no_reserved_info_key():
     """Every key either face returns, at ordinary steps and at episode ends, against the keys
     the wrappers reserve; the vector env's final_obs and final_info pairs are Gymnasium's own,
@@ -106,15 +107,24 @@ def test_the_reserved_keys_are_those_the_wrappers_add():
             added |= set(info) - own
 
     masks = {f"_{k}" for k in own}  # SyncVectorEnv's per-key masks (which games hold the key)
-    sync = gym.wrappers.vector.RecordEpisodeStatistics(gym.vector.SyncVectorEnv(
-        [lambda: gym.make(ENV_ID, config=SHORT)] * 2, autoreset_mode=AutoresetMode.SAME_STEP))
+    sync = gym.wrappers.vector.RecordEpisodeStatistics(
+        gym.vector.SyncVectorEnv([lambda: gym.make(ENV_ID, config=SHORT)] * 2, autoreset_mode=AutoresetMode.SAME_STEP)
+    )
     sync.reset(seed=0)
     for _ in range(6):
         info = sync.step(np.array([[4, 12], [4, 12]]))[4]
         added |= set(info) - own - masks
 
-    assert added == {"episode", "_episode", "final_obs", "_final_obs", "final_info", "_final_info",
-                     "terminal_observation", "TimeLimit.truncated"}
+    assert added == {
+        "episode",
+        "_episode",
+        "final_obs",
+        "_final_obs",
+        "final_info",
+        "_final_info",
+        "terminal_observation",
+        "TimeLimit.truncated",
+    }
     assert added <= set(RESERVED_INFO_KEYS)
 
 
@@ -146,8 +156,9 @@ def test_info_is_laid_out_as_sync_vector_env_lays_it_out():
     games that go on), through steps where no game, some games and every game ended."""
     n, seed = 4, 11
     ours = vector_env(n, SHORT)
-    sync = gym.vector.SyncVectorEnv([lambda: gym.make(ENV_ID, config=SHORT)] * n,
-                                    autoreset_mode=AutoresetMode.SAME_STEP)
+    sync = gym.vector.SyncVectorEnv(
+        [lambda: gym.make(ENV_ID, config=SHORT)] * n, autoreset_mode=AutoresetMode.SAME_STEP
+    )
     assert_same_info(ours.reset(seed=seed)[1], sync.reset(seed=seed)[1], "reset info")
     rng = np.random.default_rng(0)
     ended = set()  # how many games ended, per step
@@ -167,6 +178,7 @@ def test_info_is_laid_out_as_sync_vector_env_lays_it_out():
 
 
 # ---- episode statistics ----------------------------------------------------------------------
+
 
 def test_record_episode_statistics_single_reports_the_summed_rewards():
     env = gym.wrappers.RecordEpisodeStatistics(gym.make(ENV_ID))
@@ -234,11 +246,12 @@ def test_sb3_monitor_and_vec_monitor_report_the_summed_rewards():
 
 # ---- the README's snippets -------------------------------------------------------------------
 
+
 @pytest.mark.slow  # about 25 s of RecurrentPPO; the other clients' snippets stay in the fast suite
 def test_readme_sb3_snippet_trains_recurrent_ppo_and_logs_a_finite_return(capsys):
     code = readme_snippets()["sb3"]
     # What the snippet must show: sb3-contrib's recurrent PPO through make_vec_env, no wrapper of ours.
-    assert "RecurrentPPO(\"MultiInputLstmPolicy\"" in code and "make_vec_env(\"cogmodel/StagHunt-v0\"" in code
+    assert 'RecurrentPPO("MultiInputLstmPolicy"' in code and 'make_vec_env("cogmodel/StagHunt-v0"' in code
     assert not re.search(r"\bcogmodel\.", code)
     namespace = run_snippet(code, "sb3")
     logged = re.findall(r"\|\s*ep_rew_mean\s*\|\s*(\S+)\s*\|", capsys.readouterr().out)
@@ -264,4 +277,4 @@ def test_readme_cleanrl_snippet_reports_the_summed_rewards(capsys):
         total += reward
         replayed += total[terminated].tolist()
         total[terminated] = 0.0
-    np.testing.assert_allclose(returns, replayed[:len(returns)], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(returns, replayed[: len(returns)], rtol=1e-12, atol=1e-12)

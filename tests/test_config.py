@@ -53,9 +53,14 @@ def test_any_grid_from_3x3_up_works(w, h):
         game.step(game.partner_policy * 0 + 4, game.partner_policy * 0)
 
 
-@pytest.mark.parametrize("env", [{"width": 2, "height": 2, "n_plants": 2},
-                                 {"width": 3, "height": 3, "n_plants": 7},
-                                 {"width": 3, "height": 1, "n_plants": 1}])
+@pytest.mark.parametrize(
+    "env",
+    [
+        {"width": 2, "height": 2, "n_plants": 2},
+        {"width": 3, "height": 3, "n_plants": 7},
+        {"width": 3, "height": 1, "n_plants": 1},
+    ],
+)
 def test_grid_too_small_for_the_objects(env):
     msg = assert_error({"env": env}, "width", "height", f"{env['width']} x {env['height']}")
     assert str(env["n_plants"] + 3) in msg
@@ -77,20 +82,24 @@ def test_mix_empty():
     assert_error({"env": {"partner_mix": {}}}, "env.partner_mix")
 
 
-@pytest.mark.parametrize("key,value", [
-    ("rho_ocular", -0.01),
-    ("rho_smear", -0.3),
-    ("fixation_ms", -200.0),
-    ("saccade_ms_per_deg", -2.7),
-    ("saccade_ms_intercept", -37.0),
-    ("gaze_cost_weight", -0.1),
-])
+@pytest.mark.parametrize(
+    "key,value",
+    [
+        ("rho_ocular", -0.01),
+        ("rho_smear", -0.3),
+        ("fixation_ms", -200.0),
+        ("saccade_ms_per_deg", -2.7),
+        ("saccade_ms_intercept", -37.0),
+        ("gaze_cost_weight", -0.1),
+    ],
+)
 def test_negative_cog_values(key, value):
     assert_error({"cog": {key: value}}, f"cog.{key}", repr(value), ">= 0")
 
 
-@pytest.mark.parametrize("key,value", [("rho_ocular", float("nan")), ("rho_smear", float("inf")),
-                                       ("fixation_ms", "200")])
+@pytest.mark.parametrize(
+    "key,value", [("rho_ocular", float("nan")), ("rho_smear", float("inf")), ("fixation_ms", "200")]
+)
 def test_non_finite_or_non_number_cog_values(key, value):
     assert_error({"cog": {key: value}}, f"cog.{key}")
 
@@ -99,8 +108,18 @@ def test_negative_move_cost():
     assert_error({"env": {"move_cost": -0.1}}, "env.move_cost", "-0.1")
 
 
-@pytest.mark.parametrize("key,value", [("width", 0), ("height", 0), ("n_plants", 0), ("max_steps", 0),
-                                       ("cell_px", 0), ("width", 2.5), ("max_steps", True)])
+@pytest.mark.parametrize(
+    "key,value",
+    [
+        ("width", 0),
+        ("height", 0),
+        ("n_plants", 0),
+        ("max_steps", 0),
+        ("cell_px", 0),
+        ("width", 2.5),
+        ("max_steps", True),
+    ],
+)
 def test_bad_integers(key, value):
     assert_error({"env": {key: value}}, f"env.{key}", repr(value), "integer")
 
@@ -118,9 +137,14 @@ def test_patch_as_large_as_image_is_fine():
     parse(load_config({"env": {"width": 3, "height": 3}, "cog": {"patch_px": 96}}))
 
 
-@pytest.mark.parametrize("cog,widest", [({"n_scales": 7}, 64),             # 2**6 does not divide 32
-                                        ({"scale_factor": 3, "n_scales": 2}, 3),
-                                        ({"scale_factor": 4, "n_scales": 4}, 64)])
+@pytest.mark.parametrize(
+    "cog,widest",
+    [
+        ({"n_scales": 7}, 64),  # 2**6 does not divide 32
+        ({"scale_factor": 3, "n_scales": 2}, 3),
+        ({"scale_factor": 4, "n_scales": 4}, 64),
+    ],
+)
 def test_widest_block_must_divide_cell_px(cog, widest):
     assert_error({"cog": cog}, "scale_factor", str(widest), "32")
 
@@ -130,9 +154,14 @@ def test_widest_block_dividing_cell_px_is_fine():
     parse(load_config({"env": {"cell_px": 48}, "cog": {"scale_factor": 3, "n_scales": 2}}))
 
 
-@pytest.mark.parametrize("overrides,key", [({"env": {"colour": 1}}, "colour"),
-                                           ({"cog": {"rho_ocular_typo": 0.1}}, "rho_ocular_typo"),
-                                           ({"env": {"rewards": {"stag_together": 5.0, "bonus": 1.0}}}, "bonus")])
+@pytest.mark.parametrize(
+    "overrides,key",
+    [
+        ({"env": {"colour": 1}}, "colour"),
+        ({"cog": {"rho_ocular_typo": 0.1}}, "rho_ocular_typo"),
+        ({"env": {"rewards": {"stag_together": 5.0, "bonus": 1.0}}}, "bonus"),
+    ],
+)
 def test_unknown_key(overrides, key):
     assert_error(overrides, key)
 
@@ -162,6 +191,8 @@ def test_error_raised_before_any_game_starts(monkeypatch):
 
 def test_gym_make_raises_config_error():
     import gymnasium as gym
+
     import cogmodel  # noqa: F401
+
     with pytest.raises(ConfigError):
         gym.make("cogmodel/StagHunt-v0", config={"env": {"partner_mix": {"stag": 0.9}}})

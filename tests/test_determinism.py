@@ -6,6 +6,7 @@ import pytest
 import torch
 
 from cogmodel.env.engine import StagHunt
+
 from conftest import make_game
 
 N, STEPS = 6, 45  # > max_steps, so every game crosses at least one autoreset
@@ -106,15 +107,15 @@ def test_batched_equals_single_games_across_autoresets():
     obs = batch.reset(seed)
     for i, s in enumerate(singles):
         o = s.reset(seed + i)
-        assert_same({k: v[i:i + 1] for k, v in obs.items()}, o)
+        assert_same({k: v[i : i + 1] for k, v in obs.items()}, o)
     resets = 0
     for t in range(STEPS):
         obs, rew, done, info = batch.step(moves[t], gazes[t])
         resets += int(done.sum())
         for i, s in enumerate(singles):
-            o, r, d, inf = s.step(moves[t, i:i + 1], gazes[t, i:i + 1])
-            assert_same({k: v[i:i + 1] for k, v in obs.items()}, o)
-            assert torch.equal(rew[i:i + 1], r) and torch.equal(done[i:i + 1], d)
+            o, r, d, inf = s.step(moves[t, i : i + 1], gazes[t, i : i + 1])
+            assert_same({k: v[i : i + 1] for k, v in obs.items()}, o)
+            assert torch.equal(rew[i : i + 1], r) and torch.equal(done[i : i + 1], d)
             for k, v in inf.items():
                 if k == "final_index":
                     assert bool(done[i])
@@ -123,7 +124,7 @@ def test_batched_equals_single_games_across_autoresets():
                     j = (info["final_index"] == i).nonzero().squeeze(1)
                     assert_same({kk: vv[j] for kk, vv in info["final_obs"].items()}, v)
                     continue
-                assert torch.equal(info[k][i:i + 1], v), k
+                assert torch.equal(info[k][i : i + 1], v), k
             if not bool(done[i]):
                 assert "final_obs" not in inf
     assert resets >= N  # every game crossed an autoreset

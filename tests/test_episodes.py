@@ -38,12 +38,21 @@ def plain_play(game, player, episodes: int, seed: int) -> tuple[dict[str, np.nda
     while bool((count < quota).any()):
         move, gaze = player(game, obs)
         obs, reward, done, info = game.step(move, gaze)
-        steps.append(pd.DataFrame(dict(zip(STEP, (game.rows, info["episode_index"], info["step"], move, gaze,
-                                                  reward)))))
+        steps.append(
+            pd.DataFrame(dict(zip(STEP, (game.rows, info["episode_index"], info["step"], move, gaze, reward))))
+        )
         ret += reward.double()
         for j in done.nonzero().squeeze(1).tolist():
-            rows.append((ret[j].item(), info["step"][j].item(), OUTCOMES[info["outcome"][j]],
-                         game.partner_names[info["partner_policy"][j]], j, count[j].item()))
+            rows.append(
+                (
+                    ret[j].item(),
+                    info["step"][j].item(),
+                    OUTCOMES[info["outcome"][j]],
+                    game.partner_names[info["partner_policy"][j]],
+                    j,
+                    count[j].item(),
+                )
+            )
             count[j] += 1
             ret[j] = 0.0
     rows.sort(key=lambda r: (r[5], r[4]))
@@ -56,8 +65,9 @@ def recorded_play(game, player, episodes: int, seed: int) -> tuple[dict[str, np.
     steps = []
 
     def on_step(move, gaze, reward, done, info):
-        steps.append(pd.DataFrame(dict(zip(STEP, (info["game"], info["episode_index"], info["step"], move, gaze,
-                                                  reward)))))
+        steps.append(
+            pd.DataFrame(dict(zip(STEP, (info["game"], info["episode_index"], info["step"], move, gaze, reward))))
+        )
 
     return play(game, player, episodes, seed, on_step=on_step), pd.concat(steps, ignore_index=True)
 
@@ -75,8 +85,16 @@ def assert_same(new, reference):
 
 def _agent(game, conditioned: bool = False) -> Agent:
     torch.manual_seed(3)
-    widths = {"channels": 8, "hidden": 32, "memory": 16, "view": "glimpse", "gaze": "learned",
-              "memory_norm": True, "conditioned": conditioned, "told": False}
+    widths = {
+        "channels": 8,
+        "hidden": 32,
+        "memory": 16,
+        "view": "glimpse",
+        "gaze": "learned",
+        "memory_norm": True,
+        "conditioned": conditioned,
+        "told": False,
+    }
     prior = PriorConfig.from_cfg(DEFAULT_PRIOR, game.env, game.cog) if conditioned else None
     return Agent(game.env, game.cog, AgentConfig.from_cfg(widths), prior)
 
@@ -99,8 +117,10 @@ def test_agent_episodes_and_steps_are_the_plain_loops(greedy, conditioned):
 @pytest.mark.parametrize("name", ["observer", "blind_stag"])
 def test_reference_episodes_and_steps_are_the_plain_loops(name):
     # The observer remembers A's moves per game: its memory must follow the games dropped.
-    assert_same(recorded_play(make_game(16), reference_player(name), 70, seed=2),
-                plain_play(make_game(16), reference_player(name), 70, seed=2))
+    assert_same(
+        recorded_play(make_game(16), reference_player(name), 70, seed=2),
+        plain_play(make_game(16), reference_player(name), 70, seed=2),
+    )
 
 
 def test_fewer_episodes_than_games_plays_the_first_games_once():

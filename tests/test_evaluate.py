@@ -18,19 +18,72 @@ from cogmodel.config import ConfigError
 from cogmodel.evaluate.runs import evaluate_runs, trained_runs
 from cogmodel.rundir import EPISODES, SETTINGS, STEPS, find_runs
 from cogmodel.train.loop import train
+
 from conftest import compose_smoke
 
 ROOT = Path(__file__).resolve().parent.parent
 SETTINGS_40 = {"episodes": 40, "policy": "sampled", "seed": 1_000_000_000, "num_envs": 16}
 STEP_COLUMNS = {
-    "run", "seed", "cog.rho_ocular", "cog.rho_smear", "cog.fixation_ms", "env.partner_mix.stag",
-    "env.partner_mix.plant", "game", "episode", "step", "partner_policy", "a_row", "a_col", "b_row", "b_col",
-    "stag_row", "stag_col", "plant0_row", "plant0_col", "plant1_row", "plant1_col", "gaze_action",
-    "gaze_aim_x_deg", "gaze_aim_y_deg", "gaze_x_deg", "gaze_y_deg", "saccade", "saccade_amplitude_deg",
-    "saccade_ms", "dist_stag_deg", "dist_plant_deg", "dist_a_deg", "dist_b_deg", "on_stag", "on_plant", "on_a",
-    "on_b", "on_any_plant", "intent_p_stag", "intent_p_plant", "intent_entropy", "move", "reward", "outcome"}
-EPISODE_COLUMNS = {"run", "seed", "game", "episode", "return", "length", "outcome", "partner_policy", "saccades",
-                   "look_ms_stag", "look_ms_plant", "look_ms_a", "look_ms_b"}
+    "run",
+    "seed",
+    "cog.rho_ocular",
+    "cog.rho_smear",
+    "cog.fixation_ms",
+    "env.partner_mix.stag",
+    "env.partner_mix.plant",
+    "game",
+    "episode",
+    "step",
+    "partner_policy",
+    "a_row",
+    "a_col",
+    "b_row",
+    "b_col",
+    "stag_row",
+    "stag_col",
+    "plant0_row",
+    "plant0_col",
+    "plant1_row",
+    "plant1_col",
+    "gaze_action",
+    "gaze_aim_x_deg",
+    "gaze_aim_y_deg",
+    "gaze_x_deg",
+    "gaze_y_deg",
+    "saccade",
+    "saccade_amplitude_deg",
+    "saccade_ms",
+    "dist_stag_deg",
+    "dist_plant_deg",
+    "dist_a_deg",
+    "dist_b_deg",
+    "on_stag",
+    "on_plant",
+    "on_a",
+    "on_b",
+    "on_any_plant",
+    "intent_p_stag",
+    "intent_p_plant",
+    "intent_entropy",
+    "move",
+    "reward",
+    "outcome",
+}
+EPISODE_COLUMNS = {
+    "run",
+    "seed",
+    "game",
+    "episode",
+    "return",
+    "length",
+    "outcome",
+    "partner_policy",
+    "saccades",
+    "look_ms_stag",
+    "look_ms_plant",
+    "look_ms_a",
+    "look_ms_b",
+}
 
 
 @pytest.fixture(scope="module")
@@ -53,7 +106,8 @@ def test_evaluation_writes_the_documented_columns(evaluated):
     steps = pd.read_parquet(evaluated / "0" / STEPS)
     episodes = pd.read_parquet(evaluated / "0" / EPISODES)
     assert set(steps.columns) >= STEP_COLUMNS and set(episodes.columns) == EPISODE_COLUMNS | {
-        c for c in episodes.columns if c.startswith(("cog.", "env."))}
+        c for c in episodes.columns if c.startswith(("cog.", "env."))
+    }
     assert len(episodes) == 40 and json.loads((evaluated / "0" / SETTINGS).read_text()) == SETTINGS_40
     # every kept episode's steps, and no others: lengths agree step by step
     per_episode = steps.groupby(["game", "episode"]).size()
@@ -68,8 +122,10 @@ def test_evaluation_writes_the_documented_columns(evaluated):
     assert (steps[[c for c in steps.columns if c.startswith("dist_")]] >= 0).all().all()
     # a hold has no saccade; the number of saccades per episode is their count
     assert (steps.loc[~steps.saccade, "saccade_ms"] == 0).all() and (steps.loc[steps.saccade, "saccade_ms"] > 0).all()
-    assert steps.groupby(["game", "episode"]).saccade.sum().to_dict() == episodes.set_index(
-        ["game", "episode"]).saccades.to_dict()
+    assert (
+        steps.groupby(["game", "episode"]).saccade.sum().to_dict()
+        == episodes.set_index(["game", "episode"]).saccades.to_dict()
+    )
     assert (episodes.look_ms_b % 200 == 0).all()  # whole fixations of 200 ms
     assert set(steps.seed) == {0} and set(steps["cog.rho_ocular"]) == {0.01}
 
@@ -120,7 +176,8 @@ def test_every_figure_draws_from_small_data(evaluated, tmp_path):
         "gaze_heatmap": figures.gaze_heatmap(steps, 4.0, 4.0, (5, 5)),
         "outcomes": figures.outcomes_by_parameter(episodes, None),
         "outcomes_by_fixation": figures.outcomes_by_parameter(
-            episodes.assign(**{"cog.fixation_ms": episodes.seed * 100.0 + 100.0}), "cog.fixation_ms"),
+            episodes.assign(**{"cog.fixation_ms": episodes.seed * 100.0 + 100.0}), "cog.fixation_ms"
+        ),
         "film_strip": film_strip(replay(evaluated / "0")),
     }
     for name, fig in drawn.items():
@@ -132,8 +189,13 @@ def test_every_figure_draws_from_small_data(evaluated, tmp_path):
 
 
 def test_make_figures_without_runs_says_how_to_make_them(tmp_path):
-    done = subprocess.run([sys.executable, "-m", "analysis", str(tmp_path / "runs"), "--out", str(tmp_path / "f")],
-                          cwd=ROOT, capture_output=True, text=True, timeout=120)
+    done = subprocess.run(
+        [sys.executable, "-m", "analysis", str(tmp_path / "runs"), "--out", str(tmp_path / "f")],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert done.returncode != 0 and "make run" in done.stderr and "python -m cogmodel.train" in done.stderr
     assert not (tmp_path / "f").exists()
 
@@ -143,8 +205,13 @@ def test_make_figures_without_runs_says_how_to_make_them(tmp_path):
 @pytest.mark.slow
 def test_analysis_app_evaluates_and_draws_everything(evaluated, tmp_path):
     out = tmp_path / "figs"
-    done = subprocess.run([sys.executable, "-m", "analysis", str(evaluated), "--out", str(out), "--episodes", "40"],
-                          cwd=ROOT, capture_output=True, text=True, timeout=600)
+    done = subprocess.run(
+        [sys.executable, "-m", "analysis", str(evaluated), "--out", str(out), "--episodes", "40"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert done.returncode == 0, done.stderr
     names = {p.name for p in out.iterdir()}
     for stem in ("learning_curves", "figure2_entropy", "figure2_mix", "gaze_heatmap", "outcomes", "film_strip"):

@@ -14,17 +14,18 @@ import pandas as pd
 import pytest
 from omegaconf import OmegaConf
 
+from cogmodel import rundir
+from cogmodel.agent.load import load_agent
 from cogmodel.config import ConfigError
-from cogmodel.fit.discrepancy import MISSING_Z, SD_FLOOR, discrepancy, episodes_of, read_target, statistics
 from cogmodel.fit import space as fit_space
+from cogmodel.fit.discrepancy import MISSING_Z, SD_FLOOR, discrepancy, episodes_of, read_target, statistics
 from cogmodel.fit.report import write_report
 from cogmodel.fit.space import at_point
 from cogmodel.fit.spec import FitSpec
 from cogmodel.fit.storage import make_storage, run_number
 from cogmodel.fit.target import model_records
 from cogmodel.fit.worker import run_worker
-from cogmodel import rundir
-from cogmodel.agent.load import load_agent
+
 from conftest import compose_config
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -56,10 +57,19 @@ def _steps(n_episodes, length, dist, outcome="plant", saccade=True):
     rows = []
     for e in range(n_episodes):
         for s in range(length):
-            rows.append({"game": 0, "episode": e, "step": s, "partner_policy": "stag", "saccade": saccade,
-                         "saccade_amplitude_deg": 1.0 if saccade else 0.0,
-                         "outcome": outcome if s == length - 1 else "running", "reward": 0.1,
-                         **{f"dist_{o}_deg": dist for o in ("stag", "plant", "a", "b")}})
+            rows.append(
+                {
+                    "game": 0,
+                    "episode": e,
+                    "step": s,
+                    "partner_policy": "stag",
+                    "saccade": saccade,
+                    "saccade_amplitude_deg": 1.0 if saccade else 0.0,
+                    "outcome": outcome if s == length - 1 else "running",
+                    "reward": 0.1,
+                    **{f"dist_{o}_deg": dist for o in ("stag", "plant", "a", "b")},
+                }
+            )
     return pd.DataFrame(rows)
 
 
@@ -77,7 +87,7 @@ def test_statistics_and_discrepancy_on_known_data():
     # A model whose episodes end after one step cannot produce the step-1 curve points
     short = _steps(4, 1, 1.0)
     d_short = discrepancy(statistics(short, episodes_of(short), 2), stats)
-    assert d_short > 4 * MISSING_Z ** 2 / len(stats)
+    assert d_short > 4 * MISSING_Z**2 / len(stats)
 
 
 def test_target_files_read_and_refused(tmp_path):
@@ -97,53 +107,85 @@ def test_target_files_read_and_refused(tmp_path):
         read_target(tmp_path / "bad.csv")
 
 
-@pytest.mark.parametrize("change, message", [
-    ({"space": {"env.width": {"low": 3, "high": 7}}}, r"allowed <section>.<key> for sections \['cog', 'train', 'agent'\]"),
-    ({"space": {"cog.nope": {"low": 0.0, "high": 1.0}}}, "names 'cog.nope': allowed"),
-    ({"objective": "maximum"}, r"'fit.objective' = 'maximum' is invalid: allowed \['discrepancy', 'return'\]"),
-    ({"objective": "return"}, r"\['fit.truth', 'fit.target_episodes', 'fit.curve_steps', 'fit.bootstrap'\] only apply to "
-                               r"fit.objective"),
-    ({"space": {"cog.rho_ocular": {"low": 0.2, "high": 0.1}}}, "low < high"),
-    ({"space": {"cog.rho_ocular": {"low": 0.0, "high": 0.1, "log": True}}}, "log scale needs low > 0"),
-    ({"space": {"cog.fixation_ms": {"low": -100.0, "high": 100.0}}, "truth": {"cog.fixation_ms": 50.0}}, "fixation_ms"),
-    ({"space": {}}, "fit.space"),
-    ({"truth": {}, "target": None}, "fit.target"),
-    ({"target": "nowhere.parquet", "truth": {}}, "no such file"),
-    ({"n_trials": 0}, "fit.n_trials"),
-    ({"pruner": {"name": "hyperband"}}, "fit.pruner.name"),
-    ({"pruner": {"name": "threshold"}}, "threshold pruner needs a number 'lower'"),
-    ({"truth": {"cog.rho_ocular": 0.05}}, "lacks"),
-    ({"heartbeat_s": 0}, r"'fit.heartbeat_s' = 0 is invalid: allowed an integer >= 1"),
-    ({"grace_s": 30}, r"'fit.grace_s' = 30 is invalid: allowed an integer greater than fit.heartbeat_s = 30"),
-    ({"storage": ""}, r"'fit.storage' = '' is invalid: allowed null .* or an RDB URL"),
-])
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (
+            {"space": {"env.width": {"low": 3, "high": 7}}},
+            r"allowed <section>.<key> for sections \['cog', 'train', 'agent'\]",
+        ),
+        ({"space": {"cog.nope": {"low": 0.0, "high": 1.0}}}, "names 'cog.nope': allowed"),
+        ({"objective": "maximum"}, r"'fit.objective' = 'maximum' is invalid: allowed \['discrepancy', 'return'\]"),
+        (
+            {"objective": "return"},
+            r"\['fit.truth', 'fit.target_episodes', 'fit.curve_steps', 'fit.bootstrap'\] only apply to "
+            r"fit.objective",
+        ),
+        ({"space": {"cog.rho_ocular": {"low": 0.2, "high": 0.1}}}, "low < high"),
+        ({"space": {"cog.rho_ocular": {"low": 0.0, "high": 0.1, "log": True}}}, "log scale needs low > 0"),
+        (
+            {"space": {"cog.fixation_ms": {"low": -100.0, "high": 100.0}}, "truth": {"cog.fixation_ms": 50.0}},
+            "fixation_ms",
+        ),
+        ({"space": {}}, "fit.space"),
+        ({"truth": {}, "target": None}, "fit.target"),
+        ({"target": "nowhere.parquet", "truth": {}}, "no such file"),
+        ({"n_trials": 0}, "fit.n_trials"),
+        ({"pruner": {"name": "hyperband"}}, "fit.pruner.name"),
+        ({"pruner": {"name": "threshold"}}, "threshold pruner needs a number 'lower'"),
+        ({"truth": {"cog.rho_ocular": 0.05}}, "lacks"),
+        ({"heartbeat_s": 0}, r"'fit.heartbeat_s' = 0 is invalid: allowed an integer >= 1"),
+        ({"grace_s": 30}, r"'fit.grace_s' = 30 is invalid: allowed an integer greater than fit.heartbeat_s = 30"),
+        ({"storage": ""}, r"'fit.storage' = '' is invalid: allowed null .* or an RDB URL"),
+    ],
+)
 def test_bad_fits_are_refused(change, message):
     with pytest.raises(ConfigError, match=message):
         FitSpec.from_cfg(_fit(**change), compose_config)
 
 
-@pytest.mark.parametrize("space, message", [
-    ({"train.clip_value_loss": {"low": 0, "high": 1}}, r"takes true or false, so allowed \{choices"),
-    ({"train.epochs": {"low": 2.0, "high": 8.0}}, "integer key, so allowed integers"),
-    ({"train.rollout_steps": {"choices": [8, 16.5]}}, "list of integers"),
-    ({"train.clip_value_loss": {"choices": [True, 1]}}, "list of true or false"),
-    ({"train.rollout_steps": {"choices": [8, 8]}}, "distinct"),
-    ({"train.lr": {"low": 0.0, "high": 1e-2}}, r"can draw \{'train.lr': 0.0\}.*'train.lr' = 0.0"),
-    ({"agent.memory": {"low": 0, "high": 8}}, r"'agent.memory' = 0 is invalid"),
-    # A value inside the range that config.py refuses: 3**3 = 27 px blocks do not tile a 32 px cell
-    ({"cog.scale_factor": {"low": 1, "high": 4}}, r"can draw \{'cog.scale_factor': 3\}.*divides env.cell_px"),
-    # A combination refused where neither value is alone: 4 minibatches of 1 game
-    ({"train.num_envs": {"low": 1, "high": 32}, "train.minibatches": {"choices": [1, 4]}},
-     r"can draw \{'train.num_envs': 1, 'train.minibatches': 4\}.*at most train.num_envs"),
-    ({"train.rollout_steps": {"choices": [8, 256]}}, r"'train.total_steps' = 4096 is invalid"),  # 32 games x 256 > 4096
-])
+@pytest.mark.parametrize(
+    "space, message",
+    [
+        ({"train.clip_value_loss": {"low": 0, "high": 1}}, r"takes true or false, so allowed \{choices"),
+        ({"train.epochs": {"low": 2.0, "high": 8.0}}, "integer key, so allowed integers"),
+        ({"train.rollout_steps": {"choices": [8, 16.5]}}, "list of integers"),
+        ({"train.clip_value_loss": {"choices": [True, 1]}}, "list of true or false"),
+        ({"train.rollout_steps": {"choices": [8, 8]}}, "distinct"),
+        ({"train.lr": {"low": 0.0, "high": 1e-2}}, r"can draw \{'train.lr': 0.0\}.*'train.lr' = 0.0"),
+        ({"agent.memory": {"low": 0, "high": 8}}, r"'agent.memory' = 0 is invalid"),
+        # A value inside the range that config.py refuses: 3**3 = 27 px blocks do not tile a 32 px cell
+        ({"cog.scale_factor": {"low": 1, "high": 4}}, r"can draw \{'cog.scale_factor': 3\}.*divides env.cell_px"),
+        # A combination refused where neither value is alone: 4 minibatches of 1 game
+        (
+            {"train.num_envs": {"low": 1, "high": 32}, "train.minibatches": {"choices": [1, 4]}},
+            r"can draw \{'train.num_envs': 1, 'train.minibatches': 4\}.*at most train.num_envs",
+        ),
+        (
+            {"train.rollout_steps": {"choices": [8, 256]}},
+            r"'train.total_steps' = 4096 is invalid",
+        ),  # 32 games x 256 > 4096
+    ],
+)
 def test_bad_search_spaces_are_refused(space, message):
     with pytest.raises(ConfigError, match=message):
         FitSpec.from_cfg(_recipe(space=space), compose_config)
 
 
-@pytest.mark.parametrize("key", ["seed", "train.threads", "train.progress", "train.tensorboard", "train.resume",
-                                 "train.checkpoint_every", "train.eval_every", "train.eval_episodes", "train.eval_seed"])
+@pytest.mark.parametrize(
+    "key",
+    [
+        "seed",
+        "train.threads",
+        "train.progress",
+        "train.tensorboard",
+        "train.resume",
+        "train.checkpoint_every",
+        "train.eval_every",
+        "train.eval_episodes",
+        "train.eval_seed",
+    ],
+)
 def test_keys_that_do_not_change_what_is_learned_are_not_searched(key):
     with pytest.raises(ConfigError, match=f"names '{key}', which is not a setting of what a trial learns"):
         FitSpec.from_cfg(_recipe(space={key: {"low": 1, "high": 4}}), compose_config)
@@ -152,14 +194,23 @@ def test_keys_that_do_not_change_what_is_learned_are_not_searched(key):
 def test_a_large_space_is_still_checked_at_every_point_of_each_key(monkeypatch):
     monkeypatch.setattr(fit_space, "GRID_CHECKS", 1)  # one key at a time, the others at their ends
     with pytest.raises(ConfigError, match=r"'cog.scale_factor': 3\}.*divides"):
-        FitSpec.from_cfg(_recipe(space={"train.lr": {"low": 1e-4, "high": 1e-2},
-                                        "cog.scale_factor": {"low": 1, "high": 4}}), compose_config)
+        FitSpec.from_cfg(
+            _recipe(space={"train.lr": {"low": 1e-4, "high": 1e-2}, "cog.scale_factor": {"low": 1, "high": 4}}),
+            compose_config,
+        )
 
 
 def test_draws_are_of_each_key_s_type_and_compose_to_it():
-    spec = FitSpec.from_cfg(_recipe(space={"train.clip_value_loss": {"choices": [True, False]},
-                                           "train.rollout_steps": {"choices": [8, 16]},
-                                           "train.epochs": {"low": 1, "high": 8, "log": True}}), compose_config)
+    spec = FitSpec.from_cfg(
+        _recipe(
+            space={
+                "train.clip_value_loss": {"choices": [True, False]},
+                "train.rollout_steps": {"choices": [8, 16]},
+                "train.epochs": {"low": 1, "high": 8, "log": True},
+            }
+        ),
+        compose_config,
+    )
     study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
     draws = []
     for _ in range(8):
@@ -178,8 +229,13 @@ def test_draws_are_of_each_key_s_type_and_compose_to_it():
 
 def test_a_bad_objective_is_refused_before_any_file_is_written(tmp_path):
     fit_dir = tmp_path / "fit"
-    done = subprocess.run([sys.executable, "-m", "cogmodel.fit", "+fit=recipe", "fit.objective=maximum",
-                           f"hydra.run.dir={fit_dir}"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    done = subprocess.run(
+        [sys.executable, "-m", "cogmodel.fit", "+fit=recipe", "fit.objective=maximum", f"hydra.run.dir={fit_dir}"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert done.returncode != 0
     assert "config key 'fit.objective' = 'maximum' is invalid: allowed ['discrepancy', 'return']" in done.stderr
     assert {p.name for p in fit_dir.rglob("*")} <= {"__main__.log"}  # Hydra's own (empty) log, nothing of the fit's
@@ -192,17 +248,31 @@ def test_the_recipe_search_composes_and_its_space_passes_the_checks():
     assert spec.n_trials == 16 and spec.pruner["name"] == "median"
     assert "train.total_steps=1048576" in spec.overrides
     space = spec.space
-    assert set(space) == {"train.lr", "train.clip", "train.ent_coef", "train.gae_lambda", "train.rollout_steps",
-                          "train.epochs", "train.vf_coef", "train.gaze_ent_coef", "agent.memory_norm"}
+    assert set(space) == {
+        "train.lr",
+        "train.clip",
+        "train.ent_coef",
+        "train.gae_lambda",
+        "train.rollout_steps",
+        "train.epochs",
+        "train.vf_coef",
+        "train.gaze_ent_coef",
+        "agent.memory_norm",
+    }
     assert space["agent.memory_norm"].choices == (True, False)
     assert (space["train.lr"].low, space["train.lr"].high, space["train.lr"].log) == (3e-4, 3e-3, True)
-    assert (space["train.ent_coef"].low, space["train.ent_coef"].high, space["train.ent_coef"].log) == (1e-3, 1e-1, True)
+    assert (space["train.ent_coef"].low, space["train.ent_coef"].high, space["train.ent_coef"].log) == (
+        1e-3,
+        1e-1,
+        True,
+    )
     assert space["train.rollout_steps"].choices == (8, 16, 32)
     assert all(type(c) is int for c in space["train.rollout_steps"].choices)
     epochs = space["train.epochs"]
     assert epochs.integer and (epochs.low, epochs.high) == (2, 8) and type(epochs.low) is int
-    assert not any(space[k].integer for k in ("train.lr", "train.clip", "train.ent_coef", "train.gae_lambda",
-                                              "train.vf_coef"))
+    assert not any(
+        space[k].integer for k in ("train.lr", "train.clip", "train.ent_coef", "train.gae_lambda", "train.vf_coef")
+    )
     # The budget is whole updates at every rollout length, so every trial trains the same steps
     train = compose_config(spec.overrides).train
     assert all(train.total_steps % (train.num_envs * c) == 0 for c in space["train.rollout_steps"].choices)
@@ -258,8 +328,9 @@ def test_a_study_made_for_the_other_objective_is_refused(tmp_path, make_fit, stu
     storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(tmp_path / "journal.log")))
     optuna.create_study(study_name=study, storage=storage, direction=stored)
     spec = FitSpec.from_cfg(make_fit(), compose_config)
-    with pytest.raises(ConfigError, match=f"'fit.objective' = '{spec.objective}' is invalid for study '{study}'.*"
-                                          f"made to {stored}"):
+    with pytest.raises(
+        ConfigError, match=f"'fit.objective' = '{spec.objective}' is invalid for study '{study}'.*made to {stored}"
+    ):
         run_worker(spec, tmp_path, compose_config)
     assert [p.name for p in tmp_path.iterdir()] == ["journal.log"]  # no trial, no truth trained
 
@@ -278,8 +349,11 @@ def test_a_trial_that_reports_badly_is_pruned(tmp_path):
 
 def test_an_unreachable_storage_is_refused_naming_it(tmp_path):
     spec = FitSpec.from_cfg(_recipe(storage="postgresql+psycopg://fit@127.0.0.1:1/none"), compose_config)
-    with pytest.raises(ConfigError, match=r"(?s)'fit.storage' = 'postgresql\+psycopg://fit@127.0.0.1:1/none' cannot be "
-                                          r"opened: .*allowed null"):
+    with pytest.raises(
+        ConfigError,
+        match=r"(?s)'fit.storage' = 'postgresql\+psycopg://fit@127.0.0.1:1/none' cannot be "
+        r"opened: .*allowed null",
+    ):
         make_storage(spec, tmp_path)
 
 
@@ -288,9 +362,18 @@ def _fit_cmd(fit_dir, n_trials, fit="recovery", *extra, kill_at=None):
     SIGKILLs itself as it is about to save that run file for the n-th time (KILL_AT_SAVE)."""
     recovery = ["fit.target_episodes=40"] if fit == "recovery" else []
     app = ["-m", "cogmodel.fit"] if kill_at is None else ["-c", KILL_AT_SAVE, kill_at[0], str(kill_at[1])]
-    return [sys.executable, *app, f"+fit={fit}", f"hydra.run.dir={fit_dir}",
-            "fit.overrides=[" + ",".join(f"'{o}'" for o in SMOKE) + "]", f"fit.n_trials={n_trials}", "fit.eval_episodes=30",
-            *recovery, "fit.pruner.name=none", *extra]
+    return [
+        sys.executable,
+        *app,
+        f"+fit={fit}",
+        f"hydra.run.dir={fit_dir}",
+        "fit.overrides=[" + ",".join(f"'{o}'" for o in SMOKE) + "]",
+        f"fit.n_trials={n_trials}",
+        "fit.eval_episodes=30",
+        *recovery,
+        "fit.pruner.name=none",
+        *extra,
+    ]
 
 
 # The fit app, killed with SIGKILL at a chosen save of a run file: a kill at a known point of a
@@ -336,16 +419,17 @@ def check_killed_and_retried(trials, fit_dir, n_trials):
         assert retries and retries[-1].state.name == "COMPLETE" and retries[-1].params == k.params
         pairs.append((k, retries[-1]))
     complete = [t for t in trials if t.state.name == "COMPLETE"]
-    assert sorted(p.name for p in (fit_dir / "trials").iterdir()) == sorted(
-        f"{run_number(t):04d}" for t in complete)
+    assert sorted(p.name for p in (fit_dir / "trials").iterdir()) == sorted(f"{run_number(t):04d}" for t in complete)
     return pairs
 
 
 @pytest.mark.slow  # about 45 s: two worker processes, four smoke trainings
 def test_two_workers_finish_the_trials_exactly_once_between_them(tmp_path):
     fit_dir = tmp_path / "fit"
-    workers = [subprocess.Popen(_fit_cmd(fit_dir, 4), cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                text=True) for _ in range(2)]
+    workers = [
+        subprocess.Popen(_fit_cmd(fit_dir, 4), cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        for _ in range(2)
+    ]
     for w in workers:
         out, err = w.communicate(timeout=900)
         assert w.returncode == 0, err
@@ -363,7 +447,8 @@ def test_two_workers_finish_the_trials_exactly_once_between_them(tmp_path):
     assert table.parameter.tolist() == ["cog.rho_ocular", "cog.fixation_ms"]
     assert table["true"].tolist() == [0.05, 300.0]
     assert {"recovery.png", "importance.png", "history.png", "target_steps.parquet"} <= {
-        p.name for p in fit_dir.iterdir()}
+        p.name for p in fit_dir.iterdir()
+    }
 
 
 # A discrepancy study and a return study (25-30 s each).
@@ -378,14 +463,18 @@ def test_a_killed_fit_resumes_without_redoing_finished_trials(tmp_path, fit):
         time.sleep(0.5)
         if (fit_dir / "journal.log").is_file():
             storage = optuna.storages.JournalStorage(
-                optuna.storages.journal.JournalFileBackend(str(fit_dir / "journal.log")))
+                optuna.storages.journal.JournalFileBackend(str(fit_dir / "journal.log"))
+            )
             try:
                 trials = optuna.load_study(study_name=fit, storage=storage).get_trials()
             except KeyError:
                 continue
             states = [t.state.name for t in trials]
-            if states.count("COMPLETE") == 1 and states[-1] == "RUNNING" and (
-                    fit_dir / "trials" / f"{len(trials) - 1:04d}" / "checkpoint.pt").is_file():
+            if (
+                states.count("COMPLETE") == 1
+                and states[-1] == "RUNNING"
+                and (fit_dir / "trials" / f"{len(trials) - 1:04d}" / "checkpoint.pt").is_file()
+            ):
                 break
     else:
         pytest.fail("the first fit never reached its second trial")
@@ -394,8 +483,12 @@ def test_a_killed_fit_resumes_without_redoing_finished_trials(tmp_path, fit):
     finished_before = {t.number: t.value for t in trials if t.state.name == "COMPLETE"}
     second = subprocess.run(_fit_cmd(fit_dir, 3, fit), cwd=ROOT, capture_output=True, text=True, timeout=900)
     assert second.returncode == 0, second.stderr
-    study = optuna.load_study(study_name=fit, storage=optuna.storages.JournalStorage(
-        optuna.storages.journal.JournalFileBackend(str(fit_dir / "journal.log"))))
+    study = optuna.load_study(
+        study_name=fit,
+        storage=optuna.storages.JournalStorage(
+            optuna.storages.journal.JournalFileBackend(str(fit_dir / "journal.log"))
+        ),
+    )
     after = study.get_trials()
     assert {t.number: t.value for t in after if t.number in finished_before} == finished_before  # not redone
     assert sum(t.state.name == "COMPLETE" for t in after) == 3
@@ -406,7 +499,9 @@ def test_a_killed_fit_resumes_without_redoing_finished_trials(tmp_path, fit):
     assert not (fit_dir / "trials" / f"{retry[0].number:04d}").exists()  # it went on in the killed trial's run
     best = json.loads((fit_dir / "best.json").read_text())
     pick = max if fit == "recipe" else min
-    assert best["best"]["number"] == pick((t for t in after if t.state.name == "COMPLETE"), key=lambda t: t.value).number
+    assert (
+        best["best"]["number"] == pick((t for t in after if t.state.name == "COMPLETE"), key=lambda t: t.value).number
+    )
 
 
 @pytest.mark.slow  # 20-40 s each (workers train and are killed); .ci/run runs the slow checks
@@ -414,9 +509,15 @@ def test_a_worker_killed_beside_another_leaves_the_survivor_to_finish_every_tria
     """Two workers; one is SIGKILLed during its first trial, after that trial's first checkpoint.
     The survivor retries the killed trial from that checkpoint and finishes exactly n_trials."""
     fit_dir = tmp_path / "fit"
-    killed = subprocess.Popen(_fit_cmd(fit_dir, 4, "recipe", *LR_ONLY, kill_at=(rundir.CHECKPOINT, 2)), cwd=ROOT,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    survivor = subprocess.run(_fit_cmd(fit_dir, 4, "recipe", *LR_ONLY), cwd=ROOT, capture_output=True, text=True, timeout=900)
+    killed = subprocess.Popen(
+        _fit_cmd(fit_dir, 4, "recipe", *LR_ONLY, kill_at=(rundir.CHECKPOINT, 2)),
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    survivor = subprocess.run(
+        _fit_cmd(fit_dir, 4, "recipe", *LR_ONLY), cwd=ROOT, capture_output=True, text=True, timeout=900
+    )
     assert killed.wait(timeout=60) == -signal.SIGKILL
     assert survivor.returncode == 0, survivor.stderr
     trials = journal_trials(fit_dir)
@@ -440,12 +541,18 @@ def test_a_trial_killed_twice_goes_on_from_its_latest_checkpoint(tmp_path):
     fit_dir = tmp_path / "fit"
     run_dir = fit_dir / "trials" / "0000"
     for _ in range(2):
-        killed = subprocess.run(_fit_cmd(fit_dir, 1, "recipe", *LR_ONLY, kill_at=(rundir.CHECKPOINT, 2)), cwd=ROOT,
-                                capture_output=True, timeout=600)
+        killed = subprocess.run(
+            _fit_cmd(fit_dir, 1, "recipe", *LR_ONLY, kill_at=(rundir.CHECKPOINT, 2)),
+            cwd=ROOT,
+            capture_output=True,
+            timeout=600,
+        )
         assert killed.returncode == -signal.SIGKILL
     before = pd.read_parquet(run_dir / rundir.METRICS)  # written just before each checkpoint, so one update ahead
     assert before["update"].tolist() == [1, 2, 3]
-    last = subprocess.run(_fit_cmd(fit_dir, 1, "recipe", *LR_ONLY), cwd=ROOT, capture_output=True, text=True, timeout=600)
+    last = subprocess.run(
+        _fit_cmd(fit_dir, 1, "recipe", *LR_ONLY), cwd=ROOT, capture_output=True, text=True, timeout=600
+    )
     assert last.returncode == 0, last.stderr
     trials = journal_trials(fit_dir)
     assert [t.state.name for t in trials] == ["FAIL", "FAIL", "COMPLETE"]
@@ -466,11 +573,14 @@ def test_a_worker_killed_writing_the_final_model_is_finished_by_the_next(tmp_pat
     """Killed as it saves model.pt (its last checkpoint and report done): a restart reports the
     saved model's evaluation, the value the killed worker reported at that step."""
     fit_dir = tmp_path / "fit"
-    killed = subprocess.run(_fit_cmd(fit_dir, 1, "recipe", *LR_ONLY, kill_at=(rundir.MODEL, 1)), cwd=ROOT,
-                            capture_output=True, timeout=600)
+    killed = subprocess.run(
+        _fit_cmd(fit_dir, 1, "recipe", *LR_ONLY, kill_at=(rundir.MODEL, 1)), cwd=ROOT, capture_output=True, timeout=600
+    )
     assert killed.returncode == -signal.SIGKILL
     assert not (fit_dir / "trials" / "0000" / rundir.MODEL).exists()
-    again = subprocess.run(_fit_cmd(fit_dir, 1, "recipe", *LR_ONLY), cwd=ROOT, capture_output=True, text=True, timeout=600)
+    again = subprocess.run(
+        _fit_cmd(fit_dir, 1, "recipe", *LR_ONLY), cwd=ROOT, capture_output=True, text=True, timeout=600
+    )
     assert again.returncode == 0, again.stderr
     trials = journal_trials(fit_dir)
     [(dead, retry)] = check_killed_and_retried(trials, fit_dir, 1)

@@ -31,6 +31,7 @@ from cogmodel.fit.spec import FitSpec, trial_config
 from cogmodel.fit.target import model_records, target_seed
 from cogmodel.fit.worker import run_worker
 from cogmodel.train.loop import train
+
 from conftest import UNTOLD, compose_config
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -75,9 +76,23 @@ def _journal(fit_dir: Path, study: str = "amortized") -> list:
 
 def test_an_amortized_fit_runs_through_the_app_and_writes_intervals(runs, tmp_path):
     fit_dir = tmp_path / "fit"
-    done = subprocess.run([sys.executable, "-m", "cogmodel.fit", "+fit=amortized", f"fit.agent={runs / 'agent'}",
-                           f"fit.target={runs / 'target.parquet'}", "fit.n_trials=6", "fit.eval_episodes=40",
-                           f"hydra.run.dir={fit_dir}"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "cogmodel.fit",
+            "+fit=amortized",
+            f"fit.agent={runs / 'agent'}",
+            f"fit.target={runs / 'target.parquet'}",
+            "fit.n_trials=6",
+            "fit.eval_episodes=40",
+            f"hydra.run.dir={fit_dir}",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert done.returncode == 0, done.stderr
     best = json.loads((fit_dir / "best.json").read_text())
     assert best["trials"] == {"COMPLETE": 6} and best["objective"] == "discrepancy"
@@ -85,7 +100,8 @@ def test_an_amortized_fit_runs_through_the_app_and_writes_intervals(runs, tmp_pa
     assert best["bootstrap"]["resamples"] == 200 and best["bootstrap"]["level"] == 0.95
     assert best["best"]["overrides"][0].startswith("cog.rho_ocular=")  # the evaluate app's point keys
     assert {"journal.log", "trials.csv", "bootstrap.csv", "history.png", "importance.png"} <= {
-        p.name for p in fit_dir.iterdir()}
+        p.name for p in fit_dir.iterdir()
+    }
     assert not (fit_dir / "trials").exists() and not (fit_dir / "truth").exists()  # nothing trained
     assert len(pd.read_csv(fit_dir / "bootstrap.csv")) == 200
     # A trial's value is the discrepancy of the agent played at its point on the fit's boards
@@ -108,8 +124,12 @@ def test_a_fit_started_again_skips_its_finished_trials_and_retries_a_dead_worker
     # A trial left RUNNING by a worker that died is failed and run again with its parameters
     dead = subprocess.Popen(["true"])
     dead.wait()
-    study = optuna.load_study(study_name="amortized", storage=optuna.storages.JournalStorage(
-        optuna.storages.journal.JournalFileBackend(str(tmp_path / "journal.log"))))
+    study = optuna.load_study(
+        study_name="amortized",
+        storage=optuna.storages.JournalStorage(
+            optuna.storages.journal.JournalFileBackend(str(tmp_path / "journal.log"))
+        ),
+    )
     killed = study.ask({k: d for k, d in study.trials[0].distributions.items()})
     killed.set_user_attr("worker", f"{socket.gethostname()}:{dead.pid}")
     run_worker(FitSpec.from_cfg(_fit(runs, n_trials=5), compose_config), tmp_path, compose_config)
@@ -125,7 +145,9 @@ def _not_conditioned(runs, tmp_path):
     fake = tmp_path / "unconditioned"
     shutil.copytree(runs / "agent", fake)
     # not conditioned, so without the options only a conditioned agent may have (UNTOLD)
-    cfg = OmegaConf.merge(OmegaConf.load(fake / "config.yaml"), OmegaConf.from_dotlist(["agent.conditioned=false", UNTOLD]))
+    cfg = OmegaConf.merge(
+        OmegaConf.load(fake / "config.yaml"), OmegaConf.from_dotlist(["agent.conditioned=false", UNTOLD])
+    )
     OmegaConf.save(cfg, fake / "config.yaml")
     return {"agent": str(fake)}
 
@@ -142,39 +164,79 @@ def _other_game(runs, tmp_path):
 RECOVERY = {"target": None, "truths": 1}
 
 
-@pytest.mark.parametrize("change, message", [
-    (lambda r, t: {"agent": str(r / "specialist")}, r"'fit.agent' = .* trained at one point \(no prior\)"),
-    (_not_conditioned, r"'fit.agent' = .* not told its parameters \(agent.conditioned false\)"),
-    (lambda r, t: {"agent": str(t / "nowhere")}, r"'fit.agent' = .* holds no model.pt"),
-    (lambda r, t: {"agent": "???"}, r"'fit.agent' = '\?\?\?' is invalid: allowed the directory"),
-    (lambda r, t: {"space": {"cog.rho_ocular": {"low": 0.0, "high": 0.2}}},
-     r"'fit.space.cog.rho_ocular' = .* leaves the prior .* \(rho_ocular in \[0.0, 0.1\]\)"),
-    (lambda r, t: {"space": {"cog.gaze_cost_weight": {"low": 0.0, "high": 0.2}}},
-     r"names 'cog.gaze_cost_weight': an amortized fit searches the parameters its agent's prior varies .* allowed "
-     r"\['cog.fixation_ms', 'cog.rho_ocular', 'cog.rho_smear', 'p_stag'\]"),
-    (lambda r, t: {"space": {"train.lr": {"low": 1e-4, "high": 1e-3}}}, r"names 'train.lr': an amortized fit"),
-    (lambda r, t: {"objective": "return"}, r"'fit.objective' = 'return' is invalid: allowed 'discrepancy' with fit.agent"),
-    (lambda r, t: {"overrides": ["train.lr=0.01"]}, r"'fit.overrides' = \['train.lr=0.01'\] is invalid: allowed \[\]"),
-    (lambda r, t: {"pruner": {"name": "median", "startup_trials": 1, "warmup_steps": 1}},
-     r"'fit.pruner.name' = 'median' is invalid: allowed 'none' with fit.agent"),
-    (lambda r, t: {"target": None, "truth": {"cog.rho_ocular": 0.5, "cog.rho_smear": 0.3, "cog.fixation_ms": 200.0}},
-     r"'fit.truth' = .*\(rho_ocular = 0.5 not in \[0.0, 0.1\]"),
-    (lambda r, t: {"target": None, "truth": {"cog.rho_ocular": 0.05}}, r"'fit.truth' lacks"),
-    (lambda r, t: {"truths": 2}, r"'fit.target' = .* null with fit.truths"),
-    (lambda r, t: {**RECOVERY, "truths": -1}, r"'fit.truths' = -1 is invalid"),
-    (lambda r, t: {**RECOVERY, "specialists": "x"}, r"'fit.specialists' = 'x' is invalid: allowed a list"),
-    (lambda r, t: {**RECOVERY, "specialists": [str(r / "agent")]}, r"'fit.specialists\[0\]' = .* trained over a prior"),
-    (_other_game, r"'fit.specialists\[0\]' = .* env.move_cost = 0.2 differs from fit.agent's 0.1"),
-    (lambda r, t: {**RECOVERY, "specialists": [str(r / "specialist")],
-                   "space": {"cog.rho_ocular": {"low": 0.0, "high": 0.04}, "cog.rho_smear": {"low": 0.0, "high": 1.0},
-                             "cog.fixation_ms": {"low": 100.0, "high": 400.0}}},
-     r"'fit.specialists\[0\]' = .* outside fit.space \(cog.rho_ocular = 0.05 not in \[0.0, 0.04\]\)"),
-    (lambda r, t: {"bootstrap": {"resamples": -1, "level": 0.95, "model": True}}, r"'fit.bootstrap.resamples' = -1 is"),
-    (lambda r, t: {"bootstrap": {"resamples": 10, "level": 1.5, "model": True}}, r"'fit.bootstrap.level' = 1.5 is"),
-    (lambda r, t: {"bootstrap": {"resamples": 10, "level": 0.9, "model": 1}}, r"'fit.bootstrap.model' = 1 is invalid"),
-    (lambda r, t: {"bootstrap": {"resamples": 10, "level": 0.9}}, r"'fit.bootstrap' = .* is invalid: allowed \{resamples"),
-    (lambda r, t: {"bootstrap": None}, r"'fit.bootstrap' = None is invalid"),
-])
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (lambda r, t: {"agent": str(r / "specialist")}, r"'fit.agent' = .* trained at one point \(no prior\)"),
+        (_not_conditioned, r"'fit.agent' = .* not told its parameters \(agent.conditioned false\)"),
+        (lambda r, t: {"agent": str(t / "nowhere")}, r"'fit.agent' = .* holds no model.pt"),
+        (lambda r, t: {"agent": "???"}, r"'fit.agent' = '\?\?\?' is invalid: allowed the directory"),
+        (
+            lambda r, t: {"space": {"cog.rho_ocular": {"low": 0.0, "high": 0.2}}},
+            r"'fit.space.cog.rho_ocular' = .* leaves the prior .* \(rho_ocular in \[0.0, 0.1\]\)",
+        ),
+        (
+            lambda r, t: {"space": {"cog.gaze_cost_weight": {"low": 0.0, "high": 0.2}}},
+            r"names 'cog.gaze_cost_weight': an amortized fit searches the parameters its agent's prior varies .* allowed "
+            r"\['cog.fixation_ms', 'cog.rho_ocular', 'cog.rho_smear', 'p_stag'\]",
+        ),
+        (lambda r, t: {"space": {"train.lr": {"low": 1e-4, "high": 1e-3}}}, r"names 'train.lr': an amortized fit"),
+        (
+            lambda r, t: {"objective": "return"},
+            r"'fit.objective' = 'return' is invalid: allowed 'discrepancy' with fit.agent",
+        ),
+        (
+            lambda r, t: {"overrides": ["train.lr=0.01"]},
+            r"'fit.overrides' = \['train.lr=0.01'\] is invalid: allowed \[\]",
+        ),
+        (
+            lambda r, t: {"pruner": {"name": "median", "startup_trials": 1, "warmup_steps": 1}},
+            r"'fit.pruner.name' = 'median' is invalid: allowed 'none' with fit.agent",
+        ),
+        (
+            lambda r, t: {
+                "target": None,
+                "truth": {"cog.rho_ocular": 0.5, "cog.rho_smear": 0.3, "cog.fixation_ms": 200.0},
+            },
+            r"'fit.truth' = .*\(rho_ocular = 0.5 not in \[0.0, 0.1\]",
+        ),
+        (lambda r, t: {"target": None, "truth": {"cog.rho_ocular": 0.05}}, r"'fit.truth' lacks"),
+        (lambda r, t: {"truths": 2}, r"'fit.target' = .* null with fit.truths"),
+        (lambda r, t: {**RECOVERY, "truths": -1}, r"'fit.truths' = -1 is invalid"),
+        (lambda r, t: {**RECOVERY, "specialists": "x"}, r"'fit.specialists' = 'x' is invalid: allowed a list"),
+        (
+            lambda r, t: {**RECOVERY, "specialists": [str(r / "agent")]},
+            r"'fit.specialists\[0\]' = .* trained over a prior",
+        ),
+        (_other_game, r"'fit.specialists\[0\]' = .* env.move_cost = 0.2 differs from fit.agent's 0.1"),
+        (
+            lambda r, t: {
+                **RECOVERY,
+                "specialists": [str(r / "specialist")],
+                "space": {
+                    "cog.rho_ocular": {"low": 0.0, "high": 0.04},
+                    "cog.rho_smear": {"low": 0.0, "high": 1.0},
+                    "cog.fixation_ms": {"low": 100.0, "high": 400.0},
+                },
+            },
+            r"'fit.specialists\[0\]' = .* outside fit.space \(cog.rho_ocular = 0.05 not in \[0.0, 0.04\]\)",
+        ),
+        (
+            lambda r, t: {"bootstrap": {"resamples": -1, "level": 0.95, "model": True}},
+            r"'fit.bootstrap.resamples' = -1 is",
+        ),
+        (lambda r, t: {"bootstrap": {"resamples": 10, "level": 1.5, "model": True}}, r"'fit.bootstrap.level' = 1.5 is"),
+        (
+            lambda r, t: {"bootstrap": {"resamples": 10, "level": 0.9, "model": 1}},
+            r"'fit.bootstrap.model' = 1 is invalid",
+        ),
+        (
+            lambda r, t: {"bootstrap": {"resamples": 10, "level": 0.9}},
+            r"'fit.bootstrap' = .* is invalid: allowed \{resamples",
+        ),
+        (lambda r, t: {"bootstrap": None}, r"'fit.bootstrap' = None is invalid"),
+    ],
+)
 def test_bad_amortized_fits_are_refused(runs, tmp_path, change, message):
     with pytest.raises(ConfigError, match=message):
         _spec(runs, **change(runs, tmp_path))
@@ -189,9 +251,21 @@ def test_recoveries_of_many_truths_need_an_agent():
 
 def test_a_refused_amortized_fit_writes_nothing(runs, tmp_path):
     fit_dir = tmp_path / "fit"
-    done = subprocess.run([sys.executable, "-m", "cogmodel.fit", "+fit=amortized", f"fit.agent={runs / 'specialist'}",
-                           f"fit.target={runs / 'target.parquet'}", f"hydra.run.dir={fit_dir}"], cwd=ROOT,
-                          capture_output=True, text=True, timeout=300)
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "cogmodel.fit",
+            "+fit=amortized",
+            f"fit.agent={runs / 'specialist'}",
+            f"fit.target={runs / 'target.parquet'}",
+            f"hydra.run.dir={fit_dir}",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert done.returncode != 0 and "'fit.agent'" in done.stderr and "no prior" in done.stderr, done.stderr
     assert {p.name for p in fit_dir.rglob("*")} <= {"__main__.log"}
 
@@ -247,7 +321,9 @@ def test_the_bootstrap_s_interval_holds_the_best_point(runs, tmp_path):
         if spec1 is spec:
             (tmp_path / "moments" / f"{complete[0].number:04d}.npz").unlink()
         best1 = write_report(study, spec1, tmp_path)
-        assert not best1["bootstrap"]["model"] and best1["bootstrap"]["unit"] == "target episodes, drawn with replacement"
+        assert (
+            not best1["bootstrap"]["model"] and best1["bootstrap"]["unit"] == "target episodes, drawn with replacement"
+        )
         assert all(low <= params[k] <= high for k, (low, high) in best1["best"]["interval"].items())
     assert "were not redrawn" in best1["bootstrap"]["note"]
     # No resamples: no intervals, said so
@@ -260,10 +336,15 @@ def _synthetic(values: dict[str, np.ndarray], means: np.ndarray, episodes: int, 
     """Trials at ``values`` (key -> (trials,)) whose one statistic, 'length', has the model means
     ``means``, and a target of ``episodes`` episodes drawn around a true mean of 0 (sd 1)."""
     from types import SimpleNamespace
-    trials = [SimpleNamespace(number=i, params={k: float(v[i]) for k, v in values.items()},
-                              user_attrs={STATS: {"length": float(m)}}) for i, m in enumerate(means)]
+
+    trials = [
+        SimpleNamespace(
+            number=i, params={k: float(v[i]) for k, v in values.items()}, user_attrs={STATS: {"length": float(m)}}
+        )
+        for i, m in enumerate(means)
+    ]
     x = rng.normal(0.0, 1.0, (episodes, 1))
-    return trials, Moments(("length",), np.ones_like(x), x, x ** 2, np.zeros(1))
+    return trials, Moments(("length",), np.ones_like(x), x, x**2, np.zeros(1))
 
 
 def test_the_interval_is_wide_where_behaviour_is_flat_and_narrow_where_it_moves():
@@ -288,8 +369,9 @@ def test_the_confidence_set_holds_the_truth_s_trial_at_its_level():
     held = 0
     for _ in range(200):
         trials, target = _synthetic({"b": b}, 0.3 * (b - 0.5), 200, rng)
-        _, _, sets = bootstrap(trials, {"b": Dimension(0.0, 1.0, False, False)}, target, 200, 0.95,
-                               int(rng.integers(1 << 30)))
+        _, _, sets = bootstrap(
+            trials, {"b": Dimension(0.0, 1.0, False, False)}, target, 200, 0.95, int(rng.integers(1 << 30))
+        )
         held += bool(sets.in_set[10])
     assert held >= 180, held
 
@@ -329,7 +411,8 @@ def test_an_amortized_recovery_of_two_truths_and_a_specialist_runs(runs, tmp_pat
     assert len(table) == 3 * 3 and set(table.parameter) == set(KEYS)
     assert table.truth.tolist()[::3] == ["truths/00", "truths/01", "specialists/00"]
     assert table[table.truth == "specialists/00"].set_index("parameter")["true"].to_dict() == {
-        f"cog.{k}": v for k, v in SPECIALIST.items()}
+        f"cog.{k}": v for k, v in SPECIALIST.items()
+    }
     assert (table.interval_low <= table.recovered).all() and (table.recovered <= table.interval_high).all()
     assert set(summary["parameters"]) == set(KEYS)
     assert set(summary["parameters"]["cog.rho_ocular"]) == {"agent", "specialists"}

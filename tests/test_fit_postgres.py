@@ -20,6 +20,7 @@ import optuna
 import pytest
 
 from cogmodel import rundir
+
 from test_fit import LR_ONLY, ROOT, _fit_cmd, check_killed_and_retried
 
 # Heartbeats every second, a trial retried 10 s after its last: short for a test, yet far beyond
@@ -33,6 +34,7 @@ def _as_postgres() -> list[str]:
         return []
     try:
         import pwd
+
         pwd.getpwnam("postgres")
     except KeyError:
         pytest.skip("running as root, and no 'postgres' user to run PostgreSQL as (it refuses root)")
@@ -56,8 +58,10 @@ def postgres_url():
     initdb, pg_ctl = _program("initdb"), _program("pg_ctl")
     missing = [name for name, path in (("initdb", initdb), ("pg_ctl", pg_ctl)) if path is None]
     if missing:
-        pytest.skip(f"PostgreSQL's {missing} not on PATH: install the system's PostgreSQL "
-                    f"(apt-get install postgresql; .ci/run does)")
+        pytest.skip(
+            f"PostgreSQL's {missing} not on PATH: install the system's PostgreSQL "
+            f"(apt-get install postgresql; .ci/run does)"
+        )
     user = _as_postgres()
     # Not under pytest's tmp_path: its parents are root's alone, and the server runs as postgres.
     home = Path(tempfile.mkdtemp(prefix="cogmodel-pg-"))
@@ -65,16 +69,37 @@ def postgres_url():
         shutil.chown(home, "postgres")
     data, port = home / "data", _free_port()
     try:
-        subprocess.run([*user, initdb, "-D", str(data), "-A", "trust", "-U", "fit", "--no-sync"], check=True,
-                       capture_output=True, timeout=120)
-        subprocess.run([*user, pg_ctl, "-D", str(data), "-l", str(home / "server.log"), "-w", "-t", "60",
-                        "-o", f"-h 127.0.0.1 -p {port} -k {home} -F", "start"], check=True, capture_output=True,
-                       timeout=120)
+        subprocess.run(
+            [*user, initdb, "-D", str(data), "-A", "trust", "-U", "fit", "--no-sync"],
+            check=True,
+            capture_output=True,
+            timeout=120,
+        )
+        subprocess.run(
+            [
+                *user,
+                pg_ctl,
+                "-D",
+                str(data),
+                "-l",
+                str(home / "server.log"),
+                "-w",
+                "-t",
+                "60",
+                "-o",
+                f"-h 127.0.0.1 -p {port} -k {home} -F",
+                "start",
+            ],
+            check=True,
+            capture_output=True,
+            timeout=120,
+        )
         yield f"postgresql+psycopg://fit@127.0.0.1:{port}/postgres"
     finally:
         if (data / "postmaster.pid").exists():
-            subprocess.run([*user, pg_ctl, "-D", str(data), "-m", "immediate", "-w", "stop"], capture_output=True,
-                           timeout=120)
+            subprocess.run(
+                [*user, pg_ctl, "-D", str(data), "-m", "immediate", "-w", "stop"], capture_output=True, timeout=120
+            )
         shutil.rmtree(home, ignore_errors=True)
 
 
@@ -90,10 +115,16 @@ def test_a_worker_sigkilled_on_postgresql_is_retried_by_the_survivor(tmp_path, p
     storage = [*LR_ONLY, f"fit.storage='{postgres_url}'", "fit.study=killed", *HEARTBEAT]
     started = time.perf_counter()
     # SIGKILLed in its first trial, after that trial's first checkpoint (update 1 of 4).
-    killed = subprocess.Popen(_fit_cmd(fit_dir, 3, "recipe", *storage, kill_at=(rundir.CHECKPOINT, 2)), cwd=ROOT,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    survivor = subprocess.run(_fit_cmd(fit_dir, 3, "recipe", *storage), cwd=ROOT, capture_output=True, text=True,
-                              timeout=600)
+    killed = subprocess.Popen(
+        _fit_cmd(fit_dir, 3, "recipe", *storage, kill_at=(rundir.CHECKPOINT, 2)),
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    survivor = subprocess.run(
+        _fit_cmd(fit_dir, 3, "recipe", *storage), cwd=ROOT, capture_output=True, text=True, timeout=600
+    )
     wall_s = time.perf_counter() - started
     assert killed.wait(timeout=60) == -signal.SIGKILL, killed.stderr.read()
     assert survivor.returncode == 0, survivor.stderr
@@ -101,9 +132,11 @@ def test_a_worker_sigkilled_on_postgresql_is_retried_by_the_survivor(tmp_path, p
     [(dead, retry)] = check_killed_and_retried(trials, fit_dir, 3)
     assert dead.user_attrs["worker"] != retry.user_attrs["worker"]  # the survivor took it up
     assert sorted(retry.intermediate_values) == [2048, 4096]
-    print(f"postgresql, one of two workers killed: {len(trials)} trials, "
-          f"{sum(t.state.name == 'COMPLETE' for t in trials)} complete, trial {dead.number} retried as "
-          f"{retry.number}, {wall_s:.0f} s")
+    print(
+        f"postgresql, one of two workers killed: {len(trials)} trials, "
+        f"{sum(t.state.name == 'COMPLETE' for t in trials)} complete, trial {dead.number} retried as "
+        f"{retry.number}, {wall_s:.0f} s"
+    )
 
 
 @pytest.mark.slow  # three workers on a 2-core machine: about 60-75 s
@@ -112,8 +145,16 @@ def test_three_workers_started_at_once_on_postgresql_share_a_study(tmp_path, pos
     fit_dir = tmp_path / "three"
     storage = [*LR_ONLY, f"fit.storage='{postgres_url}'", "fit.study=three", *HEARTBEAT]
     started = time.perf_counter()
-    workers = [subprocess.Popen(_fit_cmd(fit_dir, 4, "recipe", *storage), cwd=ROOT, stdout=subprocess.DEVNULL,
-                                stderr=subprocess.PIPE, text=True) for _ in range(3)]
+    workers = [
+        subprocess.Popen(
+            _fit_cmd(fit_dir, 4, "recipe", *storage),
+            cwd=ROOT,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for _ in range(3)
+    ]
     for w in workers:
         _, err = w.communicate(timeout=600)
         assert w.returncode == 0, err
@@ -122,5 +163,7 @@ def test_three_workers_started_at_once_on_postgresql_share_a_study(tmp_path, pos
     assert all(t.user_attrs.get("surplus") for t in trials if t.state.name == "FAIL")
     complete = [t for t in trials if t.state.name == "COMPLETE"]
     assert len({t.number for t in complete}) == 4 and len({str(t.params) for t in complete}) == 4
-    print(f"postgresql, three workers at once: {len(trials)} trials, {len(complete)} complete, "
-          f"{len({t.user_attrs['worker'] for t in complete})} workers, {time.perf_counter() - started:.0f} s")
+    print(
+        f"postgresql, three workers at once: {len(trials)} trials, {len(complete)} complete, "
+        f"{len({t.user_attrs['worker'] for t in complete})} workers, {time.perf_counter() - started:.0f} s"
+    )

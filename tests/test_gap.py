@@ -9,6 +9,7 @@ import pytest
 from analysis import gap
 from cogmodel.fit.discrepancy import discrepancy, read_target, statistics
 from cogmodel.train.loop import train
+
 from conftest import compose_config
 
 EPISODES = 16
@@ -26,7 +27,9 @@ def runs(tmp_path_factory):
     train(compose_config(["experiment=amortized", *_smoke()]), root / "amortized")
     for point in ("default", "sharp_fast"):
         for seed in (0, 1):
-            train(compose_config([f"+point={point}", f"seed={seed}", *_smoke()]), root / "specialists" / f"{point}_{seed}")
+            train(
+                compose_config([f"+point={point}", f"seed={seed}", *_smoke()]), root / "specialists" / f"{point}_{seed}"
+            )
     return root
 
 
@@ -47,11 +50,15 @@ def test_the_gap_compares_the_amortized_agent_at_each_specialists_point(runs, ca
     assert sharp.amortized_return == pytest.approx(model_return)
     assert sharp.specialist_return == pytest.approx((specs[0][1] + specs[1][1]) / 2)
     assert sharp.return_gap == pytest.approx(sharp.specialist_return - model_return)
-    assert sharp.disc_amortized == pytest.approx((discrepancy(model, specs[0][0]) + discrepancy(model, specs[1][0])) / 2)
+    assert sharp.disc_amortized == pytest.approx(
+        (discrepancy(model, specs[0][0]) + discrepancy(model, specs[1][0])) / 2
+    )
     seeds = (discrepancy(specs[0][0], specs[1][0]) + discrepancy(specs[1][0], specs[0][0])) / 2
     assert sharp.disc_seeds == pytest.approx(seeds)
     assert sharp.ratio == pytest.approx(sharp.disc_amortized / seeds)
-    assert sharp.ratio_ok == (sharp.ratio <= gap.RATIO_GOAL) and sharp.return_ok == (sharp.return_gap <= gap.RETURN_GOAL)
+    assert sharp.ratio_ok == (sharp.ratio <= gap.RATIO_GOAL) and sharp.return_ok == (
+        sharp.return_gap <= gap.RETURN_GOAL
+    )
     assert all(sharp[k] == v for k, v in SHARP.items())
     episodes = pd.read_parquet(at / "eval_episodes.parquet")
     assert (episodes.partner_policy == "stag").all() and len(episodes) == EPISODES
@@ -78,8 +85,18 @@ def test_a_point_with_one_specialist_or_outside_the_prior_is_refused_before_any_
     with pytest.raises(SystemExit, match=r"rho_ocular = 0.5 not in \[0.0, 0.1\]"):
         gap.main([str(runs / "amortized"), str(outside), str(lone), "--out", str(tmp_path / "b")])
     with pytest.raises(SystemExit, match="trained over a prior, not at one point"):
-        gap.main([str(runs / "amortized"), str(shutil.copytree(runs / "amortized", tmp_path / "another")),
-                  "--out", str(tmp_path / "d")])
+        gap.main(
+            [
+                str(runs / "amortized"),
+                str(shutil.copytree(runs / "amortized", tmp_path / "another")),
+                "--out",
+                str(tmp_path / "d"),
+            ]
+        )
     with pytest.raises(SystemExit, match="not an amortized run"):
         gap.main([str(lone), str(runs / "specialists"), "--out", str(tmp_path / "c")])
-    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists() and not (outside / "eval_steps.parquet").exists()
+    assert (
+        not (tmp_path / "a").exists()
+        and not (tmp_path / "b").exists()
+        and not (outside / "eval_steps.parquet").exists()
+    )

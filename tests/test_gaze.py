@@ -110,13 +110,16 @@ def test_returning_to_an_earlier_cell_is_a_saccade():
     assert info["saccade_ms"].item() == pytest.approx(2.7 * 0.8 + 37, abs=1e-4)
 
 
-@pytest.mark.parametrize("a,b,amp", [
-    (12, 13, 0.8),   # adjacent cells: 32 px = 0.8 deg apart
-    (12, 7, 0.8),
-    (0, 4, 3.2),     # across the top row
-    (0, 24, 3.2 * math.sqrt(2)),
-    (6, 18, 1.6 * math.sqrt(2)),
-])
+@pytest.mark.parametrize(
+    "a,b,amp",
+    [
+        (12, 13, 0.8),  # adjacent cells: 32 px = 0.8 deg apart
+        (12, 7, 0.8),
+        (0, 4, 3.2),  # across the top row
+        (0, 24, 3.2 * math.sqrt(2)),
+        (6, 18, 1.6 * math.sqrt(2)),
+    ],
+)
 def test_amplitude_and_duration_between_cells(a, b, amp):
     game = make_game(1, cog={"rho_ocular": 0.0}, autoreset=False)
     game.reset(0)
@@ -130,8 +133,17 @@ def test_amplitude_and_duration_between_cells(a, b, amp):
 
 
 def test_saccade_law_is_config():
-    game = make_game(1, cog={"rho_ocular": 0.0, "saccade_ms_per_deg": 3.0, "saccade_ms_intercept": 20.0,
-                             "fixation_ms": 250.0, "gaze_cost_weight": 0.5}, autoreset=False)
+    game = make_game(
+        1,
+        cog={
+            "rho_ocular": 0.0,
+            "saccade_ms_per_deg": 3.0,
+            "saccade_ms_intercept": 20.0,
+            "fixation_ms": 250.0,
+            "gaze_cost_weight": 0.5,
+        },
+        autoreset=False,
+    )
     game.reset(0)
     quiet(game)
     _, _, _, info = step1(game, STAND, 13)

@@ -73,7 +73,7 @@ def test_block_image_maps_to_known_patch_pixels():
     expected[0, :, 8:16, 8:16] = 1.0  # 1 px blocks: px 72..87 -> block at 8..15
     expected[1, :, 8:12, 8:12] = 1.0  # 2 px blocks: px 64..95
     expected[2, :, 8:10, 8:10] = 1.0  # 4 px blocks: px 48..111
-    expected[3, :, 8, 8] = 1.0        # 8 px blocks: px 16..143
+    expected[3, :, 8, 8] = 1.0  # 8 px blocks: px 16..143
     assert torch.equal(g, expected)
 
 
@@ -106,8 +106,8 @@ def test_ramp_image_area_average():
     s = sensor_for(cog={"rho_smear": 0.0})
     x = torch.arange(160, dtype=torch.float32)
     img = torch.zeros(1, 3, 160, 160)
-    img[0, 0] = (x / 159)[None, :]          # horizontal ramp in red
-    img[0, 2] = (x / 159)[:, None]          # vertical ramp in blue
+    img[0, 0] = (x / 159)[None, :]  # horizontal ramp in red
+    img[0, 2] = (x / 159)[:, None]  # vertical ramp in blue
     g = s.from_image(img, torch.zeros(1, 2))[0].view(4, 3, 16, 16)
     for i, (x0, k) in enumerate([(72, 1), (64, 2), (48, 4), (16, 8)]):
         cols = x0 + k * torch.arange(16)
@@ -152,8 +152,9 @@ def test_patches_equal_plain_reference(rho_smear):
 
 def test_patches_equal_plain_reference_other_geometry():
     # 7 x 4 cells of 32 px; 3 scales of 8 px, factor 4 (blocks 1, 4, 16 px)
-    s = sensor_for(env={"width": 7, "height": 4}, cog={"n_scales": 3, "patch_px": 8, "scale_factor": 4,
-                                                       "rho_smear": 0.5})
+    s = sensor_for(
+        env={"width": 7, "height": 4}, cog={"n_scales": 3, "patch_px": 8, "scale_factor": 4, "rho_smear": 0.5}
+    )
     gen = torch.Generator().manual_seed(1)
     img = torch.rand(1, 3, 128, 224, generator=gen)
     for xy in [(0.0, 0.0), (-1.0, 1.0), (0.45, -0.2), (1.0, 1.0)]:
@@ -201,7 +202,7 @@ def test_blur_sigma_per_scale(rho_smear):
             img = torch.zeros(1, 3, 160, 160)
             r, c = 6, 9
             y0, x0 = (ox + r) * k, (ox + c) * k
-            img[:, :, y0:y0 + k, x0:x0 + k] = 1.0
+            img[:, :, y0 : y0 + k, x0 : x0 + k] = 1.0
             patch = s.from_image(img, torch.zeros(1, 2))[0].view(n_scales, 3, 16, 16)[i, 0].numpy()
             m = ref_blur(16, rho_smear * 2**i)
             np.testing.assert_allclose(patch, np.outer(m[:, r], m[:, c]), atol=1e-6)
@@ -226,7 +227,7 @@ def test_delta_spreads_with_the_right_variance():
         img = torch.zeros(1, 3, 160, 160)
         # level px (y, x) = patch origin + (16, 15); the origin at level i is 80 / k - p / 2
         y0, x0 = 80 // k - p // 2 + 16, 80 // k - p // 2 + 15
-        img[:, :, y0 * k:(y0 + 1) * k, x0 * k:(x0 + 1) * k] = 1.0
+        img[:, :, y0 * k : (y0 + 1) * k, x0 * k : (x0 + 1) * k] = 1.0
         patch = s.from_image(img, torch.zeros(1, 2))[0].view(4, 3, p, p)[i, 0].double()
         assert patch.sum().item() == pytest.approx(1.0, abs=1e-5)
         pos = torch.arange(p, dtype=torch.float64)
@@ -250,18 +251,24 @@ def _random_gaze(n: int, gen: torch.Generator, width: int, height: int) -> torch
     m = n // 3
     xy[:m, 0] = special[torch.randint(0, len(special), (m,), generator=gen)]
     xy[:m, 1] = sy[torch.randint(0, len(sy), (m,), generator=gen)]
-    xy[m:2 * m, 0] = special[torch.randint(0, len(special), (m,), generator=gen)]
+    xy[m : 2 * m, 0] = special[torch.randint(0, len(special), (m,), generator=gen)]
     return xy
 
 
-@pytest.mark.parametrize("env,cog", [
-    ({}, {}),
-    ({}, {"rho_smear": 0.0}),
-    ({"width": 7, "height": 4}, {"n_scales": 3, "patch_px": 8}),
-    ({"width": 3, "height": 3, "cell_px": 16}, {"n_scales": 2, "scale_factor": 4, "patch_px": 12, "rho_smear": 0.7}),
-    ({"width": 3, "height": 3}, {"patch_px": 32}),         # the widest patch (256 px) > the image (96 px)
-    ({"width": 4, "height": 6}, {"patch_px": 15, "n_scales": 3}),  # odd patch, even grid
-])
+@pytest.mark.parametrize(
+    "env,cog",
+    [
+        ({}, {}),
+        ({}, {"rho_smear": 0.0}),
+        ({"width": 7, "height": 4}, {"n_scales": 3, "patch_px": 8}),
+        (
+            {"width": 3, "height": 3, "cell_px": 16},
+            {"n_scales": 2, "scale_factor": 4, "patch_px": 12, "rho_smear": 0.7},
+        ),
+        ({"width": 3, "height": 3}, {"patch_px": 32}),  # the widest patch (256 px) > the image (96 px)
+        ({"width": 4, "height": 6}, {"patch_px": 15, "n_scales": 3}),  # odd patch, even grid
+    ],
+)
 def test_fast_path_equals_slow_path(env, cog):
     n = 96
     game = make_game(n, env=env, cog=cog)
@@ -313,9 +320,11 @@ def test_step_observation_cut_from_new_board_at_new_gaze():
 
 def test_final_obs_shows_the_terminal_board():
     # B steps onto a plant: the final observation shows B on the plant cell.
-    from conftest import place1, step1
     from cogmodel.env.paths import DOWN
     from cogmodel.env.sprites import cell_type
+
+    from conftest import place1, step1
+
     game = make_game(1)
     game.reset(0)
     place1(game, a=(0, 0), b=(0, 4), stag=(4, 0), plants=[(1, 4), (4, 4)], policy="stag")
@@ -327,6 +336,7 @@ def test_final_obs_shows_the_terminal_board():
     types[0, 4, 4] = cell_type(torch.tensor(2), torch.tensor(0))  # plant
     types[0, 1, 4] = cell_type(torch.tensor(2), torch.tensor(2))  # B on the plant
     from cogmodel.env.sprites import tile_image
+
     expected = game.sensor.from_image(tile_image(types, game.sprites), torch.zeros(1, 2))
     assert torch.allclose(info["final_obs"]["glimpse"], expected, atol=1e-5)
 
@@ -361,6 +371,7 @@ def test_each_pyramid_is_a_new_tensor_that_later_cuts_leave_alone(cog, per_game)
     returns: a kept pyramid keeps its values through later cuts of other batch sizes."""
     from cogmodel.env.sprites import tile_image
     from cogmodel.vision.glimpse import scale_blurs
+
     e, c = parse(load_config({"cog": cog}))
     sprites = draw_sprites(e.cell_px)
     sensor = GlimpseSensor(e, c, sprites)

@@ -38,7 +38,7 @@ def test_make_gives_the_single_env():
 def test_single_env_terminates_at_time_limit():
     env = gym.make(ENV_ID, config={"env": {"max_steps": 3}})
     env.reset(seed=0)
-    for t in range(3):
+    for _ in range(3):
         # STAND and hold: only B's moves can end a game early
         obs, r, term, trunc, info = env.step(np.array([4, 12]))
         assert not trunc
@@ -70,8 +70,7 @@ def test_make_vec_is_the_batched_env():
 
 def test_vector_rollout_obs_in_space_and_final_obs():
     n = 8
-    envs = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point",
-                        config={"env": {"max_steps": 10}})
+    envs = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", config={"env": {"max_steps": 10}})
     obs, info = envs.reset(seed=0)
     assert obs in envs.observation_space
     envs.action_space.seed(0)
@@ -101,8 +100,12 @@ def test_vector_rollout_obs_in_space_and_final_obs():
 
 def test_vector_games_equal_single_envs():
     n, seed = 4, 77
-    envs = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point",
-                        config={"env": {"max_steps": 8}, "cog": {"rho_ocular": 0.05}})
+    envs = gym.make_vec(
+        ENV_ID,
+        num_envs=n,
+        vectorization_mode="vector_entry_point",
+        config={"env": {"max_steps": 8}, "cog": {"rho_ocular": 0.05}},
+    )
     singles = [gym.make(ENV_ID, config={"env": {"max_steps": 8}, "cog": {"rho_ocular": 0.05}}) for _ in range(n)]
     obs, _ = envs.reset(seed=seed)
     single_obs = [s.reset(seed=seed + i)[0] for i, s in enumerate(singles)]
@@ -137,8 +140,12 @@ def test_vector_render():
 
 
 def test_vector_env_action_array_reused_in_place():
-    envs = gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="vector_entry_point",
-                        config={"cog": {"rho_ocular": 0.0}, "env": {"max_steps": 30}})
+    envs = gym.make_vec(
+        ENV_ID,
+        num_envs=2,
+        vectorization_mode="vector_entry_point",
+        config={"cog": {"rho_ocular": 0.0}, "env": {"max_steps": 30}},
+    )
     envs.reset(seed=0)
     act = np.array([[4, 12], [4, 12]])
     envs.step(act)
@@ -150,8 +157,9 @@ def test_vector_env_action_array_reused_in_place():
 
 def test_vector_env_fresh_action_arrays_saccade():
     # the same sequence with a fresh array each step works (the control for the test above)
-    envs = gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="vector_entry_point",
-                        config={"cog": {"rho_ocular": 0.0}})
+    envs = gym.make_vec(
+        ENV_ID, num_envs=2, vectorization_mode="vector_entry_point", config={"cog": {"rho_ocular": 0.0}}
+    )
     envs.reset(seed=0)
     envs.step(np.array([[4, 12], [4, 12]]))
     _, _, _, _, info = envs.step(np.array([[4, 13], [4, 13]]))

@@ -40,7 +40,8 @@ def test_the_wheel_lists_every_folder_of_the_tree():
     assert setuptools["package-dir"] == {name: folder for folder, name in MAPPED.items()}
     assert set(setuptools["packages"]) == _tree_packages(), (
         "pyproject.toml's [tool.setuptools] packages must name every folder of cogmodel/, analysis/, conf/ "
-        "and sweeps/ (conf/ as cogmodel.conf, sweeps/ as cogmodel.sweeps)")
+        "and sweeps/ (conf/ as cogmodel.conf, sweeps/ as cogmodel.sweeps)"
+    )
 
 
 @pytest.mark.slow  # the wheel and every dependency into a new environment: 2-5 minutes, most of it pip
@@ -48,24 +49,50 @@ def test_the_wheel_installs_and_trains_from_any_directory(tmp_path):
     wheels, venv, work = tmp_path / "wheels", tmp_path / "venv", tmp_path / "work"
     work.mkdir()
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
-    build = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--quiet", "-w", str(wheels), str(ROOT)],
-                           capture_output=True, text=True, timeout=600, env=env)
+    build = subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--quiet", "-w", str(wheels), str(ROOT)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env=env,
+    )
     assert build.returncode == 0, build.stderr
     (wheel,) = wheels.glob("cogmodel-*.whl")
     subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, timeout=300)
-    install = subprocess.run([str(venv / "bin" / "pip"), "install", "--quiet", "-c", str(ROOT / "constraints.txt"),
-                              str(wheel)], capture_output=True, text=True, timeout=1200, env=env)
+    install = subprocess.run(
+        [str(venv / "bin" / "pip"), "install", "--quiet", "-c", str(ROOT / "constraints.txt"), str(wheel)],
+        capture_output=True,
+        text=True,
+        timeout=1200,
+        env=env,
+    )
     assert install.returncode == 0, install.stderr
 
-    where = subprocess.run([str(venv / "bin" / "python"), "-c",
-                            "import cogmodel, cogmodel.sweeps; from cogmodel.config import CONF_DIR; "
-                            "print(cogmodel.__file__); print(CONF_DIR)"],
-                           cwd=work, capture_output=True, text=True, timeout=120, env=env, check=True)
+    where = subprocess.run(
+        [
+            str(venv / "bin" / "python"),
+            "-c",
+            "import cogmodel, cogmodel.sweeps; from cogmodel.config import CONF_DIR; "
+            "print(cogmodel.__file__); print(CONF_DIR)",
+        ],
+        cwd=work,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+        check=True,
+    )
     for line in where.stdout.split():
         assert Path(line).is_relative_to(venv) and not Path(line).is_relative_to(ROOT), where.stdout
 
-    done = subprocess.run([str(venv / "bin" / "cogmodel-train"), "experiment=smoke", "train.progress=false"],
-                          cwd=work, capture_output=True, text=True, timeout=600, env=env)
+    done = subprocess.run(
+        [str(venv / "bin" / "cogmodel-train"), "experiment=smoke", "train.progress=false"],
+        cwd=work,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env=env,
+    )
     assert done.returncode == 0, done.stdout + done.stderr
     (run,) = (work / "runs" / "train").iterdir()
     summary = json.loads(done.stdout.strip().splitlines()[-1])
@@ -76,11 +103,15 @@ def test_the_wheel_installs_and_trains_from_any_directory(tmp_path):
     # sweeps and fits come from the installed package.
     bin_ = venv / "bin"
     for command, made, printed in (
-            ([bin_ / "python", "-m", "analysis", "runs", "--out", "figures", "--episodes", "8"], "figures/film.gif", ""),
-            ([bin_ / "cogmodel-baselines", "episodes=16", "num_envs=4", "hydra.run.dir=baselines"],
-             f"baselines/{rundir.BASELINES}", "oracle"),
-            ([bin_ / "cogmodel-fit", "+fit=recipe", "--cfg", "job"], None, "name: recipe"),
-            ([bin_ / "cogmodel-train", "+sweep=gap", "--cfg", "hydra"], None, "+point: default,sharp_fast")):
+        ([bin_ / "python", "-m", "analysis", "runs", "--out", "figures", "--episodes", "8"], "figures/film.gif", ""),
+        (
+            [bin_ / "cogmodel-baselines", "episodes=16", "num_envs=4", "hydra.run.dir=baselines"],
+            f"baselines/{rundir.BASELINES}",
+            "oracle",
+        ),
+        ([bin_ / "cogmodel-fit", "+fit=recipe", "--cfg", "job"], None, "name: recipe"),
+        ([bin_ / "cogmodel-train", "+sweep=gap", "--cfg", "hydra"], None, "+point: default,sharp_fast"),
+    ):
         done = subprocess.run([str(c) for c in command], cwd=work, capture_output=True, text=True, timeout=600, env=env)
         assert done.returncode == 0 and printed in done.stdout, (command, done.stdout + done.stderr)
         assert made is None or (work / made).is_file(), (command, made)

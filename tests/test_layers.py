@@ -22,8 +22,10 @@ LAYERS = [
 def _layer(module: str) -> int:
     if module.endswith("__main__"):  # an app's entry sits in the top layer, with the apps' checks
         return len(LAYERS) - 1
-    best = max(((i, p) for i, layer in enumerate(LAYERS) for p in layer
-                if module == p or module.startswith(p + ".")), key=lambda x: len(x[1]))
+    best = max(
+        ((i, p) for i, layer in enumerate(LAYERS) for p in layer if module == p or module.startswith(p + ".")),
+        key=lambda x: len(x[1]),
+    )
     return best[0]
 
 
@@ -37,8 +39,13 @@ def test_every_module_imports_only_from_its_layer_or_below_and_no_app_is_importe
     wrong = []
     for module, path in _modules():
         for node in ast.walk(ast.parse(path.read_text())):
-            names = [node.module] if isinstance(node, ast.ImportFrom) and node.module else \
-                [a.name for a in node.names] if isinstance(node, ast.Import) else []
+            names = (
+                [node.module]
+                if isinstance(node, ast.ImportFrom) and node.module
+                else [a.name for a in node.names]
+                if isinstance(node, ast.Import)
+                else []
+            )
             for name in names:
                 if not name.startswith(("cogmodel", "analysis")):
                     continue
@@ -50,8 +57,10 @@ def test_every_module_imports_only_from_its_layer_or_below_and_no_app_is_importe
 
 
 def test_the_config_layer_loads_neither_torch_nor_gymnasium_and_gymnasium_still_finds_the_env():
-    code = ("import sys, cogmodel.config, cogmodel.rundir; print('torch' in sys.modules, 'gymnasium' in sys.modules); "
-            "import gymnasium as gym; print('cogmodel/StagHunt-v0' in gym.registry, 'torch' in sys.modules)")
+    code = (
+        "import sys, cogmodel.config, cogmodel.rundir; print('torch' in sys.modules, 'gymnasium' in sys.modules); "
+        "import gymnasium as gym; print('cogmodel/StagHunt-v0' in gym.registry, 'torch' in sys.modules)"
+    )
     done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert done.stdout.split() == ["False", "False", "True", "False"]  # registered by name, nothing built yet

@@ -8,8 +8,8 @@ import torch
 
 from cogmodel.env.engine import PLANT, STAG_TOGETHER
 from cogmodel.env.paths import DOWN, STAND
-from cogmodel.references import Observer, reference_player
 from cogmodel.episodes import play, summarise
+from cogmodel.references import Observer, reference_player
 
 from conftest import make_game, place1
 from test_policies import STAG_ONLY
@@ -30,7 +30,7 @@ def play_board(name: str, policy: str, env: dict | None = None):
     place1(game, policy=policy, **BOARD)
     act = reference_player(name)
     moves, total = [], 0.0
-    for step in range(1, game.env.max_steps + 1):
+    for step in range(1, game.env.max_steps + 1):  # noqa: B007 (the last step is returned)
         move, gaze = act(game, None)
         _, r, done, info = game.step(move, gaze)
         moves.append(move.item())
@@ -74,7 +74,7 @@ def test_every_episode_starts_fresh_after_autoreset():
         first = []
 
         def on_step(move, gaze, reward, done, info):
-            first.append(move[info["step"] == 1])
+            first.append(move[info["step"] == 1])  # noqa: B023 (play calls it before first is rebound)
 
         out = play(game, reference_player("observer"), 60, seed=2, on_step=on_step)
         first = torch.cat(first)
@@ -86,8 +86,10 @@ def test_every_episode_starts_fresh_after_autoreset():
 @pytest.mark.parametrize("env", [None, EVEN, STAG_ONLY])
 def test_observer_lies_between_the_blind_policies_and_the_oracle(env):
     # Same seed, so row i of every policy is the same first board (game, episode).
-    res = {name: play(make_game(50, env=env), reference_player(name), 400, seed=0)
-           for name in ("oracle", "observer", "blind_stag", "blind_plant")}
+    res = {
+        name: play(make_game(50, env=env), reference_player(name), 400, seed=0)
+        for name in ("oracle", "observer", "blind_stag", "blind_plant")
+    }
     mean = {name: float(r["return"].mean()) for name, r in res.items()}
     assert mean["observer"] <= mean["oracle"]
     assert mean["observer"] > mean["blind_plant"]

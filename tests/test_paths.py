@@ -28,8 +28,7 @@ def test_stag_hunter_walks_round_plants():
     game = make_game(1, autoreset=False)
     game.reset(0)
     place1(game, a=(0, 0), b=(0, 4), stag=(4, 0), plants=[(2, 0), (2, 1)], policy="stag")
-    assert a_walk(game, 10) == [(1, 0), (1, 1), (1, 2), (2, 2), (3, 2), (4, 2), (4, 1), (4, 0),
-                                (4, 0), (4, 0)]
+    assert a_walk(game, 10) == [(1, 0), (1, 1), (1, 2), (2, 2), (3, 2), (4, 2), (4, 1), (4, 0), (4, 0), (4, 0)]
 
 
 def test_stag_hunter_round_a_single_plant():

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from cogmodel.env.engine import OUTCOMES, PLANT, STAG_ALONE, STAG_TOGETHER
-from cogmodel.references import reference_player
 from cogmodel.episodes import play, summarise
+from cogmodel.references import reference_player
 
 from conftest import INF, bfs, make_game, place1
 
@@ -148,7 +148,7 @@ def test_blind_stag_with_forager_hunts_alone():
     place1(game, a=(0, 0), b=(1, 4), stag=(2, 4), plants=[(3, 0), (4, 1)], policy="plant")
     act = reference_player("blind_stag")
     total = 0.0
-    for step in range(1, 31):
+    for step in range(1, 31):  # noqa: B007 (the last step is read after the loop)
         move, gaze = act(game, None)
         _, r, done, info = game.step(move, gaze)
         total += r.item()
@@ -169,8 +169,10 @@ def test_blind_stag_with_forager_hunts_alone_statistically():
 
 def test_oracle_return_bounds_blind_policies():
     n, episodes = 50, 500
-    results = {name: summarise(play(make_game(n), reference_player(name), episodes, seed=0))
-               for name in ("oracle", "blind_stag", "blind_plant", "observer")}
+    results = {
+        name: summarise(play(make_game(n), reference_player(name), episodes, seed=0))
+        for name in ("oracle", "blind_stag", "blind_plant", "observer")
+    }
     oracle = results["oracle"]["mean_return"]
     assert oracle >= results["blind_stag"]["mean_return"]
     assert oracle >= results["blind_plant"]["mean_return"]

@@ -42,8 +42,18 @@ def _loss(log_prob, old, adv, value=(0.0,), old_value=(0.0,), returns=(0.0,), en
     opts = dict(clip=0.2, clip_value_loss=False, ent_coef=(0.0,), vf_coef=0.0, intent_coef=0.0, norm_adv=False)
     opts.update(kw)
     pad = lambda v: t(list(v) * n if len(v) == 1 else v)  # noqa: E731
-    return ppo_loss(t(log_prob), t(old), t(adv), pad(value), pad(old_value), pad(returns), pad(entropy)[:, None],
-                    logits, label, **opts)
+    return ppo_loss(
+        t(log_prob),
+        t(old),
+        t(adv),
+        pad(value),
+        pad(old_value),
+        pad(returns),
+        pad(entropy)[:, None],
+        logits,
+        label,
+        **opts,
+    )
 
 
 def test_surrogate_is_clipped_on_the_side_that_would_gain():
@@ -68,8 +78,7 @@ def test_approx_kl_is_the_low_variance_estimator():
 def test_value_loss_is_half_squared_error_and_clips_like_cleanrl():
     plain = _loss([0.0], [0.0], [0.0], value=[3.0], old_value=[1.0], returns=[2.0], vf_coef=1.0)
     assert plain.value_loss.item() == pytest.approx(0.5)
-    clipped = _loss([0.0], [0.0], [0.0], value=[3.0], old_value=[1.0], returns=[4.0], vf_coef=1.0,
-                    clip_value_loss=True)
+    clipped = _loss([0.0], [0.0], [0.0], value=[3.0], old_value=[1.0], returns=[4.0], vf_coef=1.0, clip_value_loss=True)
     # the clipped value 1.2 is further from 4 than 3 is: the max takes (1.2 - 4)^2
     assert clipped.value_loss.item() == pytest.approx(0.5 * 2.8**2)
     assert clipped.total.item() == pytest.approx(clipped.value_loss.item())
@@ -77,8 +86,16 @@ def test_value_loss_is_half_squared_error_and_clips_like_cleanrl():
 
 def test_entropy_and_intent_terms_enter_with_their_coefficients():
     logits = torch.tensor([[0.0, math.log(3.0)]])  # p = (0.25, 0.75)
-    out = _loss([0.0], [0.0], [0.0], entropy=[1.5], ent_coef=(0.1,), intent_coef=2.0,
-                intent_logits=logits, intent_label=torch.tensor([0]))
+    out = _loss(
+        [0.0],
+        [0.0],
+        [0.0],
+        entropy=[1.5],
+        ent_coef=(0.1,),
+        intent_coef=2.0,
+        intent_logits=logits,
+        intent_label=torch.tensor([0]),
+    )
     assert out.intent_loss.item() == pytest.approx(-math.log(0.25))
     assert out.total.item() == pytest.approx(-0.1 * 1.5 + 2.0 * -math.log(0.25))
 
@@ -86,8 +103,23 @@ def test_entropy_and_intent_terms_enter_with_their_coefficients():
 def test_each_head_entropy_has_its_own_weight():
     t = torch.zeros(2)
     entropy = torch.tensor([[1.0, 3.0], [2.0, 5.0]])  # head means 1.5 and 4.0
-    out = ppo_loss(t, t, t, t, t, t, entropy, torch.zeros(2, 2), torch.zeros(2, dtype=torch.long), clip=0.2,
-                   clip_value_loss=False, ent_coef=(0.1, 0.01), vf_coef=0.0, intent_coef=0.0, norm_adv=False)
+    out = ppo_loss(
+        t,
+        t,
+        t,
+        t,
+        t,
+        t,
+        entropy,
+        torch.zeros(2, 2),
+        torch.zeros(2, dtype=torch.long),
+        clip=0.2,
+        clip_value_loss=False,
+        ent_coef=(0.1, 0.01),
+        vf_coef=0.0,
+        intent_coef=0.0,
+        norm_adv=False,
+    )
     assert out.total.item() == pytest.approx(-(0.1 * 1.5 + 0.01 * 4.0))
     assert out.entropy.item() == pytest.approx(5.5)
 
@@ -96,9 +128,24 @@ def test_entropy_weights_scale_each_step_and_head_and_leave_the_logged_entropy()
     t = torch.zeros(2)
     entropy = torch.tensor([[1.0, 3.0], [2.0, 5.0]])
     weight = torch.tensor([[1.0, 0.5], [1.0, 2.0]])  # the gaze head's steps weighted 0.5 and 2
-    out = ppo_loss(t, t, t, t, t, t, entropy, torch.zeros(2, 2), torch.zeros(2, dtype=torch.long), clip=0.2,
-                   clip_value_loss=False, ent_coef=(0.1, 0.01), vf_coef=0.0, intent_coef=0.0, norm_adv=False,
-                   ent_weight=weight)
+    out = ppo_loss(
+        t,
+        t,
+        t,
+        t,
+        t,
+        t,
+        entropy,
+        torch.zeros(2, 2),
+        torch.zeros(2, dtype=torch.long),
+        clip=0.2,
+        clip_value_loss=False,
+        ent_coef=(0.1, 0.01),
+        vf_coef=0.0,
+        intent_coef=0.0,
+        norm_adv=False,
+        ent_weight=weight,
+    )
     assert out.total.item() == pytest.approx(-(0.1 * 1.5 + 0.01 * (0.5 * 3.0 + 2.0 * 5.0) / 2))
     assert out.entropy.item() == pytest.approx(5.5)
 

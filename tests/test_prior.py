@@ -12,7 +12,7 @@ import torch
 
 from cogmodel.config import PRIOR_PARAMS, ConfigError, PriorConfig, load_config, load_prior, parse, parse_run
 from cogmodel.env.engine import StagHunt
-from cogmodel.vision.glimpse import blur_matrix, blur_matrices
+from cogmodel.vision.glimpse import blur_matrices, blur_matrix
 
 from conftest import compose_smoke, make_game
 from test_determinism import actions, assert_same
@@ -24,8 +24,10 @@ BEFORE_PRIORS = {
     "default": "5c45db2c1b148e696703b45f131c03173cc3f703b82857f6faa47ae8abc5414f",
     "noisy_even_mix": "67bdce5fa37d30b4753cc42b6ef78b59c8f06f4a5082352ba3664707ca711130",
 }
-CONFIGS = {"default": ({}, {}),
-           "noisy_even_mix": ({"partner_mix": {"stag": 0.5, "plant": 0.5}}, {"rho_ocular": 0.05, "rho_smear": 0.7})}
+CONFIGS = {
+    "default": ({}, {}),
+    "noisy_even_mix": ({"partner_mix": {"stag": 0.5, "plant": 0.5}}, {"rho_ocular": 0.05, "rho_smear": 0.7}),
+}
 
 
 def digest(game: StagHunt, seed: int = 21, steps: int = 70) -> str:
@@ -62,13 +64,16 @@ def engine(num_envs: int, prior: dict, env: dict | None = None, cog: dict | None
     return StagHunt(e, c, num_envs, prior=PriorConfig.from_cfg(prior, e, c), **kwargs)
 
 
-DEFAULT_PRIOR = {"rho_ocular": {"dist": "uniform", "low": 0.0, "high": 0.1},
-                 "rho_smear": {"dist": "uniform", "low": 0.0, "high": 1.0},
-                 "fixation_ms": {"dist": "log_uniform", "low": 100.0, "high": 400.0},
-                 "p_stag": {"dist": "uniform", "low": 0.5, "high": 1.0}}
+DEFAULT_PRIOR = {
+    "rho_ocular": {"dist": "uniform", "low": 0.0, "high": 0.1},
+    "rho_smear": {"dist": "uniform", "low": 0.0, "high": 1.0},
+    "fixation_ms": {"dist": "log_uniform", "low": 100.0, "high": 400.0},
+    "p_stag": {"dist": "uniform", "low": 0.5, "high": 1.0},
+}
 
 
 # ---- fixed values are today's engine --------------------------------------------------------
+
 
 @pytest.mark.parametrize("name", sorted(CONFIGS))
 def test_without_a_prior_the_engine_plays_as_before_priors(name):
@@ -99,10 +104,12 @@ def test_without_a_prior_params_hold_the_config_values_and_are_not_state():
 
 # ---- each game uses its own values ----------------------------------------------------------
 
+
 def two_games(**values):
     """Two games with a prior over ``values``' parameters, each set per game by hand."""
-    game = engine(2, {n: {"dist": "uniform", "low": 0.0, "high": 1000.0} for n in values if n != "p_stag"},
-                  autoreset=False)
+    game = engine(
+        2, {n: {"dist": "uniform", "low": 0.0, "high": 1000.0} for n in values if n != "p_stag"}, autoreset=False
+    )
     game.reset(3)
     params = game.params.clone()
     for name, per_game in values.items():
@@ -121,8 +128,13 @@ def test_rho_ocular_per_game_zero_lands_exactly_and_the_other_does_not():
 
 def test_gaze_cost_per_game_follows_spec_formula():
     fix, weight, per_deg, icpt = [150.0, 400.0], [0.1, 0.3], [2.7, 4.0], [37.0, 10.0]
-    game = two_games(rho_ocular=[0.0, 0.0], fixation_ms=fix, gaze_cost_weight=weight, saccade_ms_per_deg=per_deg,
-                     saccade_ms_intercept=icpt)
+    game = two_games(
+        rho_ocular=[0.0, 0.0],
+        fixation_ms=fix,
+        gaze_cost_weight=weight,
+        saccade_ms_per_deg=per_deg,
+        saccade_ms_intercept=icpt,
+    )
     _, _, _, info = game.step(torch.tensor([4, 4]), torch.tensor([0, 12]))  # game 0 saccades, game 1 holds
     amp = math.hypot(1.6, 1.6)  # centre to the corner cell's centre, degrees
     assert info["saccade_amplitude_deg"][0].item() == pytest.approx(amp, rel=1e-6)
@@ -137,6 +149,7 @@ def test_gaze_cost_per_game_follows_spec_formula():
 
 def test_p_stag_per_game_gives_each_game_its_own_policy():
     from cogmodel.env.partner import draw_policy
+
     u = torch.linspace(0.001, 0.999, 500, dtype=torch.float64)
     for names in (("stag", "plant"), ("plant", "stag")):
         p = torch.tensor([1.0, 0.0], dtype=torch.float64).repeat(250)
@@ -162,11 +175,12 @@ def test_rho_smear_per_game_blurs_each_glimpse_as_the_shared_blur_at_its_value()
     image = game.images()
     for i, rho in enumerate(values):
         shared = make_game(1, cog={"rho_smear": rho})
-        expect = shared.sensor.from_cells(game.cell_types()[i:i + 1], gaze[i:i + 1])
-        torch.testing.assert_close(obs["glimpse"][i:i + 1], expect, rtol=0, atol=1e-6)
-        from_image = game.sensor.from_image(image[i:i + 1], gaze[i:i + 1], game.blur[i:i + 1])
-        torch.testing.assert_close(from_image, shared.sensor.from_image(image[i:i + 1], gaze[i:i + 1]),
-                                   rtol=0, atol=1e-6)
+        expect = shared.sensor.from_cells(game.cell_types()[i : i + 1], gaze[i : i + 1])
+        torch.testing.assert_close(obs["glimpse"][i : i + 1], expect, rtol=0, atol=1e-6)
+        from_image = game.sensor.from_image(image[i : i + 1], gaze[i : i + 1], game.blur[i : i + 1])
+        torch.testing.assert_close(
+            from_image, shared.sensor.from_image(image[i : i + 1], gaze[i : i + 1]), rtol=0, atol=1e-6
+        )
     assert not torch.allclose(obs["glimpse"][0], obs["glimpse"][3])
 
 
@@ -178,6 +192,7 @@ def test_batched_blur_matrices_are_the_shared_ones_bit_for_bit():
 
 
 # ---- draws: per game, at every reset, deterministic, in the state ---------------------------
+
 
 def test_draws_lie_in_the_prior_and_fixed_parameters_keep_the_config_value():
     game = engine(3000, DEFAULT_PRIOR)
@@ -193,8 +208,11 @@ def test_draws_lie_in_the_prior_and_fixed_parameters_keep_the_config_value():
 
 
 def test_edges_put_their_probability_on_the_bounds_and_leave_the_other_draws_as_they_were():
-    with_edges = {**DEFAULT_PRIOR, "p_stag": {**DEFAULT_PRIOR["p_stag"], "edges": 0.4},
-                  "fixation_ms": {**DEFAULT_PRIOR["fixation_ms"], "edges": 1.0}}
+    with_edges = {
+        **DEFAULT_PRIOR,
+        "p_stag": {**DEFAULT_PRIOR["p_stag"], "edges": 0.4},
+        "fixation_ms": {**DEFAULT_PRIOR["fixation_ms"], "edges": 1.0},
+    }
     plain, edged = engine(4000, DEFAULT_PRIOR), engine(4000, with_edges)
     plain.reset(3)
     edged.reset(3)
@@ -239,8 +257,10 @@ def test_state_dict_round_trip_with_per_game_blur_goes_on_identically():
     restored = engine(5, DEFAULT_PRIOR)
     restored.reset(99)  # other draws, other blur matrices: all replaced by the load
     assert_same(restored.load_state_dict(state), game._observe())
-    assert_same([game.step(m, g) for m, g in zip(moves[17:], gazes[17:])],
-                [restored.step(m, g) for m, g in zip(moves[17:], gazes[17:])])
+    assert_same(
+        [game.step(m, g) for m, g in zip(moves[17:], gazes[17:])],
+        [restored.step(m, g) for m, g in zip(moves[17:], gazes[17:])],
+    )
     with pytest.raises(ValueError, match="with a prior, this engine has none"):
         make_game(5).load_state_dict(state)
 
@@ -253,15 +273,21 @@ def test_same_seed_same_rollout_with_a_prior():
 
 # ---- the prior config -----------------------------------------------------------------------
 
+
 def test_default_prior_file_covers_the_issue_ranges():
     env, cog = parse(load_config())
     prior = load_prior("default", env, cog)
     assert {n: (prior[n].low, prior[n].high) for n in prior.varying} == {
-        "rho_ocular": (0.0, 0.1), "rho_smear": (0.0, 1.0), "fixation_ms": (100.0, 400.0), "p_stag": (0.5, 1.0)}
+        "rho_ocular": (0.0, 0.1),
+        "rho_smear": (0.0, 1.0),
+        "fixation_ms": (100.0, 400.0),
+        "p_stag": (0.5, 1.0),
+    }
     assert prior["gaze_cost_weight"].low == prior["gaze_cost_weight"].high == cog.gaze_cost_weight
     assert prior.outside(env, cog) == []
     assert prior.outside(env, parse(load_config({"cog": {"rho_ocular": 0.5}}))[1]) == [
-        "rho_ocular = 0.5 not in [0.0, 0.1]"]
+        "rho_ocular = 0.5 not in [0.0, 0.1]"
+    ]
 
 
 def test_train_app_composes_the_prior_group():
@@ -271,20 +297,32 @@ def test_train_app_composes_the_prior_group():
     assert prior["rho_ocular"].high == 0.05 and prior["fixation_ms"].dist == "uniform"
 
 
-@pytest.mark.parametrize("entries, fragments", [
-    ({"rho_ocular": {"dist": "normal", "low": 0.0, "high": 0.1}}, ["prior.rho_ocular.dist", "'normal'", "log_uniform"]),
-    ({"fixation_ms": {"dist": "uniform", "low": 400.0, "high": 100.0}}, ["prior.fixation_ms", "low=400.0", "low <= high"]),
-    ({"rho_smear": {"dist": "log_uniform", "low": 0.0, "high": 1.0}}, ["prior.rho_smear.low", "0.0", "> 0"]),
-    ({"rho_ocular": {"dist": "uniform", "low": -0.1, "high": 0.1}}, ["prior.rho_ocular.low", "-0.1", ">= 0"]),
-    ({"p_stag": {"dist": "uniform", "low": 0.5, "high": 1.5}}, ["prior.p_stag.high", "1.5", "[0, 1]"]),
-    ({"fixation_ms": {"dist": "uniform", "low": 100.0, "high": math.inf}}, ["prior.fixation_ms.high", "inf"]),
-    ({"rho_foveal": {"dist": "fixed"}}, ["'prior'", "rho_foveal", "rho_ocular"]),
-    ({"rho_ocular": {"dist": "fixed", "value": 0.05}}, ["prior.rho_ocular", "value", "dist"]),
-    ({"rho_ocular": {"dist": "uniform", "low": 0.0}}, ["prior.rho_ocular", "high"]),
-    ({"rho_ocular": 0.05}, ["prior.rho_ocular", "0.05", "dist"]),
-    ({"p_stag": {"dist": "uniform", "low": 0.5, "high": 1.0, "edges": 1.5}}, ["prior.p_stag.edges", "1.5", "[0, 1]"]),
-    ({"p_stag": {"dist": "fixed", "edges": 0.2}}, ["prior.p_stag", "edges", "dist"]),
-])
+@pytest.mark.parametrize(
+    "entries, fragments",
+    [
+        (
+            {"rho_ocular": {"dist": "normal", "low": 0.0, "high": 0.1}},
+            ["prior.rho_ocular.dist", "'normal'", "log_uniform"],
+        ),
+        (
+            {"fixation_ms": {"dist": "uniform", "low": 400.0, "high": 100.0}},
+            ["prior.fixation_ms", "low=400.0", "low <= high"],
+        ),
+        ({"rho_smear": {"dist": "log_uniform", "low": 0.0, "high": 1.0}}, ["prior.rho_smear.low", "0.0", "> 0"]),
+        ({"rho_ocular": {"dist": "uniform", "low": -0.1, "high": 0.1}}, ["prior.rho_ocular.low", "-0.1", ">= 0"]),
+        ({"p_stag": {"dist": "uniform", "low": 0.5, "high": 1.5}}, ["prior.p_stag.high", "1.5", "[0, 1]"]),
+        ({"fixation_ms": {"dist": "uniform", "low": 100.0, "high": math.inf}}, ["prior.fixation_ms.high", "inf"]),
+        ({"rho_foveal": {"dist": "fixed"}}, ["'prior'", "rho_foveal", "rho_ocular"]),
+        ({"rho_ocular": {"dist": "fixed", "value": 0.05}}, ["prior.rho_ocular", "value", "dist"]),
+        ({"rho_ocular": {"dist": "uniform", "low": 0.0}}, ["prior.rho_ocular", "high"]),
+        ({"rho_ocular": 0.05}, ["prior.rho_ocular", "0.05", "dist"]),
+        (
+            {"p_stag": {"dist": "uniform", "low": 0.5, "high": 1.0, "edges": 1.5}},
+            ["prior.p_stag.edges", "1.5", "[0, 1]"],
+        ),
+        ({"p_stag": {"dist": "fixed", "edges": 0.2}}, ["prior.p_stag", "edges", "dist"]),
+    ],
+)
 def test_bad_priors_name_key_value_and_what_is_allowed(entries, fragments):
     env, cog = parse(load_config())
     with pytest.raises(ConfigError) as err:
@@ -295,11 +333,17 @@ def test_bad_priors_name_key_value_and_what_is_allowed(entries, fragments):
     assert "allowed" in msg or "it needs" in msg, msg  # a missing key's message lists the keys needed
 
 
-@pytest.mark.parametrize("override, key", [("prior.fixation_ms.low=500", "prior.fixation_ms"),
-                                           ("prior.rho_ocular.dist=normal", "prior.rho_ocular.dist"),
-                                           ("+prior.blink_ms.dist=fixed", "blink_ms")])
+@pytest.mark.parametrize(
+    "override, key",
+    [
+        ("prior.fixation_ms.low=500", "prior.fixation_ms"),
+        ("prior.rho_ocular.dist=normal", "prior.rho_ocular.dist"),
+        ("+prior.blink_ms.dist=fixed", "blink_ms"),
+    ],
+)
 def test_the_train_app_refuses_a_bad_prior_before_any_work(tmp_path, override, key):
     from cogmodel.train.loop import train
+
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
         train(compose_smoke("prior=default", override), tmp_path / "run")
     assert not (tmp_path / "run").exists()
@@ -316,9 +360,11 @@ def test_training_over_the_default_prior_draws_per_game_and_evaluates_at_its_poi
     """One update of ``prior=default``: the checkpoint's games hold drawn values, and the
     evaluate app plays the run at its cog point, refusing a point outside its prior."""
     from omegaconf import OmegaConf
+
     from cogmodel.evaluate.runs import evaluate_runs
     from cogmodel.rundir import CHECKPOINT, CONFIG
     from cogmodel.train.loop import train
+
     run = tmp_path / "run"
     train(compose_smoke("prior=default", "train.total_steps=1024", "train.eval_episodes=4"), run)
     assert OmegaConf.load(run / CONFIG).prior.fixation_ms.high == 400.0

@@ -13,11 +13,16 @@ from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 from hydra.core.override_parser.overrides_parser import OverridesParser
 
 from cogmodel.apps import CHECKS, check_fit, check_overrides
+
 from conftest import compose_config
 
 ROOT = Path(__file__).resolve().parent.parent
-APPS = {"cogmodel.train": "train", "cogmodel.baselines": "baselines", "cogmodel.evaluate": "evaluate",
-        "cogmodel.fit": "fit"}
+APPS = {
+    "cogmodel.train": "train",
+    "cogmodel.baselines": "baselines",
+    "cogmodel.evaluate": "evaluate",
+    "cogmodel.fit": "fit",
+}
 
 
 PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
@@ -28,8 +33,11 @@ def readme_commands() -> list[str]:
     the docs pages, with its continuation lines joined, each line once."""
     blocks = [b for page in PAGES for b in re.findall(r"```[a-z]*\n(.*?)```", page.read_text(), re.S)]
     lines = [line.strip() for b in blocks for line in b.replace("\\\n", " ").splitlines()]
-    return list(dict.fromkeys(line for line in lines
-                              if re.match(r"(\S*python -m cogmodel\.\w+|make (run|sweep|fit|baselines)\b)", line)))
+    return list(
+        dict.fromkeys(
+            line for line in lines if re.match(r"(\S*python -m cogmodel\.\w+|make (run|sweep|fit|baselines)\b)", line)
+        )
+    )
 
 
 def app_and_overrides(line: str, target: Path, runs: dict[str, Path] | None = None) -> tuple[str, list[str], bool]:
@@ -50,7 +58,7 @@ def app_and_overrides(line: str, target: Path, runs: dict[str, Path] | None = No
             return "fit", [f"+fit={make['FIT']}", *args], False
         return {"run": "train", "baselines": "baselines"}[words[1]], args, False
     app = APPS[words[words.index("-m") + 1]]
-    rest = words[words.index("-m") + 2:]
+    rest = words[words.index("-m") + 2 :]
     multi = any(w in ("-m", "--multirun") for w in rest)
     return app, [w for w in rest if w not in ("-m", "--multirun")], multi
 
@@ -62,8 +70,9 @@ def jobs(app: str, overrides: list[str], multirun: bool) -> list[list[str]]:
     parser = OverridesParser.create()
     fixed = [o for o, p in zip(overrides, parser.parse_overrides(overrides)) if not p.is_sweep_override()]
     params = compose_config(fixed, app, return_hydra_config=True).hydra.sweeper.get("params") or {}
-    return BasicSweeper.split_arguments(parser.parse_overrides([*(f"{k}={v}" for k, v in params.items()),
-                                                                *overrides]), None)[0]
+    return BasicSweeper.split_arguments(
+        parser.parse_overrides([*(f"{k}={v}" for k, v in params.items()), *overrides]), None
+    )[0]
 
 
 def test_the_readme_has_commands_to_check():

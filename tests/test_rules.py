@@ -147,9 +147,14 @@ def test_time_limit_with_autoreset_starts_a_new_episode():
     T = 4
     game = make_game(2, env={"max_steps": T})
     game.reset(3)
-    game.place(a_pos=[[0, 0], [0, 0]], b_pos=[[0, 4], [0, 4]], stag=[[4, 4], [4, 4]],
-               plants=[[[4, 0], [3, 3]], [[4, 0], [3, 3]]], partner_policy=[0, 0])
-    for step in range(1, T + 1):
+    game.place(
+        a_pos=[[0, 0], [0, 0]],
+        b_pos=[[0, 4], [0, 4]],
+        stag=[[4, 4], [4, 4]],
+        plants=[[[4, 0], [3, 3]], [[4, 0], [3, 3]]],
+        partner_policy=[0, 0],
+    )
+    for _ in range(T):
         _, _, done, info = game.step(long(STAND, STAND), long(12, 12))
     assert done.tolist() == [True, True]
     assert info["outcome"].tolist() == [TIME_LIMIT, TIME_LIMIT]
@@ -171,6 +176,7 @@ def test_move_off_grid_stays_and_costs(game, pos, move):
 
 def test_a_move_off_grid_stays():
     from cogmodel.env.paths import step_pos
+
     pos = torch.tensor([[0, 0], [0, 0], [4, 4], [4, 4], [2, 2]])
     moves = torch.tensor([UP, LEFT, DOWN, RIGHT, STAND])
     assert step_pos(pos, moves, 5, 5).tolist() == [[0, 0], [0, 0], [4, 4], [4, 4], [2, 2]]
@@ -201,12 +207,15 @@ def test_held_fixation_costs_fixation_only(game):
     assert r.item() == pytest.approx(-0.02, **TOL)
 
 
-@pytest.mark.parametrize("action,amp", [
-    (13, 0.8),                    # cell (2, 3): aim (0.4, 0) -> 0.8 deg to the right
-    (2, 1.6),                     # cell (0, 2): aim (0, -0.8) -> 1.6 deg up
-    (0, 1.6 * math.sqrt(2)),      # cell (0, 0): aim (-0.8, -0.8)
-    (24, 1.6 * math.sqrt(2)),     # cell (4, 4)
-])
+@pytest.mark.parametrize(
+    "action,amp",
+    [
+        (13, 0.8),  # cell (2, 3): aim (0.4, 0) -> 0.8 deg to the right
+        (2, 1.6),  # cell (0, 2): aim (0, -0.8) -> 1.6 deg up
+        (0, 1.6 * math.sqrt(2)),  # cell (0, 0): aim (-0.8, -0.8)
+        (24, 1.6 * math.sqrt(2)),  # cell (4, 4)
+    ],
+)
 def test_saccade_cost_to_the_cent(action, amp):
     game = make_game(1, cog={"rho_ocular": 0.0}, autoreset=False)
     game.reset(0)
@@ -250,8 +259,7 @@ def test_respawned_plants_never_land_on_occupied_cells():
         prev_plants = game.plants.clone()
         for _ in range(60):
             # Mostly STAND so that episodes last and A harvests often.
-            move = torch.where(torch.rand(n, generator=gen) < 0.8, STAND,
-                               torch.randint(0, 4, (n,), generator=gen))
+            move = torch.where(torch.rand(n, generator=gen) < 0.8, STAND, torch.randint(0, 4, (n,), generator=gen))
             _, _, done, info = game.step(move, torch.full((n,), 12))
             running = ~done
             a, b, stag, plants = info["a_pos"], info["b_pos"], info["stag"], info["plants"]
@@ -280,8 +288,10 @@ def _check_layout(game):
         assert (0, 0) not in cells and (0, env.width - 1) not in cells
 
 
-@pytest.mark.parametrize("env", [{}, {"width": 3, "height": 3}, {"width": 7, "height": 4, "n_plants": 3},
-                                 {"width": 3, "height": 2, "n_plants": 3}])
+@pytest.mark.parametrize(
+    "env",
+    [{}, {"width": 3, "height": 3}, {"width": 7, "height": 4, "n_plants": 3}, {"width": 3, "height": 2, "n_plants": 3}],
+)
 def test_reset_layout(env):
     game = make_game(500, env=env)
     game.reset(11)

@@ -9,6 +9,7 @@ import pytest
 from omegaconf import OmegaConf
 
 from cogmodel.config import CONF_DIR, GROUPS, PlayConfig, defaults, group_yaml, reference
+
 from conftest import compose_config
 
 
@@ -35,7 +36,8 @@ def test_reference_lists_every_key_the_apps_compose():
     assert all(r["doc"] and r["range"] and r["type"] for r in rows)
     cfg = OmegaConf.to_container(compose_config(["prior=default"], "train"), resolve=True)
     composed = {k for k in _leaves(cfg) if not k.startswith("prior.")} | {
-        f"prior.{name}.{entry}" for name in cfg["prior"] for entry in ("dist", "low", "high", "edges")}
+        f"prior.{name}.{entry}" for name in cfg["prior"] for entry in ("dist", "low", "high", "edges")
+    }
     composed -= {"seed"}
     assert composed <= set(keys), sorted(composed - set(keys))
     assert {f.name for f in fields(PlayConfig)} <= set(keys)

@@ -15,21 +15,38 @@ pytestmark = pytest.mark.slow
 
 def test_bench_env_writes_its_figures(tmp_path):
     out = tmp_path / "env.json"
-    done = subprocess.run([sys.executable, "-m", "bench.env", "--repeats", "1", "--out", str(out)],
-                          cwd=ROOT, capture_output=True, text=True, timeout=900)
+    done = subprocess.run(
+        [sys.executable, "-m", "bench.env", "--repeats", "1", "--out", str(out)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
     assert done.returncode == 0, done.stderr
     figures = json.loads(out.read_text())
-    assert set(figures["steps_per_s"]) == {"engine_1", "engine_64", "engine_256", "engine_256_prior",
-                                           "sync_vector_64", "engine_256_2threads"}
+    assert set(figures["steps_per_s"]) == {
+        "engine_1",
+        "engine_64",
+        "engine_256",
+        "engine_256_prior",
+        "sync_vector_64",
+        "engine_256_2threads",
+    }
     assert all(v > 0 for v in figures["steps_per_s"].values())
     assert figures["ratio_engine_256_vs_sync"] == pytest.approx(
-        figures["steps_per_s"]["engine_256"] / figures["steps_per_s"]["sync_vector_64"])
+        figures["steps_per_s"]["engine_256"] / figures["steps_per_s"]["sync_vector_64"]
+    )
 
 
 def test_baselines_at_their_default_budget(tmp_path):
     run = tmp_path / "run"
-    done = subprocess.run([sys.executable, "-m", "cogmodel.baselines", f"hydra.run.dir={run}"],
-                          cwd=ROOT, capture_output=True, text=True, timeout=900)
+    done = subprocess.run(
+        [sys.executable, "-m", "cogmodel.baselines", f"hydra.run.dir={run}"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
     assert done.returncode == 0, done.stderr
     printed = json.loads(done.stdout.strip().splitlines()[-1])
     saved = json.loads((run / "baselines.json").read_text())
@@ -44,18 +61,37 @@ def test_baselines_at_their_default_budget(tmp_path):
 
 def test_bench_train_writes_its_figures(tmp_path):
     out = tmp_path / "train.json"
-    done = subprocess.run([sys.executable, "-m", "bench.train", "--repeats", "1", "--updates", "3", "--out", str(out),
-                           "train.num_envs=16", "train.rollout_steps=8", "train.eval_episodes=16"],
-                          cwd=ROOT, capture_output=True, text=True, timeout=900)
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "bench.train",
+            "--repeats",
+            "1",
+            "--updates",
+            "3",
+            "--out",
+            str(out),
+            "train.num_envs=16",
+            "train.rollout_steps=8",
+            "train.eval_episodes=16",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
     assert done.returncode == 0, done.stderr
     figures = json.loads(out.read_text())
     assert len(figures["repeats"]["ours"]) == 2 and len(figures["repeats"]["cleanrl_reference"]) == 1
     assert len(figures["repeats"]["sb3_recurrent_ppo"]) == 1  # one RecurrentPPO iteration at its defaults
     assert all(v > 0 for v in figures["steps_per_s"].values())
     assert figures["ratio_ours_vs_reference"] == pytest.approx(
-        figures["steps_per_s"]["ours"] / figures["steps_per_s"]["cleanrl_reference"])
+        figures["steps_per_s"]["ours"] / figures["steps_per_s"]["cleanrl_reference"]
+    )
     assert figures["ratio_ours_vs_sb3"] == pytest.approx(
-        figures["steps_per_s"]["ours"] / figures["steps_per_s"]["sb3_recurrent_ppo"])
+        figures["steps_per_s"]["ours"] / figures["steps_per_s"]["sb3_recurrent_ppo"]
+    )
     assert figures["config"]["num_envs"] == 16
 
 
@@ -67,8 +103,13 @@ def test_main_job_learns_to_beat_blind_stag_and_draws_its_figures(tmp_path):
     this very run (seed 0) ended at 3.45. A run that collapses into waiting (one in seven at
     the old entropy weight ended at 2.33) fails it (docs/decisions.md, "The agent and its training")."""
     run = tmp_path / "runs" / "train" / "default"
-    done = subprocess.run([sys.executable, "-m", "cogmodel.train", "train.progress=false", f"hydra.run.dir={run}"],
-                          cwd=ROOT, capture_output=True, text=True, timeout=3000)  # CI's own limit (3000 s) comes first
+    done = subprocess.run(
+        [sys.executable, "-m", "cogmodel.train", "train.progress=false", f"hydra.run.dir={run}"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=3000,
+    )  # CI's own limit (3000 s) comes first
     assert done.returncode == 0, done.stderr
     summary = json.loads(done.stdout.strip().splitlines()[-1])
     references = json.loads((run / "references.json").read_text())
@@ -77,8 +118,13 @@ def test_main_job_learns_to_beat_blind_stag_and_draws_its_figures(tmp_path):
     assert summary["eval_return"] > bar, (summary, blind_stag)
     assert summary["eval_return"] < oracle["mean_return"] + 3 * oracle["se_return"]  # nothing beats the oracle
     figures = tmp_path / "figures"
-    done = subprocess.run([sys.executable, "-m", "analysis", str(tmp_path / "runs"), "--out", str(figures)],
-                          cwd=ROOT, capture_output=True, text=True, timeout=900)
+    done = subprocess.run(
+        [sys.executable, "-m", "analysis", str(tmp_path / "runs"), "--out", str(figures)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
     assert done.returncode == 0, done.stderr
     episodes = pd.read_parquet(run / "eval_episodes.parquet")
     assert len(episodes) == 1000 and episodes["return"].mean() > bar
@@ -88,9 +134,24 @@ def test_main_job_learns_to_beat_blind_stag_and_draws_its_figures(tmp_path):
 
 def test_bench_phases_writes_its_figures(tmp_path):
     out = tmp_path / "phases.json"
-    done = subprocess.run([sys.executable, "-m", "bench.phases", "--updates", "4", "--out", str(out),
-                           "train.num_envs=16", "train.eval_episodes=16", "train.eval_every=2"],
-                          cwd=ROOT, capture_output=True, text=True, timeout=900)
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "bench.phases",
+            "--updates",
+            "4",
+            "--out",
+            str(out),
+            "train.num_envs=16",
+            "train.eval_episodes=16",
+            "train.eval_every=2",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
     assert done.returncode == 0, done.stderr
     figures = json.loads(out.read_text())
     phases = figures["phases"]

@@ -79,7 +79,7 @@ def test_state_image_tiles_the_board():
     s = game.sprites
     for r in range(5):
         for c in range(5):
-            block = img[0, :, 32 * r:32 * (r + 1), 32 * c:32 * (c + 1)]
+            block = img[0, :, 32 * r : 32 * (r + 1), 32 * c : 32 * (c + 1)]
             assert torch.equal(block, s[types[0, r, c]])
     # manual tiling
     assert torch.equal(tile_image(types, s), img)

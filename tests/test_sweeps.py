@@ -11,8 +11,9 @@ from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 from hydra.core.override_parser.overrides_parser import OverridesParser
 
 from analysis.load import load, run_table
-from cogmodel.rundir import find_runs
 from cogmodel.config import parse_run
+from cogmodel.rundir import find_runs
+
 from conftest import compose_config
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -28,20 +29,51 @@ def _jobs(sweep: str) -> list[dict]:
         job = compose_config([f"+sweep={sweep}", *overrides])
         run = parse_run(job)  # every job is a valid training config
         assert run.train.threads == 1
-        jobs.append({"seed": job.seed, "rho_ocular": job.cog.rho_ocular, "rho_smear": job.cog.rho_smear,
-                     "fixation_ms": job.cog.fixation_ms, "mix": dict(job.env.partner_mix)})
+        jobs.append(
+            {
+                "seed": job.seed,
+                "rho_ocular": job.cog.rho_ocular,
+                "rho_smear": job.cog.rho_smear,
+                "fixation_ms": job.cog.fixation_ms,
+                "mix": dict(job.env.partner_mix),
+            }
+        )
     return jobs
 
 
-@pytest.mark.parametrize("sweep, expected", [
-    ("noise", [{"rho_ocular": o, "rho_smear": s, "seed": seed}
-               for o, s, seed in itertools.product([0.0, 0.01, 0.05, 0.1], [0.0, 0.3, 1.0], [0, 1, 2])]),
-    ("fixation", [{"fixation_ms": f, "seed": seed} for f, seed in itertools.product([100, 200, 300, 400], [0, 1, 2])]),
-    ("mix", [{"mix": m, "seed": seed} for m, seed in itertools.product(MIXES, [0, 1, 2])]),
-    ("gap", [{"rho_ocular": o, "rho_smear": s, "fixation_ms": f, "mix": {"stag": p, "plant": round(1 - p, 1)}, "seed": seed}
-             for (o, s, f, p), seed in itertools.product([(0.01, 0.3, 200.0, 0.8), (0.0, 0.0, 100.0, 1.0),
-                                                          (0.1, 1.0, 400.0, 0.5), (0.0, 0.0, 400.0, 0.5)], [0, 1, 2])]),
-])
+@pytest.mark.parametrize(
+    "sweep, expected",
+    [
+        (
+            "noise",
+            [
+                {"rho_ocular": o, "rho_smear": s, "seed": seed}
+                for o, s, seed in itertools.product([0.0, 0.01, 0.05, 0.1], [0.0, 0.3, 1.0], [0, 1, 2])
+            ],
+        ),
+        (
+            "fixation",
+            [{"fixation_ms": f, "seed": seed} for f, seed in itertools.product([100, 200, 300, 400], [0, 1, 2])],
+        ),
+        ("mix", [{"mix": m, "seed": seed} for m, seed in itertools.product(MIXES, [0, 1, 2])]),
+        (
+            "gap",
+            [
+                {
+                    "rho_ocular": o,
+                    "rho_smear": s,
+                    "fixation_ms": f,
+                    "mix": {"stag": p, "plant": round(1 - p, 1)},
+                    "seed": seed,
+                }
+                for (o, s, f, p), seed in itertools.product(
+                    [(0.01, 0.3, 200.0, 0.8), (0.0, 0.0, 100.0, 1.0), (0.1, 1.0, 400.0, 0.5), (0.0, 0.0, 400.0, 0.5)],
+                    [0, 1, 2],
+                )
+            ],
+        ),
+    ],
+)
 def test_sweeps_expand_to_their_jobs(sweep, expected):
     jobs = _jobs(sweep)
     assert len(jobs) == len(expected)
@@ -51,13 +83,25 @@ def test_sweeps_expand_to_their_jobs(sweep, expected):
 
 # submitit_local: the SLURM plugin, run here. The basic launcher's run is fast; the other two start
 # worker processes (10-15 s each), so they wait for the slow checks.
-@pytest.mark.parametrize("launcher", ["basic", pytest.param("joblib", marks=pytest.mark.slow),
-                                      pytest.param("submitit_local", marks=pytest.mark.slow)])
+@pytest.mark.parametrize(
+    "launcher",
+    ["basic", pytest.param("joblib", marks=pytest.mark.slow), pytest.param("submitit_local", marks=pytest.mark.slow)],
+)
 def test_tiny_multirun_runs_and_loads(tmp_path, launcher):
     out = tmp_path / "sweep"
-    cmd = [sys.executable, "-m", "cogmodel.train", "--multirun", "+sweep=fixation", "experiment=smoke",
-           "cog.fixation_ms=100,300", "seed=0", "train.eval_episodes=16", f"hydra/launcher={launcher}",
-           f"hydra.sweep.dir={out}"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "cogmodel.train",
+        "--multirun",
+        "+sweep=fixation",
+        "experiment=smoke",
+        "cog.fixation_ms=100,300",
+        "seed=0",
+        "train.eval_episodes=16",
+        f"hydra/launcher={launcher}",
+        f"hydra.sweep.dir={out}",
+    ]
     if launcher == "joblib":
         cmd.append("hydra.launcher.n_jobs=2")
     done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
@@ -74,9 +118,20 @@ def test_tiny_multirun_runs_and_loads(tmp_path, launcher):
 @pytest.mark.slow  # about 2 minutes (make, a multirun and its figures); .ci/run runs the slow checks
 def test_make_sweep_runs_its_jobs_then_draws_their_figures(tmp_path):
     out = tmp_path / "sweep"
-    done = subprocess.run(["make", "--no-print-directory", "sweep", "SWEEP=fixation", f"SWEEP_DIR={out}",
-                           "ARGS=experiment=smoke cog.fixation_ms=100 seed=0 train.eval_episodes=16"],
-                          cwd=ROOT, capture_output=True, text=True, timeout=600)
+    done = subprocess.run(
+        [
+            "make",
+            "--no-print-directory",
+            "sweep",
+            "SWEEP=fixation",
+            f"SWEEP_DIR={out}",
+            "ARGS=experiment=smoke cog.fixation_ms=100 seed=0 train.eval_episodes=16",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert done.returncode == 0, done.stdout + done.stderr
     assert [r.name for r in find_runs([out])] == ["0"]
     assert (out / "0" / "eval_steps.parquet").is_file()
@@ -85,8 +140,9 @@ def test_make_sweep_runs_its_jobs_then_draws_their_figures(tmp_path):
 
 
 def test_make_sweep_without_a_name_lists_the_sweeps():
-    done = subprocess.run(["make", "--no-print-directory", "sweep"], cwd=ROOT, capture_output=True, text=True,
-                          timeout=60)
+    done = subprocess.run(
+        ["make", "--no-print-directory", "sweep"], cwd=ROOT, capture_output=True, text=True, timeout=60
+    )
     listed = done.stdout.split("sweeps:")[-1].split()
     assert done.returncode != 0 and sorted(listed) == sorted(p.stem for p in (ROOT / "sweeps" / "sweep").glob("*.yaml"))
     assert {"ablation", "fixation", "gap", "mix", "noise"} <= set(listed)

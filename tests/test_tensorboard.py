@@ -11,19 +11,39 @@ import pytest
 import torch
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-from cogmodel.config import ConfigError
 from cogmodel import rundir
+from cogmodel.config import ConfigError
 from cogmodel.train.loop import train
 from cogmodel.train.scalars import NOT_SCALARS, TB_DIR, eval_tag, tag
+
 from conftest import compose_smoke
 
-EVAL_COLUMNS = ("mean_return", "se_return", "mean_length", "rate_stag_together", "rate_stag_alone", "rate_plant",
-                "rate_time_limit")
+EVAL_COLUMNS = (
+    "mean_return",
+    "se_return",
+    "mean_length",
+    "rate_stag_together",
+    "rate_stag_alone",
+    "rate_plant",
+    "rate_time_limit",
+)
 # The names RL users look for (CleanRL's), and the gaze statistics.
-EXPECTED_TAGS = ("charts/episodic_return", "charts/episodic_length", "charts/SPS", "charts/learning_rate",
-                 "losses/approx_kl", "losses/value_loss", "losses/policy_loss", "losses/entropy", "losses/clipfrac",
-                 "losses/explained_variance", "gaze/saccade_rate", "gaze/saccade_amplitude_deg",
-                 "eval/sampled/mean_return", "eval/greedy/mean_return")
+EXPECTED_TAGS = (
+    "charts/episodic_return",
+    "charts/episodic_length",
+    "charts/SPS",
+    "charts/learning_rate",
+    "losses/approx_kl",
+    "losses/value_loss",
+    "losses/policy_loss",
+    "losses/entropy",
+    "losses/clipfrac",
+    "losses/explained_variance",
+    "gaze/saccade_rate",
+    "gaze/saccade_amplitude_deg",
+    "eval/sampled/mean_return",
+    "eval/greedy/mean_return",
+)
 
 
 def _scalars(run: Path) -> dict[str, list[tuple[int, float]]]:
@@ -96,5 +116,7 @@ def test_resumed_run_shows_every_update_once_and_trains_as_without_tensorboard(t
     assert [s for s, _ in shown["charts/SPS"]] == [steps_per_update * u for u in (1, 2, 3, 4)]
     a, b = _params(tmp_path / "plain"), _params(tmp_path / "run")
     assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
-    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "plain" / rundir.METRICS).drop(columns=["wall_s", "sps"]),
-                                  pd.read_parquet(tmp_path / "run" / rundir.METRICS).drop(columns=["wall_s", "sps"]))
+    pd.testing.assert_frame_equal(
+        pd.read_parquet(tmp_path / "plain" / rundir.METRICS).drop(columns=["wall_s", "sps"]),
+        pd.read_parquet(tmp_path / "run" / rundir.METRICS).drop(columns=["wall_s", "sps"]),
+    )

@@ -11,13 +11,21 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def _python(code: str, **env) -> subprocess.CompletedProcess:
     clean = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
-    return subprocess.run([sys.executable, "-W", "always", "-c", code], cwd=ROOT, capture_output=True, text=True,
-                          timeout=120, env={**clean, **env})
+    return subprocess.run(
+        [sys.executable, "-W", "always", "-c", code],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**clean, **env},
+    )
 
 
 def test_import_cogmodel_sets_a_passive_wait_policy_before_torch():
     # cogmodel itself loads no torch (tests/test_layers.py), so torch loads here, after the policy is set.
-    done = _python("import os, sys, cogmodel; import torch; print(os.environ['OMP_WAIT_POLICY'], 'torch' in sys.modules)")
+    done = _python(
+        "import os, sys, cogmodel; import torch; print(os.environ['OMP_WAIT_POLICY'], 'torch' in sys.modules)"
+    )
     assert done.returncode == 0, done.stderr
     assert done.stdout.split() == ["PASSIVE", "True"]  # torch was loaded after the policy was set
     assert "RuntimeWarning" not in done.stderr
@@ -36,5 +44,7 @@ def test_torch_imported_first_gets_a_warning_naming_the_fix():
 
 def test_every_app_sets_it():
     for module in ("cogmodel.train", "cogmodel.evaluate", "cogmodel.fit", "cogmodel.baselines", "analysis"):
-        done = _python(f"import os, importlib; importlib.import_module('{module}'); print(os.environ['OMP_WAIT_POLICY'])")
+        done = _python(
+            f"import os, importlib; importlib.import_module('{module}'); print(os.environ['OMP_WAIT_POLICY'])"
+        )
         assert done.returncode == 0 and done.stdout.strip() == "PASSIVE", (module, done.stderr)

@@ -11,17 +11,37 @@ import pandas as pd
 import pytest
 import torch
 
+from cogmodel import rundir
 from cogmodel.config import ConfigError, parse_run
 from cogmodel.env.engine import OUTCOMES
-from cogmodel import rundir
 from cogmodel.train.loop import train
+
 from conftest import UNTOLD, compose_config, compose_smoke
 
 ROOT = Path(__file__).resolve().parent.parent
-METRIC_COLUMNS = {"update", "env_steps", "wall_s", "sps", "episodes", "episodic_return", "return_100", "episode_length",
-                  *(f"rate_{o}" for o in OUTCOMES[1:]), "policy_loss", "value_loss", "entropy", "intent_loss",
-                  "approx_kl", "clip_fraction", "grad_norm", "explained_variance", "intent_accuracy",
-                  "saccade_rate", "saccade_amplitude_deg", "learning_rate"}
+METRIC_COLUMNS = {
+    "update",
+    "env_steps",
+    "wall_s",
+    "sps",
+    "episodes",
+    "episodic_return",
+    "return_100",
+    "episode_length",
+    *(f"rate_{o}" for o in OUTCOMES[1:]),
+    "policy_loss",
+    "value_loss",
+    "entropy",
+    "intent_loss",
+    "approx_kl",
+    "clip_fraction",
+    "grad_norm",
+    "explained_variance",
+    "intent_accuracy",
+    "saccade_rate",
+    "saccade_amplitude_deg",
+    "learning_rate",
+}
 
 
 @pytest.mark.parametrize("experiment, steps", [(None, 5_000_000), ("paper", 17_000_000), ("smoke", 4096)])
@@ -34,18 +54,41 @@ def test_every_experiment_composes_and_checks(experiment, steps):
 
 def test_spec_ppo_settings_are_the_defaults():
     tc = parse_run(compose_config()).train
-    assert (tc.gamma, tc.gae_lambda, tc.clip, tc.gaze_ent_coef, tc.vf_coef, tc.max_grad_norm) == (0.99, 0.95, 0.1, 0.01, 0.5, 0.5)
+    assert (tc.gamma, tc.gae_lambda, tc.clip, tc.gaze_ent_coef, tc.vf_coef, tc.max_grad_norm) == (
+        0.99,
+        0.95,
+        0.1,
+        0.01,
+        0.5,
+        0.5,
+    )
     assert (tc.epochs, tc.minibatches, tc.anneal_lr, tc.norm_adv) == (4, 4, True, True)
-    assert (tc.num_envs, tc.rollout_steps, tc.lr, tc.ent_coef) == (256, 8, 1e-3, 0.03)  # chosen by measurement: docs/decisions.md
+    assert (tc.num_envs, tc.rollout_steps, tc.lr, tc.ent_coef) == (
+        256,
+        8,
+        1e-3,
+        0.03,
+    )  # chosen by measurement: docs/decisions.md
 
 
-@pytest.mark.parametrize("override, key", [
-    ("train.lr=0", "train.lr"), ("train.max_grad_norm=0", "train.max_grad_norm"), ("train.gamma=1.5", "train.gamma"), ("train.epochs=0", "train.epochs"),
-    ("train.resume=maybe", "train.resume"), ("train.total_steps=10", "train.total_steps"),
-    ("train.minibatches=64", "train.minibatches"),
-    ("agent.view=retina", "agent.view"), ("agent.gaze=random", "agent.gaze"), ("agent.memory_norm=1", "agent.memory_norm"),
-    ("train.gaze_ent_coef=-0.1", "train.gaze_ent_coef"), ("seed=-1", "seed"), ("cog.rho_ocular=-0.1", "cog.rho_ocular"),
-])
+@pytest.mark.parametrize(
+    "override, key",
+    [
+        ("train.lr=0", "train.lr"),
+        ("train.max_grad_norm=0", "train.max_grad_norm"),
+        ("train.gamma=1.5", "train.gamma"),
+        ("train.epochs=0", "train.epochs"),
+        ("train.resume=maybe", "train.resume"),
+        ("train.total_steps=10", "train.total_steps"),
+        ("train.minibatches=64", "train.minibatches"),
+        ("agent.view=retina", "agent.view"),
+        ("agent.gaze=random", "agent.gaze"),
+        ("agent.memory_norm=1", "agent.memory_norm"),
+        ("train.gaze_ent_coef=-0.1", "train.gaze_ent_coef"),
+        ("seed=-1", "seed"),
+        ("cog.rho_ocular=-0.1", "cog.rho_ocular"),
+    ],
+)
 def test_bad_values_name_their_key_before_any_work(tmp_path, override, key):
     with pytest.raises(ConfigError, match=f"'{key}'"):
         train(compose_smoke(override), tmp_path / "run")
@@ -59,8 +102,13 @@ def test_unknown_train_key_is_refused():
 
 def test_smoke_app_end_to_end(tmp_path):
     run = tmp_path / "run"
-    done = subprocess.run([sys.executable, "-m", "cogmodel.train", "experiment=smoke", f"hydra.run.dir={run}"],
-                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+    done = subprocess.run(
+        [sys.executable, "-m", "cogmodel.train", "experiment=smoke", f"hydra.run.dir={run}"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert done.returncode == 0, done.stderr
     summary = json.loads(done.stdout.strip().splitlines()[-1])
     assert summary == json.loads((run / rundir.SUMMARY).read_text())
@@ -80,11 +128,21 @@ def test_smoke_app_end_to_end(tmp_path):
     model = torch.load(run / rundir.MODEL, weights_only=False)
     assert model["config"]["agent"]["memory"] == 64 and "lstm.weight_hh_l0" in model["agent"]
 
-    again = subprocess.run([sys.executable, "-m", "cogmodel.train", "experiment=smoke", f"hydra.run.dir={run}"],
-                           cwd=ROOT, capture_output=True, text=True, timeout=300)
+    again = subprocess.run(
+        [sys.executable, "-m", "cogmodel.train", "experiment=smoke", f"hydra.run.dir={run}"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert again.returncode != 0 and "already holds results" in again.stderr
-    finished = subprocess.run([sys.executable, "-m", "cogmodel.train", "experiment=smoke", "train.resume=true",
-                               f"hydra.run.dir={run}"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    finished = subprocess.run(
+        [sys.executable, "-m", "cogmodel.train", "experiment=smoke", "train.resume=true", f"hydra.run.dir={run}"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert finished.returncode != 0 and "nothing to resume" in finished.stderr
     assert json.loads((run / rundir.SUMMARY).read_text()) == summary
 
@@ -107,7 +165,9 @@ def test_same_seed_same_run_other_seed_other_run(tmp_path):
     train(compose_smoke("seed=1"), tmp_path / "c")
     assert _same_params(_params(tmp_path / "a"), _params(tmp_path / "b"))
     pd.testing.assert_frame_equal(_results(tmp_path / "a"), _results(tmp_path / "b"))
-    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "a" / rundir.EVAL), pd.read_parquet(tmp_path / "b" / rundir.EVAL))
+    pd.testing.assert_frame_equal(
+        pd.read_parquet(tmp_path / "a" / rundir.EVAL), pd.read_parquet(tmp_path / "b" / rundir.EVAL)
+    )
     assert not _same_params(_params(tmp_path / "a"), _params(tmp_path / "c"))
 
 
@@ -126,19 +186,26 @@ def test_told_scaling_changes_the_updates_not_the_first_rollout(tmp_path, monkey
     """agent.told scales the advantages (scale_by_told) and weights the gaze entropy (told_size):
     with either left out, the same games are played before any update, and the updates differ."""
     from cogmodel.train import loop
+
     with monkeypatch.context() as patch:
-        neutral = {"scale_by_told": lambda advantages, told: advantages,
-                   "told_size": lambda advantages, told: torch.ones_like(advantages)}
+        neutral = {
+            "scale_by_told": lambda advantages, told: advantages,
+            "told_size": lambda advantages, told: torch.ones_like(advantages),
+        }
         patch.setattr(loop, scaling, neutral[scaling])
         train(_amortized_smoke(), tmp_path / "plain")
     train(_amortized_smoke(), tmp_path / "told")
-    plain, told = pd.read_parquet(tmp_path / "plain" / rundir.METRICS), pd.read_parquet(tmp_path / "told" / rundir.METRICS)
+    plain, told = (
+        pd.read_parquet(tmp_path / "plain" / rundir.METRICS),
+        pd.read_parquet(tmp_path / "told" / rundir.METRICS),
+    )
     assert plain.episodic_return[0] == told.episodic_return[0]  # the same games, played before any update
     assert not _same_params(_params(tmp_path / "plain"), _params(tmp_path / "told"))
 
 
-@pytest.mark.parametrize("compose", [compose_smoke, _amortized_smoke, _untold_smoke],
-                         ids=["default", "amortized", "untold"])
+@pytest.mark.parametrize(
+    "compose", [compose_smoke, _amortized_smoke, _untold_smoke], ids=["default", "amortized", "untold"]
+)
 def test_resumed_crash_reaches_the_uninterrupted_parameters(tmp_path, monkeypatch, compose):
     train(compose(), tmp_path / "whole")
     save, saved = rundir.save, []
@@ -163,8 +230,16 @@ def test_resumed_crash_reaches_the_uninterrupted_parameters(tmp_path, monkeypatc
     pd.testing.assert_frame_equal(_results(tmp_path / "whole"), _results(tmp_path / "broken"))
 
 
-@pytest.mark.parametrize("overrides", [("+ablation=board_view",), ("+ablation=centre_gaze",), ("+ablation=perfect_eyes",),
-                                       ("+ablation=no_intent",), ("agent.memory_norm=false",)])
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        ("+ablation=board_view",),
+        ("+ablation=centre_gaze",),
+        ("+ablation=perfect_eyes",),
+        ("+ablation=no_intent",),
+        ("agent.memory_norm=false",),
+    ],
+)
 def test_ablations_train_end_to_end(tmp_path, overrides):
     """Every ablation of sweeps/sweep/ablation.yaml composes and trains; with the gaze pinned B
     never makes a saccade, and the board view reads every cell."""
@@ -193,6 +268,7 @@ def _tensors(obj):
 
 def test_a_step_size_of_1e20_stops_the_run_before_any_checkpoint(tmp_path):
     from cogmodel.train.loop import DivergedError
+
     with pytest.raises(DivergedError, match=r"update 1: the (loss|gradient norm|weight \S+) is not finite"):
         train(compose_smoke("train.lr=1e20"), tmp_path)
     assert not (tmp_path / rundir.CHECKPOINT).exists() and not (tmp_path / rundir.MODEL).exists()
@@ -200,6 +276,7 @@ def test_a_step_size_of_1e20_stops_the_run_before_any_checkpoint(tmp_path):
 
 def test_a_loss_turning_nan_stops_at_its_update_and_keeps_the_last_finite_checkpoint(tmp_path, monkeypatch):
     from cogmodel.train import loop
+
     cfg = compose_smoke()
     per_update = cfg.train.epochs * cfg.train.minibatches
     ppo_loss, calls = loop.ppo_loss, []

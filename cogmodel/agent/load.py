@@ -20,8 +20,10 @@ def load_agent(run_dir: Path) -> tuple[Agent, DictConfig]:
     try:
         agent.load_state_dict(torch.load(path, weights_only=True)["agent"])
     except Exception as error:  # truncated, foreign or of another network: name the file, whatever torch says
-        raise ConfigError(f"{path} cannot be loaded as this run's network ({type(error).__name__}: "
-                          f"{str(error)[:200]}): it is truncated or not this run's; train the run again") from None
+        raise ConfigError(
+            f"{path} cannot be loaded as this run's network ({type(error).__name__}: "
+            f"{str(error)[:200]}): it is truncated or not this run's; train the run again"
+        ) from None
     return agent, cfg
 
 

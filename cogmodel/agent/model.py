@@ -172,8 +172,10 @@ class Agent(nn.Module):
 
     def _entry(self, obs: dict[str, torch.Tensor], name: str) -> torch.Tensor:
         if name not in obs:
-            raise KeyError(f"this network reads the observation entry {name!r}, which its engine does not make: "
-                           f"build the engine with StagHunt(..., observe=agent.observes) = {self.observes}")
+            raise KeyError(
+                f"this network reads the observation entry {name!r}, which its engine does not make: "
+                f"build the engine with StagHunt(..., observe=agent.observes) = {self.observes}"
+            )
         return obs[name]
 
     def tiles(self, glimpse: torch.Tensor, location: torch.Tensor) -> torch.Tensor:
@@ -199,7 +201,9 @@ class Agent(nn.Module):
         value = torch.where(self.told_log, value.clamp(min=1e-300).log(), value)
         return (2.0 * (value - self.told_low) / self.told_span - 1.0).float()
 
-    def encode(self, tiles: torch.Tensor, location: torch.Tensor, condition: torch.Tensor | None = None) -> torch.Tensor:
+    def encode(
+        self, tiles: torch.Tensor, location: torch.Tensor, condition: torch.Tensor | None = None
+    ) -> torch.Tensor:
         """(N, tiles, values), (N, 2) gaze location in image coordinates and, for an amortized
         agent, (N, told) :meth:`conditions` -> (N, hidden)."""
         x = torch.relu(self.conv(tiles)).flatten(1)
@@ -219,8 +223,14 @@ class Agent(nn.Module):
         """The memory (n, memory) x 2 an episode starts from: zeros."""
         return torch.zeros(n, self.memory), torch.zeros(n, self.memory)
 
-    def step(self, tiles: torch.Tensor, location: torch.Tensor, state: State,
-             first: torch.Tensor, condition: torch.Tensor | None = None) -> tuple[Heads, State]:
+    def step(
+        self,
+        tiles: torch.Tensor,
+        location: torch.Tensor,
+        state: State,
+        first: torch.Tensor,
+        condition: torch.Tensor | None = None,
+    ) -> tuple[Heads, State]:
         """One time step for B games. ``first`` (B,) bool marks observations that start an
         episode: their memory is reset to :meth:`initial_state` before the step. ``condition``:
         see :meth:`encode`."""
@@ -229,8 +239,14 @@ class Agent(nn.Module):
         out, (h, c) = self.lstm(self.encode(tiles, location, condition)[None], (h0[None], c0[None]))
         return self.heads(out[0], condition), (h[0], c[0])
 
-    def unroll(self, tiles: torch.Tensor, location: torch.Tensor, batch_sizes: torch.Tensor,
-               state: State, condition: torch.Tensor | None = None) -> Heads:
+    def unroll(
+        self,
+        tiles: torch.Tensor,
+        location: torch.Tensor,
+        batch_sizes: torch.Tensor,
+        state: State,
+        condition: torch.Tensor | None = None,
+    ) -> Heads:
         """Whole sequences in one LSTM call: the inputs are the steps of K sequences packed
         time-major (see cogmodel/train/segments.py), ``batch_sizes`` (L,) how many sequences are
         still running at each time step, ``state`` the (K, memory) memory each starts from.

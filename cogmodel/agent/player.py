@@ -44,8 +44,13 @@ class AgentPlayer:
 
         tiles = self.agent.observe(obs)
         condition = self.agent.conditions(obs)
-        heads, self.state = self.agent.step(whole(tiles), whole(obs["location"]), self.state, whole(game.t == 0),
-                                            None if condition is None else whole(condition))
+        heads, self.state = self.agent.step(
+            whole(tiles),
+            whole(obs["location"]),
+            self.state,
+            whole(game.t == 0),
+            None if condition is None else whole(condition),
+        )
         actions = choose(heads, self.generator, self.greedy)
         if len(rows) == n:
             self.last = heads

@@ -9,21 +9,36 @@ from __future__ import annotations
 
 import copy
 import secrets
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import torch
 
 from cogmodel.config import PRIOR_PARAMS, CogConfig, EnvConfig, PriorConfig, fixed_values, parse, parse_prior
 from cogmodel.env import streams
-from cogmodel.env.paths import STAND, cell_index, distance_fields, step_pos
 from cogmodel.env.partner import Board, choose_plant, draw_policy, partner_moves
+from cogmodel.env.paths import STAND, cell_index, distance_fields, step_pos
 from cogmodel.env.sprites import cell_type, draw_sprites, tile_image
 from cogmodel.vision.gaze import EYE_PARAMS, EyeParams, Gaze
 from cogmodel.vision.glimpse import GlimpseSensor, scale_blurs
 
 # Every tensor that a game's future depends on: what a checkpoint must hold.
-_STATE = ("seeds", "episode", "key", "t", "a_pos", "b_pos", "stag", "plants", "partner_policy",
-          "partner_target", "gaze_xy", "prev_gaze", "fields", "hunt_eta")
+_STATE = (
+    "seeds",
+    "episode",
+    "key",
+    "t",
+    "a_pos",
+    "b_pos",
+    "stag",
+    "plants",
+    "partner_policy",
+    "partner_target",
+    "gaze_xy",
+    "prev_gaze",
+    "fields",
+    "hunt_eta",
+)
 
 # Observation entries beyond the glimpse and its location, each made only for an engine asked for
 # it (``observe``): a player that reads none of them costs the engine nothing for them.
@@ -72,8 +87,16 @@ class StagHunt:
     player is told.
     """
 
-    def __init__(self, env: EnvConfig, cog: CogConfig, num_envs: int = 1, autoreset: bool = True,
-                 final_obs: bool = True, prior: PriorConfig | None = None, observe: Sequence[str] = ()):
+    def __init__(
+        self,
+        env: EnvConfig,
+        cog: CogConfig,
+        num_envs: int = 1,
+        autoreset: bool = True,
+        final_obs: bool = True,
+        prior: PriorConfig | None = None,
+        observe: Sequence[str] = (),
+    ):
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs = {num_envs!r} is invalid: allowed an integer >= 1")
         if isinstance(observe, str) or any(name not in EXTRA_OBS for name in observe):
@@ -127,7 +150,7 @@ class StagHunt:
         self._seeded = False
 
     @classmethod
-    def from_config(cls, cfg: Any, num_envs: int = 1, **kwargs) -> "StagHunt":
+    def from_config(cls, cfg: Any, num_envs: int = 1, **kwargs) -> StagHunt:
         """An engine from a config with ``env`` and ``cog`` sections, and ``prior`` where it has
         one (checked first)."""
         env, cog = parse(cfg)
@@ -165,8 +188,9 @@ class StagHunt:
         key = streams.episode_key(self.seeds[idx], self.episode[idx])
         self.key = self.key.index_put((idx,), key)
         keys = streams.uniform(key, 0, streams.PLACE, env.n_cells)
-        starts = torch.stack([self.a_start[0] * env.width + self.a_start[1],
-                              self.b_start[0] * env.width + self.b_start[1]])
+        starts = torch.stack(
+            [self.a_start[0] * env.width + self.a_start[1], self.b_start[0] * env.width + self.b_start[1]]
+        )
         keys[:, starts] = 2.0  # above every uniform: the start cells are never drawn
         chosen = keys.topk(1 + env.n_plants, dim=1, largest=False).indices  # distinct random cells
         at = torch.stack([chosen // env.width, chosen % env.width], dim=-1)  # (n, 1 + P, 2)
@@ -183,7 +207,9 @@ class StagHunt:
         self.stag = self.stag.index_put((idx,), at[:, 0])
         self.plants = self.plants.index_put((idx,), at[:, 1:])
         self.partner_policy = self.partner_policy.index_put((idx,), policy)
-        self.partner_target = self.partner_target.index_put((idx,), choose_plant(self.a_pos[idx], self.plants[idx], env.width))
+        self.partner_target = self.partner_target.index_put(
+            (idx,), choose_plant(self.a_pos[idx], self.plants[idx], env.width)
+        )
         self.gaze_xy = self.gaze_xy.index_put((idx,), torch.zeros(n, 2))
         self.prev_gaze = self.prev_gaze.index_put((idx,), torch.full((n,), self.gaze.first_action))
 
@@ -213,16 +239,36 @@ class StagHunt:
             return None
         return EyeParams(**{name: self.params[:, PRIOR_PARAMS.index(name)].float() for name in EYE_PARAMS})
 
-    def place(self, *, a_pos=None, b_pos=None, stag=None, plants=None, partner_policy=None,
-              gaze_xy=None, prev_gaze=None, t=None, params=None) -> dict[str, torch.Tensor]:
+    def place(
+        self,
+        *,
+        a_pos=None,
+        b_pos=None,
+        stag=None,
+        plants=None,
+        partner_policy=None,
+        gaze_xy=None,
+        prev_gaze=None,
+        t=None,
+        params=None,
+    ) -> dict[str, torch.Tensor]:
         """Set the board of every game by hand (for tests and for scenarios built by a researcher);
         each argument is a (B, ...) tensor or list like the attribute it replaces (``params``
         (B, n_params): each game's parameters, for an engine with a prior). Returns the
         observation of the new board. The caller keeps objects on distinct cells."""
         if params is not None and self.prior is None:
             raise ValueError("params are set per game only in an engine with a prior (StagHunt(..., prior=...))")
-        given = dict(a_pos=a_pos, b_pos=b_pos, stag=stag, plants=plants, partner_policy=partner_policy,
-                     gaze_xy=gaze_xy, prev_gaze=prev_gaze, t=t, params=params)
+        given = dict(
+            a_pos=a_pos,
+            b_pos=b_pos,
+            stag=stag,
+            plants=plants,
+            partner_policy=partner_policy,
+            gaze_xy=gaze_xy,
+            prev_gaze=prev_gaze,
+            t=t,
+            params=params,
+        )
         for name, value in given.items():
             if value is not None:
                 old = getattr(self, name)
@@ -244,19 +290,23 @@ class StagHunt:
         """Restore what :meth:`state_dict` saved (the same config and batch size) and return the
         observation of the restored boards, so the games go on exactly as they would have."""
         if ("params" in state) != (self.prior is not None):
-            raise ValueError(f"saved state was made by an engine {'with' if 'params' in state else 'without'} a "
-                             f"prior, this engine has {'one' if self.prior is not None else 'none'} (same prior needed)")
+            raise ValueError(
+                f"saved state was made by an engine {'with' if 'params' in state else 'without'} a "
+                f"prior, this engine has {'one' if self.prior is not None else 'none'} (same prior needed)"
+            )
         for name in self._state:
             old, new = getattr(self, name), state[name]
             if new.shape != old.shape or new.dtype != old.dtype:
-                raise ValueError(f"saved {name} has shape {tuple(new.shape)} {new.dtype}: this engine "
-                                 f"needs {tuple(old.shape)} {old.dtype} (same config and num_envs)")
+                raise ValueError(
+                    f"saved {name} has shape {tuple(new.shape)} {new.dtype}: this engine "
+                    f"needs {tuple(old.shape)} {old.dtype} (same config and num_envs)"
+                )
             setattr(self, name, new.clone())
         self._seeded = state["seeded"]
         self._set_blur(self.rows)
         return self._observe()
 
-    def select(self, idx: torch.Tensor) -> "StagHunt":
+    def select(self, idx: torch.Tensor) -> StagHunt:
         """Games ``idx`` (n,) of this batch as an engine of n games that goes on exactly as they
         would have here: a game's randomness and rules read only its own state (its seed,
         episode and step among it), never the other games'. Config, sprites and sensor are
@@ -305,8 +355,9 @@ class StagHunt:
         move = torch.as_tensor(move, dtype=torch.long)
         gaze = torch.as_tensor(gaze, dtype=torch.long)
         if move.shape != (self.num_envs,) or gaze.shape != (self.num_envs,):
-            raise ValueError(f"move and gaze must have shape ({self.num_envs},): got "
-                             f"{tuple(move.shape)} and {tuple(gaze.shape)}")
+            raise ValueError(
+                f"move and gaze must have shape ({self.num_envs},): got {tuple(move.shape)} and {tuple(gaze.shape)}"
+            )
         if bool(((move < 0) | (move > STAND) | (gaze < 0) | (gaze >= env.n_cells)).any()):
             raise ValueError(f"actions out of range: move in 0..{STAND}, gaze in 0..{env.n_cells - 1}")
         t = self.t
@@ -314,14 +365,17 @@ class StagHunt:
         noise = streams.normal(self.key, t, streams.NOISE, 2).float()  # (x, y) landing noise
         sacc = self.gaze.saccade(self.gaze_xy, gaze, self.prev_gaze, noise, self._eyes())
 
-        a_move = partner_moves(self.board(), self.partner_names, self.partner_policy)  # A decides before either agent moves
+        a_move = partner_moves(
+            self.board(), self.partner_names, self.partner_policy
+        )  # A decides before either agent moves
         a_pos = step_pos(self.a_pos, a_move, env.height, env.width)
         b_pos = step_pos(self.b_pos, move, env.height, env.width)
         b_stag = (b_pos == self.stag).all(1)
         a_stag = (a_pos == self.stag).all(1)
         b_plant = (b_pos[:, None] == self.plants).all(2).any(1)
-        outcome = torch.where(b_stag & a_stag, STAG_TOGETHER,
-                              torch.where(b_stag, STAG_ALONE, torch.where(b_plant, PLANT, RUNNING)))
+        outcome = torch.where(
+            b_stag & a_stag, STAG_TOGETHER, torch.where(b_stag, STAG_ALONE, torch.where(b_plant, PLANT, RUNNING))
+        )
         task = self.payoff[outcome]
         # A copy of the gaze action: a caller may refill its action buffer in place.
         self.a_pos, self.b_pos, self.gaze_xy, self.prev_gaze = a_pos, b_pos, sacc.gaze_xy, gaze.clone()
@@ -335,13 +389,24 @@ class StagHunt:
         move_cost = torch.where(move == STAND, 0.0, env.move_cost)
         reward = (task - move_cost - sacc.cost).float()
         info = {
-            "episode_index": self.episode, "step": self.t, "outcome": outcome,
-            "partner_policy": self.partner_policy, "partner_move": a_move,
-            "a_pos": a_pos, "b_pos": b_pos, "stag": self.stag, "plants": self.plants,
-            "gaze_aim_xy": aim_xy, "gaze_xy": sacc.gaze_xy,
-            "gaze_aim_deg": self.gaze.to_deg(aim_xy), "gaze_deg": self.gaze.to_deg(sacc.gaze_xy),
-            "saccade_amplitude_deg": sacc.amplitude_deg, "saccade_ms": sacc.saccade_ms,
-            "task_reward": task, "move_cost": move_cost, "gaze_cost": sacc.cost,
+            "episode_index": self.episode,
+            "step": self.t,
+            "outcome": outcome,
+            "partner_policy": self.partner_policy,
+            "partner_move": a_move,
+            "a_pos": a_pos,
+            "b_pos": b_pos,
+            "stag": self.stag,
+            "plants": self.plants,
+            "gaze_aim_xy": aim_xy,
+            "gaze_xy": sacc.gaze_xy,
+            "gaze_aim_deg": self.gaze.to_deg(aim_xy),
+            "gaze_deg": self.gaze.to_deg(sacc.gaze_xy),
+            "saccade_amplitude_deg": sacc.amplitude_deg,
+            "saccade_ms": sacc.saccade_ms,
+            "task_reward": task,
+            "move_cost": move_cost,
+            "gaze_cost": sacc.cost,
         }
         stale = harvested  # games whose distance fields no longer fit the board
         reset = self.autoreset and bool(done.any())
@@ -373,7 +438,9 @@ class StagHunt:
         sub[harvest[idx]] = new
         plants[idx] = sub
         self.plants = plants
-        self.partner_target = self.partner_target.index_put((idx,), choose_plant(self.a_pos[idx], self.plants[idx], env.width))
+        self.partner_target = self.partner_target.index_put(
+            (idx,), choose_plant(self.a_pos[idx], self.plants[idx], env.width)
+        )
 
     def board(self) -> Board:
         """What A's policies read of every game (cogmodel/env/partner.py)."""

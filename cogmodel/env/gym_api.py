@@ -10,7 +10,8 @@ Both wrap one :class:`~cogmodel.env.engine.StagHunt`; neither holds any rule of 
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -31,7 +32,7 @@ from cogmodel.env.render import render_frames
 # either face returns).
 RESERVED_INFO_KEYS = {
     "episode": "a finished episode's statistics {r, l, t}: Gymnasium's RecordEpisodeStatistics "
-               "(single and vector), SB3's Monitor and VecMonitor",
+    "(single and vector), SB3's Monitor and VecMonitor",
     "_episode": "the games that finished, beside a vector env's episode statistics",
     "final_obs": "the finished games' last observations under same-step autoreset",
     "_final_obs": "the games with a final_obs",
@@ -45,17 +46,21 @@ RESERVED_INFO_KEYS = {
 
 def _spaces(game: StagHunt) -> tuple[spaces.Dict, spaces.MultiDiscrete]:
     p, s = game.cog.patch_px, game.cog.n_scales
-    obs = spaces.Dict({
-        "glimpse": spaces.Box(0.0, 1.0, (s * 3, p, p), np.float32),
-        "location": spaces.Box(-1.0, 1.0, (2,), np.float32),
-    })
+    obs = spaces.Dict(
+        {
+            "glimpse": spaces.Box(0.0, 1.0, (s * 3, p, p), np.float32),
+            "location": spaces.Box(-1.0, 1.0, (2,), np.float32),
+        }
+    )
     return obs, spaces.MultiDiscrete([N_MOVES, game.env.n_cells])
 
 
 def _numpy(tree: Mapping[str, Any], i: int | None = None) -> dict[str, Any]:
     """Fresh numpy copies (the engine's tensors may be shared between steps); ``i`` picks one game."""
-    return {k: _numpy(v, i) if isinstance(v, Mapping) else (v if i is None else v[i]).numpy().copy()
-            for k, v in tree.items()}
+    return {
+        k: _numpy(v, i) if isinstance(v, Mapping) else (v if i is None else v[i]).numpy().copy()
+        for k, v in tree.items()
+    }
 
 
 def _masked(tree: Mapping[str, np.ndarray], mask: np.ndarray) -> dict[str, Any]:
@@ -185,9 +190,17 @@ def _spec_doc() -> str:
     env, cog = cfg.env, cfg.cog
     h_px, w_px = env.height * env.cell_px, env.width * env.cell_px
     return SPEC_DOC.format(
-        **env, **env.rewards, **cog, mix=dict(env.partner_mix), n_cells=env.width * env.height,
-        channels=3 * cog.n_scales, image_w=w_px, image_h=h_px, last_col=env.width - 1,
-        sides=", ".join(str(cog.patch_px * cog.scale_factor**i) for i in range(cog.n_scales)))
+        **env,
+        **env.rewards,
+        **cog,
+        mix=dict(env.partner_mix),
+        n_cells=env.width * env.height,
+        channels=3 * cog.n_scales,
+        image_w=w_px,
+        image_h=h_px,
+        last_col=env.width - 1,
+        sides=", ".join(str(cog.patch_px * cog.scale_factor**i) for i in range(cog.n_scales)),
+    )
 
 
 class _SpecDocumented(type):

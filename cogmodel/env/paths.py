@@ -32,8 +32,13 @@ def distance_fields(targets: torch.Tensor, blocked: torch.Tensor) -> torch.Tenso
     dist[rows, targets[:, 0] + 1, targets[:, 1] + 1] = 0.0
     inner = dist[:, 1:-1, 1:-1]  # a view: relaxed in place
     for _ in range(h * w):  # Bellman-Ford relaxation; a path has at most h*w - 1 steps
-        step = torch.minimum(torch.minimum(dist[:, :-2, 1:-1], dist[:, 2:, 1:-1]),
-                             torch.minimum(dist[:, 1:-1, :-2], dist[:, 1:-1, 2:])) + 1.0
+        step = (
+            torch.minimum(
+                torch.minimum(dist[:, :-2, 1:-1], dist[:, 2:, 1:-1]),
+                torch.minimum(dist[:, 1:-1, :-2], dist[:, 1:-1, 2:]),
+            )
+            + 1.0
+        )
         step = torch.minimum(step, inner).masked_fill_(walls, INF)
         if torch.equal(step, inner):
             break

@@ -14,7 +14,7 @@ GAZE_COLOUR = (255, 214, 0)
 SQUARE_COLOURS = ((255, 255, 255), (255, 214, 0), (255, 140, 0), (200, 0, 200))
 
 
-def render_frames(game: "StagHunt", idx: torch.Tensor | None = None) -> np.ndarray:
+def render_frames(game: StagHunt, idx: torch.Tensor | None = None) -> np.ndarray:
     """(B, H_px, W_px, 3) uint8 frames of games ``idx``: the board, each glimpse patch's square
     (finest first) and the actual gaze point as a cross."""
     idx = game.rows if idx is None else idx

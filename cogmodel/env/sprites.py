@@ -47,7 +47,7 @@ def _segment(u, v, a, b, width):
 def _stag(u, v):
     body = _ellipse(u, v, 0.5, 0.62, 0.30, 0.17)
     head = _ellipse(u, v, 0.5, 0.38, 0.11, 0.12)
-    legs = (_segment(u, v, (0.32, 0.7), (0.30, 0.92), 0.035) | _segment(u, v, (0.68, 0.7), (0.70, 0.92), 0.035))
+    legs = _segment(u, v, (0.32, 0.7), (0.30, 0.92), 0.035) | _segment(u, v, (0.68, 0.7), (0.70, 0.92), 0.035)
     antlers = np.zeros_like(body)
     for side in (-1, 1):
         antlers |= _segment(u, v, (0.5 + 0.06 * side, 0.30), (0.5 + 0.22 * side, 0.08), 0.03)
@@ -57,8 +57,11 @@ def _stag(u, v):
 
 def _plant(u, v):
     stem = _segment(u, v, (0.5, 0.9), (0.5, 0.45), 0.04)
-    leaves = (_ellipse(u, v, 0.5, 0.32, 0.13, 0.20) | _ellipse(u, v, 0.32, 0.55, 0.16, 0.10)
-              | _ellipse(u, v, 0.68, 0.55, 0.16, 0.10))
+    leaves = (
+        _ellipse(u, v, 0.5, 0.32, 0.13, 0.20)
+        | _ellipse(u, v, 0.32, 0.55, 0.16, 0.10)
+        | _ellipse(u, v, 0.68, 0.55, 0.16, 0.10)
+    )
     return [(stem, STEM), (leaves, PLANT)]
 
 
@@ -70,8 +73,7 @@ def _agent(u, v, cu, scale):
 
 
 def _layers(obj: str, agents: str, u, v):
-    layers = [(np.ones_like(u, bool), BACKGROUND),
-              ((u < 1 / 32) | (v < 1 / 32), GRID_LINE)]
+    layers = [(np.ones_like(u, bool), BACKGROUND), ((u < 1 / 32) | (v < 1 / 32), GRID_LINE)]
     if obj == "stag":
         layers += _stag(u, v)
     elif obj == "plant":

@@ -54,23 +54,39 @@ class StepRecorder:
         # After an autoreset, the new episode's first fixation (what the engine's prev_gaze holds).
         self.prev[index] = torch.where(done, game.gaze.first_action, gaze)
         chunk = {
-            "game": index, "episode": info["episode_index"], "step": info["step"] - 1,
+            "game": index,
+            "episode": info["episode_index"],
+            "step": info["step"] - 1,
             "partner_policy": info["partner_policy"],
-            "a_row": info["a_pos"][:, 0], "a_col": info["a_pos"][:, 1],
-            "b_row": info["b_pos"][:, 0], "b_col": info["b_pos"][:, 1],
-            "stag_row": info["stag"][:, 0], "stag_col": info["stag"][:, 1],
-            **{f"plant{j}_{axis}": plants[:, j, k] for j in range(env.n_plants) for k, axis in enumerate(("row", "col"))},
+            "a_row": info["a_pos"][:, 0],
+            "a_col": info["a_pos"][:, 1],
+            "b_row": info["b_pos"][:, 0],
+            "b_col": info["b_pos"][:, 1],
+            "stag_row": info["stag"][:, 0],
+            "stag_col": info["stag"][:, 1],
+            **{
+                f"plant{j}_{axis}": plants[:, j, k]
+                for j in range(env.n_plants)
+                for k, axis in enumerate(("row", "col"))
+            },
             "gaze_action": gaze,
-            "gaze_aim_x_deg": info["gaze_aim_deg"][:, 0], "gaze_aim_y_deg": info["gaze_aim_deg"][:, 1],
-            "gaze_x_deg": gaze_deg[:, 0], "gaze_y_deg": gaze_deg[:, 1],
-            "saccade": moved, "saccade_amplitude_deg": info["saccade_amplitude_deg"], "saccade_ms": info["saccade_ms"],
+            "gaze_aim_x_deg": info["gaze_aim_deg"][:, 0],
+            "gaze_aim_y_deg": info["gaze_aim_deg"][:, 1],
+            "gaze_x_deg": gaze_deg[:, 0],
+            "gaze_y_deg": gaze_deg[:, 1],
+            "saccade": moved,
+            "saccade_amplitude_deg": info["saccade_amplitude_deg"],
+            "saccade_ms": info["saccade_ms"],
             **{f"dist_{name}_deg": torch.linalg.vector_norm(d, dim=1) for name, d in offset.items()},
             **{f"on_{name}": (d.abs() <= half_cell).all(1) for name, d in offset.items()},
-            "on_any_plant": torch.stack([((gaze_deg - self.cell_deg(plants[:, j])).abs() <= half_cell).all(1)
-                                         for j in range(env.n_plants)]).any(0),
+            "on_any_plant": torch.stack(
+                [((gaze_deg - self.cell_deg(plants[:, j])).abs() <= half_cell).all(1) for j in range(env.n_plants)]
+            ).any(0),
             **{f"intent_p_{name}": intent[:, i] for i, name in enumerate(game.partner_names)},
             "intent_entropy": -(intent * torch.log(intent.clamp_min(1e-12))).sum(-1),
-            "move": move, "reward": reward, "outcome": info["outcome"],
+            "move": move,
+            "reward": reward,
+            "outcome": info["outcome"],
         }
         self.chunks.append({k: v.numpy().copy() for k, v in chunk.items()})
 
@@ -81,8 +97,9 @@ class StepRecorder:
         return steps
 
 
-def evaluation_tables(agent: Agent, run: RunConfig, episodes: int, seed: int, num_envs: int,
-                      greedy: bool = False) -> tuple[pd.DataFrame, pd.DataFrame]:
+def evaluation_tables(
+    agent: Agent, run: RunConfig, episodes: int, seed: int, num_envs: int, greedy: bool = False
+) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Play ``episodes`` episodes of ``agent`` at ``run``'s game and eyes, ``num_envs`` games at
     a time seeded ``seed + i`` (sampling seeded ``seed`` too, or greedy), and return (steps, episodes).
 
@@ -96,8 +113,12 @@ def evaluation_tables(agent: Agent, run: RunConfig, episodes: int, seed: int, nu
     played = pd.DataFrame(play(game, policy, episodes, seed, on_step=recorder))
     steps = recorder.frame()  # play() plays no episode beyond those it returns
     per_episode = steps.groupby(["game", "episode"]).agg(
-        saccades=("saccade", "sum"), look_ms_stag=("on_stag", "sum"), look_ms_plant=("on_any_plant", "sum"),
-        look_ms_a=("on_a", "sum"), look_ms_b=("on_b", "sum"))
+        saccades=("saccade", "sum"),
+        look_ms_stag=("on_stag", "sum"),
+        look_ms_plant=("on_any_plant", "sum"),
+        look_ms_a=("on_a", "sum"),
+        look_ms_b=("on_b", "sum"),
+    )
     looks = [c for c in per_episode.columns if c.startswith("look_ms_")]
     per_episode[looks] = per_episode[looks] * run.cog.fixation_ms
     table = played.merge(per_episode.reset_index(), on=["game", "episode"])

@@ -47,16 +47,21 @@ def trained_runs(root: Path) -> list[Path]:
         raise ConfigError(f"config key 'run' = '{root}' is invalid: allowed a directory holding training runs")
     runs = rundir.find_runs([root], holding=rundir.MODEL)
     if not runs:
-        raise ConfigError(f"config key 'run' = '{root}' holds no trained run (a directory with {rundir.MODEL} "
-                          f"and {rundir.CONFIG}); train one with: python -m cogmodel.train")
+        raise ConfigError(
+            f"config key 'run' = '{root}' holds no trained run (a directory with {rundir.MODEL} "
+            f"and {rundir.CONFIG}); train one with: python -m cogmodel.train"
+        )
     return runs
 
 
 def identity(cfg: DictConfig, run_dir: Path) -> dict:
     """The columns that name a run in every row: its directory, seed, cog parameters, A's mix."""
-    return {"run": str(run_dir), "seed": cfg.seed,
-            **{f"cog.{k}": v for k, v in cfg.cog.items()},
-            **{f"env.partner_mix.{k}": v for k, v in cfg.env.partner_mix.items()}}
+    return {
+        "run": str(run_dir),
+        "seed": cfg.seed,
+        **{f"cog.{k}": v for k, v in cfg.cog.items()},
+        **{f"env.partner_mix.{k}": v for k, v in cfg.env.partner_mix.items()},
+    }
 
 
 POINTS = "points"  # a run directory's subdirectory of evaluations at other points of its prior
@@ -78,33 +83,47 @@ def check_point(run_dir: Path, point: dict[str, float] | None = None) -> DictCon
     point = point or {}
     if point and cfg.get("prior") is None:
         name = next(iter(point))
-        raise _bad("p_stag" if name == "p_stag" else f"cog.{name}", point[name],
-                   f"null for {run_dir}, trained at one point (no prior); evaluating it elsewhere needs a run "
-                   "trained over a prior (python -m cogmodel.train experiment=amortized)")
+        raise _bad(
+            "p_stag" if name == "p_stag" else f"cog.{name}",
+            point[name],
+            f"null for {run_dir}, trained at one point (no prior); evaluating it elsewhere needs a run "
+            "trained over a prior (python -m cogmodel.train experiment=amortized)",
+        )
     cfg = config_at(cfg, point)
     run = parse_run(cfg)
     # the prior as trained, not as re-read at the point: a fixed entry is the run's own value
     outside = trained.prior.outside(run.env, run.cog) if trained.prior is not None else []
     if outside:
         where = "the point asked for" if point else "its config's point"
-        raise ConfigError(f"{run_dir} was trained over a prior that does not hold {where} ({'; '.join(outside)}): "
-                          f"allowed points inside the run's prior")
+        raise ConfigError(
+            f"{run_dir} was trained over a prior that does not hold {where} ({'; '.join(outside)}): "
+            f"allowed points inside the run's prior"
+        )
     return cfg
 
 
-def evaluate_run(run_dir: Path, settings: dict, point: dict[str, float] | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
+def evaluate_run(
+    run_dir: Path, settings: dict, point: dict[str, float] | None = None
+) -> tuple[pd.DataFrame, pd.DataFrame]:
     """(steps, episodes) of the trained agent in ``run_dir`` at ``settings``, at ``point`` of its
     prior (none: the run's own point); the rows name the directory :func:`point_dir` gives."""
     agent = load_agent(run_dir)[0]
     cfg = check_point(run_dir, point)
-    steps, episodes = evaluation_tables(agent, parse_run(cfg), settings["episodes"], settings["seed"],
-                                        settings["num_envs"], greedy=settings["policy"] == "greedy")
+    steps, episodes = evaluation_tables(
+        agent,
+        parse_run(cfg),
+        settings["episodes"],
+        settings["seed"],
+        settings["num_envs"],
+        greedy=settings["policy"] == "greedy",
+    )
     ident = pd.DataFrame([identity(cfg, point_dir(run_dir, point))])
     return tuple(ident.merge(t, how="cross") for t in (steps, episodes))
 
 
-def evaluate_runs(runs: list[Path], settings: dict, replace: bool = False,
-                  point: dict[str, float] | None = None) -> list[Path]:
+def evaluate_runs(
+    runs: list[Path], settings: dict, replace: bool = False, point: dict[str, float] | None = None
+) -> list[Path]:
     """Evaluate each of ``runs`` not yet evaluated at ``settings`` (at ``point``, see
     :func:`point_dir`); returns the directories written. One evaluated before with other
     settings is refused (before any work) unless ``replace``."""
@@ -117,8 +136,10 @@ def evaluate_runs(runs: list[Path], settings: dict, replace: bool = False,
             if before == settings:
                 continue
             if not replace:
-                raise ConfigError(f"{done.parent} was evaluated with {before}, not {settings}: pass replace=true "
-                                  f"to replace its {rundir.STEPS} and {rundir.EPISODES}")
+                raise ConfigError(
+                    f"{done.parent} was evaluated with {before}, not {settings}: pass replace=true "
+                    f"to replace its {rundir.STEPS} and {rundir.EPISODES}"
+                )
         todo.append(run_dir)
     written = []
     for run_dir in todo:

@@ -78,8 +78,10 @@ def intervals_of(params: dict[str, list], kept: np.ndarray, space: dict) -> dict
     # Choices that are not numbers have no low (Dimension): their interval lists choices.
     named = {k: dim.low is None for k, dim in space.items()}
     held = {k: [v for v, keep in zip(values, kept) if keep] for k, values in params.items()}
-    inside = {k: np.array([v in held[k] if named[k] else min(held[k]) <= v <= max(held[k]) for v in values])
-              for k, values in params.items()}
+    inside = {
+        k: np.array([v in held[k] if named[k] else min(held[k]) <= v <= max(held[k]) for v in values])
+        for k, values in params.items()
+    }
     out = {}
     for k, dim in space.items():
         values = params[k]
@@ -94,8 +96,15 @@ def intervals_of(params: dict[str, list], kept: np.ndarray, space: dict) -> dict
     return out
 
 
-def bootstrap(trials: list, space: dict, target: Moments, resamples: int, level: float, seed: int,
-              own: dict[int, Moments] | None = None) -> tuple[dict[str, list], pd.DataFrame, pd.DataFrame]:
+def bootstrap(
+    trials: list,
+    space: dict,
+    target: Moments,
+    resamples: int,
+    level: float,
+    seed: int,
+    own: dict[int, Moments] | None = None,
+) -> tuple[dict[str, list], pd.DataFrame, pd.DataFrame]:
     """({key: interval}, one row per resample: the trial it refits to, its discrepancy and
     parameters, one row per trial: its discrepancy, parameters and whether the confidence set
     holds it) of the completed ``trials`` that recorded their statistics; ``space`` the fit's
@@ -121,9 +130,14 @@ def bootstrap(trials: list, space: dict, target: Moments, resamples: int, level:
         refits[part] = discrepancies(model, *target.statistics(weights[part]))
     picks = np.argmin(refits, axis=1)
     params = {k: [t.params[k] for t in done] for k in space}
-    rows = pd.DataFrame({"resample": range(resamples), "number": [done[i].number for i in picks],
-                         "discrepancy": refits[np.arange(resamples), picks],
-                         **{k: [v[i] for i in picks] for k, v in params.items()}})
+    rows = pd.DataFrame(
+        {
+            "resample": range(resamples),
+            "number": [done[i].number for i in picks],
+            "discrepancy": refits[np.arange(resamples), picks],
+            **{k: [v[i] for i in picks] for k, v in params.items()},
+        }
+    )
     whole = full_sample(done, target)
     kept = confidence_set(refits, whole, level)
     held = pd.DataFrame({"number": [t.number for t in done], "discrepancy": whole, **params, "in_set": kept})
@@ -135,4 +149,3 @@ def full_sample(trials: list, target: Moments) -> np.ndarray:
     equal to the value it reported (a check of the bootstrap's arithmetic)."""
     done = [t for t in trials if STATS in t.user_attrs]
     return discrepancies(model_matrix(done, target.names), *target.statistics(np.ones((1, target.count.shape[0]))))[0]
-

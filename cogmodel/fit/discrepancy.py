@@ -31,8 +31,16 @@ from cogmodel.evaluate.records import OBJECTS
 
 SD_FLOOR = 0.05
 MISSING_Z = 3.0
-STEP_COLUMNS = ("episode", "step", "partner_policy", "saccade", "saccade_amplitude_deg", "outcome", "reward",
-                *(f"dist_{o}_deg" for o in OBJECTS))
+STEP_COLUMNS = (
+    "episode",
+    "step",
+    "partner_policy",
+    "saccade",
+    "saccade_amplitude_deg",
+    "outcome",
+    "reward",
+    *(f"dist_{o}_deg" for o in OBJECTS),
+)
 EPISODE_COLUMNS = ("episode", "length", "outcome")
 
 
@@ -46,18 +54,24 @@ def read_target(path: str | Path, key: str = "fit.target") -> tuple[pd.DataFrame
     try:
         df = pd.read_parquet(path) if path.suffix == ".parquet" else pd.read_csv(path)
     except Exception as error:  # empty, truncated or not that format: pandas' and pyarrow's errors differ
-        raise ConfigError(f"config key '{key}' = '{path}' is invalid: it cannot be read as {path.suffix[1:]} "
-                          f"({type(error).__name__}: {str(error)[:200]})") from None
+        raise ConfigError(
+            f"config key '{key}' = '{path}' is invalid: it cannot be read as {path.suffix[1:]} "
+            f"({type(error).__name__}: {str(error)[:200]})"
+        ) from None
     if len(df) == 0:
-        raise ConfigError(f"config key '{key}' = '{path}' is invalid: it holds no records (0 rows); allowed a "
-                          f"file of at least one episode")
+        raise ConfigError(
+            f"config key '{key}' = '{path}' is invalid: it holds no records (0 rows); allowed a "
+            f"file of at least one episode"
+        )
     if all(c in df.columns for c in STEP_COLUMNS):
         return df, episodes_of(df)
     if all(c in df.columns for c in EPISODE_COLUMNS):
         return None, df
-    raise ConfigError(f"config key '{key}' = '{path}' is invalid: per-step records need columns {list(STEP_COLUMNS)} "
-                      f"and per-episode records {list(EPISODE_COLUMNS)} (cogmodel.evaluate's format); "
-                      f"it has {sorted(df.columns)}")
+    raise ConfigError(
+        f"config key '{key}' = '{path}' is invalid: per-step records need columns {list(STEP_COLUMNS)} "
+        f"and per-episode records {list(EPISODE_COLUMNS)} (cogmodel.evaluate's format); "
+        f"it has {sorted(df.columns)}"
+    )
 
 
 def _episode_keys(df: pd.DataFrame) -> list[str]:
@@ -67,8 +81,9 @@ def _episode_keys(df: pd.DataFrame) -> list[str]:
 def episodes_of(steps: pd.DataFrame) -> pd.DataFrame:
     """Per-episode records (length, outcome, saccades, return) derived from per-step ones."""
     g = steps.sort_values([*_episode_keys(steps), "step"]).groupby(_episode_keys(steps), sort=False)
-    return pd.DataFrame({"length": g.size(), "outcome": g.outcome.last(), "saccades": g.saccade.sum(),
-                         "return": g.reward.sum()}).reset_index()
+    return pd.DataFrame(
+        {"length": g.size(), "outcome": g.outcome.last(), "saccades": g.saccade.sum(), "return": g.reward.sum()}
+    ).reset_index()
 
 
 def statistics(steps: pd.DataFrame | None, episodes: pd.DataFrame, curve_steps: int = 5) -> pd.DataFrame:
@@ -115,7 +130,7 @@ class Moments:
     squares: np.ndarray
     ddof: np.ndarray  # (statistics,)
 
-    def reindex(self, names: tuple[str, ...]) -> "Moments":
+    def reindex(self, names: tuple[str, ...]) -> Moments:
         """The same episodes' moments of the statistics ``names``, in that order (none where
         these records hold no such statistic: its mean is then NaN at every weighting)."""
         at = {n: i for i, n in enumerate(self.names)}
@@ -132,15 +147,22 @@ class Moments:
     def save(self, path: Path) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(".tmp.npz")
-        np.savez_compressed(tmp, names=np.array(self.names), ddof=self.ddof,  # float32: sums of <= 30 steps
-                            **{k: getattr(self, k).astype(np.float32) for k in ("count", "total", "squares")})
+        np.savez_compressed(
+            tmp,
+            names=np.array(self.names),
+            ddof=self.ddof,  # float32: sums of <= 30 steps
+            **{k: getattr(self, k).astype(np.float32) for k in ("count", "total", "squares")},
+        )
         tmp.replace(path)  # whole or absent: a killed worker leaves no half file
 
     @classmethod
-    def load(cls, path: Path) -> "Moments":
+    def load(cls, path: Path) -> Moments:
         with np.load(path) as f:
-            return cls(tuple(str(n) for n in f["names"]), *(f[k].astype(float) for k in ("count", "total", "squares")),
-                       f["ddof"])
+            return cls(
+                tuple(str(n) for n in f["names"]),
+                *(f[k].astype(float) for k in ("count", "total", "squares")),
+                f["ddof"],
+            )
 
     def statistics(self, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(mean, sd), each (resamples, statistics), of the episodes weighted by ``weights``
@@ -150,7 +172,7 @@ class Moments:
         with np.errstate(invalid="ignore", divide="ignore"):
             mean = np.where(n > 0, s / n, np.nan)
             dof = n - self.ddof
-            var = np.where(dof > 0, np.clip(q - n * mean ** 2, 0.0, None) / dof, np.nan)
+            var = np.where(dof > 0, np.clip(q - n * mean**2, 0.0, None) / dof, np.nan)
         return mean, np.sqrt(var)
 
 
@@ -160,7 +182,7 @@ def moments(steps: pd.DataFrame | None, episodes: pd.DataFrame, curve_steps: int
     columns: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, int]] = {}
 
     def per_episode(name: str, x: np.ndarray) -> None:
-        columns[name] = (np.ones(len(x)), x, x ** 2, 0)
+        columns[name] = (np.ones(len(x)), x, x**2, 0)
 
     for outcome in OUTCOMES[1:]:
         per_episode(f"rate_{outcome}", (episodes.outcome == outcome).to_numpy(float))
@@ -174,8 +196,12 @@ def moments(steps: pd.DataFrame | None, episodes: pd.DataFrame, curve_steps: int
 
         def summed(name: str, mask: np.ndarray, x: np.ndarray, ddof: int) -> None:
             e, v = at[mask], x[mask]
-            columns[name] = (np.bincount(e, minlength=len(episodes)).astype(float),
-                             np.bincount(e, v, len(episodes)), np.bincount(e, v ** 2, len(episodes)), ddof)
+            columns[name] = (
+                np.bincount(e, minlength=len(episodes)).astype(float),
+                np.bincount(e, v, len(episodes)),
+                np.bincount(e, v**2, len(episodes)),
+                ddof,
+            )
 
         saccade = steps.saccade.to_numpy(bool)
         amp = steps.saccade_amplitude_deg.to_numpy(float)
@@ -202,4 +228,4 @@ def discrepancies(model: np.ndarray, mean: np.ndarray, sd: np.ndarray) -> np.nda
     z = ((model if model.ndim == 3 else model[None]) - mean[:, None]) / sd[:, None]
     z = np.where(np.isnan(z), MISSING_Z, z)
     held = ~np.isnan(mean)[:, None]  # (targets, 1, statistics)
-    return (np.where(held, z ** 2, 0.0).sum(-1) / held.sum(-1)).astype(float)
+    return (np.where(held, z**2, 0.0).sum(-1) / held.sum(-1)).astype(float)

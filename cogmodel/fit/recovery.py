@@ -60,13 +60,26 @@ def recovery_fits(spec: FitSpec, fit_dir: Path) -> list[tuple[str, FitSpec, Path
     """(source, the fit of one truth, its directory) of every truth: the agent's (``truths/<i>``)
     then each specialist's (``specialists/<i>``, its target file named in its spec)."""
     one = dict(truths=0, specialists=())
-    fits = [("agent", dataclasses.replace(spec, study=f"{spec.study}-truth{i:02d}", truth=truth, **one),
-             fit_dir / "truths" / f"{i:02d}") for i, truth in enumerate(draw_truths(spec))]
+    fits = [
+        (
+            "agent",
+            dataclasses.replace(spec, study=f"{spec.study}-truth{i:02d}", truth=truth, **one),
+            fit_dir / "truths" / f"{i:02d}",
+        )
+        for i, truth in enumerate(draw_truths(spec))
+    ]
     for i, run_dir in enumerate(spec.specialists):
         sub_dir = fit_dir / "specialists" / f"{i:02d}"
         truth = specialist_truth(run_config(run_dir)[0], spec.space)
-        fits.append((str(run_dir), dataclasses.replace(spec, study=f"{spec.study}-specialist{i:02d}", truth=truth,
-                                                       target=sub_dir / TARGET_STEPS, **one), sub_dir))
+        fits.append(
+            (
+                str(run_dir),
+                dataclasses.replace(
+                    spec, study=f"{spec.study}-specialist{i:02d}", truth=truth, target=sub_dir / TARGET_STEPS, **one
+                ),
+                sub_dir,
+            )
+        )
     return fits
 
 
@@ -90,18 +103,33 @@ def run_recovery(spec: FitSpec, fit_dir: Path, compose: Compose) -> dict:
         for key, dim in sub.space.items():
             true, got = sub.truth[key], best["best"]["params"][key]
             low, high = found.get(key, [math.nan, math.nan])[0], found.get(key, [math.nan, math.nan])[-1]
-            rows.append({"truth": sub_dir.relative_to(fit_dir).as_posix(), "source": source, "parameter": key,
-                         "true": true, "recovered": got, "interval_low": low, "interval_high": high,
-                         "covered": bool(low <= true <= high) if key in found else None,
-                         "error": got - true, "relative_error": (got - true) / true if true else math.nan,
-                         "range_error": (got - true) / (dim.high - dim.low),
-                         "interval_width": (high - low) / (dim.high - dim.low),
-                         "discrepancy": best["best"]["discrepancy"]})
+            rows.append(
+                {
+                    "truth": sub_dir.relative_to(fit_dir).as_posix(),
+                    "source": source,
+                    "parameter": key,
+                    "true": true,
+                    "recovered": got,
+                    "interval_low": low,
+                    "interval_high": high,
+                    "covered": bool(low <= true <= high) if key in found else None,
+                    "error": got - true,
+                    "relative_error": (got - true) / true if true else math.nan,
+                    "range_error": (got - true) / (dim.high - dim.low),
+                    "interval_width": (high - low) / (dim.high - dim.low),
+                    "discrepancy": best["best"]["discrepancy"],
+                }
+            )
     table = pd.DataFrame(rows)
     rundir.write_csv(table, fit_dir / "recovery.csv")
-    summary = {"study": spec.study, "agent": str(spec.agent), "truths": spec.truths,
-               "specialists": [str(s) for s in spec.specialists], "level": spec.bootstrap["level"],
-               "parameters": summarise(table, spec)}
+    summary = {
+        "study": spec.study,
+        "agent": str(spec.agent),
+        "truths": spec.truths,
+        "specialists": [str(s) for s in spec.specialists],
+        "level": spec.bootstrap["level"],
+        "parameters": summarise(table, spec),
+    }
     rundir.write_json(summary, fit_dir / "recovery.json")
     plot_recovery(table, spec, fit_dir / "recovery.png")
     return summary
@@ -120,8 +148,11 @@ def summarise(table: pd.DataFrame, spec: FitSpec) -> dict:
     for key in spec.space:
         out[key] = {}
         for kind, t in table[table.parameter == key].groupby("kind"):
-            r = float(np.corrcoef(t["true"], t["recovered"])[0, 1]) if len(t) > 2 and t["recovered"].std() > 0 \
+            r = (
+                float(np.corrcoef(t["true"], t["recovered"])[0, 1])
+                if len(t) > 2 and t["recovered"].std() > 0
                 else math.nan
+            )
             width = float(t.interval_width.median())
             covered = t.covered.dropna()
             out[key][kind] = {
@@ -129,9 +160,12 @@ def summarise(table: pd.DataFrame, spec: FitSpec) -> dict:
                 "median_relative_error": _number(t.relative_error.abs().median()),
                 "median_range_error": _number(t.range_error.abs().median()),
                 "coverage": _number(covered.astype(float).mean()) if len(covered) else None,
-                "median_interval_width": _number(width), "r": _number(r),
+                "median_interval_width": _number(width),
+                "r": _number(r),
                 "identified": bool(r >= IDENTIFIED_R and width <= IDENTIFIED_WIDTH)
-                if math.isfinite(r) and math.isfinite(width) else None}
+                if math.isfinite(r) and math.isfinite(width)
+                else None,
+            }
     return out
 
 
@@ -159,12 +193,24 @@ def plot_recovery(table: pd.DataFrame, spec: FitSpec, path: Path) -> None:
             if not len(part):
                 continue
             err = np.abs(np.vstack([part.recovered - part.interval_low, part.interval_high - part.recovered]))
-            ax.errorbar(part["true"], part["recovered"], yerr=np.nan_to_num(err), fmt=marker, color=colour,
-                        markersize=4, elinewidth=1, capsize=2,
-                        label=f"{'agent' if kind == 'agent' else 'specialist'} truths ({level}% interval)")
+            ax.errorbar(
+                part["true"],
+                part["recovered"],
+                yerr=np.nan_to_num(err),
+                fmt=marker,
+                color=colour,
+                markersize=4,
+                elinewidth=1,
+                capsize=2,
+                label=f"{'agent' if kind == 'agent' else 'specialist'} truths ({level}% interval)",
+            )
         pad = 0.03 * (dim.high - dim.low)  # a truth at an end of the range stays in view
-        ax.set(xlim=(dim.low - pad, dim.high + pad), ylim=(dim.low - pad, dim.high + pad), xlabel=f"true {key}",
-               ylabel=f"recovered {key}")
+        ax.set(
+            xlim=(dim.low - pad, dim.high + pad),
+            ylim=(dim.low - pad, dim.high + pad),
+            xlabel=f"true {key}",
+            ylabel=f"recovered {key}",
+        )
     axes[0][-1].legend(loc="upper left", bbox_to_anchor=(1.02, 1), frameon=False)
     fig.suptitle(f"Amortized recovery, study {spec.study}: {table.truth.nunique() if len(table) else 0} truths")
     fig.savefig(path, dpi=120, bbox_inches="tight")

@@ -19,7 +19,6 @@ from cogmodel.fit.space import at_point
 from cogmodel.fit.spec import FitSpec
 from cogmodel.fit.target import TARGET_STEPS
 
-
 MOMENTS = "moments"  # a fit directory's folder of each trial's evaluation moments (<number>.npz)
 
 
@@ -33,10 +32,13 @@ def intervals(complete: list, spec: FitSpec, fit_dir: Path) -> tuple[dict | None
     each trial's membership of the confidence set to ``confidence_set.csv``. None with
     the reason where there are none (``fit.bootstrap.resamples`` 0, or no trial recorded its
     statistics)."""
-    about = {**spec.bootstrap, "unit": "target episodes, drawn with replacement",
-             "refit": "every completed trial's discrepancy to the resample (no new evaluation)",
-             "interval": "the values of the trials the resamples cannot rule out as the best (confidence_set.csv), "
-                         "on to the nearest trial ruled out for this key's value alone, or the space's bound"}
+    about = {
+        **spec.bootstrap,
+        "unit": "target episodes, drawn with replacement",
+        "refit": "every completed trial's discrepancy to the resample (no new evaluation)",
+        "interval": "the values of the trials the resamples cannot rule out as the best (confidence_set.csv), "
+        "on to the nearest trial ruled out for this key's value alone, or the space's bound",
+    }
     if not spec.bootstrap["resamples"]:
         return None, {**about, "note": "fit.bootstrap.resamples = 0: no intervals"}
     steps, episodes = read_target(spec.target or fit_dir / TARGET_STEPS)
@@ -49,22 +51,37 @@ def intervals(complete: list, spec: FitSpec, fit_dir: Path) -> tuple[dict | None
             own = None  # trials of different fit.eval_episodes: their episodes are not one draw's
         if own is None:
             about["model"] = False
-            about["note"] = (f"the trials' own episodes were not redrawn: some completed trials saved no moments "
-                             f"in {fit_dir / MOMENTS} (a worker on another machine, or trials run before) or they "
-                             f"played different numbers of episodes")
+            about["note"] = (
+                f"the trials' own episodes were not redrawn: some completed trials saved no moments "
+                f"in {fit_dir / MOMENTS} (a worker on another machine, or trials run before) or they "
+                f"played different numbers of episodes"
+            )
         else:
-            about["unit"] = "target episodes and each trial's own episodes (the same draw for every trial), " \
-                            "drawn with replacement"
-    found, rows, held = bootstrap(complete, spec.space, moments(steps, episodes, spec.curve_steps),
-                                  spec.bootstrap["resamples"], spec.bootstrap["level"], spec.sampler_seed, own)
+            about["unit"] = (
+                "target episodes and each trial's own episodes (the same draw for every trial), drawn with replacement"
+            )
+    found, rows, held = bootstrap(
+        complete,
+        spec.space,
+        moments(steps, episodes, spec.curve_steps),
+        spec.bootstrap["resamples"],
+        spec.bootstrap["level"],
+        spec.sampler_seed,
+        own,
+    )
     if not found:
-        return None, {**about, "note": "no completed trial recorded its statistics (trials run before intervals "
-                                       "existed): no intervals"}
+        return None, {
+            **about,
+            "note": "no completed trial recorded its statistics (trials run before intervals existed): no intervals",
+        }
     rundir.write_csv(rows, fit_dir / "bootstrap.csv")
     rundir.write_csv(held, fit_dir / "confidence_set.csv")
     best = min(complete, key=lambda t: t.value) if spec.direction == "minimize" else None
-    about.update(trials=len(held), set_trials=int(held.in_set.sum()),
-                 best_share=float((rows.number == best.number).mean()) if best is not None else None)
+    about.update(
+        trials=len(held),
+        set_trials=int(held.in_set.sum()),
+        best_share=float((rows.number == best.number).mean()) if best is not None else None,
+    )
     return found, about
 
 
@@ -84,20 +101,35 @@ def write_report(study: optuna.Study, spec: FitSpec, fit_dir: Path) -> dict:
     rundir.write_csv(trials, fit_dir / "trials.csv")
     complete = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
     states = trials.state.value_counts().to_dict() if len(trials) else {}
-    best = {"study": spec.study, "objective": spec.objective, "direction": spec.direction, "trials": states,
-            "best": None}
+    best = {
+        "study": spec.study,
+        "objective": spec.objective,
+        "direction": spec.direction,
+        "trials": states,
+        "best": None,
+    }
     if complete:
         b = study.best_trial
-        best["best"] = {"number": b.number, spec.objective: b.value, "params": b.params,
-                        "overrides": at_point([], b.params)}
+        best["best"] = {
+            "number": b.number,
+            spec.objective: b.value,
+            "params": b.params,
+            "overrides": at_point([], b.params),
+        }
         if spec.bootstrap is not None:
             best["best"]["interval"], best["bootstrap"] = intervals(complete, spec, fit_dir)
     rundir.write_json(best, fit_dir / "best.json")
     plots = [("history.png", optuna.visualization.matplotlib.plot_optimization_history)]
     if len(complete) >= 2:
         # PED-ANOVA: Optuna's importance evaluator that needs no scikit-learn (fANOVA does).
-        plots.append(("importance.png", lambda st: optuna.visualization.matplotlib.plot_param_importances(
-            st, evaluator=optuna.importance.PedAnovaImportanceEvaluator())))
+        plots.append(
+            (
+                "importance.png",
+                lambda st: optuna.visualization.matplotlib.plot_param_importances(
+                    st, evaluator=optuna.importance.PedAnovaImportanceEvaluator()
+                ),
+            )
+        )
     for name, plot in plots:
         with plt.style.context("default"):  # Optuna's plots switch the global style; keep it theirs alone
             ax = plot(study)
@@ -105,13 +137,23 @@ def write_report(study: optuna.Study, spec: FitSpec, fit_dir: Path) -> dict:
             plt.close(ax.figure)
     if spec.truth and best["best"]:
         found = best["best"].get("interval") or {}
-        rows = [{"parameter": k, "true": spec.truth[k], "recovered": best["best"]["params"][k],
-                 "interval_low": found[k][0] if k in found else None,
-                 "interval_high": found[k][-1] if k in found else None,
-                 "covered": found[k][0] <= spec.truth[k] <= found[k][-1] if k in found else None,
-                 "error": best["best"]["params"][k] - spec.truth[k],
-                 "relative_error": (best["best"]["params"][k] - spec.truth[k]) / spec.truth[k] if spec.truth[k] else None,
-                 "range_low": spec.space[k].low, "range_high": spec.space[k].high} for k in spec.space]
+        rows = [
+            {
+                "parameter": k,
+                "true": spec.truth[k],
+                "recovered": best["best"]["params"][k],
+                "interval_low": found[k][0] if k in found else None,
+                "interval_high": found[k][-1] if k in found else None,
+                "covered": found[k][0] <= spec.truth[k] <= found[k][-1] if k in found else None,
+                "error": best["best"]["params"][k] - spec.truth[k],
+                "relative_error": (best["best"]["params"][k] - spec.truth[k]) / spec.truth[k]
+                if spec.truth[k]
+                else None,
+                "range_low": spec.space[k].low,
+                "range_high": spec.space[k].high,
+            }
+            for k in spec.space
+        ]
         table = pd.DataFrame(rows)
         rundir.write_csv(table, fit_dir / "recovery.csv")
         # Each completed trial's final discrepancy against its value of each parameter: how
@@ -124,10 +166,19 @@ def write_report(study: optuna.Study, spec: FitSpec, fit_dir: Path) -> dict:
             ax.axvline(row["recovered"], color="tab:red", linestyle="--", linewidth=1.5, label="recovered (best)")
             if row["interval_low"] is not None:
                 level = round(100 * spec.bootstrap["level"])
-                ax.axvspan(row["interval_low"], row["interval_high"], color="tab:red", alpha=0.15, linewidth=0,
-                           label=f"{level}% interval (bootstrap)")
-            ax.set(xlim=(row["range_low"], row["range_high"]), xlabel=f"{row['parameter']} (search range)",
-                   ylabel="discrepancy (mean squared z)")
+                ax.axvspan(
+                    row["interval_low"],
+                    row["interval_high"],
+                    color="tab:red",
+                    alpha=0.15,
+                    linewidth=0,
+                    label=f"{level}% interval (bootstrap)",
+                )
+            ax.set(
+                xlim=(row["range_low"], row["range_high"]),
+                xlabel=f"{row['parameter']} (search range)",
+                ylabel="discrepancy (mean squared z)",
+            )
         axes[0][-1].legend(loc="upper left", bbox_to_anchor=(1.02, 1), frameon=False)
         fig.suptitle(f"Parameter recovery, study {study.study_name}: {len(complete)} completed trials")
         fig.savefig(fit_dir / "recovery.png", dpi=120, bbox_inches="tight")

@@ -9,14 +9,14 @@ import fnmatch
 import functools
 import itertools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import optuna
 from omegaconf import DictConfig, OmegaConf
 
 from cogmodel.config import ConfigError, parse_run
-
 
 Compose = Callable[[list[str]], DictConfig]  # overrides -> a composed conf/train.yaml
 SECTIONS = ("cog", "train", "agent")  # config sections a search space may name
@@ -95,48 +95,64 @@ def _is(value: Any, kind: type) -> bool:
 def _dimension(key: str, dim: Any, kind: type) -> Dimension:
     """The checked search-space entry ``fit.space.<key>`` of a key parsed to ``kind``."""
     if kind not in KIND_NAMES:
-        raise ConfigError(f"config key 'fit.space' names '{key}', which holds neither a number, true or false nor a "
-                          f"string: a search draws only those")
+        raise ConfigError(
+            f"config key 'fit.space' names '{key}', which holds neither a number, true or false nor a "
+            f"string: a search draws only those"
+        )
     if isinstance(dim, dict) and set(dim) == {"choices"}:
         choices = dim["choices"]
         if not isinstance(choices, list) or not choices or not all(_is(c, kind) for c in choices):
-            raise ConfigError(f"config key 'fit.space.{key}.choices' = {choices!r} is invalid: allowed a non-empty "
-                              f"list of {KIND_NAMES[kind]} ({key}'s type)")
+            raise ConfigError(
+                f"config key 'fit.space.{key}.choices' = {choices!r} is invalid: allowed a non-empty "
+                f"list of {KIND_NAMES[kind]} ({key}'s type)"
+            )
         if len(set(choices)) < len(choices):
             raise ConfigError(f"config key 'fit.space.{key}.choices' = {choices!r} is invalid: allowed distinct values")
         numbers = kind in (int, float)
-        return Dimension(min(choices) if numbers else None, max(choices) if numbers else None, False,
-                         kind is int, tuple(choices))
+        return Dimension(
+            min(choices) if numbers else None, max(choices) if numbers else None, False, kind is int, tuple(choices)
+        )
     if not isinstance(dim, dict) or set(dim) - {"low", "high", "log", "step"} or not {"low", "high"} <= set(dim):
-        raise ConfigError(f"config key 'fit.space.{key}' = {dim!r} is invalid: allowed {{low, high, log}} "
-                          f"(an integer key also step) or {{choices: [...]}}")
+        raise ConfigError(
+            f"config key 'fit.space.{key}' = {dim!r} is invalid: allowed {{low, high, log}} "
+            f"(an integer key also step) or {{choices: [...]}}"
+        )
     if kind not in (int, float):
-        raise ConfigError(f"config key 'fit.space.{key}' = {dim!r} is invalid: {key} takes "
-                          f"{KIND_NAMES[kind]}, so allowed {{choices: [...]}}")
+        raise ConfigError(
+            f"config key 'fit.space.{key}' = {dim!r} is invalid: {key} takes "
+            f"{KIND_NAMES[kind]}, so allowed {{choices: [...]}}"
+        )
     low, high, log = dim["low"], dim["high"], dim.get("log", False)
     if not isinstance(log, bool):
         raise ConfigError(f"config key 'fit.space.{key}.log' = {log!r} is invalid: allowed true or false")
     if not all(_is(v, float) for v in (low, high)) or low >= high:
         raise ConfigError(f"config key 'fit.space.{key}' = {dim!r} is invalid: allowed finite numbers low < high")
     if kind is int and not all(isinstance(v, int) for v in (low, high)):
-        raise ConfigError(f"config key 'fit.space.{key}' = {dim!r} is invalid: {key} is an integer key, so allowed "
-                          f"integers low < high (drawn as integers)")
+        raise ConfigError(
+            f"config key 'fit.space.{key}' = {dim!r} is invalid: {key} is an integer key, so allowed "
+            f"integers low < high (drawn as integers)"
+        )
     if log and low <= 0:
         raise ConfigError(f"config key 'fit.space.{key}.low' = {low!r} is invalid: a log scale needs low > 0")
     if kind is int:
         step = dim.get("step", 1)
         if not _is(step, int) or step < 1 or log and step != 1:
-            raise ConfigError(f"config key 'fit.space.{key}.step' = {step!r} is invalid: allowed an integer >= 1 "
-                              f"(1 on a log scale)")
+            raise ConfigError(
+                f"config key 'fit.space.{key}.step' = {step!r} is invalid: allowed an integer >= 1 (1 on a log scale)"
+            )
         values = (high - low) // step + 1
         if values > INT_CHECKS:
-            raise ConfigError(f"config key 'fit.space.{key}' = {dim!r} is invalid: it draws {values} integers, and "
-                              f"each is checked before any training; allowed at most {INT_CHECKS} (give a step of "
-                              f"at least {-(-(high - low) // (INT_CHECKS - 1))}, or choices)")
+            raise ConfigError(
+                f"config key 'fit.space.{key}' = {dim!r} is invalid: it draws {values} integers, and "
+                f"each is checked before any training; allowed at most {INT_CHECKS} (give a step of "
+                f"at least {-(-(high - low) // (INT_CHECKS - 1))}, or choices)"
+            )
         return Dimension(low, high, log, True, step=step)
     if "step" in dim:
-        raise ConfigError(f"config key 'fit.space.{key}.step' = {dim['step']!r} is invalid: {key} is a number key, "
-                          f"drawn from the whole range; allowed only for integer keys")
+        raise ConfigError(
+            f"config key 'fit.space.{key}.step' = {dim['step']!r} is invalid: {key} is a number key, "
+            f"drawn from the whole range; allowed only for integer keys"
+        )
     return Dimension(float(low), float(high), log, False)
 
 
@@ -146,8 +162,10 @@ def _flat(mapping: Any, key: str, leaf: Callable[[Any], bool]) -> dict[str, Any]
     overrides one bound) or name ``cog.rho_ocular`` in one key; ``leaf`` tells a value from a
     section."""
     if not isinstance(mapping, dict):
-        raise ConfigError(f"config key '{key}' = {mapping!r} is invalid: allowed a mapping of <section>.<key> "
-                          f"(sections {list(SECTIONS)})")
+        raise ConfigError(
+            f"config key '{key}' = {mapping!r} is invalid: allowed a mapping of <section>.<key> "
+            f"(sections {list(SECTIONS)})"
+        )
     flat: dict[str, Any] = {}
     for name, value in mapping.items():
         name = str(name)
@@ -182,7 +200,7 @@ def check_space(space: dict[str, Dimension], overrides: list[str], base: DictCon
         grid = itertools.product(*points)
     else:
         corners = [tuple(p[0] for p in points), tuple(p[-1] for p in points)]
-        grid = (c[:i] + (v,) + c[i + 1:] for c in corners for i, p in enumerate(points) for v in p)
+        grid = (c[:i] + (v,) + c[i + 1 :] for c in corners for i, p in enumerate(points) for v in p)
     # A plain copy updated in place, point by point: parse_run reads plain mappings as well, and
     # OmegaConf's own update and conversion cost about 1 ms a point, most of a large grid's time.
     scratch = OmegaConf.to_container(base, resolve=True)
@@ -193,7 +211,8 @@ def check_space(space: dict[str, Dimension], overrides: list[str], base: DictCon
         try:
             parse_run(scratch)
         except ConfigError as error:
-            raise ConfigError(f"config key 'fit.space' can draw {dict(zip(keys, values))}, which is refused: "
-                              f"{error}") from None
+            raise ConfigError(
+                f"config key 'fit.space' can draw {dict(zip(keys, values))}, which is refused: {error}"
+            ) from None
     for corner in (0, -1):
         parse_run(compose(at_point(overrides, {k: p[corner] for k, p in zip(keys, points)})))

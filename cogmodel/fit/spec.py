@@ -21,9 +21,20 @@ from cogmodel.agent.load import load_agent, run_config
 from cogmodel.config import PRIOR_PARAMS, ConfigError, fixed_values, parse, parse_run
 from cogmodel.evaluate.runs import check_point
 from cogmodel.fit.discrepancy import read_target
-from cogmodel.fit.space import (NOT_LEARNED, SECTIONS, Compose, Dimension, _dim_leaf, _dimension, _flat, _is, _kind,
-                                _not_learned, at_point, check_space)
-
+from cogmodel.fit.space import (
+    NOT_LEARNED,
+    SECTIONS,
+    Compose,
+    Dimension,
+    _dim_leaf,
+    _dimension,
+    _flat,
+    _is,
+    _kind,
+    _not_learned,
+    at_point,
+    check_space,
+)
 
 PRUNERS = ("median", "threshold", "none")
 OBJECTIVES = {"discrepancy": "minimize", "return": "maximize"}  # fit.objective -> the study's direction
@@ -65,7 +76,7 @@ class FitSpec:
         return OBJECTIVES[self.objective]
 
     @classmethod
-    def from_cfg(cls, fit: DictConfig, compose: Compose) -> "FitSpec":
+    def from_cfg(cls, fit: DictConfig, compose: Compose) -> FitSpec:
         """Check every key before any work; ``compose`` builds trial configs to check the space."""
         plain = OmegaConf.to_container(fit, resolve=True)
         allowed = {f.name for f in cls.__dataclass_fields__.values()}
@@ -73,8 +84,18 @@ class FitSpec:
         if unknown:
             raise ConfigError(f"config section 'fit' has unknown key(s) {unknown}; allowed {sorted(allowed)}")
         # Every fit file names these; the code keeps no second default for them.
-        required = ("name", "objective", "space", "n_trials", "eval_episodes", "storage", "heartbeat_s", "grace_s",
-                    "sampler_seed", "pruner")
+        required = (
+            "name",
+            "objective",
+            "space",
+            "n_trials",
+            "eval_episodes",
+            "storage",
+            "heartbeat_s",
+            "grace_s",
+            "sampler_seed",
+            "pruner",
+        )
         missing = [k for k in required if k not in plain]
         if missing:
             raise ConfigError(f"config section 'fit' lacks key(s) {missing}; a fit file names {list(required)}")
@@ -89,32 +110,43 @@ class FitSpec:
         if not discrepancy_keys:
             given = [f"fit.{k}" for k in DISCREPANCY_ONLY if plain.get(k) not in (None, {}, [], 0)]
             if given:
-                raise ConfigError(f"config key(s) {given} only apply to fit.objective 'discrepancy': objective "
-                                  f"'return' reads no target; remove them or set them to null")
+                raise ConfigError(
+                    f"config key(s) {given} only apply to fit.objective 'discrepancy': objective "
+                    f"'return' reads no target; remove them or set them to null"
+                )
         counts = ("n_trials", "eval_episodes", "heartbeat_s", "grace_s") + (
-            ("target_episodes", "curve_steps") if discrepancy_keys else ())
+            ("target_episodes", "curve_steps") if discrepancy_keys else ()
+        )
         for key in counts:
             v = plain.get(key)
             if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v < 2**62:
                 raise ConfigError(f"config key 'fit.{key}' = {v!r} is invalid: allowed an integer >= 1 and < 2**62")
         if plain["grace_s"] <= plain["heartbeat_s"]:
-            raise ConfigError(f"config key 'fit.grace_s' = {plain['grace_s']!r} is invalid: allowed an integer greater "
-                              f"than fit.heartbeat_s = {plain['heartbeat_s']!r} (a live trial misses no heartbeat "
-                              f"for a grace period)")
+            raise ConfigError(
+                f"config key 'fit.grace_s' = {plain['grace_s']!r} is invalid: allowed an integer greater "
+                f"than fit.heartbeat_s = {plain['heartbeat_s']!r} (a live trial misses no heartbeat "
+                f"for a grace period)"
+            )
         overrides = list(plain.get("overrides") or [])
         agent_dir = plain.get("agent")
         space_cfg = _flat(plain.get("space") or {}, "fit.space", _dim_leaf)
         if not space_cfg:
-            raise ConfigError(f"config key 'fit.space' = {space_cfg!r} is invalid: allowed a mapping of cog, train or "
-                              f"agent keys to {{low, high, log}} or {{choices: [...]}}, e.g. "
-                              f"{{cog.rho_ocular: {{low: 0.0, high: 0.1}}}}")
+            raise ConfigError(
+                f"config key 'fit.space' = {space_cfg!r} is invalid: allowed a mapping of cog, train or "
+                f"agent keys to {{low, high, log}} or {{choices: [...]}}, e.g. "
+                f"{{cog.rho_ocular: {{low: 0.0, high: 0.1}}}}"
+            )
         truth = _flat(plain.get("truth") or {}, "fit.truth", lambda v: not isinstance(v, dict))
         if agent_dir is not None:  # an amortized fit: its trials evaluate the agent, none trains
             agent_dir, base = _amortized_agent(agent_dir)
             run = parse_run(base)
             if overrides:
-                raise _fit_bad("overrides", overrides, "[] with fit.agent: its trials play the agent's own game and "
-                                                       "eyes at the point drawn and train nothing")
+                raise _fit_bad(
+                    "overrides",
+                    overrides,
+                    "[] with fit.agent: its trials play the agent's own game and "
+                    "eyes at the point drawn and train nothing",
+                )
             space = _prior_space(space_cfg, agent_dir, run)
             if truth:
                 _amortized_point(agent_dir, truth, "fit.truth")
@@ -125,13 +157,17 @@ class FitSpec:
             for key, dim in space_cfg.items():
                 why = _not_learned(key)
                 if why:
-                    raise ConfigError(f"config key 'fit.space' names '{key}', which is not a setting of what a trial "
-                                      f"learns ({why}): a search may not name {sorted(NOT_LEARNED)}")
+                    raise ConfigError(
+                        f"config key 'fit.space' names '{key}', which is not a setting of what a trial "
+                        f"learns ({why}): a search may not name {sorted(NOT_LEARNED)}"
+                    )
                 section, _, name = key.partition(".")
                 if section not in SECTIONS or name not in base[section]:
                     allowed = {s: [n for n in base[s] if not _not_learned(f"{s}.{n}")] for s in SECTIONS}
-                    raise ConfigError(f"config key 'fit.space' names '{key}': allowed <section>.<key> for sections "
-                                      f"{list(SECTIONS)}, keys {allowed}")
+                    raise ConfigError(
+                        f"config key 'fit.space' names '{key}': allowed <section>.<key> for sections "
+                        f"{list(SECTIONS)}, keys {allowed}"
+                    )
                 space[key] = _dimension(key, dim, _kind(run, base, section, name))
             check_space(space, overrides, base, compose)
             if truth:
@@ -141,22 +177,29 @@ class FitSpec:
         if target is not None and not isinstance(target, str):
             raise _fit_bad("target", target, "a .parquet or .csv file of records, or null")
         if discrepancy_keys and target is None and not truth and not truths and not specialists:
-            raise ConfigError("config key 'fit.target' = None is invalid: allowed a .parquet or .csv file of "
-                              "records, or give fit.truth to generate one (parameter recovery)")
+            raise ConfigError(
+                "config key 'fit.target' = None is invalid: allowed a .parquet or .csv file of "
+                "records, or give fit.truth to generate one (parameter recovery)"
+            )
         if target is not None:
             if truths or specialists:
-                raise _fit_bad("target", target, "null with fit.truths or fit.specialists (a recovery makes its "
-                                                 "own targets)")
+                raise _fit_bad(
+                    "target", target, "null with fit.truths or fit.specialists (a recovery makes its own targets)"
+                )
             read_target(target)  # its errors now, not after the first training
         if truth:
             missing = sorted(set(space) - set(truth))
             if missing:
-                raise ConfigError(f"config key 'fit.truth' lacks {missing}: a recovery needs a true value for every "
-                                  f"key of fit.space")
+                raise ConfigError(
+                    f"config key 'fit.truth' lacks {missing}: a recovery needs a true value for every key of fit.space"
+                )
         pruner = _pruner(plain["pruner"])
         if agent_dir is not None and pruner["name"] != "none":
-            raise _fit_bad("pruner.name", pruner["name"], "'none' with fit.agent: an amortized fit evaluates each "
-                                                          "trial once, with nothing to prune")
+            raise _fit_bad(
+                "pruner.name",
+                pruner["name"],
+                "'none' with fit.agent: an amortized fit evaluates each trial once, with nothing to prune",
+            )
         bootstrap = _bootstrap(plain.get("bootstrap")) if discrepancy_keys else None
         eval_seed = plain.get("eval_seed", run.train.eval_seed)  # the trials' own boards unless the fit names others
         checked = {"eval_seed": eval_seed, "sampler_seed": plain["sampler_seed"]}
@@ -164,52 +207,82 @@ class FitSpec:
             if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= 2**63 - 1 - plain["eval_episodes"]:
                 raise ConfigError(f"config key 'fit.{key}' = {v!r} is invalid: allowed an integer >= 0 and < 2**63")
         if agent_dir is not None and eval_seed + plain["eval_episodes"] + plain["target_episodes"] > 2**63 - 1:
-            raise ConfigError(f"config key 'fit.eval_seed' = {eval_seed!r} is invalid: an amortized recovery's targets "
-                              f"are seeded from fit.eval_seed + fit.eval_episodes on; allowed an integer < 2**63 - "
-                              f"fit.eval_episodes - fit.target_episodes")
+            raise ConfigError(
+                f"config key 'fit.eval_seed' = {eval_seed!r} is invalid: an amortized recovery's targets "
+                f"are seeded from fit.eval_seed + fit.eval_episodes on; allowed an integer < 2**63 - "
+                f"fit.eval_episodes - fit.target_episodes"
+            )
         storage = plain["storage"]
         if storage is not None and not (isinstance(storage, str) and re.fullmatch(r"[a-z][a-z0-9+]*://.+", storage)):
-            raise ConfigError(f"config key 'fit.storage' = {storage!r} is invalid: allowed null (a journal file in "
-                              f"the fit directory) or an RDB URL such as postgresql://user@host/db or "
-                              f"sqlite:///fit.db")
+            raise ConfigError(
+                f"config key 'fit.storage' = {storage!r} is invalid: allowed null (a journal file in "
+                f"the fit directory) or an RDB URL such as postgresql://user@host/db or "
+                f"sqlite:///fit.db"
+            )
         for key in ("name", "study"):
             v = plain.get(key, "name")
             if v is not None and (not isinstance(v, str) or not re.fullmatch(r"[A-Za-z0-9._-]+", v)):
-                raise ConfigError(f"config key 'fit.{key}' = {v!r} is invalid: allowed a non-empty name of letters, "
-                                  f"digits, '.', '_' and '-' (it names the fit's directory)")
-        return cls(name=plain["name"], study=plain.get("study") or plain["name"], objective=objective,
-                   target=Path(target) if target is not None else None, truth=truth, space=space,
-                   overrides=overrides, n_trials=plain["n_trials"], eval_episodes=plain["eval_episodes"],
-                   eval_seed=eval_seed,
-                   target_episodes=plain.get("target_episodes"), curve_steps=plain.get("curve_steps"),
-                   storage=storage, heartbeat_s=plain["heartbeat_s"], grace_s=plain["grace_s"],
-                   sampler_seed=plain["sampler_seed"], pruner=pruner, bootstrap=bootstrap, agent=agent_dir,
-                   truths=truths, specialists=specialists)
+                raise ConfigError(
+                    f"config key 'fit.{key}' = {v!r} is invalid: allowed a non-empty name of letters, "
+                    f"digits, '.', '_' and '-' (it names the fit's directory)"
+                )
+        return cls(
+            name=plain["name"],
+            study=plain.get("study") or plain["name"],
+            objective=objective,
+            target=Path(target) if target is not None else None,
+            truth=truth,
+            space=space,
+            overrides=overrides,
+            n_trials=plain["n_trials"],
+            eval_episodes=plain["eval_episodes"],
+            eval_seed=eval_seed,
+            target_episodes=plain.get("target_episodes"),
+            curve_steps=plain.get("curve_steps"),
+            storage=storage,
+            heartbeat_s=plain["heartbeat_s"],
+            grace_s=plain["grace_s"],
+            sampler_seed=plain["sampler_seed"],
+            pruner=pruner,
+            bootstrap=bootstrap,
+            agent=agent_dir,
+            truths=truths,
+            specialists=specialists,
+        )
 
 
 def _fit_bad(key: str, value: Any, allowed: str) -> ConfigError:
     return ConfigError(f"config key 'fit.{key}' = {value!r} is invalid: allowed {allowed}")
 
 
-AMORTIZED = "an amortized run (python -m cogmodel.train experiment=amortized): a directory with model.pt and " \
-            "config.yaml, trained over a prior and told its parameters (agent.conditioned)"
+AMORTIZED = (
+    "an amortized run (python -m cogmodel.train experiment=amortized): a directory with model.pt and "
+    "config.yaml, trained over a prior and told its parameters (agent.conditioned)"
+)
 
 
 def _trained_run(path: Any, key: str, amortized: bool = False) -> tuple[Path, DictConfig]:
     """A finished training run's directory and saved config (``amortized``: of a run trained
     over a prior and told its parameters), refused naming ``key``."""
     if not isinstance(path, str) or not path.strip() or path == "???":
-        raise ConfigError(f"config key '{key}' = {path!r} is invalid: allowed the directory of a trained run"
-                          + (f" ({AMORTIZED})" if key == "fit.agent" else ""))
+        raise ConfigError(
+            f"config key '{key}' = {path!r} is invalid: allowed the directory of a trained run"
+            + (f" ({AMORTIZED})" if key == "fit.agent" else "")
+        )
     run_dir = Path(path)
     if not (run_dir / rundir.MODEL).is_file():
-        raise ConfigError(f"config key '{key}' = '{path}' is invalid: it holds no {rundir.MODEL} (no trained run "
-                          f"there); allowed the directory of a trained run")
+        raise ConfigError(
+            f"config key '{key}' = '{path}' is invalid: it holds no {rundir.MODEL} (no trained run "
+            f"there); allowed the directory of a trained run"
+        )
     try:
         cfg, run = run_config(run_dir)
         if amortized and (run.prior is None or not run.agent.conditioned):
-            why = "trained at one point (no prior)" if run.prior is None else \
-                "not told its parameters (agent.conditioned false)"
+            why = (
+                "trained at one point (no prior)"
+                if run.prior is None
+                else "not told its parameters (agent.conditioned false)"
+            )
             raise ConfigError(f"that run was {why}; allowed {AMORTIZED}")
         load_agent(run_dir)  # the network loads: its errors now, not in the first trial
     except ConfigError as error:
@@ -239,13 +312,17 @@ def _prior_space(space_cfg: dict[str, Any], agent_dir: Path, run: Any) -> dict[s
     space = {}
     for key, dim in space_cfg.items():
         if key not in keys:
-            raise ConfigError(f"config key 'fit.space' names '{key}': an amortized fit searches the parameters its "
-                              f"agent's prior varies ({agent_dir}); allowed {sorted(keys)}")
+            raise ConfigError(
+                f"config key 'fit.space' names '{key}': an amortized fit searches the parameters its "
+                f"agent's prior varies ({agent_dir}); allowed {sorted(keys)}"
+            )
         d = _dimension(key, dim, float)
         p = run.prior[keys[key]]
         if not p.low <= d.low <= d.high <= p.high:
-            raise ConfigError(f"config key 'fit.space.{key}' = {dim!r} is invalid: it leaves the prior fit.agent "
-                              f"was trained over ({keys[key]} in [{p.low!r}, {p.high!r}]); allowed a range within it")
+            raise ConfigError(
+                f"config key 'fit.space.{key}' = {dim!r} is invalid: it leaves the prior fit.agent "
+                f"was trained over ({keys[key]} in [{p.low!r}, {p.high!r}]); allowed a range within it"
+            )
         space[key] = d
     return space
 
@@ -262,7 +339,7 @@ def _amortized_point(agent_dir: Path, params: dict[str, Any], key: str) -> DictC
         raise ConfigError(f"config key '{key}' = {params!r} is invalid: {error}") from None
 
 
-def trial_config(spec: "FitSpec", params: dict[str, Any]) -> DictConfig:
+def trial_config(spec: FitSpec, params: dict[str, Any]) -> DictConfig:
     """An amortized fit's config of one point: the agent's own, moved there (checked in its prior)."""
     return check_point(spec.agent, point_of(params))
 
@@ -276,8 +353,11 @@ def _recoveries(plain: dict, agent_dir: Path | None, base: DictConfig, space: di
     if not isinstance(specialists, list):
         raise _fit_bad("specialists", specialists, "a list of run directories, each trained at one point")
     if (truths or specialists) and agent_dir is None:
-        raise _fit_bad("truths" if truths else "specialists", truths or specialists,
-                       "0 and [] without fit.agent (they recover an amortized agent's parameters)")
+        raise _fit_bad(
+            "truths" if truths else "specialists",
+            truths or specialists,
+            "0 and [] without fit.agent (they recover an amortized agent's parameters)",
+        )
     if (truths or specialists) and plain.get("truth"):
         raise _fit_bad("truth", plain["truth"], "{} with fit.truths or fit.specialists (each truth is made there)")
     out = []
@@ -285,21 +365,30 @@ def _recoveries(plain: dict, agent_dir: Path | None, base: DictConfig, space: di
         key = f"fit.specialists[{i}]"
         run_dir, cfg = _trained_run(path, key)
         if cfg.get("prior") is not None:
-            raise ConfigError(f"config key '{key}' = '{path}' is invalid: it was trained over a prior; allowed a run "
-                              f"trained at one point (a specialist)")
+            raise ConfigError(
+                f"config key '{key}' = '{path}' is invalid: it was trained over a prior; allowed a run "
+                f"trained at one point (a specialist)"
+            )
         point = specialist_truth(cfg, space)
         searched = {("env", "partner_mix") if k == "p_stag" else ("cog", k.removeprefix("cog.")) for k in space}
         for section in ("env", "cog"):  # the agent's game and eyes, but for the space's parameters
             for name, value in base[section].items():
                 if (section, name) not in searched and cfg[section].get(name) != value:
-                    raise ConfigError(f"config key '{key}' = '{path}' is invalid: its {section}.{name} = "
-                                      f"{cfg[section].get(name)!r} differs from fit.agent's {value!r}, and the fit "
-                                      f"does not search it; allowed runs of fit.agent's game and eyes")
-        bad = [f"{k} = {v!r} not in [{space[k].low!r}, {space[k].high!r}]" for k, v in point.items()
-               if not space[k].low <= v <= space[k].high]
+                    raise ConfigError(
+                        f"config key '{key}' = '{path}' is invalid: its {section}.{name} = "
+                        f"{cfg[section].get(name)!r} differs from fit.agent's {value!r}, and the fit "
+                        f"does not search it; allowed runs of fit.agent's game and eyes"
+                    )
+        bad = [
+            f"{k} = {v!r} not in [{space[k].low!r}, {space[k].high!r}]"
+            for k, v in point.items()
+            if not space[k].low <= v <= space[k].high
+        ]
         if bad:
-            raise ConfigError(f"config key '{key}' = '{path}' is invalid: its point lies outside fit.space "
-                              f"({'; '.join(bad)}); allowed runs trained inside it")
+            raise ConfigError(
+                f"config key '{key}' = '{path}' is invalid: its point lies outside fit.space "
+                f"({'; '.join(bad)}); allowed runs trained inside it"
+            )
         out.append(run_dir)
     return truths, tuple(out)
 
@@ -314,12 +403,19 @@ def _bootstrap(given: Any) -> dict[str, Any]:
     """``fit.bootstrap``: {resamples: integer >= 0 (0: no intervals), level: in (0, 1), model:
     true or false (redraw each trial's own episodes too)}."""
     if not isinstance(given, dict) or set(given) != {"resamples", "level", "model"}:
-        raise _fit_bad("bootstrap", given, "{resamples: <integer >= 0>, level: <number in (0, 1)>, model: <true or "
-                                           "false>}, e.g. {resamples: 200, level: 0.95, model: true}")
+        raise _fit_bad(
+            "bootstrap",
+            given,
+            "{resamples: <integer >= 0>, level: <number in (0, 1)>, model: <true or "
+            "false>}, e.g. {resamples: 200, level: 0.95, model: true}",
+        )
     resamples, level, model = given["resamples"], given["level"], given["model"]
     if not isinstance(model, bool):
-        raise _fit_bad("bootstrap.model", model, "true (redraw each trial's own evaluation episodes too) or false "
-                                                 "(the target's alone)")
+        raise _fit_bad(
+            "bootstrap.model",
+            model,
+            "true (redraw each trial's own evaluation episodes too) or false (the target's alone)",
+        )
     if isinstance(resamples, bool) or not isinstance(resamples, int) or not 0 <= resamples <= MAX_RESAMPLES:
         raise _fit_bad("bootstrap.resamples", resamples, f"an integer >= 0 (0: no intervals) and <= {MAX_RESAMPLES}")
     if not _is(level, float) or not 0.0 < level < 1.0:
@@ -327,9 +423,11 @@ def _bootstrap(given: Any) -> dict[str, Any]:
     return {"resamples": resamples, "level": float(level), "model": model}
 
 
-PRUNER_KEYS = {"median": {"startup_trials": "trials before any is pruned", "warmup_steps": "env steps"},
-               "threshold": {"lower": "prunes a return below it", "upper": "prunes a discrepancy above it"},
-               "none": {}}
+PRUNER_KEYS = {
+    "median": {"startup_trials": "trials before any is pruned", "warmup_steps": "env steps"},
+    "threshold": {"lower": "prunes a return below it", "upper": "prunes a discrepancy above it"},
+    "none": {},
+}
 
 
 def _pruner(given: Any) -> dict[str, Any]:
@@ -343,19 +441,25 @@ def _pruner(given: Any) -> dict[str, Any]:
     known = {k for ks in PRUNER_KEYS.values() for k in ks}
     unknown = sorted(set(pruner) - {"name"} - known)
     if unknown:
-        raise ConfigError(f"config key 'fit.pruner' = {pruner!r} is invalid: no pruner has key(s) {unknown}; "
-                          f"allowed name and {sorted(known)}")
+        raise ConfigError(
+            f"config key 'fit.pruner' = {pruner!r} is invalid: no pruner has key(s) {unknown}; "
+            f"allowed name and {sorted(known)}"
+        )
     if name == "median":
         for key in keys:
             v = pruner.get(key)
             if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < 2**62:
-                raise ConfigError(f"config key 'fit.pruner.{key}' = {v!r} is invalid: allowed an integer >= 0 and "
-                                  f"< 2**62 ({keys[key]})")
+                raise ConfigError(
+                    f"config key 'fit.pruner.{key}' = {v!r} is invalid: allowed an integer >= 0 and "
+                    f"< 2**62 ({keys[key]})"
+                )
     if name == "threshold":
         bounds = {k: pruner[k] for k in keys if pruner.get(k) is not None}
         if not bounds:
-            raise ConfigError(f"config key 'fit.pruner' = {pruner!r} is invalid: a threshold pruner needs a number "
-                              f"'lower' (prunes a return below it) or 'upper' (a discrepancy above it)")
+            raise ConfigError(
+                f"config key 'fit.pruner' = {pruner!r} is invalid: a threshold pruner needs a number "
+                f"'lower' (prunes a return below it) or 'upper' (a discrepancy above it)"
+            )
         for key, v in bounds.items():
             if not _is(v, float):
                 raise ConfigError(f"config key 'fit.pruner.{key}' = {v!r} is invalid: allowed a finite number")

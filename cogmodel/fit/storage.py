@@ -25,7 +25,6 @@ import sqlalchemy.exc
 from cogmodel.config import ConfigError
 from cogmodel.fit.spec import OBJECTIVES, FitSpec
 
-
 FINISHED = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
 # Times a trial whose worker died is run again; a trial that kills its worker every time (say, out of
 # memory) is then left FAIL and the study goes on with new points.
@@ -36,8 +35,9 @@ SCHEMA_TRIES = 5  # opening an RDB storage, at most, while other workers create 
 def make_pruner(spec: FitSpec) -> optuna.pruners.BasePruner:
     p = spec.pruner
     if p["name"] == "median":
-        return optuna.pruners.MedianPruner(n_startup_trials=int(p["startup_trials"]),
-                                           n_warmup_steps=int(p["warmup_steps"]))
+        return optuna.pruners.MedianPruner(
+            n_startup_trials=int(p["startup_trials"]), n_warmup_steps=int(p["warmup_steps"])
+        )
     if p["name"] == "threshold":
         return optuna.pruners.ThresholdPruner(**{k: float(p[k]) for k in ("lower", "upper") if p.get(k) is not None})
     return optuna.pruners.NopPruner()
@@ -56,8 +56,7 @@ def _retry() -> optuna.storages.RetryHeartbeatStaleTrialCallback:
     """Optuna's retry of a trial whose worker died: a WAITING copy of it (same parameters, its
     reports so far) that the next worker to ask for a trial takes up."""
     with _experimental():
-        return optuna.storages.RetryHeartbeatStaleTrialCallback(max_retry=MAX_RETRIES,
-                                                                inherit_intermediate_values=True)
+        return optuna.storages.RetryHeartbeatStaleTrialCallback(max_retry=MAX_RETRIES, inherit_intermediate_values=True)
 
 
 def make_storage(spec: FitSpec, fit_dir: Path) -> optuna.storages.BaseStorage:
@@ -72,9 +71,12 @@ def make_storage(spec: FitSpec, fit_dir: Path) -> optuna.storages.BaseStorage:
         for attempt in range(SCHEMA_TRIES):
             try:
                 with _experimental():  # heartbeat_interval among them
-                    return optuna.storages.RDBStorage(spec.storage, heartbeat_interval=spec.heartbeat_s,
-                                                      grace_period=spec.grace_s,
-                                                      heartbeat_stale_trial_callback=_retry())
+                    return optuna.storages.RDBStorage(
+                        spec.storage,
+                        heartbeat_interval=spec.heartbeat_s,
+                        grace_period=spec.grace_s,
+                        heartbeat_stale_trial_callback=_retry(),
+                    )
             except (sqlalchemy.exc.ProgrammingError, sqlalchemy.exc.IntegrityError):
                 # Workers started together on an empty database all create Optuna's tables; the
                 # losers fail ("relation already exists") and find the tables made on a second try.
@@ -82,9 +84,11 @@ def make_storage(spec: FitSpec, fit_dir: Path) -> optuna.storages.BaseStorage:
                     raise
                 time.sleep(1.0 + attempt)
     except (sqlalchemy.exc.ArgumentError, sqlalchemy.exc.OperationalError, ModuleNotFoundError) as error:
-        raise ConfigError(f"config key 'fit.storage' = {spec.storage!r} cannot be opened: {error}; allowed null (a "
-                          f"journal file) or the URL of a reachable database, e.g. "
-                          f"postgresql+psycopg://user:password@host/db") from None
+        raise ConfigError(
+            f"config key 'fit.storage' = {spec.storage!r} cannot be opened: {error}; allowed null (a "
+            f"journal file) or the URL of a reachable database, e.g. "
+            f"postgresql+psycopg://user:password@host/db"
+        ) from None
 
 
 def open_study(spec: FitSpec, fit_dir: Path) -> tuple[optuna.Study, optuna.storages.BaseStorage]:
@@ -98,9 +102,14 @@ def open_study(spec: FitSpec, fit_dir: Path) -> tuple[optuna.Study, optuna.stora
     storage = make_storage(spec, fit_dir)
 
     def study(seed: int, load: bool) -> optuna.Study:
-        return optuna.create_study(study_name=spec.study, storage=storage, direction=spec.direction,
-                                   load_if_exists=load, sampler=optuna.samplers.TPESampler(seed=seed),
-                                   pruner=make_pruner(spec))
+        return optuna.create_study(
+            study_name=spec.study,
+            storage=storage,
+            direction=spec.direction,
+            load_if_exists=load,
+            sampler=optuna.samplers.TPESampler(seed=seed),
+            pruner=make_pruner(spec),
+        )
 
     try:
         return study(spec.sampler_seed, load=False), storage
@@ -112,9 +121,11 @@ def open_study(spec: FitSpec, fit_dir: Path) -> tuple[optuna.Study, optuna.stora
     if stored != spec.direction:
         was = next(o for o, d in OBJECTIVES.items() if d == stored)
         where = spec.storage or fit_dir / "journal.log"
-        raise ConfigError(f"config key 'fit.objective' = {spec.objective!r} is invalid for study '{spec.study}' in "
-                          f"{where}: that study was made to {stored} (objective {was!r}); allowed {was!r}, "
-                          f"or another fit.study")
+        raise ConfigError(
+            f"config key 'fit.objective' = {spec.objective!r} is invalid for study '{spec.study}' in "
+            f"{where}: that study was made to {stored} (objective {was!r}); allowed {was!r}, "
+            f"or another fit.study"
+        )
     return found, storage
 
 
@@ -165,8 +176,9 @@ def _reap(study: optuna.Study, storage: optuna.storages.BaseStorage, grace_s: in
         elif t.datetime_start is None or (now - t.datetime_start).total_seconds() < grace_s:
             continue
         try:
-            storage.set_trial_state_values(storage.get_trial_id_from_study_id_trial_number(study_id, t.number),
-                                           optuna.trial.TrialState.FAIL)
+            storage.set_trial_state_values(
+                storage.get_trial_id_from_study_id_trial_number(study_id, t.number), optuna.trial.TrialState.FAIL
+            )
         except optuna.exceptions.UpdateFinishedTrialError:  # another worker reaped it first
             continue
         dead = copy.deepcopy(t)

@@ -9,8 +9,8 @@ its sampled policy on the fit's evaluation boards.
 from __future__ import annotations
 
 import fcntl
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import pandas as pd
 from omegaconf import DictConfig
@@ -24,11 +24,10 @@ from cogmodel.fit.space import Compose, at_point
 from cogmodel.fit.spec import FitSpec, trial_config
 from cogmodel.train.loop import train
 
-
 TARGET_STEPS = "target_steps.parquet"
 
 
-def target_seed(spec: "FitSpec") -> int:
+def target_seed(spec: FitSpec) -> int:
     """The first game seed of a generated amortized target: past every game the trials play
     (seeded ``eval_seed`` + i, i < eval_episodes), so no trial shares a board or a draw with it."""
     return spec.eval_seed + spec.eval_episodes

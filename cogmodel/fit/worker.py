@@ -32,7 +32,6 @@ from cogmodel.fit.target import ensure_target, model_records
 from cogmodel.train.loop import train
 
 
-
 class Surplus(Exception):
     """A trial asked for when the trials before it already make ``n_trials``."""
 
@@ -93,8 +92,10 @@ def run_worker(spec: FitSpec, fit_dir: Path, compose: Compose) -> optuna.Study:
             reported.append(value)
             trial.report(value, env_steps)
             if trial.should_prune():
-                print(f"trial {trial.number} {params}: pruned, {spec.objective} {value:.3f} at {env_steps} steps",
-                      flush=True)
+                print(
+                    f"trial {trial.number} {params}: pruned, {spec.objective} {value:.3f} at {env_steps} steps",
+                    flush=True,
+                )
                 raise optuna.TrialPruned(f"{spec.objective} {value:.3f} at {env_steps} steps")
 
         run_dir = fit_dir / "trials" / f"{run_number(next(t for t in trials if t.number == trial.number)):04d}"

@@ -15,9 +15,9 @@ from __future__ import annotations
 import math
 import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import torch
@@ -47,8 +47,10 @@ class DivergedError(RuntimeError):
 
 def _check_finite(update: int, name: str, value: torch.Tensor) -> None:
     if not bool(torch.isfinite(value).all()):
-        raise DivergedError(f"update {update}: the {name} is not finite ({value.flatten()[:1].item()}); the run "
-                            "stops and keeps its last checkpoint (a smaller train.lr or train.max_grad_norm may help)")
+        raise DivergedError(
+            f"update {update}: the {name} is not finite ({value.flatten()[:1].item()}); the run "
+            "stops and keeps its last checkpoint (a smaller train.lr or train.max_grad_norm may help)"
+        )
 
 
 @dataclass
@@ -72,7 +74,7 @@ class TrainState:
     evals: list[dict]  # eval.parquet's rows so far
 
     @classmethod
-    def start(cls, run: RunConfig) -> "TrainState":
+    def start(cls, run: RunConfig) -> TrainState:
         """A fresh run's state: the network seeded with ``run.seed``, the games reset to theirs."""
         torch.manual_seed(run.seed)  # the network's initial weights
         agent = Agent(run.env, run.cog, run.agent, run.prior)
@@ -81,11 +83,23 @@ class TrainState:
         obs = game.reset(run.seed * n)
         # fused: one kernel for all the weights, about a third of the per-tensor loop's time here
         optimizer = torch.optim.Adam(agent.parameters(), lr=run.train.lr, eps=1e-5, fused=True)
-        return cls(agent=agent, optimizer=optimizer,
-                   generator=torch.Generator().manual_seed(run.seed), game=game, obs=obs, tiles=agent.observe(obs),
-                   state=agent.initial_state(n), first=torch.ones(n, dtype=torch.bool),
-                   episode_return=torch.zeros(n), recent=deque(maxlen=RECENT), update=0, env_steps=0, wall_s=0.0,
-                   metrics=[], evals=[])
+        return cls(
+            agent=agent,
+            optimizer=optimizer,
+            generator=torch.Generator().manual_seed(run.seed),
+            game=game,
+            obs=obs,
+            tiles=agent.observe(obs),
+            state=agent.initial_state(n),
+            first=torch.ones(n, dtype=torch.bool),
+            episode_return=torch.zeros(n),
+            recent=deque(maxlen=RECENT),
+            update=0,
+            env_steps=0,
+            wall_s=0.0,
+            metrics=[],
+            evals=[],
+        )
 
     def state_dict(self) -> dict:
         """One entry per field (but ``obs`` and ``tiles``, which the game's own state restores)."""
@@ -179,8 +193,24 @@ def collect(ts: TrainState, tc: TrainConfig) -> Rollout:
         advantages, returns = compute_gae(reward_buf, value_buf, done_buf, next_value, tc.gamma, tc.gae_lambda)
     ts.env_steps += T * B
     ts.recent.extend(ended["return"])
-    return Rollout(tiles_buf, location_buf, condition_buf, first_buf, move_buf, gaze_buf, label_buf, log_prob_buf, value_buf,
-                   hit_buf, advantages, returns, initial_state, ended, saccades, amplitude_deg)
+    return Rollout(
+        tiles_buf,
+        location_buf,
+        condition_buf,
+        first_buf,
+        move_buf,
+        gaze_buf,
+        label_buf,
+        log_prob_buf,
+        value_buf,
+        hit_buf,
+        advantages,
+        returns,
+        initial_state,
+        ended,
+        saccades,
+        amplitude_deg,
+    )
 
 
 def update(ts: TrainState, ro: Rollout, tc: TrainConfig, told: bool = False) -> dict[str, float]:
@@ -200,7 +230,7 @@ def update(ts: TrainState, ro: Rollout, tc: TrainConfig, told: bool = False) -> 
         ent_weight[:, 1] = told_size(advantages, condition).float()  # the raw advantages' size at the told values
         advantages = scale_by_told(advantages, condition)
     losses = []
-    for epoch in range(tc.epochs):
+    for _ in range(tc.epochs):
         order = torch.randperm(len(seg.game), generator=ts.generator)
         for chosen in order.tensor_split(tc.minibatches):
             mb = pack(seg, chosen, B)
@@ -208,14 +238,32 @@ def update(ts: TrainState, ro: Rollout, tc: TrainConfig, told: bool = False) -> 
             start = ts.agent.initial_state(len(game_of))  # an episode's first memory
             h0 = torch.where(fresh, start[0], ro.initial_state[0][game_of])
             c0 = torch.where(fresh, start[1], ro.initial_state[1][game_of])
-            heads = ts.agent.unroll(tiles[mb.index], location[mb.index], mb.batch_sizes, (h0, c0),
-                                    None if condition is None else condition[mb.index])
+            heads = ts.agent.unroll(
+                tiles[mb.index],
+                location[mb.index],
+                mb.batch_sizes,
+                (h0, c0),
+                None if condition is None else condition[mb.index],
+            )
             log_prob, entropy = log_prob_and_entropy(heads, move[mb.index], gaze[mb.index])
-            loss = ppo_loss(log_prob, old_log_prob[mb.index], advantages[mb.index], heads.value, old_value[mb.index],
-                            returns[mb.index], entropy, heads.intent, label[mb.index], clip=tc.clip,
-                            clip_value_loss=tc.clip_value_loss, ent_coef=(tc.ent_coef, tc.gaze_ent_coef),
-                            vf_coef=tc.vf_coef, intent_coef=tc.intent_coef, norm_adv=tc.norm_adv,
-                            ent_weight=None if ent_weight is None else ent_weight[mb.index])
+            loss = ppo_loss(
+                log_prob,
+                old_log_prob[mb.index],
+                advantages[mb.index],
+                heads.value,
+                old_value[mb.index],
+                returns[mb.index],
+                entropy,
+                heads.intent,
+                label[mb.index],
+                clip=tc.clip,
+                clip_value_loss=tc.clip_value_loss,
+                ent_coef=(tc.ent_coef, tc.gaze_ent_coef),
+                vf_coef=tc.vf_coef,
+                intent_coef=tc.intent_coef,
+                norm_adv=tc.norm_adv,
+                ent_weight=None if ent_weight is None else ent_weight[mb.index],
+            )
             _check_finite(ts.update, "loss", loss.total.detach())
             ts.optimizer.zero_grad()
             loss.total.backward()
@@ -236,16 +284,23 @@ def log_row(ts: TrainState, ro: Rollout, losses: dict[str, float], lr: float, el
     """The update's row of ``metrics.parquet``."""
     steps = ro.move.numel()
     outcomes = np.asarray(ro.ended["outcome"])
-    return {"update": ts.update, "env_steps": ts.env_steps, "wall_s": ts.wall_s + elapsed_s, "sps": steps / elapsed_s,
-            "episodes": len(ro.ended["return"]), "episodic_return": _mean(ro.ended["return"]),
-            "return_100": _mean(ts.recent), "episode_length": _mean(ro.ended["length"]),
-            **{f"rate_{name}": _mean(outcomes == code) for code, name in enumerate(OUTCOMES) if code},
-            **losses,
-            "explained_variance": explained_variance(ro.value.reshape(-1), ro.returns.reshape(-1)),
-            "intent_accuracy": float(ro.intent_hit.float().mean()),
-            "saccade_rate": ro.saccades / steps,
-            "saccade_amplitude_deg": ro.amplitude_deg / ro.saccades if ro.saccades else math.nan,
-            "learning_rate": lr}
+    return {
+        "update": ts.update,
+        "env_steps": ts.env_steps,
+        "wall_s": ts.wall_s + elapsed_s,
+        "sps": steps / elapsed_s,
+        "episodes": len(ro.ended["return"]),
+        "episodic_return": _mean(ro.ended["return"]),
+        "return_100": _mean(ts.recent),
+        "episode_length": _mean(ro.ended["length"]),
+        **{f"rate_{name}": _mean(outcomes == code) for code, name in enumerate(OUTCOMES) if code},
+        **losses,
+        "explained_variance": explained_variance(ro.value.reshape(-1), ro.returns.reshape(-1)),
+        "intent_accuracy": float(ro.intent_hit.float().mean()),
+        "saccade_rate": ro.saccades / steps,
+        "saccade_amplitude_deg": ro.amplitude_deg / ro.saccades if ro.saccades else math.nan,
+        "learning_rate": lr,
+    }
 
 
 def evaluation_rows(agent: Agent, run: RunConfig, update: int, env_steps: int) -> list[dict]:
@@ -257,8 +312,14 @@ def evaluation_rows(agent: Agent, run: RunConfig, update: int, env_steps: int) -
     rows = []
     for mode in ("greedy", "sampled"):
         player = AgentPlayer(agent, greedy=mode == "greedy", generator=torch.Generator().manual_seed(tc.eval_seed))
-        rows.append({"update": update, "env_steps": env_steps, "policy": mode,  # eval.parquet's name for the mode
-                     **summarise(play(game, player, tc.eval_episodes, tc.eval_seed))})
+        rows.append(
+            {
+                "update": update,
+                "env_steps": env_steps,
+                "policy": mode,  # eval.parquet's name for the mode
+                **summarise(play(game, player, tc.eval_episodes, tc.eval_seed)),
+            }
+        )
     return rows
 
 
@@ -268,9 +329,16 @@ class RunLog:
 
     def __init__(self, ts: TrainState, tc: TrainConfig, run_dir: Path):
         self.ts, self.tc, self.run_dir = ts, tc, run_dir
-        self.scalars = Scalars(run_dir, ts.env_steps, enabled=tc.tensorboard)  # TensorBoard, from where this run goes on
-        self.bar = tqdm(total=tc.num_updates * tc.batch_steps, initial=ts.env_steps, unit="step",
-                        disable=not tc.progress, dynamic_ncols=True)
+        self.scalars = Scalars(
+            run_dir, ts.env_steps, enabled=tc.tensorboard
+        )  # TensorBoard, from where this run goes on
+        self.bar = tqdm(
+            total=tc.num_updates * tc.batch_steps,
+            initial=ts.env_steps,
+            unit="step",
+            disable=not tc.progress,
+            dynamic_ncols=True,
+        )
 
     def metrics(self, row: dict) -> None:
         self.ts.metrics.append(row)
@@ -303,8 +371,10 @@ def begin(cfg: DictConfig, run: RunConfig, run_dir: Path) -> tuple[TrainState, d
     torch.set_num_threads(tc.threads)
     ts = TrainState.start(run)
     if checkpoint is None:
-        rundir.write_json(reference_summaries(run.env, run.cog, tc.eval_episodes, tc.eval_seed, tc.num_envs),
-                          run_dir / rundir.REFERENCES)
+        rundir.write_json(
+            reference_summaries(run.env, run.cog, tc.eval_episodes, tc.eval_seed, tc.num_envs),
+            run_dir / rundir.REFERENCES,
+        )
     else:
         ts.load_state_dict(checkpoint)
     return ts, plain
@@ -364,9 +434,15 @@ def train(cfg: DictConfig, run_dir: Path, on_eval: Callable[[Agent, int, int], N
 def _summary(ts: TrainState, tc: TrainConfig, run_dir: Path) -> dict:
     """The final figures, written to ``summary.json``: the sweeper's ``eval_return`` among them."""
     final = {e["policy"]: e for e in ts.evals if e["update"] == ts.update}
-    summary = {"updates": ts.update, "env_steps": ts.env_steps, "wall_s": ts.wall_s, "sps": ts.env_steps / ts.wall_s,
-               "return_100": ts.metrics[-1]["return_100"],
-               "eval_return": final["sampled"]["mean_return"], "eval_greedy_return": final["greedy"]["mean_return"],
-               "eval_episodes": tc.eval_episodes}
+    summary = {
+        "updates": ts.update,
+        "env_steps": ts.env_steps,
+        "wall_s": ts.wall_s,
+        "sps": ts.env_steps / ts.wall_s,
+        "return_100": ts.metrics[-1]["return_100"],
+        "eval_return": final["sampled"]["mean_return"],
+        "eval_greedy_return": final["greedy"]["mean_return"],
+        "eval_episodes": tc.eval_episodes,
+    }
     rundir.write_json(summary, run_dir / rundir.SUMMARY)
     return summary

@@ -7,8 +7,9 @@ from typing import NamedTuple
 import torch
 
 
-def compute_gae(rewards: torch.Tensor, values: torch.Tensor, dones: torch.Tensor, next_value: torch.Tensor,
-                gamma: float, lam: float) -> tuple[torch.Tensor, torch.Tensor]:
+def compute_gae(
+    rewards: torch.Tensor, values: torch.Tensor, dones: torch.Tensor, next_value: torch.Tensor, gamma: float, lam: float
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Generalised advantage estimates and returns of a (T, B) rollout.
 
     ``dones[t]`` marks steps whose action ended the episode (the time limit included: the
@@ -75,11 +76,25 @@ class Loss(NamedTuple):
     clip_fraction: torch.Tensor
 
 
-def ppo_loss(log_prob: torch.Tensor, old_log_prob: torch.Tensor, advantages: torch.Tensor,
-             value: torch.Tensor, old_value: torch.Tensor, returns: torch.Tensor, entropy: torch.Tensor,
-             intent_logits: torch.Tensor, intent_label: torch.Tensor, *, clip: float, clip_value_loss: bool,
-             ent_coef: tuple[float, ...], vf_coef: float, intent_coef: float, norm_adv: bool,
-             ent_weight: torch.Tensor | None = None) -> Loss:
+def ppo_loss(
+    log_prob: torch.Tensor,
+    old_log_prob: torch.Tensor,
+    advantages: torch.Tensor,
+    value: torch.Tensor,
+    old_value: torch.Tensor,
+    returns: torch.Tensor,
+    entropy: torch.Tensor,
+    intent_logits: torch.Tensor,
+    intent_label: torch.Tensor,
+    *,
+    clip: float,
+    clip_value_loss: bool,
+    ent_coef: tuple[float, ...],
+    vf_coef: float,
+    intent_coef: float,
+    norm_adv: bool,
+    ent_weight: torch.Tensor | None = None,
+) -> Loss:
     """Clipped surrogate + vf_coef * value loss - sum_h ent_coef[h] * entropy[:, h] + intent_coef
     * intent cross-entropy, each a mean over the minibatch's steps (CleanRL's definitions: the
     value loss is half the squared error, clipped as the ratio is when ``clip_value_loss``).

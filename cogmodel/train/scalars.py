@@ -29,15 +29,25 @@ NOT_SCALARS = ("update", STEP, "policy")  # a row's counters and labels, not plo
 EVAL_NOT_SCALARS = (*NOT_SCALARS, "episodes")  # an evaluation's episode count is its setting
 # metrics.parquet column -> tag; a column not named here is written as charts/<column>.
 TAGS = {
-    "wall_s": "charts/wall_s", "sps": "charts/SPS", "episodes": "charts/episodes",
-    "episodic_return": "charts/episodic_return", "return_100": "charts/episodic_return_100",
-    "episode_length": "charts/episodic_length", "learning_rate": "charts/learning_rate",
+    "wall_s": "charts/wall_s",
+    "sps": "charts/SPS",
+    "episodes": "charts/episodes",
+    "episodic_return": "charts/episodic_return",
+    "return_100": "charts/episodic_return_100",
+    "episode_length": "charts/episodic_length",
+    "learning_rate": "charts/learning_rate",
     "intent_accuracy": "charts/intent_accuracy",
     **{f"rate_{name}": f"outcomes/{name}" for name in OUTCOMES[1:]},
-    "policy_loss": "losses/policy_loss", "value_loss": "losses/value_loss", "entropy": "losses/entropy",
-    "intent_loss": "losses/intent_loss", "approx_kl": "losses/approx_kl", "clip_fraction": "losses/clipfrac",
-    "grad_norm": "losses/grad_norm", "explained_variance": "losses/explained_variance",
-    "saccade_rate": "gaze/saccade_rate", "saccade_amplitude_deg": "gaze/saccade_amplitude_deg",
+    "policy_loss": "losses/policy_loss",
+    "value_loss": "losses/value_loss",
+    "entropy": "losses/entropy",
+    "intent_loss": "losses/intent_loss",
+    "approx_kl": "losses/approx_kl",
+    "clip_fraction": "losses/clipfrac",
+    "grad_norm": "losses/grad_norm",
+    "explained_variance": "losses/explained_variance",
+    "saccade_rate": "gaze/saccade_rate",
+    "saccade_amplitude_deg": "gaze/saccade_amplitude_deg",
 }
 # Pending events before a write waits for the writer thread: more than a few updates' rows, so
 # the training loop never waits on the disk.
@@ -69,17 +79,23 @@ class Scalars:
         from torch.utils.tensorboard import SummaryWriter
 
         self._summary = Summary
-        self.writer = SummaryWriter(str(run_dir / TB_DIR), purge_step=env_steps + 1, max_queue=MAX_QUEUE,
-                                    flush_secs=FLUSH_S)
+        self.writer = SummaryWriter(
+            str(run_dir / TB_DIR), purge_step=env_steps + 1, max_queue=MAX_QUEUE, flush_secs=FLUSH_S
+        )
 
     def _write(self, row: dict[str, Any], name, skip: tuple[str, ...]) -> None:
         if self.writer is None:
             return
         # NaN (an update in which no episode ended) is left out, as CleanRL logs a return only
         # when an episode ends, rather than drawn as a gap.
-        values = [self._summary.Value(tag=name(column), simple_value=float(value)) for column, value in row.items()
-                  if column not in skip and isinstance(value, numbers.Real) and not isinstance(value, bool)
-                  and math.isfinite(value)]
+        values = [
+            self._summary.Value(tag=name(column), simple_value=float(value))
+            for column, value in row.items()
+            if column not in skip
+            and isinstance(value, numbers.Real)
+            and not isinstance(value, bool)
+            and math.isfinite(value)
+        ]
         # add_scalar's summary (a 32-bit simple_value), all of the row's scalars in one event
         self.writer.file_writer.add_summary(self._summary(value=values), int(row[STEP]))
 
@@ -90,7 +106,7 @@ class Scalars:
     def evaluation(self, rows: list[dict[str, Any]]) -> None:
         """One evaluation's rows of ``eval.parquet`` (one per policy mode)."""
         for row in rows:
-            self._write(row, lambda column: eval_tag(row["policy"], column), EVAL_NOT_SCALARS)
+            self._write(row, lambda column, policy=row["policy"]: eval_tag(policy, column), EVAL_NOT_SCALARS)
 
     def flush(self) -> None:
         if self.writer is not None:

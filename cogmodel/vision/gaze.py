@@ -48,8 +48,9 @@ class Gaze:
         self.deg_per_unit = torch.tensor([w_px / 2, h_px / 2]) / env.px_per_deg
         rows, cols = torch.meshgrid(torch.arange(env.height), torch.arange(env.width), indexing="ij")
         # Gaze action g aims at the centre of cell (g // width, g % width).
-        self.cell_xy = torch.stack([(2 * cols.flatten() + 1) / env.width - 1,
-                                    (2 * rows.flatten() + 1) / env.height - 1], dim=1)
+        self.cell_xy = torch.stack(
+            [(2 * cols.flatten() + 1) / env.width - 1, (2 * rows.flatten() + 1) / env.height - 1], dim=1
+        )
         # The gaze action of the cell nearest the image centre.
         self.centre_action = (env.height // 2) * env.width + env.width // 2
         # On an odd grid the centre cell's aim is the first fixation, so aiming there holds it.
@@ -59,8 +60,14 @@ class Gaze:
         """Image coordinates to degrees from the image centre."""
         return xy * self.deg_per_unit
 
-    def saccade(self, gaze_xy: torch.Tensor, action: torch.Tensor, previous: torch.Tensor,
-                noise: torch.Tensor, eyes: EyeParams | None = None) -> Saccade:
+    def saccade(
+        self,
+        gaze_xy: torch.Tensor,
+        action: torch.Tensor,
+        previous: torch.Tensor,
+        noise: torch.Tensor,
+        eyes: EyeParams | None = None,
+    ) -> Saccade:
         """Apply gaze ``action`` (B,) from actual position ``gaze_xy`` (B, 2).
 
         The same action as ``previous`` holds fixation: no movement, noise or saccade time.

@@ -126,7 +126,7 @@ class GlimpseSensor:
         pad, p, s = self.pad, self.cog.patch_px, self.cog.n_scales
         hp, wp = h + 2 * pad, w + 2 * pad
         padded = types.new_zeros(b, hp, wp, dtype=torch.int32)
-        padded[:, pad:pad + h, pad:pad + w] = types
+        padded[:, pad : pad + h, pad : pad + w] = types
         # Per scale and axis, the level px the patch covers, their (padded) cell and the level
         # px within that cell: (S, 2, B, p), small.
         level_px = self.origins(gaze_xy).permute(1, 2, 0).int()[..., None] + self.arange_p
@@ -138,8 +138,9 @@ class GlimpseSensor:
         rows = ((ys + torch.arange(0, b * hp, hp, dtype=torch.int32)[:, None]) * wp).permute(0, 2, 1)
         index = self.scratch("index", (s, p, b, p), torch.int32)
         torch.add(rows[..., None], xs[:, None], out=index)
-        cell_type = torch.index_select(padded.view(-1), 0, index.view(-1),
-                                       out=self.scratch("cell_type", (s * p * b * p,), torch.int32))
+        cell_type = torch.index_select(
+            padded.view(-1), 0, index.view(-1), out=self.scratch("cell_type", (s * p * b * p,), torch.int32)
+        )
         m = self.cell_size[:, 0]  # (S, 1, 1)
         row_off = (self.level_offset + oy * m).permute(0, 2, 1)  # (S, y, B): table row of (level, y)
         torch.mul(cell_type.view(s, p, b, p), (m * m)[..., None], out=index)
@@ -157,17 +158,22 @@ class GlimpseSensor:
             # Two float buffers in turn: each product reads one and writes the other.
             per_game = self.scratch("blurred_x", (b * s, p * 3, p))  # (B S, y RGB, x)
             per_game.view(b, s, p, 3, p).copy_(patches.view(3, s, p, b, p).permute(3, 1, 2, 0, 4))
-            blurred_x = torch.bmm(per_game, blur.transpose(2, 3).reshape(b * s, p, p),
-                                  out=self.scratch("patches", (b * s, p * 3, p)))
-            per_game = torch.bmm(blur.reshape(b * s, p, p), blurred_x.view(b * s, p, 3 * p),
-                                 out=self.scratch("blurred_x", (b * s, p, 3 * p)))  # (B S, y, RGB x)
+            blurred_x = torch.bmm(
+                per_game, blur.transpose(2, 3).reshape(b * s, p, p), out=self.scratch("patches", (b * s, p * 3, p))
+            )
+            per_game = torch.bmm(
+                blur.reshape(b * s, p, p),
+                blurred_x.view(b * s, p, 3 * p),
+                out=self.scratch("blurred_x", (b * s, p, 3 * p)),
+            )  # (B S, y, RGB x)
             out = torch.empty(b, s * 3, p, p)
             out.view(b, s, 3, p, p).copy_(per_game.view(b, s, p, 3, p).permute(0, 1, 3, 2, 4))
             return out
         if self.smear:  # each blur is one matrix product per (channel, scale), in the gather's layout
             blurred_x = torch.bmm(patches, self.blur_x, out=self.scratch("blurred_x", (3 * s, p * b, p)))
-            patches = torch.bmm(self.blur_y, blurred_x.view(3 * s, p, b * p),
-                                out=self.scratch("patches", (3 * s, p, b * p)))
+            patches = torch.bmm(
+                self.blur_y, blurred_x.view(3 * s, p, b * p), out=self.scratch("patches", (3 * s, p, b * p))
+            )
         out = torch.empty(b, s * 3, p, p)
         out.view(b, s, 3, p, p).copy_(patches.view(3, s, p, b, p).permute(3, 1, 0, 2, 4))
         return out

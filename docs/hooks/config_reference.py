@@ -12,8 +12,13 @@ from itertools import groupby
 from typing import Any
 
 MARKER = "<!-- config-reference -->"
-GROUPS = {"env": "The game (`env`)", "cog": "The eyes and the glimpse (`cog`)", "agent": "The network (`agent`)",
-          "train": "PPO and the run (`train`)", "prior": "Priors over the cognitive parameters (`prior`)"}
+GROUPS = {
+    "env": "The game (`env`)",
+    "cog": "The eyes and the glimpse (`cog`)",
+    "agent": "The network (`agent`)",
+    "train": "PPO and the run (`train`)",
+    "prior": "Priors over the cognitive parameters (`prior`)",
+}
 
 
 def _cell(value: Any) -> str:
@@ -41,8 +46,11 @@ def render(rows: list[dict]) -> str:
     for group, members in groupby(rows, key=lambda r: _group(r["key"])):
         title = GROUPS.get(group, "Each app's top-level keys")
         parts += [f"### {title}", "", "| key | default | type | range | unit | meaning |", "|---|---|---|---|---|---|"]
-        parts += [f"| `{r['key']}` | {_code(r.get('default'))} | {_cell(r.get('type'))} | {_cell(r.get('range'))} "
-                  f"| {_cell(r.get('unit'))} | {_cell(r.get('doc'))} |" for r in members]
+        parts += [
+            f"| `{r['key']}` | {_code(r.get('default'))} | {_cell(r.get('type'))} | {_cell(r.get('range'))} "
+            f"| {_cell(r.get('unit'))} | {_cell(r.get('doc'))} |"
+            for r in members
+        ]
         parts.append("")
     return "\n".join(parts)
 
