@@ -170,6 +170,7 @@ def test_film_boards_are_the_first_on_which_a_follows_each_policy(trained):
     assert choose_films(trained, EVAL_SEED, ["stag"], [7]) == [films[0], Film("--film-episode 7", 7)]
 
 
+@pytest.mark.slow  # about 17 s: the analysis app's process, three films
 def test_analysis_app_films_a_stag_and_a_plant_episode_or_the_boards_asked(trained, tmp_path):
     out = tmp_path / "default"
     analysis_app([str(trained.parent), "--out", str(out), "--episodes", "16"])

@@ -278,6 +278,7 @@ def test_the_recipe_search_composes_and_its_space_passes_the_checks():
     assert all(train.total_steps % (train.num_envs * c) == 0 for c in space["train.rollout_steps"].choices)
 
 
+@pytest.mark.slow  # about 15 s: a fit of smoke trainings
 def test_a_return_fit_maximises_the_sampled_return(tmp_path):
     spec = FitSpec.from_cfg(_recipe(), compose_config)
     study = run_worker(spec, tmp_path, compose_config)
@@ -308,6 +309,7 @@ def test_a_return_fit_maximises_the_sampled_return(tmp_path):
     assert not {"target_steps.parquet", "truth", "recovery.csv"} & {p.name for p in tmp_path.iterdir()}
 
 
+@pytest.mark.slow  # about 13 s: a fit of smoke trainings and its bootstrap
 def test_a_training_recovery_reports_bootstrap_intervals(tmp_path):
     """A training fit's trials record their final statistics, so its best point gets intervals
     as an amortized fit's does (tests/test_fit_amortized.py tests the bootstrap itself)."""
@@ -335,6 +337,7 @@ def test_a_study_made_for_the_other_objective_is_refused(tmp_path, make_fit, stu
     assert [p.name for p in tmp_path.iterdir()] == ["journal.log"]  # no trial, no truth trained
 
 
+@pytest.mark.slow  # about 11 s: a fit of smoke trainings
 def test_a_trial_that_reports_badly_is_pruned(tmp_path):
     spec = FitSpec.from_cfg(_fit(pruner={"name": "threshold", "upper": 1e-9}), compose_config)
     study = run_worker(spec, tmp_path, compose_config)
