@@ -59,6 +59,9 @@ nav:
   - Architecture: architecture.md
   - API reference:
       - cogmodel.env: api/env.md
+      - cogmodel.agent: api/agent.md
+      - cogmodel.train: api/train.md
+      - cogmodel.fit: api/fit.md
       - cogmodel.vision: api/vision.md
       - cogmodel.config: api/config.md
       - cogmodel.episodes: api/episodes.md
