@@ -1,9 +1,12 @@
 """Every parameter of a run, read from the composed config and checked before any work starts.
 
-Every default lives in ``conf/`` (``env/stag_hunt.yaml``, ``cog/human.yaml``, ``agent/lstm.yaml``,
-``train/ppo.yaml``); the dataclasses here hold no second default. ``load_config`` reads those files (for users outside a Hydra app,
-such as ``gymnasium.make``), and ``EnvConfig.from_cfg`` / ``CogConfig.from_cfg`` check every
-value and raise :class:`ConfigError` naming the key, the value and what is allowed.
+Each key of the groups ``env``, ``cog``, ``agent`` and ``train`` is defined once, by its dataclass
+field here (:func:`key`: its default, type, range, unit and meaning). The group files in
+``conf/`` (``env/stag_hunt.yaml``, ``cog/human.yaml``, ``agent/lstm.yaml``, ``train/ppo.yaml``)
+are written from those fields by ``python -m cogmodel.config`` and :func:`reference` lists them
+for the docs, so neither is typed by hand. ``load_config`` reads the files (for users outside a
+Hydra app, such as ``gymnasium.make``), and each section's ``from_cfg`` checks every value and
+raises :class:`ConfigError` naming the key, the value and what is allowed.
 """
 
 from __future__ import annotations
