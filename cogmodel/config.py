@@ -893,50 +893,34 @@ PRIOR_ENTRY = {  # the keys of one prior entry, prior.<name>.<key> (conf/prior/)
 }
 
 
+def _row(key: str, m: Mapping, default: Any) -> dict[str, Any]:
+    """One key's row of :func:`reference`, from its field's metadata."""
+    rng = _range(m) + (f"; {m['note']}" if m["note"] else "")
+    return dict(key=key, default=default, type=m["check"], range=rng, unit=m["unit"], doc=m["doc"])
+
+
 def reference() -> list[dict[str, Any]]:
     """Every config key, as rows of ``key``, ``default``, ``type``, ``range``, ``unit`` and ``doc``:
     the groups' keys from their dataclasses, the prior's entries, and the keys every playing
     app holds at its top level (their defaults differ by app, so none is given)."""
-    rows = []
-    for group, (_, cls) in GROUPS.items():
-        for f in fields(cls):
-            m = f.metadata
-            rng = _range(m) + (f"; {m['note']}" if m["note"] else "")
-            rows.append(
-                dict(
-                    key=f"{group}.{_name(f)}",
-                    default=m["default"],
-                    type=m["check"],
-                    range=rng,
-                    unit=m["unit"],
-                    doc=m["doc"],
-                )
-            )
-    for name in PRIOR_PARAMS:
-        for entry, (rng, doc) in PRIOR_ENTRY.items():
-            rows.append(
-                dict(
-                    key=f"prior.{name}.{entry}",
-                    default=None,
-                    type="str" if entry == "dist" else "float",
-                    range=rng,
-                    unit="",
-                    doc=doc,
-                )
-            )
-    for f in fields(PlayConfig):
-        m = f.metadata
-        rows.append(
-            dict(
-                key=f.name,
-                default=None,
-                type=m["check"],
-                range=_range(m) + (f"; {m['note']}" if m["note"] else ""),
-                unit=m["unit"],
-                doc=m["doc"],
-            )
+    rows = [
+        _row(f"{group}.{_name(f)}", f.metadata, f.metadata["default"])
+        for group, (_, cls) in GROUPS.items()
+        for f in fields(cls)
+    ]
+    rows += [
+        dict(
+            key=f"prior.{name}.{entry}",
+            default=None,
+            type="str" if entry == "dist" else "float",
+            range=rng,
+            unit="",
+            doc=doc,
         )
-    return rows
+        for name in PRIOR_PARAMS
+        for entry, (rng, doc) in PRIOR_ENTRY.items()
+    ]
+    return rows + [_row(f.name, f.metadata, None) for f in fields(PlayConfig)]
 
 
 if __name__ == "__main__":
