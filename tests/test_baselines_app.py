@@ -51,6 +51,7 @@ def test_p_stag_one_makes_blind_stag_the_oracle():
     assert res["observer"]["mean_return"] < res["oracle"]["mean_return"]
 
 
+@pytest.mark.slow  # about 13 s: three processes of the app
 def test_app_writes_its_run_directory_and_refuses_to_overwrite(tmp_path):
     run = tmp_path / "run"
     done = _app(f"hydra.run.dir={run}", "episodes=300", "num_envs=32")

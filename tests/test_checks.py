@@ -227,6 +227,7 @@ def _app(*args: str, cwd: Path) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", *args], cwd=cwd, capture_output=True, text=True, timeout=300)
 
 
+@pytest.mark.slow  # about 19 s: a smoke training, then each app's refused commands as processes
 def test_a_refused_command_writes_nothing_not_even_into_an_existing_run(tmp_path):
     run = tmp_path / "run"
     (run / ".hydra").mkdir(parents=True)

@@ -38,6 +38,7 @@ def _stats(run_dir):
     return statistics(steps, episodes), episodes["return"].mean()
 
 
+@pytest.mark.slow  # about 18 s: an amortized agent and two specialists trained, then the gap
 def test_the_gap_compares_the_amortized_agent_at_each_specialists_point(runs, capsys):
     out = runs / "out"
     gap.main([str(runs / "amortized"), str(runs / "specialists"), "--out", str(out), "--episodes", str(EPISODES)])
