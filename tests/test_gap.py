@@ -77,6 +77,7 @@ def test_the_gap_compares_the_amortized_agent_at_each_specialists_point(runs, ca
     assert len(pd.read_csv(out / "gap.csv")) == 1
 
 
+@pytest.mark.slow  # the same trained runs as the test above
 def test_a_point_with_one_specialist_or_outside_the_prior_is_refused_before_any_evaluation(runs, tmp_path):
     lone = runs / "specialists" / "default_0"
     with pytest.raises(SystemExit, match="single specialist .*at least two"):
