@@ -276,3 +276,25 @@ def test_reused_gaze_buffer_is_still_a_saccade():
     _, _, _, info = game.step(move, gaze)
     assert info["saccade_ms"].item() == pytest.approx(2.7 * 0.8 + 37, abs=1e-4)
     assert info["gaze_xy"][0].tolist() == pytest.approx([0.4, 0.0])
+
+
+def test_a_given_landing_is_where_the_eye_is():
+    """A person's gaze (the play app): the eye is at the landing, noise or not; a new cell's
+    amplitude is the distance from the last landing, and the cost follows the saccade law."""
+    game = make_game(1, cog={"rho_ocular": 0.5}, autoreset=False)
+    game.reset(0)
+    quiet(game)
+    first = torch.tensor([[0.05, -0.1]])  # inside the centre cell: the first fixation's action holds
+    _, _, _, info = game.step(long(STAND), long(12), landing=first)
+    assert info["gaze_xy"][0].tolist() == pytest.approx(first[0].tolist(), abs=1e-7)
+    assert info["saccade_amplitude_deg"].item() == 0.0
+    assert info["gaze_cost"].item() == pytest.approx(0.02, abs=1e-9)
+    second = torch.tensor([[0.45, -0.1]])  # one cell right: 0.4 x 2 deg away
+    _, _, _, info = game.step(long(STAND), long(13), landing=second)
+    assert info["gaze_deg"][0].tolist() == pytest.approx([0.9, -0.2], abs=1e-6)
+    assert info["saccade_amplitude_deg"].item() == pytest.approx(0.8, abs=1e-6)
+    assert info["gaze_cost"].item() == pytest.approx(0.1 * (2.7 * 0.8 + 37 + 200) / 1000, abs=1e-8)
+    _, _, _, info = game.step(long(STAND), long(13), landing=torch.tensor([[5.0, -3.0]]))
+    assert info["gaze_xy"].tolist() == [[1.0, -1.0]]  # clipped to the image, like a drawn landing
+    with pytest.raises(ValueError, match="landing must be finite"):
+        game.step(long(STAND), long(13), landing=torch.tensor([[float("nan"), 0.0]]))

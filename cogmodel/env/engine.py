@@ -345,10 +345,12 @@ class StagHunt:
 
     # ---- step --------------------------------------------------------------------------------
 
-    def step(self, move: torch.Tensor, gaze: torch.Tensor):
+    def step(self, move: torch.Tensor, gaze: torch.Tensor, landing: torch.Tensor | None = None):
         """Advance every game by one step.
 
-        move, gaze: (B,) long actions. Returns (obs, reward (B,) float32, terminated (B,) bool,
+        move, gaze: (B,) long actions. ``landing`` (B, 2), image coordinates, puts the eye there
+        instead of drawing where the gaze action lands (a person's gaze, cogmodel/play/; see
+        :meth:`cogmodel.vision.gaze.Gaze.saccade`). Returns (obs, reward (B,) float32, terminated (B,) bool,
         info): the episode's end, time limit included, is always ``terminated`` (the model, section 1).
         """
         env = self.env
@@ -361,9 +363,13 @@ class StagHunt:
         if bool(((move < 0) | (move > STAND) | (gaze < 0) | (gaze >= env.n_cells)).any()):
             raise ValueError(f"actions out of range: move in 0..{STAND}, gaze in 0..{env.n_cells - 1}")
         t = self.t
-        aim_xy = self.gaze.cell_xy[gaze]
+        if landing is not None:
+            landing = torch.as_tensor(landing, dtype=torch.float32)
+            if landing.shape != (self.num_envs, 2) or not bool(torch.isfinite(landing).all()):
+                raise ValueError(f"landing must be finite with shape ({self.num_envs}, 2): got {tuple(landing.shape)}")
+        aim_xy = self.gaze.cell_xy[gaze] if landing is None else landing.clamp(-1.0, 1.0)
         noise = streams.normal(self.key, t, streams.NOISE, 2).float()  # (x, y) landing noise
-        sacc = self.gaze.saccade(self.gaze_xy, gaze, self.prev_gaze, noise, self._eyes())
+        sacc = self.gaze.saccade(self.gaze_xy, gaze, self.prev_gaze, noise, self._eyes(), landing)
 
         a_move = partner_moves(
             self.board(), self.partner_names, self.partner_policy

@@ -67,6 +67,7 @@ class Gaze:
         previous: torch.Tensor,
         noise: torch.Tensor,
         eyes: EyeParams | None = None,
+        landing: torch.Tensor | None = None,
     ) -> Saccade:
         """Apply gaze ``action`` (B,) from actual position ``gaze_xy`` (B, 2).
 
@@ -75,14 +76,25 @@ class Gaze:
         clipped to the image; ``noise`` (B, 2) holds the standard normal draws. ``eyes`` gives
         each game its own parameters; without it every game has ``cog``'s (the same arithmetic,
         on Python floats instead of (B,) tensors).
+
+        ``landing`` (B, 2), image coordinates, is where a person's eye is (the play app's
+        pointer): the eye is there whatever the action, and a new action's amplitude is the
+        distance from ``gaze_xy`` to it (a person's own motor noise is in the pointer already).
         """
         cog = self.cog if eyes is None else eyes
-        aim = self.cell_xy[action]
+        aim = self.cell_xy[action] if landing is None else landing.clamp(-1.0, 1.0)
         hold = action == previous
         amplitude = torch.linalg.vector_norm(self.to_deg(aim - gaze_xy), dim=1)
         amplitude = torch.where(hold, 0.0, amplitude)
+        if landing is not None:
+            return self._timed(aim, amplitude, hold, cog)
         landing = aim + noise * (cog.rho_ocular * amplitude)[:, None] / self.deg_per_unit
         landed = torch.where(hold[:, None], gaze_xy, landing.clamp(-1.0, 1.0))
+        return self._timed(landed, amplitude, hold, cog)
+
+    @staticmethod
+    def _timed(landed: torch.Tensor, amplitude: torch.Tensor, hold: torch.Tensor, cog) -> Saccade:
+        """The saccade to ``landed`` with its duration and the step's gaze cost."""
         saccade_ms = torch.where(hold, 0.0, cog.saccade_ms_per_deg * amplitude + cog.saccade_ms_intercept)
         cost = cog.gaze_cost_weight * (saccade_ms + cog.fixation_ms) / 1000.0
         return Saccade(landed, amplitude, saccade_ms, cost)
