@@ -25,9 +25,10 @@ OBJECTS = ("stag", "plant", "a", "b")
 
 class StepRecorder:
     """An ``on_step`` hook for :func:`cogmodel.episodes.play` that keeps every step's record,
-    with the intent head's probabilities from ``policy.last`` (the heads that chose the step)."""
+    with the intent head's probabilities from ``policy.last`` (the heads that chose the step);
+    without a policy (a person's play, cogmodel/play/) the rows have no intent columns."""
 
-    def __init__(self, game: StagHunt, policy: AgentPlayer):
+    def __init__(self, game: StagHunt, policy: AgentPlayer | None = None):
         self.game, self.policy = game, policy
         self.chunks: list[dict[str, np.ndarray]] = []
         # Each game's gaze action before its next step: a repeat holds fixation (no saccade).
@@ -49,7 +50,6 @@ class StepRecorder:
         gaze_deg = info["gaze_deg"]
         offset = {name: gaze_deg - self.cell_deg(pos) for name, pos in at.items()}  # (B, 2) deg
         half_cell = torch.tensor([env.cell_px, env.cell_px]) / env.px_per_deg / 2
-        intent = torch.softmax(self.policy.last.intent, -1)
         moved = gaze != self.prev[index]
         # After an autoreset, the new episode's first fixation (what the engine's prev_gaze holds).
         self.prev[index] = torch.where(done, game.gaze.first_action, gaze)
@@ -82,12 +82,14 @@ class StepRecorder:
             "on_any_plant": torch.stack(
                 [((gaze_deg - self.cell_deg(plants[:, j])).abs() <= half_cell).all(1) for j in range(env.n_plants)]
             ).any(0),
-            **{f"intent_p_{name}": intent[:, i] for i, name in enumerate(game.partner_names)},
-            "intent_entropy": -(intent * torch.log(intent.clamp_min(1e-12))).sum(-1),
             "move": move,
             "reward": reward,
             "outcome": info["outcome"],
         }
+        if self.policy is not None:
+            intent = torch.softmax(self.policy.last.intent, -1)
+            chunk.update({f"intent_p_{name}": intent[:, i] for i, name in enumerate(game.partner_names)})
+            chunk["intent_entropy"] = -(intent * torch.log(intent.clamp_min(1e-12))).sum(-1)
         self.chunks.append({k: v.numpy().copy() for k, v in chunk.items()})
 
     def frame(self) -> pd.DataFrame:
@@ -112,6 +114,14 @@ def evaluation_tables(
     recorder = StepRecorder(game, policy)
     played = pd.DataFrame(play(game, policy, episodes, seed, on_step=recorder))
     steps = recorder.frame()  # play() plays no episode beyond those it returns
+    table = played.merge(looks_per_episode(steps, run.cog.fixation_ms), on=["game", "episode"])
+    order = ["game", "episode", "step"]
+    return steps.sort_values(order, ignore_index=True), table
+
+
+def looks_per_episode(steps: pd.DataFrame, fixation_ms: float) -> pd.DataFrame:
+    """Per (game, episode) of per-step records: the number of saccades and the fixation time
+    (ms, ``fixation_ms`` a step) spent with the gaze on each object (``look_ms_<object>``)."""
     per_episode = steps.groupby(["game", "episode"]).agg(
         saccades=("saccade", "sum"),
         look_ms_stag=("on_stag", "sum"),
@@ -120,7 +130,5 @@ def evaluation_tables(
         look_ms_b=("on_b", "sum"),
     )
     looks = [c for c in per_episode.columns if c.startswith("look_ms_")]
-    per_episode[looks] = per_episode[looks] * run.cog.fixation_ms
-    table = played.merge(per_episode.reset_index(), on=["game", "episode"])
-    order = ["game", "episode", "step"]
-    return steps.sort_values(order, ignore_index=True), table
+    per_episode[looks] = per_episode[looks] * fixation_ms
+    return per_episode.reset_index()
