@@ -30,6 +30,8 @@ from cogmodel.config import (
     ConfigError,
     PlayConfig,
     RunConfig,
+    SessionConfig,
+    _bad,
     _int,
     check_play,
     parse,
@@ -211,11 +213,30 @@ def check_fit(cfg: Any, compose: Callable[[list[str]], DictConfig] | None = None
     return spec
 
 
+def check_play_app(cfg: Any) -> SessionConfig:
+    """conf/play.yaml: the game and eyes, the ``play`` section, threads, and the files it
+    names: a readable consent file, and a sessions root that is a directory or can be one."""
+    require_top(cfg, ("env", "cog", "play", "threads"))
+    parse(cfg)
+    settings = SessionConfig.from_cfg(cfg["play"])
+    threads_of(cfg, "threads")
+    if settings.consent is not None:
+        try:
+            Path(settings.consent).read_text()
+        except (OSError, UnicodeDecodeError) as error:
+            raise _bad("play.consent", settings.consent, f"a readable text file (HTML) ({type(error).__name__})") from None
+    root = Path(settings.root)
+    if root.exists() and not root.is_dir():
+        raise _bad("play.root", settings.root, "a directory (this path is a file)")
+    return settings
+
+
 CHECKS: dict[str, Callable[[Any], Any]] = {
     "train": check_train,
     "baselines": check_baselines,
     "evaluate": check_evaluate,
     "fit": check_fit,
+    "play": check_play_app,
 }
 
 

@@ -49,7 +49,7 @@ FLOAT32_MAX = 3.4028234663852886e38  # the engine's and the network's tensors ar
 FLOAT32_TINY = 2.0**-126  # the least normal float32
 
 
-SECTION_KEYS = ("env", "cog", "agent", "train", "fit")  # top-level keys that hold a section: null is missing
+SECTION_KEYS = ("env", "cog", "agent", "train", "fit", "play")  # top-level keys that hold a section: null is missing
 
 
 class ConfigError(ValueError):
@@ -111,7 +111,7 @@ def _fraction(section: Mapping, prefix: str, key: str) -> float:
 
 # ---- the schema: each key's default, type, range, unit and meaning, in one place ------------------
 
-CHECKS = ("int", "float", "number", "fraction", "bool", "choice", "mix")
+CHECKS = ("int", "float", "number", "fraction", "bool", "choice", "mix", "text", "optional_text")
 
 
 def key(
@@ -186,6 +186,13 @@ def _check(section: Mapping, prefix: str, f: Any) -> Any:
         if section[leaf] not in m["choices"]:
             raise _bad(_key(prefix, leaf), section[leaf], f"one of {list(m['choices'])}")
         return section[leaf]
+    if kind in ("text", "optional_text"):
+        value = section[leaf]
+        if value is None and kind == "optional_text":
+            return None
+        if not isinstance(value, str) or not value.strip():
+            raise _bad(_key(prefix, leaf), value, _range(m))
+        return value
     return _mix(section[leaf], _key(prefix, leaf))
 
 
@@ -209,6 +216,8 @@ def _range(m: Mapping) -> str:
         "bool": "true or false",
         "choice": " or ".join(m["choices"]),
         "mix": f"mapping from {' and '.join(PARTNER_POLICIES)} to probabilities summing to 1",
+        "text": "a non-empty string",
+        "optional_text": "null or a non-empty string",
     }[kind]
 
 
@@ -633,6 +642,67 @@ def parse(cfg: Any) -> tuple[EnvConfig, CogConfig]:
     return env, CogConfig.from_cfg(cfg["cog"], env)
 
 
+LOOPBACK = ("127.0.0.1", "localhost", "::1")  # play.host values that serve this machine only
+
+
+@dataclass(frozen=True)
+class SessionConfig:
+    """People playing B through B's eyes: the play app's server and sessions (cogmodel/play/)."""
+
+    host: str = key(
+        "127.0.0.1",
+        "address the server listens on; 0.0.0.0 serves a lab network and needs play.token",
+        "",
+        "text",
+        note="a host other than 127.0.0.1, localhost or ::1 needs play.token",
+    )
+    port: int = key(8765, "TCP port the server listens on (0: any free port, printed)", "", "int", lo=0, hi=65535)
+    token: str | None = key(
+        None, "experiment token every URL must carry (?token=...); null: none, loopback only", "", "optional_text"
+    )
+    root: str = key("play", "directory of the sessions: <root>/<participant>/<session>/", "", "text")
+    consent: str | None = key(
+        None,
+        "HTML file of the information and consent screen; null: cogmodel/play/static/consent.html",
+        "",
+        "optional_text",
+    )
+    practice: int = key(2, "practice episodes before the recorded ones (never recorded)", "episodes", "int", lo=0)
+    episodes: int = key(10, "recorded episodes per session", "episodes", "int", lo=1)
+    seed: int = key(
+        1000000000,
+        "recorded episode j is played on the board seeded seed + j (the evaluate app's game j)",
+        "",
+        "int",
+        lo=0,
+        note="seed + episodes < 2**63",
+    )
+    practice_seed: int = key(
+        2000000000, "practice episode j is played on the board seeded practice_seed + j", "", "int", lo=0
+    )
+    max_request_kb: int = key(
+        512, "largest request body the server reads (a step's pointer samples included)", "KiB", "int", lo=1
+    )
+
+    @classmethod
+    def from_cfg(cls, cfg: Any, prefix: str = "play") -> SessionConfig:
+        c = _plain(cfg)
+        _require(c, prefix, _keys(cls))
+        values = _checked(cls, c, prefix)
+        if values["seed"] > INT_MAX - values["episodes"]:
+            raise _bad(f"{prefix}.seed", values["seed"], f"an integer <= 2**63 - 1 - {prefix}.episodes")
+        if values["practice_seed"] > INT_MAX - values["practice"]:
+            raise _bad(f"{prefix}.practice_seed", values["practice_seed"], f"an integer <= 2**63 - 1 - {prefix}.practice")
+        if values["host"] not in LOOPBACK and values["token"] is None:
+            raise _bad(
+                f"{prefix}.token",
+                None,
+                f"a secret string when {prefix}.host = {values['host']!r} serves beyond this machine "
+                f"(participants then open the printed URL, which carries it)",
+            )
+        return cls(**values)
+
+
 @dataclass(frozen=True)
 class RunConfig:
     """Everything a training run reads, checked: the game, the eyes, the network and PPO."""
@@ -837,10 +907,13 @@ GROUPS = {
     "cog": (DEFAULT_COG, CogConfig),
     "agent": ("lstm", AgentConfig),
     "train": ("ppo", TrainConfig),
+    "play": ("lab", SessionConfig),
 }
 
 
 def _yaml(value: Any) -> str:
+    if value is None:
+        return "null"
     if isinstance(value, bool):
         return "true" if value else "false"
     return repr(value) if isinstance(value, (int, float)) else str(value)

@@ -203,3 +203,20 @@ class GlimpseSensor:
         if not self.smear:
             return patches.contiguous()
         return self.blur[None, :, None] @ patches @ self.blur_t[None, :, None]
+
+
+def as_seen(pyramid: torch.Tensor, origins: torch.Tensor, block: torch.Tensor, image_px: tuple[int, int]) -> torch.Tensor:
+    """(3, H_px, W_px) what a person shown one game's glimpse sees (the play app's display):
+    each image px shows the finest patch of ``pyramid`` (S * 3, p, p) that covers it, upsampled
+    by its level's ``block`` (S,) px, placed at its ``origins`` (S, 2) level px (x, y); px that
+    no patch covers are black."""
+    h, w = image_px
+    s, p = len(block), pyramid.shape[-1]
+    out = torch.zeros(3, h, w, dtype=pyramid.dtype)
+    for i in reversed(range(s)):  # coarsest first, each finer patch drawn over it
+        k = int(block[i])
+        x0, y0 = (int(v) * k for v in origins[i])
+        up = pyramid[3 * i : 3 * i + 3].repeat_interleave(k, 1).repeat_interleave(k, 2)  # (3, p k, p k)
+        ys, xs = slice(max(0, y0), min(h, y0 + p * k)), slice(max(0, x0), min(w, x0 + p * k))
+        out[:, ys, xs] = up[:, ys.start - y0 : ys.stop - y0, xs.start - x0 : xs.stop - x0]
+    return out

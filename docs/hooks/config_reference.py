@@ -1,7 +1,7 @@
 """MkDocs hook: the Configuration page's key tables, generated from the config schema.
 
 ``docs/configuration.md`` holds the marker ``<!-- config-reference -->``; this hook replaces it
-with one table per config group (env, cog, agent, train, prior and the apps' top-level keys),
+with one table per config group (env, cog, agent, train, prior, play and the apps' top-level keys),
 each row a key of ``cogmodel.config.reference()`` with its default, type, range, unit and
 meaning. Nothing of the schema is retyped into the page, so the page cannot drift from the code.
 """
@@ -18,6 +18,7 @@ GROUPS = {
     "agent": "The network (`agent`)",
     "train": "PPO and the run (`train`)",
     "prior": "Priors over the cognitive parameters (`prior`)",
+    "play": "People's play sessions (`play`)",
 }
 
 

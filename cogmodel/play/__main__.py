@@ -1,0 +1,45 @@
+"""``python -m cogmodel.play [overrides]``: serve the game for people to play as B.
+
+Starts the web server on ``play.host``:``play.port`` (conf/play.yaml; the ``env`` and ``cog``
+groups are the agents' own) and prints its URL, with the experiment token where there is one.
+Sessions go to ``play.root``/<participant>/<session>/ (cogmodel/play/session.py). Stop it with
+Ctrl-C; a session broken by a stop or a crash goes on at its next episode when the page is
+reloaded on a restarted server.
+"""
+
+from __future__ import annotations
+
+import socket
+
+import hydra
+import torch
+import uvicorn
+from omegaconf import DictConfig, OmegaConf
+
+from cogmodel.apps import check_play_app
+from cogmodel.config import parse
+from cogmodel.play.server import PlayServer
+
+
+@hydra.main(config_path="pkg://cogmodel.conf", config_name="play", version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    settings = check_play_app(cfg)
+    env, cog = parse(cfg)
+    torch.set_num_threads(cfg.threads)
+    config = OmegaConf.to_container(cfg, resolve=True)
+    server = PlayServer(env, cog, settings, {**config, "seed": settings.seed})
+    # Bind first, so port 0 can print the port it got and the URL is right before anyone opens it.
+    family = socket.AF_INET6 if ":" in settings.host else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    sock.bind((settings.host, settings.port))
+    port = sock.getsockname()[1]
+    shown = f"[{settings.host}]" if ":" in settings.host else settings.host
+    query = f"?token={settings.token}" if settings.token else ""
+    print(f"cogmodel.play serving at http://{shown}:{port}/{query}", flush=True)
+    config = uvicorn.Config(server.app(), log_level="warning", access_log=False)
+    uvicorn.Server(config).run(sockets=[sock])
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,284 @@
+"""A participant's session on disk: made once, each step durable before it is acknowledged.
+
+Layout of ``<play.root>/<participant>/<session>/`` (the session named s1, s2, ... by the
+server, each directory made exclusively, so no session ever overwrites another)::
+
+    config.yaml            the composed play config (env, cog, play), resolved
+    session.json           participant, session, the hash of its secret, its state
+    steps.jsonl            the log: each episode's start and each recorded step, appended and
+                           fsynced before the step is acknowledged (a kill -9 loses at most the
+                           step in flight, whose line may be cut: a cut last line is ignored)
+    pointer.jsonl          the log of the pointer samples sent with each recorded step
+    eval_steps.parquet     the evaluation's step table (cogmodel/play/record.py), rewritten
+    eval_episodes.parquet  from the logs at every recorded episode's end and at a resume
+    pointer.parquet
+
+A session goes through episodes ``k = 0, 1, ...``: the first ``play.practice`` are practice
+(played on boards seeded ``play.practice_seed + k``, never recorded), then ``play.episodes``
+recorded ones (recorded episode ``j = k - play.practice`` on the board seeded ``play.seed + j``).
+A session loaded from disk (a restarted server) marks an episode that started and never ended
+as interrupted, in the log and the tables, and goes on at the next episode.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import secrets
+import time
+from pathlib import Path
+from typing import Any
+
+from omegaconf import OmegaConf
+
+from cogmodel import rundir
+from cogmodel.config import CogConfig, EnvConfig, SessionConfig
+from cogmodel.play.record import Episode, pointer_table, session_tables
+
+SESSION_FILE, LOG, POINTER_LOG, POINTER = "session.json", "steps.jsonl", "pointer.jsonl", "pointer.parquet"
+MAX_SAMPLES = 20000  # pointer samples one step may carry: over 5 min at 60 Hz
+
+
+class Refused(ValueError):
+    """A request that cannot be taken; ``status`` is its HTTP status (4xx)."""
+
+    def __init__(self, status: int, message: str):
+        super().__init__(message)
+        self.status = status
+
+
+def _digest(secret: str) -> str:
+    return hashlib.sha256(secret.encode()).hexdigest()
+
+
+def _append(handle, lines: list[dict[str, Any]]) -> None:
+    """Append JSON ``lines`` to an open log and force them to disk."""
+    handle.write("".join(json.dumps(line) + "\n" for line in lines))
+    handle.flush()
+    os.fsync(handle.fileno())
+
+
+def _read_log(path: Path) -> list[dict[str, Any]]:
+    """A log's lines; a last line cut by a crash (no newline, or not JSON) is dropped."""
+    if not path.is_file():
+        return []
+    text = path.read_text()
+    lines = text.split("\n")
+    out = []
+    for i, line in enumerate(lines[:-1]):  # the part after the last newline is never whole
+        try:
+            out.append(json.loads(line))
+        except json.JSONDecodeError:
+            if i < len(lines) - 2:
+                raise ValueError(f"{path}, line {i + 1}, is not JSON: the log is damaged") from None
+    return out
+
+
+class Session:
+    """One participant's session: its directory, its logs and the episode being played."""
+
+    def __init__(self, directory: Path, settings: SessionConfig, env: EnvConfig, cog: CogConfig, identity: dict):
+        self.dir, self.settings, self.env, self.cog = directory, settings, env, cog
+        self.meta = json.loads((directory / SESSION_FILE).read_text())
+        self.identity = identity
+        self.rows: list[dict[str, Any]] = []  # recorded steps
+        self.pointer: list[dict[str, Any]] = []  # pointer batches of recorded steps
+        self.next = 0  # the episode to start next
+        self.episode: Episode | None = None
+        self.number = -1  # the episode being played
+        self.returns: dict[int, float] = {}  # recorded episode -> return, those that ended
+        self._log = self._pointer_log = None
+
+    @property
+    def total(self) -> int:
+        return self.settings.practice + self.settings.episodes
+
+    @classmethod
+    def create(
+        cls, root: Path, participant: str, settings: SessionConfig, env: EnvConfig, cog: CogConfig, config: dict
+    ) -> tuple[Session, str]:
+        """A new session of ``participant`` under ``root`` and its secret (which every later
+        request of the session must carry; only its hash is stored)."""
+        person = root / participant
+        person.mkdir(parents=True, exist_ok=True)
+        for n in range(1, 10**6):
+            directory = person / f"s{n}"
+            try:
+                directory.mkdir()  # exclusive: two servers or requests never share a session
+                break
+            except FileExistsError:
+                continue
+        else:
+            raise Refused(409, f"participant {participant!r} has no free session name left")
+        secret = secrets.token_urlsafe(24)
+        OmegaConf.save(OmegaConf.create(config), directory / rundir.CONFIG)
+        meta = {
+            "participant": participant,
+            "session": directory.name,
+            "secret_sha256": _digest(secret),
+            "created_s": time.time(),
+        }
+        rundir.write_json(meta, directory / SESSION_FILE)
+        return cls.load(directory, settings, env, cog), secret
+
+    @classmethod
+    def load(cls, directory: Path, settings: SessionConfig, env: EnvConfig, cog: CogConfig) -> Session:
+        """The session in ``directory`` as its logs leave it. An episode started and never
+        ended is marked interrupted (logged, so a second load finds it so) and the session goes
+        on at the next episode."""
+        cfg = OmegaConf.load(directory / rundir.CONFIG)
+        identity = {
+            "run": str(directory),
+            "seed": settings.seed,
+            **{f"cog.{k}": v for k, v in cfg.cog.items()},
+            **{f"env.partner_mix.{k}": v for k, v in cfg.env.partner_mix.items()},
+        }
+        session = cls(directory, settings, env, cog, identity)
+        started, ended, interrupted = -1, set(), set()
+        for line in _read_log(directory / LOG):
+            if line["kind"] == "start":
+                started = line["episode"]
+            elif line["kind"] == "end":
+                ended.add(line["episode"])
+                if "return" in line:
+                    session.returns[line["game"]] = line["return"]
+            elif line["kind"] == "interrupted":
+                interrupted.add(line["episode"])
+            else:
+                session.rows.append(line["row"])
+        logged = {(row["game"], row["step"]) for row in session.rows}
+        # a batch is written after its step's line: a crash between the two leaves it unmatched
+        session.pointer = [b for b in _read_log(directory / POINTER_LOG) if (b["game"], b["step"]) in logged]
+        session._open()
+        if started >= 0 and started not in ended and started not in interrupted:
+            _append(session._log, [{"kind": "interrupted", "episode": started}])
+            interrupted.add(started)
+        broken = {k - settings.practice for k in interrupted}
+        for row in session.rows:
+            row["interrupted"] = row["game"] in broken
+        session.next = started + 1
+        session._write_tables()
+        return session
+
+    def _open(self) -> None:
+        self._log = open(self.dir / LOG, "a")  # noqa: SIM115  (held open: one fsync per step)
+        self._pointer_log = open(self.dir / POINTER_LOG, "a")  # noqa: SIM115
+
+    def close(self) -> None:
+        for handle in (self._log, self._pointer_log):
+            if handle is not None:
+                handle.close()
+
+    def check_secret(self, secret: Any) -> None:
+        if not isinstance(secret, str) or not secrets.compare_digest(_digest(secret), self.meta["secret_sha256"]):
+            raise Refused(403, "the session's secret is missing or wrong")
+
+    def state(self) -> dict[str, Any]:
+        """Where the session stands: the next episode, whether it is finished, the return so far."""
+        playing = self.episode is not None and not self.episode.done
+        return {
+            "participant": self.meta["participant"],
+            "session": self.meta["session"],
+            "next_episode": self.next,
+            "playing": self.number if playing else None,
+            "practice": self.settings.practice,
+            "episodes": self.settings.episodes,
+            "finished": self.next >= self.total and not playing,
+            "session_return": sum(self.returns.values()),
+        }
+
+    def start(self, k: Any) -> dict[str, Any]:
+        """Start episode ``k``, which must be the next one; returns its board."""
+        if isinstance(k, bool) or not isinstance(k, int):
+            raise Refused(422, f"'episode' = {k!r} is invalid: allowed an integer")
+        if self.episode is not None and not self.episode.done:
+            raise Refused(409, f"episode {self.number} is being played: finish it before starting another")
+        if k != self.next:
+            raise Refused(409, f"'episode' = {k} is out of order: the next episode is {self.next}")
+        if k >= self.total:
+            raise Refused(409, f"the session has {self.total} episodes, all played")
+        practice = k < self.settings.practice
+        j = k - self.settings.practice
+        seed = self.settings.practice_seed + k if practice else self.settings.seed + j
+        self.episode = Episode(self.env, self.cog, seed, j)
+        self.number, self.next = k, k + 1
+        _append(self._log, [{"kind": "start", "episode": k}])
+        return {"episode": k, "practice": practice, "step": 0, "board": self.episode.board()}
+
+    def step(self, body: dict[str, Any]) -> dict[str, Any]:
+        """One step of the episode being played, from a request body checked here; durable
+        (logged and fsynced) before it returns."""
+        k, t, move = body.get("episode"), body.get("step"), body.get("move")
+        for name, value in (("episode", k), ("step", t), ("move", move)):
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise Refused(422, f"'{name}' = {value!r} is invalid: allowed an integer")
+        gaze, rt = body.get("gaze_deg"), body.get("rt_ms")
+        if not (isinstance(gaze, list) and len(gaze) == 2 and all(_finite(v) for v in gaze)):
+            raise Refused(422, f"'gaze_deg' = {gaze!r} is invalid: allowed [x, y], two finite numbers (degrees)")
+        if not _finite(rt) or rt < 0:
+            raise Refused(422, f"'rt_ms' = {rt!r} is invalid: allowed a finite number >= 0 (ms)")
+        samples = body.get("pointer", [])
+        if not isinstance(samples, list) or len(samples) > MAX_SAMPLES:
+            raise Refused(422, f"'pointer' is invalid: allowed a list of at most {MAX_SAMPLES} samples")
+        for sample in samples:
+            if not (isinstance(sample, list) and len(sample) == 3 and all(_finite(v) for v in sample)):
+                raise Refused(422, f"'pointer' sample {sample!r} is invalid: allowed [t_ms, x_deg, y_deg]")
+        if not 0 <= move <= 4:
+            raise Refused(422, f"'move' = {move} is invalid: allowed 0..4 (up, down, left, right, stand)")
+        episode = self.episode
+        if episode is None or k != self.number:
+            raise Refused(409, f"'episode' = {k} is not being played (playing: {self.number if episode else None})")
+        if episode.done:
+            raise Refused(409, f"episode {k} has ended: a move after its end is refused")
+        if t != episode.t:
+            raise Refused(409, f"'step' = {t} is out of order or a replay: episode {k} is at step {episode.t}")
+        wall = time.time()
+        row = episode.step(move, float(gaze[0]), float(gaze[1]))
+        practice = k < self.settings.practice
+        if not practice:
+            row.update(
+                participant=self.meta["participant"],
+                session=self.meta["session"],
+                wall_time_s=wall,
+                rt_ms=float(rt),
+                interrupted=False,
+            )
+            batch = {"game": episode.game, "step": t, "samples": samples}
+            lines = [{"kind": "step", "row": row}]
+            if episode.done:
+                lines.append({"kind": "end", "episode": k, "game": episode.game, "return": episode.ret})
+            _append(self._log, lines)
+            _append(self._pointer_log, [batch])
+            self.rows.append(row)
+            self.pointer.append(batch)
+            if episode.done:
+                self.returns[episode.game] = episode.ret
+                self._write_tables()
+        elif episode.done:
+            _append(self._log, [{"kind": "end", "episode": k, "game": episode.game}])
+        out = {
+            "episode": k,
+            "step": episode.t,
+            "reward": row["reward"],
+            "return": episode.ret,
+            "done": episode.done,
+            "outcome": row["outcome"],
+            "board": episode.board(),
+        }
+        if episode.done:
+            out["state"] = self.state()
+        return out
+
+    def _write_tables(self) -> None:
+        if not self.rows:
+            return
+        steps, episodes = session_tables(self.rows, self.identity, self.cog.fixation_ms)
+        rundir.write_table(steps, self.dir / rundir.STEPS)
+        rundir.write_table(episodes, self.dir / rundir.EPISODES)
+        rundir.write_table(pointer_table(self.pointer), self.dir / POINTER)
+
+
+def _finite(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
