@@ -61,18 +61,21 @@ def _append(handle, lines: list[dict[str, Any]]) -> None:
 
 
 def _read_log(path: Path) -> list[dict[str, Any]]:
-    """A log's lines; a last line cut by a crash (no newline, or not JSON) is dropped."""
+    """A log's lines. A last line cut by a crash (after the last newline) is the step in
+    flight, never acknowledged: it is cut off the file, so the next line starts whole."""
     if not path.is_file():
         return []
-    text = path.read_text()
-    lines = text.split("\n")
+    data = path.read_bytes()
+    whole = data[: data.rfind(b"\n") + 1]
+    if len(whole) < len(data):
+        with open(path, "r+b") as handle:
+            handle.truncate(len(whole))
     out = []
-    for i, line in enumerate(lines[:-1]):  # the part after the last newline is never whole
+    for i, line in enumerate(whole.decode().splitlines()):
         try:
             out.append(json.loads(line))
         except json.JSONDecodeError:
-            if i < len(lines) - 2:
-                raise ValueError(f"{path}, line {i + 1}, is not JSON: the log is damaged") from None
+            raise ValueError(f"{path}, line {i + 1}, is not JSON: the log is damaged") from None
     return out
 
 

@@ -1,0 +1,281 @@
+"""The play app's server in process: sessions, the evaluation's schema, replays, refusals, resumes."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import random
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import torch
+from omegaconf import OmegaConf
+from starlette.testclient import TestClient
+
+from cogmodel import rundir
+from cogmodel.apps import check_play_app
+from cogmodel.config import ConfigError, parse
+from cogmodel.env.engine import OUTCOMES, StagHunt
+from cogmodel.play.client import step_body
+from cogmodel.play.record import PEOPLE_COLUMNS
+from cogmodel.play.server import PlayServer
+from cogmodel.play.session import LOG, POINTER
+
+from conftest import compose_config
+
+
+def play_config(root: Path, *overrides: str):
+    return compose_config([f"play.root={root}", "play.practice=1", "play.episodes=2", *overrides], "play")
+
+
+def make_server(root: Path, *overrides: str) -> PlayServer:
+    cfg = play_config(root, *overrides)
+    env, cog = parse(cfg)
+    return PlayServer(env, cog, check_play_app(cfg), {**OmegaConf.to_container(cfg, resolve=True), "seed": 0})
+
+
+class Player:
+    """A scripted participant through the API (the page's requests, with random moves and gaze)."""
+
+    def __init__(self, client: TestClient, participant: str = "p01", seed: int = 0):
+        self.client, self.rng = client, random.Random(seed)
+        created = client.post("/api/sessions", json={"participant": participant})
+        assert created.status_code == 200, created.text
+        self.state = created.json()
+        self.secret = self.state["secret"]
+        self.base = f"/api/sessions/{participant}/{self.state['session']}"
+        self.episode, self.step_no = -1, 0
+
+    def start(self) -> dict:
+        self.episode += 1
+        out = self.client.post(f"{self.base}/episodes", json={"secret": self.secret, "episode": self.episode})
+        assert out.status_code == 200, out.text
+        self.step_no = 0
+        return out.json()
+
+    def step(self) -> dict:
+        out = self.client.post(f"{self.base}/steps", json=step_body(self.secret, self.episode, self.step_no, self.rng))
+        assert out.status_code == 200, out.text
+        self.step_no = out.json()["step"]
+        return out.json()
+
+    def play_episode(self) -> dict:
+        self.start()
+        while not (out := self.step())["done"]:
+            pass
+        return out
+
+
+def replay(steps: pd.DataFrame, cfg, seed: int) -> None:
+    """Replay every recorded episode through a fresh engine (board seeded ``seed + game``) with
+    its rows' moves, gaze actions and gaze points, and check each row's positions, reward and
+    outcome against the engine's."""
+    env, cog = parse(cfg)
+    for game, rows in steps.groupby("game"):
+        engine = StagHunt(env, cog, 1, autoreset=False)
+        engine.reset(seed + int(game))
+        for row in rows.sort_values("step").itertuples():
+            landing = torch.tensor([[row.gaze_x_deg, row.gaze_y_deg]]) / engine.gaze.deg_per_unit
+            _, reward, done, info = engine.step(torch.tensor([row.move]), torch.tensor([row.gaze_action]), landing)
+            assert info["a_pos"][0].tolist() == [row.a_row, row.a_col]
+            assert info["b_pos"][0].tolist() == [row.b_row, row.b_col]
+            assert info["stag"][0].tolist() == [row.stag_row, row.stag_col]
+            assert float(reward[0]) == pytest.approx(row.reward, abs=1e-6)
+            assert OUTCOMES[int(info["outcome"][0])] == row.outcome
+            assert bool(done[0]) == (row.outcome != "running")
+
+
+def snapshot(root: Path) -> dict[str, tuple[int, str]]:
+    """Every file under ``root``: its size and hash."""
+    return {
+        str(p.relative_to(root)): (p.stat().st_size, hashlib.sha256(p.read_bytes()).hexdigest())
+        for p in sorted(root.rglob("*"))
+        if p.is_file()
+    }
+
+
+def test_a_session_is_recorded_in_the_evaluation_schema_and_replays(tmp_path):
+    server = make_server(tmp_path / "play")
+    client = TestClient(server.app())
+    player = Player(client)
+    practice = player.play_episode()
+    assert not practice["state"]["finished"] and practice["state"]["session_return"] == 0  # practice: not recorded
+    session = tmp_path / "play" / "p01" / "s1"
+    assert not (session / rundir.STEPS).exists()
+    returns = [player.play_episode()["return"] for _ in range(2)]
+    final = client.post(f"{player.base}/state", json={"secret": player.secret}).json()
+    assert final["finished"] and final["session_return"] == pytest.approx(sum(returns))
+    steps, episodes = pd.read_parquet(session / rundir.STEPS), pd.read_parquet(session / rundir.EPISODES)
+    # the evaluation's own columns (an agent's, but the intent head's), then the person's
+    from cogmodel.evaluate.records import StepRecorder
+
+    engine = StagHunt(*parse(play_config(tmp_path)), 1)
+    recorder = StepRecorder(engine)
+    engine.reset(0)
+    _, r, d, info = engine.step(torch.tensor([4]), torch.tensor([12]))
+    recorder(torch.tensor([4]), torch.tensor([12]), r, d, {**info, "game": torch.tensor([0])})
+    agent_columns = list(recorder.frame().columns)
+    assert [c for c in steps.columns if c in agent_columns] == agent_columns
+    assert set(PEOPLE_COLUMNS) <= set(steps.columns)
+    assert not any(c.startswith("intent_") for c in steps.columns)
+    assert sorted(steps.game.unique()) == [0, 1] and (steps.episode == 0).all()
+    assert (steps.participant == "p01").all() and (steps.session == "s1").all() and not steps.interrupted.any()
+    assert episodes["return"].tolist() == pytest.approx(returns)
+    assert episodes.length.tolist() == steps.groupby("game").size().tolist()
+    pointer = pd.read_parquet(session / POINTER)
+    assert list(pointer.columns) == ["game", "step", "t_ms", "x_deg", "y_deg"] and len(pointer) == 4 * len(steps)
+    replay(steps, play_config(tmp_path), seed=1000000000)  # play.seed + j: the evaluate app's game j
+
+
+def test_two_sessions_of_one_participant_never_share_a_directory(tmp_path):
+    client = TestClient(make_server(tmp_path / "play").app())
+    first, second = Player(client), Player(client)
+    assert (first.state["session"], second.state["session"]) == ("s1", "s2")
+    assert first.secret != second.secret
+    # a session's secret opens that session only
+    refused = client.post(f"{first.base}/episodes", json={"secret": second.secret, "episode": 0})
+    assert refused.status_code == 403
+
+
+def hostile_requests(player: Player, big_kb: int) -> list[tuple[str, str, object]]:
+    """(method, path, JSON body or raw bytes) of requests the server must refuse with a 4xx."""
+    secret, base, ep = player.secret, player.base, player.episode
+    good = step_body(secret, ep, player.step_no, random.Random(1))
+    bad = []
+    for pid in ("", "a" * 33, "../etc", "p01/../../x", "-lead", "p 01", "p01\x00", ".hidden", 7, None, ["p01"]):
+        bad.append(("POST", "/api/sessions", {"participant": pid}))
+    for path in (
+        "/api/sessions/..%2F..%2Fetc/s1/state",
+        "/api/sessions/p01/..%2Fs1/state",
+        "/api/sessions/p01/s999/state",
+        "/api/sessions/p01/s1/delete",
+        "/api/sessions/p01/s1/../../config.yaml",
+        "/config.yaml",
+        "/static/../session.py",
+    ):
+        bad.append(("POST", path, {"secret": secret}))
+    bad += [
+        ("POST", f"{base}/steps", b"{not json"),
+        ("POST", f"{base}/steps", b"[1, 2]"),
+        ("POST", f"{base}/steps", b"\xff\xfe"),
+        ("POST", f"{base}/steps", b"x" * (big_kb * 1024 + 1)),
+        ("POST", f"{base}/steps", {**good, "secret": "wrong"}),
+        ("POST", f"{base}/steps", {k: v for k, v in good.items() if k != "secret"}),
+        ("POST", f"{base}/steps", {**good, "move": 5}),
+        ("POST", f"{base}/steps", {**good, "move": "up"}),
+        ("POST", f"{base}/steps", {**good, "move": True}),
+        ("POST", f"{base}/steps", {**good, "gaze_deg": [0.0]}),
+        ("POST", f"{base}/steps", {**good, "gaze_deg": ["a", 0]}),
+        ("POST", f"{base}/steps", {**good, "rt_ms": -1}),
+        ("POST", f"{base}/steps", {**good, "pointer": [[0, 0]]}),
+        ("POST", f"{base}/steps", {**good, "pointer": "many"}),
+        ("POST", f"{base}/steps", {**good, "step": player.step_no + 1}),  # out of order
+        ("POST", f"{base}/steps", {**good, "step": player.step_no - 1}),  # a replay of the last step
+        ("POST", f"{base}/steps", {**good, "episode": ep + 1}),
+        ("POST", f"{base}/episodes", {"secret": secret, "episode": ep}),  # the one being played
+        ("POST", f"{base}/episodes", {"secret": secret, "episode": ep + 1}),
+        ("POST", f"{base}/episodes", {"secret": secret, "episode": "1"}),
+        ("GET", f"{base}/steps", None),
+    ]
+    return bad
+
+
+def test_hostile_requests_get_a_4xx_and_change_no_file(tmp_path):
+    root = tmp_path / "play"
+    client = TestClient(make_server(root, "play.max_request_kb=4").app())
+    player = Player(client)
+    player.start()
+    for _ in range(3):
+        player.step()
+    before = snapshot(root)
+    requests = hostile_requests(player, big_kb=4)
+    assert len(requests) >= 30
+    for method, path, body in requests:
+        kwargs = {"content": body} if isinstance(body, bytes) else {"json": body} if body is not None else {}
+        response = client.request(method, path, **kwargs)
+        assert 400 <= response.status_code < 500, (path, body, response.status_code, response.text)
+        if response.headers.get("content-type", "").startswith("application/json"):
+            assert response.json()["error"]
+    assert snapshot(root) == before
+    assert player.step()["step"] == 4  # the session goes on where it was
+
+
+def test_a_move_after_the_episode_ended_is_refused(tmp_path):
+    client = TestClient(make_server(tmp_path / "play").app())
+    player = Player(client)
+    end = player.play_episode()
+    late = client.post(f"{player.base}/steps", json=step_body(player.secret, 0, end["step"], random.Random(0)))
+    assert late.status_code == 409 and "has ended" in late.json()["error"]
+
+
+def test_a_restarted_server_marks_the_broken_episode_interrupted_and_goes_on(tmp_path):
+    root = tmp_path / "play"
+    player = Player(TestClient(make_server(root).app()))
+    player.play_episode()  # practice
+    player.play_episode()  # recorded game 0
+    player.start()  # recorded game 1, broken off after three steps
+    for _ in range(3):
+        player.step()
+    session = root / "p01" / "s1"
+    with open(session / LOG, "a") as log:
+        log.write('{"kind": "step", "row": {"cut')  # the step in flight when the server was killed
+    player.client = TestClient(make_server(root).app())  # a new server process, the same disk
+    state = player.client.post(f"{player.base}/state", json={"secret": player.secret}).json()
+    assert state["next_episode"] == 3 and state["finished"]
+    steps, episodes = pd.read_parquet(session / rundir.STEPS), pd.read_parquet(session / rundir.EPISODES)
+    assert steps[steps.game == 1].interrupted.all() and len(steps[steps.game == 1]) == 3
+    assert not steps[steps.game == 0].interrupted.any()
+    assert episodes.outcome.tolist()[1] == "interrupted"
+    # loading it again finds it the same (the mark is in the log)
+    again = TestClient(make_server(root).app())
+    assert again.post(f"{player.base}/state", json={"secret": player.secret}).json() == state
+    assert sum(json.loads(line)["kind"] == "interrupted" for line in (session / LOG).read_text().splitlines()) == 1
+
+
+def test_the_token_guards_every_route(tmp_path):
+    client = TestClient(make_server(tmp_path / "play", "play.token=lab-secret").app())
+    assert client.get("/").status_code == 403
+    assert client.get("/api/setup").status_code == 403
+    assert client.post("/api/sessions", json={"participant": "p01"}).status_code == 403
+    assert client.get("/?token=lab-secret").status_code == 200
+    assert client.post("/api/sessions?token=lab-secret", json={"participant": "p01"}).status_code == 200
+
+
+@pytest.mark.parametrize(
+    "override,message",
+    [
+        ("play.host=0.0.0.0", "config key 'play.token' = None is invalid"),
+        ("play.port=70000", "config key 'play.port' = 70000 is invalid"),
+        ("play.episodes=0", "config key 'play.episodes' = 0 is invalid"),
+        ("play.consent=/nonexistent/consent.html", "config key 'play.consent' = '/nonexistent/consent.html'"),
+        ("play.root=''", "config key 'play.root' = '' is invalid"),
+    ],
+)
+def test_bad_play_config_is_refused(tmp_path, override, message):
+    with pytest.raises(ConfigError, match=message.replace("(", r"\(").replace(".", r"\.")):
+        check_play_app(play_config(tmp_path, override))
+
+
+def test_the_glimpse_as_seen_shows_the_finest_patch_everywhere():
+    """cogmodel.vision.glimpse.as_seen against a plain per-pixel reading of the pyramid."""
+    from cogmodel.vision.glimpse import as_seen
+
+    env, cog = parse(play_config(Path("play")))
+    engine = StagHunt(env, cog, 1)
+    engine.reset(3)
+    gaze = torch.tensor([[0.13, -0.41]])
+    pyramid = engine.sensor.from_image(engine.images(), gaze)[0]
+    origins, block = engine.sensor.origins(gaze)[0], engine.sensor.block
+    seen = as_seen(pyramid, origins, block, env.image_px)
+    p = cog.patch_px
+    for y in range(0, env.image_px[0], 7):
+        for x in range(0, env.image_px[1], 5):
+            want = torch.zeros(3)
+            for i in range(cog.n_scales):
+                k = int(block[i])
+                px, py = x // k - int(origins[i, 0]), y // k - int(origins[i, 1])
+                if 0 <= px < p and 0 <= py < p:
+                    want = pyramid[3 * i : 3 * i + 3, py, px]
+                    break
+            assert seen[:, y, x].tolist() == want.tolist(), (x, y)
