@@ -224,7 +224,9 @@ def check_play_app(cfg: Any) -> SessionConfig:
         try:
             Path(settings.consent).read_text()
         except (OSError, UnicodeDecodeError) as error:
-            raise _bad("play.consent", settings.consent, f"a readable text file (HTML) ({type(error).__name__})") from None
+            raise _bad(
+                "play.consent", settings.consent, f"a readable text file (HTML) ({type(error).__name__})"
+            ) from None
     root = Path(settings.root)
     if root.exists() and not root.is_dir():
         raise _bad("play.root", settings.root, "a directory (this path is a file)")

@@ -692,7 +692,9 @@ class SessionConfig:
         if values["seed"] > INT_MAX - values["episodes"]:
             raise _bad(f"{prefix}.seed", values["seed"], f"an integer <= 2**63 - 1 - {prefix}.episodes")
         if values["practice_seed"] > INT_MAX - values["practice"]:
-            raise _bad(f"{prefix}.practice_seed", values["practice_seed"], f"an integer <= 2**63 - 1 - {prefix}.practice")
+            raise _bad(
+                f"{prefix}.practice_seed", values["practice_seed"], f"an integer <= 2**63 - 1 - {prefix}.practice"
+            )
         if values["host"] not in LOOPBACK and values["token"] is None:
             raise _bad(
                 f"{prefix}.token",

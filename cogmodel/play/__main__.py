@@ -30,9 +30,12 @@ def main(cfg: DictConfig) -> None:
     server = PlayServer(env, cog, settings, {**config, "seed": settings.seed})
     # Bind first, so port 0 can print the port it got and the URL is right before anyone opens it.
     family = socket.AF_INET6 if ":" in settings.host else socket.AF_INET
-    sock = socket.socket(family, socket.SOCK_STREAM)
+    # proto named: asyncio sets TCP_NODELAY only on IPPROTO_TCP sockets, and without it every
+    # answer written in two parts waits out the client's delayed ACK (40 ms a request).
+    sock = socket.socket(family, socket.SOCK_STREAM, socket.IPPROTO_TCP)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
     sock.bind((settings.host, settings.port))
+    sock.listen(2048)  # before the URL is printed: a client that reads it at once can connect
     port = sock.getsockname()[1]
     shown = f"[{settings.host}]" if ":" in settings.host else settings.host
     query = f"?token={settings.token}" if settings.token else ""

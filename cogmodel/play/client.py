@@ -7,9 +7,11 @@ check its server (``make bench-play`` measures step latency with 20 at once) bef
 
 from __future__ import annotations
 
+import asyncio
 import os
 import random
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -48,6 +50,21 @@ def serving(overrides: list[str], cwd: Path, timeout_s: float = 120.0) -> Iterat
         proc.stdout.close()
 
 
+# Browsers send a request at once; without TCP_NODELAY httpx's header and body writes would wait
+# out the server's delayed ACK (Nagle), and the latency measured would be the kernel's.
+NODELAY = [(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)]
+
+
+def async_client(timeout_s: float = 60.0) -> httpx.AsyncClient:
+    """An httpx client that sends like a browser (:data:`NODELAY`)."""
+    return httpx.AsyncClient(transport=httpx.AsyncHTTPTransport(socket_options=NODELAY), timeout=timeout_s)
+
+
+def sync_client(url: str, timeout_s: float = 60.0) -> httpx.Client:
+    """The same, blocking, with ``url`` as its base."""
+    return httpx.Client(base_url=url, transport=httpx.HTTPTransport(socket_options=NODELAY), timeout=timeout_s)
+
+
 def step_body(secret: str, episode: int, step: int, rng: random.Random) -> dict[str, Any]:
     """A scripted participant's step: a random move, the gaze at a random point of the 4 x 4 deg
     image and a few pointer samples on the way there."""
@@ -65,20 +82,29 @@ def step_body(secret: str, episode: int, step: int, rng: random.Random) -> dict[
 
 
 async def play_session(
-    client: httpx.AsyncClient, url: str, participant: str, steps: int, seed: int
+    client: httpx.AsyncClient,
+    url: str,
+    participant: str,
+    steps: int,
+    seed: int,
+    think_ms: tuple[float, float] = (0.0, 0.0),
 ) -> tuple[dict[str, Any], list[float]]:
     """Play ``steps`` steps of a new session of ``participant`` (episodes started as they end;
-    the session's ``play.practice + play.episodes`` must hold them) and return (the session's
-    last state with its secret, each step's latency in ms)."""
+    the session's ``play.practice + play.episodes`` must hold them), waiting a think time drawn
+    uniformly from ``think_ms`` before each key press (a person's pace; (0, 0): as fast as the
+    server answers), and return (the session's last state with its secret, each step's latency
+    in ms)."""
     rng = random.Random(seed)
     created = (await client.post(f"{url}/api/sessions", json={"participant": participant})).raise_for_status().json()
     base, secret = f"{url}/api/sessions/{participant}/{created['session']}", created["secret"]
-    latencies, episode, step, state = [], -1, 0, created
+    latencies, episode, step, done, state = [], -1, 0, True, created
     for _ in range(steps):
-        if episode < 0 or done:
+        if done:
             episode += 1
             (await client.post(f"{base}/episodes", json={"secret": secret, "episode": episode})).raise_for_status()
             step, done = 0, False
+        if think_ms[1] > 0:
+            await asyncio.sleep(rng.uniform(*think_ms) / 1000)
         t0 = time.perf_counter()
         response = await client.post(f"{base}/steps", json=step_body(secret, episode, step, rng))
         latencies.append(1000 * (time.perf_counter() - t0))

@@ -14,6 +14,8 @@ those of the evaluate app's game ``j`` (seeded ``seed + j``, first episode) at t
 
 from __future__ import annotations
 
+import copy
+import functools
 import re
 from typing import Any
 
@@ -33,15 +35,27 @@ INTERRUPTED = "interrupted"  # the outcome of an episode a crash broke off, in e
 POINTER_COLUMNS = ("game", "step", "t_ms", "x_deg", "y_deg")
 
 
-class Episode:
-    """One episode of the engine played by a person, step by step, into evaluation rows."""
+@functools.lru_cache(maxsize=8)
+def _template(env: EnvConfig, cog: CogConfig) -> StagHunt:
+    return StagHunt(env, cog, 1, autoreset=False, final_obs=False)
 
-    def __init__(self, env: EnvConfig, cog: CogConfig, seed: int, game: int):
-        self.engine = StagHunt(env, cog, 1, autoreset=False, final_obs=False)
+
+def person_engine(env: EnvConfig, cog: CogConfig) -> StagHunt:
+    """The engine a person plays on: one game, reset for each episode (no autoreset). A copy
+    of one made per game and eyes: drawing the sprites takes most of an engine's 30 ms, and a
+    new session should not make twenty others wait for it."""
+    return copy.deepcopy(_template(env, cog))
+
+
+class Episode:
+    """One episode of ``engine`` (:func:`person_engine`, reset here to the board seeded
+    ``seed``) played by a person, step by step, into evaluation rows of game ``game``."""
+
+    def __init__(self, engine: StagHunt, seed: int, game: int):
+        self.engine = engine
         self.engine.reset(seed)
         self.recorder = StepRecorder(self.engine)
         self.game, self.t, self.done, self.ret = game, 0, False, 0.0
-        self.half_deg = (env.image_px[1] / 2 / env.px_per_deg, env.image_px[0] / 2 / env.px_per_deg)  # (x, y)
 
     def board(self) -> list[list[int]]:
         """Each cell's type (cogmodel/env/sprites.py), rows top to bottom: what the page draws."""

@@ -25,6 +25,7 @@ access log is off).
 from __future__ import annotations
 
 import base64
+import contextlib
 import json
 import secrets
 from importlib import resources
@@ -104,7 +105,27 @@ class PlayServer:
             Route("/api/sessions", self.api_create, methods=["POST"]),
             Route("/api/sessions/{participant}/{session}/{action}", self.api_session, methods=["POST"]),
         ]
-        return Starlette(routes=routes)
+        return Starlette(routes=routes, lifespan=self.lifespan)
+
+    @contextlib.asynccontextmanager
+    async def lifespan(self, app: Starlette):
+        self.recover()
+        yield
+        for session in self.sessions.values():  # a stopped server leaves every session's tables whole
+            session.write_tables()
+            session.close()
+
+    def recover(self) -> list[Path]:
+        """Bring every session under ``play.root`` whose log is newer than its tables (a crash
+        cut it short) to its tables, its broken episode marked interrupted; the directories."""
+        done = []
+        for meta in sorted(self.root.glob("*/s*/session.json")):
+            directory = meta.parent
+            log, table = directory / "steps.jsonl", directory / "eval_steps.parquet"
+            if log.is_file() and (not table.is_file() or log.stat().st_mtime > table.stat().st_mtime):
+                Session.load(directory, self.settings, self.env, self.cog).close()
+                done.append(directory)
+        return done
 
     # ---- checks ------------------------------------------------------------------------------
 
@@ -167,9 +188,7 @@ class PlayServer:
                     f"'participant' = {participant!r} is invalid: allowed 1 to 32 letters, digits, '_' "
                     "or '-', starting with a letter or digit",
                 )
-            session, secret = Session.create(
-                self.root, participant, self.settings, self.env, self.cog, self.config
-            )
+            session, secret = Session.create(self.root, participant, self.settings, self.env, self.cog, self.config)
             self.sessions[(participant, session.meta["session"])] = session
             return {**session.state(), "secret": secret}
 

@@ -5,13 +5,13 @@ server, each directory made exclusively, so no session ever overwrites another):
 
     config.yaml            the composed play config (env, cog, play), resolved
     session.json           participant, session, the hash of its secret, its state
-    steps.jsonl            the log: each episode's start and each recorded step, appended and
-                           fsynced before the step is acknowledged (a kill -9 loses at most the
-                           step in flight, whose line may be cut: a cut last line is ignored)
-    pointer.jsonl          the log of the pointer samples sent with each recorded step
-    eval_steps.parquet     the evaluation's step table (cogmodel/play/record.py), rewritten
-    eval_episodes.parquet  from the logs at every recorded episode's end and at a resume
-    pointer.parquet
+    steps.jsonl            the log: each episode's start and end and each recorded step with
+                           the pointer samples sent with it, appended and fsynced (once) before
+                           the step is acknowledged; a kill -9 loses at most the step in
+                           flight, whose line a restart cuts off
+    eval_steps.parquet     the evaluation's step table (cogmodel/play/record.py), written from
+    eval_episodes.parquet  the logs when the session ends, when the server stops, and when a
+    pointer.parquet        server starts (for every session a crash left unfinished)
 
 A session goes through episodes ``k = 0, 1, ...``: the first ``play.practice`` are practice
 (played on boards seeded ``play.practice_seed + k``, never recorded), then ``play.episodes``
@@ -35,9 +35,9 @@ from omegaconf import OmegaConf
 
 from cogmodel import rundir
 from cogmodel.config import CogConfig, EnvConfig, SessionConfig
-from cogmodel.play.record import Episode, pointer_table, session_tables
+from cogmodel.play.record import Episode, person_engine, pointer_table, session_tables
 
-SESSION_FILE, LOG, POINTER_LOG, POINTER = "session.json", "steps.jsonl", "pointer.jsonl", "pointer.parquet"
+SESSION_FILE, LOG, POINTER = "session.json", "steps.jsonl", "pointer.parquet"
 MAX_SAMPLES = 20000  # pointer samples one step may carry: over 5 min at 60 Hz
 
 
@@ -90,9 +90,10 @@ class Session:
         self.pointer: list[dict[str, Any]] = []  # pointer batches of recorded steps
         self.next = 0  # the episode to start next
         self.episode: Episode | None = None
+        self.engine = person_engine(env, cog)  # made once: its sprites and tables take a while
         self.number = -1  # the episode being played
         self.returns: dict[int, float] = {}  # recorded episode -> return, those that ended
-        self._log = self._pointer_log = None
+        self._log = None
 
     @property
     def total(self) -> int:
@@ -151,9 +152,7 @@ class Session:
                 interrupted.add(line["episode"])
             else:
                 session.rows.append(line["row"])
-        logged = {(row["game"], row["step"]) for row in session.rows}
-        # a batch is written after its step's line: a crash between the two leaves it unmatched
-        session.pointer = [b for b in _read_log(directory / POINTER_LOG) if (b["game"], b["step"]) in logged]
+                session.pointer.append(line["pointer"])
         session._open()
         if started >= 0 and started not in ended and started not in interrupted:
             _append(session._log, [{"kind": "interrupted", "episode": started}])
@@ -162,17 +161,15 @@ class Session:
         for row in session.rows:
             row["interrupted"] = row["game"] in broken
         session.next = started + 1
-        session._write_tables()
+        session.write_tables()
         return session
 
     def _open(self) -> None:
         self._log = open(self.dir / LOG, "a")  # noqa: SIM115  (held open: one fsync per step)
-        self._pointer_log = open(self.dir / POINTER_LOG, "a")  # noqa: SIM115
 
     def close(self) -> None:
-        for handle in (self._log, self._pointer_log):
-            if handle is not None:
-                handle.close()
+        if self._log is not None:
+            self._log.close()
 
     def check_secret(self, secret: Any) -> None:
         if not isinstance(secret, str) or not secrets.compare_digest(_digest(secret), self.meta["secret_sha256"]):
@@ -205,7 +202,7 @@ class Session:
         practice = k < self.settings.practice
         j = k - self.settings.practice
         seed = self.settings.practice_seed + k if practice else self.settings.seed + j
-        self.episode = Episode(self.env, self.cog, seed, j)
+        self.episode = Episode(self.engine, seed, j)
         self.number, self.next = k, k + 1
         _append(self._log, [{"kind": "start", "episode": k}])
         return {"episode": k, "practice": practice, "step": 0, "board": self.episode.board()}
@@ -249,16 +246,16 @@ class Session:
                 interrupted=False,
             )
             batch = {"game": episode.game, "step": t, "samples": samples}
-            lines = [{"kind": "step", "row": row}]
+            lines = [{"kind": "step", "row": row, "pointer": batch}]
             if episode.done:
                 lines.append({"kind": "end", "episode": k, "game": episode.game, "return": episode.ret})
             _append(self._log, lines)
-            _append(self._pointer_log, [batch])
             self.rows.append(row)
             self.pointer.append(batch)
             if episode.done:
                 self.returns[episode.game] = episode.ret
-                self._write_tables()
+                if self.next >= self.total:
+                    self.write_tables()
         elif episode.done:
             _append(self._log, [{"kind": "end", "episode": k, "game": episode.game}])
         out = {
@@ -274,7 +271,8 @@ class Session:
             out["state"] = self.state()
         return out
 
-    def _write_tables(self) -> None:
+    def write_tables(self) -> None:
+        """The evaluation's tables and the pointer's, from the recorded steps so far."""
         if not self.rows:
             return
         steps, episodes = session_tables(self.rows, self.identity, self.cog.fixation_ms)

@@ -205,7 +205,9 @@ class GlimpseSensor:
         return self.blur[None, :, None] @ patches @ self.blur_t[None, :, None]
 
 
-def as_seen(pyramid: torch.Tensor, origins: torch.Tensor, block: torch.Tensor, image_px: tuple[int, int]) -> torch.Tensor:
+def as_seen(
+    pyramid: torch.Tensor, origins: torch.Tensor, block: torch.Tensor, image_px: tuple[int, int]
+) -> torch.Tensor:
     """(3, H_px, W_px) what a person shown one game's glimpse sees (the play app's display):
     each image px shows the finest patch of ``pyramid`` (S * 3, p, p) that covers it, upsampled
     by its level's ``block`` (S,) px, placed at its ``origins`` (S, 2) level px (x, y); px that
