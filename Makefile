@@ -24,7 +24,7 @@ NOW := $(shell date +%Y-%m-%d_%H-%M-%S)
 SWEEP_DIR ?= multirun/$(SWEEP)/$(NOW)
 FIT ?=
 
-.PHONY: help run figures sweep fit baselines test test-slow lint docs bench bench-env bench-train bench-phases clean
+.PHONY: help run figures sweep fit baselines play play-screenshot test test-slow lint docs bench bench-env bench-train bench-phases bench-play clean
 
 help:  ## every target, with what it does
 	@grep -hE '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed -e 's/:.*## /\t/' -e 's/$$(SWEEPS)/$(subst $(eval) ,|,$(SWEEPS))/' \
@@ -61,6 +61,13 @@ fit: $(STAMP)  ## an Optuna fit (FIT=$(FITS), ARGS=overrides); run it again in a
 baselines: $(STAMP)  ## the reference policies' returns
 	$(BIN)/python -m cogmodel.baselines
 
+play: $(STAMP)  ## serve the game for people to play as B (ARGS=overrides, e.g. 'play.episodes=20'); prints its URL
+	$(BIN)/python -m cogmodel.play $(ARGS)
+
+play-screenshot: $(STAMP)  ## the docs' screenshot of the gaze-contingent board, from the browser test (needs chromium)
+	COGMODEL_PLAY_SCREENSHOT=docs/figures/play.png $(BIN)/python -m pytest -q -m slow -p no:randomly \
+	  tests/test_play_browser.py -k real_browser
+
 test: $(STAMP)  ## the fast test suite, on TEST_JOBS workers (default 2)
 	$(BIN)/python -m pytest -q -n $(TEST_JOBS) --dist loadscope
 
@@ -74,7 +81,7 @@ lint: $(STAMP)  ## ruff's lint rules and formatting check (pyproject.toml's [too
 docs: $(DOCS_STAMP)  ## the documentation site of mkdocs.yml into site/ (strict: a broken link fails)
 	$(BIN)/mkdocs build --strict --site-dir site
 
-bench: bench-env bench-train bench-phases  ## every benchmark, JSON figures under bench/
+bench: bench-env bench-train bench-phases bench-play  ## every benchmark, JSON figures under bench/
 
 bench-env: $(STAMP)  ## batched engine against SyncVectorEnv
 	$(BIN)/python -m bench.env --out bench/env.json
@@ -84,6 +91,9 @@ bench-train: $(STAMP)  ## our trainer against a CleanRL-style loop (same network
 
 bench-phases: $(STAMP)  ## where one training update's time goes (engine, glimpse, forward, backward, ...)
 	$(BIN)/python -m bench.phases --out bench/phases.json
+
+bench-play: $(STAMP)  ## the play server's step latency, one session alone and 20 at once (paced like people, and unpaced)
+	$(BIN)/python -m bench.play --out bench/play.json
 
 clean:  ## remove the virtual environment and the caches (runs, fits and figures stay)
 	rm -rf $(VENV) .pytest_cache .ruff_cache site

@@ -52,6 +52,7 @@ nav:
   - Training: training.md
   - Evaluation and figures: evaluation.md
   - Sweeps and fits: sweeps.md
+  - People play B: play.md
   - The environment in Python: environment.md
   - Benchmarks: benchmarks.md
   - Results: results.md

@@ -233,12 +233,20 @@ def check_play_app(cfg: Any) -> SessionConfig:
     return settings
 
 
+def check_ingest(cfg: Any):
+    """conf/ingest.yaml (cogmodel/ingest.py's own check: the CSV's every column and row)."""
+    from cogmodel.ingest import check_ingest as check
+
+    return check(cfg)
+
+
 CHECKS: dict[str, Callable[[Any], Any]] = {
     "train": check_train,
     "baselines": check_baselines,
     "evaluate": check_evaluate,
     "fit": check_fit,
     "play": check_play_app,
+    "ingest": check_ingest,
 }
 
 

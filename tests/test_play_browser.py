@@ -95,10 +95,11 @@ def test_a_person_plays_two_episodes_in_a_real_browser(tmp_path):
                 page.mouse.move(box["x"] + x * box["width"], box["y"] + y * box["height"], steps=4)
                 if step in (1, 7):
                     check_pixels(page, cfg)
-                if episode == 0 and step == 5 and SCREENSHOT:
-                    shown = page.screenshot(
-                        path=SCREENSHOT, clip={**box, "y": box["y"] - 30, "height": box["height"] + 30}
-                    )
+                if episode == 0 and step == 1 and SCREENSHOT:  # the gaze a little above-left of the centre
+                    page.mouse.move(box["x"] + 0.42 * box["width"], box["y"] + 0.4 * box["height"], steps=4)
+                    page.wait_for_timeout(100)
+                    clip = {**box, "y": box["y"] - 30, "height": box["height"] + 30}
+                    shown = page.screenshot(path=SCREENSHOT, clip=clip)
                 page.wait_for_timeout(30)
                 page.keyboard.press(KEYS[rng.integers(len(KEYS))])
                 page.wait_for_function(

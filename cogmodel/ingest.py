@@ -1,0 +1,204 @@
+"""``python -m cogmodel.ingest csv=<file> [overrides]``: per-step gaze and moves into targets.
+
+A CSV of people's play recorded elsewhere (an eye tracker's fixations mapped to game steps, or
+another experiment program) becomes session directories in the play app's layout
+(cogmodel/play/session.py), so the fits and the analysis read it as they read the play app's
+sessions. Each episode is replayed through the engine on the board seeded ``seed + episode``
+(conf/ingest.yaml; the play app's ``play.seed``), and the engine gives every other column.
+
+The CSV has one row per step, with the columns of :data:`REQUIRED`, and optionally those of
+:data:`OPTIONAL`. Every problem is refused before anything is written, naming the column, the
+row and what is allowed; a session that already exists under ``out`` is refused, never overwritten.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+import hydra
+import pandas as pd
+from omegaconf import DictConfig, OmegaConf
+
+from cogmodel import rundir
+from cogmodel.config import CogConfig, ConfigError, EnvConfig, _bad, _int, parse, require_top
+from cogmodel.env.paths import MOVE_NAMES
+from cogmodel.play.record import PARTICIPANT, SESSION, Episode, person_engine, session_tables
+from cogmodel.play.session import SESSION_FILE
+
+REQUIRED = {
+    "participant": "the participant id: 1 to 32 letters, digits, '_' or '-'",
+    "session": "the session's name: s1, s2, ...",
+    "episode": "the episode, an integer >= 0: played on the board seeded seed + episode",
+    "step": "the step, 0, 1, ... within its episode, every one present",
+    "move": f"the move: 0..4 or one of {list(MOVE_NAMES)}",
+    "gaze_x_deg": "the gaze when the move was made, degrees right of the image centre",
+    "gaze_y_deg": "the same, degrees below the image centre",
+}
+OPTIONAL = {
+    "rt_ms": "the response time, ms (else null)",
+    "wall_time_s": "Unix time of the step (else null)",
+}
+
+
+def _where(csv: Path, index: int) -> str:
+    return f"{csv}, data row {index + 1}"
+
+
+def _bad_cell(csv: Path, table: pd.DataFrame, bad: pd.Series, column: str, allowed: str) -> ConfigError:
+    """The error of the first row where ``bad``: the file, the row, the column, the value, what is allowed."""
+    i = int(bad.idxmax())
+    value = table[column][i]
+    value = value.item() if hasattr(value, "item") else value  # a NumPy scalar prints as its value
+    return ConfigError(f"{_where(csv, i)}: column '{column}' = {value!r} is invalid: allowed {allowed}")
+
+
+def read_steps(csv: Path) -> pd.DataFrame:
+    """The CSV checked: every required column present, each value of the allowed kind, and each
+    episode's steps 0, 1, ... in order; moves as integers."""
+    try:
+        table = pd.read_csv(csv, dtype={"participant": str, "session": str})
+    except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as error:
+        raise _bad("csv", str(csv), f"a readable CSV file ({type(error).__name__}: {str(error)[:200]})") from None
+    missing = [c for c in REQUIRED if c not in table.columns]
+    if missing:
+        raise ConfigError(
+            f"config key 'csv' = '{csv}' lacks column(s) {missing}: allowed a CSV with "
+            + "; ".join(f"{c} ({doc})" for c, doc in REQUIRED.items())
+        )
+    if table.empty:
+        raise _bad("csv", str(csv), "a CSV with at least one step")
+    for column in ("participant", "session"):
+        pattern = PARTICIPANT if column == "participant" else SESSION
+        bad = ~table[column].astype(str).map(lambda v, p=pattern: p.fullmatch(v) is not None)
+        if bad.any():
+            raise _bad_cell(csv, table, bad, column, REQUIRED[column])
+    names = {name: code for code, name in enumerate(MOVE_NAMES)}
+    moves = table["move"].map(lambda v: names.get(str(v).strip().lower(), _integer(v)))
+    for column, values, lo, hi in (
+        ("episode", table["episode"].map(_integer), 0, 2**62),
+        ("step", table["step"].map(_integer), 0, 2**62),
+        ("move", moves, 0, len(MOVE_NAMES) - 1),
+    ):
+        bad = values.isna() | ~values.between(lo, hi)
+        if bad.any():
+            raise _bad_cell(csv, table, bad, column, REQUIRED[column])
+        table[column] = values.astype("int64")
+    for column in ("gaze_x_deg", "gaze_y_deg", *[c for c in OPTIONAL if c in table.columns]):
+        values = pd.to_numeric(table[column], errors="coerce")
+        optional = column in OPTIONAL
+        bad = (values.isna() & (~table[column].isna() if optional else True)) | ~values.map(
+            lambda v: v != v or math.isfinite(v)
+        )
+        if bad.any():
+            raise _bad_cell(csv, table, bad, column, f"a finite number, {(REQUIRED | OPTIONAL)[column]}")
+        table[column] = values.astype("float64")
+    for key, rows in table.groupby(["participant", "session", "episode"], sort=False):
+        steps = rows["step"].to_numpy()
+        if list(steps) != list(range(len(steps))):
+            i = int(rows.index[next(k for k, s in enumerate(steps) if s != k)])
+            raise ConfigError(
+                f"{_where(csv, i)}: column 'step' = {table['step'][i]} breaks episode {key[2]} of "
+                f"{key[0]}/{key[1]}: allowed its steps 0, 1, 2, ... in order, each once"
+            )
+    return table
+
+
+def _integer(value: Any) -> float:
+    """An integer-valued cell as a float (NaN for anything else), so a column checks at once."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        return math.nan
+    return number if math.isfinite(number) and number.is_integer() else math.nan
+
+
+def replay(
+    table: pd.DataFrame, env: EnvConfig, cog: CogConfig, seed: int, csv: Path
+) -> dict[tuple[str, str], list[dict]]:
+    """Each (participant, session)'s step rows, replayed through the engine. An episode whose
+    steps stop before the engine ends it is interrupted; a step after its end is refused."""
+    engine = person_engine(env, cog)
+    sessions: dict[tuple[str, str], list[dict]] = {}
+    for (participant, session, j), rows in table.groupby(["participant", "session", "episode"], sort=True):
+        episode = Episode(engine, seed + int(j), int(j))
+        out = []
+        for i, row in rows.iterrows():
+            if episode.done:
+                raise ConfigError(
+                    f"{_where(csv, int(i))}: step {row['step']} of episode {j} of {participant}/{session} comes "
+                    f"after the engine ended the episode at step {episode.t - 1}: allowed the episode's steps "
+                    f"(are env, cog and seed the ones it was played at?)"
+                )
+            record = episode.step(int(row["move"]), float(row["gaze_x_deg"]), float(row["gaze_y_deg"]))
+            record.update(
+                participant=participant,
+                session=session,
+                wall_time_s=row.get("wall_time_s", math.nan),
+                rt_ms=row.get("rt_ms", math.nan),
+            )
+            out.append(record)
+        for record in out:
+            record["interrupted"] = not episode.done
+        sessions.setdefault((participant, session), []).extend(out)
+    return sessions
+
+
+def check_ingest(cfg: Any) -> pd.DataFrame:
+    """conf/ingest.yaml: the game and eyes, ``seed``, the CSV (:func:`read_steps`) and ``out``
+    holding none of its sessions; the CSV's table."""
+    require_top(cfg, ("env", "cog", "csv", "out", "seed"))
+    parse(cfg)
+    seed = _int(cfg, "", "seed", 0)
+    if not isinstance(cfg["csv"], str) or not isinstance(cfg["out"], str) or not cfg["out"].strip():
+        raise _bad("csv" if not isinstance(cfg["csv"], str) else "out", cfg["csv"], "a path")
+    csv, out = Path(cfg["csv"]), Path(cfg["out"])
+    table = read_steps(csv)
+    if int(table["episode"].max()) > 2**63 - 1 - seed:
+        raise _bad("seed", seed, "an integer with seed + every episode < 2**63")
+    existing = sorted({f"{p}/{s}" for p, s in zip(table.participant, table.session) if (out / p / s).exists()})
+    if existing:
+        raise ConfigError(
+            f"config key 'out' = '{out}' already holds session(s) {existing}: allowed a place without them (never overwritten)"
+        )
+    return table
+
+
+@hydra.main(config_path="pkg://cogmodel.conf", config_name="ingest", version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    try:
+        table = check_ingest(cfg)  # also checked before Hydra wrote anything
+        env, cog = parse(cfg)
+        csv, out, seed = Path(cfg.csv), Path(cfg.out), int(cfg.seed)
+        sessions = replay(table, env, cog, seed, csv)  # every refusal before the first file
+    except ConfigError as error:
+        sys.exit(f"{error}\n(refused before any work: nothing was written)")
+    config = OmegaConf.to_container(cfg, resolve=True)
+    written = []
+    for (participant, session), rows in sessions.items():
+        directory = out / participant / session
+        directory.mkdir(parents=True)
+        identity = {
+            "run": str(directory),
+            "seed": seed,
+            **{f"cog.{k}": v for k, v in config["cog"].items()},
+            **{f"env.partner_mix.{k}": v for k, v in config["env"]["partner_mix"].items()},
+        }
+        steps, episodes = session_tables(rows, identity, cog.fixation_ms)
+        OmegaConf.save(
+            OmegaConf.create({"env": config["env"], "cog": config["cog"], "seed": seed}), directory / rundir.CONFIG
+        )
+        rundir.write_json(
+            {"participant": participant, "session": session, "source": str(csv)}, directory / SESSION_FILE
+        )
+        rundir.write_table(steps, directory / rundir.STEPS)
+        rundir.write_table(episodes, directory / rundir.EPISODES)
+        written.append(str(directory))
+    print(json.dumps({"ingested": written}))
+
+
+if __name__ == "__main__":
+    main()
