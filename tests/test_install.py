@@ -24,12 +24,12 @@ def _setuptools_config() -> dict:
 
 
 def _tree_packages() -> set[str]:
-    """Every folder the wheel must hold (one of code or configs: .py or .yaml files), named as an
+    """Every folder the wheel must hold (one of code, configs or the play page: .py, .yaml, .html or .js files), named as an
     import under its name in the wheel."""
     names = set()
     for top in ("cogmodel", "analysis", "conf", "sweeps"):
         for folder in [ROOT / top, *(ROOT / top).rglob("*")]:
-            if folder.is_dir() and any(p.suffix in (".py", ".yaml") for p in folder.iterdir()):
+            if folder.is_dir() and any(p.suffix in (".py", ".yaml", ".html", ".js") for p in folder.iterdir()):
                 parts = folder.relative_to(ROOT).parts
                 names.add(".".join([MAPPED.get(parts[0], parts[0]), *parts[1:]]))
     return names
@@ -73,7 +73,8 @@ def test_the_wheel_installs_and_trains_from_any_directory(tmp_path):
             str(venv / "bin" / "python"),
             "-c",
             "import cogmodel, cogmodel.sweeps; from cogmodel.config import CONF_DIR; "
-            "print(cogmodel.__file__); print(CONF_DIR)",
+            "from cogmodel.play.server import STATIC, static_text; [static_text(n) for n, _ in STATIC.values()]; "
+            "static_text('consent.html'); print(cogmodel.__file__); print(CONF_DIR)",
         ],
         cwd=work,
         capture_output=True,

@@ -22,6 +22,8 @@ APPS = {
     "cogmodel.baselines": "baselines",
     "cogmodel.evaluate": "evaluate",
     "cogmodel.fit": "fit",
+    "cogmodel.play": "play",
+    "cogmodel.ingest": "ingest",
 }
 
 
@@ -101,6 +103,10 @@ def test_a_readme_command_composes_and_passes_its_checks(line, tmp_path, request
     app, overrides, multirun = app_and_overrides(line, target, runs)
     if app == "evaluate":
         pytest.skip("evaluate needs a trained run: tests/test_evaluate.py runs it")
+    if app == "ingest":  # the CSV the line names, as a real one of one step
+        csv = tmp_path / "steps.csv"
+        csv.write_text("participant,session,episode,step,move,gaze_x_deg,gaze_y_deg\np01,s1,0,0,stand,0.1,-0.2\n")
+        overrides = [f"csv={csv}" if o.startswith("csv=") else o for o in overrides]
     for job in jobs(app, overrides, multirun):
         check_overrides(job)
         cfg = compose_config(job, app)
