@@ -279,3 +279,15 @@ def test_the_glimpse_as_seen_shows_the_finest_patch_everywhere():
                     want = pyramid[3 * i : 3 * i + 3, py, px]
                     break
             assert seen[:, y, x].tolist() == want.tolist(), (x, y)
+
+
+def test_a_page_reloaded_mid_episode_goes_on_at_its_step(tmp_path):
+    client = TestClient(make_server(tmp_path / "play").app())
+    player = Player(client)
+    board = player.start()["board"]
+    assert client.post(f"{player.base}/state", json={"secret": player.secret}).json()["board"] == board
+    out = player.step()
+    state = client.post(f"{player.base}/state", json={"secret": player.secret}).json()
+    assert (state["playing"], state["step"], state["board"]) == (0, 1, out["board"])
+    assert state["episode_return"] == pytest.approx(out["return"])
+    assert player.step()["step"] == 2  # the reloaded page's next step is taken

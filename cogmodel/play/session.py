@@ -176,9 +176,10 @@ class Session:
             raise Refused(403, "the session's secret is missing or wrong")
 
     def state(self) -> dict[str, Any]:
-        """Where the session stands: the next episode, whether it is finished, the return so far."""
+        """Where the session stands: the next episode, the one being played (with its step,
+        board and return so far), whether it is finished, the recorded return so far."""
         playing = self.episode is not None and not self.episode.done
-        return {
+        out = {
             "participant": self.meta["participant"],
             "session": self.meta["session"],
             "next_episode": self.next,
@@ -188,6 +189,9 @@ class Session:
             "finished": self.next >= self.total and not playing,
             "session_return": sum(self.returns.values()),
         }
+        if playing:  # a page reloaded mid-episode (the server still up) goes on at this step
+            out.update(step=self.episode.t, board=self.episode.board(), episode_return=self.episode.ret)
+        return out
 
     def start(self, k: Any) -> dict[str, Any]:
         """Start episode ``k``, which must be the next one; returns its board."""

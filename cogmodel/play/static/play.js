@@ -79,14 +79,22 @@ function hud() {
 
 async function startEpisode(k) {
   const out = await api(sessionPath("episodes"), secretBody({ episode: k }));
-  state.episode = k; state.step = 0; state.ret = 0; state.samples = []; state.between = false;
-  setBoard(out.board);
+  enterEpisode(k, 0, 0, out.board);
+}
+
+function enterEpisode(k, step, ret, board) {
+  state.episode = k; state.step = step; state.ret = ret; state.samples = []; state.between = false;
+  setBoard(board);
   state.startedAt = state.shownAt = performance.now();
   document.getElementById("message").textContent = k === state.setup.practice ? "The recorded episodes begin." : "";
   show("play"); hud();
 }
 
 async function next(status) {
+  if (status.playing !== null && status.playing !== undefined) {  // reloaded mid-episode: go on
+    enterEpisode(status.playing, status.step, status.episode_return, status.board);
+    return;
+  }
   if (status.finished) {
     localStorage.removeItem(STORE);
     document.getElementById("total").textContent = status.session_return.toFixed(2);
