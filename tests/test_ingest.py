@@ -9,14 +9,13 @@ import sys
 import pandas as pd
 import pytest
 from starlette.testclient import TestClient
+from test_play import Player, make_server, snapshot
 
 from cogmodel import rundir
-
 from cogmodel.config import ConfigError, parse
 from cogmodel.ingest import check_ingest, replay
 
 from conftest import compose_config
-from test_play import Player, make_server, snapshot
 
 COLUMNS = ["participant", "session", "episode", "step", "move", "gaze_x_deg", "gaze_y_deg", "rt_ms"]
 

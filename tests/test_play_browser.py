@@ -1,6 +1,6 @@
 """The play app as people meet it: a real browser on a real server, its load, and its faults.
 
-Behind the slow marker (about 15 s, 25 s and 20 s on 2 idle cores). The browser is Debian's
+Behind the slow marker (about 15, 25, 10 and 30 s on 2 busy cores). The browser is Debian's
 chromium (.ci/run installs it with apt where it is missing) driven by Playwright with
 ``executable_path`` set to it, so nothing downloads at run time.
 """
@@ -13,6 +13,7 @@ import os
 import random
 import shutil
 import signal
+import socket
 
 import numpy as np
 import pandas as pd
@@ -184,3 +185,47 @@ def test_kill_9_mid_episode_loses_at_most_the_step_in_flight(tmp_path):
     assert len(broken) == acked and broken.interrupted.all()  # every acknowledged step is kept
     assert episodes.outcome.tolist()[0] == "interrupted" and not episodes.interrupted[1:].any()
     assert len(episodes) == 3 and (episodes.length[1:] == steps[steps.game > 0].groupby("game").size().values).all()
+
+
+def free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (.ci/run installs it)")
+def test_a_reloaded_page_goes_on_at_the_next_episode_after_a_crash(tmp_path):
+    """kill -9 mid-episode, a restart on the same port (the page's origin, which keeps its
+    session), a reload: the page plays the next episode and the broken one is interrupted."""
+    from playwright.sync_api import sync_playwright
+
+    root = tmp_path / "play"
+    overrides = [f"play.root={root}", "play.practice=0", "play.episodes=2", f"play.port={free_port()}"]
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=["--no-sandbox"])
+        page = browser.new_page(viewport={"width": 900, "height": 900})
+        with serving(overrides, tmp_path) as (url, proc):
+            page.goto(url + "/")
+            page.click("#agree")
+            page.fill("#participant", "p01")
+            page.click("#begin")
+            page.wait_for_selector("#play.on")
+            for step in (1, 2):  # B stands on its start cell: the episode goes on
+                page.keyboard.press(" ")
+                page.wait_for_function(
+                    "(s) => document.getElementById('hud').textContent.includes(`step ${s} of`)", arg=step
+                )
+            proc.send_signal(signal.SIGKILL)
+            proc.wait()
+        with serving(overrides, tmp_path) as (url, _):
+            page.reload()
+            page.wait_for_function("document.getElementById('hud').textContent.startsWith('Episode 2 of 2 · step 0')")
+            while "Episode over" not in page.text_content("#message"):
+                page.keyboard.press("ArrowLeft")
+                page.wait_for_timeout(20)
+            page.keyboard.press("Enter")
+            page.wait_for_selector("#closing.on")
+        browser.close()
+    episodes = pd.read_parquet(root / "p01" / "s1" / rundir.EPISODES)
+    assert episodes.outcome.tolist()[0] == "interrupted" and episodes.length.tolist()[0] == 2
+    assert not episodes.interrupted.tolist()[1]
