@@ -66,7 +66,11 @@ class StagHunt:
 
     ``info["episode_index"]`` counts each game's episodes since its seed was set; no info key is
     one that Gymnasium's or Stable-Baselines3's wrappers use (``gym_api.RESERVED_INFO_KEYS``),
-    so their episode recorders can add ``info["episode"]``.
+    so their episode recorders can add ``info["episode"]``. ``info["partner_options"]`` (B, K)
+    holds the move each policy of A's mix (``partner_names``) would have made on the board before
+    the step, of which ``info["partner_move"]`` is the drawn policy's; ``info["params"]`` the rows
+    of ``params`` the step was played at (an ideal observer's prior over A's policy among them,
+    cogmodel/evaluate/records.py).
 
     Randomness is per game: game ``i`` draws from a stream keyed by its seed and episode index
     (cogmodel/env/streams.py), so the same seed gives the same games in any batch.
@@ -371,9 +375,9 @@ class StagHunt:
         noise = streams.normal(self.key, t, streams.NOISE, 2).float()  # (x, y) landing noise
         sacc = self.gaze.saccade(self.gaze_xy, gaze, self.prev_gaze, noise, self._eyes(), landing)
 
-        a_move = partner_moves(
-            self.board(), self.partner_names, self.partner_policy
-        )  # A decides before either agent moves
+        # A decides before either agent moves; every policy's move is computed anyway (stacked
+        # before the gather), so handing it on in info costs nothing.
+        a_move, a_options = partner_moves(self.board(), self.partner_names, self.partner_policy)
         a_pos = step_pos(self.a_pos, a_move, env.height, env.width)
         b_pos = step_pos(self.b_pos, move, env.height, env.width)
         b_stag = (b_pos == self.stag).all(1)
@@ -400,6 +404,8 @@ class StagHunt:
             "outcome": outcome,
             "partner_policy": self.partner_policy,
             "partner_move": a_move,
+            "partner_options": a_options,
+            "params": self.params,
             "a_pos": a_pos,
             "b_pos": b_pos,
             "stag": self.stag,

@@ -53,18 +53,25 @@ POLICIES: dict[str, Callable[[Board], torch.Tensor]] = {
 assert tuple(POLICIES) == PARTNER_POLICIES, "cogmodel.config.PARTNER_POLICIES names these policies"
 
 
+def mix_probs(names: tuple[str, ...], p_stag: torch.Tensor) -> torch.Tensor:
+    """(n, K) float64: each game's probability of each of ``names`` in a stag/plant mix with its
+    own stag probability ``p_stag`` (n,), the mix a prior's game draws A's policy from."""
+    stag = torch.tensor([name == "stag" for name in names])
+    return torch.where(stag, p_stag.double()[:, None], 1.0 - p_stag.double()[:, None])
+
+
 def draw_policy(names: tuple[str, ...], p_stag: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
     """(n,) index into ``names`` of the policy each game's A draws from a stag/plant mix with its
     own stag probability ``p_stag`` (n,), by the uniform draws ``u`` (n,): the same inverse-CDF
     rule as a shared mix, over each game's cumulative probabilities (names in config order)."""
-    stag = torch.tensor([name == "stag" for name in names])
-    probs = torch.where(stag, p_stag.double()[:, None], 1.0 - p_stag.double()[:, None])  # (n, K)
+    probs = mix_probs(names, p_stag)  # (n, K)
     policy = torch.searchsorted(probs.cumsum(1), u.double()[:, None], right=True).squeeze(1)
     return policy.clamp_(max=len(names) - 1)
 
 
-def partner_moves(board: Board, names: tuple[str, ...], policy: torch.Tensor) -> torch.Tensor:
-    """(n,) A's move in every game, by the policy ``policy`` (n,) (an index into ``names``,
-    the mix's policy names) that A drew at reset."""
+def partner_moves(board: Board, names: tuple[str, ...], policy: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """(A's move (n,) in every game, by the policy ``policy`` (n,) (an index into ``names``, the
+    mix's policy names) that A drew at reset; every policy's move (n, K), the moves an observer
+    who knows the board but not A's draw weighs the observed one against)."""
     moves = torch.stack([POLICIES[name](board) for name in names], dim=1)
-    return moves.gather(1, policy[:, None]).squeeze(1)
+    return moves.gather(1, policy[:, None]).squeeze(1), moves

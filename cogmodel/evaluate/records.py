@@ -13,8 +13,9 @@ import torch
 
 from cogmodel.agent.model import Agent
 from cogmodel.agent.player import AgentPlayer
-from cogmodel.config import RunConfig
+from cogmodel.config import PRIOR_PARAMS, RunConfig
 from cogmodel.env.engine import OUTCOMES, StagHunt
+from cogmodel.env.partner import mix_probs
 from cogmodel.env.paths import cell_index, nearest
 from cogmodel.episodes import play
 
@@ -26,7 +27,18 @@ OBJECTS = ("stag", "plant", "a", "b")
 class StepRecorder:
     """An ``on_step`` hook for :func:`cogmodel.episodes.play` that keeps every step's record,
     with the intent head's probabilities from ``policy.last`` (the heads that chose the step);
-    without a policy (a person's play, cogmodel/play/) the rows have no intent columns."""
+    without a policy (a person's play, cogmodel/play/) the rows have no intent columns.
+
+    Every row, an agent's or a person's, also holds the ideal observer's posterior over A's
+    policy (``ideal_p_<policy>`` for each policy of ``game.partner_names``, and its entropy
+    ``ideal_entropy``, nats): the observer knows A's mix (a prior's game: its ``p_stag``, as
+    :func:`cogmodel.env.partner.mix_probs` gives it) and sees every board and A's every move of
+    the episode. The row of step t holds the posterior after A's move of step t. A's policies
+    are deterministic given the board, so the posterior is the prior times the indicator that
+    each policy would have made each of A's moves so far, renormalised. Where no policy of
+    positive prior probability made A's moves (impossible with A's policies as they are: A
+    follows one of them), no posterior exists: the row and the rest of its episode hold NaN.
+    """
 
     def __init__(self, game: StagHunt, policy: AgentPlayer | None = None):
         self.game, self.policy = game, policy
@@ -34,6 +46,31 @@ class StepRecorder:
         # Each game's gaze action before its next step: a repeat holds fixation (no saccade).
         # play() resets the games first, so every game starts at the first fixation.
         self.prev = torch.full((game.num_envs,), game.gaze.first_action)
+        # Each game's running posterior over A's policy, set to the prior at each episode's
+        # first step (after an autoreset the game's next row is one).
+        self.belief = torch.zeros(game.num_envs, len(game.partner_names), dtype=torch.float64)
+        self.mix = torch.tensor([p for _, p in game.env.partner_mix], dtype=torch.float64)
+
+    def prior(self, params: torch.Tensor) -> torch.Tensor:
+        """(n, K) the prior over A's policy of games played at ``params`` (n, n_params): the
+        mix of ``env.partner_mix``, or in an engine with a prior each game's ``p_stag``."""
+        if self.game.prior is None:
+            return self.mix.expand(len(params), -1)
+        return mix_probs(self.game.partner_names, params[:, PRIOR_PARAMS.index("p_stag")])
+
+    def ideal_observer(self, index: torch.Tensor, info: dict) -> torch.Tensor:
+        """(n, K) the posterior over A's policy of games ``index`` after this step's move of A."""
+        first = info["step"] == 1
+        self.belief[index[first]] = self.prior(info["params"][first])
+        # A deterministic policy's likelihood of A's move is 1 where it makes that move, else 0.
+        # A stochastic policy would give its probability of the move on that board here instead:
+        # the engine would hand on each policy's move probabilities in place of its one move.
+        likelihood = (info["partner_options"] == info["partner_move"][:, None]).double()
+        joint = self.belief[index] * likelihood
+        total = joint.sum(1, keepdim=True)
+        posterior = torch.where(total > 0, joint / total, torch.nan)  # NaN stays for the episode
+        self.belief[index] = posterior
+        return posterior
 
     def cell_deg(self, pos: torch.Tensor) -> torch.Tensor:
         """(n, 2) degrees (x right, y down from the image centre) of the centres of cells ``pos`` (n, 2)."""
@@ -86,6 +123,9 @@ class StepRecorder:
             "reward": reward,
             "outcome": info["outcome"],
         }
+        ideal = self.ideal_observer(index, info)
+        chunk.update({f"ideal_p_{name}": ideal[:, i] for i, name in enumerate(game.partner_names)})
+        chunk["ideal_entropy"] = 0.0 - torch.xlogy(ideal, ideal).sum(-1)  # 0 log 0 = 0; no -0.0
         if self.policy is not None:
             intent = torch.softmax(self.policy.last.intent, -1)
             chunk.update({f"intent_p_{name}": intent[:, i] for i, name in enumerate(game.partner_names)})
