@@ -19,14 +19,17 @@ its reaches that step) counts as ``MISSING_Z`` standard deviations off.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from cogmodel import rundir
 from cogmodel.config import ConfigError
 from cogmodel.env.engine import OUTCOMES
+from cogmodel.evaluate.people import finished
 from cogmodel.evaluate.records import OBJECTS
 
 SD_FLOOR = 0.05
@@ -44,34 +47,96 @@ STEP_COLUMNS = (
 EPISODE_COLUMNS = ("episode", "length", "outcome")
 
 
-def read_target(path: str | Path, key: str = "fit.target") -> tuple[pd.DataFrame | None, pd.DataFrame]:
-    """(steps or None, episodes) from a Parquet or CSV file of per-step or per-episode records."""
+TARGET_FORMS = (
+    "a .parquet or .csv file of per-step or per-episode records (cogmodel.evaluate's format), or a "
+    f"directory holding {rundir.STEPS} files at any depth (a participant's play sessions, "
+    "evaluated runs), read together"
+)
+
+
+def target_files(path: str | Path, key: str = "fit.target") -> list[Path]:
+    """The files of a target: the file itself, or every ``eval_steps.parquet`` at or below a
+    directory, sorted."""
     path = Path(path)
+    if path.is_dir():
+        files = sorted(path.glob(f"**/{rundir.STEPS}"))
+        if not files:
+            raise ConfigError(
+                f"config key '{key}' = '{path}' is invalid: the directory holds no {rundir.STEPS} at "
+                f"any depth; allowed {TARGET_FORMS}"
+            )
+        return files
     if path.suffix not in (".parquet", ".csv"):
-        raise ConfigError(f"config key '{key}' = '{path}' is invalid: allowed a .parquet or .csv file")
+        raise ConfigError(f"config key '{key}' = '{path}' is invalid: allowed {TARGET_FORMS}")
     if not path.is_file():
-        raise ConfigError(f"config key '{key}' = '{path}' is invalid: no such file")
+        raise ConfigError(
+            f"config key '{key}' = '{path}' is invalid: no such file or directory; allowed {TARGET_FORMS}"
+        )
+    return [path]
+
+
+def _read_records(path: Path, key: str, where: str) -> pd.DataFrame:
+    """One target file's records, checked to be per-step or per-episode ones."""
     try:
         df = pd.read_parquet(path) if path.suffix == ".parquet" else pd.read_csv(path)
     except Exception as error:  # empty, truncated or not that format: pandas' and pyarrow's errors differ
         raise ConfigError(
-            f"config key '{key}' = '{path}' is invalid: it cannot be read as {path.suffix[1:]} "
+            f"config key '{key}' = '{where}' is invalid: {path} cannot be read as {path.suffix[1:]} "
             f"({type(error).__name__}: {str(error)[:200]})"
         ) from None
     if len(df) == 0:
         raise ConfigError(
-            f"config key '{key}' = '{path}' is invalid: it holds no records (0 rows); allowed a "
+            f"config key '{key}' = '{where}' is invalid: {path} holds no records (0 rows); allowed a "
             f"file of at least one episode"
         )
-    if all(c in df.columns for c in STEP_COLUMNS):
-        return df, episodes_of(df)
-    if all(c in df.columns for c in EPISODE_COLUMNS):
-        return None, df
-    raise ConfigError(
-        f"config key '{key}' = '{path}' is invalid: per-step records need columns {list(STEP_COLUMNS)} "
-        f"and per-episode records {list(EPISODE_COLUMNS)} (cogmodel.evaluate's format); "
-        f"it has {sorted(df.columns)}"
-    )
+    if not all(c in df.columns for c in STEP_COLUMNS) and not all(c in df.columns for c in EPISODE_COLUMNS):
+        steps_missing = [c for c in STEP_COLUMNS if c not in df.columns]
+        episodes_missing = [c for c in EPISODE_COLUMNS if c not in df.columns]
+        raise ConfigError(
+            f"config key '{key}' = '{where}' is invalid: {path} lacks per-step columns {steps_missing} "
+            f"(per-step records need columns {list(STEP_COLUMNS)}) and per-episode columns {episodes_missing} "
+            f"(per-episode records need columns {list(EPISODE_COLUMNS)}; cogmodel.evaluate's format, "
+            f"docs/evaluation.md#target-schema); it has {sorted(df.columns)}"
+        )
+    return df
+
+
+def read_target(
+    path: str | Path, key: str = "fit.target", report: Callable[[str], None] | None = None
+) -> tuple[pd.DataFrame | None, pd.DataFrame]:
+    """(steps or None, episodes) of a target (:func:`target_files`): a Parquet or CSV file of
+    per-step or per-episode records, or every ``eval_steps.parquet`` below a directory,
+    concatenated (a directory's rows without a ``run`` column take their file's directory, so
+    the files' episodes stay apart). Episodes a crash broke off (``interrupted``, in a person's
+    session) are dropped; ``report`` is told how many, and from how many files."""
+    files = target_files(path, key)
+    frames = []
+    for file in files:
+        df = _read_records(file, key, str(path))
+        if Path(path).is_dir():
+            missing = [c for c in STEP_COLUMNS if c not in df.columns]
+            if missing:
+                raise ConfigError(
+                    f"config key '{key}' = '{path}' is invalid: {file} lacks per-step columns {missing}; "
+                    f"a directory's {rundir.STEPS} files are per-step records"
+                )
+            if "run" not in df.columns:
+                df = df.assign(run=str(file.parent))
+        frames.append(df)
+    df, dropped = finished(pd.concat(frames, ignore_index=True) if len(frames) > 1 else frames[0])
+    per_step = all(c in df.columns for c in STEP_COLUMNS)
+    if len(df) == 0:
+        raise ConfigError(
+            f"config key '{key}' = '{path}' is invalid: every episode in it was interrupted "
+            f"({dropped}); allowed records of at least one finished episode"
+        )
+    steps, episodes = (df, episodes_of(df)) if per_step else (None, df)
+    if report is not None and (dropped or len(files) > 1):
+        report(
+            f"{key} = '{path}': {len(episodes)} finished episode(s) from {len(files)} file(s)"
+            + (f"; dropped {dropped} interrupted episode(s) (broken off, never finished)" if dropped else "")
+        )
+    return steps, episodes
 
 
 def _episode_keys(df: pd.DataFrame) -> list[str]:

@@ -10,7 +10,7 @@ and specialists.
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -18,9 +18,9 @@ from omegaconf import DictConfig, OmegaConf
 
 from cogmodel import rundir
 from cogmodel.agent.load import load_agent, run_config
-from cogmodel.config import PRIOR_PARAMS, ConfigError, fixed_values, parse, parse_run
+from cogmodel.config import PRIOR_PARAMS, ConfigError, EnvConfig, _name, fixed_values, parse, parse_run
 from cogmodel.evaluate.runs import check_point
-from cogmodel.fit.discrepancy import read_target
+from cogmodel.fit.discrepancy import TARGET_FORMS, read_target, target_files
 from cogmodel.fit.space import (
     NOT_LEARNED,
     SECTIONS,
@@ -175,11 +175,11 @@ class FitSpec:
         truths, specialists = _recoveries(plain, agent_dir, base, space)
         target = plain.get("target")
         if target is not None and not isinstance(target, str):
-            raise _fit_bad("target", target, "a .parquet or .csv file of records, or null")
+            raise _fit_bad("target", target, f"{TARGET_FORMS}, or null")
         if discrepancy_keys and target is None and not truth and not truths and not specialists:
             raise ConfigError(
-                "config key 'fit.target' = None is invalid: allowed a .parquet or .csv file of "
-                "records, or give fit.truth to generate one (parameter recovery)"
+                f"config key 'fit.target' = None is invalid: allowed {TARGET_FORMS}, or give "
+                f"fit.truth to generate one (parameter recovery)"
             )
         if target is not None:
             if truths or specialists:
@@ -187,6 +187,7 @@ class FitSpec:
                     "target", target, "null with fit.truths or fit.specialists (a recovery makes its own targets)"
                 )
             read_target(target)  # its errors now, not after the first training
+            check_target_game(target, run.env, space, "fit.agent's" if agent_dir is not None else "the trials'")
         if truth:
             missing = sorted(set(space) - set(truth))
             if missing:
@@ -249,6 +250,37 @@ class FitSpec:
             truths=truths,
             specialists=specialists,
         )
+
+
+def check_target_game(target: str, env: EnvConfig, space: dict[str, Dimension], whose: str) -> None:
+    """Refuse a target played at another game than the fit's ``env``: each of its files whose
+    directory holds a ``config.yaml`` (a session's, a run's) must have the fit's ``env`` section,
+    but for A's mix where the space searches ``p_stag``. A file with no config beside it (records
+    from elsewhere, such as an eye tracker's) is taken to be of the fit's game."""
+    ours = asdict(env)
+    if "p_stag" in space:
+        ours.pop("partner_mix")
+    for file in target_files(target):
+        config = file.parent / rundir.CONFIG
+        if not config.is_file():
+            continue
+        try:
+            theirs = asdict(parse(OmegaConf.load(config))[0])
+        except (ConfigError, KeyError, TypeError, ValueError) as error:
+            raise _fit_bad(
+                "target", target, f"records whose {config} holds a game's env and cog sections ({error})"
+            ) from None
+        differ = [
+            f"env.{_name(f)} = {theirs[f.name]!r} there, {ours[f.name]!r} in the fit"
+            for f in fields(EnvConfig)
+            if f.name in ours and theirs[f.name] != ours[f.name]
+        ]
+        if differ:
+            raise ConfigError(
+                f"config key 'fit.target' = '{target}' is invalid: {file} was played at another game "
+                f"than {whose} ({config}: {'; '.join(differ)}); allowed records of the fit's game"
+                + ("" if "p_stag" in space else " (a fit whose space holds p_stag fits A's mix)")
+            )
 
 
 def _fit_bad(key: str, value: Any, allowed: str) -> ConfigError:

@@ -52,7 +52,7 @@ def run_worker(spec: FitSpec, fit_dir: Path, compose: Compose) -> optuna.Study:
     episode)."""
     study, storage = open_study(spec, fit_dir)  # a study of the other direction is refused before any training
     if spec.objective == "discrepancy":
-        target_steps, target_episodes = read_target(ensure_target(spec, fit_dir, compose))
+        target_steps, target_episodes = read_target(ensure_target(spec, fit_dir, compose), report=print)
         target = statistics(target_steps, target_episodes, spec.curve_steps)
     active = FINISHED + (optuna.trial.TrialState.RUNNING, optuna.trial.TrialState.WAITING)
     if spec.agent is not None:
