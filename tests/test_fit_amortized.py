@@ -23,7 +23,7 @@ from cogmodel.config import ConfigError, parse_run
 from cogmodel.evaluate.records import evaluation_tables
 from cogmodel.evaluate.runs import check_point
 from cogmodel.fit.bootstrap import STATS, bootstrap, confidence_set, full_sample, intervals_of
-from cogmodel.fit.discrepancy import Moments, discrepancy, moments, read_target, statistics
+from cogmodel.fit.discrepancy import Moments, discrepancy, episodes_of, moments, read_target, statistics
 from cogmodel.fit.recovery import draw_truths, recovery_fits, run_recovery
 from cogmodel.fit.report import write_report
 from cogmodel.fit.space import Dimension
@@ -33,6 +33,7 @@ from cogmodel.fit.worker import run_worker
 from cogmodel.train.loop import train
 
 from conftest import UNTOLD, compose_config
+from people import write_session
 
 ROOT = Path(__file__).resolve().parent.parent
 SMOKE = ["+experiment@_global_=smoke", "train.eval_episodes=16", "train.tensorboard=false"]
@@ -139,6 +140,26 @@ def test_a_fit_started_again_skips_its_finished_trials_and_retries_a_dead_worker
     [failed] = [t for t in trials if t.state.name == "FAIL"]
     assert failed.number == killed.number
     assert any(t.params == failed.params and t.state.name == "COMPLETE" for t in trials if t.number > failed.number)
+
+
+def test_an_amortized_fit_reads_a_participant_s_sessions_without_broken_off_episodes(runs, tmp_path, capsys):
+    # two sessions of one participant at the agent's game, one with an episode broken off
+    game = OmegaConf.load(runs / "agent" / "config.yaml")
+    write_session(tmp_path / "play", "p01", "s1", game, episodes=6, seed=50)
+    write_session(tmp_path / "play", "p01", "s2", game, episodes=5, seed=60, interrupt=(1, 2))
+    spec = _spec(runs, target=str(tmp_path / "play" / "p01"), n_trials=2, eval_episodes=20)
+    study = run_worker(spec, tmp_path / "fit", compose_config)
+    assert "dropped 1 interrupted episode(s)" in capsys.readouterr().out
+    best = write_report(study, spec, tmp_path / "fit")
+    assert best["trials"] == {"COMPLETE": 2} and set(best["best"]["interval"]) == set(KEYS)
+    # a trial's value is its discrepancy to the 10 finished episodes of both sessions
+    both = pd.concat([pd.read_parquet(tmp_path / "play" / "p01" / s / rundir.STEPS) for s in ("s1", "s2")])
+    both = both[~both.interrupted].reset_index(drop=True)
+    target = statistics(both, episodes_of(both), spec.curve_steps)
+    t = study.trials[0]
+    steps, episodes = model_records(load_agent(runs / "agent")[0], trial_config(spec, t.params), spec, 20)
+    assert episodes_of(both).shape[0] == 10
+    assert t.value == pytest.approx(discrepancy(statistics(steps, episodes, spec.curve_steps), target))
 
 
 def _not_conditioned(runs, tmp_path):
