@@ -4,6 +4,10 @@ Runs not yet evaluated are evaluated first (conf/evaluate.yaml's settings; ``--e
 overrides the count); runs evaluated before keep their evaluation, whatever its settings. Figures go to ``--out`` as PNG and PDF, and the tables behind them as
 CSV, so a reader can check any number drawn.
 
+Person sessions under the directories (cogmodel/evaluate/people.py: ``session.json`` beside
+``eval_steps.parquet``) are drawn beside the agents: Figure 2 against the ideal observer's
+entropy, the gaze heat-map and the film strip, labelled by participant.
+
 The film strip replays episodes of one trained run (``--film-run``, default the first): by
 default the first evaluation board on which A follows each policy of the run's mix;
 ``--film-policy`` names the policies, ``--film-episode`` gives boards by index. Bad film
@@ -24,7 +28,9 @@ from analysis.draw import NO_RUNS, draw_all
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("roots", nargs="*", default=["runs"], help="run or sweep directories (default: runs)")
+    parser.add_argument(
+        "roots", nargs="*", default=["runs"], help="run, sweep or play-session directories (default: runs)"
+    )
     parser.add_argument("--out", type=Path, default=Path("figures"))
     parser.add_argument("--episodes", type=int, default=None, help="evaluation episodes per run (default: conf)")
     parser.add_argument(

@@ -16,15 +16,16 @@ import torch
 from omegaconf import OmegaConf
 
 from analysis import figures
-from analysis.film import choose_films, film_gif, film_strip, replay
+from analysis.film import choose_films, film_gif, film_strip, person_films, replay, replay_person
 from analysis.load import load, run_table
 from cogmodel import rundir
 from cogmodel.config import CONF_DIR
+from cogmodel.evaluate.people import find_sessions, finished
 from cogmodel.evaluate.runs import evaluate_runs, settings_of
 from cogmodel.rundir import find_runs
 
 NO_RUNS = (
-    "no training runs under {roots}. Train one with `make run` (trains, evaluates, draws) or "
+    "no training runs or play sessions under {roots}. Train one with `make run` (trains, evaluates, draws) or "
     "`python -m cogmodel.train`, then run `make figures RUNS=<dir>`."
 )
 
@@ -42,6 +43,18 @@ def film_run_of(trained: list[Path], film_run: Path | None, roots: list[str]) ->
     return found[0]
 
 
+GROUP = "group"  # the figures' row: agents, or people
+AGENTS, PEOPLE = "agents", "people"
+
+
+def people_steps(steps: pd.DataFrame, sessions: list[Path]) -> pd.DataFrame:
+    """The finished episodes' steps of person ``sessions`` among ``steps``, with ``run`` the
+    participant: a person, not a session, is the unit of replication, as a trained agent is."""
+    mine = steps[steps.run.isin([str(s) for s in sessions])]
+    mine, _ = finished(mine)
+    return mine.assign(session_dir=mine.run, run=mine.participant.astype(str))
+
+
 def draw_all(
     roots: list[str],
     out: Path,
@@ -50,11 +63,14 @@ def draw_all(
     film_episodes: Sequence[int] = (),
     film_run: Path | None = None,
 ) -> list[Path]:
-    """Evaluate what needs it, then draw every figure for the runs under ``roots`` into ``out``.
-    The film strip's run, ``film_run``, and boards, ``film_policies`` and ``film_episodes``, are
-    checked first (:func:`analysis.film.choose_films`); a bad one stops with SystemExit."""
-    runs = find_runs(roots)
-    if not runs:
+    """Evaluate what needs it, then draw every figure for the runs under ``roots`` into ``out``,
+    and for the person sessions under them (directories holding ``session.json`` beside
+    ``eval_steps.parquet``, cogmodel/evaluate/people.py) Figure 2 against the ideal observer's
+    entropy, the gaze heat-map and the film strip beside the agents'. The film strip's run,
+    ``film_run``, and boards, ``film_policies`` and ``film_episodes``, are checked first
+    (:func:`analysis.film.choose_films`); a bad one stops with SystemExit."""
+    runs, sessions = find_runs(roots), find_sessions(roots)
+    if not runs and not sessions:
         raise SystemExit(NO_RUNS.format(roots=", ".join(roots)))
     cfg = OmegaConf.load(CONF_DIR / "evaluate.yaml")
     cfg.run = roots[0]
@@ -77,46 +93,79 @@ def draw_all(
     torch.set_num_threads(cfg.threads)
     evaluate_runs([r for r in trained if not (r / rundir.SETTINGS).is_file()], settings)
     table = run_table(runs)
-    metrics, steps, episodes_ = load(roots, "metrics"), load(roots, "steps"), load(roots, "episodes")
+    metrics, all_steps, all_episodes = load(roots, "metrics"), load(roots, "steps"), load(roots, "episodes")
+    person = [str(s) for s in sessions]
+    steps = all_steps[~all_steps.run.isin(person)] if len(all_steps) else all_steps
+    episodes_ = all_episodes[~all_episodes.run.isin(person)] if len(all_episodes) else all_episodes
+    people = people_steps(all_steps, sessions) if sessions else pd.DataFrame()
     written: list[Path] = []
     out.mkdir(parents=True, exist_ok=True)
-    table.to_csv(out / "runs.csv", index=False)
-    written += figures.save(figures.learning_curves(metrics, table), out, "learning_curves")
+    if len(table):
+        table.to_csv(out / "runs.csv", index=False)
+    if len(metrics):
+        written += figures.save(figures.learning_curves(metrics, table), out, "learning_curves")
     if len(steps):
-        written += figures.save(figures.figure2_entropy(steps), out, "figure2_entropy")
+        if figures.has_reading(steps, "intent_entropy"):  # an agent's intent head
+            written += figures.save(figures.figure2_entropy(steps), out, "figure2_entropy")
         written += figures.save(figures.figure2_mix(steps), out, "figure2_mix")
-        first = table.iloc[0]
-        w_deg = first["env.deg_per_image"] * min(1.0, first["env.width"] / first["env.height"])
-        h_deg = first["env.deg_per_image"] * min(1.0, first["env.height"] / first["env.width"])
-        written += figures.save(
-            figures.gaze_heatmap(steps, w_deg, h_deg, (first["env.height"], first["env.width"])), out, "gaze_heatmap"
-        )
         params = figures.swept(table) or [None]
         for p in params:
             name = "outcomes" if p is None else f"outcomes_by_{p.replace('.', '_')}"
             written += figures.save(figures.outcomes_by_parameter(episodes_, p), out, name)
         summary = episodes_.groupby("run")[["return", "length", "saccades"]].mean()
         summary.to_csv(out / "episodes_by_run.csv")
-    if films:
-        frames = [
-            replay(film_dir, seed=settings["seed"] + f.board, greedy=settings["policy"] == "greedy") for f in films
-        ]
-        titles = [
-            f"Board {f.board} ({f.choice}): A follows the {e[0]['partner']} policy" for f, e in zip(films, frames)
-        ]
+    both = pd.concat([steps.assign(**{GROUP: AGENTS}), people.assign(**{GROUP: PEOPLE})], ignore_index=True)
+    rows = GROUP if len(people) and len(steps) else None
+    if len(both) and figures.has_reading(both, "ideal_entropy"):
+        written += figures.save(figures.figure2_ideal(both, rows=rows), out, "figure2_ideal")
+    if len(both):
+        first = run_table(runs[:1] or sessions[:1]).iloc[0]
+        w_deg = first["env.deg_per_image"] * min(1.0, first["env.width"] / first["env.height"])
+        h_deg = first["env.deg_per_image"] * min(1.0, first["env.height"] / first["env.width"])
+        written += figures.save(
+            figures.gaze_heatmap(both, w_deg, h_deg, (first["env.height"], first["env.width"]), rows),
+            out,
+            "gaze_heatmap",
+        )
+    if sessions:
+        mine, _ = finished(all_episodes[all_episodes.run.isin(person)])
+        by = mine.groupby(["participant", "session"])[["return", "length", "saccades"]].mean()
+        by.assign(episodes=mine.groupby(["participant", "session"]).size()).to_csv(out / "episodes_by_participant.csv")
+    film_rows, frames, titles = [], [], []
+    for f in films:
+        frames.append(replay(film_dir, seed=settings["seed"] + f.board, greedy=settings["policy"] == "greedy"))
+        titles.append(f"Board {f.board} ({f.choice}): A follows the {frames[-1][0]['partner']} policy")
+        film_rows.append(
+            {"run": str(film_dir), "choice": f.choice, "board": f.board, "board_seed": settings["seed"] + f.board}
+        )
+    if sessions:  # the first session's games, one per policy of A
+        session = sessions[0]
+        mine = all_steps[all_steps.run == str(session)]
+        seed = int(OmegaConf.load(session / rundir.CONFIG).play.seed)
+        participant = str(mine.participant.iloc[0])
+        for f in person_films(session, mine):
+            frames.append(replay_person(session, mine, f.board))
+            titles.append(f"{participant}, game {f.board}: A follows the {frames[-1][0]['partner']} policy")
+            film_rows.append(
+                {
+                    "run": participant,
+                    "session": str(session),
+                    "choice": f.choice,
+                    "board": f.board,
+                    "board_seed": seed + f.board,
+                }
+            )
+    if frames:
         pd.DataFrame(
             [
                 {
-                    "run": str(film_dir),
-                    "choice": f.choice,
-                    "board": f.board,
-                    "board_seed": settings["seed"] + f.board,
+                    **row,
                     "partner_policy": e[0]["partner"],
                     "outcome": e[-1]["outcome"],
                     "length": len(e) - 1,
                     "return": sum(x["reward"] for x in e[:-1]),
                 }
-                for f, e in zip(films, frames)
+                for row, e in zip(film_rows, frames)
             ]
         ).to_csv(out / "film.csv", index=False)
         written += figures.save(film_strip(frames, titles=titles), out, "film_strip")

@@ -59,20 +59,33 @@ def _eye_bands(ax) -> None:
     ax.axhspan(*PARAFOVEAL_DEG, color="0.93", zorder=0, label="parafoveal (1.5-3 deg)")
 
 
-def _distance_panels(dist: pd.DataFrame, x: str, xlabel: str, title: str) -> plt.Figure:
-    """Gaze distance to each object against ``x``, one panel per A's policy (plant, then stag)."""
+def _distance_panels(dist: pd.DataFrame, x: str, xlabel: str, title: str, rows: str | None = None) -> plt.Figure:
+    """Gaze distance to each object against ``x``, one panel per A's policy (plant, then stag);
+    with ``rows`` (a column), a row of panels per value of it, each value's units apart."""
     policies = [p for p in ("plant", "stag") if p in set(dist.partner_policy)]
     policies += sorted(set(dist.partner_policy) - set(policies))
-    fig, axes = plt.subplots(1, len(policies), figsize=(5.2 * len(policies), 4), sharey=True, squeeze=False)
+    groups = [None] if rows is None else list(dict.fromkeys(dist[rows]))
+    fig, axes = plt.subplots(
+        len(groups), len(policies), figsize=(5.2 * len(policies), 4 * len(groups)), sharey=True, squeeze=False
+    )
     palette = dict(zip(OBJECT_ORDER, sns.color_palette("deep", len(OBJECT_ORDER))))
-    stats = across_runs(dist, ["partner_policy", "object", x], "distance_deg")
-    for ax, policy, letter in zip(axes[0], policies, "abcdefgh"):
-        _eye_bands(ax)
-        for obj in OBJECT_ORDER:
-            part = stats[(stats.partner_policy == policy) & (stats.object == obj)].sort_values(x)
-            if len(part):
-                _band(ax, part, x, obj, palette[obj], marker="o", markersize=3)
-        ax.set(title=f"({letter}) A follows the {policy} policy", xlabel=xlabel, ylabel="gaze distance (deg)")
+    by = ["partner_policy", "object", x] + ([] if rows is None else [rows])
+    stats = across_runs(dist, by, "distance_deg")
+    letters = iter("abcdefghijklmnopqrstuvwxyz")
+    for line, group in zip(axes, groups):
+        part_group = stats if group is None else stats[stats[rows] == group]
+        for ax, policy in zip(line, policies):
+            _eye_bands(ax)
+            for obj in OBJECT_ORDER:
+                part = part_group[(part_group.partner_policy == policy) & (part_group.object == obj)].sort_values(x)
+                if len(part):
+                    _band(ax, part, x, obj, palette[obj], marker="o", markersize=3)
+            who = "" if group is None else f"{group}: "
+            ax.set(
+                title=f"({next(letters)}) {who}A follows the {policy} policy",
+                xlabel=xlabel,
+                ylabel="gaze distance (deg)",
+            )
     axes[0][-1].legend(loc="upper left", bbox_to_anchor=(1.02, 1), frameon=False)
     fig.suptitle(title)
     return fig
@@ -80,14 +93,37 @@ def _distance_panels(dist: pd.DataFrame, x: str, xlabel: str, title: str) -> plt
 
 def figure2_entropy(steps: pd.DataFrame, bins: int = 8) -> plt.Figure:
     """The paper's Figure 2, reading (a): distance from the gaze to the stag, the plant nearest B, A and
-    B against the intent head's entropy at that step (binned), across seeds."""
+    B against the intent head's entropy at that step (binned), across seeds. Steps without an
+    intent head's reading (a person's, an agent's without the column) are left out."""
     cols = ["run", "partner_policy", "intent_entropy", *DISTANCES]
-    dist = long_distances(bin_column(steps[cols], "intent_entropy", bins))
+    dist = long_distances(bin_column(steps[cols].dropna(subset=["intent_entropy"]), "intent_entropy", bins))
     return _distance_panels(
         dist,
         "intent_entropy_bin",
         "intent head entropy (nats, binned)",
         "Where agent B looks as its uncertainty about A changes (within episodes)",
+    )
+
+
+def has_reading(steps: pd.DataFrame, column: str) -> bool:
+    """Whether any step holds ``column`` (a person's records have no ``intent_entropy``, an
+    evaluation made before the ideal observer no ``ideal_entropy``)."""
+    return column in steps.columns and bool(steps[column].notna().any())
+
+
+def figure2_ideal(steps: pd.DataFrame, bins: int = 8, rows: str | None = None) -> plt.Figure:
+    """Figure 2 against the ideal observer's entropy over A's policy given A's moves so far in the
+    episode (``ideal_entropy``, nats, binned over one range for all): the same reading for agents
+    and people, who have no intent head. ``rows`` (a column, such as agents or people) gives a
+    row of panels per value, each value's units (``run``) apart. Steps without it are left out."""
+    cols = ["run", "partner_policy", "ideal_entropy", *DISTANCES] + ([] if rows is None else [rows])
+    dist = long_distances(bin_column(steps[cols].dropna(subset=["ideal_entropy"]), "ideal_entropy", bins))
+    return _distance_panels(
+        dist,
+        "ideal_entropy_bin",
+        "ideal observer's entropy over A's policy (nats, binned)",
+        "Where B looks as what A's moves have told about A changes (within episodes)",
+        rows,
     )
 
 
@@ -175,23 +211,40 @@ def outcomes_by_parameter(episodes: pd.DataFrame, parameter: str | None) -> plt.
     return fig
 
 
-def gaze_heatmap(steps: pd.DataFrame, width_deg: float, height_deg: float, cells: tuple[int, int]) -> plt.Figure:
+def gaze_heatmap(
+    steps: pd.DataFrame, width_deg: float, height_deg: float, cells: tuple[int, int], rows: str | None = None
+) -> plt.Figure:
     """Where the gaze lands on the board (fraction of steps per 0.1 deg square), per A's policy,
-    with the grid's cell borders; x right and y down from the image centre."""
+    with the grid's cell borders; x right and y down from the image centre. With ``rows`` (a
+    column, such as agents or people) a row of panels per value of it."""
     policies = sorted(set(steps.partner_policy))
-    fig, axes = plt.subplots(1, len(policies), figsize=(5.2 * len(policies), 4.3), squeeze=False, layout="constrained")
+    groups = [None] if rows is None else list(dict.fromkeys(steps[rows]))
+    fig, axes = plt.subplots(
+        len(groups),
+        len(policies),
+        figsize=(5.2 * len(policies), 4.3 * len(groups)),
+        squeeze=False,
+        layout="constrained",
+    )
     xe = np.arange(-width_deg / 2, width_deg / 2 + 1e-9, 0.1)
     ye = np.arange(-height_deg / 2, height_deg / 2 + 1e-9, 0.1)
-    for ax, policy in zip(axes[0], policies):
-        part = steps[steps.partner_policy == policy]
-        h, _, _ = np.histogram2d(part.gaze_y_deg, part.gaze_x_deg, bins=[ye, xe])
-        mesh = ax.pcolormesh(xe, ye, h / max(len(part), 1), cmap="magma", shading="flat")
-        for v in np.linspace(-width_deg / 2, width_deg / 2, cells[1] + 1):
-            ax.axvline(v, color="white", linewidth=0.5, alpha=0.6)
-        for v in np.linspace(-height_deg / 2, height_deg / 2, cells[0] + 1):
-            ax.axhline(v, color="white", linewidth=0.5, alpha=0.6)
-        ax.set(title=f"A follows the {policy} policy", xlabel="gaze x (deg)", ylabel="gaze y (deg)", aspect="equal")
-        ax.invert_yaxis()
-        fig.colorbar(mesh, ax=ax, label="fraction of steps", shrink=0.8)
+    for line, group in zip(axes, groups):
+        for ax, policy in zip(line, policies):
+            part = steps[(steps.partner_policy == policy) & ((steps[rows] == group) if rows else True)]
+            h, _, _ = np.histogram2d(part.gaze_y_deg, part.gaze_x_deg, bins=[ye, xe])
+            mesh = ax.pcolormesh(xe, ye, h / max(len(part), 1), cmap="magma", shading="flat")
+            for v in np.linspace(-width_deg / 2, width_deg / 2, cells[1] + 1):
+                ax.axvline(v, color="white", linewidth=0.5, alpha=0.6)
+            for v in np.linspace(-height_deg / 2, height_deg / 2, cells[0] + 1):
+                ax.axhline(v, color="white", linewidth=0.5, alpha=0.6)
+            who = "" if group is None else f"{group}: "
+            ax.set(
+                title=f"{who}A follows the {policy} policy",
+                xlabel="gaze x (deg)",
+                ylabel="gaze y (deg)",
+                aspect="equal",
+            )
+            ax.invert_yaxis()
+            fig.colorbar(mesh, ax=ax, label="fraction of steps", shrink=0.8)
     fig.suptitle("Gaze landing points over the board")
     return fig

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
+import pandas as pd
 import torch
 from matplotlib import animation
 from omegaconf import OmegaConf
@@ -25,6 +26,7 @@ from cogmodel.config import parse, parse_run
 from cogmodel.env.engine import OUTCOMES, StagHunt
 from cogmodel.env.paths import MOVE_NAMES
 from cogmodel.env.render import render_frames
+from cogmodel.evaluate.people import finished
 
 # Boards searched for a policy of A: one of probability p is missed with chance (1 - p) ** FILM_SEARCH
 # (below 5e-5 for p >= 1e-4); the search reads boards without playing, about 0.1 ms each.
@@ -140,13 +142,70 @@ def replay(run_dir: Path, seed: int | None = None, greedy: bool = False) -> list
     return frames
 
 
+def person_films(session: Path, steps: pd.DataFrame) -> list[Film]:
+    """The games of a person's session to film: for each policy of A's mix, in its order, the
+    first finished game (``steps``: the session's records) on which A follows it."""
+    env, _ = parse(OmegaConf.load(session / rundir.CONFIG))
+    steps, _ = finished(steps)
+    first = steps.groupby("partner_policy").game.min()
+    return [Film(f"person, A follows {name}", int(first[name])) for name, _ in env.partner_mix if name in first]
+
+
+def replay_person(session: Path, steps: pd.DataFrame, game: int) -> list[dict]:
+    """Game ``game`` of a person's session as :func:`replay`'s frames, rebuilt from its records
+    ``steps``: the board of the game seeded ``play.seed + game`` as the person first saw it, then
+    after each step the recorded board with the eye where it landed (the glimpse that step
+    returned), and the ideal observer's posterior where an agent's frame has its intent head's."""
+    cfg = OmegaConf.load(session / rundir.CONFIG)
+    engine = StagHunt.from_config(cfg, 1, autoreset=False, final_obs=False)
+    obs = engine.reset(int(cfg.play.seed) + game)
+    rows = steps[steps.game == game].sort_values("step")
+    env, s = engine.env, engine.cog.n_scales
+    if rows.empty or [int(rows.stag_row.iloc[0]), int(rows.stag_col.iloc[0])] != engine.stag[0].tolist():
+        raise ValueError(
+            f"{session}: game {game} is not the board seeded play.seed + {game} = {int(cfg.play.seed) + game} "
+            f"(its records' stag differs, or it has none): allowed a session recorded as cogmodel/play/ records it"
+        )
+    names, per_unit = engine.partner_names, engine.gaze.deg_per_unit.tolist()  # deg per image unit, x and y
+    frames = []
+    for row in rows.itertuples():
+        glimpse = obs["glimpse"][0].reshape(s, 3, engine.cog.patch_px, engine.cog.patch_px).permute(0, 2, 3, 1)
+        frames.append(
+            {
+                "board": render_frames(engine)[0],
+                "glimpse": glimpse.numpy(),
+                "move": MOVE_NAMES[int(row.move)],
+                "reward": float(row.reward),
+                "intent": None,
+                "ideal": {n: float(getattr(row, f"ideal_p_{n}")) for n in names if hasattr(row, f"ideal_p_{n}")},
+                "partner": row.partner_policy,
+                "outcome": row.outcome,
+            }
+        )
+        plants = [[[getattr(row, f"plant{j}_row"), getattr(row, f"plant{j}_col")] for j in range(env.n_plants)]]
+        obs = engine.place(
+            a_pos=[[row.a_row, row.a_col]],
+            b_pos=[[row.b_row, row.b_col]],
+            stag=[[row.stag_row, row.stag_col]],
+            plants=plants,
+            gaze_xy=[[row.gaze_x_deg / per_unit[0], row.gaze_y_deg / per_unit[1]]],
+        )
+    last = frames[-1]
+    frames.append({**last, "board": render_frames(engine)[0], "glimpse": None, "move": None, "reward": None})
+    return frames
+
+
 def _draw(axes_row, frame: dict, t: int, n_scales: int) -> None:
     board_ax, patch_axes = axes_row[0], axes_row[1:]
     board_ax.imshow(frame["board"])
     title = f"step {t}" if frame["move"] is not None else f"end: {frame['outcome'].replace('_', ' ')}"
     if frame["move"] is not None:
-        stag = frame["intent"].get("stag")
-        title += f": {frame['move']}, r={frame['reward']:+.2f}" + (f", P(stag)={stag:.2f}" if stag is not None else "")
+        # an agent's intent head; a person has none, so the ideal observer's posterior instead
+        belief, name = (
+            (frame["intent"], "P(stag)") if frame.get("intent") else (frame.get("ideal") or {}, "ideal P(stag)")
+        )
+        stag = belief.get("stag")
+        title += f": {frame['move']}, r={frame['reward']:+.2f}" + (f", {name}={stag:.2f}" if stag is not None else "")
     board_ax.set_title(title, fontsize=8)
     for i, ax in enumerate(patch_axes):
         if frame["glimpse"] is None:  # the final board: no glimpse is taken after the last step

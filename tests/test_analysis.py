@@ -12,16 +12,19 @@ from scipy import stats
 
 from analysis.__main__ import main as analysis_app
 from analysis.aggregate import across_runs, bin_column, long_distances, mix_entropy
-from analysis.figures import REFERENCE_LINES, learning_curves, swept
-from analysis.film import Film, choose_films, replay
+from analysis.draw import people_steps
+from analysis.figures import REFERENCE_LINES, figure2_entropy, figure2_ideal, has_reading, learning_curves, swept
+from analysis.film import Film, choose_films, person_films, replay, replay_person
 from analysis.load import load, run_table
 from cogmodel.config import CONF_DIR
 from cogmodel.env.engine import OUTCOMES, StagHunt
+from cogmodel.evaluate.people import find_sessions
 from cogmodel.references import REFERENCE_PLAYERS
 from cogmodel.rundir import find_runs
 from cogmodel.train.loop import train
 
 from conftest import compose_smoke
+from people import write_session
 
 EVAL_SEED = OmegaConf.load(CONF_DIR / "evaluate.yaml").seed  # the boards the analysis app films
 
@@ -234,3 +237,74 @@ def test_analysis_app_refuses_bad_film_options_before_any_work(trained, tmp_path
         analysis_app([str(tmp_path / "untrained"), "--out", str(out), "--film-episode", "0"])
     assert not out.exists()
     assert choose_films(stag_only, EVAL_SEED) == choose_films(stag_only, EVAL_SEED, ["stag"])  # plant is left out
+
+
+# ---- people beside agents ---------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def play_dir(tmp_path_factory):
+    """Person sessions at the default game: p01's 6 games, and p02's 4 with game 1 broken off."""
+    root = tmp_path_factory.mktemp("play")
+    write_session(root, "p01", "s1", compose_smoke(), episodes=6, seed=EVAL_SEED)
+    write_session(root, "p02", "s1", compose_smoke(), episodes=4, seed=EVAL_SEED + 100, interrupt=(1, 3))
+    return root
+
+
+def test_figure2_reads_the_ideal_observer_for_people_who_have_no_intent_head(play_dir):
+    steps = load([play_dir], "steps")
+    assert "intent_entropy" not in steps.columns and not has_reading(steps, "intent_entropy")
+    people = people_steps(steps, find_sessions([play_dir]))
+    assert not people.interrupted.any() and set(people.run) == {"p01", "p02"}  # a person is the unit
+    # an agent's rows with an intent head and a person's without, in one table: each figure reads its own
+    agent = people.assign(run="agent", intent_entropy=people.ideal_entropy + 0.1, group="agents")
+    both = pd.concat([agent, people.assign(group="people")], ignore_index=True)
+    assert has_reading(both, "intent_entropy") and both.intent_entropy.isna().any()
+    fig = figure2_entropy(both)
+    plt.close(fig)
+    fig = figure2_ideal(both, rows="group")
+    titles = [ax.get_title() for ax in fig.axes]
+    plt.close(fig)
+    assert titles == [
+        "(a) agents: A follows the plant policy",
+        "(b) agents: A follows the stag policy",
+        "(c) people: A follows the plant policy",
+        "(d) people: A follows the stag policy",
+    ]
+
+
+def test_a_person_s_game_is_filmed_from_its_records(play_dir):
+    session = play_dir / "p01" / "s1"
+    steps = pd.read_parquet(session / "eval_steps.parquet")
+    films = person_films(session, steps)
+    assert [f.choice for f in films] == [
+        f"person, A follows {p}" for p in ("stag", "plant") if p in set(steps.partner_policy)
+    ]
+    for film in films:
+        rows = steps[steps.game == film.board].sort_values("step")
+        assert (rows.partner_policy == film.choice.split()[-1]).all()
+        frames = replay_person(session, steps, film.board)
+        assert len(frames) == len(rows) + 1 and frames[-1]["glimpse"] is None
+        assert frames[-1]["outcome"] == rows.outcome.iloc[-1] and frames[0]["intent"] is None
+        assert frames[0]["ideal"]["stag"] == pytest.approx(rows.ideal_p_stag.iloc[0])
+    # the board the person played: the game seeded play.seed + j, which an agent's evaluation plays too
+    game = StagHunt.from_config(OmegaConf.load(session / "config.yaml"), 1, autoreset=False)
+    game.reset(EVAL_SEED + films[0].board)
+    assert game.partner_names[int(game.partner_policy[0])] == films[0].choice.split()[-1]
+
+
+@pytest.mark.slow  # about 45 s on 2 busy cores: the agent's evaluation, four films and their GIF
+def test_analysis_app_draws_people_beside_an_agent(trained, play_dir, tmp_path):
+    out = tmp_path / "figures"
+    analysis_app([str(trained.parent), str(play_dir), "--out", str(out), "--episodes", "16"])
+    names = {p.name for p in out.iterdir()}
+    assert {"figure2_ideal.png", "figure2_entropy.png", "gaze_heatmap.png", "film_strip.png", "film.gif"} <= names
+    film = pd.read_csv(out / "film.csv")
+    assert film.run.tolist()[:2] == [str(trained)] * 2 and set(film.run[2:]) == {"p01"}  # people by participant
+    by = pd.read_csv(out / "episodes_by_participant.csv")
+    assert by.set_index("participant").episodes.to_dict() == {"p01": 6, "p02": 3}  # p02's broken-off game left out
+    # people alone: no agent, no intent head, the same reading
+    alone = tmp_path / "alone"
+    analysis_app([str(play_dir), "--out", str(alone)])
+    assert {"figure2_ideal.png", "gaze_heatmap.png", "film_strip.png"} <= {p.name for p in alone.iterdir()}
+    assert "figure2_entropy.png" not in {p.name for p in alone.iterdir()}
