@@ -51,7 +51,7 @@ class FitSpec:
     name: str
     study: str
     objective: str  # "discrepancy" (to the target, minimised) or "return" (sampled policy's mean, maximised)
-    target: Path | None  # None: generated from ``truth`` (parameter recovery), or no target (objective return)
+    target: Path | None  # a file or directory of records; None: made from ``truth``, or none (objective return)
     truth: dict[str, Any]
     space: dict[str, Dimension]
     overrides: list[str]  # of conf/train.yaml, for every trial and the truth's training

@@ -1,8 +1,9 @@
 """A fit's target behaviour and the records compared with it.
 
-The target is the given file of records, or for a parameter recovery the play at ``fit.truth``
-of an agent trained there (an amortized fit: of its agent, on boards no trial plays), generated
-once under a lock so that workers starting together share it. A model's records are those of
+The target is the given file of records or directory of ``eval_steps.parquet`` files (a
+participant's play sessions; cogmodel/fit/discrepancy.py's ``read_target``), or for a parameter
+recovery the play at ``fit.truth`` of an agent trained there (an amortized fit: of its agent, on
+boards no trial plays), generated once under a lock so that workers starting together share it. A model's records are those of
 its sampled policy on the fit's evaluation boards.
 """
 
@@ -40,7 +41,7 @@ def model_records(agent: Agent, cfg: DictConfig, spec: FitSpec, episodes: int):
 
 
 def ensure_target(spec: FitSpec, fit_dir: Path, compose: Compose) -> Path:
-    """The target records: the given file, or (recovery) the records of an agent trained at
+    """The target records: the given file or directory, or (recovery) the records of an agent trained at
     ``truth`` (an amortized fit: of its agent at ``truth``, on boards no trial plays,
     :func:`target_seed`), generated once under a lock so workers starting together share it."""
     if spec.target is not None:

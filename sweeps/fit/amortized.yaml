@@ -6,7 +6,7 @@ name: amortized
 study: amortized
 objective: discrepancy       # to the target, minimised (the only objective with fit.agent)
 agent: ???                   # the amortized run's directory (model.pt, config.yaml with its prior)
-target: ???                  # Parquet or CSV of per-step or per-episode records (cogmodel.evaluate's format)
+target: ???                  # Parquet or CSV of per-step or per-episode records (cogmodel.evaluate's format), or a directory of eval_steps.parquet files (play/<participant>: a person's sessions)
 truth: {}                    # or true values of the space's keys: the target is then the agent's own play there
 space:                       # parameters the agent's prior varies (cog.<name>, p_stag), each within its prior
   cog:

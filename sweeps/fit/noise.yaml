@@ -1,9 +1,9 @@
 # Fit ocular noise, smearing and fixation time to recorded behaviour:
-#   python -m cogmodel.fit +fit=noise fit.target=path/to/eval_steps.parquet
+#   python -m cogmodel.fit +fit=noise fit.target=path/to/eval_steps.parquet   (or fit.target=play/<participant>)
 name: noise
 study: noise
 objective: discrepancy       # to the target, minimised (return: the mean return, maximised)
-target: ???                  # Parquet or CSV of per-step or per-episode records (cogmodel.evaluate's format)
+target: ???                  # Parquet or CSV of per-step or per-episode records (cogmodel.evaluate's format), or a directory of eval_steps.parquet files (play/<participant>: a person's sessions)
 truth: {}
 space:
   cog:
