@@ -279,7 +279,7 @@ def check_target_game(target: str, env: EnvConfig, space: dict[str, Dimension], 
             raise ConfigError(
                 f"config key 'fit.target' = '{target}' is invalid: {file} was played at another game "
                 f"than {whose} ({config}: {'; '.join(differ)}); allowed records of the fit's game"
-                + ("" if "p_stag" in space else " (a fit whose space holds p_stag fits A's mix)")
+                + (" (a fit whose space holds p_stag fits A's mix)" if any("partner_mix" in d for d in differ) else "")
             )
 
 
