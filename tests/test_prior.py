@@ -30,6 +30,12 @@ CONFIGS = {
 }
 
 
+# Info entries added after these digests were taken, each a view of what a step already decided
+# (every policy's move, of which partner_move is one; the parameters the step was played at): the
+# digests stay those of the play before priors.
+LATER_INFO = ("partner_options", "params")
+
+
 def digest(game: StagHunt, seed: int = 21, steps: int = 70) -> str:
     """sha256 over every tensor a rollout returns (observations, rewards, ends, info) and the
     games' final random keys."""
@@ -39,6 +45,8 @@ def digest(game: StagHunt, seed: int = 21, steps: int = 70) -> str:
     def add(x):
         if isinstance(x, dict):
             for k in sorted(x):
+                if k in LATER_INFO:
+                    continue
                 h.update(k.encode())
                 add(x[k])
         elif isinstance(x, (tuple, list)):
