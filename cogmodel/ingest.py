@@ -26,8 +26,8 @@ from omegaconf import DictConfig, OmegaConf
 from cogmodel import rundir
 from cogmodel.config import CogConfig, ConfigError, EnvConfig, _bad, _int, parse, require_top
 from cogmodel.env.paths import MOVE_NAMES
-from cogmodel.play.record import PARTICIPANT, SESSION, Episode, person_engine, session_tables
-from cogmodel.play.session import SESSION_FILE
+from cogmodel.evaluate.people import SESSION as SESSION_FILE
+from cogmodel.play.record import PARTICIPANT, SESSION_NAME, Episode, person_engine, session_tables
 
 REQUIRED = {
     "participant": "the participant id: 1 to 32 letters, digits, '_' or '-'",
@@ -72,7 +72,7 @@ def read_steps(csv: Path) -> pd.DataFrame:
     if table.empty:
         raise _bad("csv", str(csv), "a CSV with at least one step")
     for column in ("participant", "session"):
-        pattern = PARTICIPANT if column == "participant" else SESSION
+        pattern = PARTICIPANT if column == "participant" else SESSION_NAME
         bad = ~table[column].astype(str).map(lambda v, p=pattern: p.fullmatch(v) is not None)
         if bad.any():
             raise _bad_cell(csv, table, bad, column, REQUIRED[column])

@@ -17,10 +17,10 @@ from cogmodel import rundir
 from cogmodel.apps import check_play_app
 from cogmodel.config import ConfigError, parse
 from cogmodel.env.engine import OUTCOMES, StagHunt
+from cogmodel.evaluate.people import PERSON_COLUMNS, POINTER
 from cogmodel.play.client import step_body
-from cogmodel.play.record import PEOPLE_COLUMNS
 from cogmodel.play.server import PlayServer
-from cogmodel.play.session import LOG, POINTER
+from cogmodel.play.session import LOG
 
 from conftest import compose_config
 
@@ -117,7 +117,7 @@ def test_a_session_is_recorded_in_the_evaluation_schema_and_replays(tmp_path):
     recorder(torch.tensor([4]), torch.tensor([12]), r, d, {**info, "game": torch.tensor([0])})
     agent_columns = list(recorder.frame().columns)
     assert [c for c in steps.columns if c in agent_columns] == agent_columns
-    assert set(PEOPLE_COLUMNS) <= set(steps.columns)
+    assert set(PERSON_COLUMNS) <= set(steps.columns)
     assert not any(c.startswith("intent_") for c in steps.columns)
     assert sorted(steps.game.unique()) == [0, 1] and (steps.episode == 0).all()
     assert (steps.participant == "p01").all() and (steps.session == "s1").all() and not steps.interrupted.any()

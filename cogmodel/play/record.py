@@ -7,7 +7,8 @@ distance between the two steps' gaze points, with the saccade law's duration and
 pointer moving inside one cell is held fixation, as an agent repeating its gaze action is.
 
 Each step's row is :class:`cogmodel.evaluate.records.StepRecorder`'s, so it has exactly the
-evaluation's columns but the intent head's, plus :data:`PEOPLE_COLUMNS`. Recorded episode ``j``
+evaluation's columns but the intent head's, plus
+:data:`cogmodel.evaluate.people.PERSON_COLUMNS`. Recorded episode ``j``
 is played on the board seeded ``play.seed + j`` and its rows say ``game = j``, ``episode = 0``:
 those of the evaluate app's game ``j`` (seeded ``seed + j``, first episode) at the same seed.
 """
@@ -26,12 +27,11 @@ import torch
 from cogmodel.config import CogConfig, EnvConfig
 from cogmodel.env.engine import OUTCOMES, StagHunt
 from cogmodel.env.paths import N_MOVES
+from cogmodel.evaluate.people import INTERRUPTED
 from cogmodel.evaluate.records import StepRecorder, looks_per_episode
 
 PARTICIPANT = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]{0,31}")  # a participant id: no path, no personal data
-SESSION = re.compile(r"s[0-9]{1,6}")  # a session's name, given by the server: s1, s2, ...
-PEOPLE_COLUMNS = ("participant", "session", "wall_time_s", "rt_ms", "interrupted")
-INTERRUPTED = "interrupted"  # the outcome of an episode a crash broke off, in eval_episodes
+SESSION_NAME = re.compile(r"s[0-9]{1,6}")  # a session's name, given by the server: s1, s2, ...
 POINTER_COLUMNS = ("game", "step", "t_ms", "x_deg", "y_deg")
 
 

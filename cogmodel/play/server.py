@@ -15,7 +15,7 @@ race. Routes (every one carries ``?token=...`` when ``play.token`` is set)::
                                                           gaze_deg, rt_ms, pointer}
 
 No route takes a file path: the page's files are a fixed set, participant ids match
-:data:`cogmodel.play.record.PARTICIPANT` and session names :data:`~cogmodel.play.record.SESSION`.
+:data:`cogmodel.play.record.PARTICIPANT` and session names :data:`~cogmodel.play.record.SESSION_NAME`.
 A request that cannot be taken (malformed, oversized, out of order, replayed, a move after its
 episode's end, a wrong secret or token) gets a 4xx with ``{"error": message}`` and changes nothing.
 Nothing but the participant id is stored of a person: no address, no user agent (uvicorn's
@@ -37,10 +37,12 @@ from starlette.requests import Request
 from starlette.responses import JSONResponse, Response
 from starlette.routing import Route
 
+from cogmodel import rundir
 from cogmodel.config import CogConfig, EnvConfig, SessionConfig
 from cogmodel.env.sprites import draw_sprites
-from cogmodel.play.record import PARTICIPANT, SESSION
-from cogmodel.play.session import Refused, Session
+from cogmodel.evaluate.people import SESSION as SESSION_FILE
+from cogmodel.play.record import PARTICIPANT, SESSION_NAME
+from cogmodel.play.session import LOG, Refused, Session
 
 STATIC = {  # the page's files, by URL path: the only files the server reads on request
     "/": ("index.html", "text/html; charset=utf-8"),
@@ -119,9 +121,9 @@ class PlayServer:
         """Bring every session under ``play.root`` whose log is newer than its tables (a crash
         cut it short) to its tables, its broken episode marked interrupted; the directories."""
         done = []
-        for meta in sorted(self.root.glob("*/s*/session.json")):
+        for meta in sorted(self.root.glob(f"*/s*/{SESSION_FILE}")):
             directory = meta.parent
-            log, table = directory / "steps.jsonl", directory / "eval_steps.parquet"
+            log, table = directory / LOG, directory / rundir.STEPS
             if log.is_file() and (not table.is_file() or log.stat().st_mtime > table.stat().st_mtime):
                 Session.load(directory, self.settings, self.env, self.cog).close()
                 done.append(directory)
@@ -155,12 +157,12 @@ class PlayServer:
         return data
 
     def _session(self, participant: str, name: str) -> Session:
-        if not PARTICIPANT.fullmatch(participant) or not SESSION.fullmatch(name):
+        if not PARTICIPANT.fullmatch(participant) or not SESSION_NAME.fullmatch(name):
             raise Refused(404, "no such session")
         key = (participant, name)
         if key not in self.sessions:
             directory = self.root / participant / name
-            if not (directory / "session.json").is_file():
+            if not (directory / SESSION_FILE).is_file():
                 raise Refused(404, "no such session")
             self.sessions[key] = Session.load(directory, self.settings, self.env, self.cog)
         return self.sessions[key]

@@ -35,9 +35,11 @@ from omegaconf import OmegaConf
 
 from cogmodel import rundir
 from cogmodel.config import CogConfig, EnvConfig, SessionConfig
+from cogmodel.evaluate.people import POINTER
+from cogmodel.evaluate.people import SESSION as SESSION_FILE
 from cogmodel.play.record import Episode, person_engine, pointer_table, session_tables
 
-SESSION_FILE, LOG, POINTER = "session.json", "steps.jsonl", "pointer.parquet"
+LOG = "steps.jsonl"
 MAX_SAMPLES = 20000  # pointer samples one step may carry: over 5 min at 60 Hz
 
 
