@@ -68,3 +68,4 @@ nav:
       - cogmodel.episodes: api/episodes.md
       - cogmodel.references: api/references.md
       - cogmodel.evaluate: api/evaluate.md
+      - cogmodel.play: api/play.md
