@@ -5,8 +5,10 @@ at its top level (unknown ones refused), every section through cogmodel/config.p
 machine must hold: the memory a run's largest buffers need (:func:`memory_needed`), at most the
 machine's. :class:`CheckConfig` (registered in conf/hydra/default.yaml) calls it in
 ``on_run_start``, before Hydra makes the run directory or writes ``.hydra/``, and in
-``on_multirun_start`` for every job of the sweep before the first starts. A refusal exits with
-the error's one line, and nothing is written.
+``on_multirun_start`` for every job of the sweep before the first starts, each with the
+directory it will write in: an existing run directory is checked there too (results never
+overwritten, a resume only at its saved config, a checkpoint or model that loads). A refusal
+exits with the error's one line, and nothing is written.
 """
 
 from __future__ import annotations
@@ -22,8 +24,9 @@ from typing import Any
 import hydra
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.experimental.callback import Callback
-from omegaconf import DictConfig, open_dict, read_write
+from omegaconf import DictConfig, OmegaConf, open_dict, read_write
 
+from cogmodel import rundir
 from cogmodel.agent.load import run_config
 from cogmodel.agent.model import tile_shape
 from cogmodel.config import (
@@ -40,7 +43,7 @@ from cogmodel.config import (
     require_top,
 )
 from cogmodel.env.sprites import N_TYPES, SUPERSAMPLE
-from cogmodel.evaluate.runs import check_point, settings_of, trained_runs
+from cogmodel.evaluate.runs import check_point, settings_of, to_evaluate, trained_runs
 
 GIB = 2**30
 FLOAT = 4  # bytes of a float32 or int32, the tensors' type
@@ -129,18 +132,25 @@ def check_memory(need: dict[str, tuple[int, str]]) -> None:
         )
 
 
-def check_train(cfg: Any) -> RunConfig:
-    """conf/train.yaml: the run's config (config.parse_run), its threads and its memory."""
+def check_train(cfg: Any, run_dir: Path | None = None) -> RunConfig:
+    """conf/train.yaml: the run's config (config.parse_run), its threads and its memory; then,
+    given the ``run_dir`` it will train in, whether it may go on there (rundir.check_run:
+    results never overwritten, a resume at its saved config from a readable checkpoint)."""
     # The defaults list's ``prior: null`` leaves the key out of the composed config.
     require_top(cfg, tuple(f.name for f in fields(RunConfig)), optional=("prior",))
     run = parse_run(cfg)
     threads_of(cfg, "train.threads")
     check_memory(memory_needed(run))
+    if run_dir is not None:
+        plain = OmegaConf.to_container(cfg, resolve=True)
+        plain.pop("hydra", None)
+        rundir.check_run(run_dir, plain, run.train.resume)
     return run
 
 
-def check_baselines(cfg: Any) -> PlayConfig:
-    """conf/baselines.yaml: the game and eyes, the episodes (every player's), threads and memory."""
+def check_baselines(cfg: Any, run_dir: Path | None = None) -> PlayConfig:
+    """conf/baselines.yaml: the game and eyes, the episodes (every player's), threads and memory;
+    given the ``run_dir`` it will write in, that it holds no results (never overwritten)."""
     require_top(cfg, ("env", "cog", *(f.name for f in fields(PlayConfig))))
     play = check_play(cfg)
     env, cog = parse(cfg)
@@ -149,12 +159,20 @@ def check_baselines(cfg: Any) -> PlayConfig:
     need["the episodes' records"] = (3 * play.episodes * PLAY_COLUMNS * LONG, "episodes")
     need["board.png"] = (2 * env.image_px[0] * env.image_px[1] * 3 * FLOAT, "env.width, env.height, env.cell_px")
     check_memory(need)
+    if run_dir is not None and (run_dir / rundir.BASELINES).exists():
+        raise rundir.refused(
+            "hydra.run.dir",
+            str(run_dir),
+            f"{run_dir / rundir.BASELINES} already holds results, never overwritten: choose another hydra.run.dir",
+        )
     return play
 
 
-def check_evaluate(cfg: Any) -> dict:
+def check_evaluate(cfg: Any, run_dir: Path | None = None) -> dict:
     """conf/evaluate.yaml: the settings, and ``run``: an existing directory holding trained runs,
-    each with a training run's config."""
+    each with a training run's config and a network that loads, and none evaluated before with
+    other settings unless ``replace`` (evaluate.runs.to_evaluate). (The app writes into the runs
+    themselves; ``run_dir``, Hydra's, is ``run``.)"""
     require_top(cfg, ("run", "policy", "replace", "cog", "p_stag", *(f.name for f in fields(PlayConfig))))
     settings = settings_of(cfg)
     threads_of(cfg, "threads")
@@ -165,9 +183,9 @@ def check_evaluate(cfg: Any) -> dict:
             f"config key 'run' = {root!r} is invalid: allowed a directory holding training runs "
             f"(run=runs/train/<date_time>, or a directory above runs)"
         )
-    for run_dir in trained_runs(Path(root)):
+    for run in to_evaluate(trained_runs(Path(root)), settings, cfg["replace"], point, root):
         check_evaluation_memory(
-            parse_run(check_point(run_dir, point)), settings["episodes"], settings["num_envs"], "episodes"
+            parse_run(check_point(run, point)), settings["episodes"], settings["num_envs"], "episodes"
         )
     return settings
 
@@ -180,9 +198,11 @@ def check_evaluation_memory(run: RunConfig, episodes: int, num_envs: int, keys: 
     check_memory(need)
 
 
-def check_fit(cfg: Any, compose: Callable[[list[str]], DictConfig] | None = None):
+def check_fit(cfg: Any, compose: Callable[[list[str]], DictConfig] | None = None, run_dir: Path | None = None):
     """conf/fit.yaml: ``fit`` chosen, and every key of it (cogmodel/fit/spec.py's FitSpec, which
-    composes and checks the trials' configs with ``compose``, by default Hydra's)."""
+    composes and checks the trials' configs with ``compose``, by default Hydra's); given the fit
+    directory ``run_dir``, a study already in its journal must have the fit's direction
+    (fit.storage.check_study)."""
     from importlib import resources
 
     from cogmodel.fit.space import at_point
@@ -198,6 +218,10 @@ def check_fit(cfg: Any, compose: Callable[[list[str]], DictConfig] | None = None
         raise ConfigError(f"config key 'fit' = None is invalid: choose a fit with +fit=<name>, one of {names}")
     compose = compose or (lambda overrides: hydra.compose(config_name="train", overrides=overrides))
     spec = FitSpec.from_cfg(cfg["fit"], compose)
+    if run_dir is not None and not (spec.truths or spec.specialists):  # a recovery's studies are its own
+        from cogmodel.fit.storage import check_study
+
+        check_study(spec, run_dir)
     if spec.agent is not None:  # an amortized fit plays its agent's game: the evaluation's memory
         run = run_config(spec.agent)[1]
         check_evaluation_memory(
@@ -240,13 +264,13 @@ def check_ingest(cfg: Any):
     return check(cfg)
 
 
-CHECKS: dict[str, Callable[[Any], Any]] = {
+CHECKS: dict[str, Callable[..., Any]] = {  # app -> check(cfg, run_dir=None): run_dir, the directory the job writes in
     "train": check_train,
     "baselines": check_baselines,
     "evaluate": check_evaluate,
-    "fit": check_fit,
-    "play": check_play_app,
-    "ingest": check_ingest,
+    "fit": lambda cfg, run_dir=None: check_fit(cfg, run_dir=run_dir),
+    "play": lambda cfg, run_dir=None: check_play_app(cfg),  # run_dir is play.root, checked there
+    "ingest": lambda cfg, run_dir=None: check_ingest(cfg),  # run_dir is out, checked there
 }
 
 
@@ -275,22 +299,49 @@ def sweep_jobs(config: DictConfig) -> list[list[str]]:
     return BasicSweeper.split_arguments(parsed, None)[0]
 
 
+def _directory(config: DictConfig, *keys: str) -> Path | None:
+    """The directory ``keys`` (joined) of a composed config with its ``hydra`` node, as Hydra will
+    make it (relative to the working directory, as Hydra's); None where it cannot be resolved."""
+    try:
+        return Path(*(str(OmegaConf.select(config, key, throw_on_missing=True)) for key in keys))
+    except Exception:  # an interpolation only Hydra's launcher fills: that job's own check refuses it
+        return None
+
+
 class CheckConfig(Callback):
     """Checks an app's config (:data:`CHECKS`) before Hydra writes anything: a run's before its
-    directory and ``.hydra/`` are made, a multirun's every job before the first starts."""
+    directory and ``.hydra/`` are made, a multirun's every job before the first starts. Each
+    check is given the directory the job will write in (``hydra.run.dir``, or the job's
+    ``hydra.sweep.dir``/``hydra.sweep.subdir``), so an existing one is checked too."""
 
     def on_run_start(self, config: DictConfig, config_name: str | None = None, **kwargs: Any) -> None:
-        self._check(config_name, list(config.hydra.overrides.task), self._task(config))
+        self._check(
+            config_name,
+            list(config.hydra.overrides.task),
+            self._task(config),
+            run_dir=_directory(config, "hydra.run.dir"),
+        )
 
     def on_multirun_start(self, config: DictConfig, config_name: str | None = None, **kwargs: Any) -> None:
         if config.hydra.sweeper.get("_target_") != "hydra._internal.core_plugins.basic_sweeper.BasicSweeper":
             return  # another sweeper draws its own jobs; each is checked when it starts, by the app
+        _directory(config, "hydra.sweep.dir")  # resolved once here: the jobs share its ${now:...}
         for number, job in enumerate(sweep_jobs(config)):
+            # each job as the basic launcher composes it (load_sweep_config): the sweep's hydra
+            # overrides, then the job's, the master's resolver cache, then its number
+            job_config = hydra.compose(
+                config_name=config_name, overrides=[*config.hydra.overrides.hydra, *job], return_hydra_config=True
+            )
+            OmegaConf.copy_cache(from_config=config, to_config=job_config)
+            with open_dict(job_config):
+                job_config.hydra.job.id = number
+                job_config.hydra.job.num = number
             self._check(
                 config_name,
                 job,
-                lambda job=job: hydra.compose(config_name=config_name, overrides=job),
+                self._task(job_config),
                 f"multirun job {number} ({' '.join(job)}): ",
+                _directory(job_config, "hydra.sweep.dir", "hydra.sweep.subdir"),
             )
 
     @staticmethod
@@ -305,13 +356,17 @@ class CheckConfig(Callback):
 
     @staticmethod
     def _check(
-        config_name: str | None, overrides: list[str], compose: Callable[[], DictConfig], where: str = ""
+        config_name: str | None,
+        overrides: list[str],
+        compose: Callable[[], DictConfig],
+        where: str = "",
+        run_dir: Path | None = None,
     ) -> None:
         check = CHECKS.get(config_name or "")
         if check is None:
             return
         try:
             check_overrides(overrides)
-            check(compose())
+            check(compose(), run_dir)
         except ConfigError as error:
             sys.exit(f"{where}{error}\n(refused before any work: nothing was written)")

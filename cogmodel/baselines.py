@@ -27,10 +27,10 @@ from cogmodel.env.render import render_frames
 from cogmodel.references import reference_summaries
 
 
-def checked(cfg: DictConfig) -> tuple[EnvConfig, CogConfig, PlayConfig]:
+def checked(cfg: DictConfig, out: Path | None = None) -> tuple[EnvConfig, CogConfig, PlayConfig]:
     """The game and eye parameters and the play settings, after every key of the app is checked
-    (cogmodel.apps.check_baselines)."""
-    play = check_baselines(cfg)
+    (cogmodel.apps.check_baselines), and the run directory ``out``, where given."""
+    play = check_baselines(cfg, out)
     return *parse(cfg), play
 
 
@@ -43,9 +43,7 @@ def run_baselines(cfg: DictConfig) -> dict[str, dict[str, float]]:
 @hydra.main(config_path="pkg://cogmodel.conf", config_name="baselines", version_base="1.3")
 def main(cfg: DictConfig) -> float:
     out = Path(HydraConfig.get().runtime.output_dir)
-    if (out / rundir.BASELINES).exists():
-        raise FileExistsError(f"{out / rundir.BASELINES} already holds results; choose another hydra.run.dir")
-    env, cog, play = checked(cfg)  # every config error before any game starts
+    env, cog, play = checked(cfg, out)  # every error before any game starts (also checked before Hydra wrote anything)
     torch.set_num_threads(play.threads)
     results = reference_summaries(env, cog, play.episodes, play.seed, play.num_envs)
     rundir.write_json(results, out / rundir.BASELINES)

@@ -94,51 +94,107 @@ def _comparable(cfg: dict) -> dict:
     return cfg
 
 
-def _differences(a: Any, b: Any, prefix: str = "") -> list[str]:
+def _differences(a: Any, b: Any, prefix: str = "") -> list[tuple[str, Any, Any]]:
+    """(key, saved value, value now) of every leaf where ``a`` (saved) and ``b`` (now) differ."""
     if isinstance(a, dict) and isinstance(b, dict):
         return [d for k in sorted(set(a) | set(b), key=str) for d in _differences(a.get(k), b.get(k), f"{prefix}{k}.")]
-    return [] if a == b else [f"{prefix[:-1]}: saved {a!r}, now {b!r}"]
+    return [] if a == b else [(prefix[:-1], a, b)]
+
+
+def one_line(error: BaseException, limit: int = 200) -> str:
+    """An exception as ``Type: message`` on one line (torch's messages span several), cut at ``limit``."""
+    return f"{type(error).__name__}: {' '.join(str(error).split())[:limit]}"
+
+
+def refused(key: str, value: Any, why: str) -> ConfigError:
+    """A command that cannot go on in an existing directory: ``config key '<key>' = <value>
+    cannot go on: <why>``, ``why`` naming the file."""
+    return ConfigError(f"config key '{key}' = {value!r} cannot go on: {why}")
+
+
+def check_run(run_dir: Path, cfg: dict, resume: bool) -> dict | None:
+    """Whether a run of ``cfg`` (a plain, resolved config) may go on in ``run_dir``, read without
+    writing anything; returns the checkpoint to go on from, or None for a fresh start.
+
+    Refused, naming the file, the key and the value: a directory holding results unless
+    ``resume`` (results are never overwritten); a finished run (``summary.json``) resumed; a
+    resumed run whose config differs from the saved one but for the keys that do not change
+    what it computes (:data:`cogmodel.config.FREE_KEYS`), or whose saved config is missing or
+    unreadable while it holds results; a checkpoint that cannot be loaded. Resuming a directory
+    with no checkpoint yet (a run that crashed before its first one) starts afresh.
+    """
+    found = [name for name in RESULTS if (run_dir / name).exists()]
+    if not resume:
+        if SUMMARY in found:
+            raise refused(
+                "train.resume",
+                False,
+                f"{run_dir / SUMMARY} marks a finished run, whose results ({', '.join(found)}) are never "
+                f"overwritten: choose another hydra.run.dir for a new run",
+            )
+        if found:
+            raise refused(
+                "train.resume",
+                False,
+                f"{run_dir / found[0]} already holds results ({', '.join(found)}), never overwritten: "
+                f"choose another hydra.run.dir, or set train.resume=true to continue its last checkpoint",
+            )
+        return None
+    if SUMMARY in found:
+        raise refused(
+            "train.resume",
+            True,
+            f"{run_dir / SUMMARY} marks a finished run: there is nothing to resume; choose another "
+            f"hydra.run.dir for a new run",
+        )
+    path = run_dir / CONFIG
+    if not path.exists():
+        if found:
+            raise refused(
+                "train.resume",
+                True,
+                f"{path} is missing, so the config that {', '.join(found)} were trained at is unknown: "
+                f"put the run's config back there, or remove its results to train {run_dir} from the start",
+            )
+        return None
+    try:
+        saved = OmegaConf.to_container(OmegaConf.load(path), resolve=True)
+        if not isinstance(saved, dict):
+            raise TypeError(f"it holds {type(saved).__name__}, not a mapping")
+    except Exception as error:
+        raise refused("train.resume", True, f"{path} is not a readable config ({one_line(error)})") from None
+    diff = _differences(_comparable(saved), _comparable(cfg))
+    if diff:
+        (key, was, now), rest = diff[0], diff[1:]
+        others = "".join(f"; {k} = {n!r}, saved {w!r}" for k, w, n in rest)
+        raise refused(
+            key,
+            now,
+            f"{path} holds the run being resumed, saved with {key} = {was!r}{others}: a resumed run keeps "
+            f"its saved config (but {', '.join(FREE_KEYS)}); allowed the saved values, or another "
+            f"hydra.run.dir for a new run",
+        )
+    if not (run_dir / CHECKPOINT).exists():
+        return None
+    import torch  # here, so that naming a run's files does not load torch
+
+    try:
+        return torch.load(run_dir / CHECKPOINT, weights_only=False)
+    except Exception as error:  # truncated or foreign: name the file, whatever torch says
+        raise refused(
+            "train.resume",
+            True,
+            f"{run_dir / CHECKPOINT} cannot be loaded ({one_line(error)}); it is truncated or not a "
+            f"checkpoint. Remove it to train {run_dir} from the start",
+        ) from None
 
 
 def prepare(run_dir: Path, cfg: dict, resume: bool) -> dict | None:
     """Make ``run_dir`` ready for a run of ``cfg`` (a plain, resolved config) and return the
-    checkpoint to go on from, or None for a fresh start.
-
-    A directory holding results is refused unless ``resume``; a resumed run must have the saved
-    config, but for the keys that do not change what it computes (:data:`cogmodel.config.FREE_KEYS`).
-    Resuming a directory with no checkpoint yet (a run that crashed before its first one) starts afresh.
-    """
+    checkpoint to go on from, or None for a fresh start: :func:`check_run` (which the train
+    app's check also runs before Hydra writes anything), then the directory and its
+    ``config.yaml`` written."""
+    checkpoint = check_run(run_dir, cfg, resume)
     run_dir.mkdir(parents=True, exist_ok=True)
-    found = [name for name in RESULTS if (run_dir / name).exists()]
-    if found and not resume:
-        raise FileExistsError(
-            f"{run_dir} already holds results ({', '.join(found)}): choose another "
-            f"hydra.run.dir, or set train.resume=true to continue its last checkpoint"
-        )
-    if resume and (run_dir / SUMMARY).exists():
-        raise FileExistsError(f"{run_dir} holds a finished run ({SUMMARY}): there is nothing to resume")
-    if resume and (run_dir / CONFIG).exists():
-        try:
-            saved = OmegaConf.to_container(OmegaConf.load(run_dir / CONFIG), resolve=True)
-        except Exception as error:
-            raise ConfigError(
-                f"config key 'train.resume' = True cannot go on: {run_dir / CONFIG} is not a "
-                f"readable config ({type(error).__name__}: {str(error)[:200]})"
-            ) from None
-        diff = _differences(_comparable(saved), _comparable(cfg))
-        if diff:
-            raise ConfigError(f"config key(s) differ from the run being resumed in {run_dir}: " + "; ".join(diff))
-    checkpoint = None
-    if resume and (run_dir / CHECKPOINT).exists():
-        import torch
-
-        try:
-            checkpoint = torch.load(run_dir / CHECKPOINT, weights_only=False)
-        except Exception as error:  # truncated or foreign: name the file, whatever torch says
-            raise ConfigError(
-                f"config key 'train.resume' = True cannot go on: {run_dir / CHECKPOINT} cannot be "
-                f"loaded ({type(error).__name__}: {str(error)[:200]}); it is truncated or not a "
-                f"checkpoint. Remove it to train {run_dir} from the start"
-            ) from None
     _atomic(run_dir / CONFIG, lambda tmp: OmegaConf.save(OmegaConf.create(cfg), tmp))
     return checkpoint

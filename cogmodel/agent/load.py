@@ -21,8 +21,8 @@ def load_agent(run_dir: Path) -> tuple[Agent, DictConfig]:
         agent.load_state_dict(torch.load(path, weights_only=True)["agent"])
     except Exception as error:  # truncated, foreign or of another network: name the file, whatever torch says
         raise ConfigError(
-            f"{path} cannot be loaded as this run's network ({type(error).__name__}: "
-            f"{str(error)[:200]}): it is truncated or not this run's; train the run again"
+            f"{path} cannot be loaded as this run's network ({rundir.one_line(error)}): it is "
+            f"truncated or not this run's; train the run again"
         ) from None
     return agent, cfg
 
@@ -34,10 +34,10 @@ def run_config(run_dir: Path) -> tuple[DictConfig, RunConfig]:
     try:
         cfg = OmegaConf.load(path)
     except Exception as error:
-        raise ConfigError(f"{path} is not a YAML config ({type(error).__name__}: {str(error)[:200]})") from None
+        raise ConfigError(f"{path} is not a YAML config ({rundir.one_line(error)})") from None
     if not isinstance(cfg, DictConfig):
         raise ConfigError(f"{path} holds {type(cfg).__name__}, not a training run's config (a mapping)")
     try:
         return cfg, parse_run(cfg)
     except (ConfigError, KeyError, TypeError) as error:
-        raise ConfigError(f"{path} is not a training run's config: {error}") from None
+        raise ConfigError(f"{path} is not a training run's config: {' '.join(str(error).split())}") from None

@@ -11,13 +11,15 @@ A run trained over a prior (conf/prior/) is evaluated at its config's point, the
 and mix its rows name, and refused where that point lies outside the prior it was trained over.
 The app's own ``cog.<name>`` and ``p_stag`` keys move the evaluation to another point of that
 prior (an amortized agent, ``experiment=amortized``, plays there as told): its tables then go to
-``<run>/points/<name=value,...>/``, beside a ``config.yaml`` of the run moved to the point, so
-the analysis reads each point as a run of its own.
+``<run>/points/<name-value_...>/`` (``rho_ocular-0.05_fixation_ms-300.0``: a name any app's key
+takes unquoted; ``points/index.json`` maps each name to its values), beside a ``config.yaml``
+of the run moved to the point, so the analysis reads each point as a run of its own.
 """
 
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import pandas as pd
@@ -65,14 +67,41 @@ def identity(cfg: DictConfig, run_dir: Path) -> dict:
 
 
 POINTS = "points"  # a run directory's subdirectory of evaluations at other points of its prior
+INDEX = "index.json"  # points/index.json: each point directory's name -> the point's values
+
+
+def point_name(point: dict[str, float]) -> str:
+    """A point's directory name: ``<name>-<value>`` per parameter, joined by ``_``, in
+    :data:`PRIOR_PARAMS` order (``rho_ocular-0.05_fixation_ms-300.0``). It holds no ``=``,
+    ``,`` or space, so a path through it is passed to any app's key unquoted."""
+    return "_".join(f"{n}-{point[n]!r}" for n in PRIOR_PARAMS if n in point)
 
 
 def point_dir(run_dir: Path, point: dict[str, float] | None) -> Path:
     """Where ``run_dir``'s evaluation at ``point`` is written: the run itself at its own point
-    (no point given), else ``<run>/points/<name=value,...>`` in :data:`PRIOR_PARAMS` order."""
+    (no point given), else ``<run>/points/<point_name(point)>``."""
     if not point:
         return run_dir
-    return run_dir / POINTS / ",".join(f"{n}={point[n]!r}" for n in PRIOR_PARAMS if n in point)
+    return run_dir / POINTS / point_name(point)
+
+
+def index_point(run_dir: Path, point: dict[str, float]) -> Path:
+    """Add ``point`` to ``<run>/points/index.json`` (name -> values), under a lock on the
+    directory, so evaluations at several points at once each add theirs; returns the index."""
+    import fcntl
+
+    points = run_dir / POINTS
+    points.mkdir(parents=True, exist_ok=True)
+    index = points / INDEX
+    fd = os.open(points, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        held = json.loads(index.read_text()) if index.is_file() else {}
+        held[point_name(point)] = {n: point[n] for n in PRIOR_PARAMS if n in point}
+        rundir.write_json(dict(sorted(held.items())), index)
+    finally:
+        os.close(fd)  # releases the lock
+    return index
 
 
 def check_point(run_dir: Path, point: dict[str, float] | None = None) -> DictConfig:
@@ -121,33 +150,58 @@ def evaluate_run(
     return tuple(ident.merge(t, how="cross") for t in (steps, episodes))
 
 
+def to_evaluate(
+    runs: list[Path], settings: dict, replace: bool = False, point: dict[str, float] | None = None, root=None
+) -> list[Path]:
+    """The runs of ``runs`` that need an evaluation at ``settings`` (at ``point``, see
+    :func:`point_dir`), each checked without writing anything: its config at the point
+    (:func:`check_point`), its network loaded, and an evaluation made before with other
+    settings refused unless ``replace``. A run evaluated with the same settings is left out.
+    The refusals name the config key ``run`` = ``root`` (default: the run's own directory)."""
+    todo = []
+    for run_dir in runs:
+        value = str(run_dir if root is None else root)
+        try:
+            load_agent(run_dir)  # its config and network read back: a truncated model.pt is refused here
+        except ConfigError as error:
+            raise rundir.refused("run", value, str(error)) from None
+        check_point(run_dir, point)
+        done = point_dir(run_dir, point) / rundir.SETTINGS
+        if done.is_file():
+            try:
+                before = json.loads(done.read_text())
+            except ValueError as error:
+                before = {"unreadable": rundir.one_line(error)}
+            if before == settings:
+                continue
+            if not replace:
+                diff = [k for k in sorted(set(before) | set(settings)) if before.get(k) != settings.get(k)]
+                what = "; ".join(f"{k} = {before.get(k)!r}, now {settings.get(k)!r}" for k in diff)
+                raise rundir.refused(
+                    "replace",
+                    False,
+                    f"{done} holds an evaluation made with other settings ({what}): set replace=true to "
+                    f"replace its {rundir.STEPS} and {rundir.EPISODES}",
+                )
+        todo.append(run_dir)
+    return todo
+
+
 def evaluate_runs(
     runs: list[Path], settings: dict, replace: bool = False, point: dict[str, float] | None = None
 ) -> list[Path]:
     """Evaluate each of ``runs`` not yet evaluated at ``settings`` (at ``point``, see
-    :func:`point_dir`); returns the directories written. One evaluated before with other
-    settings is refused (before any work) unless ``replace``."""
-    todo = []
-    for run_dir in runs:
-        check_point(run_dir, point)
-        done = point_dir(run_dir, point) / rundir.SETTINGS
-        if done.is_file():
-            before = json.loads(done.read_text())
-            if before == settings:
-                continue
-            if not replace:
-                raise ConfigError(
-                    f"{done.parent} was evaluated with {before}, not {settings}: pass replace=true "
-                    f"to replace its {rundir.STEPS} and {rundir.EPISODES}"
-                )
-        todo.append(run_dir)
+    :func:`point_dir`); returns the directories written. Every run is checked before any is
+    evaluated (:func:`to_evaluate`, which the evaluate app's check also runs before Hydra
+    writes anything)."""
     written = []
-    for run_dir in todo:
+    for run_dir in to_evaluate(runs, settings, replace, point):
         steps, episodes = evaluate_run(run_dir, settings, point)
         out = point_dir(run_dir, point)
         if out != run_dir:
             out.mkdir(parents=True, exist_ok=True)
             OmegaConf.save(check_point(run_dir, point), out / rundir.CONFIG)
+            index_point(run_dir, point)
         rundir.write_table(steps, out / rundir.STEPS)
         rundir.write_table(episodes, out / rundir.EPISODES)
         rundir.write_json(settings, out / rundir.SETTINGS)  # last: it marks the evaluation complete

@@ -29,6 +29,7 @@ FINISHED = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
 # Times a trial whose worker died is run again; a trial that kills its worker every time (say, out of
 # memory) is then left FAIL and the study goes on with new points.
 MAX_RETRIES = 3
+JOURNAL = "journal.log"  # the study's journal file in the fit directory (fit.storage null)
 SCHEMA_TRIES = 5  # opening an RDB storage, at most, while other workers create its tables
 
 
@@ -66,7 +67,7 @@ def make_storage(spec: FitSpec, fit_dir: Path) -> optuna.storages.BaseStorage:
     seconds (by the database's clock) is failed and retried by the next worker that looks."""
     if spec.storage is None:
         fit_dir.mkdir(parents=True, exist_ok=True)
-        return optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(fit_dir / "journal.log")))
+        return optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(fit_dir / JOURNAL)))
     try:
         for attempt in range(SCHEMA_TRIES):
             try:
@@ -117,16 +118,40 @@ def open_study(spec: FitSpec, fit_dir: Path) -> tuple[optuna.Study, optuna.stora
         pass
     found = study(spec.sampler_seed + os.getpid(), load=True)
     # Optuna loads a study by name whatever direction it is asked for, so the check is here.
-    stored = found.direction.name.lower()
+    _same_direction(spec, found.direction.name.lower(), spec.storage or fit_dir / JOURNAL)
+    return found, storage
+
+
+def _same_direction(spec: FitSpec, stored: str, where) -> None:
+    """Refuse a fit whose direction is not that of its study, found in storage ``where``."""
     if stored != spec.direction:
         was = next(o for o, d in OBJECTIVES.items() if d == stored)
-        where = spec.storage or fit_dir / "journal.log"
         raise ConfigError(
             f"config key 'fit.objective' = {spec.objective!r} is invalid for study '{spec.study}' in "
             f"{where}: that study was made to {stored} (objective {was!r}); allowed {was!r}, "
             f"or another fit.study"
         )
-    return found, storage
+
+
+def check_study(spec: FitSpec, fit_dir: Path) -> None:
+    """:func:`open_study`'s check of a study found in the fit's journal file, reading it only
+    (the fit app's check runs it before Hydra writes anything). A study in an RDB
+    (``fit.storage``) is checked where it opens: opening an RDB storage may create its tables."""
+    journal = fit_dir / JOURNAL
+    if spec.storage is not None or not journal.is_file():
+        return
+    try:
+        storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(journal)))
+        study_id = storage.get_study_id_from_name(spec.study)
+    except KeyError:
+        return  # no such study yet: the first worker makes it
+    except Exception as error:
+        raise ConfigError(
+            f"config key 'fit.study' = {spec.study!r} cannot go on: {journal} cannot be read as an "
+            f"Optuna journal ({type(error).__name__}: {' '.join(str(error).split())[:200]}); allowed "
+            f"another fit.study, or a fit directory holding a readable journal"
+        ) from None
+    _same_direction(spec, storage.get_study_directions(study_id)[0].name.lower(), journal)
 
 
 def run_number(trial: optuna.trial.FrozenTrial) -> int:
