@@ -4,7 +4,7 @@ An amortized agent (``python -m cogmodel.train experiment=amortized``) is compar
 specialists, agents trained at one point each (``make sweep SWEEP=gap``: the default point and
 three corners of conf/prior/default.yaml, 3 seeds each). The specialists under ``SPECIALISTS``
 are grouped by their point: their ``cog`` values and the stag share of A's mix. At each point
-the amortized agent is evaluated there (``<run>/points/<name=value,...>/``, as
+the amortized agent is evaluated there (``<run>/points/<name-value_...>/``, as
 ``python -m cogmodel.evaluate`` does), and every specialist at its own point, with
 conf/evaluate.yaml's settings (1,000 sampled episodes on the evaluation boards; ``--episodes``
 changes the count). Evaluations already made with those settings are reused.
@@ -42,7 +42,7 @@ from omegaconf import OmegaConf
 from cogmodel import rundir
 from cogmodel.agent.load import run_config
 from cogmodel.config import CONF_DIR, PRIOR_PARAMS, ConfigError, fixed_values, parse
-from cogmodel.evaluate.runs import check_point, evaluate_runs, point_dir, settings_of, trained_runs
+from cogmodel.evaluate.runs import check_point, evaluate_runs, point_dir, point_name, settings_of, trained_runs
 from cogmodel.fit.discrepancy import discrepancy, read_target, statistics
 
 RETURN_GOAL = 0.15  # the amortized return within this of the specialists' mean
@@ -80,7 +80,7 @@ def group_specialists(amortized: Path, specialists: list[Path]) -> dict[str, tup
         whole = dict(zip(PRIOR_PARAMS, fixed_values(*parse(spec_cfg))))
         check_point(amortized, whole)  # refuses a specialist outside the prior, naming what is outside
         point = {name: whole[name] for name in varying}  # as cogmodel.evaluate names the point
-        groups.setdefault(point_dir(Path(), point).name, (point, []))[1].append(spec)
+        groups.setdefault(point_name(point), (point, []))[1].append(spec)
     if not groups:
         raise ConfigError(
             "no specialist runs were given: allowed directories holding runs trained at one point "

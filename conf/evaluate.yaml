@@ -11,7 +11,7 @@ num_envs: 250       # games stepped together (which episodes are played depends 
 threads: 1          # torch CPU threads
 replace: false      # true: re-evaluate runs evaluated before with other settings (never silently)
 # Another point of the prior a run was trained over (experiment=amortized), written to
-# <run>/points/<name=value,...>/; null: the run's own value.
+# <run>/points/<name-value_...>/ (points/index.json: name -> values); null: the run's own value.
 cog:
   rho_ocular: null            # deg/deg
   rho_smear: null             # px of the reduced patch

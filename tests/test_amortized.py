@@ -203,7 +203,7 @@ def test_an_amortized_run_is_evaluated_at_points_of_its_prior_into_tables_of_the
     low = {"rho_ocular": 0.0, "fixation_ms": 100.0, "p_stag": 1.0}
     high = {"rho_ocular": 0.1, "fixation_ms": 400.0, "p_stag": 0.5}
     written = [evaluate_runs(runs, SETTINGS, point=p)[0] for p in (low, high)]
-    assert written[0] == amortized / "points" / "rho_ocular=0.0,fixation_ms=100.0,p_stag=1.0"
+    assert written[0] == amortized / "points" / "rho_ocular-0.0_fixation_ms-100.0_p_stag-1.0"
     assert evaluate_runs(runs, SETTINGS, point=low) == []  # done already: skipped
     episodes = load([amortized], "episodes")
     assert sorted(episodes.run.unique()) == sorted(str(w) for w in written)

@@ -44,7 +44,7 @@ def test_the_gap_compares_the_amortized_agent_at_each_specialists_point(runs, ca
     gap.main([str(runs / "amortized"), str(runs / "specialists"), "--out", str(out), "--episodes", str(EPISODES)])
     table = pd.read_csv(out / "gap.csv")
     assert len(table) == 2 and (table.specialists == 2).all()
-    sharp = table.set_index("point").loc["rho_ocular=0.0,rho_smear=0.0,fixation_ms=100.0,p_stag=1.0"]
+    sharp = table.set_index("point").loc["rho_ocular-0.0_rho_smear-0.0_fixation_ms-100.0_p_stag-1.0"]
     at = runs / "amortized" / "points" / sharp.name  # where cogmodel.evaluate puts that point
     model, model_return = _stats(at)
     specs = [_stats(runs / "specialists" / f"sharp_fast_{s}") for s in (0, 1)]
