@@ -14,6 +14,8 @@ whole to a temporary name, then renamed, so a crash never leaves a half-written 
     eval_steps.parquet     the evaluate app's one row per step (cogmodel/evaluate/records.py)
     eval_episodes.parquet  the evaluate app's one row per episode
     evaluation.json        the settings those two were made with; written last, it marks them complete
+    points/<name>/         those three at another point of the run's prior, beside its config.yaml there
+    points/index.json      each point directory's name (rho_ocular-0.05_p_stag-0.7) -> the point's values
 
 The baselines app's directory holds ``baselines.json`` and ``board.png``.
 """
@@ -129,8 +131,8 @@ def check_run(run_dir: Path, cfg: dict, resume: bool) -> dict | None:
             raise refused(
                 "train.resume",
                 False,
-                f"{run_dir / SUMMARY} marks a finished run, whose results ({', '.join(found)}) are never "
-                f"overwritten: choose another hydra.run.dir for a new run",
+                f"{run_dir / SUMMARY} marks a finished run: {run_dir} already holds results "
+                f"({', '.join(found)}), never overwritten; choose another hydra.run.dir for a new run",
             )
         if found:
             raise refused(

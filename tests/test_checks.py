@@ -3,9 +3,12 @@ file written (property-based, hypothesis); the refusals the apps make before Hyd
 
 from __future__ import annotations
 
+import hashlib
 import math
 import os
+import random
 import re
+import shutil
 import subprocess
 import sys
 from collections import Counter
@@ -47,7 +50,7 @@ def _defaults(app: str, tmp: Path, fit: str = "recipe", agent: Path | None = Non
         extra.append(f"fit.target={target}")
     if fit.startswith("amortized"):
         extra.append(f"fit.agent={agent}")
-    overrides = {"evaluate": [f"run={tmp}"], "fit": [f"+fit={fit}", *extra]}.get(app, [])
+    overrides = {"evaluate": [f"run={agent or tmp}"], "fit": [f"+fit={fit}", *extra]}.get(app, [])
     return compose_config(overrides, config_name=app)
 
 
@@ -143,24 +146,36 @@ def _bad(key: str, default):
     raise AssertionError(f"no bad values for {key} = {default!r}: add them")
 
 
-def _refuses(app: str, data, tmp: Path, check, **defaults):
+def snapshot(*roots: Path) -> dict[str, tuple[int, str] | None]:
+    """Every directory and file under ``roots``: a file's size and SHA-256, a directory's None."""
+    return {
+        str(path): (path.stat().st_size, hashlib.sha256(path.read_bytes()).hexdigest()) if path.is_file() else None
+        for root in roots
+        for path in sorted([root, *root.rglob("*")])
+    }
+
+
+def _refuses(app: str, data, tmp: Path, check, existing: Path | None = None, **defaults):
+    """A bad value of a drawn key refused naming it; with ``existing``, a run directory the
+    check is given as the one it would write in (evaluate's ``run``), left byte for byte as it was."""
     cfg = _defaults(app, tmp, **defaults)
     keys = _keys(cfg)
     key = data.draw(st.sampled_from(sorted(keys)), label="key")
     value = data.draw(_bad(key, keys[key]), label="value")
     plain = OmegaConf.create(OmegaConf.to_container(cfg, resolve=True))
     OmegaConf.update(plain, key, value, merge=False, force_add=True)
-    before = sorted(tmp.rglob("*"))
+    roots = (tmp,) if existing is None else (tmp, existing)
+    before = snapshot(*roots)
     COUNTS[app, "generated"] += 1
     cwd = os.getcwd()
     os.chdir(tmp)
     try:
         with pytest.raises(ConfigError) as err:
-            check(plain)
+            check(plain) if existing is None else check(plain, existing)
     finally:
         os.chdir(cwd)
     assert f"'{key}'" in str(err.value) or key in str(err.value), (key, value, str(err.value))
-    assert sorted(tmp.rglob("*")) == before, "a refused config wrote a file"
+    assert snapshot(*roots) == before, "a refused config wrote or changed a file"
     COUNTS[app, "refused"] += 1
 
 
@@ -175,8 +190,12 @@ SETTINGS = dict(
 @pytest.mark.parametrize("app", ["train", "baselines", "evaluate"])
 @settings(max_examples=150, **SETTINGS)
 @given(data=st.data())
-def test_every_key_of_every_app_refuses_bad_values_naming_the_key(app, data, tmp_path):
-    _refuses(app, data, tmp_path, CHECKS[app])
+def test_every_key_of_every_app_refuses_bad_values_naming_the_key(app, data, tmp_path, amortized_run):
+    """Each bad value given with an existing, finished run as the directory the app would write
+    in (evaluate's ``run``): refused, and the run left byte for byte as it was."""
+    _refuses(
+        app, data, tmp_path, CHECKS[app], existing=amortized_run, agent=amortized_run if app == "evaluate" else None
+    )
 
 
 @pytest.mark.slow  # about a minute: each example composes the trial configs and checks the space
@@ -299,3 +318,181 @@ def test_a_truncated_model_or_a_foreign_config_is_refused_naming_the_file(tmp_pa
         load_agent(run)
     with pytest.raises(ConfigError, match="'run'"):
         CHECKS["evaluate"](compose_config([f"run={run / 'model.pt'}"], "evaluate"))
+
+
+# The refusals of a command on an existing directory, each run as the app itself in this process
+# (its Hydra main, the callback included) and checked byte for byte: (class, app, how the
+# directory is made from a trained run, the command line, what the one line names).
+AMORTIZED = ("experiment=amortized", "+experiment@_global_=smoke", "train.tensorboard=false")
+REFUSALS = [
+    ("rerun a finished run (seed=7)", "train", "finished", ["seed=7"], ["'train.resume' = False", "summary.json"]),
+    (
+        "resume a finished run",
+        "train",
+        "finished",
+        ["train.resume=true"],
+        ["'train.resume' = True", "nothing to resume"],
+    ),
+    ("rerun a killed run without train.resume", "train", "killed", [], ["'train.resume' = False", "metrics.parquet"]),
+    ("resume with another train.lr", "train", "killed", ["train.resume=true", "train.lr=0.01"], ["'train.lr' = 0.01"]),
+    (
+        "resume with another train.threads",
+        "train",
+        "killed",
+        ["train.resume=true", "train.threads=2"],
+        ["'train.threads' = 2"],
+    ),
+    ("resume with another seed", "train", "killed", ["train.resume=true", "seed=7"], ["'seed' = 7", "config.yaml"]),
+    (
+        "resume from a truncated checkpoint",
+        "train",
+        "truncated checkpoint",
+        ["train.resume=true"],
+        ["checkpoint.pt cannot be loaded"],
+    ),
+    (
+        "resume from a random checkpoint",
+        "train",
+        "random checkpoint",
+        ["train.resume=true"],
+        ["checkpoint.pt cannot be loaded"],
+    ),
+    (
+        "resume from an empty checkpoint",
+        "train",
+        "empty checkpoint",
+        ["train.resume=true"],
+        ["checkpoint.pt cannot be loaded"],
+    ),
+    (
+        "resume with config.yaml missing (train.num_envs=16)",
+        "train",
+        "no config",
+        ["train.resume=true", "train.num_envs=16"],
+        ["'train.resume' = True", "config.yaml is missing"],
+    ),
+    (
+        "resume with an unreadable config.yaml",
+        "train",
+        "bad config",
+        ["train.resume=true"],
+        ["config.yaml is not a readable config"],
+    ),
+    ("a multirun over finished jobs", "train", "sweep", ["seed=0,1"], ["multirun job 0", "0/summary.json"]),
+    ("evaluate a truncated model.pt", "evaluate", "truncated model", [], ["'run' = ", "model.pt cannot be loaded"]),
+    ("evaluate a foreign config.yaml", "evaluate", "foreign config", [], ["'run' = ", "not a training run's config"]),
+    (
+        "evaluate again with other settings",
+        "evaluate",
+        "evaluated",
+        [],
+        ["'replace' = False", "evaluation.json", "episodes = 3"],
+    ),
+    ("baselines into a directory with results", "baselines", "baselines", [], ["'hydra.run.dir' = ", "baselines.json"]),
+    (
+        "fit an amortized run with a truncated model.pt",
+        "fit",
+        "truncated model",
+        [],
+        ["'fit.agent' = ", "model.pt cannot be loaded"],
+    ),
+    ("fit a study of the other direction", "fit", "minimised study", [], ["'fit.objective' = 'return'", "journal.log"]),
+]
+KILLED = ("killed", "truncated checkpoint", "random checkpoint", "empty checkpoint", "no config", "bad config")
+REFUSED_COUNT: list[str] = []  # the classes the test below ran
+
+
+def _made(kind: str, trained: Path, where: Path) -> Path:
+    """A directory of ``kind`` under ``where``, made from the finished run ``trained``."""
+    run = where / "run"
+    if kind == "sweep":
+        for job in ("0", "1"):
+            shutil.copytree(trained, where / "sweep" / job)
+        return where / "sweep"
+    if kind == "baselines":
+        run.mkdir()
+        (run / "baselines.json").write_text("{}\n")
+        return run
+    if kind == "minimised study":
+        import optuna
+
+        run.mkdir()
+        journal = optuna.storages.journal.JournalFileBackend(str(run / "journal.log"))
+        level = optuna.logging.get_verbosity()  # its handler may hold an earlier test's closed stderr
+        optuna.logging.set_verbosity(optuna.logging.WARNING)
+        try:
+            optuna.create_study(study_name="s", storage=optuna.storages.JournalStorage(journal), direction="minimize")
+        finally:
+            optuna.logging.set_verbosity(level)
+        return run
+    shutil.copytree(trained, run)
+    if kind in KILLED:  # killed after a checkpoint: no model.pt or summary.json yet
+        (run / "model.pt").unlink()
+        (run / "summary.json").unlink()
+    write = {
+        "truncated checkpoint": ("checkpoint.pt", (trained / "checkpoint.pt").read_bytes()[:100]),
+        "random checkpoint": ("checkpoint.pt", random.Random(0).randbytes(4096)),
+        "empty checkpoint": ("checkpoint.pt", b""),
+        "bad config": ("config.yaml", b"seed: [unclosed\n"),
+        "foreign config": ("config.yaml", b"just: a file\n"),
+        "truncated model": ("model.pt", (trained / "model.pt").read_bytes()[:50]),
+        "evaluated": ("evaluation.json", b'{"episodes": 3, "policy": "sampled", "seed": 1000000000, "num_envs": 3}'),
+    }
+    if kind in write:
+        name, data = write[kind]
+        (run / name).write_bytes(data)
+    if kind == "no config":
+        (run / "config.yaml").unlink()
+    return run
+
+
+def _command(app: str, kind: str, made: Path, args: list[str], tmp: Path, trained: Path) -> list[str]:
+    """The command line of ``app`` on the directory ``made``."""
+    if app == "train":
+        if kind == "sweep":
+            return ["--multirun", *AMORTIZED, f"hydra.sweep.dir={made}", *args]
+        return [*AMORTIZED, f"hydra.run.dir={made}", *args]
+    if app == "evaluate":
+        return [f"run={made}", "episodes=4", "num_envs=4", *args]
+    if app == "baselines":
+        return [f"hydra.run.dir={made}", "episodes=8", *args]
+    target = tmp / "target.csv"
+    target.write_text("episode,length,outcome\n0,5,stag_together\n1,7,plant\n")
+    if kind == "minimised study":
+        return ["+fit=recipe", "fit.study=s", f"hydra.run.dir={made}", *args]
+    return ["+fit=amortized", f"fit.agent={made}", f"fit.target={target}", f"hydra.run.dir={tmp / 'fit'}", *args]
+
+
+def _main(app: str):
+    import importlib
+
+    return importlib.import_module("cogmodel.baselines" if app == "baselines" else f"cogmodel.{app}.__main__").main
+
+
+@pytest.mark.parametrize("name,app,kind,args,fragments", REFUSALS, ids=[r[0] for r in REFUSALS])
+def test_a_refused_command_leaves_every_file_as_it_was(
+    name, app, kind, args, fragments, amortized_run, tmp_path, capsys, monkeypatch
+):
+    if "train.threads=2" in args and (os.cpu_count() or 1) < 2:
+        pytest.skip("one CPU: train.threads=2 is refused as a bad value, not as a changed one")
+    made = _made(kind, amortized_run, tmp_path)
+    command = _command(app, kind, made, args, tmp_path, amortized_run)
+    monkeypatch.chdir(tmp_path)
+    before = snapshot(tmp_path)
+    monkeypatch.setattr(sys, "argv", [f"cogmodel.{app}", *command])
+    with pytest.raises(SystemExit) as exit:
+        _main(app)()
+    assert snapshot(tmp_path) == before, f"{name}: a refused command wrote or changed a file"
+    message, err = str(exit.value.code), capsys.readouterr().err
+    assert "Traceback" not in err and "Error executing job" not in err, err
+    first, second = message.split("\n")
+    assert second == "(refused before any work: nothing was written)", message
+    assert all(f in first for f in fragments), (fragments, first)
+    assert "cannot go on" in first or "is invalid" in first, first
+    REFUSED_COUNT.append(name)
+
+
+def test_the_refusal_classes_and_their_count(capsys):
+    """Prints how many refusal classes the byte-for-byte test ran (run it after, with -s)."""
+    with capsys.disabled():
+        print(f"\nbyte-for-byte refusals: {len(REFUSED_COUNT)} of {len(REFUSALS)} classes")

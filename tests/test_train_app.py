@@ -221,7 +221,7 @@ def test_resumed_crash_reaches_the_uninterrupted_parameters(tmp_path, monkeypatc
         train(compose(), tmp_path / "broken")
     monkeypatch.setattr(rundir, "save", save)
     assert torch.load(tmp_path / "broken" / rundir.CHECKPOINT, weights_only=False)["update"] == 2
-    with pytest.raises(FileExistsError, match="train.resume=true"):
+    with pytest.raises(ConfigError, match="train.resume=true"):
         train(compose(), tmp_path / "broken")
     with pytest.raises(ConfigError, match="cog.rho_ocular"):
         train(compose("train.resume=true", "cog.rho_ocular=0.05"), tmp_path / "broken")
