@@ -4,6 +4,7 @@ file written (property-based, hypothesis); the refusals the apps make before Hyd
 from __future__ import annotations
 
 import hashlib
+import json
 import math
 import os
 import random
@@ -16,12 +17,16 @@ from functools import cache
 from pathlib import Path
 
 import pytest
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.errors import HydraException
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 from omegaconf import OmegaConf
 
-from cogmodel.apps import CHECKS, check_fit
+from analysis.load import load
+from cogmodel.apps import CHECKS, CheckConfig, check_fit
 from cogmodel.config import PRIOR_PARAMS, ConfigError
+from cogmodel.evaluate.runs import evaluate_runs
 
 from conftest import compose_config
 
@@ -496,3 +501,45 @@ def test_the_refusal_classes_and_their_count(capsys):
     """Prints how many refusal classes the byte-for-byte test ran (run it after, with -s)."""
     with capsys.disabled():
         print(f"\nbyte-for-byte refusals: {len(REFUSED_COUNT)} of {len(REFUSALS)} classes")
+
+
+def _unquoted(key: str, path: Path) -> str:
+    """``key=<path>`` as a command line gives it, unquoted; Hydra's override grammar reads back
+    the path itself."""
+    value = OverridesParser.create().parse_override(f"{key}={path}").value()
+    assert value == str(path), (key, str(path), value)
+    return f"{key}={path}"
+
+
+def test_every_directory_the_apps_write_is_passed_back_unquoted(amortized_run, tmp_path):
+    """Each kind of directory the apps write, at the name they give it, fed to the app that reads
+    it with no quoting: a training run (Hydra's run and multirun job directories, a fit's trial)
+    to the evaluate app, the fit app (fit.agent) and the train app again; an evaluation at a
+    point of the prior to the fit app (fit.target) and to the analysis' loading."""
+    hydra_cfg = compose_config([], "train", return_hydra_config=True)
+    runs = {
+        "run": tmp_path / str(OmegaConf.select(hydra_cfg, "hydra.run.dir")),  # runs/train/<date_time>
+        "multirun job": tmp_path / str(OmegaConf.select(hydra_cfg, "hydra.sweep.dir")) / "0",
+        "fit trial": tmp_path / "fits" / "recipe" / "trials" / "0000",  # cogmodel/fit/worker.py's run_dir
+    }
+    for run in runs.values():
+        shutil.copytree(amortized_run, run)
+        settings = CHECKS["evaluate"](compose_config([_unquoted("run", run), "episodes=4", "num_envs=4"], "evaluate"))
+        again = compose_config(
+            [*AMORTIZED, "train.resume=true", _unquoted("hydra.run.dir", run)], return_hydra_config=True
+        )
+        with pytest.raises(SystemExit, match=f"{re.escape(str(run))}/summary.json marks a finished run"):
+            CheckConfig().on_run_start(again, "train")  # the train app's check, in its own run directory
+    run = runs["run"]
+    point = {"rho_ocular": 0.05, "p_stag": 0.75}
+    written = evaluate_runs([run], settings, point=point)[0]
+    assert written == run / "points" / "rho_ocular-0.05_p_stag-0.75"
+    assert json.loads((run / "points" / "index.json").read_text()) == {written.name: point}
+    target = _unquoted("fit.target", written / "eval_steps.parquet")
+    spec = check_fit(compose_config(["+fit=amortized", _unquoted("fit.agent", run), target], "fit"), compose_config)
+    assert spec.target == written / "eval_steps.parquet"
+    episodes = load([written], "episodes")
+    assert len(episodes) == 4 and (episodes.run == str(written)).all() and (episodes["cog.rho_ocular"] == 0.05).all()
+    # The name these directories once had stops the grammar at its '='.
+    with pytest.raises(HydraException, match="mismatched input '='"):
+        _unquoted("fit.target", run / "points" / "rho_ocular=0.05,p_stag=0.75" / "eval_steps.parquet")
