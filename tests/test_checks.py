@@ -263,6 +263,28 @@ def test_a_refused_command_writes_nothing_not_even_into_an_existing_run(tmp_path
     assert (run / ".hydra" / "config.yaml").read_text() == "the run's own\n"
 
 
+@pytest.mark.slow  # about 15 s: two refused commands as processes, on a run of saved config and broken files
+def test_a_refused_resume_or_evaluation_as_a_process_prints_one_line_and_writes_nothing(tmp_path):
+    """The in-process test (test_a_refused_command_leaves_every_file_as_it_was) as processes:
+    a resume from a truncated checkpoint and an evaluation of a truncated model."""
+    run = tmp_path / "run"
+    (run / ".hydra").mkdir(parents=True)
+    (run / ".hydra" / "config.yaml").write_text("the run's own\n")
+    OmegaConf.save(compose_config(["experiment=smoke"]), run / "config.yaml", resolve=True)
+    for name in ("metrics.parquet", "checkpoint.pt", "model.pt"):
+        (run / name).write_bytes(b"PK\x03\x04 truncated")
+    before = snapshot(tmp_path)
+    for app, args, names in (
+        ("cogmodel.train", ["experiment=smoke", "train.resume=true", f"hydra.run.dir={run}"], "checkpoint.pt"),
+        ("cogmodel.evaluate", [f"run={run}"], "model.pt"),
+    ):
+        done = _app(app, *args, cwd=tmp_path)
+        lines = done.stderr.strip().splitlines()
+        assert done.returncode != 0 and len(lines) == 2 and f"{names} cannot be loaded" in lines[0], done.stderr
+        assert lines[1] == "(refused before any work: nothing was written)"
+    assert snapshot(tmp_path) == before
+
+
 def test_a_multirun_checks_every_job_before_the_first(tmp_path):
     done = _app(
         "cogmodel.train",
