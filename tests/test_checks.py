@@ -553,9 +553,9 @@ def test_every_directory_the_apps_write_is_passed_back_unquoted(amortized_run, t
         with pytest.raises(SystemExit, match=f"{re.escape(str(run))}/summary.json marks a finished run"):
             CheckConfig().on_run_start(again, "train")  # the train app's check, in its own run directory
     run = runs["run"]
-    point = {"rho_ocular": 0.05, "p_stag": 0.75}
+    point = {"rho_ocular": 0.05, "fixation_ms": 300.0}  # the amortized fit searches neither p_stag nor A's mix
     written = evaluate_runs([run], settings, point=point)[0]
-    assert written == run / "points" / "rho_ocular-0.05_p_stag-0.75"
+    assert written == run / "points" / "rho_ocular-0.05_fixation_ms-300.0"
     assert json.loads((run / "points" / "index.json").read_text()) == {written.name: point}
     target = _unquoted("fit.target", written / "eval_steps.parquet")
     spec = check_fit(compose_config(["+fit=amortized", _unquoted("fit.agent", run), target], "fit"), compose_config)
@@ -564,4 +564,4 @@ def test_every_directory_the_apps_write_is_passed_back_unquoted(amortized_run, t
     assert len(episodes) == 4 and (episodes.run == str(written)).all() and (episodes["cog.rho_ocular"] == 0.05).all()
     # The name these directories once had stops the grammar at its '='.
     with pytest.raises(HydraException, match="mismatched input '='"):
-        _unquoted("fit.target", run / "points" / "rho_ocular=0.05,p_stag=0.75" / "eval_steps.parquet")
+        _unquoted("fit.target", run / "points" / "rho_ocular=0.05,fixation_ms=300.0" / "eval_steps.parquet")
