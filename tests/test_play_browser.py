@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-from test_play import play_config, replay, snapshot
+from test_play import Player, hostile_requests, play_config, replay, snapshot
 
 from cogmodel import rundir
 from cogmodel.config import parse
@@ -174,11 +174,16 @@ def test_kill_9_mid_episode_loses_at_most_the_step_in_flight(tmp_path):
             while not done:
                 out = client.post(f"{base}/steps", json=step_body(secret, k, t, rng)).raise_for_status().json()
                 t, done = out["step"], out["done"]
+        # the hostile requests of the in-process test, at the restarted server over loopback
+        other = Player(client, participant="p02")
+        other.start()
+        other.step()
         before = snapshot(root)
-        # hostile requests on the restarted server change nothing either
-        for body in ({"secret": secret, "episode": 1}, {"secret": "x", "episode": 3}, {"episode": 3}):
-            assert 400 <= client.post(f"{base}/episodes", json=body).status_code < 500
-        assert snapshot(root) == before
+        requests = hostile_requests(other, big_kb=512)
+        for method, path, body in requests:
+            kwargs = {"content": body} if isinstance(body, bytes) else {"json": body} if body is not None else {}
+            assert 400 <= client.request(method, path, **kwargs).status_code < 500, (path, body)
+        assert len(requests) >= 30 and snapshot(root) == before
     session = root / "p01" / "s1"
     steps, episodes = pd.read_parquet(session / rundir.STEPS), pd.read_parquet(session / rundir.EPISODES)
     broken = steps[steps.game == 0]
