@@ -27,6 +27,7 @@ from cogmodel import rundir
 from cogmodel.config import CogConfig, ConfigError, EnvConfig, _bad, _int, parse, require_top
 from cogmodel.env.paths import MOVE_NAMES
 from cogmodel.evaluate.people import SESSION as SESSION_FILE
+from cogmodel.evaluate.runs import identity
 from cogmodel.play.record import PARTICIPANT, SESSION_NAME, Episode, person_engine, session_tables
 
 REQUIRED = {
@@ -181,16 +182,9 @@ def main(cfg: DictConfig) -> None:
     for (participant, session), rows in sessions.items():
         directory = out / participant / session
         directory.mkdir(parents=True)
-        identity = {
-            "run": str(directory),
-            "seed": seed,
-            **{f"cog.{k}": v for k, v in config["cog"].items()},
-            **{f"env.partner_mix.{k}": v for k, v in config["env"]["partner_mix"].items()},
-        }
-        steps, episodes = session_tables(rows, identity, cog.fixation_ms)
-        OmegaConf.save(
-            OmegaConf.create({"env": config["env"], "cog": config["cog"], "seed": seed}), directory / rundir.CONFIG
-        )
+        saved = {"env": config["env"], "cog": config["cog"], "seed": seed}
+        steps, episodes = session_tables(rows, identity(OmegaConf.create(saved), directory), cog.fixation_ms)
+        OmegaConf.save(OmegaConf.create(saved), directory / rundir.CONFIG)
         rundir.write_json(
             {"participant": participant, "session": session, "source": str(csv)}, directory / SESSION_FILE
         )

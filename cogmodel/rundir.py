@@ -96,10 +96,10 @@ def _comparable(cfg: dict) -> dict:
     return cfg
 
 
-def _differences(a: Any, b: Any, prefix: str = "") -> list[tuple[str, Any, Any]]:
+def differences(a: Any, b: Any, prefix: str = "") -> list[tuple[str, Any, Any]]:
     """(key, saved value, value now) of every leaf where ``a`` (saved) and ``b`` (now) differ."""
     if isinstance(a, dict) and isinstance(b, dict):
-        return [d for k in sorted(set(a) | set(b), key=str) for d in _differences(a.get(k), b.get(k), f"{prefix}{k}.")]
+        return [d for k in sorted(set(a) | set(b), key=str) for d in differences(a.get(k), b.get(k), f"{prefix}{k}.")]
     return [] if a == b else [(prefix[:-1], a, b)]
 
 
@@ -165,7 +165,7 @@ def check_run(run_dir: Path, cfg: dict, resume: bool) -> dict | None:
             raise TypeError(f"it holds {type(saved).__name__}, not a mapping")
     except Exception as error:
         raise refused("train.resume", True, f"{path} is not a readable config ({one_line(error)})") from None
-    diff = _differences(_comparable(saved), _comparable(cfg))
+    diff = differences(_comparable(saved), _comparable(cfg))
     if diff:
         (key, was, now), rest = diff[0], diff[1:]
         others = "".join(f"; {k} = {n!r}, saved {w!r}" for k, w, n in rest)

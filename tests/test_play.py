@@ -31,8 +31,8 @@ def play_config(root: Path, *overrides: str):
 
 def make_server(root: Path, *overrides: str) -> PlayServer:
     cfg = play_config(root, *overrides)
-    env, cog = parse(cfg)
-    return PlayServer(env, cog, check_play_app(cfg), {**OmegaConf.to_container(cfg, resolve=True), "seed": 0})
+    check_play_app(cfg)
+    return PlayServer(OmegaConf.to_container(cfg, resolve=True))
 
 
 class Player:
@@ -231,6 +231,15 @@ def test_a_restarted_server_marks_the_broken_episode_interrupted_and_goes_on(tmp
     again = TestClient(make_server(root).app())
     assert again.post(f"{player.base}/state", json={"secret": player.secret}).json() == state
     assert sum(json.loads(line)["kind"] == "interrupted" for line in (session / LOG).read_text().splitlines()) == 1
+
+
+def test_a_restarted_server_at_another_config_refuses_a_session_made_at_this_one(tmp_path):
+    player = Player(TestClient(make_server(tmp_path / "play").app()))
+    player.start()
+    player.step()
+    other = TestClient(make_server(tmp_path / "play", "cog.rho_smear=0.6").app())
+    refused = other.post(f"{player.base}/state", json={"secret": player.secret})
+    assert refused.status_code == 409 and "cog.rho_smear: saved 0.3, now 0.6" in refused.json()["error"]
 
 
 def test_the_token_guards_every_route(tmp_path):

@@ -17,17 +17,14 @@ import uvicorn
 from omegaconf import DictConfig, OmegaConf
 
 from cogmodel.apps import check_play_app
-from cogmodel.config import parse
 from cogmodel.play.server import PlayServer
 
 
 @hydra.main(config_path="pkg://cogmodel.conf", config_name="play", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    settings = check_play_app(cfg)
-    env, cog = parse(cfg)
+    settings = check_play_app(cfg)  # also checked before Hydra wrote anything
     torch.set_num_threads(cfg.threads)
-    config = OmegaConf.to_container(cfg, resolve=True)
-    server = PlayServer(env, cog, settings, {**config, "seed": settings.seed})
+    server = PlayServer(OmegaConf.to_container(cfg, resolve=True))
     # Bind first, so port 0 can print the port it got and the URL is right before anyone opens it.
     family = socket.AF_INET6 if ":" in settings.host else socket.AF_INET
     # proto named: asyncio sets TCP_NODELAY only on IPPROTO_TCP sockets, and without it every

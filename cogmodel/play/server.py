@@ -38,7 +38,7 @@ from starlette.responses import JSONResponse, Response
 from starlette.routing import Route
 
 from cogmodel import rundir
-from cogmodel.config import CogConfig, EnvConfig, SessionConfig
+from cogmodel.config import CogConfig, EnvConfig, SessionConfig, parse
 from cogmodel.env.sprites import draw_sprites
 from cogmodel.evaluate.people import SESSION as SESSION_FILE
 from cogmodel.play.record import PARTICIPANT, SESSION_NAME
@@ -89,12 +89,21 @@ def setup(env: EnvConfig, cog: CogConfig, settings: SessionConfig) -> dict[str, 
     }
 
 
+# What a session was played at: a restarted server goes on with a session only at these values.
+PLAYED = ("env", "cog", "seed")
+PLAYED_PLAY = ("practice", "episodes", "seed", "practice_seed")
+
+
 class PlayServer:
     """The routes' state: the settings, the sessions in memory (loaded from disk on first use
     after a restart) and the setup the page reads."""
 
-    def __init__(self, env: EnvConfig, cog: CogConfig, settings: SessionConfig, config: dict):
-        self.env, self.cog, self.settings, self.config = env, cog, settings, config
+    def __init__(self, config: dict):
+        """``config``: the play app's composed config, plain and resolved (checked by
+        cogmodel.apps.check_play_app); its sessions' ``seed`` is ``play.seed``."""
+        self.config = {**config, "seed": config["play"]["seed"]}
+        env, cog = self.env, self.cog = parse(config)
+        settings = self.settings = SessionConfig.from_cfg(config["play"])
         self.root = Path(settings.root)
         self.sessions: dict[tuple[str, str], Session] = {}
         self.setup_json = json.dumps(setup(env, cog, settings))
@@ -125,7 +134,7 @@ class PlayServer:
             directory = meta.parent
             log, table = directory / LOG, directory / rundir.STEPS
             if log.is_file() and (not table.is_file() or log.stat().st_mtime > table.stat().st_mtime):
-                Session.load(directory, self.settings, self.env, self.cog).close()
+                Session.load(directory).close()
                 done.append(directory)
         return done
 
@@ -164,7 +173,17 @@ class PlayServer:
             directory = self.root / participant / name
             if not (directory / SESSION_FILE).is_file():
                 raise Refused(404, "no such session")
-            self.sessions[key] = Session.load(directory, self.settings, self.env, self.cog)
+            session = Session.load(directory)
+            played = lambda c: {**{k: c[k] for k in PLAYED}, "play": {k: c["play"][k] for k in PLAYED_PLAY}}  # noqa: E731
+            differ = rundir.differences(played(session.config), played(self.config))
+            if differ:
+                session.close()
+                shown = "; ".join(f"{key}: saved {a!r}, now {b!r}" for key, a, b in differ)
+                raise Refused(
+                    409,
+                    f"session {participant}/{name} was made at another config ({shown}): serve it at its own config",
+                )
+            self.sessions[key] = session
         return self.sessions[key]
 
     # ---- routes ------------------------------------------------------------------------------
@@ -190,7 +209,7 @@ class PlayServer:
                     f"'participant' = {participant!r} is invalid: allowed 1 to 32 letters, digits, '_' "
                     "or '-', starting with a letter or digit",
                 )
-            session, secret = Session.create(self.root, participant, self.settings, self.env, self.cog, self.config)
+            session, secret = Session.create(self.root, participant, self.config)
             self.sessions[(participant, session.meta["session"])] = session
             return {**session.state(), "secret": secret}
 

@@ -34,9 +34,10 @@ from typing import Any
 from omegaconf import OmegaConf
 
 from cogmodel import rundir
-from cogmodel.config import CogConfig, EnvConfig, SessionConfig
+from cogmodel.config import SessionConfig, parse
 from cogmodel.evaluate.people import POINTER
 from cogmodel.evaluate.people import SESSION as SESSION_FILE
+from cogmodel.evaluate.runs import identity
 from cogmodel.play.record import Episode, person_engine, pointer_table, session_tables
 
 LOG = "steps.jsonl"
@@ -84,15 +85,17 @@ def _read_log(path: Path) -> list[dict[str, Any]]:
 class Session:
     """One participant's session: its directory, its logs and the episode being played."""
 
-    def __init__(self, directory: Path, settings: SessionConfig, env: EnvConfig, cog: CogConfig, identity: dict):
-        self.dir, self.settings, self.env, self.cog = directory, settings, env, cog
+    def __init__(self, directory: Path, config: dict):
+        self.dir, self.config = directory, config
+        self.env, self.cog = parse(config)
+        self.settings = SessionConfig.from_cfg(config["play"])
         self.meta = json.loads((directory / SESSION_FILE).read_text())
-        self.identity = identity
+        self.identity = identity(OmegaConf.create(config), directory)
         self.rows: list[dict[str, Any]] = []  # recorded steps
         self.pointer: list[dict[str, Any]] = []  # pointer batches of recorded steps
         self.next = 0  # the episode to start next
         self.episode: Episode | None = None
-        self.engine = person_engine(env, cog)  # made once: its sprites and tables take a while
+        self.engine = person_engine(self.env, self.cog)  # made once: its sprites and tables take a while
         self.number = -1  # the episode being played
         self.returns: dict[int, float] = {}  # recorded episode -> return, those that ended
         self._log = None
@@ -102,11 +105,10 @@ class Session:
         return self.settings.practice + self.settings.episodes
 
     @classmethod
-    def create(
-        cls, root: Path, participant: str, settings: SessionConfig, env: EnvConfig, cog: CogConfig, config: dict
-    ) -> tuple[Session, str]:
-        """A new session of ``participant`` under ``root`` and its secret (which every later
-        request of the session must carry; only its hash is stored)."""
+    def create(cls, root: Path, participant: str, config: dict) -> tuple[Session, str]:
+        """A new session of ``participant`` under ``root`` at the play app's ``config`` (plain,
+        resolved: ``env``, ``cog``, ``play``, ``seed``) and its secret (which every later request
+        of the session must carry; only its hash is stored)."""
         person = root / participant
         person.mkdir(parents=True, exist_ok=True)
         for n in range(1, 10**6):
@@ -127,21 +129,15 @@ class Session:
             "created_s": time.time(),
         }
         rundir.write_json(meta, directory / SESSION_FILE)
-        return cls.load(directory, settings, env, cog), secret
+        return cls.load(directory), secret
 
     @classmethod
-    def load(cls, directory: Path, settings: SessionConfig, env: EnvConfig, cog: CogConfig) -> Session:
-        """The session in ``directory`` as its logs leave it. An episode started and never
-        ended is marked interrupted (logged, so a second load finds it so) and the session goes
-        on at the next episode."""
-        cfg = OmegaConf.load(directory / rundir.CONFIG)
-        identity = {
-            "run": str(directory),
-            "seed": settings.seed,
-            **{f"cog.{k}": v for k, v in cfg.cog.items()},
-            **{f"env.partner_mix.{k}": v for k, v in cfg.env.partner_mix.items()},
-        }
-        session = cls(directory, settings, env, cog, identity)
+    def load(cls, directory: Path) -> Session:
+        """The session in ``directory``, at its own config, as its log leaves it. An episode
+        started and never ended is marked interrupted (logged, so a second load finds it so)
+        and the session goes on at the next episode."""
+        session = cls(directory, OmegaConf.to_container(OmegaConf.load(directory / rundir.CONFIG), resolve=True))
+        settings = session.settings
         started, ended, interrupted = -1, set(), set()
         for line in _read_log(directory / LOG):
             if line["kind"] == "start":
