@@ -37,6 +37,7 @@ from bench.report import timed, write
 from cogmodel.config import load_config, load_prior, parse
 from cogmodel.env import engine
 from cogmodel.env.engine import StagHunt
+from cogmodel.env.partner import PartnerMix
 from cogmodel.vision.gaze import Gaze
 
 
@@ -83,7 +84,7 @@ def sync_sps(num_envs: int, steps: int, seed: int) -> float:
 STEP_PHASES = (  # (owner, attribute, phase); none of these calls another of them
     (engine.streams, "normal", "gaze: landing noise and saccade"),
     (Gaze, "saccade", "gaze: landing noise and saccade"),
-    (engine, "partner_moves", "A's move (policies)"),
+    (PartnerMix, "moves", "A's move (policies)"),
     (StagHunt, "_respawn", "plant respawn"),
     (StagHunt, "_start", "new boards of finished games"),
     (StagHunt, "_set_hunt_eta", "new boards of finished games"),

@@ -27,8 +27,8 @@ DEFAULT_ENV = "stag_hunt"
 DEFAULT_COG = "human"
 
 # The names env.partner_mix may use: agent A's scripted policies (cogmodel/env/partner.py
-# holds one function for each, under these names).
-PARTNER_POLICIES = ("stag", "plant")
+# holds one for each, under these names; their parameters are env.partners.<name>.<key>).
+PARTNER_POLICIES = ("stag", "plant", "switcher", "hesitant", "follower", "noisy")
 VIEWS = ("glimpse", "board")  # agent.view
 GAZES = ("learned", "centre")  # agent.gaze
 # Keys that do not change what a run computes, so a resumed run may set them differently.
@@ -215,7 +215,7 @@ def _range(m: Mapping) -> str:
         "fraction": "number in [0, 1]",
         "bool": "true or false",
         "choice": " or ".join(m["choices"]),
-        "mix": f"mapping from {' and '.join(PARTNER_POLICIES)} to probabilities summing to 1",
+        "mix": f"mapping from some of {', '.join(PARTNER_POLICIES)} to probabilities summing to 1",
         "text": "a non-empty string",
         "optional_text": "null or a non-empty string",
     }[kind]
@@ -288,6 +288,40 @@ class EnvConfig:
     partner_mix: tuple[tuple[str, float], ...] = key(
         {"stag": 0.8, "plant": 0.2}, "agent A's policies and the probability of drawing each at reset", "", "mix"
     )
+    # The parameters of A's policies (the model, section 1), one subsection per policy that has any.
+    switcher_hazard: float = key(
+        0.1,
+        "switcher: probability of switching to its other target before each of its moves after the first, "
+        "until it has switched once (mean 1 / hazard steps to the switch)",
+        "1/step",
+        "fraction",
+        name="partners.switcher.hazard",
+    )
+    switcher_stag_first: float = key(
+        0.5,
+        "switcher: probability that its first target is the stag (else the plant a forager heads for)",
+        "",
+        "fraction",
+        name="partners.switcher.stag_first",
+    )
+    hesitant_steps: int = key(
+        3, "hesitant: the number of steps it STANDs at the start before it commits", "steps", "int", lo=0,
+        name="partners.hesitant.steps",
+    )
+    hesitant_stag: float = key(
+        0.5,
+        "hesitant: probability that it commits to the stag (else the plant a forager heads for)",
+        "",
+        "fraction",
+        name="partners.hesitant.stag",
+    )
+    noisy_epsilon: float = key(
+        0.2,
+        "noisy: probability that a move is uniform over the five moves instead of the stag hunter's",
+        "",
+        "fraction",
+        name="partners.noisy.epsilon",
+    )
 
     @property
     def image_px(self) -> tuple[int, int]:
@@ -305,6 +339,10 @@ class EnvConfig:
     @classmethod
     def from_cfg(cls, cfg: Any, prefix: str = "env") -> EnvConfig:
         c = _plain(cfg)
+        if isinstance(c, Mapping) and "partners" not in c:
+            # A run made before A had policies with parameters: its mix names none of them, so
+            # the defaults stand in without changing what it computes.
+            c = {**c, "partners": defaults(cls)["partners"]}
         _require(c, prefix, _keys(cls))
         width, height, n_plants = (_check(c, prefix, f) for f in fields(cls)[:3])
         # Reset needs the stag and every plant off the two start cells; a respawn needs one cell
@@ -315,12 +353,8 @@ class EnvConfig:
                 f"{width} x {height}",
                 f"at least {prefix}.n_plants + 3 = {n_plants + 3} cells for 2 agents, the stag and {n_plants} plant(s)",
             )
-        rewards = c["rewards"]
-        _require(
-            rewards,
-            f"{prefix}.rewards",
-            tuple(_name(f).split(".")[1] for f in fields(cls) if _name(f).startswith("rewards.")),
-        )
+        _require_nested(c, prefix, cls, "rewards")
+        _require_nested(c, prefix, cls, "partners")
         values = _checked(cls, c, prefix, width=width, height=height, n_plants=n_plants)
         longest_px = max(width, height) * values["cell_px"]
         deg_per_image = values["deg_per_image"]
@@ -557,6 +591,21 @@ class TrainConfig:
                 f"at most {prefix}.num_envs = {values['num_envs']} (each holds whole episode segments)",
             )
         return cls(**values)
+
+
+def _require_nested(c: Mapping, prefix: str, cls: type, node: str, path: tuple[str, ...] = ()) -> None:
+    """Subsection ``node.path`` of section ``c`` (``rewards``, ``partners``, ``partners.noisy``)
+    holds exactly the keys its fields name, and so does every subsection below it."""
+    names = [tuple(_name(f).split(".")) for f in fields(cls)]
+    at = (node, *path)
+    below = tuple(dict.fromkeys(n[len(at)] for n in names if n[: len(at)] == at and len(n) > len(at)))
+    section = c
+    for part in at:
+        section = section[part]
+    _require(section, ".".join((prefix, *at)), below)
+    for k in below:
+        if any(n[: len(at) + 1] == (*at, k) and len(n) > len(at) + 1 for n in names):
+            _require_nested(c, prefix, cls, node, (*path, k))
 
 
 def _require(section: Any, prefix: str, keys: tuple[str, ...], optional: tuple[str, ...] = ()) -> None:
@@ -935,7 +984,10 @@ def group_yaml(group: str) -> str:
         m = f.metadata
         *path, leaf = _name(f).split(".")
         if path != open_nodes:
-            lines += [f"{'  ' * i}{part}:" for i, part in enumerate(path)]
+            same = 0  # the nodes this key shares with the last one are open already
+            while same < min(len(path), len(open_nodes)) and path[same] == open_nodes[same]:
+                same += 1
+            lines += [f"{'  ' * i}{part}:" for i, part in enumerate(path) if i >= same]
             open_nodes = path
         indent = "  " * len(path)
         comment = f"  # {m['unit'] + ': ' if m['unit'] else ''}{m['doc']}"

@@ -123,7 +123,7 @@ def test_a_move_that_fits_no_policy_sends_it_to_a_plant():
     game.step(torch.tensor([STAND]), torch.tensor([game.gaze.centre_action]))
     game.place(a_pos=[[3, 3]])
     move = observer(game)
-    assert not observer.fits.any()
+    assert not observer.belief.any()  # no mode of A's mix fits: no belief left
     assert move.item() == DOWN  # to B's nearest plant, (1, 4)
 
 

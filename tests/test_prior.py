@@ -31,9 +31,9 @@ CONFIGS = {
 
 
 # Info entries added after these digests were taken, each a view of what a step already decided
-# (every policy's move, of which partner_move is one; the parameters the step was played at): the
-# digests stay those of the play before priors.
-LATER_INFO = ("partner_options", "params")
+# (every policy's move, of which partner_move is one; each mode's probability of each move; the
+# parameters the step was played at): the digests stay those of the play before priors.
+LATER_INFO = ("partner_options", "partner_probs", "params")
 
 
 def digest(game: StagHunt, seed: int = 21, steps: int = 70) -> str:

@@ -16,7 +16,7 @@ import torch
 
 from cogmodel.config import PRIOR_PARAMS, CogConfig, EnvConfig, PriorConfig, fixed_values, parse, parse_prior
 from cogmodel.env import streams
-from cogmodel.env.partner import Board, choose_plant, draw_policy, partner_moves
+from cogmodel.env.partner import PLAN_DRAWS, Board, PartnerMix, choose_plant, draw_policy
 from cogmodel.env.paths import STAND, cell_index, distance_fields, step_pos
 from cogmodel.env.sprites import cell_type, draw_sprites, tile_image
 from cogmodel.vision.gaze import EYE_PARAMS, EyeParams, Gaze
@@ -68,7 +68,10 @@ class StagHunt:
     one that Gymnasium's or Stable-Baselines3's wrappers use (``gym_api.RESERVED_INFO_KEYS``),
     so their episode recorders can add ``info["episode"]``. ``info["partner_options"]`` (B, K)
     holds the move each policy of A's mix (``partner_names``) would have made on the board before
-    the step, of which ``info["partner_move"]`` is the drawn policy's; ``info["params"]`` the rows
+    the step (with the game's own draws), of which ``info["partner_move"]`` is the drawn policy's;
+    ``info["partner_probs"]`` (B, M, 5) each mode of those policies' probability of each move on
+    that board (``partners``, cogmodel/env/partner.py: the likelihoods an observer who does not
+    know A's draws weighs A's move with); ``info["params"]`` the rows
     of ``params`` the step was played at (an ideal observer's prior over A's policy among them,
     cogmodel/evaluate/records.py).
 
@@ -114,6 +117,7 @@ class StagHunt:
         self.sprites = draw_sprites(env.cell_px)
         self.sensor = GlimpseSensor(env, cog, self.sprites)
         self.partner_names = tuple(name for name, _ in env.partner_mix)
+        self.partners = PartnerMix(self.partner_names, env)
         self.partner_cdf = torch.tensor([p for _, p in env.partner_mix], dtype=torch.float64).cumsum(0)
         # B's task payoff by outcome code (OUTCOMES)
         self.payoff = torch.tensor([0.0, env.reward_stag_together, env.reward_stag_alone, env.reward_plant, 0.0])
@@ -131,6 +135,9 @@ class StagHunt:
         self.plants = torch.zeros(n, p, 2, dtype=torch.long)
         self.partner_policy = torch.zeros(n, dtype=torch.long)  # index into partner_names
         self.partner_target = torch.zeros(n, dtype=torch.long)  # the plant a forager A heads for
+        # A's plan (cogmodel/env/partner.py): uniforms drawn from the episode's stream at reset, so
+        # derived from ``key`` and not in the state (rebuilt where the keys change hands).
+        self.partner_plan = torch.zeros(n, PLAN_DRAWS, dtype=torch.float64)
         self.gaze_xy = torch.zeros(n, 2)
         self.prev_gaze = torch.full((n,), self.gaze.first_action, dtype=torch.long)
         # Distance fields to the stag (0) and to each plant (1..p), each around its obstacles.
@@ -191,6 +198,7 @@ class StagHunt:
         env, n = self.env, idx.shape[0]
         key = streams.episode_key(self.seeds[idx], self.episode[idx])
         self.key = self.key.index_put((idx,), key)
+        self.partner_plan = self.partner_plan.index_put((idx,), streams.uniform(key, 0, streams.PLAN, PLAN_DRAWS))
         keys = streams.uniform(key, 0, streams.PLACE, env.n_cells)
         starts = torch.stack(
             [self.a_start[0] * env.width + self.a_start[1], self.b_start[0] * env.width + self.b_start[1]]
@@ -307,6 +315,7 @@ class StagHunt:
                 )
             setattr(self, name, new.clone())
         self._seeded = state["seeded"]
+        self.partner_plan = streams.uniform(self.key, 0, streams.PLAN, PLAN_DRAWS)
         self._set_blur(self.rows)
         return self._observe()
 
@@ -321,6 +330,7 @@ class StagHunt:
             setattr(sub, name, getattr(self, name)[idx])
         if self.per_game_blur:  # derived from params, not in the state
             sub.blur = self.blur[idx]
+        sub.partner_plan = self.partner_plan[idx]  # derived from the keys, not in the state
         return sub
 
     def steps_to_stag(self, pos: torch.Tensor, idx: torch.Tensor | None = None) -> torch.Tensor:
@@ -377,7 +387,7 @@ class StagHunt:
 
         # A decides before either agent moves; every policy's move is computed anyway (stacked
         # before the gather), so handing it on in info costs nothing.
-        a_move, a_options = partner_moves(self.board(), self.partner_names, self.partner_policy)
+        a_move, a_options, a_probs = self.partners.moves(self.board(), self.partner_policy)
         a_pos = step_pos(self.a_pos, a_move, env.height, env.width)
         b_pos = step_pos(self.b_pos, move, env.height, env.width)
         b_stag = (b_pos == self.stag).all(1)
@@ -405,6 +415,7 @@ class StagHunt:
             "partner_policy": self.partner_policy,
             "partner_move": a_move,
             "partner_options": a_options,
+            "partner_probs": a_probs,
             "params": self.params,
             "a_pos": a_pos,
             "b_pos": b_pos,
@@ -456,7 +467,10 @@ class StagHunt:
 
     def board(self) -> Board:
         """What A's policies read of every game (cogmodel/env/partner.py)."""
-        return Board(self.a_pos, self.stag, self.plants, self.fields, self.partner_target)
+        return Board(
+            self.a_pos, self.b_pos, self.stag, self.plants, self.fields, self.partner_target, self.t, self.key,
+            self.partner_plan,
+        )
 
     # ---- what B sees -------------------------------------------------------------------------
 

@@ -18,6 +18,8 @@ M32 = 0xFFFFFFFF
 # What a draw is for; each purpose is its own stream.
 PLACE, PARTNER, NOISE, RESPAWN, PRIOR = 1, 2, 3, 4, 5  # PRIOR: the per-game parameters drawn at reset
 EDGES = 6  # whether a drawn parameter is put at a bound of its prior (a prior's ``edges``)
+PLAN = 7  # A's plan, drawn at reset: the switcher's first target and switch step, the hesitant one's target
+PARTNER_NOISE = 8  # the noisy A's random moves, per step
 
 
 def pcg(v: torch.Tensor) -> torch.Tensor:

@@ -33,11 +33,15 @@ class StepRecorder:
     policy (``ideal_p_<policy>`` for each policy of ``game.partner_names``, and its entropy
     ``ideal_entropy``, nats): the observer knows A's mix (a prior's game: its ``p_stag``, as
     :func:`cogmodel.env.partner.mix_probs` gives it) and sees every board and A's every move of
-    the episode. The row of step t holds the posterior after A's move of step t. A's policies
-    are deterministic given the board, so the posterior is the prior times the indicator that
-    each policy would have made each of A's moves so far, renormalised. Where no policy of
-    positive prior probability made A's moves (impossible with A's policies as they are: A
-    follows one of them), no posterior exists: the row and the rest of its episode hold NaN.
+    the episode, but none of A's own random draws. The row of step t holds the posterior after
+    A's move of step t. It is exact: a forward filter over the modes of A's policies
+    (cogmodel/env/partner.py's :class:`~cogmodel.env.partner.PartnerMix`), each mode's
+    likelihood of A's move being its probability on the board before it (1 or 0 for a
+    deterministic mode: then the posterior is the prior times the indicator that each policy
+    would have made each of A's moves so far, renormalised), then the policies' mode transitions
+    (the switcher's hazard) to the next move. Where no mode of positive belief made A's moves
+    (impossible with A's policies as they are: A follows one of them), no posterior exists: the
+    row and the rest of its episode hold NaN.
     """
 
     def __init__(self, game: StagHunt, policy: AgentPlayer | None = None):
@@ -48,7 +52,8 @@ class StepRecorder:
         self.prev = torch.full((game.num_envs,), game.gaze.first_action)
         # Each game's running posterior over A's policy, set to the prior at each episode's
         # first step (after an autoreset the game's next row is one).
-        self.belief = torch.zeros(game.num_envs, len(game.partner_names), dtype=torch.float64)
+        # Over the modes of A's policies (``game.partners``): a hidden target, a switch not yet seen.
+        self.belief = torch.zeros(game.num_envs, game.partners.n_modes, dtype=torch.float64)
         self.mix = torch.tensor([p for _, p in game.env.partner_mix], dtype=torch.float64)
 
     def prior(self, params: torch.Tensor) -> torch.Tensor:
@@ -61,16 +66,15 @@ class StepRecorder:
     def ideal_observer(self, index: torch.Tensor, info: dict) -> torch.Tensor:
         """(n, K) the posterior over A's policy of games ``index`` after this step's move of A."""
         first = info["step"] == 1
-        self.belief[index[first]] = self.prior(info["params"][first])
-        # A deterministic policy's likelihood of A's move is 1 where it makes that move, else 0.
-        # A stochastic policy would give its probability of the move on that board here instead:
-        # the engine would hand on each policy's move probabilities in place of its one move.
-        likelihood = (info["partner_options"] == info["partner_move"][:, None]).double()
-        joint = self.belief[index] * likelihood
-        total = joint.sum(1, keepdim=True)
-        posterior = torch.where(total > 0, joint / total, torch.nan)  # NaN stays for the episode
-        self.belief[index] = posterior
-        return posterior
+        partners = self.game.partners
+        self.belief[index[first]] = partners.prior(self.prior(info["params"][first]))
+        # Each mode's probability of A's move on the board before it (cogmodel/env/partner.py): for
+        # a deterministic mode 1 where it makes that move, else 0.
+        probs = info["partner_probs"]  # (n, M, 5)
+        likelihood = probs.gather(2, info["partner_move"][:, None, None].expand(-1, probs.shape[1], 1)).squeeze(2)
+        posterior, policies = partners.observe(self.belief[index], likelihood)  # NaN stays for the episode
+        self.belief[index] = partners.predict(posterior)  # to A's next move: a switcher may switch
+        return policies
 
     def cell_deg(self, pos: torch.Tensor) -> torch.Tensor:
         """(n, 2) degrees (x right, y down from the image centre) of the centres of cells ``pos`` (n, 2)."""

@@ -15,3 +15,12 @@ move_cost: 0.1  # reward: paid by B for each of UP, DOWN, LEFT, RIGHT; STAND is 
 partner_mix:  # agent A's policies and the probability of drawing each at reset
   stag: 0.8
   plant: 0.2
+partners:
+  switcher:
+    hazard: 0.1  # 1/step: switcher: probability of switching to its other target before each of its moves after the first, until it has switched once (mean 1 / hazard steps to the switch)
+    stag_first: 0.5  # switcher: probability that its first target is the stag (else the plant a forager heads for)
+  hesitant:
+    steps: 3  # steps: hesitant: the number of steps it STANDs at the start before it commits
+    stag: 0.5  # hesitant: probability that it commits to the stag (else the plant a forager heads for)
+  noisy:
+    epsilon: 0.2  # noisy: probability that a move is uniform over the five moves instead of the stag hunter's
