@@ -18,6 +18,9 @@ from conftest import compose_config
 
 ROOT = Path(__file__).resolve().parent.parent
 MIXES = [{"stag": p / 10, "plant": round(1 - p / 10, 1)} for p in range(5, 11)]
+SIX = ("stag", "plant", "switcher", "hesitant", "follower", "noisy")
+# The partners sweep: each of A's six policies alone, then the even mix of all six.
+PARTNER_MIXES = [{k: float(k == one) for k in SIX} for one in SIX] + [dict.fromkeys(SIX, 0.1666667)]
 
 
 def _jobs(sweep: str) -> list[dict]:
@@ -56,6 +59,7 @@ def _jobs(sweep: str) -> list[dict]:
             [{"fixation_ms": f, "seed": seed} for f, seed in itertools.product([100, 200, 300, 400], [0, 1, 2])],
         ),
         ("mix", [{"mix": m, "seed": seed} for m, seed in itertools.product(MIXES, [0, 1, 2])]),
+        ("partners", [{"mix": m, "seed": seed} for m, seed in itertools.product(PARTNER_MIXES, [0, 1, 2])]),
         (
             "gap",
             [
@@ -145,4 +149,4 @@ def test_make_sweep_without_a_name_lists_the_sweeps():
     )
     listed = done.stdout.split("sweeps:")[-1].split()
     assert done.returncode != 0 and sorted(listed) == sorted(p.stem for p in (ROOT / "sweeps" / "sweep").glob("*.yaml"))
-    assert {"ablation", "fixation", "gap", "mix", "noise"} <= set(listed)
+    assert {"ablation", "fixation", "gap", "mix", "noise", "partners"} <= set(listed)
