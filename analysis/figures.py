@@ -17,7 +17,7 @@ import pandas as pd
 import seaborn as sns
 
 from analysis.aggregate import across_runs, bin_column, long_distances, mix_entropy
-from cogmodel.config import NOT_TRAINED
+from cogmodel.config import NOT_TRAINED, PARTNER_POLICIES
 from cogmodel.evaluate.records import OBJECTS
 
 FOVEAL_DEG, PARAFOVEAL_DEG = (1.0, 1.5), (1.5, 3.0)  # the model's section 5: its shaded bands
@@ -59,11 +59,18 @@ def _eye_bands(ax) -> None:
     ax.axhspan(*PARAFOVEAL_DEG, color="0.93", zorder=0, label="parafoveal (1.5-3 deg)")
 
 
+def policy_order(policies) -> list[str]:
+    """A's policies as the panels show them: plant, stag, then the others in the order of
+    :data:`cogmodel.config.PARTNER_POLICIES` (any other name last, sorted)."""
+    order = ["plant", "stag", *(p for p in PARTNER_POLICIES if p not in ("plant", "stag"))]
+    present = set(policies)
+    return [p for p in order if p in present] + sorted(present - set(order))
+
+
 def _distance_panels(dist: pd.DataFrame, x: str, xlabel: str, title: str, rows: str | None = None) -> plt.Figure:
-    """Gaze distance to each object against ``x``, one panel per A's policy (plant, then stag);
+    """Gaze distance to each object against ``x``, one panel per A's policy (:func:`policy_order`);
     with ``rows`` (a column), a row of panels per value of it, each value's units apart."""
-    policies = [p for p in ("plant", "stag") if p in set(dist.partner_policy)]
-    policies += sorted(set(dist.partner_policy) - set(policies))
+    policies = policy_order(dist.partner_policy)
     groups = [None] if rows is None else list(dict.fromkeys(dist[rows]))
     fig, axes = plt.subplots(
         len(groups), len(policies), figsize=(5.2 * len(policies), 4 * len(groups)), sharey=True, squeeze=False
@@ -217,7 +224,7 @@ def gaze_heatmap(
     """Where the gaze lands on the board (fraction of steps per 0.1 deg square), per A's policy,
     with the grid's cell borders; x right and y down from the image centre. With ``rows`` (a
     column, such as agents or people) a row of panels per value of it."""
-    policies = sorted(set(steps.partner_policy))
+    policies = policy_order(steps.partner_policy)
     groups = [None] if rows is None else list(dict.fromkeys(steps[rows]))
     fig, axes = plt.subplots(
         len(groups),

@@ -300,3 +300,32 @@ def test_a_run_made_before_the_partner_parameters_parses_at_their_defaults():
     env = dict(cfg.env)
     env.pop("partners")
     assert EnvConfig.from_cfg(env) == parse(cfg)[0]
+
+
+@pytest.mark.slow  # about 60-90 s on 2 idle cores: a smoke training, its evaluation and its figures
+def test_a_smoke_training_with_the_even_mix_of_six_trains_evaluates_and_draws_by_partner(tmp_path):
+    import pandas as pd
+
+    from analysis import figures
+    from analysis.__main__ import main as analysis_main
+    from cogmodel import rundir
+    from cogmodel.train.loop import train
+
+    from conftest import compose_smoke
+
+    mix = ",".join(f"{k}:{1 / 6:.7f}" for k in PARTNER_POLICIES)
+    run = tmp_path / "run"
+    summary = train(compose_smoke(f"++env.partner_mix={{{mix}}}", "train.tensorboard=false"), run)
+    assert summary["env_steps"] == 4096
+    model = torch.load(run / rundir.MODEL, weights_only=False)
+    assert model["agent"]["intent.weight"].shape[0] == 6  # the intent head: one output per policy
+    analysis_main([str(run), "--out", str(tmp_path / "figures")])
+    steps = pd.read_parquet(run / rundir.STEPS)
+    for k in PARTNER_POLICIES:
+        assert steps[f"ideal_p_{k}"].between(0, 1).all() and steps[f"intent_p_{k}"].between(0, 1).all()
+    assert set(steps.partner_policy) == set(PARTNER_POLICIES)
+    drawn = {p.name for p in (tmp_path / "figures").iterdir()}
+    assert {"figure2_entropy.png", "figure2_ideal.png", "gaze_heatmap.png"} <= drawn, drawn
+    fig = figures.figure2_entropy(steps.assign(run=str(run)))
+    titles = [ax.get_title() for ax in fig.axes]
+    assert [t.split("the ")[1].split(" policy")[0] for t in titles] == figures.policy_order(PARTNER_POLICIES)
