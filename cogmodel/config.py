@@ -305,7 +305,11 @@ class EnvConfig:
         name="partners.switcher.stag_first",
     )
     hesitant_steps: int = key(
-        3, "hesitant: the number of steps it STANDs at the start before it commits", "steps", "int", lo=0,
+        3,
+        "hesitant: the number of steps it STANDs at the start before it commits",
+        "steps",
+        "int",
+        lo=0,
         name="partners.hesitant.steps",
     )
     hesitant_stag: float = key(

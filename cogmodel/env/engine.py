@@ -468,7 +468,14 @@ class StagHunt:
     def board(self) -> Board:
         """What A's policies read of every game (cogmodel/env/partner.py)."""
         return Board(
-            self.a_pos, self.b_pos, self.stag, self.plants, self.fields, self.partner_target, self.t, self.key,
+            self.a_pos,
+            self.b_pos,
+            self.stag,
+            self.plants,
+            self.fields,
+            self.partner_target,
+            self.t,
+            self.key,
             self.partner_plan,
         )
 
