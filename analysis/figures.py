@@ -98,15 +98,21 @@ def _distance_panels(dist: pd.DataFrame, x: str, xlabel: str, title: str, rows: 
     return fig
 
 
+def _figure2(steps: pd.DataFrame, column: str, bins: int, label: str, title: str, rows: str | None = None):
+    """Figure 2's panels against ``column`` (binned), the steps without it left out."""
+    cols = ["run", "partner_policy", column, *DISTANCES] + ([] if rows is None else [rows])
+    dist = long_distances(bin_column(steps[cols].dropna(subset=[column]), column, bins))
+    return _distance_panels(dist, f"{column}_bin", label, title, rows)
+
+
 def figure2_entropy(steps: pd.DataFrame, bins: int = 8) -> plt.Figure:
     """The paper's Figure 2, reading (a): distance from the gaze to the stag, the plant nearest B, A and
     B against the intent head's entropy at that step (binned), across seeds. Steps without an
     intent head's reading (a person's, an agent's without the column) are left out."""
-    cols = ["run", "partner_policy", "intent_entropy", *DISTANCES]
-    dist = long_distances(bin_column(steps[cols].dropna(subset=["intent_entropy"]), "intent_entropy", bins))
-    return _distance_panels(
-        dist,
-        "intent_entropy_bin",
+    return _figure2(
+        steps,
+        "intent_entropy",
+        bins,
         "intent head entropy (nats, binned)",
         "Where agent B looks as its uncertainty about A changes (within episodes)",
     )
@@ -123,11 +129,10 @@ def figure2_ideal(steps: pd.DataFrame, bins: int = 8, rows: str | None = None) -
     episode (``ideal_entropy``, nats, binned over one range for all): the same reading for agents
     and people, who have no intent head. ``rows`` (a column, such as agents or people) gives a
     row of panels per value, each value's units (``run``) apart. Steps without it are left out."""
-    cols = ["run", "partner_policy", "ideal_entropy", *DISTANCES] + ([] if rows is None else [rows])
-    dist = long_distances(bin_column(steps[cols].dropna(subset=["ideal_entropy"]), "ideal_entropy", bins))
-    return _distance_panels(
-        dist,
-        "ideal_entropy_bin",
+    return _figure2(
+        steps,
+        "ideal_entropy",
+        bins,
         "ideal observer's entropy over A's policy (nats, binned)",
         "Where B looks as what A's moves have told about A changes (within episodes)",
         rows,
