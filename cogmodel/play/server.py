@@ -89,9 +89,12 @@ def setup(env: EnvConfig, cog: CogConfig, settings: SessionConfig) -> dict[str, 
     }
 
 
-# What a session was played at: a restarted server goes on with a session only at these values.
-PLAYED = ("env", "cog", "seed")
-PLAYED_PLAY = ("practice", "episodes", "seed", "practice_seed")
+def played(config: dict) -> dict:
+    """What a session was played at: a restarted server goes on with a session only at these."""
+    return {
+        **{k: config[k] for k in ("env", "cog", "seed")},
+        "play": {k: config["play"][k] for k in ("practice", "episodes", "seed", "practice_seed")},
+    }
 
 
 class PlayServer:
@@ -134,7 +137,9 @@ class PlayServer:
             directory = meta.parent
             log, table = directory / LOG, directory / rundir.STEPS
             if log.is_file() and (not table.is_file() or log.stat().st_mtime > table.stat().st_mtime):
-                Session.load(directory).close()
+                session = Session.load(directory)
+                session.write_tables()
+                session.close()
                 done.append(directory)
         return done
 
@@ -174,7 +179,6 @@ class PlayServer:
             if not (directory / SESSION_FILE).is_file():
                 raise Refused(404, "no such session")
             session = Session.load(directory)
-            played = lambda c: {**{k: c[k] for k in PLAYED}, "play": {k: c["play"][k] for k in PLAYED_PLAY}}  # noqa: E731
             differ = rundir.differences(played(session.config), played(self.config))
             if differ:
                 session.close()

@@ -152,14 +152,16 @@ class Session:
                 session.rows.append(line["row"])
                 session.pointer.append(line["pointer"])
         session._open()
-        if started >= 0 and started not in ended and started not in interrupted:
+        broke = started >= 0 and started not in ended and started not in interrupted
+        if broke:
             _append(session._log, [{"kind": "interrupted", "episode": started}])
             interrupted.add(started)
         broken = {k - settings.practice for k in interrupted}
         for row in session.rows:
             row["interrupted"] = row["game"] in broken
         session.next = started + 1
-        session.write_tables()
+        if broke:  # the tables say so too; tables a crash left stale otherwise: the server's recover()
+            session.write_tables()
         return session
 
     def _open(self) -> None:
