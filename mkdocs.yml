@@ -52,6 +52,7 @@ nav:
   - Training: training.md
   - Evaluation and figures: evaluation.md
   - Sweeps and fits: sweeps.md
+  - Inference: inference.md
   - People play B: play.md
   - The environment in Python: environment.md
   - Benchmarks: benchmarks.md
@@ -63,6 +64,7 @@ nav:
       - cogmodel.agent: api/agent.md
       - cogmodel.train: api/train.md
       - cogmodel.fit: api/fit.md
+      - cogmodel.infer: api/infer.md
       - cogmodel.vision: api/vision.md
       - cogmodel.config: api/config.md
       - cogmodel.episodes: api/episodes.md

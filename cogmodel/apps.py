@@ -257,6 +257,49 @@ def check_play_app(cfg: Any) -> SessionConfig:
     return settings
 
 
+def check_infer(cfg: Any, run_dir: Path | None = None):
+    """conf/infer.yaml: ``infer`` chosen and every key of it (cogmodel/infer/spec.py), the step,
+    and what the step reads: a target for ``posterior``, a recovery fit's directory for ``recovery``."""
+    from importlib import resources
+
+    from cogmodel.fit.spec import check_target_game
+    from cogmodel.infer.spec import STEPS, parse_infer
+
+    require_top(cfg, ("infer", "step", "target", "recovery", "progress"))
+    if cfg["infer"] is None:
+        names = sorted(
+            p.name.removesuffix(".yaml")
+            for p in resources.files("cogmodel.sweeps").joinpath("infer").iterdir()
+            if p.name.endswith(".yaml")
+        )
+        raise ConfigError(
+            f"config key 'infer' = None is invalid: choose an inference with +infer=<name>, one of {names}"
+        )
+    step = cfg["step"]
+    if step not in STEPS:
+        raise _bad("step", step, f"one of {list(STEPS)}")
+    if not isinstance(cfg["progress"], bool):
+        raise _bad("progress", cfg["progress"], "true or false")
+    spec = parse_infer(cfg["infer"])
+    for key, needed in (("target", "posterior"), ("recovery", "recovery")):
+        if (cfg[key] is not None) != (step == needed):
+            raise _bad(key, cfg[key], f"a path with step={needed}, and null otherwise")
+    if step == "posterior":
+        from cogmodel.fit.discrepancy import target_files
+
+        target_files(cfg["target"], "target")
+        check_target_game(
+            cfg["target"], run_config(spec.agent)[1].env, spec.space, f"infer.agent ({spec.agent})", "target"
+        )
+    if step == "recovery" and not (Path(cfg["recovery"]) / "recovery.csv").is_file():
+        raise _bad(
+            "recovery",
+            cfg["recovery"],
+            "the directory of a finished +fit=amortized_recovery fit (with its recovery.csv)",
+        )
+    return spec
+
+
 def check_ingest(cfg: Any):
     """conf/ingest.yaml (cogmodel/ingest.py's own check: the CSV's every column and row)."""
     from cogmodel.ingest import check_ingest as check
@@ -271,6 +314,7 @@ CHECKS: dict[str, Callable[..., Any]] = {  # app -> check(cfg, run_dir=None): ru
     "fit": lambda cfg, run_dir=None: check_fit(cfg, run_dir=run_dir),
     "play": lambda cfg, run_dir=None: check_play_app(cfg),  # run_dir is play.root, checked there
     "ingest": lambda cfg, run_dir=None: check_ingest(cfg),  # run_dir is out, checked there
+    "infer": check_infer,  # each step checks what it finds in the inference's directory
 }
 
 

@@ -71,6 +71,11 @@ def write_json(obj: Any, path: Path) -> None:
     _atomic(path, lambda tmp: tmp.write_text(json.dumps(obj, indent=2)))
 
 
+def write_config(cfg: Any, path: Path) -> None:
+    """A config (a mapping or DictConfig) as resolved YAML, atomically."""
+    _atomic(path, lambda tmp: OmegaConf.save(OmegaConf.create(cfg), tmp, resolve=True))
+
+
 def write_table(rows: list[dict[str, Any]] | pd.DataFrame, path: Path) -> None:
     """Rows (or a table) as a Parquet table, atomically."""
     _atomic(path, lambda tmp: pd.DataFrame(rows).to_parquet(tmp, index=False))
@@ -198,5 +203,5 @@ def prepare(run_dir: Path, cfg: dict, resume: bool) -> dict | None:
     ``config.yaml`` written."""
     checkpoint = check_run(run_dir, cfg, resume)
     run_dir.mkdir(parents=True, exist_ok=True)
-    _atomic(run_dir / CONFIG, lambda tmp: OmegaConf.save(OmegaConf.create(cfg), tmp))
+    write_config(cfg, run_dir / CONFIG)
     return checkpoint

@@ -198,7 +198,7 @@ RECOVERY = {"target": None, "truths": 1}
         ),
         (
             lambda r, t: {"space": {"cog.gaze_cost_weight": {"low": 0.0, "high": 0.2}}},
-            r"names 'cog.gaze_cost_weight': an amortized fit searches the parameters its agent's prior varies .* allowed "
+            r"names 'cog.gaze_cost_weight': an amortized agent is read at the parameters its prior varies .* allowed "
             r"\['cog.fixation_ms', 'cog.rho_ocular', 'cog.rho_smear', 'p_stag'\]",
         ),
         (lambda r, t: {"space": {"train.lr": {"low": 1e-4, "high": 1e-3}}}, r"names 'train.lr': an amortized fit"),

@@ -24,6 +24,7 @@ APPS = {
     "cogmodel.fit": "fit",
     "cogmodel.play": "play",
     "cogmodel.ingest": "ingest",
+    "cogmodel.infer": "infer",
 }
 
 
@@ -48,8 +49,10 @@ def app_and_overrides(line: str, target: Path, runs: dict[str, Path] | None = No
     amortized agent for ``fit.agent``, a specialist for ``fit.specialists``) or a name."""
     for key, run in (runs or {}).items():
         line = re.sub(rf"fit\.{key}=(\[?)[^\s\]\"']*<\w+>[^\s\]\"']*", rf"fit.{key}=\g<1>{run}", line)
+        if key == "agent":  # an inference's simulator is an amortized agent too
+            line = re.sub(r"infer\.agent=\S*<\w+>\S*", f"infer.agent={run}", line)
     words = shlex.split(line.replace("fit.target=...", f"fit.target={target}"), comments=True)
-    words = [re.sub(r"fit\.target=\S*<\w+>\S*", f"fit.target={target}", w) for w in words]
+    words = [re.sub(r"^(fit\.)?target=\S*<\w+>\S*", lambda m: f"{m.group(1) or ''}target={target}", w) for w in words]
     words = [re.sub(r"<\w+>", "x", w) for w in words]
     if words[0] == "make":
         make = dict(w.split("=", 1) for w in words[2:])
@@ -99,7 +102,7 @@ def trained_runs(tmp_path_factory) -> dict[str, Path]:
 def test_a_readme_command_composes_and_passes_its_checks(line, tmp_path, request):
     target = tmp_path / "target.csv"
     target.write_text("episode,length,outcome\n0,5,stag_together\n1,7,plant\n")
-    runs = request.getfixturevalue("trained_runs") if "fit.agent=" in line else None
+    runs = request.getfixturevalue("trained_runs") if re.search(r"(fit|infer)\.agent=", line) else None
     app, overrides, multirun = app_and_overrides(line, target, runs)
     if app == "evaluate":
         pytest.skip("evaluate needs a trained run: tests/test_evaluate.py runs it")

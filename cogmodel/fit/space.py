@@ -156,7 +156,7 @@ def _dimension(key: str, dim: Any, kind: type) -> Dimension:
     return Dimension(float(low), float(high), log, False)
 
 
-def _flat(mapping: Any, key: str, leaf: Callable[[Any], bool]) -> dict[str, Any]:
+def flat_keys(mapping: Any, key: str, leaf: Callable[[Any], bool]) -> dict[str, Any]:
     """``fit.space`` or ``fit.truth`` as ``{"<section>.<key>": value}``: the files and the command
     line may nest it (``cog: {rho_ocular: ...}``, so ``fit.space.cog.rho_ocular.low=0.2``
     overrides one bound) or name ``cog.rho_ocular`` in one key; ``leaf`` tells a value from a
@@ -170,7 +170,7 @@ def _flat(mapping: Any, key: str, leaf: Callable[[Any], bool]) -> dict[str, Any]
     for name, value in mapping.items():
         name = str(name)
         if "." not in name and isinstance(value, dict) and not leaf(value):
-            for inner, v in _flat(value, f"{key}.{name}", leaf).items():
+            for inner, v in flat_keys(value, f"{key}.{name}", leaf).items():
                 flat[f"{name}.{inner}"] = v
         elif name in flat:
             raise ConfigError(f"config key '{key}' names '{name}' twice (nested and dotted); allowed once")
@@ -179,7 +179,7 @@ def _flat(mapping: Any, key: str, leaf: Callable[[Any], bool]) -> dict[str, Any]
     return flat
 
 
-def _dim_leaf(value: Any) -> bool:
+def dim_leaf(value: Any) -> bool:
     return isinstance(value, dict) and bool(set(value) & {"low", "high", "log", "step", "choices"})
 
 

@@ -26,14 +26,14 @@ from cogmodel.fit.space import (
     SECTIONS,
     Compose,
     Dimension,
-    _dim_leaf,
     _dimension,
-    _flat,
     _is,
     _kind,
     _not_learned,
     at_point,
     check_space,
+    dim_leaf,
+    flat_keys,
 )
 
 PRUNERS = ("median", "threshold", "none")
@@ -129,16 +129,16 @@ class FitSpec:
             )
         overrides = list(plain.get("overrides") or [])
         agent_dir = plain.get("agent")
-        space_cfg = _flat(plain.get("space") or {}, "fit.space", _dim_leaf)
+        space_cfg = flat_keys(plain.get("space") or {}, "fit.space", dim_leaf)
         if not space_cfg:
             raise ConfigError(
                 f"config key 'fit.space' = {space_cfg!r} is invalid: allowed a mapping of cog, train or "
                 f"agent keys to {{low, high, log}} or {{choices: [...]}}, e.g. "
                 f"{{cog.rho_ocular: {{low: 0.0, high: 0.1}}}}"
             )
-        truth = _flat(plain.get("truth") or {}, "fit.truth", lambda v: not isinstance(v, dict))
+        truth = flat_keys(plain.get("truth") or {}, "fit.truth", lambda v: not isinstance(v, dict))
         if agent_dir is not None:  # an amortized fit: its trials evaluate the agent, none trains
-            agent_dir, base = _amortized_agent(agent_dir)
+            agent_dir, base = amortized_agent(agent_dir)
             run = parse_run(base)
             if overrides:
                 raise _fit_bad(
@@ -147,7 +147,7 @@ class FitSpec:
                     "[] with fit.agent: its trials play the agent's own game and "
                     "eyes at the point drawn and train nothing",
                 )
-            space = _prior_space(space_cfg, agent_dir, run)
+            space = prior_space(space_cfg, agent_dir, run)
             if truth:
                 _amortized_point(agent_dir, truth, "fit.truth")
         else:
@@ -252,7 +252,9 @@ class FitSpec:
         )
 
 
-def check_target_game(target: str, env: EnvConfig, space: dict[str, Dimension], whose: str) -> None:
+def check_target_game(
+    target: str, env: EnvConfig, space: dict[str, Dimension], whose: str, key: str = "fit.target"
+) -> None:
     """Refuse a target played at another game than the fit's ``env``: each of its files whose
     directory holds a ``config.yaml`` (a session's, a run's) must have the fit's ``env`` section,
     but for A's mix where the space searches ``p_stag``. A file with no config beside it (records
@@ -260,15 +262,16 @@ def check_target_game(target: str, env: EnvConfig, space: dict[str, Dimension], 
     ours = asdict(env)
     if "p_stag" in space:
         ours.pop("partner_mix")
-    for file in target_files(target):
+    for file in target_files(target, key):
         config = file.parent / rundir.CONFIG
         if not config.is_file():
             continue
         try:
             theirs = asdict(parse(OmegaConf.load(config))[0])
         except (ConfigError, KeyError, TypeError, ValueError) as error:
-            raise _fit_bad(
-                "target", target, f"records whose {config} holds a game's env and cog sections ({error})"
+            raise ConfigError(
+                f"config key '{key}' = {target!r} is invalid: allowed records whose {config} holds a "
+                f"game's env and cog sections ({error})"
             ) from None
         differ = [
             f"env.{_name(f)} = {theirs[f.name]!r} there, {ours[f.name]!r} in the fit"
@@ -277,7 +280,7 @@ def check_target_game(target: str, env: EnvConfig, space: dict[str, Dimension], 
         ]
         if differ:
             raise ConfigError(
-                f"config key 'fit.target' = '{target}' is invalid: {file} was played at another game "
+                f"config key '{key}' = '{target}' is invalid: {file} was played at another game "
                 f"than {whose} ({config}: {'; '.join(differ)}); allowed records of the fit's game"
                 + (" (a fit whose space holds p_stag fits A's mix)" if any("partner_mix" in d for d in differ) else "")
             )
@@ -299,7 +302,7 @@ def _trained_run(path: Any, key: str, amortized: bool = False) -> tuple[Path, Di
     if not isinstance(path, str) or not path.strip() or path == "???":
         raise ConfigError(
             f"config key '{key}' = {path!r} is invalid: allowed the directory of a trained run"
-            + (f" ({AMORTIZED})" if key == "fit.agent" else "")
+            + (f" ({AMORTIZED})" if amortized else "")
         )
     run_dir = Path(path)
     if not (run_dir / rundir.MODEL).is_file():
@@ -322,9 +325,9 @@ def _trained_run(path: Any, key: str, amortized: bool = False) -> tuple[Path, Di
     return run_dir, cfg
 
 
-def _amortized_agent(path: Any) -> tuple[Path, DictConfig]:
-    """``fit.agent``: the run directory and saved config of an amortized run."""
-    return _trained_run(path, "fit.agent", amortized=True)
+def amortized_agent(path: Any, key: str = "fit.agent") -> tuple[Path, DictConfig]:
+    """``fit.agent`` (or ``key``): the run directory and saved config of an amortized run."""
+    return _trained_run(path, key, amortized=True)
 
 
 def prior_keys(run: Any) -> dict[str, str]:
@@ -338,21 +341,22 @@ def point_of(params: dict[str, Any]) -> dict[str, float]:
     return {k.removeprefix("cog."): float(v) for k, v in params.items()}
 
 
-def _prior_space(space_cfg: dict[str, Any], agent_dir: Path, run: Any) -> dict[str, Dimension]:
-    """An amortized fit's space: the parameters the agent's prior varies, each within its prior."""
+def prior_space(space_cfg: dict[str, Any], agent_dir: Path, run: Any, where: str = "fit.space") -> dict[str, Dimension]:
+    """An amortized fit's space (or inference's prior, ``where``): the parameters the agent's prior
+    varies, each within its prior."""
     keys = prior_keys(run)
     space = {}
     for key, dim in space_cfg.items():
         if key not in keys:
             raise ConfigError(
-                f"config key 'fit.space' names '{key}': an amortized fit searches the parameters its "
-                f"agent's prior varies ({agent_dir}); allowed {sorted(keys)}"
+                f"config key '{where}' names '{key}': an amortized agent is read at the parameters its "
+                f"prior varies ({agent_dir}); allowed {sorted(keys)}"
             )
         d = _dimension(key, dim, float)
         p = run.prior[keys[key]]
         if not p.low <= d.low <= d.high <= p.high:
             raise ConfigError(
-                f"config key 'fit.space.{key}' = {dim!r} is invalid: it leaves the prior fit.agent "
+                f"config key '{where}.{key}' = {dim!r} is invalid: it leaves the prior the agent "
                 f"was trained over ({keys[key]} in [{p.low!r}, {p.high!r}]); allowed a range within it"
             )
         space[key] = d

@@ -1,0 +1,279 @@
+"""The likelihood of a target's episodes given the parameters, learned from the simulations:
+trained, saved, read back, and evaluated at many parameter points at once.
+
+Episodes are independent given the parameters, and both estimators use it:
+
+- ``gaussian`` (the default): an ensemble of ``estimator.members`` networks, each trained on a
+  bootstrap resample of the simulations, maps the parameters to the mean and covariance of one
+  episode's features (by maximum Gaussian likelihood: the moments, whatever the features'
+  shape). A target of n episodes is read through its mean features, which the central limit
+  theorem makes Gaussian with the episodes' covariance over n; the spread of the members' means
+  adds to that covariance, so the estimator's own error widens the posterior instead of biasing
+  it (a synthetic likelihood, Wood 2010, with the members' spread as its error).
+- ``nre_c``, ``bnre``: sbi's ratio estimators (``sbi.inference.NRE_C``, ``BNRE``) of one
+  episode's features, whose log ratios add over the target's episodes (Hermans et al. 2020;
+  Miller et al. 2022). Each of its errors is added n times, so with hundreds of episodes they
+  give confident, wrong posteriors where the data say little (docs/inference.md); they are kept
+  to measure that against.
+
+An estimator's directory, ``infer/<name>/estimators/<groups>/``, holds ``config.yaml`` (the
+inference's, resolved), ``estimator.pt`` (the weights, the feature names and what rebuilds the
+network) and ``training.json`` (epochs, losses, wall time).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import torch
+from omegaconf import DictConfig
+from torch import nn
+
+from cogmodel import rundir
+from cogmodel.agent.load import run_config
+from cogmodel.config import ConfigError
+from cogmodel.infer.features import feature_names
+from cogmodel.infer.simulate import read_simulations, theta_columns
+from cogmodel.infer.spec import EstimatorSpec, InferSpec
+
+ESTIMATOR, TRAINING = "estimator.pt", "training.json"
+PAIRS = 1 << 19  # (theta, episode) pairs per classifier call when summing log ratios
+RIDGE = 1e-6  # added to the target mean's covariance (standardised features), so it is never singular
+
+
+def estimator_dir(spec: InferSpec, root: Path) -> Path:
+    return root / "estimators" / "+".join(spec.features)
+
+
+def partners_of(spec: InferSpec) -> tuple[str, ...]:
+    return tuple(n for n, _ in run_config(spec.agent)[1].env.partner_mix)
+
+
+def columns(spec: InferSpec) -> tuple[str, ...]:
+    return feature_names(spec.features, partners_of(spec))
+
+
+def _bounds(spec: InferSpec) -> tuple[torch.Tensor, torch.Tensor]:
+    low = torch.tensor([d.low for d in spec.space.values()], dtype=torch.float32)
+    high = torch.tensor([d.high for d in spec.space.values()], dtype=torch.float32)
+    return low, high
+
+
+class GaussianEnsemble(nn.Module):
+    """Members mapping parameters (scaled to [0, 1] on the prior's box) to the mean and the
+    Cholesky factor of the covariance of one episode's standardised features."""
+
+    def __init__(self, e: EstimatorSpec, d: int, f: int, low, high, x_mean, x_std):
+        super().__init__()
+        self.f = f
+        self.register_buffer("low", torch.as_tensor(low, dtype=torch.float32))
+        self.register_buffer("high", torch.as_tensor(high, dtype=torch.float32))
+        self.register_buffer("x_mean", torch.as_tensor(x_mean, dtype=torch.float32))
+        self.register_buffer("x_std", torch.as_tensor(x_std, dtype=torch.float32))
+        self.register_buffer("tril", torch.tril_indices(f, f))
+        self.members = nn.ModuleList([self._mlp(d, e.hidden, e.layers, f + f * (f + 1) // 2) for _ in range(e.members)])
+
+    @staticmethod
+    def _mlp(d: int, hidden: int, layers: int, out: int) -> nn.Sequential:
+        mods: list[nn.Module] = []
+        for i in range(layers):
+            mods += [nn.Linear(d if i == 0 else hidden, hidden), nn.SiLU()]
+        return nn.Sequential(*mods, nn.Linear(hidden, out))
+
+    def member_moments(self, m: int, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(mean (G, F), Cholesky factor (G, F, F)) of member ``m`` at ``theta`` (G, d), in units."""
+        out = self.members[m]((theta - self.low) / (self.high - self.low))
+        mean, raw = out[:, : self.f], out[:, self.f :]
+        chol = torch.zeros(len(theta), self.f, self.f, dtype=out.dtype)
+        chol[:, self.tril[0], self.tril[1]] = raw
+        diag = torch.nn.functional.softplus(torch.diagonal(chol, dim1=1, dim2=2)) + 1e-3
+        return mean, torch.tril(chol, -1) + torch.diag_embed(diag)
+
+    def standardise(self, x: torch.Tensor) -> torch.Tensor:
+        return (x - self.x_mean) / self.x_std
+
+    @torch.no_grad()
+    def log_likelihood(self, theta: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
+        """(G,) the log likelihood (up to a constant) of episodes ``x`` (n, F) at each of ``theta``
+        (G, d): the Gaussian density of their mean features with the members' mean covariance over n,
+        plus the covariance of the members' means."""
+        zbar = self.standardise(x).mean(0)
+        moments = [self.member_moments(m, theta) for m in range(len(self.members))]
+        means = torch.stack([mu for mu, _ in moments]).double()  # (M, G, F)
+        cov = torch.stack([c @ c.transpose(1, 2) for _, c in moments]).double().mean(0)  # (G, F, F)
+        k = len(moments)
+        spread = means - means.mean(0)
+        member_cov = torch.einsum("mgi,mgj->gij", spread, spread) / max(1, k - 1) * (1 + 1 / k) if k > 1 else 0.0
+        total = cov / len(x) + member_cov + RIDGE * torch.eye(self.f, dtype=torch.float64)
+        return torch.distributions.MultivariateNormal(means.mean(0), total).log_prob(zbar.double())
+
+
+class RatioSum:
+    """An sbi ratio estimator, its log ratios summed over a target's episodes."""
+
+    def __init__(self, estimator):
+        self.estimator = estimator.eval()
+
+    @torch.no_grad()
+    def log_likelihood(self, theta: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
+        g, n = len(theta), len(x)
+        out = torch.zeros(g, dtype=torch.float64)
+        per = max(1, PAIRS // n)  # thetas per call
+        for s in range(0, g, per):
+            t = theta[s : s + per]
+            pairs_t = t[:, None, :].expand(-1, n, -1).reshape(-1, t.shape[1])
+            pairs_x = x[None].expand(len(t), -1, -1).reshape(-1, x.shape[1])
+            ratio = self.estimator.unnormalized_log_ratio(pairs_t, pairs_x)
+            out[s : s + len(t)] = ratio.view(len(t), n).double().sum(1)
+        return out
+
+
+def _sbi_classifier(e: EstimatorSpec, theta: torch.Tensor, x: torch.Tensor):
+    from sbi.neural_nets import classifier_nn
+
+    return classifier_nn(model="resnet", hidden_features=e.hidden, num_blocks=e.layers)(theta, x)
+
+
+def _train_gaussian(
+    spec: InferSpec, theta: torch.Tensor, x: torch.Tensor, progress: bool
+) -> tuple[GaussianEnsemble, dict]:
+    e = spec.estimator
+    low, high = _bounds(spec)
+    x_std = x.std(0)
+    model = GaussianEnsemble(e, theta.shape[1], x.shape[1], low, high, x.mean(0), torch.where(x_std > 0, x_std, 1.0))
+    z = model.standardise(x)
+    n_val = max(1, int(len(x) * e.validation))
+    perm = torch.randperm(len(x))
+    val, train = perm[:n_val], perm[n_val:]
+    history = []
+    for m in range(e.members):
+        net = model.members[m]
+        opt = torch.optim.Adam(net.parameters(), lr=e.lr)
+        boot = train[torch.randint(len(train), (len(train),))]  # each member's own resample
+
+        def nll(idx: torch.Tensor, m: int = m) -> torch.Tensor:
+            mean, chol = model.member_moments(m, theta[idx])
+            return -torch.distributions.MultivariateNormal(mean, scale_tril=chol).log_prob(z[idx]).mean()
+
+        best, best_state, since, losses = float("inf"), None, 0, []
+        for epoch in range(e.max_epochs):
+            net.train()
+            for s in range(0, len(boot), e.batch):
+                idx = boot[s : s + e.batch]
+                opt.zero_grad()
+                nll(idx).backward()
+                opt.step()
+            boot = boot[torch.randperm(len(boot))]
+            with torch.no_grad():
+                v = float(nll(val))
+            losses.append(v)
+            if progress:
+                print(f"member {m} epoch {epoch}: validation NLL {v:.4f}", flush=True)
+            if v < best - 1e-4:
+                best, best_state, since = v, {k: t.clone() for k, t in net.state_dict().items()}, 0
+            else:
+                since += 1
+                if since >= e.patience:
+                    break
+        net.load_state_dict(best_state)
+        history.append({"epochs": len(losses), "best_validation_nll": best, "validation_nll": losses})
+    return model.eval(), {"members": history}
+
+
+def train_estimator(spec: InferSpec, cfg: DictConfig, root: Path, progress: bool = True) -> Path:
+    """Train the estimator of ``spec.features`` on the simulations; refused where its directory
+    already holds one (remove the directory to train it again, or give another ``infer.name``)."""
+    out = estimator_dir(spec, root)
+    if (out / ESTIMATOR).is_file():
+        raise ConfigError(
+            f"config key 'step' = 'train' cannot go on: {out / ESTIMATOR} exists (an estimator of "
+            f"features {list(spec.features)}); remove that directory to train it again, or give another infer.name"
+        )
+    sims = read_simulations(spec, root)
+    names = columns(spec)
+    theta = torch.tensor(sims[theta_columns(spec)].to_numpy(np.float32))
+    x = torch.tensor(sims[list(names)].to_numpy(np.float32))
+    out.mkdir(parents=True, exist_ok=True)
+    rundir.write_config(cfg, out / rundir.CONFIG)
+    torch.manual_seed(spec.seed)  # the split, the batches and the networks' first weights
+    e = spec.estimator
+    start = time.perf_counter()
+    if e.method == "gaussian":
+        model, history = _train_gaussian(spec, theta, x, progress)
+        saved = {"method": e.method, "state": model.state_dict(), "features": list(names)}
+    else:
+        from sbi.inference import BNRE, NRE_C
+        from sbi.utils import BoxUniform
+
+        trainer = {"nre_c": NRE_C, "bnre": BNRE}[e.method](
+            prior=BoxUniform(*_bounds(spec)),
+            classifier=lambda t, xx: _sbi_classifier(e, t, xx),
+            show_progress_bars=progress,
+            tracker=_tensorboard(out),
+        )
+        trainer.append_simulations(theta, x)
+        kwargs = dict(
+            training_batch_size=e.batch,
+            learning_rate=e.lr,
+            validation_fraction=e.validation,
+            stop_after_epochs=e.patience,
+            max_num_epochs=e.max_epochs,
+        )
+        estimator = trainer.train(**kwargs, **({"num_classes": e.classes} if e.method == "nre_c" else {}))
+        s = trainer.summary
+        history = {"epochs": int(s["epochs_trained"][-1]), "validation_loss": [float(v) for v in s["validation_loss"]]}
+        saved = {
+            "method": e.method,
+            "state": estimator.state_dict(),
+            "theta": theta[:512],
+            "x": x[:512],
+            "features": list(names),
+        }
+    wall = time.perf_counter() - start
+    rundir.save(saved, out / ESTIMATOR)
+    rundir.write_json(
+        {"method": e.method, "simulations": len(sims), "features": list(names), "wall_s": wall, **history},
+        out / TRAINING,
+    )
+    print(f"trained in {wall:.0f} s into {out}", flush=True)
+    return out
+
+
+def _tensorboard(out: Path):
+    from sbi.utils.tracking import TensorBoardTracker
+    from torch.utils.tensorboard import SummaryWriter
+
+    return TensorBoardTracker(SummaryWriter(str(out / rundir.TENSORBOARD)))
+
+
+def load_estimator(spec: InferSpec, root: Path):
+    """The trained estimator of ``spec.features``, with ``log_likelihood(theta (G, d), x (n, F))``;
+    refused where none was trained or it was trained on other features or by another method."""
+    path = estimator_dir(spec, root) / ESTIMATOR
+    if not path.is_file():
+        raise ConfigError(
+            f"config key 'infer.features' = {list(spec.features)} is invalid: no estimator of those "
+            f"features in {path.parent}; run step=train first"
+        )
+    saved = torch.load(path, weights_only=True)
+    if tuple(saved["features"]) != columns(spec) or saved["method"] != spec.estimator.method:
+        raise ConfigError(
+            f"config key 'infer.estimator.method' = {spec.estimator.method!r} is invalid: {path} is a "
+            f"{saved['method']!r} estimator of features {saved['features']}; allowed the settings it was trained with"
+        )
+    if saved["method"] == "gaussian":
+        f = len(saved["features"])
+        low, high = _bounds(spec)
+        model = GaussianEnsemble(spec.estimator, len(spec.space), f, low, high, torch.zeros(f), torch.ones(f))
+        model.load_state_dict(saved["state"])
+        return model.eval()
+    estimator = _sbi_classifier(spec.estimator, saved["theta"], saved["x"])
+    estimator.load_state_dict(saved["state"])
+    return RatioSum(estimator)
+
+
+def features_matrix(features: pd.DataFrame, spec: InferSpec) -> torch.Tensor:
+    return torch.tensor(features[list(columns(spec))].to_numpy(np.float32))

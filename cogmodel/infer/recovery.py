@@ -1,0 +1,118 @@
+"""A fit's recovery, inferred again: the truths and specialists of a ``+fit=amortized_recovery``
+fit directory (each ``truths/<i>/`` or ``specialists/<i>/`` holding its ``target_steps.parquet``,
+and ``recovery.csv`` the true values and the fit's intervals), each target's posterior, and one
+table of both methods side by side.
+
+Writes into the estimator's ``recovery/<fit directory's name>/``: ``recovery.csv`` (one row per
+truth, parameter and method) and ``recovery.json`` (per method, source and parameter: the
+coverage of its intervals, the median interval width as a share of the prior's range, the median
+absolute error as a share of it; and the wall time per target).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from cogmodel import rundir
+from cogmodel.agent.load import run_config
+from cogmodel.config import ConfigError
+from cogmodel.fit.target import TARGET_STEPS
+from cogmodel.infer.estimator import estimator_dir, features_matrix, load_estimator, partners_of
+from cogmodel.infer.features import episode_features
+from cogmodel.infer.posterior import grid_posterior, interval
+from cogmodel.infer.spec import InferSpec
+
+
+def read_recovery(fit_dir: Path, spec: InferSpec) -> pd.DataFrame:
+    """The fit's ``recovery.csv``, checked to be a recovery over the inference's parameters."""
+    path = fit_dir / "recovery.csv"
+    if not path.is_file():
+        raise ConfigError(
+            f"config key 'recovery' = '{fit_dir}' is invalid: it holds no recovery.csv; allowed the "
+            f"directory of a finished +fit=amortized_recovery fit"
+        )
+    table = pd.read_csv(path)
+    missing = sorted(set(spec.space) - set(table["parameter"]))
+    if missing:
+        raise ConfigError(
+            f"config key 'recovery' = '{fit_dir}' is invalid: its recovery fits no {missing}; allowed a "
+            f"recovery over the inference's parameters {list(spec.space)}"
+        )
+    return table[table["parameter"].isin(list(spec.space))]
+
+
+def recover(spec: InferSpec, root: Path, fit_dir: Path) -> dict:
+    """Infer each truth of the fit in ``fit_dir`` and compare with the fit's own intervals."""
+    fit = read_recovery(fit_dir, spec)
+    estimator = load_estimator(spec, root)
+    env = run_config(spec.agent)[1].env
+    partners = partners_of(spec)
+    rows = []
+    walls = []
+    for truth_dir, g in fit.groupby("truth", sort=True):
+        target = fit_dir / truth_dir / TARGET_STEPS
+        if not target.is_file():
+            raise ConfigError(f"config key 'recovery' = '{fit_dir}' is invalid: {target} is missing")
+        start = time.perf_counter()
+        features = episode_features(rundir.read_table(target), env, partners, "recovery")
+        samples = grid_posterior(estimator, spec, features_matrix(features, spec), seed=0)
+        walls.append(time.perf_counter() - start)
+        lo, hi = interval(samples, spec.posterior.level)
+        median = np.median(samples, 0)
+        source = "agent" if str(truth_dir).startswith("truths") else "specialist"
+        for k, key in enumerate(spec.space):
+            dim = spec.space[key]
+            span = dim.high - dim.low
+            r = g[g.parameter == key].iloc[0]
+            true = float(r["true"])
+            rows.append(
+                dict(
+                    truth=truth_dir,
+                    source=source,
+                    parameter=key,
+                    method="fit",
+                    true=true,
+                    estimate=float(r["recovered"]),
+                    low=float(r["interval_low"]),
+                    high=float(r["interval_high"]),
+                )
+            )
+            rows.append(
+                dict(
+                    truth=truth_dir,
+                    source=source,
+                    parameter=key,
+                    method="infer",
+                    true=true,
+                    estimate=float(median[k]),
+                    low=float(lo[k]),
+                    high=float(hi[k]),
+                )
+            )
+    table = pd.DataFrame(rows)
+    span = table["parameter"].map({k: d.high - d.low for k, d in spec.space.items()})
+    table["covered"] = (table["low"] <= table["true"]) & (table["true"] <= table["high"])
+    table["width"] = (table["high"] - table["low"]) / span
+    table["range_error"] = (table["estimate"] - table["true"]).abs() / span
+    out = estimator_dir(spec, root) / "recovery" / fit_dir.resolve().name
+    out.mkdir(parents=True, exist_ok=True)
+    rundir.write_csv(table, out / "recovery.csv")
+    summary = {
+        "fit": str(fit_dir),
+        "level": spec.posterior.level,
+        "infer_wall_s_per_target": float(np.median(walls)),
+        "methods": {},
+    }
+    for (method, source, key), g in table.groupby(["method", "source", "parameter"], sort=True):
+        summary["methods"].setdefault(method, {}).setdefault(source, {})[key] = {
+            "truths": len(g),
+            "coverage": float(g["covered"].mean()),
+            "median_width": float(g["width"].median()),
+            "median_range_error": float(g["range_error"].median()),
+        }
+    rundir.write_json(summary, out / "recovery.json")
+    return summary
