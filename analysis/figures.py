@@ -67,14 +67,33 @@ def policy_order(policies) -> list[str]:
     return [p for p in order if p in present] + sorted(present - set(order))
 
 
+PANELS_PER_ROW = 3  # A's policies per row of panels: six policies wrap into two rows
+
+
+def _panel_grid(groups: int, panels: int, width: float, height: float, **kwargs) -> tuple[plt.Figure, list[list]]:
+    """A figure of ``panels`` panels for each of ``groups`` groups, at most :data:`PANELS_PER_ROW`
+    to a row (each group's panels on rows of their own), and each group's axes in order; the
+    grid's unused axes are hidden."""
+    cols = min(PANELS_PER_ROW, panels)
+    per_group = -(-panels // cols)
+    fig, axes = plt.subplots(
+        groups * per_group, cols, figsize=(width * cols, height * groups * per_group), squeeze=False, **kwargs
+    )
+    out = []
+    for g in range(groups):
+        flat = list(axes[g * per_group : (g + 1) * per_group].flat)
+        for ax in flat[panels:]:
+            ax.set_visible(False)
+        out.append(flat[:panels])
+    return fig, out
+
+
 def _distance_panels(dist: pd.DataFrame, x: str, xlabel: str, title: str, rows: str | None = None) -> plt.Figure:
     """Gaze distance to each object against ``x``, one panel per A's policy (:func:`policy_order`);
     with ``rows`` (a column), a row of panels per value of it, each value's units apart."""
     policies = policy_order(dist.partner_policy)
     groups = [None] if rows is None else list(dict.fromkeys(dist[rows]))
-    fig, axes = plt.subplots(
-        len(groups), len(policies), figsize=(5.2 * len(policies), 4 * len(groups)), sharey=True, squeeze=False
-    )
+    fig, axes = _panel_grid(len(groups), len(policies), 5.2, 4, sharey=True)
     palette = dict(zip(OBJECT_ORDER, sns.color_palette("deep", len(OBJECT_ORDER))))
     by = ["partner_policy", "object", x] + ([] if rows is None else [rows])
     stats = across_runs(dist, by, "distance_deg")
@@ -93,7 +112,7 @@ def _distance_panels(dist: pd.DataFrame, x: str, xlabel: str, title: str, rows: 
                 xlabel=xlabel,
                 ylabel="gaze distance (deg)",
             )
-    axes[0][-1].legend(loc="upper left", bbox_to_anchor=(1.02, 1), frameon=False)
+    axes[0][min(PANELS_PER_ROW, len(policies)) - 1].legend(loc="upper left", bbox_to_anchor=(1.02, 1), frameon=False)
     fig.suptitle(title)
     return fig
 
@@ -231,13 +250,7 @@ def gaze_heatmap(
     column, such as agents or people) a row of panels per value of it."""
     policies = policy_order(steps.partner_policy)
     groups = [None] if rows is None else list(dict.fromkeys(steps[rows]))
-    fig, axes = plt.subplots(
-        len(groups),
-        len(policies),
-        figsize=(5.2 * len(policies), 4.3 * len(groups)),
-        squeeze=False,
-        layout="constrained",
-    )
+    fig, axes = _panel_grid(len(groups), len(policies), 5.2, 4.3, layout="constrained")
     xe = np.arange(-width_deg / 2, width_deg / 2 + 1e-9, 0.1)
     ye = np.arange(-height_deg / 2, height_deg / 2 + 1e-9, 0.1)
     for line, group in zip(axes, groups):

@@ -13,7 +13,15 @@ from scipy import stats
 from analysis.__main__ import main as analysis_app
 from analysis.aggregate import across_runs, bin_column, long_distances, mix_entropy
 from analysis.draw import people_steps
-from analysis.figures import REFERENCE_LINES, figure2_entropy, figure2_ideal, has_reading, learning_curves, swept
+from analysis.figures import (
+    REFERENCE_LINES,
+    figure2_entropy,
+    figure2_ideal,
+    gaze_heatmap,
+    has_reading,
+    learning_curves,
+    swept,
+)
 from analysis.film import Film, choose_films, person_films, replay, replay_person
 from analysis.load import load, run_table
 from cogmodel.config import CONF_DIR
@@ -271,6 +279,17 @@ def test_figure2_reads_the_ideal_observer_for_people_who_have_no_intent_head(pla
         "(c) people: A follows the plant policy",
         "(d) people: A follows the stag policy",
     ]
+
+
+def test_six_policies_wrap_into_rows_of_three_panels(play_dir):
+    steps = load([play_dir], "steps")
+    six = ["plant", "stag", "switcher", "hesitant", "follower", "noisy"]
+    steps = steps.assign(partner_policy=[six[i % 6] for i in range(len(steps))])
+    for fig in (figure2_ideal(steps), gaze_heatmap(steps, 4.0, 4.0, (5, 5))):
+        shown = [ax for ax in fig.axes if ax.get_visible() and ax.get_title()]
+        assert [ax.get_title().split("follows the ")[1] for ax in shown] == [f"{p} policy" for p in six]
+        assert fig.get_size_inches()[0] <= 3 * 5.2 + 1e-9 and len({round(ax.get_position().y0, 2) for ax in shown}) == 2
+        plt.close(fig)
 
 
 def test_a_person_s_game_is_filmed_from_its_records(play_dir):

@@ -296,7 +296,7 @@ def test_the_app_simulates_resumably_trains_and_gives_posteriors_calibration_and
 
     done = _app(amortized_run, out, "step=train")
     assert done.returncode == 0, done.stderr[-2000:]
-    estimator = out / "estimators" / "outcome+saccades+landing+gaze"
+    estimator = out / "estimators" / "gaussian-outcome+saccades+landing+gaze"
     training = json.loads((estimator / "training.json").read_text())
     assert training["simulations"] == 600 and len(training["members"]) == 2
     again = _app(amortized_run, out, "step=train")

@@ -14,7 +14,7 @@ LAYERS = [
     ("cogmodel.agent",),
     ("cogmodel.train",),
     ("cogmodel.evaluate",),
-    ("cogmodel.fit", "analysis", "cogmodel.play", "cogmodel.ingest"),
+    ("cogmodel.fit", "cogmodel.infer", "analysis", "cogmodel.play", "cogmodel.ingest"),
     ("cogmodel.apps", "cogmodel.baselines"),
 ]
 

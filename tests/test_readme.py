@@ -110,6 +110,10 @@ def test_a_readme_command_composes_and_passes_its_checks(line, tmp_path, request
         csv = tmp_path / "steps.csv"
         csv.write_text("participant,session,episode,step,move,gaze_x_deg,gaze_y_deg\np01,s1,0,0,stand,0.1,-0.2\n")
         overrides = [f"csv={csv}" if o.startswith("csv=") else o for o in overrides]
+    if app == "infer":  # a recovery fit's directory, as +fit=amortized_recovery leaves it
+        (tmp_path / "fit").mkdir()
+        (tmp_path / "fit" / "recovery.csv").write_text("truth,parameter\n")
+        overrides = [f"recovery={tmp_path / 'fit'}" if o.startswith("recovery=") else o for o in overrides]
     for job in jobs(app, overrides, multirun):
         check_overrides(job)
         cfg = compose_config(job, app)

@@ -16,7 +16,7 @@ Episodes are independent given the parameters, and both estimators use it:
   give confident, wrong posteriors where the data say little (docs/inference.md); they are kept
   to measure that against.
 
-An estimator's directory, ``infer/<name>/estimators/<groups>/``, holds ``config.yaml`` (the
+An estimator's directory, ``infer/<name>/estimators/<method>-<groups>/``, holds ``config.yaml`` (the
 inference's, resolved), ``estimator.pt`` (the weights, the feature names and what rebuilds the
 network) and ``training.json`` (epochs, losses, wall time).
 """
@@ -45,7 +45,7 @@ RIDGE = 1e-6  # added to the target mean's covariance (standardised features), s
 
 
 def estimator_dir(spec: InferSpec, root: Path) -> Path:
-    return root / "estimators" / "+".join(spec.features)
+    return root / "estimators" / f"{spec.estimator.method}-{'+'.join(spec.features)}"
 
 
 def partners_of(spec: InferSpec) -> tuple[str, ...]:
@@ -95,20 +95,32 @@ class GaussianEnsemble(nn.Module):
     def standardise(self, x: torch.Tensor) -> torch.Tensor:
         return (x - self.x_mean) / self.x_std
 
-    @torch.no_grad()
-    def log_likelihood(self, theta: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
-        """(G,) the log likelihood (up to a constant) of episodes ``x`` (n, F) at each of ``theta``
-        (G, d): the Gaussian density of their mean features with the members' mean covariance over n,
-        plus the covariance of the members' means."""
-        zbar = self.standardise(x).mean(0)
+    def _mean_law(self, theta: torch.Tensor, n: int) -> torch.distributions.MultivariateNormal:
+        """The Gaussian law at each of ``theta`` (G, d) of the mean standardised features of n
+        episodes: the members' mean, their mean covariance over n plus the covariance of their means."""
         moments = [self.member_moments(m, theta) for m in range(len(self.members))]
         means = torch.stack([mu for mu, _ in moments]).double()  # (M, G, F)
         cov = torch.stack([c @ c.transpose(1, 2) for _, c in moments]).double().mean(0)  # (G, F, F)
         k = len(moments)
         spread = means - means.mean(0)
         member_cov = torch.einsum("mgi,mgj->gij", spread, spread) / max(1, k - 1) * (1 + 1 / k) if k > 1 else 0.0
-        total = cov / len(x) + member_cov + RIDGE * torch.eye(self.f, dtype=torch.float64)
-        return torch.distributions.MultivariateNormal(means.mean(0), total).log_prob(zbar.double())
+        total = cov / n + member_cov + RIDGE * torch.eye(self.f, dtype=torch.float64)
+        return torch.distributions.MultivariateNormal(means.mean(0), total)
+
+    @torch.no_grad()
+    def log_likelihood(self, theta: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
+        """(G,) the log likelihood (up to a constant) of episodes ``x`` (n, F) at each of ``theta``
+        (G, d): the density of their mean features under :meth:`_mean_law`."""
+        return self._mean_law(theta, len(x)).log_prob(self.standardise(x).mean(0).double())
+
+    @torch.no_grad()
+    def distance(self, theta: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
+        """(G,) the squared Mahalanobis distance of episodes ``x``'s mean features from what the
+        simulator makes at each of ``theta``: about the number of features where it made them."""
+        law = self._mean_law(theta, len(x))
+        diff = self.standardise(x).mean(0).double() - law.loc
+        solved = torch.linalg.solve_triangular(law.scale_tril, diff[..., None], upper=False).squeeze(-1)
+        return (solved**2).sum(-1)
 
 
 class RatioSum:

@@ -11,8 +11,6 @@ Groups (:data:`GROUPS`; ``infer.features`` chooses among them, ``partner`` is al
 - ``partner``: A's policy in the episode, one-hot over the agent's policies (the context every
   other feature is read in);
 - ``outcome``: how the episode ended, one-hot over the outcomes, and its length (steps);
-
-(each one-hot in the feature vector leaves out its last category, which the others imply);
 - ``saccades``: the share of steps with a saccade, the mean saccade amplitude (deg) over them,
   and whether the first step made one;
 - ``landing``: the root mean square, per axis and over the episode's saccades, of the offset
@@ -22,6 +20,8 @@ Groups (:data:`GROUPS`; ``infer.features`` chooses among them, ``partner`` is al
   while it stays within the aimed cell, which is ``rho_ocular`` times the amplitude, per axis);
 - ``gaze``: the mean distance (deg) from the gaze to the stag, the plant nearest B, A and B over
   the episode, and at its first step.
+
+Each one-hot of the feature vector leaves out its last category, which the others imply.
 """
 
 from __future__ import annotations

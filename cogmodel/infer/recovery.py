@@ -6,7 +6,9 @@ table of both methods side by side.
 Writes into the estimator's ``recovery/<fit directory's name>/``: ``recovery.csv`` (one row per
 truth, parameter and method) and ``recovery.json`` (per method, source and parameter: the
 coverage of its intervals, the median interval width as a share of the prior's range, the median
-absolute error as a share of it; and the wall time per target).
+absolute error as a share of it; the wall time per target; and, per source, the median squared
+Mahalanobis distance of the targets' mean features from the simulator's at their truths, which is
+about the number of features for the agent's own play and grows with the amortization gap).
 """
 
 from __future__ import annotations
@@ -16,12 +18,13 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import torch
 
 from cogmodel import rundir
 from cogmodel.agent.load import run_config
 from cogmodel.config import ConfigError
 from cogmodel.fit.target import TARGET_STEPS
-from cogmodel.infer.estimator import estimator_dir, features_matrix, load_estimator, partners_of
+from cogmodel.infer.estimator import columns, estimator_dir, features_matrix, load_estimator, partners_of
 from cogmodel.infer.features import episode_features
 from cogmodel.infer.posterior import grid_posterior, interval
 from cogmodel.infer.spec import InferSpec
@@ -59,40 +62,28 @@ def recover(spec: InferSpec, root: Path, fit_dir: Path) -> dict:
             raise ConfigError(f"config key 'recovery' = '{fit_dir}' is invalid: {target} is missing")
         start = time.perf_counter()
         features = episode_features(rundir.read_table(target), env, partners, "recovery")
-        samples = grid_posterior(estimator, spec, features_matrix(features, spec), seed=0)
+        x = features_matrix(features, spec)
+        samples = grid_posterior(estimator, spec, x, seed=0)
         walls.append(time.perf_counter() - start)
+        true = torch.tensor([[float(g[g.parameter == k]["true"].iloc[0]) for k in spec.space]])
+        # How far the target's behaviour lies from the simulator's at the truth, in its own noise.
+        gap = float(estimator.distance(true, x)[0]) if hasattr(estimator, "distance") else float("nan")
         lo, hi = interval(samples, spec.posterior.level)
         median = np.median(samples, 0)
         source = "agent" if str(truth_dir).startswith("truths") else "specialist"
         for k, key in enumerate(spec.space):
-            dim = spec.space[key]
-            span = dim.high - dim.low
             r = g[g.parameter == key].iloc[0]
-            true = float(r["true"])
+            common = dict(truth=truth_dir, source=source, parameter=key, true=float(r["true"]), distance=gap)
             rows.append(
                 dict(
-                    truth=truth_dir,
-                    source=source,
-                    parameter=key,
+                    **common,
                     method="fit",
-                    true=true,
                     estimate=float(r["recovered"]),
                     low=float(r["interval_low"]),
                     high=float(r["interval_high"]),
                 )
             )
-            rows.append(
-                dict(
-                    truth=truth_dir,
-                    source=source,
-                    parameter=key,
-                    method="infer",
-                    true=true,
-                    estimate=float(median[k]),
-                    low=float(lo[k]),
-                    high=float(hi[k]),
-                )
-            )
+            rows.append(dict(**common, method="infer", estimate=float(median[k]), low=float(lo[k]), high=float(hi[k])))
     table = pd.DataFrame(rows)
     span = table["parameter"].map({k: d.high - d.low for k, d in spec.space.items()})
     table["covered"] = (table["low"] <= table["true"]) & (table["true"] <= table["high"])
@@ -104,7 +95,9 @@ def recover(spec: InferSpec, root: Path, fit_dir: Path) -> dict:
     summary = {
         "fit": str(fit_dir),
         "level": spec.posterior.level,
+        "features": len(columns(spec)),
         "infer_wall_s_per_target": float(np.median(walls)),
+        "distance": {s: float(g["distance"].median()) for s, g in table.drop_duplicates("truth").groupby("source")},
         "methods": {},
     }
     for (method, source, key), g in table.groupby(["method", "source", "parameter"], sort=True):
