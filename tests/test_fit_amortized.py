@@ -201,7 +201,10 @@ RECOVERY = {"target": None, "truths": 1}
             r"names 'cog.gaze_cost_weight': an amortized agent is read at the parameters its prior varies .* allowed "
             r"\['cog.fixation_ms', 'cog.rho_ocular', 'cog.rho_smear', 'p_stag'\]",
         ),
-        (lambda r, t: {"space": {"train.lr": {"low": 1e-4, "high": 1e-3}}}, r"names 'train.lr': an amortized fit"),
+        (
+            lambda r, t: {"space": {"train.lr": {"low": 1e-4, "high": 1e-3}}},
+            r"names 'train.lr': an amortized agent is read at",
+        ),
         (
             lambda r, t: {"objective": "return"},
             r"'fit.objective' = 'return' is invalid: allowed 'discrepancy' with fit.agent",

@@ -23,8 +23,8 @@ estimator:
   classes: 5                 # nre_c: contrastive classes K
   batch: 2048
   lr: 0.003
-  max_epochs: 15
-  patience: 3                # epochs without a better validation loss before training stops
+  max_epochs: 40
+  patience: 5                # epochs without a better validation loss before training stops
   validation: 0.1
 posterior:
   samples: 2000              # per target
