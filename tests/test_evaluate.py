@@ -165,6 +165,7 @@ def _non_blank(path: Path) -> bool:
     return path.stat().st_size > 0 and pixels.reshape(-1, pixels.shape[-1]).std(0).max() > 0.01
 
 
+@pytest.mark.slow  # about 13 s, kept out of the fast suite's 4 minutes (the app's figures below are slow too)
 def test_every_figure_draws_from_small_data(evaluated, tmp_path):
     roots = [evaluated]
     table = run_table(find_runs(roots))
