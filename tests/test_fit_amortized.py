@@ -75,6 +75,7 @@ def _journal(fit_dir: Path, study: str = "amortized") -> list:
     return optuna.load_study(study_name=study, storage=storage).get_trials()
 
 
+@pytest.mark.slow  # about 12 s; the refusals and the worker's resume below stay in the fast suite
 def test_an_amortized_fit_runs_through_the_app_and_writes_intervals(runs, tmp_path):
     fit_dir = tmp_path / "fit"
     done = subprocess.run(
@@ -424,7 +425,7 @@ def test_a_trial_s_saved_moments_give_its_statistics(runs, tmp_path):
     np.testing.assert_allclose(mean[0], recorded, rtol=1e-5, atol=1e-6)
 
 
-@pytest.mark.slow  # about 12 s; the amortized fit through the app above stays in the fast suite
+@pytest.mark.slow  # about 12 s
 def test_an_amortized_recovery_of_two_truths_and_a_specialist_runs(runs, tmp_path):
     spec = _spec(runs, "amortized_recovery", truths=2, n_trials=4, specialists=[str(runs / "specialist")])
     truths = draw_truths(spec)

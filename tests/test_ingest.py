@@ -42,6 +42,7 @@ def played(tmp_path_factory):
     return tmp, steps, csv
 
 
+@pytest.mark.slow  # about 11 s: with the slow checks (the refusals stay fast)
 def test_a_sessions_own_csv_ingests_to_its_own_tables(played):
     tmp, steps, csv = played
     done = ingest(f"csv={csv}", f"out={tmp / 'ingested'}", cwd=tmp)

@@ -84,6 +84,7 @@ def test_bad_tensorboard_value_is_refused(tmp_path):
     assert not (tmp_path / "run").exists()
 
 
+@pytest.mark.slow  # two trainings and a resume, about 10 s: with the slow checks
 def test_resumed_run_shows_every_update_once_and_trains_as_without_tensorboard(tmp_path, monkeypatch):
     """A crash after update 3 was logged but before its checkpoint: the resumed run logs update 3
     again, and TensorBoard shows it once; every scalar equals its table's figure; the weights

@@ -181,6 +181,7 @@ def _untold_smoke(*overrides: str):
     return _amortized_smoke(UNTOLD, *overrides)
 
 
+@pytest.mark.slow  # two trainings a case, about 11 s each: kept out of the fast suite's 4 minutes
 @pytest.mark.parametrize("scaling", ["scale_by_told", "told_size"])
 def test_told_scaling_changes_the_updates_not_the_first_rollout(tmp_path, monkeypatch, scaling):
     """agent.told scales the advantages (scale_by_told) and weights the gaze entropy (told_size):
@@ -204,7 +205,14 @@ def test_told_scaling_changes_the_updates_not_the_first_rollout(tmp_path, monkey
 
 
 @pytest.mark.parametrize(
-    "compose", [compose_smoke, _amortized_smoke, _untold_smoke], ids=["default", "amortized", "untold"]
+    "compose",
+    [
+        compose_smoke,
+        # about 13 s each: the conditioned agents' resumes run with the slow checks
+        pytest.param(_amortized_smoke, marks=pytest.mark.slow),
+        pytest.param(_untold_smoke, marks=pytest.mark.slow),
+    ],
+    ids=["default", "amortized", "untold"],
 )
 def test_resumed_crash_reaches_the_uninterrupted_parameters(tmp_path, monkeypatch, compose):
     train(compose(), tmp_path / "whole")
@@ -235,9 +243,10 @@ def test_resumed_crash_reaches_the_uninterrupted_parameters(tmp_path, monkeypatc
     [
         ("+ablation=board_view",),
         ("+ablation=centre_gaze",),
-        ("+ablation=perfect_eyes",),
-        ("+ablation=no_intent",),
-        ("agent.memory_norm=false",),
+        # the other ablations train with the slow checks (about 6 s each)
+        pytest.param(("+ablation=perfect_eyes",), marks=pytest.mark.slow),
+        pytest.param(("+ablation=no_intent",), marks=pytest.mark.slow),
+        pytest.param(("agent.memory_norm=false",), marks=pytest.mark.slow),
     ],
 )
 def test_ablations_train_end_to_end(tmp_path, overrides):
