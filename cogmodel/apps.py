@@ -284,10 +284,7 @@ def check_infer(cfg: Any, run_dir: Path | None = None):
     for key, needed in (("target", "posterior"), ("recovery", "recovery")):
         if (cfg[key] is not None) != (step == needed):
             raise _bad(key, cfg[key], f"a path with step={needed}, and null otherwise")
-    if step == "posterior":
-        from cogmodel.fit.discrepancy import target_files
-
-        target_files(cfg["target"], "target")
+    if step == "posterior":  # the target's files (fit.discrepancy.target_files) and their game
         check_target_game(
             cfg["target"], run_config(spec.agent)[1].env, spec.space, f"infer.agent ({spec.agent})", "target"
         )

@@ -29,7 +29,7 @@ from tqdm import tqdm  # noqa: E402
 from cogmodel import rundir  # noqa: E402
 from cogmodel.agent.load import load_agent  # noqa: E402
 from cogmodel.config import parse_run  # noqa: E402
-from cogmodel.infer.estimator import estimator_dir, features_matrix, load_estimator, partners_of  # noqa: E402
+from cogmodel.infer.estimator import columns, estimator_dir, features_matrix, load_estimator, partners_of  # noqa: E402
 from cogmodel.infer.features import episode_features  # noqa: E402
 from cogmodel.infer.posterior import grid_posterior, interval  # noqa: E402
 from cogmodel.infer.simulate import play_at  # noqa: E402
@@ -96,12 +96,13 @@ def calibrate(spec: InferSpec, root: Path, progress: bool = True) -> dict:
     c = spec.calibrate
     # each truth's posterior drawn at calibrate.samples: its rank lies in 0..samples
     spec = dataclasses.replace(spec, posterior=dataclasses.replace(spec.posterior, samples=c.samples))
+    names = columns(spec)  # the agent's config read once, not per truth
     keys = list(spec.space)
     rows, width_rows = [], []
     start = time.perf_counter()
     for j, (truth, table) in enumerate(tqdm(truths, desc="posteriors", unit="truth", disable=not progress)):
         rank, covered, width = ranks_and_cover(
-            estimator, spec, truth, features_matrix(first_episodes(table, c.episodes), spec), seed=j
+            estimator, spec, truth, features_matrix(first_episodes(table, c.episodes), names), seed=j
         )
         for k, key in enumerate(keys):
             rows.append(
@@ -116,7 +117,7 @@ def calibrate(spec: InferSpec, root: Path, progress: bool = True) -> dict:
             )
         if j < c.width_draws:
             for n in c.widths:
-                x = features_matrix(first_episodes(table, n), spec)
+                x = features_matrix(first_episodes(table, n), names)
                 _, cov, w = ranks_and_cover(estimator, spec, truth, x, seed=j)
                 for k, key in enumerate(keys):
                     width_rows.append(

@@ -287,5 +287,6 @@ def load_estimator(spec: InferSpec, root: Path):
     return RatioSum(estimator)
 
 
-def features_matrix(features: pd.DataFrame, spec: InferSpec) -> torch.Tensor:
-    return torch.tensor(features[list(columns(spec))].to_numpy(np.float32))
+def features_matrix(features: pd.DataFrame, names: tuple[str, ...]) -> torch.Tensor:
+    """(n, F) the columns ``names`` (:func:`columns`, read once per target set) of episodes' features."""
+    return torch.tensor(features[list(names)].to_numpy(np.float32))

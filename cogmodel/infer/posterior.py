@@ -118,7 +118,7 @@ def target_posterior(spec: InferSpec, root: Path, target: str, report=print) -> 
     from cogmodel.agent.load import run_config
     from cogmodel.config import ConfigError
     from cogmodel.fit.discrepancy import read_target
-    from cogmodel.infer.estimator import estimator_dir, features_matrix, load_estimator, partners_of
+    from cogmodel.infer.estimator import columns, estimator_dir, features_matrix, load_estimator, partners_of
     from cogmodel.infer.features import episode_features
 
     estimator = load_estimator(spec, root)
@@ -130,4 +130,4 @@ def target_posterior(spec: InferSpec, root: Path, target: str, report=print) -> 
         )
     features = episode_features(steps, run_config(spec.agent)[1].env, partners_of(spec), "target")
     out = estimator_dir(spec, root) / "posteriors" / slug(target)
-    return out, write_posterior(estimator, spec, features_matrix(features, spec), out, str(target))
+    return out, write_posterior(estimator, spec, features_matrix(features, columns(spec)), out, str(target))

@@ -54,6 +54,7 @@ def recover(spec: InferSpec, root: Path, fit_dir: Path) -> dict:
     estimator = load_estimator(spec, root)
     env = run_config(spec.agent)[1].env
     partners = partners_of(spec)
+    names = columns(spec)
     rows = []
     walls = []
     for truth_dir, g in fit.groupby("truth", sort=True):
@@ -62,7 +63,7 @@ def recover(spec: InferSpec, root: Path, fit_dir: Path) -> dict:
             raise ConfigError(f"config key 'recovery' = '{fit_dir}' is invalid: {target} is missing")
         start = time.perf_counter()
         features = episode_features(rundir.read_table(target), env, partners, "recovery")
-        x = features_matrix(features, spec)
+        x = features_matrix(features, names)
         samples = grid_posterior(estimator, spec, x, seed=0)
         walls.append(time.perf_counter() - start)
         true = torch.tensor([[float(g[g.parameter == k]["true"].iloc[0]) for k in spec.space]])
@@ -95,7 +96,7 @@ def recover(spec: InferSpec, root: Path, fit_dir: Path) -> dict:
     summary = {
         "fit": str(fit_dir),
         "level": spec.posterior.level,
-        "features": len(columns(spec)),
+        "features": len(names),
         "infer_wall_s_per_target": float(np.median(walls)),
         "distance": {s: float(g["distance"].median()) for s, g in table.drop_duplicates("truth").groupby("source")},
         "methods": {},
