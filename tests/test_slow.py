@@ -95,6 +95,9 @@ def test_bench_train_writes_its_figures(tmp_path):
     assert figures["config"]["num_envs"] == 16
 
 
+# Its own limit: the training takes 10-12 minutes on 2 idle cores and more than 20 on busy ones,
+# past make test-slow's limit per test.
+@pytest.mark.timeout(3000)
 def test_main_job_learns_to_beat_blind_stag_and_draws_its_figures(tmp_path):
     """The main job (make run) at its default budget: training, then evaluation and figures.
     Agent B ends above the best policy that ignores A's intent (always hunt, blind_stag), on
@@ -108,8 +111,8 @@ def test_main_job_learns_to_beat_blind_stag_and_draws_its_figures(tmp_path):
         cwd=ROOT,
         capture_output=True,
         text=True,
-        timeout=3000,
-    )  # CI's own limit (3000 s) comes first
+        timeout=2400,
+    )  # before the test's own limit, so that a slow training fails with its stderr
     assert done.returncode == 0, done.stderr
     summary = json.loads(done.stdout.strip().splitlines()[-1])
     references = json.loads((run / "references.json").read_text())
