@@ -522,7 +522,10 @@ class TrainConfig:
     clip: float = key(0.1, "ratio clip of the surrogate (and of the value change, if clip_value_loss)", "")
     clip_value_loss: bool = key(True, "clip the value function's change as PPO's ratio", "", "bool")
     ent_coef: float = key(0.03, "weight of the move head's entropy bonus", "")
-    gaze_ent_coef: float = key(0.01, "weight of the gaze head's entropy bonus", "")
+    gaze_ent_coef: float = key(0.01, "weight of the gaze head's entropy bonus (at the first update)", "")
+    anneal_gaze_ent: bool = key(
+        False, "the gaze entropy bonus falls linearly to 0 at the last update, as anneal_lr's step size", "", "bool"
+    )
     vf_coef: float = key(0.5, "weight of the value loss", "")
     intent_coef: float = key(0.5, "weight of the intent head's cross-entropy against A's drawn policy", "")
     max_grad_norm: float = key(0.5, "gradient norm clip", "", note="> 0")

@@ -33,6 +33,7 @@ EXPECTED_TAGS = (
     "charts/episodic_length",
     "charts/SPS",
     "charts/learning_rate",
+    "charts/gaze_ent_coef",
     "losses/approx_kl",
     "losses/value_loss",
     "losses/policy_loss",

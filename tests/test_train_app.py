@@ -14,7 +14,7 @@ import torch
 from cogmodel import rundir
 from cogmodel.config import ConfigError, parse_run
 from cogmodel.env.engine import OUTCOMES
-from cogmodel.train.loop import train
+from cogmodel.train.loop import schedule, train
 
 from conftest import UNTOLD, compose_config, compose_smoke
 
@@ -41,6 +41,7 @@ METRIC_COLUMNS = {
     "saccade_rate",
     "saccade_amplitude_deg",
     "learning_rate",
+    "gaze_ent_coef",
 }
 
 
@@ -95,6 +96,35 @@ def test_bad_values_name_their_key_before_any_work(tmp_path, override, key):
     assert not (tmp_path / "run").exists()
 
 
+def test_the_schedules_fall_linearly_to_zero_after_the_last_update_only_where_annealed():
+    tc = parse_run(compose_smoke("train.anneal_gaze_ent=true")).train  # 4 updates
+    assert [schedule(tc, u) for u in (1, 2, 3, 4)] == [
+        pytest.approx((1e-3 * left, 0.01 * left)) for left in (1.0, 0.75, 0.5, 0.25)
+    ]
+    tc = parse_run(compose_smoke("train.anneal_lr=false")).train
+    assert schedule(tc, 4) == (1e-3, 0.01)
+
+
+@pytest.mark.slow  # four smoke trainings
+def test_an_annealed_gaze_bonus_reaches_the_loss(tmp_path):
+    """The weight each update logs is the one its loss used: with the gaze bonus annealed the
+    network ends elsewhere than with it constant (same seed, same games), and with the gaze bonus
+    at 0 annealing changes nothing."""
+
+    def final(name: str, *overrides: str) -> dict[str, torch.Tensor]:
+        cfg = compose_smoke("train.progress=false", "train.tensorboard=false", *overrides)
+        train(cfg, tmp_path / name)
+        return torch.load(tmp_path / name / rundir.MODEL, weights_only=True)["agent"]
+
+    constant, annealed = final("constant"), final("annealed", "train.anneal_gaze_ent=true")
+    metrics = pd.read_parquet(tmp_path / "annealed" / rundir.METRICS)
+    assert metrics.gaze_ent_coef.tolist() == pytest.approx([0.01, 0.0075, 0.005, 0.0025])
+    assert any(not torch.equal(constant[k], annealed[k]) for k in constant)
+    off = ("train.gaze_ent_coef=0",)
+    zero, zero_annealed = final("zero", *off), final("zero_annealed", *off, "train.anneal_gaze_ent=true")
+    assert all(torch.equal(zero[k], zero_annealed[k]) for k in zero)
+
+
 def test_unknown_train_key_is_refused():
     with pytest.raises(ConfigError, match="unknown key"):
         parse_run(compose_smoke("+train.learning_rate=0.1"))
@@ -119,6 +149,7 @@ def test_smoke_app_end_to_end(tmp_path):
     assert set(metrics.columns) == METRIC_COLUMNS and len(metrics) == 4
     assert metrics.env_steps.tolist() == [1024, 2048, 3072, 4096]
     assert metrics.learning_rate.iloc[0] == 1e-3 and metrics.learning_rate.is_monotonic_decreasing
+    assert (metrics.gaze_ent_coef == 0.01).all()  # constant unless train.anneal_gaze_ent
     evals = pd.read_parquet(run / rundir.EVAL)
     assert evals[["update", "policy"]].values.tolist() == [[2, "greedy"], [2, "sampled"], [4, "greedy"], [4, "sampled"]]
     assert (evals.episodes == 64).all()

@@ -213,10 +213,15 @@ def collect(ts: TrainState, tc: TrainConfig) -> Rollout:
     )
 
 
-def update(ts: TrainState, ro: Rollout, tc: TrainConfig, told: bool = False) -> dict[str, float]:
+def update(
+    ts: TrainState, ro: Rollout, tc: TrainConfig, told: bool = False, gaze_ent_coef: float | None = None
+) -> dict[str, float]:
     """``epochs`` x ``minibatches`` PPO steps over whole episode segments; the mean of each of :data:`LOSSES`.
     With ``told`` (``agent.told``) each step's advantages are divided by their size at its told
-    values, and its gaze entropy weighted by that size (cogmodel/train/ppo.py)."""
+    values, and its gaze entropy weighted by that size (cogmodel/train/ppo.py). ``gaze_ent_coef``
+    is the gaze entropy bonus's weight at this update (:func:`schedule`; ``tc.gaze_ent_coef``
+    where not given)."""
+    gaze_ent_coef = tc.gaze_ent_coef if gaze_ent_coef is None else gaze_ent_coef
     T, B = ro.move.shape
     seg = segments(ro.first)
     flat = lambda x: x.reshape(T * B, *x.shape[2:])  # noqa: E731  (index t * B + b)
@@ -258,7 +263,7 @@ def update(ts: TrainState, ro: Rollout, tc: TrainConfig, told: bool = False) -> 
                 label[mb.index],
                 clip=tc.clip,
                 clip_value_loss=tc.clip_value_loss,
-                ent_coef=(tc.ent_coef, tc.gaze_ent_coef),
+                ent_coef=(tc.ent_coef, gaze_ent_coef),
                 vf_coef=tc.vf_coef,
                 intent_coef=tc.intent_coef,
                 norm_adv=tc.norm_adv,
@@ -280,7 +285,9 @@ def _mean(values) -> float:
     return float(np.mean(values)) if len(values) else math.nan
 
 
-def log_row(ts: TrainState, ro: Rollout, losses: dict[str, float], lr: float, elapsed_s: float) -> dict:
+def log_row(
+    ts: TrainState, ro: Rollout, losses: dict[str, float], lr: float, gaze_ent_coef: float, elapsed_s: float
+) -> dict:
     """The update's row of ``metrics.parquet``."""
     steps = ro.move.numel()
     outcomes = np.asarray(ro.ended["outcome"])
@@ -300,6 +307,7 @@ def log_row(ts: TrainState, ro: Rollout, losses: dict[str, float], lr: float, el
         "saccade_rate": ro.saccades / steps,
         "saccade_amplitude_deg": ro.amplitude_deg / ro.saccades if ro.saccades else math.nan,
         "learning_rate": lr,
+        "gaze_ent_coef": gaze_ent_coef,
     }
 
 
@@ -380,17 +388,29 @@ def begin(cfg: DictConfig, run: RunConfig, run_dir: Path) -> tuple[TrainState, d
     return ts, plain
 
 
+def schedule(tc: TrainConfig, update: int) -> tuple[float, float]:
+    """The step size and the gaze entropy bonus's weight at ``update`` (1 to ``num_updates``):
+    each falls linearly from its configured value at the first update to 0 after the last where
+    ``anneal_lr`` and ``anneal_gaze_ent`` say so, and is constant otherwise."""
+    left = 1.0 - (update - 1) / tc.num_updates
+    return (
+        tc.lr * left if tc.anneal_lr else tc.lr,
+        tc.gaze_ent_coef * left if tc.anneal_gaze_ent else tc.gaze_ent_coef,
+    )
+
+
 def advance(ts: TrainState, run: RunConfig, log: RunLog) -> bool:
     """One update: the step size of its schedule, a rollout, PPO on it, its log row, and the
     evaluation due after it (every ``eval_every`` updates and at the last); whether it evaluated."""
     tc = run.train
     ts.update += 1
     started = time.perf_counter()
-    lr = tc.lr * (1.0 - (ts.update - 1) / tc.num_updates) if tc.anneal_lr else tc.lr
+    lr, gaze_ent_coef = schedule(tc, ts.update)
     for group in ts.optimizer.param_groups:
         group["lr"] = lr
     rollout = collect(ts, tc)
-    log.metrics(log_row(ts, rollout, update(ts, rollout, tc, run.agent.told), lr, time.perf_counter() - started))
+    losses = update(ts, rollout, tc, run.agent.told, gaze_ent_coef)
+    log.metrics(log_row(ts, rollout, losses, lr, gaze_ent_coef, time.perf_counter() - started))
     evaluated = ts.update % tc.eval_every == 0 or ts.update == tc.num_updates
     if evaluated:
         log.evaluation(evaluation_rows(ts.agent, run, ts.update, ts.env_steps))

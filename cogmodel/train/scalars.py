@@ -36,6 +36,7 @@ TAGS = {
     "return_100": "charts/episodic_return_100",
     "episode_length": "charts/episodic_length",
     "learning_rate": "charts/learning_rate",
+    "gaze_ent_coef": "charts/gaze_ent_coef",
     "intent_accuracy": "charts/intent_accuracy",
     **{f"rate_{name}": f"outcomes/{name}" for name in OUTCOMES[1:]},
     "policy_loss": "losses/policy_loss",

@@ -11,7 +11,8 @@ gae_lambda: 0.95  # GAE's lambda
 clip: 0.1  # ratio clip of the surrogate (and of the value change, if clip_value_loss)
 clip_value_loss: true  # clip the value function's change as PPO's ratio
 ent_coef: 0.03  # weight of the move head's entropy bonus
-gaze_ent_coef: 0.01  # weight of the gaze head's entropy bonus
+gaze_ent_coef: 0.01  # weight of the gaze head's entropy bonus (at the first update)
+anneal_gaze_ent: false  # the gaze entropy bonus falls linearly to 0 at the last update, as anneal_lr's step size
 vf_coef: 0.5  # weight of the value loss
 intent_coef: 0.5  # weight of the intent head's cross-entropy against A's drawn policy
 max_grad_norm: 0.5  # gradient norm clip
