@@ -39,6 +39,7 @@ def _jobs(sweep: str) -> list[dict]:
                 "rho_smear": job.cog.rho_smear,
                 "fixation_ms": job.cog.fixation_ms,
                 "mix": dict(job.env.partner_mix),
+                "anneal_gaze_ent": job.train.anneal_gaze_ent,
             }
         )
     return jobs
@@ -60,6 +61,10 @@ def _jobs(sweep: str) -> list[dict]:
         ),
         ("mix", [{"mix": m, "seed": seed} for m, seed in itertools.product(MIXES, [0, 1, 2])]),
         ("partners", [{"mix": m, "seed": seed} for m, seed in itertools.product(PARTNER_MIXES, [0, 1, 2])]),
+        (
+            "gaze_bonus",
+            [{"anneal_gaze_ent": a, "seed": seed} for a, seed in itertools.product([False, True], [0, 1, 2])],
+        ),
         (
             "gap",
             [
