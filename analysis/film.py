@@ -17,7 +17,6 @@ import numpy as np
 import pandas as pd
 import torch
 from matplotlib import animation
-from omegaconf import OmegaConf
 
 from cogmodel import rundir
 from cogmodel.agent.load import load_agent
@@ -59,7 +58,7 @@ def choose_films(
     Raises ValueError, naming the option, the value and what is allowed, for an index < 0, a
     policy not in the mix or of probability 0 in it, and one on none of the first ``limit`` boards.
     """
-    env, cog = parse(OmegaConf.load(run_dir / rundir.CONFIG))
+    env, cog = parse(rundir.read_config(run_dir / rundir.CONFIG))
     mix = dict(env.partner_mix)
     possible = [name for name, p in mix.items() if p > 0]
     where = f"the env.partner_mix of the film run {run_dir} ({', '.join(f'{k}: {v:g}' for k, v in mix.items())})"
@@ -145,7 +144,7 @@ def replay(run_dir: Path, seed: int | None = None, greedy: bool = False) -> list
 def person_films(session: Path, steps: pd.DataFrame) -> list[Film]:
     """The games of a person's session to film: for each policy of A's mix, in its order, the
     first finished game (``steps``: the session's records) on which A follows it."""
-    env, _ = parse(OmegaConf.load(session / rundir.CONFIG))
+    env, _ = parse(rundir.read_config(session / rundir.CONFIG))
     steps, _ = finished(steps)
     first = steps.groupby("partner_policy").game.min()
     return [Film(f"person, A follows {name}", int(first[name])) for name, _ in env.partner_mix if name in first]
@@ -156,7 +155,7 @@ def replay_person(session: Path, steps: pd.DataFrame, game: int) -> list[dict]:
     ``steps``: the board of the game seeded ``play.seed + game`` as the person first saw it, then
     after each step the recorded board with the eye where it landed (the glimpse that step
     returned), and the ideal observer's posterior where an agent's frame has its intent head's."""
-    cfg = OmegaConf.load(session / rundir.CONFIG)
+    cfg = rundir.read_config(session / rundir.CONFIG)
     engine = StagHunt.from_config(cfg, 1, autoreset=False, final_obs=False)
     obs = engine.reset(int(cfg.play.seed) + game)
     rows = steps[steps.game == game].sort_values("step")

@@ -29,7 +29,7 @@ def run_table(runs: Iterable[Path]) -> pd.DataFrame:
     for run in runs:
         row = {
             "run": str(run),
-            **pd.json_normalize(OmegaConf.to_container(OmegaConf.load(run / rundir.CONFIG), resolve=True), sep=".")
+            **pd.json_normalize(OmegaConf.to_container(rundir.read_config(run / rundir.CONFIG), resolve=True), sep=".")
             .iloc[0]
             .to_dict(),
         }

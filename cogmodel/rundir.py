@@ -30,9 +30,9 @@ from pathlib import Path
 from typing import Any
 
 import pandas as pd
-from omegaconf import OmegaConf
+from omegaconf import DictConfig, OmegaConf
 
-from cogmodel.config import FREE_KEYS, ConfigError
+from cogmodel.config import FREE_KEYS, ConfigError, backfill
 
 CONFIG, REFERENCES, METRICS, EVAL = "config.yaml", "references.json", "metrics.parquet", "eval.parquet"
 CHECKPOINT, MODEL, SUMMARY, TENSORBOARD = "checkpoint.pt", "model.pt", "summary.json", "tb"
@@ -74,6 +74,13 @@ def write_json(obj: Any, path: Path) -> None:
 def write_config(cfg: Any, path: Path) -> None:
     """A config (a mapping or DictConfig) as resolved YAML, atomically."""
     _atomic(path, lambda tmp: OmegaConf.save(OmegaConf.create(cfg), tmp, resolve=True))
+
+
+def read_config(path: Path) -> Any:
+    """A saved config (a run's or a session's ``config.yaml``), with the keys added since it was
+    written at the values it ran at (:func:`cogmodel.config.backfill`)."""
+    cfg = OmegaConf.load(path)
+    return backfill(cfg) if isinstance(cfg, DictConfig) else cfg
 
 
 def write_table(rows: list[dict[str, Any]] | pd.DataFrame, path: Path) -> None:
@@ -165,7 +172,7 @@ def check_run(run_dir: Path, cfg: dict, resume: bool) -> dict | None:
             )
         return None
     try:
-        saved = OmegaConf.to_container(OmegaConf.load(path), resolve=True)
+        saved = OmegaConf.to_container(read_config(path), resolve=True)
         if not isinstance(saved, dict):
             raise TypeError(f"it holds {type(saved).__name__}, not a mapping")
     except Exception as error:

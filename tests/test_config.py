@@ -2,10 +2,17 @@
 
 from __future__ import annotations
 
-import pytest
+import copy
 
-from cogmodel.config import ConfigError, load_config, parse
+import pytest
+from omegaconf import OmegaConf
+
+from cogmodel import rundir
+from cogmodel.agent.load import run_config
+from cogmodel.config import ADDED_KEYS, ConfigError, load_config, parse
 from cogmodel.env.engine import StagHunt
+
+from conftest import compose_smoke
 
 
 def assert_error(overrides: dict, *fragments: str):
@@ -196,3 +203,24 @@ def test_gym_make_raises_config_error():
 
     with pytest.raises(ConfigError):
         gym.make("cogmodel/StagHunt-v0", config={"env": {"partner_mix": {"stag": 0.9}}})
+
+
+def test_a_saved_config_from_before_a_key_existed_reads_with_the_value_it_ran_at(tmp_path):
+    """A run directory written before one of ADDED_KEYS existed loads with that key at its old
+    value, and resumes under today's composed config; any other missing key is still refused."""
+    composed = OmegaConf.to_container(compose_smoke(), resolve=True)
+    old = copy.deepcopy(composed)
+    for dotted in ADDED_KEYS:
+        section, leaf = dotted.rsplit(".", 1)
+        del old[section][leaf]
+    rundir.write_config(old, tmp_path / rundir.CONFIG)
+    rundir.write_table([{"update": 1}], tmp_path / rundir.METRICS)  # results, so a resume compares configs
+    _, run = run_config(tmp_path)
+    assert run.train.anneal_gaze_ent is False
+    assert rundir.check_run(tmp_path, composed, resume=True) is None  # no checkpoint yet: starts afresh
+    with pytest.raises(ConfigError, match="train.anneal_gaze_ent"):
+        rundir.check_run(tmp_path, {**composed, "train": {**composed["train"], "anneal_gaze_ent": True}}, True)
+    del old["train"]["ent_coef"]
+    rundir.write_config(old, tmp_path / rundir.CONFIG)
+    with pytest.raises(ConfigError, match="train.ent_coef"):
+        run_config(tmp_path)

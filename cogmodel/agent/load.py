@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import torch
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from cogmodel import rundir
 from cogmodel.agent.model import Agent
@@ -32,7 +32,7 @@ def run_config(run_dir: Path) -> tuple[DictConfig, RunConfig]:
     is refused, naming it."""
     path = run_dir / rundir.CONFIG
     try:
-        cfg = OmegaConf.load(path)
+        cfg = rundir.read_config(path)
     except Exception as error:
         raise ConfigError(f"{path} is not a YAML config ({rundir.one_line(error)})") from None
     if not isinstance(cfg, DictConfig):

@@ -267,7 +267,7 @@ def check_target_game(
         if not config.is_file():
             continue
         try:
-            theirs = asdict(parse(OmegaConf.load(config))[0])
+            theirs = asdict(parse(rundir.read_config(config))[0])
         except (ConfigError, KeyError, TypeError, ValueError) as error:
             raise ConfigError(
                 f"config key '{key}' = {target!r} is invalid: allowed records whose {config} holds a "

@@ -136,7 +136,7 @@ class Session:
         """The session in ``directory``, at its own config, as its log leaves it. An episode
         started and never ended is marked interrupted (logged, so a second load finds it so)
         and the session goes on at the next episode."""
-        session = cls(directory, OmegaConf.to_container(OmegaConf.load(directory / rundir.CONFIG), resolve=True))
+        session = cls(directory, OmegaConf.to_container(rundir.read_config(directory / rundir.CONFIG), resolve=True))
         settings = session.settings
         started, ended, interrupted = -1, set(), set()
         for line in _read_log(directory / LOG):
