@@ -31,6 +31,7 @@ DEFAULT_COG = "human"
 PARTNER_POLICIES = ("stag", "plant", "switcher", "hesitant", "follower", "noisy")
 VIEWS = ("glimpse", "board")  # agent.view
 GAZES = ("learned", "centre")  # agent.gaze
+ACUITIES = ("pyramid", "eccentricity")  # cog.acuity (cogmodel/vision/glimpse.py)
 # Keys that do not change what a run computes, so a resumed run may set them differently.
 FREE_KEYS = ("train.resume", "train.progress", "train.tensorboard")
 # Keys that say how a run was carried out, measured or logged, not what was trained: left out
@@ -56,7 +57,7 @@ SECTION_KEYS = ("env", "cog", "agent", "train", "fit", "play")  # top-level keys
 # run written before it ran at: a saved config (a run's, a play session's) that lacks one is read
 # with that value (:func:`backfill`), so that runs of an earlier version still load, evaluate
 # and resume. A composed config must still hold every key.
-ADDED_KEYS: dict[str, Any] = {"train.anneal_gaze_ent": False}
+ADDED_KEYS: dict[str, Any] = {"train.anneal_gaze_ent": False, "cog.acuity": "pyramid", "cog.half_res_deg": 2.3}
 
 
 def backfill(cfg: DictConfig) -> DictConfig:
@@ -418,7 +419,23 @@ class CogConfig:
         note="scale_factor**(n_scales-1) divides env.cell_px",
     )
     rho_smear: float = key(
-        0.3, "peripheral smearing: blur sigma of patch i = rho_smear x 2**i", "px of the reduced patch"
+        0.3,
+        "peripheral smearing: blur sigma of patch i = rho_smear x 2**i (with acuity=pyramid)",
+        "px of the reduced patch",
+    )
+    acuity: str = key(
+        "pyramid",
+        "how resolution falls away from the gaze: pyramid (each patch blurred at rho_smear x 2**i) or "
+        "eccentricity (each px blurred by its eccentricity, Geisler & Perry 1998, at half_res_deg)",
+        "",
+        "choice",
+        choices=ACUITIES,
+    )
+    half_res_deg: float = key(
+        2.3,
+        "with acuity=eccentricity: the eccentricity at which resolution halves (Geisler & Perry's e2)",
+        "deg",
+        strict=True,
     )
 
     def block_px(self, i: int) -> int:
@@ -889,6 +906,13 @@ class PriorConfig:
                 else ParamPrior("fixed", value, value)
             )
         prior = cls(tuple(params))
+        if "rho_smear" in prior.varying and cog.acuity != "pyramid":
+            raise _bad(
+                f"{prefix}.rho_smear",
+                c["rho_smear"],
+                f"a fixed rho_smear with cog.acuity={cog.acuity!r} (rho_smear is the pyramid's smear; "
+                f"cog.half_res_deg sets the blur there)",
+            )
         names = {n for n, _ in env.partner_mix}
         if "p_stag" in prior.varying and names != {"stag", "plant"}:
             raise _bad(

@@ -10,7 +10,7 @@ import torch
 
 from cogmodel.config import load_config, parse
 from cogmodel.env.sprites import draw_sprites
-from cogmodel.vision.glimpse import GlimpseSensor, blur_matrix
+from cogmodel.vision.glimpse import GlimpseSensor, blur_matrix, eccentricity_sigma_deg
 
 from conftest import make_game
 
@@ -267,6 +267,8 @@ def _random_gaze(n: int, gen: torch.Generator, width: int, height: int) -> torch
         ),
         ({"width": 3, "height": 3}, {"patch_px": 32}),  # the widest patch (256 px) > the image (96 px)
         ({"width": 4, "height": 6}, {"patch_px": 15, "n_scales": 3}),  # odd patch, even grid
+        ({}, {"acuity": "eccentricity", "half_res_deg": 0.1}),
+        ({"width": 4, "height": 6}, {"acuity": "eccentricity", "half_res_deg": 0.3, "patch_px": 15, "n_scales": 3}),
     ],
 )
 def test_fast_path_equals_slow_path(env, cog):
@@ -391,3 +393,53 @@ def test_each_pyramid_is_a_new_tensor_that_later_cuts_leave_alone(cog, per_game)
         n = args[0].shape[0]
         expected = sensor.from_image(tile_image(args[0], sprites), args[1], None if blur is None else blur[:n])
         torch.testing.assert_close(pyramid, expected)
+
+
+def ref_foveated_px(patch: np.ndarray, i: int, qy: int, qx: int, half_res_deg: float, px_per_deg: float) -> np.ndarray:
+    """One reduced px (qy, qx) of scale i's unblurred patch (3, p, p) under cog.acuity=eccentricity,
+    written out from Geisler & Perry (1998): its eccentricity (deg) from the patch's centre, their
+    cutoff f_c = e2 ln 64 / (0.106 (e + e2)) cycles/deg, the Gaussian whose amplitude response is
+    1/2 there, then a 2-D kernel over the patch, cut at 3 sigma per axis and normalised."""
+    p, k = patch.shape[-1], 2**i
+    e = math.hypot((qy + 0.5 - p / 2) * k, (qx + 0.5 - p / 2) * k) / px_per_deg
+    f_c = half_res_deg * math.log(64.0) / (0.106 * (e + half_res_deg))
+    sigma = math.sqrt(-math.log(0.5) / (2 * math.pi**2 * f_c**2)) * px_per_deg / k  # patch px
+    radius = math.ceil(3 * sigma)
+    weights = np.zeros((p, p))
+    for y in range(p):
+        for x in range(p):
+            if abs(y - qy) <= radius and abs(x - qx) <= radius:
+                weights[y, x] = math.exp(-((y - qy) ** 2 + (x - qx) ** 2) / (2 * sigma**2))
+    return np.einsum("cyx,yx->c", patch, weights / weights.sum())
+
+
+@pytest.mark.parametrize("half_res_deg", [0.05, 0.5, 2.3])
+def test_eccentricity_acuity_equals_geisler_and_perry_written_out_on_a_few_px(half_res_deg):
+    s = sensor_for(cog={"acuity": "eccentricity", "half_res_deg": half_res_deg})
+    img = torch.rand(1, 3, 160, 160, generator=torch.Generator().manual_seed(1))
+    xy = (0.137, -0.61)
+    got = s.from_image(img, torch.tensor([xy]))[0].numpy().reshape(4, 3, 16, 16)
+    sharp = ref_pyramid(img[0].numpy().astype(np.float64), xy, 16, 4, 2, 0.0).reshape(4, 3, 16, 16)
+    for i, qy, qx in [(0, 8, 8), (0, 0, 15), (1, 3, 12), (2, 15, 0), (3, 7, 9), (3, 0, 0)]:
+        ref = ref_foveated_px(sharp[i], i, qy, qx, half_res_deg, 40.0)
+        np.testing.assert_allclose(got[i, :, qy, qx], ref, atol=2e-6)
+
+
+def test_eccentricity_blur_doubles_its_foveal_sigma_at_the_half_resolution_eccentricity():
+    e2 = 0.7
+    sigma = eccentricity_sigma_deg(torch.tensor([0.0, e2, 3 * e2], dtype=torch.float64), e2)
+    assert sigma[1] / sigma[0] == pytest.approx(2.0) and sigma[2] / sigma[0] == pytest.approx(4.0)
+    assert float(sigma[0]) == pytest.approx(0.0048, abs=5e-5)
+
+
+def test_eccentricity_acuity_blurs_the_periphery_more_than_the_fovea():
+    """A checkerboard of 1 px squares under the finest patch keeps its contrast at the gaze and
+    loses it towards the patch's corners, more so at a smaller half-resolution eccentricity."""
+    img = ((torch.arange(160)[:, None] + torch.arange(160)[None, :]) % 2).float().expand(1, 3, 160, 160) * 0.9
+    contrast = {}
+    for e2 in (0.02, 0.2):
+        s = sensor_for(cog={"acuity": "eccentricity", "half_res_deg": e2})
+        fine = s.from_image(img, torch.zeros(1, 2))[0, 0]  # scale 0, red
+        contrast[e2] = [float((fine[y, x] - fine[y, x + 1]).abs()) for y, x in ((8, 7), (1, 1))]
+    assert contrast[0.2][0] > contrast[0.2][1] > contrast[0.02][1]
+    assert contrast[0.02][0] > contrast[0.02][1]

@@ -7,6 +7,10 @@ patch_px * k image px, with zeros outside the image. Each patch is then blurred 
 of sigma_i = rho_smear * 2**i px of the reduced patch; the kernel is truncated at 3 sigma and
 renormalised at the patch border, so a uniform patch stays uniform.
 
+That is ``cog.acuity=pyramid``. With ``cog.acuity=eccentricity`` the patches are cut the same
+way, and each reduced px is instead blurred by its own eccentricity, as in Geisler & Perry
+(1998)'s foveated images (:func:`eccentricity_sigma_deg`, :func:`eccentricity_blurs`).
+
 The engine reads the pyramid straight from the cell sprites (:meth:`GlimpseSensor.from_cells`):
 because k divides the cell size, every level is a tiling of pre-averaged sprites, and a patch
 costs one look-up per output value instead of rendering and averaging the full image.
@@ -49,6 +53,40 @@ def scale_blurs(rho_smear: torch.Tensor, n_scales: int, size: int) -> torch.Tens
     return blur_matrices(size, sigma.flatten()).view(-1, n_scales, size, size)
 
 
+# Geisler & Perry (1998)'s fit of human contrast thresholds, CT(f, e) = CT0 exp(alpha f (e + e2) / e2):
+# the minimum threshold and the decay constant (deg). The highest visible frequency at eccentricity
+# e (CT = 1) is f_c(e) = e2 ln(1 / CT0) / (alpha (e + e2)) cycles/deg; e2 is cog.half_res_deg.
+GP_CT0, GP_ALPHA = 1.0 / 64.0, 0.106
+
+
+def eccentricity_sigma_deg(e_deg: torch.Tensor, half_res_deg: float) -> torch.Tensor:
+    """Blur sigma (deg) at eccentricities ``e_deg`` (deg): the Gaussian whose amplitude response
+    exp(-2 pi^2 sigma^2 f^2) is 1/2 at Geisler & Perry's cutoff f_c(e), so sigma = sqrt(ln 2 / 2)
+    / (pi f_c(e)) grows linearly with e and doubles its foveal value (0.0048 deg) at e = e2."""
+    f_c = half_res_deg * math.log(1.0 / GP_CT0) / (GP_ALPHA * (e_deg + half_res_deg))
+    return math.sqrt(math.log(2.0) / 2.0) / (math.pi * f_c)
+
+
+def eccentricity_blurs(cog: CogConfig, px_per_deg: float) -> torch.Tensor:
+    """(S, p*p, p*p) matrices W_i of ``cog.acuity=eccentricity``: reduced px q of patch i (row
+    major) is W_i[q] @ the patch's px. Its kernel is :func:`blur_matrix`'s Gaussian (truncated at
+    3 sigma per axis and renormalised at the patch border) at the sigma :func:`eccentricity_sigma_deg`
+    gives at q's eccentricity, in the patch's own px (2**i image px each). The eccentricity is
+    q's centre's distance from the patch's centre, which lies within half a patch px of the gaze
+    (:func:`patch_origins`), so each scale has one matrix for every game."""
+    p = cog.patch_px
+    offset = torch.arange(p, dtype=torch.float64) + 0.5 - p / 2  # patch px from the patch's centre
+    qy, qx = torch.arange(p).repeat_interleave(p), torch.arange(p).repeat(p)  # (p*p,) each px's row, column
+    q = torch.arange(p * p)
+    out = []
+    for i in range(cog.n_scales):
+        k = cog.block_px(i)
+        e_deg = torch.hypot(offset[qy], offset[qx]) * k / px_per_deg
+        rows = blur_matrices(p, eccentricity_sigma_deg(e_deg, cog.half_res_deg) * px_per_deg / k)  # (p*p, p, p)
+        out.append((rows[q, qy][:, :, None] * rows[q, qx][:, None, :]).reshape(p * p, p * p))
+    return torch.stack(out)
+
+
 def patch_origins(gaze_xy: torch.Tensor, half_px: torch.Tensor, block: torch.Tensor, patch_px: int) -> torch.Tensor:
     """(B, S, 2) top-left level px (x, y) of each patch at gaze ``gaze_xy`` (B, 2): the gaze in
     level px (``block`` (S,) image px per level px, ``half_px`` half the image's (width, height)),
@@ -71,6 +109,11 @@ class GlimpseSensor:
         # The same, once per colour plane: batch index = channel * S + scale.
         self.blur_y, self.blur_x = self.blur.repeat(3, 1, 1), self.blur_t.repeat(3, 1, 1)
         self.smear = cog.rho_smear > 0.0
+        # cog.acuity=eccentricity: one (p*p, p*p) matrix per scale in place of the pyramid's blur,
+        # transposed to multiply rows of patches.
+        self.foveate = None
+        if cog.acuity == "eccentricity":
+            self.foveate = eccentricity_blurs(cog, env.px_per_deg).transpose(1, 2).contiguous()
         # Per level, every cell type's sprite averaged over k x k blocks, as rows (type, y, x) -> RGB,
         # all levels in one table so one gather reads every scale.
         tables, offsets, start = [], [], 0
@@ -115,7 +158,9 @@ class GlimpseSensor:
         """The pyramid from cell types (B, H, W) (see cogmodel/env/sprites.py) at ``gaze_xy`` (B, 2).
 
         ``blur`` (B, S, p, p) gives each game its own blur matrices (:func:`scale_blurs`);
-        without it every game is blurred at ``cog.rho_smear``."""
+        without it every game is blurred at ``cog.rho_smear``. With ``cog.acuity=eccentricity``
+        every game is blurred by eccentricity (:func:`eccentricity_blurs`), and there is no ``blur``
+        (the prior cannot draw rho_smear there)."""
         return self.cut(self.colour_index(types, gaze_xy), types.shape[0], blur)
 
     def colour_index(self, types: torch.Tensor, gaze_xy: torch.Tensor) -> torch.Tensor:
@@ -154,6 +199,12 @@ class GlimpseSensor:
         p, s = self.cog.patch_px, self.cog.n_scales
         patches = torch.index_select(self.planes, 1, index, out=self.scratch("patches", (3, s * p * b * p)))
         patches = patches.view(3 * s, p * b, p)  # (RGB, S, y, B, x)
+        if self.foveate is not None:  # one product per scale: (RGB B, y x) rows times its matrix
+            rows = patches.view(3, s, p, b, p).permute(1, 0, 3, 2, 4).reshape(s, 3 * b, p * p)
+            foveated = torch.bmm(rows, self.foveate)  # (S, RGB B, y x)
+            out = torch.empty(b, s * 3, p, p)
+            out.view(b, s, 3, p, p).copy_(foveated.view(s, 3, b, p, p).permute(2, 0, 1, 3, 4))
+            return out
         if blur is not None:  # per game: one small product per (game, scale), x first as below
             # Two float buffers in turn: each product reads one and writes the other.
             per_game = self.scratch("blurred_x", (b * s, p * 3, p))  # (B S, y RGB, x)
@@ -198,6 +249,9 @@ class GlimpseSensor:
     def _smear(self, patches: torch.Tensor, blur: torch.Tensor | None = None) -> torch.Tensor:
         """Blur (B, S, 3, p, p) patches, each scale with its own sigma (each game with its own
         matrices ``blur`` (B, S, p, p) where given)."""
+        if self.foveate is not None:
+            b, s, c, p, _ = patches.shape
+            return (patches.reshape(b, s, c, p * p) @ self.foveate[None]).view(b, s, c, p, p)
         if blur is not None:
             return blur[:, :, None] @ patches @ blur.transpose(2, 3)[:, :, None]
         if not self.smear:

@@ -9,4 +9,6 @@ gaze_cost_weight: 0.1  # reward/s: gaze cost per step = weight x (saccade_ms + f
 patch_px: 16  # px: side of every reduced glimpse patch
 n_scales: 4  # patches in the pyramid
 scale_factor: 2  # patch i covers patch_px x scale_factor**i image px
-rho_smear: 0.3  # px of the reduced patch: peripheral smearing: blur sigma of patch i = rho_smear x 2**i
+rho_smear: 0.3  # px of the reduced patch: peripheral smearing: blur sigma of patch i = rho_smear x 2**i (with acuity=pyramid)
+acuity: pyramid  # how resolution falls away from the gaze: pyramid (each patch blurred at rho_smear x 2**i) or eccentricity (each px blurred by its eccentricity, Geisler & Perry 1998, at half_res_deg)
+half_res_deg: 2.3  # deg: with acuity=eccentricity: the eccentricity at which resolution halves (Geisler & Perry's e2)
