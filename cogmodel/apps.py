@@ -241,7 +241,9 @@ def check_play_app(cfg: Any) -> SessionConfig:
     """conf/play.yaml: the game and eyes, the ``play`` section, threads, and the files it
     names: a readable consent file, and a sessions root that is a directory or can be one."""
     require_top(cfg, ("env", "cog", "play", "threads"))
-    parse(cfg)
+    _, cog = parse(cfg)
+    if cog.acuity != "pyramid":  # the page draws the glimpse itself (play/static/glimpse.js), as the pyramid
+        raise _bad("cog.acuity", cog.acuity, "'pyramid' in the play app (its page draws the pyramid's blur only)")
     settings = SessionConfig.from_cfg(cfg["play"])
     threads_of(cfg, "threads")
     if settings.consent is not None:

@@ -259,6 +259,7 @@ def test_the_token_guards_every_route(tmp_path):
         ("play.episodes=0", "config key 'play.episodes' = 0 is invalid"),
         ("play.consent=/nonexistent/consent.html", "config key 'play.consent' = '/nonexistent/consent.html'"),
         ("play.root=''", "config key 'play.root' = '' is invalid"),
+        ("cog.acuity=eccentricity", "config key 'cog.acuity' = 'eccentricity' is invalid: allowed 'pyramid'"),
     ],
 )
 def test_bad_play_config_is_refused(tmp_path, override, message):

@@ -387,3 +387,16 @@ def test_training_over_the_default_prior_draws_per_game_and_evaluates_at_its_poi
     OmegaConf.save(cfg, run / CONFIG)
     with pytest.raises(ConfigError, match=r"rho_ocular = 0\.5 not in \[0\.0, 0\.1\].*allowed"):
         evaluate_runs([run], settings, replace=True)
+
+
+def test_a_varying_rho_smear_needs_the_pyramid_s_acuity():
+    """rho_smear is the pyramid's smear: under cog.acuity=eccentricity a prior that draws it
+    would change nothing the agent sees, so it is refused; a fixed one is allowed."""
+    env, cog = parse(load_config({"cog": {"acuity": "eccentricity"}}))
+    with pytest.raises(
+        ConfigError, match=r"prior\.rho_smear.*allowed a fixed rho_smear with cog\.acuity='eccentricity'"
+    ):
+        PriorConfig.from_cfg({"rho_smear": {"dist": "uniform", "low": 0.0, "high": 1.0}}, env, cog)
+    assert PriorConfig.from_cfg(
+        {"rho_smear": {"dist": "fixed"}, "rho_ocular": DEFAULT_PRIOR["rho_ocular"]}, env, cog
+    ).varying == ("rho_ocular",)

@@ -88,6 +88,8 @@ def test_spec_ppo_settings_are_the_defaults():
         ("train.gaze_ent_coef=-0.1", "train.gaze_ent_coef"),
         ("seed=-1", "seed"),
         ("cog.rho_ocular=-0.1", "cog.rho_ocular"),
+        ("cog.acuity=foveal", "cog.acuity"),
+        ("cog.half_res_deg=0", "cog.half_res_deg"),
     ],
 )
 def test_bad_values_name_their_key_before_any_work(tmp_path, override, key):

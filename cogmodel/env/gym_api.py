@@ -154,7 +154,7 @@ SPEC_DOC = """One Stag Hunt game seen through agent B's eyes (the engine's batch
     ``Dict(glimpse=Box(0, 1, ({channels}, {patch_px}, {patch_px}), float32),
     location=Box(-1, 1, (2,), float32))``: {n_scales} RGB patches covering {sides} px of the
     {image_w} x {image_h} px image ({deg_per_image} degrees across), each reduced to
-    {patch_px} x {patch_px} px and blurred with sigma = {rho_smear} * 2**i px, and the (x, y)
+    {patch_px} x {patch_px} px and blurred ({blur}), and the (x, y)
     where they were cut (image coordinates, -1 and 1 the edges).
 
     ## Rewards
@@ -200,6 +200,9 @@ def _spec_doc() -> str:
         image_h=h_px,
         last_col=env.width - 1,
         sides=", ".join(str(cog.patch_px * cog.scale_factor**i) for i in range(cog.n_scales)),
+        blur=f"sigma = {cog.rho_smear} * 2**i px"
+        if cog.acuity == "pyramid"
+        else f"each px by its eccentricity, resolution halving at {cog.half_res_deg} deg",
     )
 
 
