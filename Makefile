@@ -23,8 +23,11 @@ ARGS ?=
 NOW := $(shell date +%Y-%m-%d_%H-%M-%S)
 SWEEP_DIR ?= multirun/$(SWEEP)/$(NOW)
 FIT ?=
+# make atlas: its sweeps, each into its own directory under ATLAS_DIR with its figures.
+ATLAS_SWEEPS := atlas_smear atlas_ocular atlas_acuity
+ATLAS_DIR ?= multirun/atlas/$(NOW)
 
-.PHONY: help run figures sweep fit baselines play play-screenshot test test-slow lint docs bench bench-env bench-train bench-phases bench-play clean
+.PHONY: help run figures sweep atlas fit baselines play play-screenshot test test-slow lint docs bench bench-env bench-train bench-phases bench-play clean
 
 help:  ## every target, with what it does
 	@grep -hE '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed -e 's/:.*## /\t/' -e 's/$$(SWEEPS)/$(subst $(eval) ,|,$(SWEEPS))/' \
@@ -53,6 +56,12 @@ sweep: $(STAMP)  ## a named sweep (SWEEP=$(SWEEPS), LAUNCHER=basic|joblib|submit
 	@test -n "$(SWEEP)" || { echo "usage: make sweep SWEEP=<name> [LAUNCHER=joblib] [ARGS='seed=0 ...']; sweeps: $(SWEEPS)"; exit 2; }
 	$(BIN)/python -m cogmodel.train --multirun +sweep=$(SWEEP) hydra/launcher=$(LAUNCHER) hydra.sweep.dir=$(SWEEP_DIR) $(ARGS)
 	$(BIN)/python -m analysis $(SWEEP_DIR) --out $(SWEEP_DIR)/figures
+
+atlas: $(STAMP)  ## the atlas: sweeps atlas_smear, atlas_ocular, atlas_acuity (LAUNCHER, ARGS as for sweep), each then its heat-maps
+	@for s in $(ATLAS_SWEEPS); do \
+	  $(BIN)/python -m cogmodel.train --multirun +sweep=$$s hydra/launcher=$(LAUNCHER) hydra.sweep.dir=$(ATLAS_DIR)/$$s $(ARGS) \
+	  && $(BIN)/python -m analysis $(ATLAS_DIR)/$$s --out $(ATLAS_DIR)/$$s/figures || exit 1; \
+	done
 
 fit: $(STAMP)  ## an Optuna fit (FIT=$(FITS), ARGS=overrides); run it again in another shell to add a worker
 	@test -n "$(FIT)" || { echo "usage: make fit FIT=<name> [ARGS='fit.n_trials=32 ...']; fits: $(FITS)"; exit 2; }

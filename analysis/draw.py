@@ -11,11 +11,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import torch
 from omegaconf import OmegaConf
 
-from analysis import figures
+from analysis import atlas, figures
 from analysis.film import choose_films, film_gif, film_strip, person_films, replay, replay_person
 from analysis.load import load, run_table
 from cogmodel import rundir
@@ -53,6 +54,22 @@ def people_steps(steps: pd.DataFrame, sessions: list[Path]) -> pd.DataFrame:
     mine = steps[steps.run.isin([str(s) for s in sessions])]
     mine, _ = finished(mine)
     return mine.assign(session_dir=mine.run, run=mine.participant.astype(str))
+
+
+def draw_atlas(table: pd.DataFrame, steps: pd.DataFrame, episodes: pd.DataFrame, out: Path) -> list[Path]:
+    """The atlas of runs trained with both gaze modes (analysis/atlas.py): ``atlas.csv`` and its
+    heat-maps over the first two swept keys, one pair of figures per value of any further ones."""
+    axes = [c for c in figures.swept(table) if c != atlas.GAZE]
+    if not axes:
+        return []
+    grid = atlas.cells(table, atlas.per_run(steps, episodes), axes)
+    grid.to_csv(out / "atlas.csv", index=False)
+    written: list[Path] = []
+    for values, part in grid.groupby(axes[2:]) if len(axes) > 2 else [((), grid)]:
+        suffix = "".join(f"_{k.split('.')[-1]}-{v}" for k, v in zip(axes[2:], np.atleast_1d(values)))
+        written += figures.save(atlas.heatmaps(part, axes[:2], atlas.MEASURES[:4]), out, f"atlas{suffix}")
+        written += figures.save(atlas.heatmaps(part, axes[:2], atlas.MEASURES[4:]), out, f"atlas_gaze{suffix}")
+    return written
 
 
 def draw_all(
@@ -114,6 +131,8 @@ def draw_all(
             written += figures.save(figures.outcomes_by_parameter(episodes_, p), out, name)
         summary = episodes_.groupby("run")[["return", "length", "saccades"]].mean()
         summary.to_csv(out / "episodes_by_run.csv")
+        if atlas.is_atlas(table):
+            written += draw_atlas(table, steps, episodes_, out)
     both = pd.concat([steps.assign(**{GROUP: AGENTS}), people.assign(**{GROUP: PEOPLE})], ignore_index=True)
     rows = GROUP if len(people) and len(steps) else None
     if len(both) and figures.has_reading(both, "ideal_entropy"):

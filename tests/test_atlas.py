@@ -1,0 +1,122 @@
+"""The atlas (analysis/atlas.py): its measures per run against hand counts, the value of looking
+paired by cell and seed, the heat-maps with the default cell marked, and make atlas's sweeps
+through the analysis app (slow)."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import matplotlib
+import numpy as np
+import pandas as pd
+import pytest
+
+from analysis import atlas
+
+matplotlib.use("Agg")
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _runs():
+    """Two cells (rho_smear 0.3 and 1.0) x two gaze modes x two seeds: a learned run returns
+    1 + smear + seed, a pinned one 1 + seed - smear / 2; each plays two episodes of 6 steps."""
+    table, episodes, steps = [], [], []
+    for smear in (0.3, 1.0):
+        for gaze in ("learned", "centre"):
+            for seed in (0, 1):
+                run = f"s{smear}-{gaze}-{seed}"
+                table.append({"run": run, "seed": seed, "agent.gaze": gaze, "cog.rho_smear": smear, "cog.n_scales": 4})
+                ret = 1 + smear + seed if gaze == "learned" else 1 + seed - smear / 2
+                for episode in (0, 1):
+                    episodes.append(
+                        {"run": run, "episode": episode, "return": ret, "saccades": 2 * episode, "length": 6}
+                    )
+                    for step in range(6):
+                        steps.append(
+                            {
+                                "run": run,
+                                "episode": episode,
+                                "step": step,
+                                "on_a": step < 2,  # the early third
+                                "on_stag": step >= 4,  # the late third
+                                "on_b": step == 2,  # half of the middle third
+                                "partner_policy": "stag",
+                                # the intent head names A's policy at step 3 in episode 1 only
+                                "intent_p_stag": 0.9 if episode == 1 else 0.2,
+                                "intent_p_plant": 0.1 if episode == 1 else 0.8,
+                            }
+                        )
+    return pd.DataFrame(table), pd.DataFrame(steps), pd.DataFrame(episodes)
+
+
+def test_each_run_s_measures_match_a_hand_count():
+    _, steps, episodes = _runs()
+    m = atlas.per_run(steps, episodes).set_index("run").loc["s0.3-learned-1"]
+    assert m["return"] == pytest.approx(2.3) and m["saccades"] == 1.0
+    assert (m["on_a_early"], m["on_a_middle"], m["on_a_late"]) == (1.0, 0.0, 0.0)
+    assert (m["on_b_early"], m["on_b_middle"], m["on_stag_late"]) == (0.0, 0.5, 1.0)
+    assert m["intent_accuracy_3"] == 0.5
+
+
+def test_the_value_of_looking_pairs_each_learned_run_with_the_pinned_run_of_its_cell_and_seed():
+    table, steps, episodes = _runs()
+    grid = atlas.cells(table, atlas.per_run(steps, episodes), ["cog.rho_smear", "cog.n_scales"])
+    by = grid.set_index("cog.rho_smear")
+    assert by.loc[0.3, "value_of_looking"] == pytest.approx(1.5 * 0.3)  # (1 + s + seed) - (1 + seed - s/2)
+    assert by.loc[1.0, "value_of_looking"] == pytest.approx(1.5) and by.loc[1.0, "value_of_looking_sd"] == 0
+    assert by.loc[1.0, "return"] == pytest.approx(2.5) and by.loc[1.0, "seeds"] == 2
+    # a learned run whose pinned twin is missing has no value of looking
+    lone = table[~((table["agent.gaze"] == "centre") & (table.seed == 1))]
+    grid = atlas.cells(lone, atlas.per_run(steps, episodes), ["cog.rho_smear"]).set_index("cog.rho_smear")
+    assert grid.loc[1.0, "value_of_looking"] == pytest.approx(1.5)  # seed 0 alone
+    assert grid.loc[1.0, "return"] == pytest.approx(2.5)  # the learned runs of both seeds
+
+
+def test_the_heat_maps_outline_the_default_config_s_cell():
+    table, steps, episodes = _runs()
+    grid = atlas.cells(table, atlas.per_run(steps, episodes), ["cog.rho_smear", "cog.n_scales"])
+    fig = atlas.heatmaps(grid, ["cog.rho_smear", "cog.n_scales"], atlas.MEASURES[:4])
+    ax = fig.axes[0]
+    outlined = [p for p in ax.patches if isinstance(p, matplotlib.patches.Rectangle) and not p.get_fill()]
+    assert len(outlined) == 1 and outlined[0].get_xy() == (0, 0)  # rho_smear 0.3 is the first column
+    assert [t.get_text() for t in ax.texts] == ["1.80", "2.50"]  # the learned gaze's mean return
+    assert np.isclose(float(fig.axes[1].texts[1].get_text()), 1.5)
+
+
+@pytest.mark.slow
+def test_an_atlas_sweep_trains_both_gaze_modes_and_draws_its_heat_maps(tmp_path):
+    """atlas_smear narrowed to two cells and one seed of smoke trainings, then the analysis app."""
+    sweep = tmp_path / "atlas_smear"
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "cogmodel.train",
+            "--multirun",
+            "+sweep=atlas_smear",
+            "experiment=smoke",
+            "cog.rho_smear=0.3,1.0",
+            "cog.n_scales=3",
+            "seed=0",
+            f"hydra.sweep.dir={sweep}",
+            "train.progress=false",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert done.returncode == 0, done.stderr
+    done = subprocess.run(
+        [sys.executable, "-m", "analysis", str(sweep), "--out", str(sweep / "figures"), "--episodes", "20"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert done.returncode == 0, done.stderr
+    grid = pd.read_csv(sweep / "figures" / "atlas.csv")
+    assert sorted(grid["cog.rho_smear"]) == [0.3, 1.0] and (grid.seeds == 1).all()
+    assert grid[list(atlas.MEASURES)].notna().all(axis=None)
+    for name in ("atlas.png", "atlas_gaze.png"):
+        assert (sweep / "figures" / name).stat().st_size > 0
