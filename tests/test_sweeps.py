@@ -155,3 +155,20 @@ def test_make_sweep_without_a_name_lists_the_sweeps():
     listed = done.stdout.split("sweeps:")[-1].split()
     assert done.returncode != 0 and sorted(listed) == sorted(p.stem for p in (ROOT / "sweeps" / "sweep").glob("*.yaml"))
     assert {"ablation", "fixation", "gap", "mix", "noise", "partners"} <= set(listed)
+
+
+@pytest.mark.parametrize("sweep, jobs", [("atlas_smear", 72), ("atlas_ocular", 24), ("atlas_acuity", 72)])
+def test_the_atlas_sweeps_pair_every_cell_and_seed_with_both_gaze_modes(sweep, jobs):
+    cfg = compose_config([f"+sweep={sweep}"], return_hydra_config=True)
+    params = [f"{k}={v}" for k, v in cfg.hydra.sweeper.params.items()]
+    batch = BasicSweeper.split_arguments(OverridesParser.create().parse_overrides(params), None)[0]
+    assert len(batch) == jobs
+    cells = {}
+    for overrides in batch:
+        key = tuple(sorted(o for o in overrides if not o.startswith("agent.gaze=")))
+        cells.setdefault(key, set()).add(next(o for o in overrides if o.startswith("agent.gaze=")))
+    assert all(gazes == {"agent.gaze=learned", "agent.gaze=centre"} for gazes in cells.values())
+    for overrides in (batch[0], batch[-1]):  # the grid's corners are valid trainings
+        run = parse_run(compose_config([f"+sweep={sweep}", *overrides]))
+        assert run.train.threads == 1
+        assert run.cog.acuity == ("eccentricity" if sweep == "atlas_acuity" else "pyramid")
