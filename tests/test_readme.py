@@ -114,7 +114,10 @@ def test_a_readme_command_composes_and_passes_its_checks(line, tmp_path, request
         (tmp_path / "fit").mkdir()
         (tmp_path / "fit" / "recovery.csv").write_text("truth,parameter\n")
         overrides = [f"recovery={tmp_path / 'fit'}" if o.startswith("recovery=") else o for o in overrides]
-    for job in jobs(app, overrides, multirun):
+    every = jobs(app, overrides, multirun)
+    # A multirun's first and last jobs (its grid's corners): tests/test_sweeps.py composes every
+    # job of each named sweep, and a line's own overrides apply to all of its jobs alike.
+    for job in every if len(every) <= 2 else [every[0], every[-1]]:
         check_overrides(job)
         cfg = compose_config(job, app)
         CHECKS[app](cfg) if app != "fit" else check_fit(cfg, compose_config)
