@@ -213,15 +213,11 @@ def collect(ts: TrainState, tc: TrainConfig) -> Rollout:
     )
 
 
-def update(
-    ts: TrainState, ro: Rollout, tc: TrainConfig, told: bool = False, gaze_ent_coef: float | None = None
-) -> dict[str, float]:
+def update(ts: TrainState, ro: Rollout, tc: TrainConfig, gaze_ent_coef: float, told: bool = False) -> dict[str, float]:
     """``epochs`` x ``minibatches`` PPO steps over whole episode segments; the mean of each of :data:`LOSSES`.
     With ``told`` (``agent.told``) each step's advantages are divided by their size at its told
     values, and its gaze entropy weighted by that size (cogmodel/train/ppo.py). ``gaze_ent_coef``
-    is the gaze entropy bonus's weight at this update (:func:`schedule`; ``tc.gaze_ent_coef``
-    where not given)."""
-    gaze_ent_coef = tc.gaze_ent_coef if gaze_ent_coef is None else gaze_ent_coef
+    is the gaze entropy bonus's weight at this update (:func:`schedule`)."""
     T, B = ro.move.shape
     seg = segments(ro.first)
     flat = lambda x: x.reshape(T * B, *x.shape[2:])  # noqa: E731  (index t * B + b)
@@ -409,7 +405,7 @@ def advance(ts: TrainState, run: RunConfig, log: RunLog) -> bool:
     for group in ts.optimizer.param_groups:
         group["lr"] = lr
     rollout = collect(ts, tc)
-    losses = update(ts, rollout, tc, run.agent.told, gaze_ent_coef)
+    losses = update(ts, rollout, tc, gaze_ent_coef, run.agent.told)
     log.metrics(log_row(ts, rollout, losses, lr, gaze_ent_coef, time.perf_counter() - started))
     evaluated = ts.update % tc.eval_every == 0 or ts.update == tc.num_updates
     if evaluated:
