@@ -96,20 +96,27 @@ def cells(table: pd.DataFrame, measures: pd.DataFrame, axes: list[str]) -> pd.Da
     return out.reset_index()
 
 
-def default_point(axes: list[str]) -> dict[str, object]:
-    """The default config's value of each of ``axes`` (``cog.rho_smear``, ...): the paper's point."""
-    cfg = load_config()
-    return {a: cfg[a.split(".")[0]][a.split(".", 1)[1]] for a in axes}
+def default_point(table: pd.DataFrame, axes: list[str]) -> dict[str, object] | None:
+    """The default config's value of each of ``axes`` (``cog.rho_smear``, ...), the paper's
+    point, where every other ``cog`` key of the runs in ``table`` is at its default too (None
+    otherwise: an atlas at ``cog.acuity=eccentricity`` has no paper's point)."""
+    cog = load_config().cog
+    others = [c for c in table.columns if c.startswith("cog.") and c not in axes]
+    if any((table[c] != cog[c.removeprefix("cog.")]).any() for c in others):
+        return None
+    return {a: cog[a.removeprefix("cog.")] for a in axes} if all(a.startswith("cog.") for a in axes) else None
 
 
-def heatmaps(grid: pd.DataFrame, axes: list[str], measures: tuple[str, ...]) -> plt.Figure:
+def heatmaps(
+    grid: pd.DataFrame, axes: list[str], measures: tuple[str, ...], point: dict[str, object] | None = None
+) -> plt.Figure:
     """A heat-map of each of ``measures`` over the cells ``grid`` (from :func:`cells`): the first
-    of ``axes`` across, the second (if any) down, the default config's cell outlined."""
+    of ``axes`` across, the second (if any) down, the cell at ``point`` (:func:`default_point`)
+    outlined."""
     x, y = axes[0], axes[1] if len(axes) > 1 else None
     cols = min(3, len(measures))
     rows = -(-len(measures) // cols)
     fig, panels = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.2 * rows), squeeze=False)
-    point = default_point(axes)
     for ax, m in zip(panels.flat, measures):
         data = grid.assign(_row=grid[y] if y else "")
         wide = data.pivot_table(index="_row", columns=x, values=m, aggfunc="mean", dropna=False)
@@ -124,7 +131,7 @@ def heatmaps(grid: pd.DataFrame, axes: list[str], measures: tuple[str, ...]) -> 
             cbar=False,
         )
         cols_, rows_ = list(wide.columns), list(wide.index)
-        if point[x] in cols_ and (y is None or point[y] in rows_):
+        if point is not None and point[x] in cols_ and (y is None or point[y] in rows_):
             j, i = cols_.index(point[x]), rows_.index(point[y]) if y else 0
             ax.add_patch(plt.Rectangle((j, i), 1, 1, fill=False, edgecolor="black", linewidth=2.5))
         ax.set(title=TITLES[m], xlabel=x, ylabel=y or "")

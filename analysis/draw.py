@@ -65,10 +65,11 @@ def draw_atlas(table: pd.DataFrame, steps: pd.DataFrame, episodes: pd.DataFrame,
     grid = atlas.cells(table, atlas.per_run(steps, episodes), axes)
     grid.to_csv(out / "atlas.csv", index=False)
     written: list[Path] = []
+    point = atlas.default_point(table, axes[:2]) if len(axes) <= 2 else None
     for values, part in grid.groupby(axes[2:]) if len(axes) > 2 else [((), grid)]:
         suffix = "".join(f"_{k.split('.')[-1]}-{v}" for k, v in zip(axes[2:], np.atleast_1d(values)))
-        written += figures.save(atlas.heatmaps(part, axes[:2], atlas.MEASURES[:4]), out, f"atlas{suffix}")
-        written += figures.save(atlas.heatmaps(part, axes[:2], atlas.MEASURES[4:]), out, f"atlas_gaze{suffix}")
+        for name, measures in (("atlas", atlas.MEASURES[:4]), ("atlas_gaze", atlas.MEASURES[4:])):
+            written += figures.save(atlas.heatmaps(part, axes[:2], measures, point), out, f"{name}{suffix}")
     return written
 
 

@@ -75,7 +75,8 @@ def test_the_value_of_looking_pairs_each_learned_run_with_the_pinned_run_of_its_
 def test_the_heat_maps_outline_the_default_config_s_cell():
     table, steps, episodes = _runs()
     grid = atlas.cells(table, atlas.per_run(steps, episodes), ["cog.rho_smear", "cog.n_scales"])
-    fig = atlas.heatmaps(grid, ["cog.rho_smear", "cog.n_scales"], atlas.MEASURES[:4])
+    axes = ["cog.rho_smear", "cog.n_scales"]
+    fig = atlas.heatmaps(grid, axes, atlas.MEASURES[:4], atlas.default_point(table, axes))
     ax = fig.axes[0]
     outlined = [p for p in ax.patches if isinstance(p, matplotlib.patches.Rectangle) and not p.get_fill()]
     assert len(outlined) == 1 and outlined[0].get_xy() == (0, 0)  # rho_smear 0.3 is the first column
@@ -120,3 +121,10 @@ def test_an_atlas_sweep_trains_both_gaze_modes_and_draws_its_heat_maps(tmp_path)
     assert grid[list(atlas.MEASURES)].notna().all(axis=None)
     for name in ("atlas.png", "atlas_gaze.png"):
         assert (sweep / "figures" / name).stat().st_size > 0
+
+
+def test_an_atlas_away_from_the_default_eyes_has_no_paper_s_point():
+    table, _, _ = _runs()
+    axes = ["cog.rho_smear", "cog.n_scales"]
+    assert atlas.default_point(table, axes) == {"cog.rho_smear": 0.3, "cog.n_scales": 4}
+    assert atlas.default_point(table.assign(**{"cog.acuity": "eccentricity"}), axes) is None
