@@ -55,8 +55,8 @@ def per_run(steps: pd.DataFrame, episodes: pd.DataFrame) -> pd.DataFrame:
     """One row per run: its mean return and saccades per episode, its intent accuracy at step
     :data:`INTENT_STEP` (NaN without an intent head) and its gaze shares by phase."""
     by_run = episodes.groupby("run")[["return", "saccades"]].mean()
-    length = episodes.set_index(["run", "episode"])["length"]
-    steps = steps.join(length, on=["run", "episode"])
+    length = episodes.set_index(["run", "game", "episode"])["length"]  # episode counts within a game
+    steps = steps.join(length, on=["run", "game", "episode"])
     phase = np.minimum((3 * steps["step"] // steps["length"]).astype(int), 2)
     shares = (
         steps.assign(phase=np.asarray(PHASES)[phase])

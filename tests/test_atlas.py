@@ -19,7 +19,8 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def _runs():
     """Two cells (rho_smear 0.3 and 1.0) x two gaze modes x two seeds: a learned run returns
-    1 + smear + seed, a pinned one 1 + seed - smear / 2; each plays two episodes of 6 steps."""
+    1 + smear + seed, a pinned one 1 + seed - smear / 2; each plays two episodes of 6 steps in
+    game 0, and one of 3 steps in game 1 (episode 0 of its game, as the evaluation counts)."""
     table, episodes, steps = [], [], []
     for smear in (0.3, 1.0):
         for gaze in ("learned", "centre"):
@@ -27,14 +28,22 @@ def _runs():
                 run = f"s{smear}-{gaze}-{seed}"
                 table.append({"run": run, "seed": seed, "agent.gaze": gaze, "cog.rho_smear": smear, "cog.n_scales": 4})
                 ret = 1 + smear + seed if gaze == "learned" else 1 + seed - smear / 2
-                for episode in (0, 1):
+                for game, episode, length in ((0, 0, 6), (0, 1, 6), (1, 0, 3)):
                     episodes.append(
-                        {"run": run, "episode": episode, "return": ret, "saccades": 2 * episode, "length": 6}
+                        {
+                            "run": run,
+                            "game": game,
+                            "episode": episode,
+                            "return": ret,
+                            "saccades": 2 * episode + game,
+                            "length": length,
+                        }
                     )
-                    for step in range(6):
+                    for step in range(length):
                         steps.append(
                             {
                                 "run": run,
+                                "game": game,
                                 "episode": episode,
                                 "step": step,
                                 "on_a": step < 2,  # the early third
@@ -52,10 +61,12 @@ def _runs():
 def test_each_run_s_measures_match_a_hand_count():
     _, steps, episodes = _runs()
     m = atlas.per_run(steps, episodes).set_index("run").loc["s0.3-learned-1"]
-    assert m["return"] == pytest.approx(2.3) and m["saccades"] == 1.0
-    assert (m["on_a_early"], m["on_a_middle"], m["on_a_late"]) == (1.0, 0.0, 0.0)
-    assert (m["on_b_early"], m["on_b_middle"], m["on_stag_late"]) == (0.0, 0.5, 1.0)
-    assert m["intent_accuracy_3"] == 0.5
+    assert m["return"] == pytest.approx(2.3) and m["saccades"] == 1.0  # (0 + 2 + 1) / 3
+    # the 3-step episode's thirds are its steps 0, 1 and 2 (on A, on A, on B)
+    assert (m["on_a_early"], m["on_a_middle"], m["on_a_late"]) == (1.0, pytest.approx(1 / 5), 0.0)
+    assert (m["on_b_early"], m["on_b_middle"], m["on_b_late"]) == (0.0, pytest.approx(2 / 5), pytest.approx(1 / 5))
+    assert m["on_stag_late"] == pytest.approx(4 / 5)
+    assert m["intent_accuracy_3"] == 0.5  # the 3-step episode has no step 3
 
 
 def test_the_value_of_looking_pairs_each_learned_run_with_the_pinned_run_of_its_cell_and_seed():
