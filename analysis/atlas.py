@@ -65,7 +65,8 @@ def per_run(steps: pd.DataFrame, episodes: pd.DataFrame) -> pd.DataFrame:
         .unstack("phase")
     )
     shares.columns = [f"{column}_{p}" for column, p in shares.columns]
-    out = by_run.join(shares)
+    # A phase no step of a run falls in (every episode shorter than 3 steps) is NaN, not absent.
+    out = by_run.join(shares.reindex(columns=[f"on_{o}_{p}" for o in LOOKED_AT for p in PHASES]))
     intent = [f"intent_p_{p}" for p in PARTNER_POLICIES if f"intent_p_{p}" in steps.columns]
     at = steps[steps["step"] == INTENT_STEP]
     if intent and at[intent].notna().all(axis=None):

@@ -139,3 +139,15 @@ def test_an_atlas_away_from_the_default_eyes_has_no_paper_s_point():
     axes = ["cog.rho_smear", "cog.n_scales"]
     assert atlas.default_point(table, axes) == {"cog.rho_smear": 0.3, "cog.n_scales": 4}
     assert atlas.default_point(table.assign(**{"cog.acuity": "eccentricity"}), axes) is None
+
+
+def test_a_run_whose_episodes_never_reach_a_phase_has_it_as_nan():
+    steps = pd.DataFrame(
+        {"run": "r", "game": 0, "episode": 0, "step": [0], "on_a": [True], "on_stag": [False], "on_b": [False]}
+    )
+    episodes = pd.DataFrame(
+        {"run": ["r"], "game": [0], "episode": [0], "return": [1.0], "saccades": [0], "length": [1]}
+    )
+    m = atlas.per_run(steps, episodes).iloc[0]
+    assert m["on_a_early"] == 1.0 and np.isnan(m["on_a_middle"]) and np.isnan(m["on_b_late"])
+    assert np.isnan(m["intent_accuracy_3"])  # no intent head
