@@ -30,13 +30,8 @@ GAZE = "agent.gaze"
 PHASES = ("early", "middle", "late")  # thirds of each episode's steps
 LOOKED_AT = ("a", "stag", "b")  # the step table's on_<object> columns the atlas reads
 INTENT_STEP = 3
-MEASURES = (
-    "return",
-    "value_of_looking",
-    "saccades",
-    "intent_accuracy_3",
-    *(f"on_{o}_{p}" for o in LOOKED_AT for p in PHASES),
-)
+SHARES = tuple(f"on_{o}_{p}" for o in LOOKED_AT for p in PHASES)  # the gaze's share on each object by phase
+MEASURES = ("return", "value_of_looking", "saccades", "intent_accuracy_3", *SHARES)
 TITLES = {
     "return": "return (learned gaze)",
     "value_of_looking": "value of looking (learned - pinned)",
@@ -66,7 +61,7 @@ def per_run(steps: pd.DataFrame, episodes: pd.DataFrame) -> pd.DataFrame:
     )
     shares.columns = [f"{column}_{p}" for column, p in shares.columns]
     # A phase no step of a run falls in (every episode shorter than 3 steps) is NaN, not absent.
-    out = by_run.join(shares.reindex(columns=[f"on_{o}_{p}" for o in LOOKED_AT for p in PHASES]))
+    out = by_run.join(shares.reindex(columns=list(SHARES)))
     intent = [f"intent_p_{p}" for p in PARTNER_POLICIES if f"intent_p_{p}" in steps.columns]
     at = steps[steps["step"] == INTENT_STEP]
     if intent and at[intent].notna().all(axis=None):
@@ -118,8 +113,8 @@ def heatmaps(
     cols = min(3, len(measures))
     rows = -(-len(measures) // cols)
     fig, panels = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.2 * rows), squeeze=False)
+    data = grid.assign(_row=grid[y] if y else "")
     for ax, m in zip(panels.flat, measures):
-        data = grid.assign(_row=grid[y] if y else "")
         wide = data.pivot_table(index="_row", columns=x, values=m, aggfunc="mean", dropna=False)
         centred = m == "value_of_looking"
         sns.heatmap(

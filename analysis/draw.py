@@ -68,7 +68,7 @@ def draw_atlas(table: pd.DataFrame, steps: pd.DataFrame, episodes: pd.DataFrame,
     point = atlas.default_point(table, axes[:2]) if len(axes) <= 2 else None
     for values, part in grid.groupby(axes[2:]) if len(axes) > 2 else [((), grid)]:
         suffix = "".join(f"_{k.split('.')[-1]}-{v}" for k, v in zip(axes[2:], np.atleast_1d(values)))
-        for name, measures in (("atlas", atlas.MEASURES[:4]), ("atlas_gaze", atlas.MEASURES[4:])):
+        for name, measures in (("atlas", atlas.MEASURES[: -len(atlas.SHARES)]), ("atlas_gaze", atlas.SHARES)):
             written += figures.save(atlas.heatmaps(part, axes[:2], measures, point), out, f"{name}{suffix}")
     return written
 
