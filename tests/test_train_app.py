@@ -154,10 +154,10 @@ def test_smoke_app_end_to_end(tmp_path):
     assert (metrics.gaze_ent_coef == 0.01).all()  # constant unless train.anneal_gaze_ent
     evals = pd.read_parquet(run / rundir.EVAL)
     assert evals[["update", "policy"]].values.tolist() == [[2, "greedy"], [2, "sampled"], [4, "greedy"], [4, "sampled"]]
-    assert (evals.episodes == 64).all()
+    assert (evals.episodes == 32).all()
     assert summary["eval_return"] == pytest.approx(evals.mean_return.iloc[-1])
     refs = json.loads((run / rundir.REFERENCES).read_text())
-    assert set(refs) == {"oracle", "blind_stag", "blind_plant", "observer"} and refs["oracle"]["episodes"] == 64
+    assert set(refs) == {"oracle", "blind_stag", "blind_plant", "observer"} and refs["oracle"]["episodes"] == 32
     model = torch.load(run / rundir.MODEL, weights_only=False)
     assert model["config"]["agent"]["memory"] == 64 and "lstm.weight_hh_l0" in model["agent"]
 

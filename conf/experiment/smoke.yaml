@@ -5,7 +5,7 @@ train:
   num_envs: 32
   rollout_steps: 32
   eval_every: 2
-  eval_episodes: 64
+  eval_episodes: 32
   checkpoint_every: 1
   threads: 1
   progress: false
