@@ -58,9 +58,12 @@ def people_steps(steps: pd.DataFrame, sessions: list[Path]) -> pd.DataFrame:
 
 def draw_atlas(table: pd.DataFrame, steps: pd.DataFrame, episodes: pd.DataFrame, out: Path) -> list[Path]:
     """The atlas of runs trained with both gaze modes (analysis/atlas.py): ``atlas.csv`` and its
-    heat-maps over the first two swept keys, one pair of figures per value of any further ones."""
+    heat-maps over the first two swept keys, one pair of figures per value of any further ones.
+    Runs that differ in gaze mode and seed alone are one cell: its row, and no heat-map."""
     axes = [c for c in figures.swept(table) if c != atlas.GAZE]
     if not axes:
+        axes = [c for c in table.columns if c.startswith("cog.")][:1]  # a key the one cell holds fixed
+        atlas.cells(table, atlas.per_run(steps, episodes), axes).to_csv(out / "atlas.csv", index=False)
         return []
     grid = atlas.cells(table, atlas.per_run(steps, episodes), axes)
     grid.to_csv(out / "atlas.csv", index=False)

@@ -83,6 +83,17 @@ def test_the_value_of_looking_pairs_each_learned_run_with_the_pinned_run_of_its_
     assert grid.loc[1.0, "return"] == pytest.approx(2.5)  # the learned runs of both seeds
 
 
+def test_runs_differing_in_gaze_mode_and_seed_alone_are_one_cell(tmp_path):
+    from analysis.draw import draw_atlas
+
+    table, steps, episodes = _runs()
+    one = table[table["cog.rho_smear"] == 0.3]
+    assert draw_atlas(one, steps[steps.run.isin(one.run)], episodes[episodes.run.isin(one.run)], tmp_path) == []
+    grid = pd.read_csv(tmp_path / "atlas.csv")
+    assert len(grid) == 1 and grid.loc[0, "seeds"] == 2
+    assert grid.loc[0, "value_of_looking"] == pytest.approx(1.5 * 0.3) and grid.loc[0, "return"] == pytest.approx(1.8)
+
+
 def test_the_heat_maps_outline_the_default_config_s_cell():
     table, steps, episodes = _runs()
     grid = atlas.cells(table, atlas.per_run(steps, episodes), ["cog.rho_smear", "cog.n_scales"])

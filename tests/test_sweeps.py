@@ -40,6 +40,8 @@ def _jobs(sweep: str) -> list[dict]:
                 "fixation_ms": job.cog.fixation_ms,
                 "mix": dict(job.env.partner_mix),
                 "anneal_gaze_ent": job.train.anneal_gaze_ent,
+                "n_scales": job.cog.n_scales,
+                "gaze": job.agent.gaze,
             }
         )
     return jobs
@@ -64,6 +66,10 @@ def _jobs(sweep: str) -> list[dict]:
         (
             "gaze_bonus",
             [{"anneal_gaze_ent": a, "seed": seed} for a, seed in itertools.product([False, True], [0, 1, 2])],
+        ),
+        (
+            "looking_pays",
+            [{"n_scales": 3, "gaze": g, "seed": seed} for g, seed in itertools.product(["learned", "centre"], [0, 1, 2])],
         ),
         (
             "gap",
