@@ -119,16 +119,21 @@ def draw_all(
     steps = all_steps[~all_steps.run.isin(person)] if len(all_steps) else all_steps
     episodes_ = all_episodes[~all_episodes.run.isin(person)] if len(all_episodes) else all_episodes
     people = people_steps(all_steps, sessions) if sessions else pd.DataFrame()
+    # Where a pinned gaze looks says nothing of where B chooses to: the gaze figures read the
+    # runs whose gaze head chooses (all of them unless some ran at agent.gaze=centre).
+    pinned = table.loc[table[atlas.GAZE].astype(str) == "centre", "run"] if atlas.GAZE in table else []
+    gazing = steps[~steps.run.isin(pinned)] if len(steps) else steps
     written: list[Path] = []
     out.mkdir(parents=True, exist_ok=True)
     if len(table):
         table.to_csv(out / "runs.csv", index=False)
     if len(metrics):
         written += figures.save(figures.learning_curves(metrics, table), out, "learning_curves")
+    if len(gazing):
+        if figures.has_reading(gazing, "intent_entropy"):  # an agent's intent head
+            written += figures.save(figures.figure2_entropy(gazing), out, "figure2_entropy")
+        written += figures.save(figures.figure2_mix(gazing), out, "figure2_mix")
     if len(steps):
-        if figures.has_reading(steps, "intent_entropy"):  # an agent's intent head
-            written += figures.save(figures.figure2_entropy(steps), out, "figure2_entropy")
-        written += figures.save(figures.figure2_mix(steps), out, "figure2_mix")
         params = figures.swept(table) or [None]
         for p in params:
             name = "outcomes" if p is None else f"outcomes_by_{p.replace('.', '_')}"
@@ -137,8 +142,8 @@ def draw_all(
         summary.to_csv(out / "episodes_by_run.csv")
         if atlas.is_atlas(table):
             written += draw_atlas(table, steps, episodes_, out)
-    both = pd.concat([steps.assign(**{GROUP: AGENTS}), people.assign(**{GROUP: PEOPLE})], ignore_index=True)
-    rows = GROUP if len(people) and len(steps) else None
+    both = pd.concat([gazing.assign(**{GROUP: AGENTS}), people.assign(**{GROUP: PEOPLE})], ignore_index=True)
+    rows = GROUP if len(people) and len(gazing) else None
     if len(both) and figures.has_reading(both, "ideal_entropy"):
         written += figures.save(figures.figure2_ideal(both, rows=rows), out, "figure2_ideal")
     if len(both):

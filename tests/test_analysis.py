@@ -327,3 +327,31 @@ def test_analysis_app_draws_people_beside_an_agent(trained, play_dir, tmp_path):
     analysis_app([str(play_dir), "--out", str(alone)])
     assert {"figure2_ideal.png", "gaze_heatmap.png", "film_strip.png"} <= {p.name for p in alone.iterdir()}
     assert "figure2_entropy.png" not in {p.name for p in alone.iterdir()}
+
+
+def test_the_gaze_figures_leave_out_runs_whose_gaze_is_pinned(trained, tmp_path, monkeypatch):
+    """Beside a pinned-gaze run (agent.gaze=centre), Figure 2 and the heat-map read the learned
+    run's steps alone, and the tables of runs and episodes hold both."""
+    from analysis import figures
+
+    root = tmp_path / "runs"
+    shutil.copytree(trained, root / "learned")
+    train(compose_smoke("seed=0", "train.eval_episodes=16", "agent.gaze=centre"), root / "pinned")
+    read = {}
+
+    def spy(name):
+        drawn = getattr(figures, name)
+
+        def spied(steps, *args, **kwargs):
+            read[name] = steps
+            return drawn(steps, *args, **kwargs)
+
+        return spied
+
+    for name in ("figure2_entropy", "figure2_mix", "gaze_heatmap"):
+        monkeypatch.setattr(figures, name, spy(name))
+    out = tmp_path / "figures"
+    analysis_app([str(root), "--out", str(out), "--episodes", "16"])
+    assert set(read) == {"figure2_entropy", "figure2_mix", "gaze_heatmap"}
+    assert all(set(steps.run) == {str(root / "learned")} for steps in read.values())
+    assert set(pd.read_csv(out / "episodes_by_run.csv").run) == {str(root / "learned"), str(root / "pinned")}
