@@ -69,7 +69,10 @@ def _jobs(sweep: str) -> list[dict]:
         ),
         (
             "looking_pays",
-            [{"n_scales": 3, "gaze": g, "seed": seed} for g, seed in itertools.product(["learned", "centre"], [0, 1, 2])],
+            [
+                {"n_scales": 3, "gaze": g, "seed": seed}
+                for g, seed in itertools.product(["learned", "centre"], [0, 1, 2])
+            ],
         ),
         (
             "gap",
