@@ -329,6 +329,7 @@ def test_analysis_app_draws_people_beside_an_agent(trained, play_dir, tmp_path):
     assert "figure2_entropy.png" not in {p.name for p in alone.iterdir()}
 
 
+@pytest.mark.slow  # a second training and the analysis app over both: 10-20 s
 def test_the_gaze_figures_leave_out_runs_whose_gaze_is_pinned(trained, tmp_path, monkeypatch):
     """Beside a pinned-gaze run (agent.gaze=centre), Figure 2 and the heat-map read the learned
     run's steps alone, and the tables of runs and episodes hold both."""

@@ -193,9 +193,10 @@ def _results(run: Path) -> pd.DataFrame:
 
 
 def test_same_seed_same_run_other_seed_other_run(tmp_path):
-    train(compose_smoke(), tmp_path / "a")
-    train(compose_smoke(), tmp_path / "b")
-    train(compose_smoke("seed=1"), tmp_path / "c")
+    short = ("train.total_steps=2048", "train.eval_episodes=16")  # two updates and an evaluation
+    train(compose_smoke(*short), tmp_path / "a")
+    train(compose_smoke(*short), tmp_path / "b")
+    train(compose_smoke(*short, "seed=1"), tmp_path / "c")
     assert _same_params(_params(tmp_path / "a"), _params(tmp_path / "b"))
     pd.testing.assert_frame_equal(_results(tmp_path / "a"), _results(tmp_path / "b"))
     pd.testing.assert_frame_equal(
