@@ -61,12 +61,13 @@ def draw_atlas(table: pd.DataFrame, steps: pd.DataFrame, episodes: pd.DataFrame,
     heat-maps over the first two swept keys, one pair of figures per value of any further ones.
     Runs that differ in gaze mode and seed alone are one cell: its row, and no heat-map."""
     axes = [c for c in figures.swept(table) if c != atlas.GAZE]
-    if not axes:
+    one_cell = not axes
+    if one_cell:
         axes = [c for c in table.columns if c.startswith("cog.")][:1]  # a key the one cell holds fixed
-        atlas.cells(table, atlas.per_run(steps, episodes), axes).to_csv(out / "atlas.csv", index=False)
-        return []
     grid = atlas.cells(table, atlas.per_run(steps, episodes), axes)
     grid.to_csv(out / "atlas.csv", index=False)
+    if one_cell:
+        return []
     written: list[Path] = []
     point = atlas.default_point(table, axes[:2]) if len(axes) <= 2 else None
     for values, part in grid.groupby(axes[2:]) if len(axes) > 2 else [((), grid)]:
