@@ -35,14 +35,20 @@ def across_runs(df: pd.DataFrame, by: list[str], value: str, level: float = 0.95
     return out
 
 
+ROUNDING = 1e-9  # a column narrower than this holds one value
+
+
 def bin_column(df: pd.DataFrame, column: str, bins: int | np.ndarray = 8, name: str | None = None) -> pd.DataFrame:
     """``df`` with ``name`` (default ``<column>_bin``) holding the centre of ``column``'s bin:
     ``bins`` equal-width bins over the observed range, or the given edges."""
     name = name or f"{column}_bin"
     x = df[column]
     edges = np.linspace(x.min(), x.max(), bins + 1) if np.isscalar(bins) else np.asarray(bins, dtype=float)
-    if np.isscalar(bins) and edges[0] == edges[-1]:
-        edges = np.array([edges[0] - 0.5, edges[0] + 0.5])
+    if np.isscalar(bins) and edges[-1] - edges[0] < ROUNDING:
+        # One value, up to float rounding (an entropy of 0 computed as +-1e-16 under a single
+        # policy of A): one bin at it, or the noise is drawn as a spread of bins.
+        centre = round(float(x.mean()), 9)
+        edges = np.array([centre - 0.5, centre + 0.5])
     index = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, len(edges) - 2)
     centres = (edges[:-1] + edges[1:]) / 2
     return df.assign(**{name: centres[index]})

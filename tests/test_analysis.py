@@ -65,6 +65,9 @@ def test_bin_column_gives_bin_centres():
     assert out.h_bin.tolist() == [0.25, 0.25, 0.25, 0.75, 0.75, 0.75]  # the maximum falls in the last bin
     edges = bin_column(df, "h", np.array([0.0, 0.2, 1.0]), "b")
     assert edges.b.tolist() == [0.1, 0.1, 0.6, 0.6, 0.6, 0.6]
+    # An entropy of 0 under one policy of A, as float rounding leaves it, is one bin at 0
+    noise = bin_column(pd.DataFrame({"h": [-2e-16, 0.0, 2.8e-17, 2e-16]}), "h", 8)
+    assert noise.h_bin.tolist() == [0.0] * 4
 
 
 def test_mix_entropy_in_nats():
