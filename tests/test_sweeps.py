@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import torch
 from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 from hydra.core.override_parser.overrides_parser import OverridesParser
 
@@ -20,6 +21,16 @@ ROOT = Path(__file__).resolve().parent.parent
 MIXES = [{"stag": p / 10, "plant": round(1 - p / 10, 1)} for p in range(5, 11)]
 SIX = ("stag", "plant", "switcher", "hesitant", "follower", "noisy")
 # The partners sweep: each of A's six policies alone, then the even mix of all six.
+# The ledger's design: 10 points of torch's scrambled Sobol sequence over the prior's box, rounded.
+DESIGN = [
+    {
+        "rho_ocular": round(0.1 * u[0], 3),
+        "rho_smear": round(u[1], 2),
+        "fixation_ms": float(round((100 + 300 * u[2]) / 10) * 10),
+        "mix": {"stag": round(0.5 + 0.5 * u[3], 2), "plant": round(1 - round(0.5 + 0.5 * u[3], 2), 2)},
+    }
+    for u in torch.quasirandom.SobolEngine(4, scramble=True, seed=0).draw(10).tolist()
+]
 PARTNER_MIXES = [{k: float(k == one) for k in SIX} for one in SIX] + [dict.fromkeys(SIX, 0.1666667)]
 
 
@@ -73,6 +84,11 @@ def _jobs(sweep: str) -> list[dict]:
                 {"n_scales": 3, "gaze": g, "seed": seed}
                 for g, seed in itertools.product(["learned", "centre"], [0, 1, 2])
             ],
+        ),
+        pytest.param(  # 30 compositions (8 s): behind the slow marker, for the fast suite's time
+            "ledger",
+            [{**point, "seed": seed} for point, seed in itertools.product(DESIGN, [0, 1, 2])],
+            marks=pytest.mark.slow,
         ),
         (
             "gap",

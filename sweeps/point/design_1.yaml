@@ -1,0 +1,9 @@
+# @package _global_
+# Point 1 of the ledger's design: 10 points of a scrambled Sobol sequence over conf/prior/default.yaml's
+# box (torch.quasirandom.SobolEngine(4, scramble=True, seed=0), rounded; sweeps/sweep/ledger.yaml).
+cog:
+  rho_ocular: 0.081
+  rho_smear: 0.43
+  fixation_ms: 310.0
+env:
+  partner_mix: {stag: 0.94, plant: 0.06}

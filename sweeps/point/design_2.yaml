@@ -1,0 +1,9 @@
+# @package _global_
+# Point 2 of the ledger's design: 10 points of a scrambled Sobol sequence over conf/prior/default.yaml's
+# box (torch.quasirandom.SobolEngine(4, scramble=True, seed=0), rounded; sweeps/sweep/ledger.yaml).
+cog:
+  rho_ocular: 0.057
+  rho_smear: 0.98
+  fixation_ms: 170.0
+env:
+  partner_mix: {stag: 0.53, plant: 0.47}
