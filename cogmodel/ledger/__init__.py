@@ -205,48 +205,31 @@ def distance(a: pd.DataFrame, b: pd.DataFrame) -> tuple[float, int]:
 
 
 def distances(root: Path = ROOT) -> pd.DataFrame:
-    """Per specialist point and budget: its seeds, each pair of seeds' squared distance
-    (:func:`distance`), and, for every amortized entry evaluated there, each seed's distance from
-    the amortized agent's play at the point. One row per pair (``kind`` seeds or amortized)."""
-    found = [(d, read_entry(d)) for d in entries(root) if (d / rundir.SETTINGS).is_file()]
-    partners = PARTNERS
-    groups: dict[tuple, list[tuple[Path, dict]]] = {}
-    for d, e in found:
+    """Per specialist point and budget: each pair of its seeds' squared distance (:func:`distance`,
+    ``kind`` seeds) and each seed's from every amortized entry's play at the point (``kind``
+    amortized, where that entry is evaluated there). One row per pair."""
+    evaluated = [d for d in entries(root) if (d / rundir.SETTINGS).is_file()]
+    groups: dict[tuple[str, int], list[Path]] = {}
+    points: dict[str, dict] = {}
+    for d in evaluated:
+        e = read_entry(d)
         if e["kind"] == "specialist":
-            groups.setdefault((point_name(e["point"]), e["env_steps"]), []).append((d, e))
-    amortized = [(d, e) for d, e in found if e["kind"] == "amortized"]
+            points[point_name(e["point"])] = e["point"]
+            groups.setdefault((point_name(e["point"]), e["env_steps"]), []).append(d)
+    amortized = [d for d in evaluated if read_entry(d)["kind"] == "amortized"]
     rows = []
+
     for (point, steps), members in sorted(groups.items()):
-        feats = {d: features(d, partners) for d, _ in members}
-        for (d1, e1), (d2, e2) in combinations(members, 2):
-            d2_, n = distance(feats[d1], feats[d2])
+        feats = {d: features(d, PARTNERS) for d in members}
+        pairs = [("seeds", a, b, feats[b]) for a, b in combinations(members, 2)]
+        for sim in amortized:
+            at = point_dir(sim, points[point])
+            if (at / rundir.SETTINGS).is_file():
+                played = features(at, PARTNERS)
+                pairs += [("amortized", d, sim, played) for d in members]
+        for kind, a, b, fb in pairs:
+            d2, n = distance(feats[a], fb)
             rows.append(
-                {
-                    "point": point,
-                    "env_steps": steps,
-                    "kind": "seeds",
-                    "a": d1.name,
-                    "b": d2.name,
-                    "d2": d2_,
-                    "features": n,
-                }
+                {"point": point, "env_steps": steps, "kind": kind, "a": a.name, "b": b.name, "d2": d2, "features": n}
             )
-        for da, _ in amortized:
-            at = point_dir(da, members[0][1]["point"])
-            if not (at / rundir.SETTINGS).is_file():
-                continue
-            sim = features(at, partners)
-            for d, _ in members:
-                d2_, n = distance(feats[d], sim)
-                rows.append(
-                    {
-                        "point": point,
-                        "env_steps": steps,
-                        "kind": "amortized",
-                        "a": d.name,
-                        "b": da.name,
-                        "d2": d2_,
-                        "features": n,
-                    }
-                )
     return pd.DataFrame(rows, columns=["point", "env_steps", "kind", "a", "b", "d2", "features"])
