@@ -47,6 +47,7 @@ validation:
     unrecognized_links: warn
 nav:
   - Get started: index.md
+  - Which tool for which question: tools.md
   - The model: model.md
   - Configuration: configuration.md
   - Training: training.md
