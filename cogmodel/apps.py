@@ -27,7 +27,7 @@ from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf, open_dict, read_write
 
 from cogmodel import rundir
-from cogmodel.agent.load import run_config
+from cogmodel.agent.load import initial_weights, run_config
 from cogmodel.agent.model import tile_shape
 from cogmodel.config import (
     ConfigError,
@@ -141,6 +141,8 @@ def check_train(cfg: Any, run_dir: Path | None = None) -> RunConfig:
     run = parse_run(cfg)
     threads_of(cfg, "train.threads")
     check_memory(memory_needed(run))
+    if run.train.init is not None:  # the network to start from loads as this run's
+        initial_weights(run)
     if run_dir is not None:
         plain = OmegaConf.to_container(cfg, resolve=True)
         plain.pop("hydra", None)

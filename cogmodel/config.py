@@ -57,7 +57,12 @@ SECTION_KEYS = ("env", "cog", "agent", "train", "fit", "play")  # top-level keys
 # run written before it ran at: a saved config (a run's, a play session's) that lacks one is read
 # with that value (:func:`backfill`), so that runs of an earlier version still load, evaluate
 # and resume. A composed config must still hold every key.
-ADDED_KEYS: dict[str, Any] = {"train.anneal_gaze_ent": False, "cog.acuity": "pyramid", "cog.half_res_deg": 2.3}
+ADDED_KEYS: dict[str, Any] = {
+    "train.anneal_gaze_ent": False,
+    "cog.acuity": "pyramid",
+    "cog.half_res_deg": 2.3,
+    "train.init": None,
+}
 
 
 def backfill(cfg: DictConfig) -> DictConfig:
@@ -591,6 +596,13 @@ class TrainConfig:
         1, "torch CPU threads (one measured faster than two at the default config)", "threads", "int", lo=1
     )
     resume: bool = key(False, "continue the run directory's last checkpoint", "", "bool")
+    init: str | None = key(
+        None,
+        "a finished run whose final network this run starts from (fine-tuning; experiment=finetune): "
+        "the same network, told the same parameters on the same scale; null: a fresh network",
+        "",
+        "optional_text",
+    )
     progress: bool = key(True, "progress bar on stderr", "", "bool")
     tensorboard: bool = key(True, "TensorBoard scalars in <run>/tb/ beside the Parquet tables", "", "bool")
 
@@ -815,12 +827,20 @@ def parse_run(cfg: Any) -> RunConfig:
     # Training game i is seeded seed * num_envs + i, a torch.long.
     seed = _int(cfg, "", "seed", 0, INT_MAX // train.num_envs - 1)
     agent, prior = AgentConfig.from_cfg(cfg["agent"]), parse_prior(cfg, env, cog)
-    if agent.conditioned and (prior is None or not prior.varying):
+    if agent.conditioned and (prior is None or not prior.told):
         raise _bad(
             "agent.conditioned",
             True,
             "false unless a prior draws some parameter per game (prior=default, "
-            "or experiment=amortized); there is nothing to tell the agent",
+            "or experiment=amortized) or tells a fixed one over a scale (prior=at_point); "
+            "there is nothing to tell the agent",
+        )
+    if agent.conditioned and not prior.varying and train.init is None:
+        raise _bad(
+            "train.init",
+            None,
+            "a finished amortized run to fine-tune where the prior varies nothing (prior=at_point): "
+            "told only fixed values, a fresh network learns nothing from them",
         )
     return RunConfig(env, cog, agent, train, seed, prior)
 
@@ -859,6 +879,14 @@ class ParamPrior:
     low: float
     high: float
     edges: float = 0.0  # probability that a draw is a bound itself (low or high, half each), not from dist
+    # A fixed parameter a conditioned agent is still told, over this (low, high): the scale of the
+    # amortized agent a fine-tuned one starts from (conf/prior/at_point.yaml); None: not told.
+    scale: tuple[float, float] | None = None
+
+    @property
+    def told_range(self) -> tuple[float, float] | None:
+        """The range a conditioned agent is told this parameter over, or None where it is not told."""
+        return self.scale if self.fixed else (self.low, self.high)
 
     @property
     def fixed(self) -> bool:
@@ -880,6 +908,20 @@ class PriorConfig:
     def varying(self) -> tuple[str, ...]:
         """The names whose values differ between games."""
         return tuple(n for n, p in zip(PRIOR_PARAMS, self.params) if not p.fixed)
+
+    @property
+    def told(self) -> tuple[str, ...]:
+        """The names a conditioned agent is told: those that vary, and fixed ones given a scale."""
+        return tuple(n for n, p in zip(PRIOR_PARAMS, self.params) if p.told_range is not None)
+
+    def told_scale(self) -> dict[str, tuple[str, float, float]]:
+        """What a conditioned agent's told values mean: each told name's (dist, low, high) over which
+        it is mapped to [-1, 1] (a fixed one's scale as uniform)."""
+        return {
+            n: ("log_uniform" if p.dist == "log_uniform" else "uniform", *p.told_range)
+            for n, p in zip(PRIOR_PARAMS, self.params)
+            if p.told_range is not None
+        }
 
     def outside(self, env: EnvConfig, cog: CogConfig) -> list[str]:
         """The parameters whose config value lies outside this prior, as ``name = value not in
@@ -924,9 +966,11 @@ class PriorConfig:
 
 
 def _param_prior(c: Any, key: str, name: str, value: float) -> ParamPrior:
-    """One entry of a prior: ``{dist: fixed}`` (at the config's ``value``) or ``{dist: uniform |
-    log_uniform, low: .., high: .., edges: ..}``, each bound in the range the parameter's own key
-    allows; ``edges`` (optional, in [0, 1], default 0) puts that probability on the two bounds."""
+    """One entry of a prior: ``{dist: fixed}`` (at the config's ``value``; with ``low`` and
+    ``high``, a conditioned agent is still told it, over that range, which must hold ``value``) or
+    ``{dist: uniform | log_uniform, low: .., high: .., edges: ..}``, each bound in the range the
+    parameter's own key allows; ``edges`` (optional, in [0, 1], default 0) puts that probability
+    on the two bounds."""
     if not isinstance(c, Mapping) or "dist" not in c:
         raise _bad(
             key, c, f"a mapping with 'dist' among {list(PRIOR_DISTS)} (and low, high, optionally edges, unless fixed)"
@@ -934,11 +978,19 @@ def _param_prior(c: Any, key: str, name: str, value: float) -> ParamPrior:
     dist = c["dist"]
     if dist not in PRIOR_DISTS:
         raise _bad(f"{key}.dist", dist, f"one of {list(PRIOR_DISTS)}")
-    if dist == "fixed":  # the value lives once, in cog (or env.partner_mix)
-        _require(c, key, ("dist",))
-        return ParamPrior(dist, value, value)
-    _require(c, key, ("dist", "low", "high", "edges"), optional=("edges",))
     check = _fraction if name == "p_stag" else _float  # the checks of the parameter's own key
+    if dist == "fixed":  # the value lives once, in cog (or env.partner_mix)
+        _require(c, key, ("dist", "low", "high"), optional=("low", "high"))
+        if "low" not in c and "high" not in c:
+            return ParamPrior(dist, value, value)
+        _require(c, key, ("dist", "low", "high"))  # a scale has both bounds
+        low, high = check(c, key, "low"), check(c, key, "high")
+        if not low < high:
+            raise _bad(key, f"low={low!r}, high={high!r}", "low < high for a fixed parameter's told scale")
+        if not low <= value <= high:
+            raise _bad(key, f"low={low!r}, high={high!r}", f"a told scale that holds the config's value {value!r}")
+        return ParamPrior(dist, value, value, scale=(low, high))
+    _require(c, key, ("dist", "low", "high", "edges"), optional=("edges",))
     low, high = check(c, key, "low"), check(c, key, "high")
     edges = _fraction(c, key, "edges") if "edges" in c else 0.0
     if low > high:

@@ -11,7 +11,7 @@ import torch
 from omegaconf import OmegaConf
 
 from analysis.load import load
-from cogmodel.agent.load import load_agent
+from cogmodel.agent.load import load_agent, run_config
 from cogmodel.agent.model import Agent, Heads
 from cogmodel.apps import CHECKS
 from cogmodel.config import (
@@ -244,3 +244,43 @@ def test_a_run_trained_at_one_point_is_evaluated_there_only(tmp_path):
     with pytest.raises(ConfigError, match=r"'cog.rho_ocular' = 0.05 .*trained at one point .*experiment=amortized"):
         CHECKS["evaluate"](compose_config([f"run={tmp_path}", "cog.rho_ocular=0.05"], "evaluate"))
     assert not (tmp_path / "points").exists()
+
+
+def test_a_fine_tuned_run_starts_from_its_amortized_network_told_its_point_on_the_same_scale(amortized, tmp_path):
+    """experiment=finetune: the network starts as train.init's ended (the optimiser afresh), and
+    at the point it is told what the amortized agent is told there."""
+    from cogmodel.train.loop import begin
+
+    point = ["cog.rho_ocular=0.05", "cog.rho_smear=0.7", "cog.fixation_ms=300.0"]
+    cfg = compose_config(["experiment=finetune", "+experiment@_global_=smoke", f"train.init={amortized}", *point])
+    run = parse_run(cfg)
+    ts, _ = begin(cfg, run, tmp_path / "run")
+    init = load_agent(amortized)[0]
+    assert all(torch.equal(a, b) for a, b in zip(ts.agent.state_dict().values(), init.state_dict().values()))
+    game = StagHunt(run.env, run.cog, 1, prior=run_config(amortized)[1].prior, observe=("params",))
+    game.reset(0)
+    obs = _set(game, rho_ocular=[0.05], rho_smear=[0.7], fixation_ms=[300.0], p_stag=[0.8])
+    assert torch.equal(ts.agent.conditions(ts.obs)[:1], init.conditions(obs))
+
+
+@pytest.mark.parametrize(
+    "overrides, fragments",
+    [
+        (["train.init=MISSING"], ["'train.init' = 'MISSING'", "holds no model.pt"]),
+        (["agent.hidden=64"], ["does not load as this run's", "size mismatch"]),
+        (["prior.rho_ocular.high=0.2"], ["is told {'rho_ocular': ('uniform', 0.0, 0.1)", "same scale"]),
+        (["~train.init"], ["'train.init' = None", "amortized run to fine-tune", "prior=at_point"]),
+    ],
+)
+def test_fine_tuning_refuses_a_network_it_cannot_start_from(amortized, tmp_path, overrides, fragments):
+    from cogmodel.apps import check_train
+
+    given = [o.replace("MISSING", str(tmp_path / "none")) for o in overrides]
+    init = [] if "~train.init" in overrides else [f"train.init={amortized}"]
+    cfg = compose_config(
+        ["experiment=finetune", "+experiment@_global_=smoke", *init, *[o for o in given if o != "~train.init"]]
+    )
+    with pytest.raises(ConfigError) as err:
+        check_train(cfg)
+    for f in fragments:
+        assert f.replace("MISSING", str(tmp_path / "none")) in str(err.value), (f, str(err.value))

@@ -329,6 +329,12 @@ def test_train_app_composes_the_prior_group():
             ["prior.p_stag.edges", "1.5", "[0, 1]"],
         ),
         ({"p_stag": {"dist": "fixed", "edges": 0.2}}, ["prior.p_stag", "edges", "dist"]),
+        ({"rho_ocular": {"dist": "fixed", "low": 0.0}}, ["prior.rho_ocular", "high", "it needs"]),
+        (
+            {"rho_ocular": {"dist": "fixed", "low": 0.02, "high": 0.1}},
+            ["prior.rho_ocular", "low=0.02", "holds the config's value 0.01"],
+        ),
+        ({"rho_ocular": {"dist": "fixed", "low": 0.01, "high": 0.01}}, ["prior.rho_ocular", "low < high"]),
     ],
 )
 def test_bad_priors_name_key_value_and_what_is_allowed(entries, fragments):
@@ -400,3 +406,17 @@ def test_a_varying_rho_smear_needs_the_pyramid_s_acuity():
     assert PriorConfig.from_cfg(
         {"rho_smear": {"dist": "fixed"}, "rho_ocular": DEFAULT_PRIOR["rho_ocular"]}, env, cog
     ).varying == ("rho_ocular",)
+
+
+def test_a_fixed_parameter_with_a_scale_plays_its_value_and_is_told_over_the_scale():
+    """prior=at_point: every game at the config's point, told over default.yaml's ranges, its
+    told scale exactly the default prior's (the amortized agent a fine-tuned one starts from)."""
+    env, cog = parse(load_config({"cog": {"rho_ocular": 0.05}}))
+    at_point, default = load_prior("at_point", env, cog), load_prior("default", env, cog)
+    assert at_point.varying == () and at_point.told == default.varying
+    assert at_point.told_scale() == default.told_scale()
+    assert at_point["rho_ocular"].low == at_point["rho_ocular"].high == 0.05
+    game = StagHunt(env, cog, 16, prior=at_point)
+    game.reset(3)
+    assert (game.params == torch.tensor([list(game.params[0])] * 16)).all()
+    assert game.params[0, COL["rho_ocular"]] == 0.05

@@ -41,3 +41,37 @@ def run_config(run_dir: Path) -> tuple[DictConfig, RunConfig]:
         return cfg, parse_run(cfg)
     except (ConfigError, KeyError, TypeError) as error:
         raise ConfigError(f"{path} is not a training run's config: {' '.join(str(error).split())}") from None
+
+
+def initial_weights(run: RunConfig) -> dict[str, torch.Tensor]:
+    """The final network of ``run.train.init`` (a finished run) for ``run`` to start from, checked:
+    it loads into ``run``'s network as it is (the same shapes), and a conditioned network is told
+    the same parameters over the same scale (conf/prior/at_point.yaml keeps the amortized agent's).
+    Refused naming the key ``train.init``."""
+    value = run.train.init
+
+    def bad(why: str) -> ConfigError:
+        return ConfigError(f"config key 'train.init' = {value!r} is invalid: {why}")
+
+    init_dir = Path(value)
+    if not (init_dir / rundir.MODEL).is_file():
+        raise bad(f"it holds no {rundir.MODEL}; allowed the directory of a finished training run")
+    try:
+        trained = run_config(init_dir)[1]
+    except ConfigError as error:
+        raise bad(str(error)) from None
+    ours = run.prior.told_scale() if run.agent.conditioned else {}
+    theirs = trained.prior.told_scale() if trained.agent.conditioned else {}
+    if ours != theirs:
+        raise bad(
+            f"its network is told {theirs or 'nothing'}, this run's would be told {ours or 'nothing'}; allowed a "
+            "run told the same parameters over the same scale (experiment=finetune from experiment=amortized)"
+        )
+    try:
+        weights = torch.load(init_dir / rundir.MODEL, weights_only=True)["agent"]
+        Agent(run.env, run.cog, run.agent, run.prior).load_state_dict(weights)
+    except Exception as error:  # truncated, foreign, or a network of other shapes
+        raise bad(
+            f"its network does not load as this run's ({rundir.one_line(error)}); allowed a run of the same network"
+        ) from None
+    return weights

@@ -109,7 +109,8 @@ class Agent(nn.Module):
     head gets 0.01 as well, so it starts near the uniform prediction.
 
     An amortized agent (``agent.conditioned``) is also told the parameters its game drew this
-    episode (the observation's ``params``): each parameter its ``prior`` varies, mapped
+    episode (the observation's ``params``): each parameter its ``prior`` tells (those it varies,
+    and fixed ones given a scale: a fine-tuned agent's, conf/prior/at_point.yaml), mapped
     linearly (log-uniform ones in log) from the prior's [low, high] to [-1, 1], enters the
     combined code through its own linear layer beside the glimpse's and the location's
     (:meth:`conditions`). With ``agent.told`` they also reach the heads, through a linear layer
@@ -132,11 +133,12 @@ class Agent(nn.Module):
         self.glimpse = _init(nn.Linear(n_tiles * agent.channels, agent.hidden), relu)
         self.location = _init(nn.Linear(2, agent.hidden), relu)
         self.condition = None
-        if agent.conditioned:  # parse_run has checked that the prior varies something
-            told = [PRIOR_PARAMS.index(n) for n in prior.varying]
-            low = torch.tensor([prior.params[i].low for i in told], dtype=torch.float64)
-            high = torch.tensor([prior.params[i].high for i in told], dtype=torch.float64)
-            log = torch.tensor([prior.params[i].dist == "log_uniform" for i in told])
+        if agent.conditioned:  # parse_run has checked that the prior tells something
+            scale = prior.told_scale()
+            told = [PRIOR_PARAMS.index(n) for n in scale]
+            low = torch.tensor([lo for _, lo, _ in scale.values()], dtype=torch.float64)
+            high = torch.tensor([hi for _, _, hi in scale.values()], dtype=torch.float64)
+            log = torch.tensor([dist == "log_uniform" for dist, _, _ in scale.values()])
             self.register_buffer("told", torch.tensor(told), persistent=False)
             self.register_buffer("told_log", log, persistent=False)
             self.register_buffer("told_low", torch.where(log, low.log(), low), persistent=False)

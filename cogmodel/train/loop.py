@@ -25,6 +25,7 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 from cogmodel import rundir
+from cogmodel.agent.load import initial_weights
 from cogmodel.agent.model import Agent, State, choose, log_prob_and_entropy
 from cogmodel.agent.player import AgentPlayer
 from cogmodel.config import RunConfig, TrainConfig, parse_run
@@ -379,6 +380,8 @@ def begin(cfg: DictConfig, run: RunConfig, run_dir: Path) -> tuple[TrainState, d
             reference_summaries(run.env, run.cog, tc.eval_episodes, tc.eval_seed, tc.num_envs),
             run_dir / rundir.REFERENCES,
         )
+        if tc.init is not None:  # fine-tuning: the network starts as train.init's ended; Adam starts afresh
+            ts.agent.load_state_dict(initial_weights(run))
     else:
         ts.load_state_dict(checkpoint)
     return ts, plain

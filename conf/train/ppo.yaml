@@ -25,5 +25,6 @@ eval_seed: 1000000000  # evaluation game i is seeded eval_seed + i in every run 
 checkpoint_every: 25  # updates: updates between checkpoints
 threads: 1  # threads: torch CPU threads (one measured faster than two at the default config)
 resume: false  # continue the run directory's last checkpoint
+init: null  # a finished run whose final network this run starts from (fine-tuning; experiment=finetune): the same network, told the same parameters on the same scale; null: a fresh network
 progress: true  # progress bar on stderr
 tensorboard: true  # TensorBoard scalars in <run>/tb/ beside the Parquet tables
