@@ -774,6 +774,13 @@ class SessionConfig:
     max_request_kb: int = key(
         512, "largest request body the server reads (a step's pointer samples included)", "KiB", "int", lo=1
     )
+    max_sessions: int = key(
+        1000,
+        "sessions one server process creates; one more is refused (429) until the server restarts",
+        "sessions",
+        "int",
+        lo=1,
+    )
 
     @classmethod
     def from_cfg(cls, cfg: Any, prefix: str = "play") -> SessionConfig:

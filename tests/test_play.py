@@ -35,6 +35,15 @@ def make_server(root: Path, *overrides: str) -> PlayServer:
     return PlayServer(OmegaConf.to_container(cfg, resolve=True))
 
 
+ORIGIN = "http://127.0.0.1:8765"  # the server's own origin at play.port's default: its Host is 127.0.0.1:8765
+
+
+def serve(server: PlayServer) -> TestClient:
+    """A client of ``server``'s app as its page is: at its own origin (TestClient's default Host,
+    testserver, is another site's name, which the app refuses)."""
+    return TestClient(server.app(), base_url=ORIGIN)
+
+
 class Player:
     """A scripted participant through the API (the page's requests, with random moves and gaze)."""
 
@@ -87,17 +96,19 @@ def replay(steps: pd.DataFrame, cfg, seed: int) -> None:
 
 
 def snapshot(root: Path) -> dict[str, tuple[int, str]]:
-    """Every file under ``root``: its size and hash."""
+    """Every file under ``root``: its size and hash; every directory, as (-1, "dir") (a refused
+    request makes no empty participant directory either)."""
     return {
         str(p.relative_to(root)): (p.stat().st_size, hashlib.sha256(p.read_bytes()).hexdigest())
-        for p in sorted(root.rglob("*"))
         if p.is_file()
+        else (-1, "dir")
+        for p in sorted(root.rglob("*"))
     }
 
 
 def test_a_session_is_recorded_in_the_evaluation_schema_and_replays(tmp_path):
     server = make_server(tmp_path / "play")
-    client = TestClient(server.app())
+    client = serve(server)
     player = Player(client)
     practice = player.play_episode()
     assert not practice["state"]["finished"] and practice["state"]["session_return"] == 0  # practice: not recorded
@@ -129,7 +140,7 @@ def test_a_session_is_recorded_in_the_evaluation_schema_and_replays(tmp_path):
 
 
 def test_two_sessions_of_one_participant_never_share_a_directory(tmp_path):
-    client = TestClient(make_server(tmp_path / "play").app())
+    client = serve(make_server(tmp_path / "play"))
     first, second = Player(client), Player(client)
     assert (first.state["session"], second.state["session"]) == ("s1", "s2")
     assert first.secret != second.secret
@@ -138,8 +149,9 @@ def test_two_sessions_of_one_participant_never_share_a_directory(tmp_path):
     assert refused.status_code == 403
 
 
-def hostile_requests(player: Player, big_kb: int) -> list[tuple[str, str, object]]:
-    """(method, path, JSON body or raw bytes) of requests the server must refuse with a 4xx."""
+def hostile_requests(player: Player, big_kb: int, port: int = 8765) -> list[tuple[str, str, object, dict]]:
+    """(method, path, JSON body or raw bytes, headers) of requests the server (reached on 127.0.0.1
+    at ``port``) must refuse with a 4xx; the headers are the client's own but those given."""
     secret, base, ep = player.secret, player.base, player.episode
     good = step_body(secret, ep, player.step_no, random.Random(1))
     bad = []
@@ -178,12 +190,68 @@ def hostile_requests(player: Player, big_kb: int) -> list[tuple[str, str, object
         ("POST", f"{base}/episodes", {"secret": secret, "episode": "1"}),
         ("GET", f"{base}/steps", None),
     ]
-    return bad
+    bad = [(method, path, body, {}) for method, path, body in bad]
+    bad += unreadable_bodies(base, good)
+    bad += [
+        ("POST", f"{base}/steps", {**good, "rt_ms": 10**400}, {}),  # numbers the checks must refuse, not fail on
+        ("POST", f"{base}/steps", {**good, "gaze_deg": [10**400, 0]}, {}),
+        ("POST", f"{base}/steps", {**good, "pointer": [[0, 10**400, 0]]}, {}),
+        ("POST", f"{base}/steps", json.dumps({**good, "rt_ms": "NaN"}).replace('"NaN"', "NaN").encode(), RAW),
+        ("POST", f"{base}/steps", json.dumps({**good, "secret": "\ud800"}).encode(), RAW),  # a lone surrogate
+    ]
+    return bad + [request[:4] for request in foreign_requests(base, good, port)]
+
+
+RAW = {"Content-Type": "application/json"}
+
+
+def unreadable_bodies(base: str, good: dict) -> list[tuple[str, str, bytes, dict]]:
+    """Bodies the JSON parser cannot take (each a 400 under the default play.max_request_kb):
+    too deep for its recursion, a number too long, not UTF-8."""
+    return [
+        ("POST", "/api/sessions", b"[" * 50000, RAW),
+        ("POST", "/api/sessions", b'{"participant": ' + b"[" * 50000, RAW),
+        ("POST", f"{base}/steps", b'{"a": ' * 50000 + b"1" + b"}" * 50000, RAW),
+        ("POST", "/api/sessions", b'{"participant": ' + b"1" * 5000 + b"}", RAW),
+        ("POST", "/api/sessions", '{"participant": "p09"}'.encode("utf-16"), RAW),
+        ("POST", "/api/sessions", b'\xef\xbb\xbf{"participant": "p09"}', RAW),
+        ("POST", "/api/sessions", b'{"participant": "p0\xe9"}', RAW),
+        ("POST", f"{base}/steps", json.dumps(good).encode()[:-1], RAW),
+    ]
+
+
+def foreign_requests(base: str, good: dict, port: int = 8765) -> list[tuple[str, str, object, dict, int]]:
+    """Another site's requests, each with a body that would make a session or a step, and the
+    status that refuses it: a name rebound to 127.0.0.1 (its Host: 400), a page posting here
+    (its Origin: 403), and the "simple" text/plain post a browser sends with no preflight."""
+    hosts = ["evil.example", f"evil.example:{port}", f"127.0.0.1:{port + 1}", f"localhost:{port + 1}", "127.0.0.1"]
+    hosts += ["", f"[::2]:{port}", f"127.0.0.1.evil.example:{port}", f"[::1]:{port}:1"]
+    origins = ["http://evil.example", f"http://evil.example:{port}", f"http://127.0.0.1:{port + 1}", "null"]
+    origins += [f"https://127.0.0.1:{port}", f"http://127.0.0.1:{port}.evil.example"]
+    out = []
+    for host in hosts:
+        out.append(("GET", "/api/setup", None, {"Host": host}, 400))
+        out.append(("GET", "/", None, {"Host": host}, 400))
+        out.append(("POST", "/api/sessions", {"participant": "p09"}, {"Host": host}, 400))
+        out.append(("POST", f"{base}/steps", good, {"Host": host}, 400))
+    for origin in origins:
+        out.append(("GET", "/api/setup", None, {"Origin": origin}, 403))
+        out.append(("POST", "/api/sessions", {"participant": "p09"}, {"Origin": origin}, 403))
+        text = {"Origin": origin, "Content-Type": "text/plain"}
+        out.append(("POST", "/api/sessions", json.dumps({"participant": "p09"}).encode(), text, 403))
+        out.append(("POST", f"{base}/steps", json.dumps(good).encode(), text, 403))
+    return out
+
+
+def send(client, method: str, path: str, body: object, headers: dict):
+    """One of :func:`hostile_requests` through ``client`` (TestClient or httpx)."""
+    kwargs = {"content": body} if isinstance(body, bytes) else {"json": body} if body is not None else {}
+    return client.request(method, path, headers=headers, **kwargs)
 
 
 def test_hostile_requests_get_a_4xx_and_change_no_file(tmp_path):
     root = tmp_path / "play"
-    client = TestClient(make_server(root, "play.max_request_kb=4").app())
+    client = serve(make_server(root, "play.max_request_kb=4"))
     player = Player(client)
     player.start()
     for _ in range(3):
@@ -191,18 +259,99 @@ def test_hostile_requests_get_a_4xx_and_change_no_file(tmp_path):
     before = snapshot(root)
     requests = hostile_requests(player, big_kb=4)
     assert len(requests) >= 30
-    for method, path, body in requests:
-        kwargs = {"content": body} if isinstance(body, bytes) else {"json": body} if body is not None else {}
-        response = client.request(method, path, **kwargs)
-        assert 400 <= response.status_code < 500, (path, body, response.status_code, response.text)
+    for method, path, body, headers in requests:
+        response = send(client, method, path, body, headers)
+        assert 400 <= response.status_code < 500, (path, body, headers, response.status_code, response.text)
         if response.headers.get("content-type", "").startswith("application/json"):
             assert response.json()["error"]
+        else:
+            assert response.text
     assert snapshot(root) == before
     assert player.step()["step"] == 4  # the session goes on where it was
 
 
+def test_the_sessions_a_server_makes_are_bounded(tmp_path):
+    """play.max_sessions: a flood of new sessions (300 from one client in 20 s made 300
+    directories) stops at the bound with a 429, and the sessions made go on."""
+    root = tmp_path / "play"
+    client = serve(make_server(root, "play.max_sessions=3"))
+    players = [Player(client, participant=f"p{i:02d}") for i in range(3)]
+    before = snapshot(root)
+    for i in range(20):
+        refused = client.post("/api/sessions", json={"participant": f"q{i:02d}"})
+        assert refused.status_code == 429, refused.text
+        assert "play.max_sessions" in refused.json()["error"]
+    assert snapshot(root) == before
+    assert players[2].start()["episode"] == 0  # the sessions made go on
+    # a refused request is not a session: invalid ids do not use up the bound
+    roomy = serve(make_server(tmp_path / "other", "play.max_sessions=1"))
+    assert roomy.post("/api/sessions", json={"participant": "../x"}).status_code == 422
+    Player(roomy)
+
+
+def test_the_default_bound_leaves_a_real_study_untouched():
+    from cogmodel.config import SessionConfig
+
+    assert SessionConfig.from_cfg(play_config(Path("play"))["play"]).max_sessions >= 1000
+
+
+@pytest.mark.parametrize("practice,label", [(0, "Start the first episode"), (1, "Start the practice")])
+def test_the_begin_button_follows_play_practice(tmp_path, practice, label):
+    client = serve(make_server(tmp_path / "play", f"play.practice={practice}"))
+    assert client.get("/api/setup").json()["begin"] == label
+    assert "Start the practice" not in client.get("/").text  # the page's own label is the setup's
+    assert "s.begin" in client.get("/play.js").text
+
+
+def test_a_session_made_before_a_server_key_existed_goes_on(tmp_path):
+    root = tmp_path / "play"
+    player = Player(serve(make_server(root)))
+    player.start()
+    saved = root / "p01" / "s1" / rundir.CONFIG
+    config = OmegaConf.load(saved)
+    del config.play["max_sessions"]  # a server key added after the session was made
+    OmegaConf.save(config, saved)
+    player.client = serve(make_server(root))
+    state = player.client.post(f"{player.base}/state", json={"secret": player.secret})
+    assert state.status_code == 200 and state.json()["next_episode"] == 1
+
+
+def test_another_sites_requests_and_unreadable_bodies_are_refused_and_write_nothing(tmp_path):
+    """Each at its exact status, under the default play.max_request_kb (so the parser reads
+    the deep bodies), with its message; the page's own origin still goes through."""
+    root = tmp_path / "play"
+    client = serve(make_server(root))
+    player = Player(client)
+    player.start()
+    player.step()
+    good = step_body(player.secret, player.episode, player.step_no, random.Random(1))
+    before = snapshot(root)
+    requests = [(*r, 400) for r in unreadable_bodies(player.base, good)] + foreign_requests(player.base, good)
+    for method, path, body, headers, status in requests:
+        response = send(client, method, path, body, headers)
+        assert response.status_code == status, (path, headers, response.status_code, response.text)
+        assert response.text  # a message: TrustedHostMiddleware's own, or the app's
+        if path.startswith("/api/") and "Host" not in headers:
+            assert response.json()["error"]
+    assert snapshot(root) == before
+    assert not (root / "p09").exists()
+    own = {"Origin": ORIGIN, "Content-Type": "text/plain"}  # the page's own origin, any content type
+    assert send(client, "POST", f"{player.base}/steps", json.dumps(good).encode(), own).status_code == 200
+    for host in ("localhost:8765", "[::1]:8765", "LOCALHOST:8765"):
+        assert client.get("/api/setup", headers={"Host": host}).status_code == 200
+    assert client.get("/api/setup", headers={"Host": "[::1]:8765", "Origin": "http://[::1]:8765"}).status_code == 200
+
+
+def test_play_host_is_served_beside_the_loopback_names(tmp_path):
+    client = serve(make_server(tmp_path / "play", "play.host=192.0.2.7", "play.token=t"))
+    assert client.get("/api/setup?token=t", headers={"Host": "192.0.2.7:8765"}).status_code == 200
+    assert client.get("/api/setup?token=t", headers={"Host": "192.0.2.8:8765"}).status_code == 400
+    assert client.get("/api/setup?token=t").status_code == 200
+    assert client.get("/api/setup", headers={"Host": "192.0.2.7:8765"}).status_code == 403  # the token still
+
+
 def test_a_move_after_the_episode_ended_is_refused(tmp_path):
-    client = TestClient(make_server(tmp_path / "play").app())
+    client = serve(make_server(tmp_path / "play"))
     player = Player(client)
     end = player.play_episode()
     late = client.post(f"{player.base}/steps", json=step_body(player.secret, 0, end["step"], random.Random(0)))
@@ -211,7 +360,7 @@ def test_a_move_after_the_episode_ended_is_refused(tmp_path):
 
 def test_a_restarted_server_marks_the_broken_episode_interrupted_and_goes_on(tmp_path):
     root = tmp_path / "play"
-    player = Player(TestClient(make_server(root).app()))
+    player = Player(serve(make_server(root)))
     player.play_episode()  # practice
     player.play_episode()  # recorded game 0
     player.start()  # recorded game 1, broken off after three steps
@@ -220,7 +369,7 @@ def test_a_restarted_server_marks_the_broken_episode_interrupted_and_goes_on(tmp
     session = root / "p01" / "s1"
     with open(session / LOG, "a") as log:
         log.write('{"kind": "step", "row": {"cut')  # the step in flight when the server was killed
-    player.client = TestClient(make_server(root).app())  # a new server process, the same disk
+    player.client = serve(make_server(root))  # a new server process, the same disk
     state = player.client.post(f"{player.base}/state", json={"secret": player.secret}).json()
     assert state["next_episode"] == 3 and state["finished"]
     steps, episodes = pd.read_parquet(session / rundir.STEPS), pd.read_parquet(session / rundir.EPISODES)
@@ -228,22 +377,22 @@ def test_a_restarted_server_marks_the_broken_episode_interrupted_and_goes_on(tmp
     assert not steps[steps.game == 0].interrupted.any()
     assert episodes.outcome.tolist()[1] == "interrupted"
     # loading it again finds it the same (the mark is in the log)
-    again = TestClient(make_server(root).app())
+    again = serve(make_server(root))
     assert again.post(f"{player.base}/state", json={"secret": player.secret}).json() == state
     assert sum(json.loads(line)["kind"] == "interrupted" for line in (session / LOG).read_text().splitlines()) == 1
 
 
 def test_a_restarted_server_at_another_config_refuses_a_session_made_at_this_one(tmp_path):
-    player = Player(TestClient(make_server(tmp_path / "play").app()))
+    player = Player(serve(make_server(tmp_path / "play")))
     player.start()
     player.step()
-    other = TestClient(make_server(tmp_path / "play", "cog.rho_smear=0.6").app())
+    other = serve(make_server(tmp_path / "play", "cog.rho_smear=0.6"))
     refused = other.post(f"{player.base}/state", json={"secret": player.secret})
     assert refused.status_code == 409 and "cog.rho_smear: saved 0.3, now 0.6" in refused.json()["error"]
 
 
 def test_the_token_guards_every_route(tmp_path):
-    client = TestClient(make_server(tmp_path / "play", "play.token=lab-secret").app())
+    client = serve(make_server(tmp_path / "play", "play.token=lab-secret"))
     assert client.get("/").status_code == 403
     assert client.get("/api/setup").status_code == 403
     assert client.post("/api/sessions", json={"participant": "p01"}).status_code == 403
@@ -257,6 +406,7 @@ def test_the_token_guards_every_route(tmp_path):
         ("play.host=0.0.0.0", "config key 'play.token' = None is invalid"),
         ("play.port=70000", "config key 'play.port' = 70000 is invalid"),
         ("play.episodes=0", "config key 'play.episodes' = 0 is invalid"),
+        ("play.max_sessions=0", "config key 'play.max_sessions' = 0 is invalid: allowed an integer >= 1"),
         ("play.consent=/nonexistent/consent.html", "config key 'play.consent' = '/nonexistent/consent.html'"),
         ("play.root=''", "config key 'play.root' = '' is invalid"),
         ("cog.acuity=eccentricity", "config key 'cog.acuity' = 'eccentricity' is invalid: allowed 'pyramid'"),
@@ -292,7 +442,7 @@ def test_the_glimpse_as_seen_shows_the_finest_patch_everywhere():
 
 
 def test_a_page_reloaded_mid_episode_goes_on_at_its_step(tmp_path):
-    client = TestClient(make_server(tmp_path / "play").app())
+    client = serve(make_server(tmp_path / "play"))
     player = Player(client)
     board = player.start()["board"]
     assert client.post(f"{player.base}/state", json={"secret": player.secret}).json()["board"] == board

@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-from test_play import Player, hostile_requests, play_config, replay, snapshot
+from test_play import Player, hostile_requests, play_config, replay, send, snapshot
 
 from cogmodel import rundir
 from cogmodel.config import parse
@@ -179,10 +179,9 @@ def test_kill_9_mid_episode_loses_at_most_the_step_in_flight(tmp_path):
         other.start()
         other.step()
         before = snapshot(root)
-        requests = hostile_requests(other, big_kb=512)
-        for method, path, body in requests:
-            kwargs = {"content": body} if isinstance(body, bytes) else {"json": body} if body is not None else {}
-            assert 400 <= client.request(method, path, **kwargs).status_code < 500, (path, body)
+        requests = hostile_requests(other, big_kb=512, port=int(url.rsplit(":", 1)[1]))
+        for method, path, body, headers in requests:
+            assert 400 <= send(client, method, path, body, headers).status_code < 500, (path, body, headers)
         assert len(requests) >= 30 and snapshot(root) == before
     session = root / "p01" / "s1"
     steps, episodes = pd.read_parquet(session / rundir.STEPS), pd.read_parquet(session / rundir.EPISODES)

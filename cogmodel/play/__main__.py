@@ -37,7 +37,8 @@ def main(cfg: DictConfig) -> None:
     shown = f"[{settings.host}]" if ":" in settings.host else settings.host
     query = f"?token={settings.token}" if settings.token else ""
     print(f"cogmodel.play serving at http://{shown}:{port}/{query}", flush=True)
-    config = uvicorn.Config(server.app(), log_level="warning", access_log=False)
+    # The app answers only to Host headers at the port bound (port 0: the one chosen).
+    config = uvicorn.Config(server.app(port), log_level="warning", access_log=False)
     uvicorn.Server(config).run(sockets=[sock])
 
 

@@ -28,6 +28,7 @@ import math
 import os
 import secrets
 import time
+from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
@@ -88,7 +89,10 @@ class Session:
     def __init__(self, directory: Path, config: dict):
         self.dir, self.config = directory, config
         self.env, self.cog = parse(config)
-        self.settings = SessionConfig.from_cfg(config["play"])
+        # A session made before a server key existed (its config.yaml lacks it) loads at the
+        # key's default: those keys set the server, never how a session is played (played()).
+        defaults = {f.name: f.metadata["default"] for f in fields(SessionConfig)}
+        self.settings = SessionConfig.from_cfg({**defaults, **config["play"]})
         self.meta = json.loads((directory / SESSION_FILE).read_text())
         self.identity = identity(OmegaConf.create(config), directory)
         self.rows: list[dict[str, Any]] = []  # recorded steps
@@ -172,7 +176,11 @@ class Session:
             self._log.close()
 
     def check_secret(self, secret: Any) -> None:
-        if not isinstance(secret, str) or not secrets.compare_digest(_digest(secret), self.meta["secret_sha256"]):
+        # ASCII only: a secret is token_urlsafe, and a lone surrogate (JSON "\ud800") would not
+        # even encode for hashing.
+        if not (isinstance(secret, str) and secret.isascii()) or not secrets.compare_digest(
+            _digest(secret), self.meta["secret_sha256"]
+        ):
             raise Refused(403, "the session's secret is missing or wrong")
 
     def state(self) -> dict[str, Any]:
@@ -286,4 +294,11 @@ class Session:
 
 
 def _finite(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    """A JSON number a float holds: not a bool, not NaN or infinite, not an integer too large for
+    a float (10**400 is valid JSON, and math.isfinite raises OverflowError on it)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False

@@ -11,3 +11,4 @@ episodes: 10  # episodes: recorded episodes per session
 seed: 1000000000  # recorded episode j is played on the board seeded seed + j (the evaluate app's game j)
 practice_seed: 2000000000  # practice episode j is played on the board seeded practice_seed + j
 max_request_kb: 512  # KiB: largest request body the server reads (a step's pointer samples included)
+max_sessions: 1000  # sessions: sessions one server process creates; one more is refused (429) until the server restarts

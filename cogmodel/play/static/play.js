@@ -86,7 +86,8 @@ function enterEpisode(k, step, ret, board) {
   state.episode = k; state.step = step; state.ret = ret; state.samples = []; state.between = false;
   setBoard(board);
   state.startedAt = state.shownAt = performance.now();
-  document.getElementById("message").textContent = k === state.setup.practice ? "The recorded episodes begin." : "";
+  document.getElementById("message").textContent =
+    k === state.setup.practice && k > 0 ? "The recorded episodes begin." : "";
   show("play"); hud();
 }
 
@@ -145,7 +146,8 @@ function instructions(s) {
   <p>Reaching the stag together with A pays ${r.stag_together}; reaching it alone pays ${r.stag_alone};
   reaching a plant pays ${r.plant}. Each move costs ${r.move_cost}, and looking costs a little each step
   (more when the gaze jumps far). An episode ends at the stag, at a plant, or after ${s.max_steps} steps.</p>
-  <p>You play ${s.practice} practice episode(s), then ${s.episodes} recorded ones.</p>`;
+  <p>${s.practice ? `You play ${s.practice} practice episode(s), then ${s.episodes} recorded ones.`
+    : `You play ${s.episodes} recorded episode(s), with no practice.`}</p>`;
 }
 
 async function main() {
@@ -161,6 +163,7 @@ async function main() {
   requestAnimationFrame(frame);
   document.getElementById("consent-text").innerHTML = s.consent;
   document.getElementById("instructions").innerHTML = instructions(s);
+  document.getElementById("begin").textContent = s.begin;  // the server's: no practice, no "Start the practice"
   const stored = JSON.parse(localStorage.getItem(STORE) || "null");
   if (stored) {
     state.session = stored;
