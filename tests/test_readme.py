@@ -13,6 +13,7 @@ from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 from hydra.core.override_parser.overrides_parser import OverridesParser
 
 from cogmodel.apps import CHECKS, check_fit, check_overrides
+from cogmodel.ledger.__main__ import parser
 
 from conftest import compose_config
 
@@ -25,6 +26,7 @@ APPS = {
     "cogmodel.play": "play",
     "cogmodel.ingest": "ingest",
     "cogmodel.infer": "infer",
+    "cogmodel.ledger": "ledger",
 }
 
 
@@ -49,8 +51,8 @@ def app_and_overrides(line: str, target: Path, runs: dict[str, Path] | None = No
     amortized agent for ``fit.agent``, a specialist for ``fit.specialists``) or a name."""
     for key, run in (runs or {}).items():
         line = re.sub(rf"fit\.{key}=(\[?)[^\s\]\"']*<\w+>[^\s\]\"']*", rf"fit.{key}=\g<1>{run}", line)
-        if key == "agent":  # an inference's simulator is an amortized agent too
-            line = re.sub(r"infer\.agent=\S*<\w+>\S*", f"infer.agent={run}", line)
+        if key == "agent":  # an inference's simulator, and a fine-tuning's start, are amortized agents too
+            line = re.sub(r"(infer\.agent|train\.init)=\S*<\w+>\S*", rf"\g<1>={run}", line)
     words = shlex.split(line.replace("fit.target=...", f"fit.target={target}"), comments=True)
     words = [re.sub(r"^(fit\.)?target=\S*<\w+>\S*", lambda m: f"{m.group(1) or ''}target={target}", w) for w in words]
     words = [re.sub(r"<\w+>", "x", w) for w in words]
@@ -102,8 +104,13 @@ def trained_runs(tmp_path_factory) -> dict[str, Path]:
 def test_a_readme_command_composes_and_passes_its_checks(line, tmp_path, request):
     target = tmp_path / "target.csv"
     target.write_text("episode,length,outcome\n0,5,stag_together\n1,7,plant\n")
-    runs = request.getfixturevalue("trained_runs") if re.search(r"(fit|infer)\.agent=", line) else None
+    runs = (
+        request.getfixturevalue("trained_runs") if re.search(r"(fit\.agent|infer\.agent|train\.init)=", line) else None
+    )
     app, overrides, multirun = app_and_overrides(line, target, runs)
+    if app == "ledger":  # not a Hydra app: its command line parses (tests/test_ledger.py runs it)
+        parser().parse_args(overrides)
+        return
     if app == "evaluate":
         pytest.skip("evaluate needs a trained run: tests/test_evaluate.py runs it")
     if app == "ingest":  # the CSV the line names, as a real one of one step

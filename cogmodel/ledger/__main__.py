@@ -22,7 +22,8 @@ from cogmodel import ledger
 from cogmodel.config import ConfigError
 
 
-def main(argv: list[str] | None = None) -> None:
+def parser() -> argparse.ArgumentParser:
+    """The command line: ``--root`` and one of the commands, each with its options."""
     parser = argparse.ArgumentParser(prog="python -m cogmodel.ledger", description=__doc__.split("\n\n")[0])
     parser.add_argument("--root", type=Path, default=ledger.ROOT, help="the ledger's directory (default: ledger)")
     commands = parser.add_subparsers(dest="command", required=True)
@@ -38,7 +39,11 @@ def main(argv: list[str] | None = None) -> None:
         )
     dist = commands.add_parser("distances", help="squared distances between seeds, and from the amortized agents")
     dist.add_argument("--out", type=Path, help="also write the table as CSV here")
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = parser().parse_args(argv)
     torch.set_num_threads(1)  # the evaluations are small; one thread leaves the others to other work
     try:
         if args.command == "list":
