@@ -20,11 +20,13 @@ EPISODES = 24  # per test evaluation (the ledger's own is ledger.EPISODES)
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
-    """Two smoke specialists at the default point (seeds 0 and 1) and a smoke amortized agent."""
+    """Two smoke specialists at the default point (seeds 0 and 1), one trained otherwise there (its
+    move-entropy weight), and a smoke amortized agent."""
     root = tmp_path_factory.mktemp("runs")
     smoke = ["+experiment@_global_=smoke", "train.eval_episodes=16"]
     for seed in (0, 1):
         train(compose_config(["experiment=smoke", "train.eval_episodes=16", f"seed={seed}"]), root / f"s{seed}")
+    train(compose_config(["experiment=smoke", "train.eval_episodes=16", "train.ent_coef=0.1"]), root / "other")
     train(compose_config(["experiment=amortized", *smoke]), root / "amortized")
     return root
 
@@ -100,6 +102,7 @@ def test_the_distance_of_two_samples_of_one_player_is_about_their_features():
 def test_distances_pair_each_point_s_seeds_and_the_amortized_agent_s_play_there(runs, tmp_path):
     root = tmp_path / "ledger"
     ledger.add([runs / "s0", runs / "s1", runs / "amortized"], root)
+    ledger.add([runs / "other"], root, name="specialist_other")  # its default name is seed 0's
     settings = ledger.evaluation_settings(EPISODES)
     ledger.evaluate(root, settings)
     amortized = next(e for e in ledger.entries(root) if e.name.startswith("amortized_"))
@@ -107,6 +110,8 @@ def test_distances_pair_each_point_s_seeds_and_the_amortized_agent_s_play_there(
     assert (amortized / "points" / point / rundir.STEPS).is_file()  # the simulator's play at the specialists' point
     assert ledger.evaluate(root, settings) == []  # all evaluated: nothing played again
     table = ledger.distances(root)
-    assert table["kind"].tolist() == ["seeds", "amortized", "amortized"]
-    assert (table["point"] == point).all() and (table["d2"] > 0).all()
-    assert table.loc[1:, "b"].tolist() == [amortized.name] * 2
+    # seeds are entries that differ in their seed alone: the other specialist pairs with none
+    s0, s1 = (f"specialist_{point}_seed-{seed}_steps-4096" for seed in (0, 1))
+    assert table[table["kind"] == "seeds"][["a", "b"]].values.tolist() == [[s0, s1]]
+    assert sorted(table[table["kind"] == "amortized"]["a"]) == sorted([s0, s1, "specialist_other"])
+    assert (table["point"] == point).all() and (table["d2"] > 0).all() and len(table) == 4

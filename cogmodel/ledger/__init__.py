@@ -35,10 +35,11 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from omegaconf import OmegaConf
 
 from cogmodel import rundir
 from cogmodel.agent.load import load_agent, run_config
-from cogmodel.config import PRIOR_PARAMS, ConfigError, fixed_values
+from cogmodel.config import NOT_TRAINED, PRIOR_PARAMS, ConfigError, fixed_values
 from cogmodel.evaluate.runs import evaluate_runs, point_dir, point_name
 from cogmodel.infer.features import GROUPS, episode_features, feature_names
 
@@ -145,9 +146,10 @@ def add(runs: Iterable[Path], root: Path = ROOT, name: str | None = None) -> lis
 
 
 def evaluate(root: Path = ROOT, settings: dict | None = None) -> list[Path]:
-    """Evaluate every entry not yet evaluated at ``settings`` (default: :func:`evaluation_settings`): each at its own point, and each
-    amortized agent also at every specialist's point of the ledger (``<entry>/points/<point>/``),
-    so the simulator's play sits beside each specialist's. Returns the directories written."""
+    """Evaluate every entry not yet evaluated at ``settings`` (default: :func:`evaluation_settings`):
+    each at its own point, and each amortized agent also at every specialist's point of the ledger
+    (``<entry>/points/<point>/``), so the simulator's play sits beside each specialist's. Returns
+    the directories written."""
     settings = settings or evaluation_settings()
     found = entries(root)
     written = evaluate_runs(found, settings)
@@ -204,32 +206,41 @@ def distance(a: pd.DataFrame, b: pd.DataFrame) -> tuple[float, int]:
     return float(diff @ np.linalg.lstsq(cov, diff, rcond=None)[0]), int(keep.sum())
 
 
+def trained_as(entry_dir: Path) -> str:
+    """What an entry's agent was trained as, but for its seed: its config without the seed and the
+    keys that do not change what is trained (config.NOT_TRAINED), as sorted JSON. Entries that
+    differ in their seed alone are seeds of one specialist."""
+    plain = OmegaConf.to_container(run_config(entry_dir)[0], resolve=True)
+    flat = pd.json_normalize(plain, sep=".").iloc[0].to_dict()
+    kept = {k: v for k, v in flat.items() if k != "seed" and k not in NOT_TRAINED}
+    return json.dumps(kept, sort_keys=True, default=str)
+
+
 def distances(root: Path = ROOT) -> pd.DataFrame:
-    """Per specialist point and budget: each pair of its seeds' squared distance (:func:`distance`,
-    ``kind`` seeds) and each seed's from every amortized entry's play at the point (``kind``
-    amortized, where that entry is evaluated there). One row per pair."""
+    """Per specialist (its entries that differ in their seed alone, :func:`trained_as`): each pair
+    of its seeds' squared distance (:func:`distance`, ``kind`` seeds) and each seed's from every
+    amortized entry's play at its point (``kind`` amortized, where that entry is evaluated there).
+    One row per pair."""
     evaluated = [d for d in entries(root) if (d / rundir.SETTINGS).is_file()]
-    groups: dict[tuple[str, int], list[Path]] = {}
-    points: dict[str, dict] = {}
+    groups: dict[str, list[Path]] = {}
     for d in evaluated:
-        e = read_entry(d)
-        if e["kind"] == "specialist":
-            points[point_name(e["point"])] = e["point"]
-            groups.setdefault((point_name(e["point"]), e["env_steps"]), []).append(d)
+        if read_entry(d)["kind"] == "specialist":
+            groups.setdefault(trained_as(d), []).append(d)
     amortized = [d for d in evaluated if read_entry(d)["kind"] == "amortized"]
     rows = []
-
-    for (point, steps), members in sorted(groups.items()):
+    for members in sorted(groups.values()):
+        e = read_entry(members[0])
+        point, steps = point_name(e["point"]), e["env_steps"]
         feats = {d: features(d, PARTNERS) for d in members}
         pairs = [("seeds", a, b, feats[b]) for a, b in combinations(members, 2)]
         for sim in amortized:
-            at = point_dir(sim, points[point])
+            at = point_dir(sim, e["point"])
             if (at / rundir.SETTINGS).is_file():
                 played = features(at, PARTNERS)
                 pairs += [("amortized", d, sim, played) for d in members]
-        for kind, a, b, fb in pairs:
-            d2, n = distance(feats[a], fb)
-            rows.append(
-                {"point": point, "env_steps": steps, "kind": kind, "a": a.name, "b": b.name, "d2": d2, "features": n}
-            )
+    for kind, a, b, fb in pairs:
+        d2, n = distance(feats[a], fb)
+        rows.append(
+            {"point": point, "env_steps": steps, "kind": kind, "a": a.name, "b": b.name, "d2": d2, "features": n}
+        )
     return pd.DataFrame(rows, columns=["point", "env_steps", "kind", "a", "b", "d2", "features"])
