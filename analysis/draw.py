@@ -20,10 +20,10 @@ from analysis import atlas, figures
 from analysis.film import choose_films, film_gif, film_strip, person_films, replay, replay_person
 from analysis.load import load, run_table
 from cogmodel import rundir
-from cogmodel.config import CONF_DIR
 from cogmodel.evaluate.people import find_sessions, finished
 from cogmodel.evaluate.runs import evaluate_runs, settings_of
 from cogmodel.rundir import find_runs
+from cogmodel.schema import CONF_DIR
 
 NO_RUNS = (
     "no training runs or play sessions under {roots}. Train one with `make run` (trains, evaluates, draws) or "

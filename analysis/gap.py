@@ -41,9 +41,11 @@ from omegaconf import OmegaConf
 
 from cogmodel import rundir
 from cogmodel.agent.load import run_config
-from cogmodel.config import CONF_DIR, PRIOR_PARAMS, ConfigError, fixed_values, parse
+from cogmodel.config import parse
 from cogmodel.evaluate.runs import check_point, evaluate_runs, point_dir, point_name, settings_of, trained_runs
 from cogmodel.fit.discrepancy import discrepancy, read_target, statistics
+from cogmodel.prior import PRIOR_PARAMS, fixed_values
+from cogmodel.schema import CONF_DIR, ConfigError
 
 RETURN_GOAL = 0.15  # the amortized return within this of the specialists' mean
 RATIO_GOAL = 1.5  # the amortized discrepancy at most this times the seed-to-seed one

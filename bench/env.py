@@ -34,10 +34,11 @@ import numpy as np
 import torch
 
 from bench.report import timed, write
-from cogmodel.config import load_config, load_prior, parse
+from cogmodel.config import load_config, parse
 from cogmodel.env import engine
 from cogmodel.env.engine import StagHunt
 from cogmodel.env.partner import PartnerMix
+from cogmodel.prior import load_prior
 from cogmodel.vision.gaze import Gaze
 
 

@@ -38,8 +38,9 @@ from hydra import compose, initialize_config_dir
 from bench.report import timed
 from cogmodel import rundir
 from cogmodel.agent.model import Agent
-from cogmodel.config import CONF_DIR, parse_run
+from cogmodel.config import parse_run
 from cogmodel.env.engine import StagHunt
+from cogmodel.schema import CONF_DIR
 from cogmodel.train import loop
 from cogmodel.train.scalars import Scalars
 from cogmodel.vision.glimpse import GlimpseSensor

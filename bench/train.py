@@ -49,8 +49,9 @@ from hydra import compose, initialize_config_dir
 
 from bench.report import write
 from cogmodel.agent.model import Agent, choose, log_prob_and_entropy
-from cogmodel.config import CONF_DIR, parse_run
+from cogmodel.config import parse_run
 from cogmodel.rundir import read_table
+from cogmodel.schema import CONF_DIR
 from cogmodel.train.loop import train
 from cogmodel.train.ppo import ppo_loss
 

@@ -20,16 +20,18 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from cogmodel import rundir
-from cogmodel.apps import check_baselines
-from cogmodel.config import CogConfig, EnvConfig, PlayConfig, parse
+from cogmodel.baselines_check import check_baselines, check_out
+from cogmodel.checked import once
+from cogmodel.config import CogConfig, EnvConfig, parse
 from cogmodel.env.engine import StagHunt
 from cogmodel.env.render import render_frames
 from cogmodel.references import reference_summaries
+from cogmodel.settings import PlayConfig
 
 
 def checked(cfg: DictConfig, out: Path | None = None) -> tuple[EnvConfig, CogConfig, PlayConfig]:
     """The game and eye parameters and the play settings, after every key of the app is checked
-    (cogmodel.apps.check_baselines), and the run directory ``out``, where given."""
+    (cogmodel.baselines_check.check_baselines), and the run directory ``out``, where given."""
     play = check_baselines(cfg, out)
     return *parse(cfg), play
 
@@ -43,7 +45,9 @@ def run_baselines(cfg: DictConfig) -> dict[str, dict[str, float]]:
 @hydra.main(config_path="pkg://cogmodel.conf", config_name="baselines", version_base="1.3")
 def main(cfg: DictConfig) -> float:
     out = Path(HydraConfig.get().runtime.output_dir)
-    env, cog, play = checked(cfg, out)  # every error before any game starts (also checked before Hydra wrote anything)
+    # Checked before Hydra wrote anything (cogmodel/callback.py): its settings taken, not checked again.
+    play = once("baselines", cfg, lambda: check_baselines(cfg, out), lambda _: check_out(out))
+    env, cog = parse(cfg)
     torch.set_num_threads(play.threads)
     results = reference_summaries(env, cog, play.episodes, play.seed, play.num_envs)
     rundir.write_json(results, out / rundir.BASELINES)

@@ -1,28 +1,42 @@
-"""Every parameter of a run, read from the composed config and checked before any work starts.
+"""The model's sections of a run, read from the composed config and checked before any work starts.
 
 Each key of the groups ``env``, ``cog``, ``agent`` and ``train`` is defined once, by its dataclass
-field here (:func:`key`: its default, type, range, unit and meaning). The group files in
-``conf/`` (``env/stag_hunt.yaml``, ``cog/human.yaml``, ``agent/lstm.yaml``, ``train/ppo.yaml``)
-are written from those fields by ``python -m cogmodel.config`` and :func:`reference` lists them
-for the docs, so neither is typed by hand. ``load_config`` reads the files (for users outside a
-Hydra app, such as ``gymnasium.make``), and each section's ``from_cfg`` checks every value and
-raises :class:`ConfigError` naming the key, the value and what is allowed.
+field here (:func:`cogmodel.schema.key`: its default, type, range, unit and meaning). The group
+files in ``conf/`` (``env/stag_hunt.yaml``, ``cog/human.yaml``, ``agent/lstm.yaml``,
+``train/ppo.yaml``) are written from those fields by ``python -m cogmodel.groups``, which also
+lists them for the docs, so neither is typed by hand. ``load_config`` reads the files (for users
+outside a Hydra app, such as ``gymnasium.make``), each section's ``from_cfg`` checks every value
+and raises :class:`~cogmodel.schema.ConfigError` naming the key, the value and what is allowed,
+and :func:`parse_run` checks a training run's whole config (its prior through cogmodel/prior.py).
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields
-from importlib import resources
-from pathlib import Path
+from dataclasses import dataclass, fields
 from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
-# conf/ of the source tree, installed as the package cogmodel.conf (pyproject.toml's package-dir):
-# a directory on disk in the wheel and the editable install alike.
-CONF_DIR = Path(str(resources.files("cogmodel.conf")))
+from cogmodel.prior import PriorConfig, parse_prior
+from cogmodel.schema import (
+    CONF_DIR,
+    FLOAT32_MAX,
+    FLOAT32_TINY,
+    INT_MAX,
+    ConfigError,
+    as_dict,
+    bad,
+    check_key,
+    check_keys,
+    defaults,
+    integer,
+    key,
+    require,
+    require_nested,
+    section_keys,
+)
+
 DEFAULT_ENV = "stag_hunt"
 DEFAULT_COG = "human"
 
@@ -43,233 +57,6 @@ NOT_TRAINED = FREE_KEYS + (
     "train.eval_seed",
     "train.checkpoint_every",
 )
-
-
-INT_MAX = 2**63 - 1  # torch.long: every seed, count and step counter is one
-FLOAT32_MAX = 3.4028234663852886e38  # the engine's and the network's tensors are float32
-FLOAT32_TINY = 2.0**-126  # the least normal float32
-
-
-SECTION_KEYS = ("env", "cog", "agent", "train", "fit", "play")  # top-level keys that hold a section: null is missing
-
-
-# Keys added to a section after run directories were first written, each with the value every
-# run written before it ran at: a saved config (a run's, a play session's) that lacks one is read
-# with that value (:func:`backfill`), so that runs of an earlier version still load, evaluate
-# and resume. A composed config must still hold every key.
-ADDED_KEYS: dict[str, Any] = {"train.anneal_gaze_ent": False, "cog.acuity": "pyramid", "cog.half_res_deg": 2.3}
-
-
-def backfill(cfg: DictConfig) -> DictConfig:
-    """A saved config ``cfg`` with each of :data:`ADDED_KEYS` that its section lacks set to the
-    value runs ran at before the key existed (sections it does not hold stay absent)."""
-    for dotted, value in ADDED_KEYS.items():
-        section, leaf = dotted.rsplit(".", 1)
-        node = OmegaConf.select(cfg, section)
-        if isinstance(node, DictConfig) and leaf not in node:
-            node[leaf] = value
-    return cfg
-
-
-class ConfigError(ValueError):
-    """A config value outside what the model allows; the message names key, value and range."""
-
-
-def _bad(key: str, value: Any, allowed: str) -> ConfigError:
-    return ConfigError(f"config key '{key}' = {value!r} is invalid: allowed {allowed}")
-
-
-def _key(prefix: str, key: str) -> str:
-    """A key's full name: ``prefix.key``, or ``key`` for a top-level key (prefix "")."""
-    return f"{prefix}.{key}" if prefix else key
-
-
-def _int(section: Mapping, prefix: str, key: str, lo: int, hi: int = INT_MAX) -> int:
-    """An integer in [lo, hi]; a float of integer value (``2e6``, as YAML and Hydra read it) is
-    taken as that integer."""
-    value = section[key]
-    if isinstance(value, float) and math.isfinite(value) and value.is_integer():
-        value = int(value)
-    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
-        raise _bad(
-            _key(prefix, key),
-            section[key],
-            f"an integer >= {lo}" + (f" and <= {hi}" if hi < INT_MAX else " and < 2**63"),
-        )
-    return value
-
-
-def _float(section: Mapping, prefix: str, key: str, lo: float = 0.0, strict: bool = False) -> float:
-    value = section[key]
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-    if not ok or value < lo or (strict and value == lo):
-        raise _bad(_key(prefix, key), value, f"a finite number {'>' if strict else '>='} {lo}")
-    return float(value)
-
-
-def _number(section: Mapping, prefix: str, key: str) -> float:
-    value = section[key]
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise _bad(_key(prefix, key), value, "a finite number")
-    return float(value)
-
-
-def _bool(section: Mapping, prefix: str, key: str) -> bool:
-    value = section[key]
-    if not isinstance(value, bool):
-        raise _bad(_key(prefix, key), value, "true or false")
-    return value
-
-
-def _fraction(section: Mapping, prefix: str, key: str) -> float:
-    value = _float(section, prefix, key)
-    if value > 1.0:
-        raise _bad(_key(prefix, key), value, "a number in [0, 1]")
-    return value
-
-
-# ---- the schema: each key's default, type, range, unit and meaning, in one place ------------------
-
-CHECKS = ("int", "float", "number", "fraction", "bool", "choice", "mix", "text", "optional_text")
-
-
-def key(
-    default: Any,
-    doc: str,
-    unit: str = "",
-    check: str = "float",
-    lo: float | None = None,
-    hi: float | None = None,
-    strict: bool = False,
-    choices: tuple[str, ...] = (),
-    name: str = "",
-    note: str = "",
-) -> Any:
-    """A config key's one definition, as a dataclass field's metadata.
-
-    ``default`` is the value ``conf/`` holds (its group YAML is generated from these fields by
-    ``python -m cogmodel.config``, never typed by hand), ``doc`` its meaning, ``unit`` its unit.
-    ``check`` says how :meth:`check` reads the value: an ``int`` in [lo, hi], a ``float`` >= lo (>
-    lo if ``strict``), any finite ``number``, a ``fraction`` in [0, 1], a ``bool``, a ``choice``
-    among ``choices``, or A's ``mix``. ``name`` is the key's path inside its section where it
-    differs from the field's name (``rewards.plant``); ``note`` names the checks that involve
-    other keys, which the section's ``from_cfg`` makes.
-    """
-    if check not in CHECKS:
-        raise ValueError(f"check {check!r} not in {CHECKS}")
-    return field(
-        metadata=dict(
-            default=default,
-            doc=doc,
-            unit=unit,
-            check=check,
-            lo=lo,
-            hi=hi,
-            strict=strict,
-            choices=choices,
-            name=name,
-            note=note,
-        )
-    )
-
-
-def _name(f: Any) -> str:
-    """A field's key inside its section: ``rewards.plant`` for a nested one."""
-    return f.metadata.get("name") or f.name
-
-
-def _keys(cls: type) -> tuple[str, ...]:
-    """The top-level config keys of a section, in order (each key defined once, in its field)."""
-    return tuple(dict.fromkeys(_name(f).split(".")[0] for f in fields(cls)))
-
-
-def _check(section: Mapping, prefix: str, f: Any) -> Any:
-    """The value of field ``f`` in ``section``, checked as its metadata says (error: ConfigError)."""
-    m = f.metadata
-    *path, leaf = _name(f).split(".")
-    for part in path:
-        section, prefix = section[part], _key(prefix, part)
-    kind = m["check"]
-    if kind == "int":
-        lo, hi = int(m["lo"] if m["lo"] is not None else 0), m["hi"]
-        return _int(section, prefix, leaf, lo, INT_MAX if hi is None else int(hi))
-    if kind == "float":
-        return _float(section, prefix, leaf, m["lo"] or 0.0, m["strict"])
-    if kind == "number":
-        return _number(section, prefix, leaf)
-    if kind == "fraction":
-        return _fraction(section, prefix, leaf)
-    if kind == "bool":
-        return _bool(section, prefix, leaf)
-    if kind == "choice":
-        if section[leaf] not in m["choices"]:
-            raise _bad(_key(prefix, leaf), section[leaf], f"one of {list(m['choices'])}")
-        return section[leaf]
-    if kind in ("text", "optional_text"):
-        value = section[leaf]
-        if value is None and kind == "optional_text":
-            return None
-        if not isinstance(value, str) or not value.strip():
-            raise _bad(_key(prefix, leaf), value, _range(m))
-        return value
-    return _mix(section[leaf], _key(prefix, leaf))
-
-
-def _checked(cls: type, c: Mapping, prefix: str, **given: Any) -> dict[str, Any]:
-    """Every field of ``cls`` read from section ``c`` by :func:`_check`, except those ``given``
-    (``c`` holds exactly the section's keys: :func:`_require`)."""
-    return {f.name: given[f.name] if f.name in given else _check(c, prefix, f) for f in fields(cls)}
-
-
-def _range(m: Mapping) -> str:
-    """What a key allows, in words, from its metadata."""
-    kind = m["check"]
-    if kind == "int":
-        lo = int(m["lo"] if m["lo"] is not None else 0)
-        return f"integer >= {lo}" + (f" and <= {int(m['hi'])}" if m["hi"] is not None else "")
-    if kind == "float":
-        return f"number {'>' if m['strict'] else '>='} {m['lo'] or 0.0:g}"
-    return {
-        "number": "any finite number",
-        "fraction": "number in [0, 1]",
-        "bool": "true or false",
-        "choice": " or ".join(m["choices"]),
-        "mix": f"mapping from some of {', '.join(PARTNER_POLICIES)} to probabilities summing to 1",
-        "text": "a non-empty string",
-        "optional_text": "null or a non-empty string",
-    }[kind]
-
-
-def defaults(cls: type) -> dict[str, Any]:
-    """A section's default values, nested as its YAML holds them."""
-    out: dict[str, Any] = {}
-    for f in fields(cls):
-        *path, leaf = _name(f).split(".")
-        node = out
-        for part in path:
-            node = node.setdefault(part, {})
-        node[leaf] = f.metadata["default"]
-    return out
-
-
-def _mix(mix: Any, key: str) -> tuple[tuple[str, float], ...]:
-    """A's policy mix: a mapping from names in :data:`PARTNER_POLICIES` to probabilities summing to 1."""
-    if not isinstance(mix, Mapping) or not mix:
-        raise _bad(key, mix, f"a mapping from {PARTNER_POLICIES} to probabilities")
-    for name, p in mix.items():
-        if name not in PARTNER_POLICIES:
-            raise _bad(f"{key}.{name}", p, f"policy names among {PARTNER_POLICIES}")
-        _float(mix, key, name)
-    total = sum(float(p) for p in mix.values())
-    if abs(total - 1.0) > 1e-6:
-        raise _bad(key, mix, f"probabilities summing to 1 (they sum to {total:g})")
-    return tuple((str(k), float(v)) for k, v in mix.items())
-
-
-def _plain(cfg: Any) -> dict:
-    if isinstance(cfg, DictConfig):
-        return OmegaConf.to_container(cfg, resolve=True)
-    return dict(cfg)
 
 
 @dataclass(frozen=True)
@@ -305,7 +92,11 @@ class EnvConfig:
     reward_plant: float = key(1.0, "B's payoff for reaching a plant", "reward", "number", name="rewards.plant")
     move_cost: float = key(0.1, "paid by B for each of UP, DOWN, LEFT, RIGHT; STAND is free", "reward")
     partner_mix: tuple[tuple[str, float], ...] = key(
-        {"stag": 0.8, "plant": 0.2}, "agent A's policies and the probability of drawing each at reset", "", "mix"
+        {"stag": 0.8, "plant": 0.2},
+        "agent A's policies and the probability of drawing each at reset",
+        "",
+        "mix",
+        choices=PARTNER_POLICIES,
     )
     # The parameters of A's policies (the model, section 1), one subsection per policy that has any.
     switcher_hazard: float = key(
@@ -361,30 +152,30 @@ class EnvConfig:
 
     @classmethod
     def from_cfg(cls, cfg: Any, prefix: str = "env") -> EnvConfig:
-        c = _plain(cfg)
+        c = as_dict(cfg)
         if isinstance(c, Mapping) and "partners" not in c:
             # A run made before A had policies with parameters: its mix names none of them, so
             # the defaults stand in without changing what it computes.
             c = {**c, "partners": defaults(cls)["partners"]}
-        _require(c, prefix, _keys(cls))
-        width, height, n_plants = (_check(c, prefix, f) for f in fields(cls)[:3])
+        require(c, prefix, section_keys(cls))
+        width, height, n_plants = (check_key(c, prefix, f) for f in fields(cls)[:3])
         # Reset needs the stag and every plant off the two start cells; a respawn needs one cell
         # free of both agents, the stag and the other plants.
         if width * height < n_plants + 3:
-            raise _bad(
+            raise bad(
                 f"{prefix}.width x {prefix}.height",
                 f"{width} x {height}",
                 f"at least {prefix}.n_plants + 3 = {n_plants + 3} cells for 2 agents, the stag and {n_plants} plant(s)",
             )
-        _require_nested(c, prefix, cls, "rewards")
-        _require_nested(c, prefix, cls, "partners")
-        values = _checked(cls, c, prefix, width=width, height=height, n_plants=n_plants)
+        require_nested(c, prefix, cls, "rewards")
+        require_nested(c, prefix, cls, "partners")
+        values = check_keys(cls, c, prefix, width=width, height=height, n_plants=n_plants)
         longest_px = max(width, height) * values["cell_px"]
         deg_per_image = values["deg_per_image"]
         # A flat image in front of the eye spans less than 180 degrees, and one px must span a
         # normal float32 angle (the gaze is computed in float32 degrees).
         if deg_per_image >= 180.0 or deg_per_image / longest_px < FLOAT32_TINY:
-            raise _bad(
+            raise bad(
                 f"{prefix}.deg_per_image",
                 deg_per_image,
                 f"a number < 180 (degrees of visual angle) and >= {longest_px} px x {FLOAT32_TINY:.3g} "
@@ -444,38 +235,38 @@ class CogConfig:
 
     @classmethod
     def from_cfg(cls, cfg: Any, env: EnvConfig, prefix: str = "cog") -> CogConfig:
-        c = _plain(cfg)
-        _require(c, prefix, _keys(cls))
+        c = as_dict(cfg)
+        require(c, prefix, section_keys(cls))
         f = {x.name: x for x in fields(cls)}
-        patch_px = _check(c, prefix, f["patch_px"])
+        patch_px = check_key(c, prefix, f["patch_px"])
         if patch_px > min(env.image_px):
-            raise _bad(
+            raise bad(
                 f"{prefix}.patch_px",
                 patch_px,
                 f"at most the image's shorter side, {min(env.image_px)} px (env.cell_px x cells)",
             )
-        n_scales, scale_factor = _check(c, prefix, f["n_scales"]), _check(c, prefix, f["scale_factor"])
+        n_scales, scale_factor = check_key(c, prefix, f["n_scales"]), check_key(c, prefix, f["scale_factor"])
         # Each pyramid level averages whole blocks of a cell's sprite (cogmodel/vision/glimpse.py),
         # so the widest block must tile a cell exactly.
         # (Past cell_px's bit length the power exceeds cell_px: refused without computing it.)
         widest = scale_factor ** min(n_scales - 1, env.cell_px.bit_length())
         if env.cell_px % widest:
             shown = widest if n_scales - 1 <= env.cell_px.bit_length() else f"{scale_factor}**{n_scales - 1}"
-            raise _bad(
+            raise bad(
                 f"{prefix}.scale_factor",
                 scale_factor,
                 f"a value whose power scale_factor**(n_scales-1) = {shown} divides env.cell_px = {env.cell_px}",
             )
-        rho_smear = _check(c, prefix, f["rho_smear"])
+        rho_smear = check_key(c, prefix, f["rho_smear"])
         if rho_smear * 2.0 ** min(n_scales - 1, 1000) > FLOAT32_MAX:
-            raise _bad(
+            raise bad(
                 f"{prefix}.n_scales",
                 n_scales,
                 f"a count whose widest blur, {prefix}.rho_smear x 2**(n_scales-1), is a float32 "
                 f"(at most {FLOAT32_MAX:.3g} px)",
             )
         return cls(
-            **_checked(
+            **check_keys(
                 cls, c, prefix, patch_px=patch_px, n_scales=n_scales, scale_factor=scale_factor, rho_smear=rho_smear
             )
         )
@@ -523,11 +314,11 @@ class AgentConfig:
 
     @classmethod
     def from_cfg(cls, cfg: Any, prefix: str = "agent") -> AgentConfig:
-        c = _plain(cfg)
-        _require(c, prefix, _keys(cls))
-        values = _checked(cls, c, prefix)
+        c = as_dict(cfg)
+        require(c, prefix, section_keys(cls))
+        values = check_keys(cls, c, prefix)
         if values["told"] and not values["conditioned"]:
-            raise _bad(
+            raise bad(
                 f"{prefix}.told",
                 True,
                 f"false unless {prefix}.conditioned is true (experiment=amortized): "
@@ -605,73 +396,34 @@ class TrainConfig:
 
     @classmethod
     def from_cfg(cls, cfg: Any, prefix: str = "train") -> TrainConfig:
-        c = _plain(cfg)
-        _require(c, prefix, _keys(cls))
-        values = _checked(cls, c, prefix, eval_seed=0)
-        values["eval_seed"] = _int(c, prefix, "eval_seed", 0, INT_MAX - values["eval_episodes"])
+        c = as_dict(cfg)
+        require(c, prefix, section_keys(cls))
+        values = check_keys(cls, c, prefix, eval_seed=0)
+        values["eval_seed"] = integer(c, prefix, "eval_seed", 0, INT_MAX - values["eval_episodes"])
         for name in ("lr", "max_grad_norm"):  # at 0 the weights never move
             if values[name] == 0.0:
-                raise _bad(f"{prefix}.{name}", 0.0, "a finite number > 0")
+                raise bad(f"{prefix}.{name}", 0.0, "a finite number > 0")
         if values["total_steps"] < values["num_envs"] * values["rollout_steps"]:
-            raise _bad(
+            raise bad(
                 f"{prefix}.total_steps",
                 values["total_steps"],
                 f"at least one update's steps, {prefix}.num_envs x {prefix}.rollout_steps = "
                 f"{values['num_envs'] * values['rollout_steps']}",
             )
         if values["eval_episodes"] > values["total_steps"]:
-            raise _bad(
+            raise bad(
                 f"{prefix}.eval_episodes",
                 values["eval_episodes"],
                 f"at most {prefix}.total_steps = {values['total_steps']} (an evaluation of more episodes "
                 f"than the training has steps measures more than it trains)",
             )
         if values["minibatches"] > values["num_envs"]:
-            raise _bad(
+            raise bad(
                 f"{prefix}.minibatches",
                 values["minibatches"],
                 f"at most {prefix}.num_envs = {values['num_envs']} (each holds whole episode segments)",
             )
         return cls(**values)
-
-
-def _require_nested(c: Mapping, prefix: str, cls: type, node: str, path: tuple[str, ...] = ()) -> None:
-    """Subsection ``node.path`` of section ``c`` (``rewards``, ``partners``, ``partners.noisy``)
-    holds exactly the keys its fields name, and so does every subsection below it."""
-    names = [tuple(_name(f).split(".")) for f in fields(cls)]
-    at = (node, *path)
-    below = tuple(dict.fromkeys(n[len(at)] for n in names if n[: len(at)] == at and len(n) > len(at)))
-    section = c
-    for part in at:
-        section = section[part]
-    _require(section, ".".join((prefix, *at)), below)
-    for k in below:
-        if any(n[: len(at) + 1] == (*at, k) and len(n) > len(at) + 1 for n in names):
-            _require_nested(c, prefix, cls, node, (*path, k))
-
-
-def _require(section: Any, prefix: str, keys: tuple[str, ...], optional: tuple[str, ...] = ()) -> None:
-    """``section`` is a mapping holding exactly ``keys``, and any of ``optional`` (prefix "": the
-    top level of an app's config)."""
-    where = f"config section '{prefix}'" if prefix else "the config"
-    if not isinstance(section, Mapping):
-        raise _bad(prefix, section, f"a mapping with keys {list(keys)}")
-    missing = [
-        _key(prefix, k)
-        for k in keys
-        if k not in optional and (k not in section or section[k] is None and k in SECTION_KEYS)
-    ]
-    if missing:
-        raise ConfigError(f"{where} lacks key(s) {missing}; it needs {list(keys)}")
-    unknown = [_key(prefix, k) for k in section if k not in keys]
-    if unknown:
-        raise ConfigError(f"{where} has unknown key(s) {unknown}; allowed {list(keys)}")
-
-
-def require_top(cfg: Any, keys: tuple[str, ...], optional: tuple[str, ...] = ()) -> None:
-    """An app's composed config holds exactly ``keys`` at its top level (``+foo=1`` is refused,
-    ``cog=null`` too), of which ``optional`` may be absent (a defaults list's ``null`` group)."""
-    _require(cfg, "", keys, optional)
 
 
 def load_config(overrides: Mapping | None = None) -> DictConfig:
@@ -687,12 +439,12 @@ def load_config(overrides: Mapping | None = None) -> DictConfig:
         }
     )
     if overrides:
-        extra = {k: v for k, v in _plain(overrides).items() if k not in ("env", "cog")}
+        extra = {k: v for k, v in as_dict(overrides).items() if k not in ("env", "cog")}
         if extra:
             raise ConfigError(f"config overrides have unknown section(s) {sorted(extra)}; allowed ['env', 'cog']")
         for key in ("env", "cog"):
             if key in overrides:
-                section = _plain(overrides[key])
+                section = as_dict(overrides[key])
                 if key == "env" and "partner_mix" in section:
                     # A mix replaces the default one whole: a policy left out has probability 0.
                     base.env.partner_mix = section["partner_mix"]
@@ -700,100 +452,10 @@ def load_config(overrides: Mapping | None = None) -> DictConfig:
     return base
 
 
-@dataclass(frozen=True)
-class PlayConfig:
-    """The keys every app that plays episodes has at its top level (conf/baselines.yaml,
-    conf/evaluate.yaml, each with its own defaults)."""
-
-    episodes: int = key(None, "episodes per player (baselines) or per run (evaluate)", "episodes", "int", lo=1)
-    num_envs: int = key(None, "games stepped together", "games", "int", lo=1)
-    seed: int = key(
-        None,
-        "evaluation game j is seeded seed + j (cogmodel.train: training game i is seeded "
-        "seed x train.num_envs + i, and the network and sampling from seed)",
-        "",
-        "int",
-        lo=0,
-        note="seed + episodes < 2**63",
-    )
-    threads: int = key(None, "torch CPU threads", "threads", "int", lo=1)
-
-
-def check_play(cfg: Any) -> PlayConfig:
-    """``episodes``, ``num_envs`` and ``threads`` at least 1, ``seed`` at least 0, and every
-    game's seed ``seed + episodes`` below 2**63 (seeds are torch.long)."""
-    values = {f.name: _check(cfg, "", f) for f in fields(PlayConfig) if f.name != "seed"}
-    values["seed"] = _int(cfg, "", "seed", 0, INT_MAX - values["episodes"])
-    return PlayConfig(**values)
-
-
 def parse(cfg: Any) -> tuple[EnvConfig, CogConfig]:
     """Checked game and eye parameters from a config holding ``env`` and ``cog`` sections."""
     env = EnvConfig.from_cfg(cfg["env"])
     return env, CogConfig.from_cfg(cfg["cog"], env)
-
-
-LOOPBACK = ("127.0.0.1", "localhost", "::1")  # play.host values that serve this machine only
-
-
-@dataclass(frozen=True)
-class SessionConfig:
-    """People playing B through B's eyes: the play app's server and sessions (cogmodel/play/)."""
-
-    host: str = key(
-        "127.0.0.1",
-        "address the server listens on; 0.0.0.0 serves a lab network and needs play.token",
-        "",
-        "text",
-        note="a host other than 127.0.0.1, localhost or ::1 needs play.token",
-    )
-    port: int = key(8765, "TCP port the server listens on (0: any free port, printed)", "", "int", lo=0, hi=65535)
-    token: str | None = key(
-        None, "experiment token every URL must carry (?token=...); null: none, loopback only", "", "optional_text"
-    )
-    root: str = key("play", "directory of the sessions: <root>/<participant>/<session>/", "", "text")
-    consent: str | None = key(
-        None,
-        "HTML file of the information and consent screen; null: cogmodel/play/static/consent.html",
-        "",
-        "optional_text",
-    )
-    practice: int = key(2, "practice episodes before the recorded ones (never recorded)", "episodes", "int", lo=0)
-    episodes: int = key(10, "recorded episodes per session", "episodes", "int", lo=1)
-    seed: int = key(
-        1000000000,
-        "recorded episode j is played on the board seeded seed + j (the evaluate app's game j)",
-        "",
-        "int",
-        lo=0,
-        note="seed + episodes < 2**63",
-    )
-    practice_seed: int = key(
-        2000000000, "practice episode j is played on the board seeded practice_seed + j", "", "int", lo=0
-    )
-    max_request_kb: int = key(
-        512, "largest request body the server reads (a step's pointer samples included)", "KiB", "int", lo=1
-    )
-
-    @classmethod
-    def from_cfg(cls, cfg: Any, prefix: str = "play") -> SessionConfig:
-        c = _plain(cfg)
-        _require(c, prefix, _keys(cls))
-        values = _checked(cls, c, prefix)
-        if values["seed"] > INT_MAX - values["episodes"]:
-            raise _bad(f"{prefix}.seed", values["seed"], f"an integer <= 2**63 - 1 - {prefix}.episodes")
-        if values["practice_seed"] > INT_MAX - values["practice"]:
-            raise _bad(
-                f"{prefix}.practice_seed", values["practice_seed"], f"an integer <= 2**63 - 1 - {prefix}.practice"
-            )
-        if values["host"] not in LOOPBACK and values["token"] is None:
-            raise _bad(
-                f"{prefix}.token",
-                None,
-                f"a secret string when {prefix}.host = {values['host']!r} serves beyond this machine "
-                f"(participants then open the printed URL, which carries it)",
-            )
-        return cls(**values)
 
 
 @dataclass(frozen=True)
@@ -813,292 +475,13 @@ def parse_run(cfg: Any) -> RunConfig:
     env, cog = parse(cfg)
     train = TrainConfig.from_cfg(cfg["train"])
     # Training game i is seeded seed * num_envs + i, a torch.long.
-    seed = _int(cfg, "", "seed", 0, INT_MAX // train.num_envs - 1)
+    seed = integer(cfg, "", "seed", 0, INT_MAX // train.num_envs - 1)
     agent, prior = AgentConfig.from_cfg(cfg["agent"]), parse_prior(cfg, env, cog)
     if agent.conditioned and (prior is None or not prior.varying):
-        raise _bad(
+        raise bad(
             "agent.conditioned",
             True,
             "false unless a prior draws some parameter per game (prior=default, "
             "or experiment=amortized); there is nothing to tell the agent",
         )
     return RunConfig(env, cog, agent, train, seed, prior)
-
-
-# ---- the prior: cognitive parameters drawn per game (conf/prior/) --------------------------------
-
-# What a prior may draw, one value per game at each reset, in the order of the engine's (B, n)
-# table of drawn values (``StagHunt.params``): five eye parameters of ``cog`` and A's stag probability.
-PRIOR_PARAMS = (
-    "rho_ocular",
-    "rho_smear",
-    "fixation_ms",
-    "gaze_cost_weight",
-    "saccade_ms_per_deg",
-    "saccade_ms_intercept",
-    "p_stag",
-)
-PRIOR_DISTS = ("fixed", "uniform", "log_uniform")
-
-
-def fixed_values(env: EnvConfig, cog: CogConfig) -> tuple[float, ...]:
-    """Each of :data:`PRIOR_PARAMS` at the config's own value: ``cog.<name>``, and for ``p_stag``
-    the stag probability of ``env.partner_mix`` (0 where the mix leaves the stag policy out)."""
-    return tuple(
-        dict(env.partner_mix).get("stag", 0.0) if name == "p_stag" else float(getattr(cog, name))
-        for name in PRIOR_PARAMS
-    )
-
-
-@dataclass(frozen=True)
-class ParamPrior:
-    """One parameter's distribution over [low, high], in the parameter's own unit (ms, deg/deg, px,
-    reward per second, a probability). ``fixed``: low == high, the config's own value."""
-
-    dist: str  # one of PRIOR_DISTS; log_uniform is uniform in log(value), low > 0
-    low: float
-    high: float
-    edges: float = 0.0  # probability that a draw is a bound itself (low or high, half each), not from dist
-
-    @property
-    def fixed(self) -> bool:
-        """Every game gets the same value (so the engine may keep the shared, cheaper code)."""
-        return self.low == self.high
-
-
-@dataclass(frozen=True)
-class PriorConfig:
-    """A distribution for each of :data:`PRIOR_PARAMS`, drawn per game at each reset (conf/prior/).
-    A parameter the config leaves out is fixed at its ``cog`` (or ``env.partner_mix``) value."""
-
-    params: tuple[ParamPrior, ...]  # one per PRIOR_PARAMS name, in that order
-
-    def __getitem__(self, name: str) -> ParamPrior:
-        return self.params[PRIOR_PARAMS.index(name)]
-
-    @property
-    def varying(self) -> tuple[str, ...]:
-        """The names whose values differ between games."""
-        return tuple(n for n, p in zip(PRIOR_PARAMS, self.params) if not p.fixed)
-
-    def outside(self, env: EnvConfig, cog: CogConfig) -> list[str]:
-        """The parameters whose config value lies outside this prior, as ``name = value not in
-        [low, high]`` (empty where the config's point is one the prior draws)."""
-        return [
-            f"{n} = {v!r} not in [{p.low!r}, {p.high!r}]"
-            for n, v, p in zip(PRIOR_PARAMS, fixed_values(env, cog), self.params)
-            if not p.low <= v <= p.high
-        ]
-
-    @classmethod
-    def from_cfg(cls, cfg: Any, env: EnvConfig, cog: CogConfig, prefix: str = "prior") -> PriorConfig:
-        c = _plain(cfg)
-        if not isinstance(c, Mapping):
-            raise _bad(prefix, c, f"a mapping from parameter names among {list(PRIOR_PARAMS)} to distributions")
-        unknown = [k for k in c if k not in PRIOR_PARAMS]
-        if unknown:
-            raise ConfigError(f"config section '{prefix}' has unknown key(s) {unknown}; allowed {list(PRIOR_PARAMS)}")
-        params = []
-        for name, value in zip(PRIOR_PARAMS, fixed_values(env, cog)):
-            params.append(
-                _param_prior(c[name], f"{prefix}.{name}", name, value)
-                if name in c
-                else ParamPrior("fixed", value, value)
-            )
-        prior = cls(tuple(params))
-        if "rho_smear" in prior.varying and cog.acuity != "pyramid":
-            raise _bad(
-                f"{prefix}.rho_smear",
-                c["rho_smear"],
-                f"a fixed rho_smear with cog.acuity={cog.acuity!r} (rho_smear is the pyramid's smear; "
-                f"cog.half_res_deg sets the blur there)",
-            )
-        names = {n for n, _ in env.partner_mix}
-        if "p_stag" in prior.varying and names != {"stag", "plant"}:
-            raise _bad(
-                f"{prefix}.p_stag",
-                c["p_stag"],
-                f"a fixed p_stag unless env.partner_mix names exactly 'stag' and 'plant' (it names {sorted(names)})",
-            )
-        return prior
-
-
-def _param_prior(c: Any, key: str, name: str, value: float) -> ParamPrior:
-    """One entry of a prior: ``{dist: fixed}`` (at the config's ``value``) or ``{dist: uniform |
-    log_uniform, low: .., high: .., edges: ..}``, each bound in the range the parameter's own key
-    allows; ``edges`` (optional, in [0, 1], default 0) puts that probability on the two bounds."""
-    if not isinstance(c, Mapping) or "dist" not in c:
-        raise _bad(
-            key, c, f"a mapping with 'dist' among {list(PRIOR_DISTS)} (and low, high, optionally edges, unless fixed)"
-        )
-    dist = c["dist"]
-    if dist not in PRIOR_DISTS:
-        raise _bad(f"{key}.dist", dist, f"one of {list(PRIOR_DISTS)}")
-    if dist == "fixed":  # the value lives once, in cog (or env.partner_mix)
-        _require(c, key, ("dist",))
-        return ParamPrior(dist, value, value)
-    _require(c, key, ("dist", "low", "high", "edges"), optional=("edges",))
-    check = _fraction if name == "p_stag" else _float  # the checks of the parameter's own key
-    low, high = check(c, key, "low"), check(c, key, "high")
-    edges = _fraction(c, key, "edges") if "edges" in c else 0.0
-    if low > high:
-        raise _bad(key, f"low={low!r}, high={high!r}", "low <= high")
-    if dist == "log_uniform" and low <= 0.0:
-        raise _bad(f"{key}.low", low, "a number > 0 for a log_uniform prior")
-    return ParamPrior(dist, low, high, edges)
-
-
-def parse_prior(cfg: Any, env: EnvConfig, cog: CogConfig) -> PriorConfig | None:
-    """The checked ``prior`` section of a composed config; None where it has none (``prior: null``,
-    the default, and every run made before priors existed)."""
-    prior = cfg.get("prior") if isinstance(cfg, (Mapping, DictConfig)) else None
-    return None if prior is None else PriorConfig.from_cfg(prior, env, cog)
-
-
-def load_prior(name: str, env: EnvConfig, cog: CogConfig) -> PriorConfig:
-    """The checked prior ``conf/prior/<name>.yaml`` around ``env`` and ``cog`` (outside a Hydra app)."""
-    return PriorConfig.from_cfg(OmegaConf.load(CONF_DIR / "prior" / f"{name}.yaml"), env, cog)
-
-
-# ---- a point of a prior: where an amortized agent is evaluated (conf/evaluate.yaml, fits) -------
-
-
-def parse_point(cfg: Any) -> dict[str, float]:
-    """The point a config names: each of :data:`PRIOR_PARAMS` it sets, ``cog.<name>`` for the
-    eye parameters and the top-level ``p_stag`` for A's mix, checked as the parameter's own key
-    (null or absent: left out, the run's own value)."""
-    point = {}
-    cog = cfg.get("cog")
-    cog = _plain(cog) if isinstance(cog, (Mapping, DictConfig)) else cog
-    if cog is not None and not isinstance(cog, Mapping):
-        raise _bad("cog", cog, f"a mapping of some of {list(PRIOR_PARAMS[:-1])} to values (null: the run's own)")
-    for name in PRIOR_PARAMS[:-1]:
-        if cog is not None and cog.get(name) is not None:
-            point[name] = _float(cog, "cog", name)
-    if cfg.get("p_stag") is not None:
-        point["p_stag"] = _fraction(cfg, "", "p_stag")
-    return point
-
-
-def config_at(cfg: DictConfig, point: Mapping[str, float]) -> DictConfig:
-    """A copy of a training run's composed ``cfg`` moved to ``point`` (:func:`parse_point`): its
-    ``cog`` values replaced, and ``p_stag`` as the mix {stag: p_stag, plant: 1 - p_stag}."""
-    out = OmegaConf.create(OmegaConf.to_container(cfg, resolve=True))
-    for name, value in point.items():
-        if name != "p_stag":
-            out.cog[name] = value
-        elif set(out.env.partner_mix) != {"stag", "plant"}:
-            raise _bad(
-                "p_stag",
-                value,
-                f"null for a run whose env.partner_mix names {sorted(out.env.partner_mix)}, "
-                "not exactly 'stag' and 'plant'",
-            )
-        else:
-            out.env.partner_mix = {"stag": value, "plant": 1.0 - value}
-    return out
-
-
-# ---- the group files and the reference, both made from the schema -------------------------------
-
-# Each config group's one file in conf/ and the dataclass that defines its keys.
-GROUPS = {
-    "env": (DEFAULT_ENV, EnvConfig),
-    "cog": (DEFAULT_COG, CogConfig),
-    "agent": ("lstm", AgentConfig),
-    "train": ("ppo", TrainConfig),
-    "play": ("lab", SessionConfig),
-}
-
-
-def _yaml(value: Any) -> str:
-    if value is None:
-        return "null"
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    return repr(value) if isinstance(value, (int, float)) else str(value)
-
-
-def group_yaml(group: str) -> str:
-    """The text of ``conf/<group>/<name>.yaml``, generated from the group's dataclass: each key
-    with its default, and its unit and meaning as the comment."""
-    name, cls = GROUPS[group]
-    lines = [
-        f"# Generated from cogmodel/config.py ({cls.__name__}) by `python -m cogmodel.config`:",
-        "# change a default, a range or a meaning there, not here.",
-        f"# {cls.__doc__.splitlines()[0]}",
-    ]
-    open_nodes: list[str] = []
-    for f in fields(cls):
-        m = f.metadata
-        *path, leaf = _name(f).split(".")
-        if path != open_nodes:
-            same = 0  # the nodes this key shares with the last one are open already
-            while same < min(len(path), len(open_nodes)) and path[same] == open_nodes[same]:
-                same += 1
-            lines += [f"{'  ' * i}{part}:" for i, part in enumerate(path) if i >= same]
-            open_nodes = path
-        indent = "  " * len(path)
-        comment = f"  # {m['unit'] + ': ' if m['unit'] else ''}{m['doc']}"
-        if isinstance(m["default"], Mapping):
-            lines.append(f"{indent}{leaf}:{comment}")
-            lines += [f"{indent}  {k}: {_yaml(v)}" for k, v in m["default"].items()]
-        else:
-            lines.append(f"{indent}{leaf}: {_yaml(m['default'])}{comment}")
-    return "\n".join(lines) + "\n"
-
-
-def write_groups(conf_dir: Path = CONF_DIR) -> list[Path]:
-    """Write every group's file (:func:`group_yaml`) under ``conf_dir``; the paths written."""
-    out = []
-    for group, (name, _) in GROUPS.items():
-        path = conf_dir / group / f"{name}.yaml"
-        path.write_text(group_yaml(group))
-        out.append(path)
-    return out
-
-
-PRIOR_ENTRY = {  # the keys of one prior entry, prior.<name>.<key> (conf/prior/)
-    "dist": (
-        "one of " + ", ".join(PRIOR_DISTS),
-        "fixed: the cog (or env.partner_mix) value; uniform; log_uniform: uniform in log(value)",
-    ),
-    "low": ("in the range of the parameter's own key", "the lowest value drawn, in the parameter's unit"),
-    "high": ("in the range of the parameter's own key, >= low", "the highest value drawn"),
-    "edges": ("number in [0, 1], default 0", "the probability that a draw is one of the bounds (half each)"),
-}
-
-
-def _row(key: str, m: Mapping, default: Any) -> dict[str, Any]:
-    """One key's row of :func:`reference`, from its field's metadata."""
-    rng = _range(m) + (f"; {m['note']}" if m["note"] else "")
-    return dict(key=key, default=default, type=m["check"], range=rng, unit=m["unit"], doc=m["doc"])
-
-
-def reference() -> list[dict[str, Any]]:
-    """Every config key, as rows of ``key``, ``default``, ``type``, ``range``, ``unit`` and ``doc``:
-    the groups' keys from their dataclasses, the prior's entries, and the keys every playing
-    app holds at its top level (their defaults differ by app, so none is given)."""
-    rows = [
-        _row(f"{group}.{_name(f)}", f.metadata, f.metadata["default"])
-        for group, (_, cls) in GROUPS.items()
-        for f in fields(cls)
-    ]
-    rows += [
-        dict(
-            key=f"prior.{name}.{entry}",
-            default=None,
-            type="str" if entry == "dist" else "float",
-            range=rng,
-            unit="",
-            doc=doc,
-        )
-        for name in PRIOR_PARAMS
-        for entry, (rng, doc) in PRIOR_ENTRY.items()
-    ]
-    return rows + [_row(f.name, f.metadata, None) for f in fields(PlayConfig)]
-
-
-if __name__ == "__main__":
-    for written in write_groups():
-        print(written)

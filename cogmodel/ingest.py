@@ -24,11 +24,13 @@ import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
 from cogmodel import rundir
-from cogmodel.config import CogConfig, ConfigError, EnvConfig, _bad, _int, parse, require_top
+from cogmodel.checked import once
+from cogmodel.config import CogConfig, EnvConfig, parse
 from cogmodel.env.paths import MOVE_NAMES
 from cogmodel.evaluate.people import SESSION as SESSION_FILE
 from cogmodel.evaluate.runs import identity
 from cogmodel.play.record import PARTICIPANT, SESSION_NAME, Episode, person_engine, session_tables
+from cogmodel.schema import ConfigError, bad, integer, require_top
 
 REQUIRED = {
     "participant": "the participant id: 1 to 32 letters, digits, '_' or '-'",
@@ -63,7 +65,7 @@ def read_steps(csv: Path) -> pd.DataFrame:
     try:
         table = pd.read_csv(csv, dtype={"participant": str, "session": str})
     except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as error:
-        raise _bad("csv", str(csv), f"a readable CSV file ({type(error).__name__}: {str(error)[:200]})") from None
+        raise bad("csv", str(csv), f"a readable CSV file ({type(error).__name__}: {str(error)[:200]})") from None
     missing = [c for c in REQUIRED if c not in table.columns]
     if missing:
         raise ConfigError(
@@ -71,7 +73,7 @@ def read_steps(csv: Path) -> pd.DataFrame:
             + "; ".join(f"{c} ({doc})" for c, doc in REQUIRED.items())
         )
     if table.empty:
-        raise _bad("csv", str(csv), "a CSV with at least one step")
+        raise bad("csv", str(csv), "a CSV with at least one step")
     for column in ("participant", "session"):
         pattern = PARTICIPANT if column == "participant" else SESSION_NAME
         bad = ~table[column].astype(str).map(lambda v, p=pattern: p.fullmatch(v) is not None)
@@ -153,25 +155,31 @@ def check_ingest(cfg: Any) -> pd.DataFrame:
     holding none of its sessions; the CSV's table."""
     require_top(cfg, ("env", "cog", "csv", "out", "seed"))
     parse(cfg)
-    seed = _int(cfg, "", "seed", 0)
+    seed = integer(cfg, "", "seed", 0)
     if not isinstance(cfg["csv"], str) or not isinstance(cfg["out"], str) or not cfg["out"].strip():
-        raise _bad("csv" if not isinstance(cfg["csv"], str) else "out", cfg["csv"], "a path")
+        raise bad("csv" if not isinstance(cfg["csv"], str) else "out", cfg["csv"], "a path")
     csv, out = Path(cfg["csv"]), Path(cfg["out"])
     table = read_steps(csv)
     if int(table["episode"].max()) > 2**63 - 1 - seed:
-        raise _bad("seed", seed, "an integer with seed + every episode < 2**63")
+        raise bad("seed", seed, "an integer with seed + every episode < 2**63")
+    check_out(table, out)
+    return table
+
+
+def check_out(table: pd.DataFrame, out: Path) -> None:
+    """``out`` holds none of the sessions of ``table`` (never overwritten)."""
     existing = sorted({f"{p}/{s}" for p, s in zip(table.participant, table.session) if (out / p / s).exists()})
     if existing:
         raise ConfigError(
             f"config key 'out' = '{out}' already holds session(s) {existing}: allowed a place without them (never overwritten)"
         )
-    return table
 
 
 @hydra.main(config_path="pkg://cogmodel.conf", config_name="ingest", version_base="1.3")
 def main(cfg: DictConfig) -> None:
     try:
-        table = check_ingest(cfg)  # also checked before Hydra wrote anything
+        # Checked before Hydra wrote anything (cogmodel/callback.py): the CSV's table taken, not read again.
+        table = once("ingest", cfg, lambda: check_ingest(cfg), lambda table: check_out(table, Path(cfg.out)))
         env, cog = parse(cfg)
         csv, out, seed = Path(cfg.csv), Path(cfg.out), int(cfg.seed)
         sessions = replay(table, env, cog, seed, csv)  # every refusal before the first file

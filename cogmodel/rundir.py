@@ -32,7 +32,9 @@ from typing import Any
 import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
-from cogmodel.config import FREE_KEYS, ConfigError, backfill
+from cogmodel.config import FREE_KEYS
+from cogmodel.migrate import backfill
+from cogmodel.schema import ConfigError
 
 CONFIG, REFERENCES, METRICS, EVAL = "config.yaml", "references.json", "metrics.parquet", "eval.parquet"
 CHECKPOINT, MODEL, SUMMARY, TENSORBOARD = "checkpoint.pt", "model.pt", "summary.json", "tb"
@@ -78,7 +80,7 @@ def write_config(cfg: Any, path: Path) -> None:
 
 def read_config(path: Path) -> Any:
     """A saved config (a run's or a session's ``config.yaml``), with the keys added since it was
-    written at the values it ran at (:func:`cogmodel.config.backfill`)."""
+    written at the values it ran at (:func:`cogmodel.migrate.backfill`)."""
     cfg = OmegaConf.load(path)
     return backfill(cfg) if isinstance(cfg, DictConfig) else cfg
 

@@ -14,9 +14,10 @@ import cogmodel  # noqa: F401  (first, so OpenMP's wait policy is set before tor
 # isort: split
 import torch
 
-from cogmodel.config import CONF_DIR, load_config, parse
+from cogmodel.config import load_config, parse
 from cogmodel.env.engine import StagHunt
 from cogmodel.env.paths import DOWN, LEFT, RIGHT, STAND, UP
+from cogmodel.schema import CONF_DIR
 
 torch.set_num_threads(1)
 

@@ -13,20 +13,12 @@ from omegaconf import OmegaConf
 from analysis.load import load
 from cogmodel.agent.load import load_agent
 from cogmodel.agent.model import Agent, Heads
-from cogmodel.apps import CHECKS
-from cogmodel.config import (
-    PRIOR_PARAMS,
-    AgentConfig,
-    ConfigError,
-    PriorConfig,
-    config_at,
-    load_config,
-    parse,
-    parse_point,
-    parse_run,
-)
+from cogmodel.callback import APP_CHECKS
+from cogmodel.config import AgentConfig, load_config, parse, parse_run
 from cogmodel.env.engine import StagHunt
 from cogmodel.evaluate.runs import evaluate_runs, trained_runs
+from cogmodel.prior import PRIOR_PARAMS, PriorConfig, config_at, parse_point
+from cogmodel.schema import ConfigError
 from cogmodel.train.loop import train
 from cogmodel.train.segments import pack, segments
 
@@ -235,12 +227,12 @@ def test_an_amortized_run_is_evaluated_at_points_of_its_prior_into_tables_of_the
 def test_the_evaluate_app_refuses_points_outside_the_prior(amortized, overrides, fragments):
     cfg = compose_config([f"run={amortized}", *overrides], "evaluate")
     with pytest.raises(ConfigError) as err:
-        CHECKS["evaluate"](cfg)
+        APP_CHECKS["evaluate"](cfg)
     assert all(f in str(err.value) for f in fragments), str(err.value)
 
 
 def test_a_run_trained_at_one_point_is_evaluated_there_only(tmp_path):
     train(compose_smoke("train.total_steps=1024", "train.eval_episodes=4"), tmp_path)
     with pytest.raises(ConfigError, match=r"'cog.rho_ocular' = 0.05 .*trained at one point .*experiment=amortized"):
-        CHECKS["evaluate"](compose_config([f"run={tmp_path}", "cog.rho_ocular=0.05"], "evaluate"))
+        APP_CHECKS["evaluate"](compose_config([f"run={tmp_path}", "cog.rho_ocular=0.05"], "evaluate"))
     assert not (tmp_path / "points").exists()

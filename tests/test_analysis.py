@@ -24,11 +24,11 @@ from analysis.figures import (
 )
 from analysis.film import Film, choose_films, person_films, replay, replay_person
 from analysis.load import load, run_table
-from cogmodel.config import CONF_DIR
 from cogmodel.env.engine import OUTCOMES, StagHunt
 from cogmodel.evaluate.people import find_sessions
 from cogmodel.references import REFERENCE_PLAYERS
 from cogmodel.rundir import find_runs
+from cogmodel.schema import CONF_DIR
 from cogmodel.train.loop import train
 
 from conftest import compose_smoke

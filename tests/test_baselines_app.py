@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from cogmodel.baselines import run_baselines
-from cogmodel.config import ConfigError
+from cogmodel.schema import ConfigError
 
 from conftest import compose_config
 

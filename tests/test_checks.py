@@ -1,5 +1,6 @@
-"""Every app's check (cogmodel/apps.py): bad values of every key refused, naming the key, with no
-file written (property-based, hypothesis); the refusals the apps make before Hydra writes."""
+"""Every app's check (cogmodel/callback.py's APP_CHECKS, each beside its app): bad values of every
+key refused, naming the key, with no file written (property-based, hypothesis); the refusals the
+apps make before Hydra writes."""
 
 from __future__ import annotations
 
@@ -24,9 +25,11 @@ from hypothesis import strategies as st
 from omegaconf import OmegaConf
 
 from analysis.load import load
-from cogmodel.apps import CHECKS, CheckConfig, check_fit
-from cogmodel.config import PRIOR_PARAMS, ConfigError
+from cogmodel.callback import APP_CHECKS, CheckConfig
 from cogmodel.evaluate.runs import evaluate_runs
+from cogmodel.fit.check import check_fit
+from cogmodel.prior import PRIOR_PARAMS
+from cogmodel.schema import ConfigError
 
 from conftest import compose_config
 
@@ -199,7 +202,7 @@ def test_every_key_of_every_app_refuses_bad_values_naming_the_key(app, data, tmp
     """Each bad value given with an existing, finished run as the directory the app would write
     in (evaluate's ``run``): refused, and the run left byte for byte as it was."""
     _refuses(
-        app, data, tmp_path, CHECKS[app], existing=amortized_run, agent=amortized_run if app == "evaluate" else None
+        app, data, tmp_path, APP_CHECKS[app], existing=amortized_run, agent=amortized_run if app == "evaluate" else None
     )
 
 
@@ -344,7 +347,7 @@ def test_a_truncated_model_or_a_foreign_config_is_refused_naming_the_file(tmp_pa
     with pytest.raises(ConfigError, match="model.pt cannot be loaded"):
         load_agent(run)
     with pytest.raises(ConfigError, match="'run'"):
-        CHECKS["evaluate"](compose_config([f"run={run / 'model.pt'}"], "evaluate"))
+        APP_CHECKS["evaluate"](compose_config([f"run={run / 'model.pt'}"], "evaluate"))
 
 
 # The refusals of a command on an existing directory, each run as the app itself in this process
@@ -546,7 +549,9 @@ def test_every_directory_the_apps_write_is_passed_back_unquoted(amortized_run, t
     }
     for run in runs.values():
         shutil.copytree(amortized_run, run)
-        settings = CHECKS["evaluate"](compose_config([_unquoted("run", run), "episodes=4", "num_envs=4"], "evaluate"))
+        settings = APP_CHECKS["evaluate"](
+            compose_config([_unquoted("run", run), "episodes=4", "num_envs=4"], "evaluate")
+        )
         again = compose_config(
             [*AMORTIZED, "train.resume=true", _unquoted("hydra.run.dir", run)], return_hydra_config=True
         )

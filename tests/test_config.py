@@ -9,8 +9,10 @@ from omegaconf import OmegaConf
 
 from cogmodel import rundir
 from cogmodel.agent.load import run_config
-from cogmodel.config import ADDED_KEYS, ConfigError, load_config, parse
+from cogmodel.config import load_config, parse
 from cogmodel.env.engine import StagHunt
+from cogmodel.migrate import ADDED_KEYS
+from cogmodel.schema import ConfigError
 
 from conftest import compose_smoke
 

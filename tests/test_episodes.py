@@ -13,9 +13,10 @@ import torch
 
 from cogmodel.agent.model import Agent
 from cogmodel.agent.player import AgentPlayer
-from cogmodel.config import AgentConfig, PriorConfig
+from cogmodel.config import AgentConfig
 from cogmodel.env.engine import OUTCOMES
 from cogmodel.episodes import play
+from cogmodel.prior import PriorConfig
 from cogmodel.references import reference_player
 
 from conftest import make_game

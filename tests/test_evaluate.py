@@ -14,9 +14,9 @@ from matplotlib import image
 from analysis import figures
 from analysis.film import film_gif, film_strip, replay
 from analysis.load import load, run_table
-from cogmodel.config import ConfigError
 from cogmodel.evaluate.runs import evaluate_runs, trained_runs
 from cogmodel.rundir import EPISODES, SETTINGS, STEPS, find_runs
+from cogmodel.schema import ConfigError
 from cogmodel.train.loop import train
 
 from conftest import compose_smoke

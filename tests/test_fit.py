@@ -16,7 +16,6 @@ from omegaconf import OmegaConf
 
 from cogmodel import rundir
 from cogmodel.agent.load import load_agent
-from cogmodel.config import ConfigError
 from cogmodel.fit import space as fit_space
 from cogmodel.fit.discrepancy import MISSING_Z, SD_FLOOR, discrepancy, episodes_of, read_target, statistics
 from cogmodel.fit.report import write_report
@@ -25,6 +24,7 @@ from cogmodel.fit.spec import FitSpec
 from cogmodel.fit.storage import make_storage, run_number
 from cogmodel.fit.target import model_records
 from cogmodel.fit.worker import run_worker
+from cogmodel.schema import ConfigError
 
 from conftest import compose_config
 

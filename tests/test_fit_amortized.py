@@ -19,7 +19,7 @@ from omegaconf import OmegaConf
 
 from cogmodel import rundir
 from cogmodel.agent.load import load_agent
-from cogmodel.config import ConfigError, parse_run
+from cogmodel.config import parse_run
 from cogmodel.evaluate.records import evaluation_tables
 from cogmodel.evaluate.runs import check_point
 from cogmodel.fit.bootstrap import STATS, bootstrap, confidence_set, full_sample, intervals_of
@@ -30,6 +30,7 @@ from cogmodel.fit.space import Dimension
 from cogmodel.fit.spec import FitSpec, trial_config
 from cogmodel.fit.target import model_records, target_seed
 from cogmodel.fit.worker import run_worker
+from cogmodel.schema import ConfigError
 from cogmodel.train.loop import train
 
 from conftest import UNTOLD, compose_config

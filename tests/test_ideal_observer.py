@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 import torch
 
-from cogmodel.config import PRIOR_PARAMS, PriorConfig, load_config, parse
+from cogmodel.config import load_config, parse
 from cogmodel.env.engine import StagHunt
 from cogmodel.env.paths import DOWN, RIGHT, STAND
 from cogmodel.evaluate.records import StepRecorder
+from cogmodel.prior import PRIOR_PARAMS, PriorConfig
 
 from conftest import DELTA, make_game, nearest_plant, place1, reference_move
 

@@ -12,8 +12,9 @@ from starlette.testclient import TestClient
 from test_play import Player, make_server, snapshot
 
 from cogmodel import rundir
-from cogmodel.config import ConfigError, parse
+from cogmodel.config import parse
 from cogmodel.ingest import check_ingest, replay
+from cogmodel.schema import ConfigError
 
 from conftest import compose_config
 

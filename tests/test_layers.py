@@ -9,18 +9,28 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 # Bottom to top; a module may import its own layer and those before it.
 LAYERS = [
-    ("cogmodel", "cogmodel.config", "cogmodel.rundir"),
+    (
+        "cogmodel",
+        "cogmodel.schema",
+        "cogmodel.prior",
+        "cogmodel.config",
+        "cogmodel.settings",
+        "cogmodel.migrate",
+        "cogmodel.groups",
+        "cogmodel.checked",
+        "cogmodel.rundir",
+    ),
     ("cogmodel.env", "cogmodel.vision", "cogmodel.episodes", "cogmodel.references"),
-    ("cogmodel.agent",),
+    ("cogmodel.agent", "cogmodel.memory"),
     ("cogmodel.train",),
     ("cogmodel.evaluate",),
-    ("cogmodel.fit", "cogmodel.infer", "analysis", "cogmodel.play", "cogmodel.ingest"),
-    ("cogmodel.apps", "cogmodel.baselines"),
+    ("cogmodel.fit", "cogmodel.infer", "analysis", "cogmodel.play", "cogmodel.ingest", "cogmodel.baselines_check"),
+    ("cogmodel.callback", "cogmodel.baselines"),
 ]
 
 
 def _layer(module: str) -> int:
-    if module.endswith("__main__"):  # an app's entry sits in the top layer, with the apps' checks
+    if module.endswith("__main__"):  # an app's entry sits in the top layer, with the callback that runs its check
         return len(LAYERS) - 1
     best = max(
         ((i, p) for i, layer in enumerate(LAYERS) for p in layer if module == p or module.startswith(p + ".")),
@@ -58,7 +68,8 @@ def test_every_module_imports_only_from_its_layer_or_below_and_no_app_is_importe
 
 def test_the_config_layer_loads_neither_torch_nor_gymnasium_and_gymnasium_still_finds_the_env():
     code = (
-        "import sys, cogmodel.config, cogmodel.rundir; print('torch' in sys.modules, 'gymnasium' in sys.modules); "
+        "import sys, cogmodel.schema, cogmodel.config, cogmodel.prior, cogmodel.settings, cogmodel.migrate, "
+        "cogmodel.groups, cogmodel.checked, cogmodel.rundir; print('torch' in sys.modules, 'gymnasium' in sys.modules); "
         "import gymnasium as gym; print('cogmodel/StagHunt-v0' in gym.registry, 'torch' in sys.modules)"
     )
     done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)

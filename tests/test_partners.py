@@ -11,12 +11,13 @@ import numpy as np
 import pytest
 import torch
 
-from cogmodel.config import PARTNER_POLICIES, ConfigError, EnvConfig, load_config, parse
+from cogmodel.config import PARTNER_POLICIES, EnvConfig, load_config, parse
 from cogmodel.env import streams
 from cogmodel.env.paths import STAND
 from cogmodel.episodes import play, summarise
 from cogmodel.evaluate.records import StepRecorder
 from cogmodel.references import REFERENCE_PLAYERS, reference_player
+from cogmodel.schema import ConfigError
 
 from conftest import DELTA, make_game, nearest_plant, reference_move
 

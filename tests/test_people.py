@@ -10,10 +10,10 @@ import pytest
 from omegaconf import OmegaConf
 
 from cogmodel import rundir
-from cogmodel.config import ConfigError
 from cogmodel.evaluate.people import PERSON_COLUMNS, find_sessions
 from cogmodel.fit.discrepancy import STEP_COLUMNS, episodes_of, read_target, statistics
 from cogmodel.fit.spec import FitSpec
+from cogmodel.schema import ConfigError
 
 from conftest import compose_config
 from people import write_session

@@ -14,13 +14,14 @@ from omegaconf import OmegaConf
 from starlette.testclient import TestClient
 
 from cogmodel import rundir
-from cogmodel.apps import check_play_app
-from cogmodel.config import ConfigError, parse
+from cogmodel.config import parse
 from cogmodel.env.engine import OUTCOMES, StagHunt
 from cogmodel.evaluate.people import PERSON_COLUMNS, POINTER
+from cogmodel.play.check import check_play_app
 from cogmodel.play.client import step_body
 from cogmodel.play.server import PlayServer
 from cogmodel.play.session import LOG
+from cogmodel.schema import ConfigError
 
 from conftest import compose_config
 

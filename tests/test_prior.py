@@ -10,8 +10,10 @@ import math
 import pytest
 import torch
 
-from cogmodel.config import PRIOR_PARAMS, ConfigError, PriorConfig, load_config, load_prior, parse, parse_run
+from cogmodel.config import load_config, parse, parse_run
 from cogmodel.env.engine import StagHunt
+from cogmodel.prior import PRIOR_PARAMS, PriorConfig, load_prior
+from cogmodel.schema import ConfigError
 from cogmodel.vision.glimpse import blur_matrices, blur_matrix
 
 from conftest import compose_smoke, make_game

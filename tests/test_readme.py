@@ -12,7 +12,8 @@ import pytest
 from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 from hydra.core.override_parser.overrides_parser import OverridesParser
 
-from cogmodel.apps import CHECKS, check_fit, check_overrides
+from cogmodel.callback import APP_CHECKS, check_overrides
+from cogmodel.fit.check import check_fit
 
 from conftest import compose_config
 
@@ -120,4 +121,4 @@ def test_a_readme_command_composes_and_passes_its_checks(line, tmp_path, request
     for job in every if len(every) <= 2 else [every[0], every[-1]]:
         check_overrides(job)
         cfg = compose_config(job, app)
-        CHECKS[app](cfg) if app != "fit" else check_fit(cfg, compose_config)
+        APP_CHECKS[app](cfg) if app != "fit" else check_fit(cfg, compose_config)

@@ -1,5 +1,5 @@
-"""Each config key is defined once, in cogmodel/config.py: the group files in conf/ are generated
-from it, and the reference lists every key an app composes."""
+"""Each config key is defined once, in cogmodel/config.py or cogmodel/settings.py: the group files in
+conf/ are generated from it (cogmodel/groups.py), and the reference lists every key an app composes."""
 
 from __future__ import annotations
 
@@ -8,16 +8,18 @@ from dataclasses import fields
 import pytest
 from omegaconf import OmegaConf
 
-from cogmodel.config import CONF_DIR, GROUPS, PlayConfig, defaults, group_yaml, reference
+from cogmodel.groups import CONFIG_GROUPS, group_yaml, reference
+from cogmodel.schema import CONF_DIR, defaults
+from cogmodel.settings import PlayConfig
 
 from conftest import compose_config
 
 
-@pytest.mark.parametrize("group", sorted(GROUPS))
+@pytest.mark.parametrize("group", sorted(CONFIG_GROUPS))
 def test_group_file_is_generated_from_the_schema(group):
-    name, cls = GROUPS[group]
+    name, cls = CONFIG_GROUPS[group]
     text = (CONF_DIR / group / f"{name}.yaml").read_text()
-    assert text == group_yaml(group), f"conf/{group}/{name}.yaml differs from the schema: run python -m cogmodel.config"
+    assert text == group_yaml(group), f"conf/{group}/{name}.yaml differs from the schema: run python -m cogmodel.groups"
     assert OmegaConf.to_container(OmegaConf.create(text)) == defaults(cls)
 
 

@@ -12,7 +12,7 @@ import torch
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from cogmodel import rundir
-from cogmodel.config import ConfigError
+from cogmodel.schema import ConfigError
 from cogmodel.train.loop import train
 from cogmodel.train.scalars import NOT_SCALARS, TB_DIR, eval_tag, tag
 

@@ -12,8 +12,9 @@ import pytest
 import torch
 
 from cogmodel import rundir
-from cogmodel.config import ConfigError, parse_run
+from cogmodel.config import parse_run
 from cogmodel.env.engine import OUTCOMES
+from cogmodel.schema import ConfigError
 from cogmodel.train.loop import schedule, train
 
 from conftest import UNTOLD, compose_config, compose_smoke

@@ -9,7 +9,8 @@ from omegaconf import DictConfig
 
 from cogmodel import rundir
 from cogmodel.agent.model import Agent
-from cogmodel.config import ConfigError, RunConfig, parse_run
+from cogmodel.config import RunConfig, parse_run
+from cogmodel.schema import ConfigError
 
 
 def load_agent(run_dir: Path) -> tuple[Agent, DictConfig]:

@@ -16,9 +16,10 @@ from typing import NamedTuple
 import torch
 from torch import nn
 
-from cogmodel.config import PRIOR_PARAMS, AgentConfig, CogConfig, EnvConfig, PriorConfig
+from cogmodel.config import AgentConfig, CogConfig, EnvConfig
 from cogmodel.env.paths import N_MOVES
 from cogmodel.env.sprites import N_TYPES, draw_sprites
+from cogmodel.prior import PRIOR_PARAMS, PriorConfig
 from cogmodel.vision.gaze import Gaze
 from cogmodel.vision.glimpse import patch_origins
 

@@ -14,11 +14,12 @@ from typing import Any
 
 import torch
 
-from cogmodel.config import PRIOR_PARAMS, CogConfig, EnvConfig, PriorConfig, fixed_values, parse, parse_prior
+from cogmodel.config import CogConfig, EnvConfig, parse
 from cogmodel.env import streams
 from cogmodel.env.partner import PLAN_DRAWS, Board, PartnerMix, choose_plant, draw_policy
 from cogmodel.env.paths import STAND, cell_index, distance_fields, step_pos
 from cogmodel.env.sprites import cell_type, draw_sprites, tile_image
+from cogmodel.prior import PRIOR_PARAMS, PriorConfig, fixed_values, parse_prior
 from cogmodel.vision.gaze import EYE_PARAMS, EyeParams, Gaze
 from cogmodel.vision.glimpse import GlimpseSensor, scale_blurs
 
@@ -78,8 +79,8 @@ class StagHunt:
     Randomness is per game: game ``i`` draws from a stream keyed by its seed and episode index
     (cogmodel/env/streams.py), so the same seed gives the same games in any batch.
 
-    With a ``prior`` (cogmodel/config.py's :class:`PriorConfig`, conf/prior/), each game draws
-    its own values of :data:`cogmodel.config.PRIOR_PARAMS` (the eyes' ``rho_ocular``,
+    With a ``prior`` (cogmodel/prior.py's :class:`PriorConfig`, conf/prior/), each game draws
+    its own values of :data:`cogmodel.prior.PRIOR_PARAMS` (the eyes' ``rho_ocular``,
     ``rho_smear``, ``fixation_ms``, ``gaze_cost_weight``, the saccade law's ms/deg and ms, and
     A's stag probability ``p_stag``) at every reset, autoreset included, from its own stream:
     ``params`` (B, n_params) float64 holds them, columns in ``param_names`` order, and is part of

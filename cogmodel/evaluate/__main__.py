@@ -12,14 +12,17 @@ import hydra
 import torch
 from omegaconf import DictConfig
 
-from cogmodel.apps import check_evaluate
-from cogmodel.config import parse_point
+from cogmodel.checked import once
+from cogmodel.evaluate.check import check_evaluate
 from cogmodel.evaluate.runs import evaluate_runs, trained_runs
+from cogmodel.prior import parse_point
 
 
 @hydra.main(config_path="pkg://cogmodel.conf", config_name="evaluate", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    settings = check_evaluate(cfg)  # also checked before Hydra wrote anything
+    # Checked before Hydra wrote anything (cogmodel/callback.py): its settings taken, not checked
+    # again; evaluate_runs checks each run again as it starts (to_evaluate).
+    settings = once("evaluate", cfg, lambda: check_evaluate(cfg))
     torch.set_num_threads(cfg.threads)
     evaluated = evaluate_runs(trained_runs(Path(cfg.run)), settings, cfg.replace, parse_point(cfg))
     print(json.dumps({"evaluated": [str(p) for p in evaluated]}))

@@ -13,11 +13,12 @@ import torch
 
 from cogmodel.agent.model import Agent
 from cogmodel.agent.player import AgentPlayer
-from cogmodel.config import PRIOR_PARAMS, RunConfig
+from cogmodel.config import RunConfig
 from cogmodel.env.engine import OUTCOMES, StagHunt
 from cogmodel.env.partner import mix_probs
 from cogmodel.env.paths import cell_index, nearest
 from cogmodel.episodes import play
+from cogmodel.prior import PRIOR_PARAMS
 
 # What the gaze is measured against, in column names dist_<object>_deg and on_<object>; the
 # plant is the one nearest to B (Manhattan, ties row-major).

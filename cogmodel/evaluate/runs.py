@@ -27,8 +27,11 @@ from omegaconf import DictConfig, OmegaConf
 
 from cogmodel import rundir
 from cogmodel.agent.load import load_agent, run_config
-from cogmodel.config import PRIOR_PARAMS, ConfigError, _bad, _bool, check_play, config_at, parse_run
+from cogmodel.config import parse_run
 from cogmodel.evaluate.records import evaluation_tables
+from cogmodel.prior import PRIOR_PARAMS, config_at
+from cogmodel.schema import ConfigError, bad, boolean
+from cogmodel.settings import check_play
 
 MODES = ("sampled", "greedy")  # how agent B's actions are drawn from its heads (the config key 'policy')
 
@@ -36,7 +39,7 @@ MODES = ("sampled", "greedy")  # how agent B's actions are drawn from its heads 
 def settings_of(cfg: DictConfig) -> dict:
     """The app's checked settings; every error names the key, the value and what is allowed."""
     play = check_play(cfg)
-    _bool(cfg, "", "replace")
+    boolean(cfg, "", "replace")
     if cfg.policy not in MODES:
         raise ConfigError(f"config key 'policy' = {cfg.policy!r} is invalid: allowed one of {list(MODES)}")
     return {"episodes": play.episodes, "policy": cfg.policy, "seed": play.seed, "num_envs": play.num_envs}
@@ -112,7 +115,7 @@ def check_point(run_dir: Path, point: dict[str, float] | None = None) -> DictCon
     point = point or {}
     if point and cfg.get("prior") is None:
         name = next(iter(point))
-        raise _bad(
+        raise bad(
             "p_stag" if name == "p_stag" else f"cog.{name}",
             point[name],
             f"null for {run_dir}, trained at one point (no prior); evaluating it elsewhere needs a run "

@@ -25,7 +25,8 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from cogmodel.apps import check_fit
+from cogmodel.checked import once
+from cogmodel.fit.check import check_fit
 from cogmodel.fit.recovery import run_recovery
 from cogmodel.fit.report import write_report
 from cogmodel.fit.worker import run_worker
@@ -38,7 +39,9 @@ def compose_train(overrides: list[str]) -> DictConfig:
 
 @hydra.main(config_path="pkg://cogmodel.conf", config_name="fit", version_base="1.3")
 def main(cfg: DictConfig) -> float | None:
-    spec = check_fit(cfg, compose_train)  # every error before any training (also checked before Hydra wrote anything)
+    # Every error before any training: checked before Hydra wrote anything (cogmodel/callback.py),
+    # its spec taken, so the trials' grid is composed once.
+    spec = once("fit", cfg, lambda: check_fit(cfg, compose_train))
     fit_dir = Path(HydraConfig.get().runtime.output_dir)
     if spec.truths or spec.specialists:  # an amortized recovery: one fit per truth, then their summary
         summary = run_recovery(spec, fit_dir, compose_train)

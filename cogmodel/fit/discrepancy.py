@@ -27,10 +27,10 @@ import numpy as np
 import pandas as pd
 
 from cogmodel import rundir
-from cogmodel.config import ConfigError
 from cogmodel.env.engine import OUTCOMES
 from cogmodel.evaluate.people import finished
 from cogmodel.evaluate.records import OBJECTS
+from cogmodel.schema import ConfigError
 
 SD_FLOOR = 0.05
 MISSING_Z = 3.0

@@ -16,7 +16,8 @@ from typing import Any
 import optuna
 from omegaconf import DictConfig, OmegaConf
 
-from cogmodel.config import ConfigError, parse_run
+from cogmodel.config import parse_run
+from cogmodel.schema import ConfigError
 
 Compose = Callable[[list[str]], DictConfig]  # overrides -> a composed conf/train.yaml
 SECTIONS = ("cog", "train", "agent")  # config sections a search space may name
@@ -63,7 +64,7 @@ class Dimension:
 
     def check_points(self) -> tuple:
         """The values the space's checks try: every choice, every value of an integer range (at
-        most ``INT_CHECKS``, :func:`_dimension` refuses more), both ends of a number range."""
+        most ``INT_CHECKS``, :func:`dimension` refuses more), both ends of a number range."""
         if self.choices is not None:
             return self.choices
         if self.integer:
@@ -71,19 +72,19 @@ class Dimension:
         return self.low, self.high
 
 
-def _not_learned(key: str) -> str | None:
+def not_learned(key: str) -> str | None:
     """Why ``key`` may not be searched, or None if it may."""
     return next((why for pattern, why in NOT_LEARNED.items() if fnmatch.fnmatchcase(key, pattern)), None)
 
 
-def _kind(run: Any, base: DictConfig, section: str, name: str) -> type:
+def kind_of(run: Any, base: DictConfig, section: str, name: str) -> type:
     """bool, int, float or str: the type config.py parses a key to (the composed value's type for a
     key config.py names otherwise)."""
     value = getattr(getattr(run, section), name, base[section][name])
     return next((t for t in (bool, int, float, str) if isinstance(value, t)), object)
 
 
-def _is(value: Any, kind: type) -> bool:
+def is_kind(value: Any, kind: type) -> bool:
     """``value`` is a ``kind`` value as config.py reads one (a number key also takes an integer)."""
     if isinstance(value, bool):
         return kind is bool
@@ -92,7 +93,7 @@ def _is(value: Any, kind: type) -> bool:
     return isinstance(value, kind)
 
 
-def _dimension(key: str, dim: Any, kind: type) -> Dimension:
+def dimension(key: str, dim: Any, kind: type) -> Dimension:
     """The checked search-space entry ``fit.space.<key>`` of a key parsed to ``kind``."""
     if kind not in KIND_NAMES:
         raise ConfigError(
@@ -101,7 +102,7 @@ def _dimension(key: str, dim: Any, kind: type) -> Dimension:
         )
     if isinstance(dim, dict) and set(dim) == {"choices"}:
         choices = dim["choices"]
-        if not isinstance(choices, list) or not choices or not all(_is(c, kind) for c in choices):
+        if not isinstance(choices, list) or not choices or not all(is_kind(c, kind) for c in choices):
             raise ConfigError(
                 f"config key 'fit.space.{key}.choices' = {choices!r} is invalid: allowed a non-empty "
                 f"list of {KIND_NAMES[kind]} ({key}'s type)"
@@ -125,7 +126,7 @@ def _dimension(key: str, dim: Any, kind: type) -> Dimension:
     low, high, log = dim["low"], dim["high"], dim.get("log", False)
     if not isinstance(log, bool):
         raise ConfigError(f"config key 'fit.space.{key}.log' = {log!r} is invalid: allowed true or false")
-    if not all(_is(v, float) for v in (low, high)) or low >= high:
+    if not all(is_kind(v, float) for v in (low, high)) or low >= high:
         raise ConfigError(f"config key 'fit.space.{key}' = {dim!r} is invalid: allowed finite numbers low < high")
     if kind is int and not all(isinstance(v, int) for v in (low, high)):
         raise ConfigError(
@@ -136,7 +137,7 @@ def _dimension(key: str, dim: Any, kind: type) -> Dimension:
         raise ConfigError(f"config key 'fit.space.{key}.low' = {low!r} is invalid: a log scale needs low > 0")
     if kind is int:
         step = dim.get("step", 1)
-        if not _is(step, int) or step < 1 or log and step != 1:
+        if not is_kind(step, int) or step < 1 or log and step != 1:
             raise ConfigError(
                 f"config key 'fit.space.{key}.step' = {step!r} is invalid: allowed an integer >= 1 (1 on a log scale)"
             )

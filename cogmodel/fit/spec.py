@@ -18,7 +18,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from cogmodel import rundir
 from cogmodel.agent.load import load_agent, run_config
-from cogmodel.config import PRIOR_PARAMS, ConfigError, EnvConfig, _name, fixed_values, parse, parse_run
+from cogmodel.config import EnvConfig, parse, parse_run
 from cogmodel.evaluate.runs import check_point
 from cogmodel.fit.discrepancy import TARGET_FORMS, read_target, target_files
 from cogmodel.fit.space import (
@@ -26,15 +26,17 @@ from cogmodel.fit.space import (
     SECTIONS,
     Compose,
     Dimension,
-    _dimension,
-    _is,
-    _kind,
-    _not_learned,
     at_point,
     check_space,
     dim_leaf,
+    dimension,
     flat_keys,
+    is_kind,
+    kind_of,
+    not_learned,
 )
+from cogmodel.prior import PRIOR_PARAMS, fixed_values
+from cogmodel.schema import ConfigError, key_name
 
 PRUNERS = ("median", "threshold", "none")
 OBJECTIVES = {"discrepancy": "minimize", "return": "maximize"}  # fit.objective -> the study's direction
@@ -155,7 +157,7 @@ class FitSpec:
             run = parse_run(base)  # the trials' common settings, checked, and each key's type
             space = {}
             for key, dim in space_cfg.items():
-                why = _not_learned(key)
+                why = not_learned(key)
                 if why:
                     raise ConfigError(
                         f"config key 'fit.space' names '{key}', which is not a setting of what a trial "
@@ -163,12 +165,12 @@ class FitSpec:
                     )
                 section, _, name = key.partition(".")
                 if section not in SECTIONS or name not in base[section]:
-                    allowed = {s: [n for n in base[s] if not _not_learned(f"{s}.{n}")] for s in SECTIONS}
+                    allowed = {s: [n for n in base[s] if not not_learned(f"{s}.{n}")] for s in SECTIONS}
                     raise ConfigError(
                         f"config key 'fit.space' names '{key}': allowed <section>.<key> for sections "
                         f"{list(SECTIONS)}, keys {allowed}"
                     )
-                space[key] = _dimension(key, dim, _kind(run, base, section, name))
+                space[key] = dimension(key, dim, kind_of(run, base, section, name))
             check_space(space, overrides, base, compose)
             if truth:
                 parse_run(compose(at_point(overrides, truth)))
@@ -274,7 +276,7 @@ def check_target_game(
                 f"game's env and cog sections ({error})"
             ) from None
         differ = [
-            f"env.{_name(f)} = {theirs[f.name]!r} there, {ours[f.name]!r} in the fit"
+            f"env.{key_name(f)} = {theirs[f.name]!r} there, {ours[f.name]!r} in the fit"
             for f in fields(EnvConfig)
             if f.name in ours and theirs[f.name] != ours[f.name]
         ]
@@ -337,7 +339,7 @@ def prior_keys(run: Any) -> dict[str, str]:
 
 
 def point_of(params: dict[str, Any]) -> dict[str, float]:
-    """A point of a prior (cogmodel.config.parse_point's form) from search keys and values."""
+    """A point of a prior (cogmodel.prior.parse_point's form) from search keys and values."""
     return {k.removeprefix("cog."): float(v) for k, v in params.items()}
 
 
@@ -352,7 +354,7 @@ def prior_space(space_cfg: dict[str, Any], agent_dir: Path, run: Any, where: str
                 f"config key '{where}' names '{key}': an amortized agent is read at the parameters its "
                 f"prior varies ({agent_dir}); allowed {sorted(keys)}"
             )
-        d = _dimension(key, dim, float)
+        d = dimension(key, dim, float)
         p = run.prior[keys[key]]
         if not p.low <= d.low <= d.high <= p.high:
             raise ConfigError(
@@ -454,7 +456,7 @@ def _bootstrap(given: Any) -> dict[str, Any]:
         )
     if isinstance(resamples, bool) or not isinstance(resamples, int) or not 0 <= resamples <= MAX_RESAMPLES:
         raise _fit_bad("bootstrap.resamples", resamples, f"an integer >= 0 (0: no intervals) and <= {MAX_RESAMPLES}")
-    if not _is(level, float) or not 0.0 < level < 1.0:
+    if not is_kind(level, float) or not 0.0 < level < 1.0:
         raise _fit_bad("bootstrap.level", level, "a number in (0, 1), e.g. 0.95")
     return {"resamples": resamples, "level": float(level), "model": model}
 
@@ -497,6 +499,6 @@ def _pruner(given: Any) -> dict[str, Any]:
                 f"'lower' (prunes a return below it) or 'upper' (a discrepancy above it)"
             )
         for key, v in bounds.items():
-            if not _is(v, float):
+            if not is_kind(v, float):
                 raise ConfigError(f"config key 'fit.pruner.{key}' = {v!r} is invalid: allowed a finite number")
     return pruner

@@ -14,8 +14,9 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from cogmodel.agent.load import run_config
-from cogmodel.apps import check_infer
+from cogmodel.checked import once
 from cogmodel.infer.calibrate import calibrate
+from cogmodel.infer.check import check_infer
 from cogmodel.infer.estimator import train_estimator
 from cogmodel.infer.posterior import target_posterior
 from cogmodel.infer.recovery import recover
@@ -24,7 +25,7 @@ from cogmodel.infer.simulate import simulate
 
 @hydra.main(config_path="pkg://cogmodel.conf", config_name="infer", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    spec = check_infer(cfg)
+    spec = once("infer", cfg, lambda: check_infer(cfg))  # checked before Hydra wrote anything: taken
     root = Path(HydraConfig.get().runtime.output_dir)
     torch.set_num_threads(run_config(spec.agent)[1].train.threads)
     step, progress = cfg.step, bool(cfg.progress)

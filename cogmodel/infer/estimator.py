@@ -34,10 +34,10 @@ from torch import nn
 
 from cogmodel import rundir
 from cogmodel.agent.load import run_config
-from cogmodel.config import ConfigError
 from cogmodel.infer.features import feature_names
 from cogmodel.infer.simulate import read_simulations, theta_columns
 from cogmodel.infer.spec import EstimatorSpec, InferSpec
+from cogmodel.schema import ConfigError
 
 ESTIMATOR, TRAINING = "estimator.pt", "training.json"
 PAIRS = 1 << 19  # (theta, episode) pairs per classifier call when summing log ratios

@@ -116,10 +116,10 @@ def target_posterior(spec: InferSpec, root: Path, target: str, report=print) -> 
     ``eval_steps.parquet`` files: interrupted episodes dropped, as a fit drops them), into the
     estimator's ``posteriors/<target as a name>/``."""
     from cogmodel.agent.load import run_config
-    from cogmodel.config import ConfigError
     from cogmodel.fit.discrepancy import read_target
     from cogmodel.infer.estimator import columns, estimator_dir, features_matrix, load_estimator, partners_of
     from cogmodel.infer.features import episode_features
+    from cogmodel.schema import ConfigError
 
     estimator = load_estimator(spec, root)
     steps, _ = read_target(target, "target", report)

@@ -22,12 +22,12 @@ import torch
 
 from cogmodel import rundir
 from cogmodel.agent.load import run_config
-from cogmodel.config import ConfigError
 from cogmodel.fit.target import TARGET_STEPS
 from cogmodel.infer.estimator import columns, estimator_dir, features_matrix, load_estimator, partners_of
 from cogmodel.infer.features import episode_features
 from cogmodel.infer.posterior import grid_posterior, interval
 from cogmodel.infer.spec import InferSpec
+from cogmodel.schema import ConfigError
 
 
 def read_recovery(fit_dir: Path, spec: InferSpec) -> pd.DataFrame:

@@ -23,7 +23,7 @@ from cogmodel import rundir
 from cogmodel.agent.load import load_agent
 from cogmodel.agent.model import Agent
 from cogmodel.agent.player import AgentPlayer
-from cogmodel.config import PRIOR_PARAMS, ConfigError, RunConfig, parse_run
+from cogmodel.config import RunConfig, parse_run
 from cogmodel.env.engine import StagHunt
 from cogmodel.episodes import play
 from cogmodel.evaluate.records import StepRecorder, evaluation_tables
@@ -31,6 +31,8 @@ from cogmodel.evaluate.runs import check_point
 from cogmodel.fit.spec import point_of
 from cogmodel.infer.features import episode_features
 from cogmodel.infer.spec import InferSpec
+from cogmodel.prior import PRIOR_PARAMS
+from cogmodel.schema import ConfigError
 
 SIMULATIONS, SETTINGS = "simulations", "settings.json"
 # What the simulations depend on: a simulate resumed at other values of these is refused.

@@ -10,10 +10,12 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 
 from cogmodel.agent.load import run_config
-from cogmodel.config import PRIOR_PARAMS, ConfigError, ParamPrior, PriorConfig, RunConfig, fixed_values
+from cogmodel.config import RunConfig
 from cogmodel.fit.space import Dimension, dim_leaf, flat_keys
 from cogmodel.fit.spec import amortized_agent, prior_keys, prior_space
 from cogmodel.infer.features import check_groups
+from cogmodel.prior import PRIOR_PARAMS, ParamPrior, PriorConfig, fixed_values
+from cogmodel.schema import ConfigError
 
 STEPS = ("simulate", "train", "posterior", "calibrate", "recovery")
 METHODS = ("gaussian", "nre_c", "bnre")  # cogmodel/infer/estimator.py

@@ -16,13 +16,14 @@ import torch
 import uvicorn
 from omegaconf import DictConfig, OmegaConf
 
-from cogmodel.apps import check_play_app
+from cogmodel.checked import once
+from cogmodel.play.check import check_play_app
 from cogmodel.play.server import PlayServer
 
 
 @hydra.main(config_path="pkg://cogmodel.conf", config_name="play", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    settings = check_play_app(cfg)  # also checked before Hydra wrote anything
+    settings = once("play", cfg, lambda: check_play_app(cfg))  # checked before Hydra wrote anything: taken
     torch.set_num_threads(cfg.threads)
     server = PlayServer(OmegaConf.to_container(cfg, resolve=True))
     # Bind first, so port 0 can print the port it got and the URL is right before anyone opens it.

@@ -38,11 +38,12 @@ from starlette.responses import JSONResponse, Response
 from starlette.routing import Route
 
 from cogmodel import rundir
-from cogmodel.config import CogConfig, EnvConfig, SessionConfig, parse
+from cogmodel.config import CogConfig, EnvConfig, parse
 from cogmodel.env.sprites import draw_sprites
 from cogmodel.evaluate.people import SESSION as SESSION_FILE
 from cogmodel.play.record import PARTICIPANT, SESSION_NAME
 from cogmodel.play.session import LOG, Refused, Session
+from cogmodel.settings import SessionConfig
 
 STATIC = {  # the page's files, by URL path: the only files the server reads on request
     "/": ("index.html", "text/html; charset=utf-8"),
@@ -103,7 +104,7 @@ class PlayServer:
 
     def __init__(self, config: dict):
         """``config``: the play app's composed config, plain and resolved (checked by
-        cogmodel.apps.check_play_app); its sessions' ``seed`` is ``play.seed``."""
+        cogmodel.play.check.check_play_app); its sessions' ``seed`` is ``play.seed``."""
         self.config = {**config, "seed": config["play"]["seed"]}
         env, cog = self.env, self.cog = parse(config)
         settings = self.settings = SessionConfig.from_cfg(config["play"])

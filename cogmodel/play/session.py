@@ -34,11 +34,12 @@ from typing import Any
 from omegaconf import OmegaConf
 
 from cogmodel import rundir
-from cogmodel.config import SessionConfig, parse
+from cogmodel.config import parse
 from cogmodel.evaluate.people import POINTER
 from cogmodel.evaluate.people import SESSION as SESSION_FILE
 from cogmodel.evaluate.runs import identity
 from cogmodel.play.record import Episode, person_engine, pointer_table, session_tables
+from cogmodel.settings import SessionConfig
 
 LOG = "steps.jsonl"
 MAX_SAMPLES = 20000  # pointer samples one step may carry: over 5 min at 60 Hz

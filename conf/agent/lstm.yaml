@@ -1,4 +1,4 @@
-# Generated from cogmodel/config.py (AgentConfig) by `python -m cogmodel.config`:
+# Generated from cogmodel/config.py (AgentConfig) by `python -m cogmodel.groups`:
 # change a default, a range or a meaning there, not here.
 # Agent B's network (the model, section 4; cogmodel/agent/model.py), sized for speed on a 2-core CPU.
 channels: 16  # output channels of the first layer, per board cell

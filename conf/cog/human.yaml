@@ -1,4 +1,4 @@
-# Generated from cogmodel/config.py (CogConfig) by `python -m cogmodel.config`:
+# Generated from cogmodel/config.py (CogConfig) by `python -m cogmodel.groups`:
 # change a default, a range or a meaning there, not here.
 # Agent B's eyes (the model, sections 2 and 3): the cognitive parameters a researcher sweeps and fits.
 rho_ocular: 0.01  # deg/deg: ocular motor noise: landing s.d. per axis = rho_ocular x saccade amplitude

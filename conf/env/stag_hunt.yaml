@@ -1,4 +1,4 @@
-# Generated from cogmodel/config.py (EnvConfig) by `python -m cogmodel.config`:
+# Generated from cogmodel/config.py (EnvConfig) by `python -m cogmodel.groups`:
 # change a default, a range or a meaning there, not here.
 # The game (the model, section 1) and its display (section 2).
 width: 5  # cells: board width

@@ -9,5 +9,5 @@ sweep:
 job:
   chdir: false
 callbacks:
-  check:   # every key of the app checked before Hydra writes anything (cogmodel/apps.py)
-    _target_: cogmodel.apps.CheckConfig
+  check:   # every key of the app checked before Hydra writes anything, once (cogmodel/callback.py)
+    _target_: cogmodel.callback.CheckConfig

@@ -1,4 +1,4 @@
-# Generated from cogmodel/config.py (SessionConfig) by `python -m cogmodel.config`:
+# Generated from cogmodel/settings.py (SessionConfig) by `python -m cogmodel.groups`:
 # change a default, a range or a meaning there, not here.
 # People playing B through B's eyes: the play app's server and sessions (cogmodel/play/).
 host: 127.0.0.1  # address the server listens on; 0.0.0.0 serves a lab network and needs play.token

@@ -1,4 +1,4 @@
-# Generated from cogmodel/config.py (TrainConfig) by `python -m cogmodel.config`:
+# Generated from cogmodel/config.py (TrainConfig) by `python -m cogmodel.groups`:
 # change a default, a range or a meaning there, not here.
 # PPO and the run around it (the model, section 4; cogmodel/train/loop.py).
 total_steps: 5000000  # steps: env steps, all games together (experiment=paper: 17M)

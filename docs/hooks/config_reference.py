@@ -2,7 +2,7 @@
 
 ``docs/configuration.md`` holds the marker ``<!-- config-reference -->``; this hook replaces it
 with one table per config group (env, cog, agent, train, prior, play and the apps' top-level keys),
-each row a key of ``cogmodel.config.reference()`` with its default, type, range, unit and
+each row a key of ``cogmodel.groups.reference()`` with its default, type, range, unit and
 meaning. Nothing of the schema is retyped into the page, so the page cannot drift from the code.
 """
 
@@ -59,6 +59,6 @@ def render(rows: list[dict]) -> str:
 def on_page_markdown(markdown: str, page, config, files) -> str:
     if MARKER not in markdown:
         return markdown
-    from cogmodel.config import reference
+    from cogmodel.groups import reference
 
     return markdown.replace(MARKER, render(reference()))
