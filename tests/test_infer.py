@@ -18,12 +18,13 @@ import torch
 from omegaconf import OmegaConf
 
 from cogmodel import rundir
-from cogmodel.config import ConfigError, EnvConfig, parse
+from cogmodel.config import EnvConfig, parse
 from cogmodel.fit.space import Dimension
 from cogmodel.infer.estimator import GaussianEnsemble, _train_gaussian
-from cogmodel.infer.features import GROUPS, episode_features, feature_names, landing_offset_deg
+from cogmodel.infer.features import FEATURE_GROUPS, episode_features, feature_names, landing_offset_deg
 from cogmodel.infer.posterior import grid_posterior, interval
 from cogmodel.infer.spec import CalibrateSpec, EstimatorSpec, InferSpec, PosteriorSpec, parse_infer
+from cogmodel.schema import ConfigError
 from cogmodel.vision.gaze import Gaze
 
 from conftest import compose_config
@@ -122,7 +123,7 @@ def test_an_episode_s_features_are_its_hand_counted_summaries():
     assert second.landing_rms_per_deg == 0.0
     assert first.mean_dist_stag_deg == pytest.approx(2.0) and first.first_dist_b_deg == 0.0
     assert second.mean_dist_b_deg == 8.0
-    names = feature_names(tuple(GROUPS), ("stag", "plant"))
+    names = feature_names(tuple(FEATURE_GROUPS), ("stag", "plant"))
     assert "partner_plant" not in names and "outcome_time_limit" not in names  # implied by the others
     assert set(names) <= set(f.columns)
 

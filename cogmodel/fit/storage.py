@@ -22,8 +22,8 @@ from pathlib import Path
 import optuna
 import sqlalchemy.exc
 
-from cogmodel.config import ConfigError
 from cogmodel.fit.spec import OBJECTIVES, FitSpec
+from cogmodel.schema import ConfigError
 
 FINISHED = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
 # Times a trial whose worker died is run again; a trial that kills its worker every time (say, out of
@@ -163,7 +163,8 @@ def run_number(trial: optuna.trial.FrozenTrial) -> int:
     return trial.number if first is None else first
 
 
-def _worker() -> str:
+def worker_id() -> str:
+    """This worker's name in the journal: its host and process id (``host:pid``)."""
     return f"{socket.gethostname()}:{os.getpid()}"
 
 
@@ -223,7 +224,7 @@ def _recover(study: optuna.Study, storage: optuna.storages.BaseStorage, spec: Fi
         optuna.storages.fail_stale_trials(study)
 
 
-def _trial_due(study: optuna.Study, storage: optuna.storages.BaseStorage, spec: FitSpec) -> bool:
+def trial_due(study: optuna.Study, storage: optuna.storages.BaseStorage, spec: FitSpec) -> bool:
     """Wait until this worker has a trial to run (True: a retry waits, or the finished and
     running trials leave room for another) or the study holds ``n_trials`` finished ones
     (False). While other workers' running trials fill the room, look again every

@@ -27,7 +27,7 @@ from cogmodel.fit.discrepancy import discrepancy, moments, read_target, statisti
 from cogmodel.fit.report import moments_path
 from cogmodel.fit.space import Compose, at_point
 from cogmodel.fit.spec import FitSpec, trial_config
-from cogmodel.fit.storage import FINISHED, _trial_due, _worker, open_study, run_number
+from cogmodel.fit.storage import FINISHED, open_study, run_number, trial_due, worker_id
 from cogmodel.fit.target import ensure_target, model_records
 from cogmodel.train.loop import train
 
@@ -41,7 +41,7 @@ def run_worker(spec: FitSpec, fit_dir: Path, compose: Compose) -> optuna.Study:
     workers together, with Optuna's ``Study.optimize`` (which keeps an RDB trial's heartbeat).
 
     A worker whose next trial would be one too many waits while other workers' trials run, and
-    takes up the retry of any whose worker dies (:func:`_trial_due`), so a survivor finishes
+    takes up the retry of any whose worker dies (:func:`trial_due`), so a survivor finishes
     the study alone. A trial asked for when the trials before it (running, waiting or finished)
     already make ``n_trials`` (two workers asked at once) is told FAIL at once with user
     attribute ``surplus``. A retry trains in its series' first run directory
@@ -60,7 +60,7 @@ def run_worker(spec: FitSpec, fit_dir: Path, compose: Compose) -> optuna.Study:
         torch.set_num_threads(parse_run(agent_cfg).train.threads)
 
     def objective(trial: optuna.Trial) -> float:
-        trial.set_user_attr("worker", _worker())  # first, so the journal's reaper knows the trial's owner
+        trial.set_user_attr("worker", worker_id())  # first, so the journal's reaper knows the trial's owner
         trials = study.get_trials(deepcopy=False)
         if sum(t.number < trial.number and t.state in active for t in trials) >= spec.n_trials:
             trial.set_user_attr("surplus", True)
@@ -112,9 +112,9 @@ def run_worker(spec: FitSpec, fit_dir: Path, compose: Compose) -> optuna.Study:
         return reported[-1]
 
     def next_or_stop(study: optuna.Study, _: optuna.trial.FrozenTrial) -> None:
-        if not _trial_due(study, storage, spec):
+        if not trial_due(study, storage, spec):
             study.stop()
 
-    if _trial_due(study, storage, spec):
+    if trial_due(study, storage, spec):
         study.optimize(objective, callbacks=[next_or_stop], catch=(Surplus,))
     return study

@@ -6,7 +6,7 @@ They are behaviour only. The return and the rewards are left out: they hold the 
 engine computes from ``fixation_ms`` and the saccade law, not what the player did (a person's
 rewards hold the config's values, whatever the person's eyes are).
 
-Groups (:data:`GROUPS`; ``infer.features`` chooses among them, ``partner`` is always read):
+Groups (:data:`FEATURE_GROUPS`; ``infer.features`` chooses among them, ``partner`` is always read):
 
 - ``partner``: A's policy in the episode, one-hot over the agent's policies (the context every
   other feature is read in);
@@ -29,14 +29,15 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from cogmodel.config import ConfigError, EnvConfig
+from cogmodel.config import EnvConfig
 from cogmodel.env.engine import OUTCOMES
 from cogmodel.evaluate.records import OBJECTS
 from cogmodel.fit.discrepancy import STEP_COLUMNS
+from cogmodel.schema import ConfigError
 
 ENDINGS = tuple(o for o in OUTCOMES if o != "running")
 # One-hots leave out their last category (it is 1 minus the others), so no feature is a sum of others.
-GROUPS = {
+FEATURE_GROUPS = {
     "outcome": (*(f"outcome_{o}" for o in ENDINGS[:-1]), "length"),
     "saccades": ("saccade_rate", "amplitude_deg", "first_saccade"),
     "landing": ("landing_rms_per_deg",),
@@ -47,16 +48,16 @@ EPISODE_KEYS = ("run", "game", "episode")  # those of them a table has name one 
 
 
 def check_groups(groups: list, key: str) -> tuple[str, ...]:
-    """``infer.features``: a non-empty list of distinct names among :data:`GROUPS`."""
+    """``infer.features``: a non-empty list of distinct names among :data:`FEATURE_GROUPS`."""
     if (
         not isinstance(groups, (list, tuple))
         or not groups
         or len(set(map(str, groups))) != len(groups)
-        or any(g not in GROUPS for g in groups)
+        or any(g not in FEATURE_GROUPS for g in groups)
     ):
         raise ConfigError(
             f"config key '{key}' = {groups!r} is invalid: allowed a non-empty list of distinct feature "
-            f"groups among {list(GROUPS)}"
+            f"groups among {list(FEATURE_GROUPS)}"
         )
     return tuple(groups)
 
@@ -64,7 +65,7 @@ def check_groups(groups: list, key: str) -> tuple[str, ...]:
 def feature_names(groups: tuple[str, ...], partners: tuple[str, ...]) -> tuple[str, ...]:
     """The columns of the feature vector: A's policy one-hot (but the last policy), then each
     group's, in ``groups`` order."""
-    return (*(f"partner_{p}" for p in partners[:-1]), *(c for g in groups for c in GROUPS[g]))
+    return (*(f"partner_{p}" for p in partners[:-1]), *(c for g in groups for c in FEATURE_GROUPS[g]))
 
 
 def landing_offset_deg(gaze_deg: np.ndarray, env: EnvConfig) -> np.ndarray:
@@ -79,7 +80,7 @@ def landing_offset_deg(gaze_deg: np.ndarray, env: EnvConfig) -> np.ndarray:
 
 def episode_features(steps: pd.DataFrame, env: EnvConfig, partners: tuple[str, ...], key: str) -> pd.DataFrame:
     """One row per episode of per-step records ``steps``: its keys (those of ``run``, ``game``,
-    ``episode`` the table has) and every feature of :data:`GROUPS` and A's policy one-hot over
+    ``episode`` the table has) and every feature of :data:`FEATURE_GROUPS` and A's policy one-hot over
     ``partners``. Refused, naming ``key``: a table lacking a needed column, and one whose A plays
     a policy outside ``partners``."""
     missing = [c for c in NEEDED if c not in steps.columns]
