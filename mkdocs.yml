@@ -67,6 +67,7 @@ nav:
       - cogmodel.infer: api/infer.md
       - cogmodel.vision: api/vision.md
       - cogmodel.config: api/config.md
+      - The apps' checks: api/checks.md
       - cogmodel.episodes: api/episodes.md
       - cogmodel.references: api/references.md
       - cogmodel.evaluate: api/evaluate.md
