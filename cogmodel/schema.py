@@ -5,7 +5,8 @@ type, range, unit and meaning). :func:`check_key` reads one field's value from a
 its metadata says, :func:`check_keys` every field of a section, and :func:`require` says that a
 section holds exactly its keys. Each check kind (:data:`CHECK_KINDS`) has its function here
 (:func:`integer`, :func:`floating`, :func:`number`, :func:`fraction`, :func:`boolean`,
-:func:`policy_mix`), for the checks that involve other keys, which the sections make. Every
+:func:`policy_mix`), public so that the sections (cogmodel/config.py, cogmodel/prior.py,
+cogmodel/settings.py) and the apps' checks use them where a check involves other keys. Every
 refusal is a :class:`ConfigError` naming the key, the value and what is allowed (:func:`bad`).
 """
 
