@@ -76,9 +76,9 @@ def read_steps(csv: Path) -> pd.DataFrame:
         raise bad("csv", str(csv), "a CSV with at least one step")
     for column in ("participant", "session"):
         pattern = PARTICIPANT if column == "participant" else SESSION_NAME
-        bad = ~table[column].astype(str).map(lambda v, p=pattern: p.fullmatch(v) is not None)
-        if bad.any():
-            raise _bad_cell(csv, table, bad, column, REQUIRED[column])
+        wrong = ~table[column].astype(str).map(lambda v, p=pattern: p.fullmatch(v) is not None)
+        if wrong.any():
+            raise _bad_cell(csv, table, wrong, column, REQUIRED[column])
     names = {name: code for code, name in enumerate(MOVE_NAMES)}
     moves = table["move"].map(lambda v: names.get(str(v).strip().lower(), _integer(v)))
     for column, values, lo, hi in (
@@ -86,18 +86,18 @@ def read_steps(csv: Path) -> pd.DataFrame:
         ("step", table["step"].map(_integer), 0, 2**62),
         ("move", moves, 0, len(MOVE_NAMES) - 1),
     ):
-        bad = values.isna() | ~values.between(lo, hi)
-        if bad.any():
-            raise _bad_cell(csv, table, bad, column, REQUIRED[column])
+        wrong = values.isna() | ~values.between(lo, hi)
+        if wrong.any():
+            raise _bad_cell(csv, table, wrong, column, REQUIRED[column])
         table[column] = values.astype("int64")
     for column in ("gaze_x_deg", "gaze_y_deg", *[c for c in OPTIONAL if c in table.columns]):
         values = pd.to_numeric(table[column], errors="coerce")
         optional = column in OPTIONAL
-        bad = (values.isna() & (~table[column].isna() if optional else True)) | ~values.map(
+        wrong = (values.isna() & (~table[column].isna() if optional else True)) | ~values.map(
             lambda v: v != v or math.isfinite(v)
         )
-        if bad.any():
-            raise _bad_cell(csv, table, bad, column, f"a finite number, {(REQUIRED | OPTIONAL)[column]}")
+        if wrong.any():
+            raise _bad_cell(csv, table, wrong, column, f"a finite number, {(REQUIRED | OPTIONAL)[column]}")
         table[column] = values.astype("float64")
     for key, rows in table.groupby(["participant", "session", "episode"], sort=False):
         steps = rows["step"].to_numpy()
