@@ -39,9 +39,11 @@ from omegaconf import OmegaConf
 
 from cogmodel import rundir
 from cogmodel.agent.load import load_agent, run_config
-from cogmodel.config import NOT_TRAINED, PRIOR_PARAMS, ConfigError, fixed_values
+from cogmodel.config import NOT_TRAINED
 from cogmodel.evaluate.runs import evaluate_runs, point_dir, point_name
-from cogmodel.infer.features import GROUPS, episode_features, feature_names
+from cogmodel.infer.features import FEATURE_GROUPS, episode_features, feature_names
+from cogmodel.prior import PRIOR_PARAMS, fixed_values
+from cogmodel.schema import ConfigError
 
 ROOT = Path("ledger")  # the ledger's directory, relative to the repository's root
 ENTRY = "entry.json"
@@ -190,7 +192,9 @@ def features(play_dir: Path, partners: tuple[str, ...]) -> pd.DataFrame:
     ``play_dir``, A's policy one-hot over ``partners``."""
     cfg, run = run_config(play_dir)
     steps = rundir.read_table(play_dir / rundir.STEPS)
-    return episode_features(steps, run.env, partners, str(play_dir))[list(feature_names(tuple(GROUPS), partners))]
+    return episode_features(steps, run.env, partners, str(play_dir))[
+        list(feature_names(tuple(FEATURE_GROUPS), partners))
+    ]
 
 
 def distance(a: pd.DataFrame, b: pd.DataFrame) -> tuple[float, int]:

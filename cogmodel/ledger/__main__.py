@@ -19,7 +19,7 @@ from pathlib import Path
 import torch
 
 from cogmodel import ledger
-from cogmodel.config import ConfigError
+from cogmodel.schema import ConfigError
 
 
 def parser() -> argparse.ArgumentParser:
