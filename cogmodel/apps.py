@@ -369,6 +369,7 @@ class CheckConfig(Callback):
         if config.hydra.sweeper.get("_target_") != "hydra._internal.core_plugins.basic_sweeper.BasicSweeper":
             return  # another sweeper draws its own jobs; each is checked when it starts, by the app
         _directory(config, "hydra.sweep.dir")  # resolved once here: the jobs share its ${now:...}
+        where: dict[Path, tuple[int, list[str]]] = {}  # each job's directory -> the first job there
         for number, job in enumerate(sweep_jobs(config)):
             # each job as the basic launcher composes it (load_sweep_config): the sweep's hydra
             # overrides, then the job's, the master's resolver cache, then its number
@@ -379,13 +380,18 @@ class CheckConfig(Callback):
             with open_dict(job_config):
                 job_config.hydra.job.id = number
                 job_config.hydra.job.num = number
-            self._check(
-                config_name,
-                job,
-                self._task(job_config),
-                f"multirun job {number} ({' '.join(job)}): ",
-                _directory(job_config, "hydra.sweep.dir", "hydra.sweep.subdir"),
-            )
+            run_dir = _directory(job_config, "hydra.sweep.dir", "hydra.sweep.subdir")
+            # one directory for two jobs: the second would find the first's results
+            if run_dir is not None and run_dir in where:
+                first, overrides = where[run_dir]
+                sys.exit(
+                    f"config key 'hydra.sweep.subdir' = {run_dir.name!r} is invalid: multirun jobs {first} "
+                    f"({' '.join(overrides)}) and {number} ({' '.join(job)}) would both write in {run_dir}; "
+                    f"allowed jobs that differ in a key that changes what they compute\n"
+                    f"(refused before any work: nothing was written)"
+                )
+            where.setdefault(run_dir, (number, job))
+            self._check(config_name, job, self._task(job_config), f"multirun job {number} ({' '.join(job)}): ", run_dir)
 
     @staticmethod
     def _task(config: DictConfig) -> Callable[[], DictConfig]:

@@ -22,9 +22,11 @@ The baselines app's directory holds ``baselines.json`` and ``board.png``.
 
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 import os
+import re
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -131,11 +133,13 @@ def check_run(run_dir: Path, cfg: dict, resume: bool) -> dict | None:
     writing anything; returns the checkpoint to go on from, or None for a fresh start.
 
     Refused, naming the file, the key and the value: a directory holding results unless
-    ``resume`` (results are never overwritten); a finished run (``summary.json``) resumed; a
-    resumed run whose config differs from the saved one but for the keys that do not change
-    what it computes (:data:`cogmodel.config.FREE_KEYS`), or whose saved config is missing or
-    unreadable while it holds results; a checkpoint that cannot be loaded. Resuming a directory
-    with no checkpoint yet (a run that crashed before its first one) starts afresh.
+    ``resume`` (results are never overwritten); a resumed run whose config differs from the
+    saved one but for the keys that do not change what it computes
+    (:data:`cogmodel.config.FREE_KEYS`), or whose saved config is missing or unreadable while it
+    holds results; a checkpoint that cannot be loaded; a finished run's unreadable
+    ``summary.json``. Resuming a directory with no checkpoint yet (a run that crashed before its
+    first one) starts afresh; resuming a finished run at its saved config returns None, and
+    :func:`finished` gives its summary: the run is left as it is.
     """
     found = [name for name in RESULTS if (run_dir / name).exists()]
     if not resume:
@@ -154,13 +158,6 @@ def check_run(run_dir: Path, cfg: dict, resume: bool) -> dict | None:
                 f"choose another hydra.run.dir, or set train.resume=true to continue its last checkpoint",
             )
         return None
-    if SUMMARY in found:
-        raise refused(
-            "train.resume",
-            True,
-            f"{run_dir / SUMMARY} marks a finished run: there is nothing to resume; choose another "
-            f"hydra.run.dir for a new run",
-        )
     path = run_dir / CONFIG
     if not path.exists():
         if found:
@@ -188,6 +185,9 @@ def check_run(run_dir: Path, cfg: dict, resume: bool) -> dict | None:
             f"its saved config (but {', '.join(FREE_KEYS)}); allowed the saved values, or another "
             f"hydra.run.dir for a new run",
         )
+    if SUMMARY in found:  # finished at this config: nothing to load, nothing to write
+        _summary(run_dir)
+        return None
     if not (run_dir / CHECKPOINT).exists():
         return None
     import torch  # here, so that naming a run's files does not load torch
@@ -212,3 +212,78 @@ def prepare(run_dir: Path, cfg: dict, resume: bool) -> dict | None:
     run_dir.mkdir(parents=True, exist_ok=True)
     write_config(cfg, run_dir / CONFIG)
     return checkpoint
+
+
+def _summary(run_dir: Path) -> dict:
+    path = run_dir / SUMMARY
+    try:
+        summary = json.loads(path.read_text())
+        if not isinstance(summary, dict):
+            raise TypeError(f"it holds {type(summary).__name__}, not a mapping")
+    except Exception as error:
+        raise refused(
+            "train.resume",
+            True,
+            f"{path} is not a readable summary ({one_line(error)}); remove it to go on from {run_dir / CHECKPOINT}",
+        ) from None
+    return summary
+
+
+def finished(run_dir: Path, cfg: dict, resume: bool) -> dict | None:
+    """The saved summary of a finished run that a resume leaves as it is, or None where there is
+    work to do. With ``resume``, a ``run_dir`` holding ``summary.json`` at ``cfg``'s config (a
+    plain, resolved config; :func:`check_run` refuses another) is done: a sweep rerun into its
+    own directory with ``train.resume=true`` returns each finished job's summary and writes
+    nothing there, resumes the killed ones and starts the missing ones."""
+    if not (resume and (run_dir / SUMMARY).exists()):
+        return None
+    check_run(run_dir, cfg, resume)
+    return _summary(run_dir)
+
+
+# A multirun job's directory name (conf/hydra/default.yaml's hydra.sweep.subdir), from its
+# overrides. Hydra's own ``override_dirname`` keeps ``=``, ``,``, braces and slashes, which the
+# override grammar or the file system read otherwise; these names pass both unquoted.
+UNSAFE = re.compile(r"[^A-Za-z0-9._+@-]+")
+NAME_CHARS = 120  # past this, a name is cut and told apart by its hash (file systems allow 255 bytes)
+
+
+def _text(value: Any) -> str:
+    """An override's value as one text whatever way it was written (``0.5`` and ``5e-1``,
+    ``'a'`` and ``a``)."""
+    if isinstance(value, bool) or value is None:
+        return json.dumps(value)
+    if isinstance(value, dict):
+        return "{" + ",".join(f"{k}:{_text(v)}" for k, v in value.items()) + "}"
+    if isinstance(value, list):
+        return "[" + ",".join(map(_text, value)) + "]"
+    return str(value)
+
+
+def job_dir(overrides: Iterable[str]) -> str:
+    """A multirun job's directory name from its command-line overrides (Hydra's
+    ``hydra.overrides.task``): ``key-value`` for each, sorted by key and joined by ``_``
+    (``experiment-smoke_seed-0``), each value as Hydra's grammar reads it (``lr=1e-4`` is
+    ``lr-0.0001``, ``'a'`` is ``a``), the last of a repeated key, and without the keys that do not change what
+    a run computes (:data:`cogmodel.config.FREE_KEYS`, so ``train.resume=true`` finds the same
+    directory). Characters outside ``[A-Za-z0-9._+@-]`` become ``-`` and the name then ends in
+    ``-`` and 8 hex digits of the overrides' SHA-1, as does a name cut at :data:`NAME_CHARS`
+    characters; a job without overrides is ``defaults``. The name depends on the job's own
+    overrides alone, so narrowing or widening a sweep leaves every job's directory where it was."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    items: dict[str, str] = {}
+    for override in OverridesParser.create().parse_overrides(list(overrides)):
+        key = override.get_key_element()
+        if key.lstrip("+~") not in FREE_KEYS:
+            items[key] = _text(override.value())
+    if not items:
+        return "defaults"
+    exact = "\n".join(f"{k}={v}" for k, v in sorted(items.items()))
+    name = "_".join(f"{UNSAFE.sub('-', k)}-{UNSAFE.sub('-', v).strip('-')}" for k, v in sorted(items.items()))
+    if name == "_".join(f"{k}-{v}" for k, v in sorted(items.items())) and len(name) <= NAME_CHARS:
+        return name
+    return f"{name[:NAME_CHARS].rstrip('-_')}-{hashlib.sha1(exact.encode()).hexdigest()[:8]}"
+
+
+OmegaConf.register_new_resolver("cogmodel.job_dir", lambda overrides: job_dir(overrides), replace=True)

@@ -9,3 +9,7 @@ episodes: 10000   # per reference policy
 num_envs: 256     # games stepped together
 seed: 0           # game i of the batch is seeded seed + i
 threads: 1        # torch CPU threads; the engine's small tensor ops run fastest on one
+
+hydra:
+  job:
+    name: baselines   # its log, baselines.log

@@ -13,3 +13,5 @@ hydra:
   run:
     dir: fits/${oc.select:fit.study,unnamed}   # the study's directory: every worker of one study writes here
   output_subdir: null
+  job:
+    name: fit   # its log, fit.log (else the module's name, __main__)

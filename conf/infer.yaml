@@ -22,3 +22,5 @@ hydra:
   run:
     dir: infer/${oc.select:infer.name,unnamed}
   output_subdir: null
+  job:
+    name: infer   # its log, infer.log (else the module's name, __main__)

@@ -14,3 +14,5 @@ seed: 0   # training game i is seeded seed * train.num_envs + i; also seeds the 
 hydra:
   searchpath:
     - pkg://cogmodel.sweeps   # sweeps/ in the source tree: +sweep=<name> (sweeps/sweep/), +ablation, +point
+  job:
+    name: train   # its log, train.log, and its Slurm jobs' name (else the module's, __main__)

@@ -425,9 +425,17 @@ def train(cfg: DictConfig, run_dir: Path, on_eval: Callable[[Agent, int, int], N
 
     ``on_eval(agent, update, env_steps)`` is called after each evaluation (a fit reports its
     discrepancy there; an exception it raises, such as a pruned trial, ends the run after the
-    metrics and evaluations so far are written)."""
+    metrics and evaluations so far are written).
+
+    With ``train.resume``, a run that finished at this config returns its saved summary and
+    writes nothing (rundir.finished); a killed one goes on from its last checkpoint."""
     run = parse_run(cfg)
     tc = run.train
+    plain = OmegaConf.to_container(cfg, resolve=True)
+    plain.pop("hydra", None)
+    done = rundir.finished(run_dir, plain, tc.resume)
+    if done is not None:  # resumed after it finished (a sweep finished in place): left as it is
+        return done
     ts, plain = begin(cfg, run, run_dir)
     log = RunLog(ts, tc, run_dir)
     while ts.update < tc.num_updates:
