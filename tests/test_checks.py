@@ -24,6 +24,7 @@ from hypothesis import strategies as st
 from omegaconf import OmegaConf
 
 from analysis.load import load
+from cogmodel import rundir
 from cogmodel.apps import CHECKS, CheckConfig, check_fit
 from cogmodel.config import PRIOR_PARAMS, ConfigError
 from cogmodel.evaluate.runs import evaluate_runs
@@ -351,14 +352,15 @@ def test_a_truncated_model_or_a_foreign_config_is_refused_naming_the_file(tmp_pa
 # (its Hydra main, the callback included) and checked byte for byte: (class, app, how the
 # directory is made from a trained run, the command line, what the one line names).
 AMORTIZED = ("experiment=amortized", "+experiment@_global_=smoke", "train.tensorboard=false")
+SWEEP_JOB = rundir.job_dir([*AMORTIZED, "seed=0"])  # a multirun job's directory: named by its overrides
 REFUSALS = [
     ("rerun a finished run (seed=7)", "train", "finished", ["seed=7"], ["'train.resume' = False", "summary.json"]),
     (
-        "resume a finished run",
+        "resume a finished run with another train.lr",
         "train",
         "finished",
-        ["train.resume=true"],
-        ["'train.resume' = True", "nothing to resume"],
+        ["train.resume=true", "train.lr=0.01"],
+        ["'train.lr' = 0.01", "config.yaml"],
     ),
     ("rerun a killed run without train.resume", "train", "killed", [], ["'train.resume' = False", "metrics.parquet"]),
     ("resume with another train.lr", "train", "killed", ["train.resume=true", "train.lr=0.01"], ["'train.lr' = 0.01"]),
@@ -405,7 +407,14 @@ REFUSALS = [
         ["train.resume=true"],
         ["config.yaml is not a readable config"],
     ),
-    ("a multirun over finished jobs", "train", "sweep", ["seed=0,1"], ["multirun job 0", "0/summary.json"]),
+    ("a multirun over finished jobs", "train", "sweep", ["seed=0,1"], ["multirun job 0", f"{SWEEP_JOB}/summary.json"]),
+    (
+        "a multirun of two jobs in one directory",
+        "train",
+        "sweep",
+        ["train.resume=true", "train.progress=true,false"],
+        ["'hydra.sweep.subdir' = ", "multirun jobs 0 (", "would both write in"],
+    ),
     ("evaluate a truncated model.pt", "evaluate", "truncated model", [], ["'run' = ", "model.pt cannot be loaded"]),
     ("evaluate a foreign config.yaml", "evaluate", "foreign config", [], ["'run' = ", "not a training run's config"]),
     (
@@ -433,8 +442,8 @@ def _made(kind: str, trained: Path, where: Path) -> Path:
     """A directory of ``kind`` under ``where``, made from the finished run ``trained``."""
     run = where / "run"
     if kind == "sweep":
-        for job in ("0", "1"):
-            shutil.copytree(trained, where / "sweep" / job)
+        for seed in (0, 1):
+            shutil.copytree(trained, where / "sweep" / rundir.job_dir([*AMORTIZED, f"seed={seed}"]))
         return where / "sweep"
     if kind == "baselines":
         run.mkdir()
@@ -541,15 +550,13 @@ def test_every_directory_the_apps_write_is_passed_back_unquoted(amortized_run, t
     hydra_cfg = compose_config([], "train", return_hydra_config=True)
     runs = {
         "run": tmp_path / str(OmegaConf.select(hydra_cfg, "hydra.run.dir")),  # runs/train/<date_time>
-        "multirun job": tmp_path / str(OmegaConf.select(hydra_cfg, "hydra.sweep.dir")) / "0",
+        "multirun job": tmp_path / str(OmegaConf.select(hydra_cfg, "hydra.sweep.dir")) / rundir.job_dir(["seed=0"]),
         "fit trial": tmp_path / "fits" / "recipe" / "trials" / "0000",  # cogmodel/fit/worker.py's run_dir
     }
     for run in runs.values():
         shutil.copytree(amortized_run, run)
         settings = CHECKS["evaluate"](compose_config([_unquoted("run", run), "episodes=4", "num_envs=4"], "evaluate"))
-        again = compose_config(
-            [*AMORTIZED, "train.resume=true", _unquoted("hydra.run.dir", run)], return_hydra_config=True
-        )
+        again = compose_config([*AMORTIZED, _unquoted("hydra.run.dir", run)], return_hydra_config=True)
         with pytest.raises(SystemExit, match=f"{re.escape(str(run))}/summary.json marks a finished run"):
             CheckConfig().on_run_start(again, "train")  # the train app's check, in its own run directory
     run = runs["run"]

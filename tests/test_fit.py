@@ -238,7 +238,7 @@ def test_a_bad_objective_is_refused_before_any_file_is_written(tmp_path):
     )
     assert done.returncode != 0
     assert "config key 'fit.objective' = 'maximum' is invalid: allowed ['discrepancy', 'return']" in done.stderr
-    assert {p.name for p in fit_dir.rglob("*")} <= {"__main__.log"}  # Hydra's own (empty) log, nothing of the fit's
+    assert {p.name for p in fit_dir.rglob("*")} <= {"fit.log"}  # Hydra's own (empty) log, nothing of the fit's
 
 
 def test_the_recipe_search_composes_and_its_space_passes_the_checks():

@@ -292,7 +292,7 @@ def test_a_refused_amortized_fit_writes_nothing(runs, tmp_path):
         timeout=300,
     )
     assert done.returncode != 0 and "'fit.agent'" in done.stderr and "no prior" in done.stderr, done.stderr
-    assert {p.name for p in fit_dir.rglob("*")} <= {"__main__.log"}
+    assert {p.name for p in fit_dir.rglob("*")} <= {"fit.log"}
 
 
 def test_the_target_s_moments_give_its_statistics_whole_and_resampled(runs):

@@ -13,7 +13,7 @@ from hydra.core.override_parser.overrides_parser import OverridesParser
 
 from analysis.load import load, run_table
 from cogmodel.config import parse_run
-from cogmodel.rundir import find_runs
+from cogmodel.rundir import find_runs, job_dir
 
 from conftest import compose_config
 
@@ -115,6 +115,9 @@ def test_sweeps_expand_to_their_jobs(sweep, expected):
     assert got == sorted(repr(e) for e in expected)
 
 
+FIXATION = ["+sweep=fixation", "experiment=smoke", "seed=0", "train.eval_episodes=16"]
+
+
 # submitit_local: the SLURM plugin, run here. The basic launcher's run is fast; the other two start
 # worker processes (10-15 s each), so they wait for the slow checks.
 @pytest.mark.parametrize(
@@ -141,7 +144,7 @@ def test_tiny_multirun_runs_and_loads(tmp_path, launcher):
     done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
     runs = find_runs([out])
-    assert [r.name for r in runs] == ["0", "1"]
+    assert [r.name for r in runs] == [job_dir([*FIXATION, f"cog.fixation_ms={ms}"]) for ms in (100, 300)]
     table = run_table(runs)
     assert sorted(table["cog.fixation_ms"]) == [100.0, 300.0] and (table["train.threads"] == 1).all()
     assert table["summary.env_steps"].tolist() == [4096, 4096]
@@ -167,8 +170,11 @@ def test_make_sweep_runs_its_jobs_then_draws_their_figures(tmp_path):
         timeout=600,
     )
     assert done.returncode == 0, done.stdout + done.stderr
-    assert [r.name for r in find_runs([out])] == ["0"]
-    assert (out / "0" / "eval_steps.parquet").is_file()
+    (run,) = find_runs([out])
+    assert run.name == job_dir(
+        ["+sweep=fixation", "cog.fixation_ms=100", "experiment=smoke", "seed=0", "train.eval_episodes=16"]
+    )
+    assert (run / "eval_steps.parquet").is_file()
     figures = {p.name for p in (out / "figures").iterdir()}
     assert {"learning_curves.png", "figure2_entropy.png", "film.gif"} <= figures
 
@@ -197,3 +203,60 @@ def test_the_atlas_sweeps_pair_every_cell_and_seed_with_both_gaze_modes(sweep, j
         run = parse_run(compose_config([f"+sweep={sweep}", *overrides]))
         assert run.train.threads == 1
         assert run.cog.acuity == ("eccentricity" if sweep == "atlas_acuity" else "pyramid")
+
+
+@pytest.mark.parametrize(
+    "overrides,name",
+    [
+        (["seed=1", "experiment=smoke"], "experiment-smoke_seed-1"),  # sorted by key
+        (["experiment=smoke", "seed=1", "train.resume=true", "train.progress=false"], "experiment-smoke_seed-1"),
+        (["train.lr=1e-4", "train.lr=0.001"], "train.lr-0.001"),  # the last of a key, as Hydra reads it
+        (["+experiment@_global_=smoke", "agent.gaze='centre'"], "+experiment@_global_-smoke_agent.gaze-centre"),
+        (["env.partner_mix={stag:0.5,plant:0.5}"], "env.partner_mix-stag-0.5-plant-0.5-43ca4dd5"),
+        (["env.partner_mix={stag: 5e-1, plant: .5}"], "env.partner_mix-stag-0.5-plant-0.5-43ca4dd5"),
+        (["env.partner_mix={plant:0.5,stag:0.5}"], "env.partner_mix-plant-0.5-stag-0.5-2cfb3721"),
+        (["fit.target=a/b c.csv"], "fit.target-a-b-c.csv-fef5f26f"),
+        ([], "defaults"),
+    ],
+)
+def test_a_jobs_directory_is_named_by_its_overrides_safely(overrides, name):
+    """A multirun job's directory name (conf/hydra/default.yaml's hydra.sweep.subdir): stable
+    however the overrides are written, without the keys that change nothing (train.resume), and
+    every name read back whole by Hydra's grammar as an unquoted value and a path component."""
+    assert job_dir(overrides) == name
+    parsed = OverridesParser.create().parse_override(f"run=multirun/train/x/{name}").value()
+    assert parsed == f"multirun/train/x/{name}" and "/" not in name and len(name) <= 130
+    long = job_dir([f"cog.k{i}={'x' * 40}" for i in range(10)])
+    assert len(long) == 129 and long == job_dir([f"cog.k{i}={'x' * 40}" for i in reversed(range(10))])
+
+
+def test_a_sweeps_jobs_are_named_and_found_by_their_overrides():
+    """The composed sweep subdir resolves to each job's name (Hydra's launchers resolve it so)."""
+    cfg = compose_config(["experiment=smoke", "seed=3"], return_hydra_config=True)
+    assert str(cfg.hydra.sweep.subdir) == "experiment-smoke_seed-3" and cfg.hydra.job.name == "train"
+
+
+@pytest.mark.slow  # five smoke trainings and two multiruns a launcher
+@pytest.mark.parametrize("launcher", ["basic", "joblib", "submitit_local"])
+def test_a_sweep_finishes_in_place_widened(tmp_path, launcher):
+    """A sweep whose one job was killed after its last checkpoint, rerun into its directory
+    with train.resume=true and a value more: the finished job is left byte for byte and gives
+    its summary, the killed one goes on, the new one runs in a directory of its own."""
+    out = tmp_path / "sweep"
+
+    def sweep(values: str, *more: str) -> subprocess.CompletedProcess:
+        cmd = [sys.executable, "-m", "cogmodel.train", "--multirun", *FIXATION, f"cog.fixation_ms={values}"]
+        cmd += [f"hydra/launcher={launcher}", f"hydra.sweep.dir={out}", *more]
+        return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+
+    assert (done := sweep("100,300")).returncode == 0, done.stderr
+    first, killed = (out / job_dir([*FIXATION, f"cog.fixation_ms={ms}"]) for ms in (100, 300))
+    (killed / "summary.json").unlink()  # as a kill after the last checkpoint leaves it
+    (killed / "model.pt").unlink()
+    kept = {p.name: p.read_bytes() for p in first.iterdir() if p.is_file() and p.suffix != ".log"}
+    refused = sweep("100,300")
+    assert refused.returncode != 0 and "'train.resume' = False" in refused.stderr
+    assert (done := sweep("100,200,300", "train.resume=true")).returncode == 0, done.stderr
+    assert {p.name: p.read_bytes() for p in first.iterdir() if p.is_file() and p.suffix != ".log"} == kept
+    runs = find_runs([out], holding="summary.json")
+    assert [r.name for r in runs] == sorted(job_dir([*FIXATION, f"cog.fixation_ms={ms}"]) for ms in (100, 200, 300))

@@ -161,6 +161,9 @@ def test_smoke_app_end_to_end(tmp_path):
     model = torch.load(run / rundir.MODEL, weights_only=False)
     assert model["config"]["agent"]["memory"] == 64 and "lstm.weight_hh_l0" in model["agent"]
 
+    files = {
+        p.name: p.read_bytes() for p in run.iterdir() if p.is_file() and p.suffix != ".log"
+    }  # Hydra appends to train.log
     again = subprocess.run(
         [sys.executable, "-m", "cogmodel.train", "experiment=smoke", f"hydra.run.dir={run}"],
         cwd=ROOT,
@@ -176,8 +179,10 @@ def test_smoke_app_end_to_end(tmp_path):
         text=True,
         timeout=300,
     )
-    assert finished.returncode != 0 and "nothing to resume" in finished.stderr
-    assert json.loads((run / rundir.SUMMARY).read_text()) == summary
+    # A finished run resumed is left as it is: its summary again, every file untouched.
+    assert finished.returncode == 0, finished.stderr
+    assert json.loads(finished.stdout.strip().splitlines()[-1]) == summary
+    assert {p.name: p.read_bytes() for p in run.iterdir() if p.is_file() and p.suffix != ".log"} == files
 
 
 def _params(run: Path) -> dict:
