@@ -21,13 +21,14 @@ EPISODES = 24  # per test evaluation (the ledger's own is ledger.EPISODES)
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     """Two smoke specialists at the default point (seeds 0 and 1), one trained otherwise there (its
-    move-entropy weight), and a smoke amortized agent."""
+    move-entropy weight), a smoke amortized agent and the amortized agent fine-tuned there."""
     root = tmp_path_factory.mktemp("runs")
     smoke = ["+experiment@_global_=smoke", "train.eval_episodes=16"]
     for seed in (0, 1):
         train(compose_config(["experiment=smoke", "train.eval_episodes=16", f"seed={seed}"]), root / f"s{seed}")
     train(compose_config(["experiment=smoke", "train.eval_episodes=16", "train.ent_coef=0.1"]), root / "other")
     train(compose_config(["experiment=amortized", *smoke]), root / "amortized")
+    train(compose_config(["experiment=finetune", *smoke, f"train.init={root / 'amortized'}"]), root / "finetuned")
     return root
 
 
@@ -99,14 +100,16 @@ def test_the_distance_of_two_samples_of_one_player_is_about_their_features():
     assert ledger.distance(draw(300), draw(300, shift=0.5))[0] > 100
 
 
-def test_distances_pair_each_point_s_seeds_and_the_amortized_agent_s_play_there(runs, tmp_path):
+def test_distances_pair_each_point_s_seeds_and_the_amortized_and_fine_tuned_agents_there(runs, tmp_path):
     root = tmp_path / "ledger"
+    point = "rho_ocular-0.01_rho_smear-0.3_fixation_ms-200.0_p_stag-0.8"
     ledger.add([runs / "s0", runs / "s1", runs / "amortized"], root)
     ledger.add([runs / "other"], root, name="specialist_other")  # its default name is seed 0's
+    (tuned,) = ledger.add([runs / "finetuned"], root)
+    assert tuned.name == f"finetuned_{point}_seed-0_steps-4096" and ledger.read_entry(tuned)["kind"] == "finetuned"
     settings = ledger.evaluation_settings(EPISODES)
     ledger.evaluate(root, settings)
     amortized = next(e for e in ledger.entries(root) if e.name.startswith("amortized_"))
-    point = "rho_ocular-0.01_rho_smear-0.3_fixation_ms-200.0_p_stag-0.8"
     assert (amortized / "points" / point / rundir.STEPS).is_file()  # the simulator's play at the specialists' point
     assert ledger.evaluate(root, settings) == []  # all evaluated: nothing played again
     table = ledger.distances(root)
@@ -114,4 +117,5 @@ def test_distances_pair_each_point_s_seeds_and_the_amortized_agent_s_play_there(
     s0, s1 = (f"specialist_{point}_seed-{seed}_steps-4096" for seed in (0, 1))
     assert table[table["kind"] == "seeds"][["a", "b"]].values.tolist() == [[s0, s1]]
     assert sorted(table[table["kind"] == "amortized"]["a"]) == sorted([s0, s1, "specialist_other"])
-    assert (table["point"] == point).all() and (table["d2"] > 0).all() and len(table) == 4
+    assert sorted(table[table["kind"] == "finetuned"]["a"]) == sorted([s0, s1, "specialist_other"])
+    assert (table["point"] == point).all() and (table["d2"] > 0).all() and len(table) == 7

@@ -48,7 +48,7 @@ from cogmodel.schema import ConfigError
 ROOT = Path("ledger")  # the ledger's directory, relative to the repository's root
 ENTRY = "entry.json"
 KEPT = (rundir.CONFIG, rundir.MODEL, rundir.SUMMARY, rundir.REFERENCES, rundir.EVAL)  # of a run, kept whole
-KINDS = ("specialist", "amortized")
+KINDS = ("specialist", "amortized", "finetuned")
 EPISODES = 500  # per evaluation: the size of a target the docs measure inference on
 SEED = 3_000_000_000  # first game seed: past simulations (2e9 on), held-out truths (2.5e9 on), fits (1e9 on)
 NUM_ENVS = 250  # games stepped together in an evaluation (which episodes are played depends on it)
@@ -65,29 +65,33 @@ def evaluation_settings(episodes: int = EPISODES) -> dict:
 
 
 def describe(run_dir: Path) -> dict:
-    """What the ledger records of a finished run: its kind, point (the prior's varied parameters
-    at the run's own values), seed, budget (env steps), wall time (s) and returns. Refused, naming
-    the run: an unfinished run, and a run that is neither a specialist nor an amortized agent."""
+    """What the ledger records of a finished run: its kind (:data:`KINDS`), point (the prior's
+    varied parameters at the run's own values; an amortized agent has none), seed, budget (env
+    steps), wall time (s) and returns. Refused, naming the run: an unfinished run, and a run of no
+    kind (trained over a prior without being told its parameters)."""
     if not (run_dir / rundir.SUMMARY).is_file() or not (run_dir / rundir.MODEL).is_file():
         raise ConfigError(
             f"run '{run_dir}' is invalid: it lacks {rundir.SUMMARY} or {rundir.MODEL}; allowed a finished "
             "training run directory (python -m cogmodel.train)"
         )
     cfg, run = run_config(run_dir)
-    if run.prior is None:
+    if run.train.init is not None:
+        kind = "finetuned"  # trained on at one point from another's network (experiment=finetune)
+    elif run.prior is None:
         kind = "specialist"
     elif run.agent.conditioned:
         kind = "amortized"
     else:
         raise ConfigError(
             f"run '{run_dir}' is invalid: it was trained over a prior without being told its parameters; "
-            f"allowed a specialist (no prior) or an amortized agent (experiment=amortized), one of {list(KINDS)}"
+            f"allowed a specialist (no prior), an amortized agent (experiment=amortized) or a fine-tuned one "
+            f"(experiment=finetune), one of {list(KINDS)}"
         )
     summary = json.loads((run_dir / rundir.SUMMARY).read_text())
     values = dict(zip(PRIOR_PARAMS, fixed_values(run.env, run.cog)))
     return {
         "kind": kind,
-        "point": {n: values[n] for n in POINT} if kind == "specialist" else None,
+        "point": None if kind == "amortized" else {n: values[n] for n in POINT},
         "seed": run.seed,
         "env_steps": summary["env_steps"],
         "wall_s": summary["wall_s"],
@@ -222,15 +226,16 @@ def trained_as(entry_dir: Path) -> str:
 
 def distances(root: Path = ROOT) -> pd.DataFrame:
     """Per specialist (its entries that differ in their seed alone, :func:`trained_as`): each pair
-    of its seeds' squared distance (:func:`distance`, ``kind`` seeds) and each seed's from every
-    amortized entry's play at its point (``kind`` amortized, where that entry is evaluated there).
-    One row per pair."""
+    of its seeds' squared distance (:func:`distance`, ``kind`` seeds), each seed's from every
+    amortized entry's play at its point (``kind`` amortized, where that entry is evaluated there),
+    and from every fine-tuned entry at its point (``kind`` finetuned). One row per pair."""
     evaluated = [d for d in entries(root) if (d / rundir.SETTINGS).is_file()]
     groups: dict[str, list[Path]] = {}
     for d in evaluated:
         if read_entry(d)["kind"] == "specialist":
             groups.setdefault(trained_as(d), []).append(d)
     amortized = [d for d in evaluated if read_entry(d)["kind"] == "amortized"]
+    finetuned = [d for d in evaluated if read_entry(d)["kind"] == "finetuned"]
     rows = []
     for members in sorted(groups.values()):
         e = read_entry(members[0])
@@ -242,6 +247,10 @@ def distances(root: Path = ROOT) -> pd.DataFrame:
             if (at / rundir.SETTINGS).is_file():
                 played = features(at, PARTNERS)
                 pairs += [("amortized", d, sim, played) for d in members]
+        for tuned in finetuned:
+            if point_name(read_entry(tuned)["point"]) == point:
+                played = features(tuned, PARTNERS)
+                pairs += [("finetuned", d, tuned, played) for d in members]
     for kind, a, b, fb in pairs:
         d2, n = distance(feats[a], fb)
         rows.append(
