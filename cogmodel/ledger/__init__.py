@@ -9,7 +9,7 @@ of its own, small enough to commit (about 1 MB)::
     summary.json         its final figures (env steps, wall time, in-training evaluation)
     references.json      the reference players at its config (the observer, the oracle)
     eval.parquet         its in-training evaluations (the learning curve at eval_every)
-    entry.json           what the ledger reads of it: kind, point, seed, budget, where it came from
+    entry.json           what the ledger reads of it: kind, point, seed, budget, wall time, return
     eval_steps.parquet   the ledger's evaluation: EPISODES sampled episodes on games seeded
     eval_episodes.parquet  SEED + j (boards no simulation, held-out truth, fit or training
     evaluation.json        evaluation plays), in the evaluation's schema (docs/evaluation.md)
@@ -96,7 +96,6 @@ def describe(run_dir: Path) -> dict:
         "env_steps": summary["env_steps"],
         "wall_s": summary["wall_s"],
         "eval_return": summary["eval_return"],
-        "source": str(run_dir),
     }
 
 
