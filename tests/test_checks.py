@@ -148,6 +148,10 @@ def _bad(key: str, default):
         )
     if key == "fit.agent":
         return st.one_of(_empty(), st.sampled_from(["/nonexistent/run", "???"]), st.integers(), st.lists(st.integers()))
+    if key == "train.init":  # a finished run's directory (null: a fresh network)
+        return st.one_of(
+            st.sampled_from(["", " ", "/nonexistent/run"]), st.integers(), st.lists(st.integers(), min_size=1)
+        )
     if key == "fit.storage":
         return st.one_of(st.sampled_from(["", "not a url", "journal.log"]), st.integers(), st.lists(st.integers()))
     if key in ("fit.name", "fit.study"):

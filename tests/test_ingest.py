@@ -8,8 +8,7 @@ import sys
 
 import pandas as pd
 import pytest
-from starlette.testclient import TestClient
-from test_play import Player, make_server, snapshot
+from test_play import Player, make_server, serve, snapshot
 
 from cogmodel import rundir
 from cogmodel.config import parse
@@ -31,7 +30,7 @@ def ingest(*args: str, cwd) -> subprocess.CompletedProcess:
 def played(tmp_path_factory):
     """A session played through the server (one practice, two recorded episodes), and its CSV."""
     tmp = tmp_path_factory.mktemp("ingest")
-    player = Player(TestClient(make_server(tmp / "play").app()))
+    player = Player(serve(make_server(tmp / "play")))
     for _ in range(3):
         player.play_episode()
     steps = pd.read_parquet(tmp / "play" / "p01" / "s1" / rundir.STEPS)

@@ -25,6 +25,7 @@ LAYERS = [
     ("cogmodel.train",),
     ("cogmodel.evaluate",),
     ("cogmodel.fit", "cogmodel.infer", "analysis", "cogmodel.play", "cogmodel.ingest", "cogmodel.baselines_check"),
+    ("cogmodel.ledger",),  # keeps agents with their evaluation, read as inference reads targets
     ("cogmodel.callback", "cogmodel.baselines"),
 ]
 

@@ -291,7 +291,7 @@ def test_the_sessions_a_server_makes_are_bounded(tmp_path):
 
 
 def test_the_default_bound_leaves_a_real_study_untouched():
-    from cogmodel.config import SessionConfig
+    from cogmodel.settings import SessionConfig
 
     assert SessionConfig.from_cfg(play_config(Path("play"))["play"]).max_sessions >= 1000
 

@@ -250,9 +250,9 @@ def distances(root: Path = ROOT) -> pd.DataFrame:
             if point_name(read_entry(tuned)["point"]) == point:
                 played = features(tuned, PARTNERS)
                 pairs += [("finetuned", d, tuned, played) for d in members]
-    for kind, a, b, fb in pairs:
-        d2, n = distance(feats[a], fb)
-        rows.append(
-            {"point": point, "env_steps": steps, "kind": kind, "a": a.name, "b": b.name, "d2": d2, "features": n}
-        )
+        for kind, a, b, fb in pairs:
+            d2, n = distance(feats[a], fb)
+            rows.append(
+                {"point": point, "env_steps": steps, "kind": kind, "a": a.name, "b": b.name, "d2": d2, "features": n}
+            )
     return pd.DataFrame(rows, columns=["point", "env_steps", "kind", "a", "b", "d2", "features"])
