@@ -22,6 +22,7 @@ from omegaconf import DictConfig
 from cogmodel import rundir
 from cogmodel.apps import check_baselines
 from cogmodel.config import CogConfig, EnvConfig, PlayConfig, parse
+from cogmodel.device import resolve_device
 from cogmodel.env.engine import StagHunt
 from cogmodel.env.render import render_frames
 from cogmodel.references import reference_summaries
@@ -45,7 +46,8 @@ def main(cfg: DictConfig) -> float:
     out = Path(HydraConfig.get().runtime.output_dir)
     env, cog, play = checked(cfg, out)  # every error before any game starts (also checked before Hydra wrote anything)
     torch.set_num_threads(play.threads)
-    results = reference_summaries(env, cog, play.episodes, play.seed, play.num_envs)
+    device = resolve_device(play.device, "device")
+    results = reference_summaries(env, cog, play.episodes, play.seed, play.num_envs, device)
     rundir.write_json(results, out / rundir.BASELINES)
     game = StagHunt(env, cog, num_envs=1)
     game.reset(play.seed)

@@ -33,11 +33,14 @@ VIEWS = ("glimpse", "board")  # agent.view
 GAZES = ("learned", "centre")  # agent.gaze
 ACUITIES = ("pyramid", "eccentricity")  # cog.acuity (cogmodel/vision/glimpse.py)
 # Keys that do not change what a run computes, so a resumed run may set them differently.
+# train.device is not one: the checkpoint's sampling generator state is of its device's kind
+# (the CPU's Mersenne Twister, CUDA's Philox), so a run resumes on the device it started on.
 FREE_KEYS = ("train.resume", "train.progress", "train.tensorboard")
 # Keys that say how a run was carried out, measured or logged, not what was trained: left out
 # when finding what a set of runs varies (seed too, whose runs are replications).
 NOT_TRAINED = FREE_KEYS + (
     "train.threads",
+    "train.device",
     "train.eval_every",
     "train.eval_episodes",
     "train.eval_seed",
@@ -62,6 +65,7 @@ ADDED_KEYS: dict[str, Any] = {
     "cog.acuity": "pyramid",
     "cog.half_res_deg": 2.3,
     "train.init": None,
+    "train.device": "cpu",
 }
 
 
@@ -595,6 +599,14 @@ class TrainConfig:
     threads: int = key(
         1, "torch CPU threads (one measured faster than two at the default config)", "threads", "int", lo=1
     )
+    device: str = key(
+        "cpu",
+        "torch device of the games, the glimpse, the network and PPO: cpu, cuda, or auto (cuda where "
+        "torch sees one, else cpu); one this machine lacks is refused before any work",
+        "",
+        "choice",
+        choices=("cpu", "cuda", "auto"),
+    )
     resume: bool = key(False, "continue the run directory's last checkpoint", "", "bool")
     init: str | None = key(
         None,
@@ -729,6 +741,13 @@ class PlayConfig:
         note="seed + episodes < 2**63",
     )
     threads: int = key(None, "torch CPU threads", "threads", "int", lo=1)
+    device: str = key(
+        None,
+        "torch device of the games and the network: cpu, cuda or auto",
+        "",
+        "choice",
+        choices=("cpu", "cuda", "auto"),
+    )
 
 
 def check_play(cfg: Any) -> PlayConfig:

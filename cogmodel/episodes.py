@@ -11,6 +11,7 @@ from collections.abc import Callable
 import numpy as np
 import torch
 
+from cogmodel.device import on_device
 from cogmodel.env.engine import OUTCOMES, StagHunt
 
 # Agent B's player: (the games, their observation) -> (move, gaze) of every game. A player
@@ -36,8 +37,14 @@ def play(
 
     Returns per-episode arrays: ``return``, ``length`` (steps), ``outcome`` (name),
     ``partner_policy`` (name), ``game``, ``episode``. ``on_step`` sees every step of these
-    episodes (see :data:`StepHook`).
+    episodes (see :data:`StepHook`). The player and the hook run in the game's device block
+    (cogmodel/device.py); the arrays are CPU copies.
     """
+    with on_device(game.device):
+        return _play(game, player, episodes, seed, on_step)
+
+
+def _play(game: StagHunt, player: Player, episodes: int, seed: int, on_step: StepHook | None) -> dict[str, np.ndarray]:
     n = game.num_envs
     quota = math.ceil(episodes / n)
     share = torch.full((n,), quota)
@@ -76,7 +83,7 @@ def play(
             )
             done_count[idx] += 1
             ret[idx] = 0.0
-    cols = {k: torch.cat([r[k] for r in rows]).numpy() for k in rows[0]}
+    cols = {k: torch.cat([r[k] for r in rows]).cpu().numpy() for k in rows[0]}
     order = np.lexsort((cols["game"], cols["episode"]))
     out = {k: v[order] for k, v in cols.items()}
     out["outcome"] = np.asarray(OUTCOMES, dtype=object)[out["outcome"]]

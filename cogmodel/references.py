@@ -185,9 +185,9 @@ def reference_player(name: str) -> Player:
 
 
 def reference_summaries(
-    env: EnvConfig, cog: CogConfig, episodes: int, seed: int, num_envs: int
+    env: EnvConfig, cog: CogConfig, episodes: int, seed: int, num_envs: int, device: torch.device | str = "cpu"
 ) -> dict[str, dict[str, float]]:
     """Each reference player's summary (see :func:`cogmodel.episodes.summarise`) over
     ``episodes`` episodes of games seeded ``seed + i``, ``num_envs`` games at a time."""
-    game = StagHunt(env, cog, min(num_envs, episodes))
+    game = StagHunt(env, cog, min(num_envs, episodes), device=device)
     return {name: summarise(play(game, reference_player(name), episodes, seed)) for name in REFERENCE_PLAYERS}

@@ -61,10 +61,13 @@ def _atomic(path: Path, write) -> None:
 
 
 def save(obj: Any, path: Path) -> None:
-    """``torch.save`` to ``path`` atomically."""
+    """``torch.save`` to ``path`` atomically, every tensor in ``obj`` as a CPU copy, so that a
+    machine without the device it was made on loads it."""
     import torch  # here, so that naming a run's files does not load torch
 
-    _atomic(path, lambda tmp: torch.save(obj, tmp))
+    from cogmodel.device import to_cpu
+
+    _atomic(path, lambda tmp: torch.save(to_cpu(obj), tmp))
 
 
 def write_json(obj: Any, path: Path) -> None:
@@ -193,7 +196,7 @@ def check_run(run_dir: Path, cfg: dict, resume: bool) -> dict | None:
     import torch  # here, so that naming a run's files does not load torch
 
     try:
-        return torch.load(run_dir / CHECKPOINT, weights_only=False)
+        return torch.load(run_dir / CHECKPOINT, weights_only=False, map_location="cpu")
     except Exception as error:  # truncated or foreign: name the file, whatever torch says
         raise refused(
             "train.resume",

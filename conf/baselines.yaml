@@ -9,3 +9,4 @@ episodes: 10000   # per reference policy
 num_envs: 256     # games stepped together
 seed: 0           # game i of the batch is seeded seed + i
 threads: 1        # torch CPU threads; the engine's small tensor ops run fastest on one
+device: cpu       # torch device of the games: cpu, cuda, or auto (cuda where torch sees one)

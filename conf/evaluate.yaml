@@ -9,6 +9,7 @@ policy: sampled     # sampled (the policy as trained) or greedy (most probable m
 seed: 1000000000    # evaluation game j is seeded seed + j: train.eval_seed's boards, as references.json
 num_envs: 250       # games stepped together (which episodes are played depends on it: the first by (episode, game))
 threads: 1          # torch CPU threads
+device: cpu         # torch device of the games and the network: cpu, cuda, or auto (cuda where torch sees one)
 replace: false      # true: re-evaluate runs evaluated before with other settings (never silently)
 # Another point of the prior a run was trained over (experiment=amortized), written to
 # <run>/points/<name-value_...>/ (points/index.json: name -> values); null: the run's own value.

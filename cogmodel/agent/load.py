@@ -12,19 +12,20 @@ from cogmodel.agent.model import Agent
 from cogmodel.config import ConfigError, RunConfig, parse_run
 
 
-def load_agent(run_dir: Path) -> tuple[Agent, DictConfig]:
-    """The final network of a finished run in ``run_dir``, with the run's composed config."""
+def load_agent(run_dir: Path, device: torch.device | str = "cpu") -> tuple[Agent, DictConfig]:
+    """The final network of a finished run in ``run_dir``, on ``device`` (whatever device it
+    was trained on: model.pt holds CPU tensors), with the run's composed config."""
     cfg, run = run_config(run_dir)
     agent = Agent(run.env, run.cog, run.agent, run.prior)
     path = run_dir / rundir.MODEL
     try:
-        agent.load_state_dict(torch.load(path, weights_only=True)["agent"])
+        agent.load_state_dict(torch.load(path, weights_only=True, map_location="cpu")["agent"])
     except Exception as error:  # truncated, foreign or of another network: name the file, whatever torch says
         raise ConfigError(
             f"{path} cannot be loaded as this run's network ({rundir.one_line(error)}): it is "
             f"truncated or not this run's; train the run again"
         ) from None
-    return agent, cfg
+    return agent.to(device), cfg
 
 
 def run_config(run_dir: Path) -> tuple[DictConfig, RunConfig]:
@@ -68,7 +69,7 @@ def initial_weights(run: RunConfig) -> dict[str, torch.Tensor]:
             "run told the same parameters over the same scale (experiment=finetune from experiment=amortized)"
         )
     try:
-        weights = torch.load(init_dir / rundir.MODEL, weights_only=True)["agent"]
+        weights = torch.load(init_dir / rundir.MODEL, weights_only=True, map_location="cpu")["agent"]
         Agent(run.env, run.cog, run.agent, run.prior).load_state_dict(weights)
     except Exception as error:  # truncated, foreign, or a network of other shapes
         raise bad(

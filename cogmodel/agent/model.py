@@ -222,8 +222,9 @@ class Agent(nn.Module):
         return Heads(self.move(h), gaze, self.value(h).squeeze(-1), self.intent(h))
 
     def initial_state(self, n: int) -> State:
-        """The memory (n, memory) x 2 an episode starts from: zeros."""
-        return torch.zeros(n, self.memory), torch.zeros(n, self.memory)
+        """The memory (n, memory) x 2 an episode starts from: zeros, on the network's device."""
+        device = self.move.weight.device
+        return torch.zeros(n, self.memory, device=device), torch.zeros(n, self.memory, device=device)
 
     def step(
         self,
@@ -258,7 +259,7 @@ class Agent(nn.Module):
         # and backward take about 0.8 of the packed one's (docs/decisions.md, "Throughput").
         L, K = len(batch_sizes), len(state[0])
         # Row-major over (L, K) the running steps are in packed order (each row a prefix).
-        at = (torch.arange(K)[None] < batch_sizes[:, None]).view(-1).nonzero().squeeze(1)
+        at = (torch.arange(K, device=batch_sizes.device)[None] < batch_sizes[:, None]).view(-1).nonzero().squeeze(1)
         x = self.encode(tiles, location, condition)
         padded = x.new_zeros(L * K, x.shape[1]).index_copy(0, at, x)  # index ops: cheap backward
         out, _ = self.lstm(padded.view(L, K, -1), (state[0][None], state[1][None]))

@@ -36,7 +36,7 @@ class AgentPlayer:
     def __call__(self, game: StagHunt, obs: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
         if self.state is None:
             self.state = self.agent.initial_state(game.num_envs)
-            self.rows = torch.arange(game.num_envs)
+            self.rows = torch.arange(game.num_envs, device=self.state[0].device)
         rows, n = self.rows, len(self.state[0])
 
         def whole(x: torch.Tensor) -> torch.Tensor:  # the games' rows in the whole batch

@@ -15,6 +15,7 @@ from typing import Any
 import torch
 
 from cogmodel.config import PRIOR_PARAMS, CogConfig, EnvConfig, PriorConfig, fixed_values, parse, parse_prior
+from cogmodel.device import device_method, on_device
 from cogmodel.env import streams
 from cogmodel.env.partner import PLAN_DRAWS, Board, PartnerMix, choose_plant, draw_policy
 from cogmodel.env.paths import STAND, cell_index, distance_fields, step_pos
@@ -92,6 +93,11 @@ class StagHunt:
     (cogmodel/env/sprites.py), what a player that sees every cell reads; ``params`` (B,
     n_params) float64, the rows of ``params`` the games play the episode at, what an amortized
     player is told.
+
+    Every tensor of the games, the glimpse's and the partners' constants lives on ``device``
+    (cogmodel/device.py); actions passed to :meth:`step` are taken there. The random streams are
+    integer hashes, so a seed gives the same draws on every device (the landing noise's Box-Muller
+    transcendentals may differ in the last bits between devices' maths libraries).
     """
 
     def __init__(
@@ -103,7 +109,14 @@ class StagHunt:
         final_obs: bool = True,
         prior: PriorConfig | None = None,
         observe: Sequence[str] = (),
+        device: torch.device | str = "cpu",
     ):
+        self.device = torch.device(device)
+        with on_device(self.device):
+            self._build(env, cog, num_envs, autoreset, final_obs, prior, observe)
+
+    def _build(self, env, cog, num_envs, autoreset, final_obs, prior, observe) -> None:
+        """The constructor's work, inside the device's block: every tensor made here is made there."""
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs = {num_envs!r} is invalid: allowed an integer >= 1")
         if isinstance(observe, str) or any(name not in EXTRA_OBS for name in observe):
@@ -114,7 +127,7 @@ class StagHunt:
         self.autoreset = autoreset
         self.final_obs = final_obs
         self.gaze = Gaze(env, cog)
-        self.sprites = draw_sprites(env.cell_px)
+        self.sprites = draw_sprites(env.cell_px).to(self.device)  # drawn in numpy, on the CPU
         self.sensor = GlimpseSensor(env, cog, self.sprites)
         self.partner_names = tuple(name for name, _ in env.partner_mix)
         self.partners = PartnerMix(self.partner_names, env)
@@ -169,6 +182,7 @@ class StagHunt:
 
     # ---- reset -------------------------------------------------------------------------------
 
+    @device_method
     def reset(self, seed: int | Sequence[int] | None = None) -> dict[str, torch.Tensor]:
         """Start a new game everywhere. An int seeds game i with ``seed + i`` (Gymnasium's
         convention), a sequence gives one seed per game; without a seed every game goes on to
@@ -251,6 +265,7 @@ class StagHunt:
             return None
         return EyeParams(**{name: self.params[:, PRIOR_PARAMS.index(name)].float() for name in EYE_PARAMS})
 
+    @device_method
     def place(
         self,
         *,
@@ -284,7 +299,7 @@ class StagHunt:
         for name, value in given.items():
             if value is not None:
                 old = getattr(self, name)
-                value = torch.as_tensor(value, dtype=old.dtype)
+                value = torch.as_tensor(value, dtype=old.dtype, device=self.device)
                 if value.shape != old.shape:
                     raise ValueError(f"{name} has shape {tuple(value.shape)}: allowed {tuple(old.shape)}")
                 setattr(self, name, value.clone())
@@ -298,6 +313,7 @@ class StagHunt:
         """The games' whole state, for a checkpoint (see :meth:`load_state_dict`)."""
         return {**{name: getattr(self, name).clone() for name in self._state}, "seeded": self._seeded}
 
+    @device_method
     def load_state_dict(self, state: dict[str, Any]) -> dict[str, torch.Tensor]:
         """Restore what :meth:`state_dict` saved (the same config and batch size) and return the
         observation of the restored boards, so the games go on exactly as they would have."""
@@ -313,12 +329,13 @@ class StagHunt:
                     f"saved {name} has shape {tuple(new.shape)} {new.dtype}: this engine "
                     f"needs {tuple(old.shape)} {old.dtype} (same config and num_envs)"
                 )
-            setattr(self, name, new.clone())
+            setattr(self, name, new.to(self.device, copy=True))  # a checkpoint's CPU copy, or this device's
         self._seeded = state["seeded"]
         self.partner_plan = streams.uniform(self.key, 0, streams.PLAN, PLAN_DRAWS)
         self._set_blur(self.rows)
         return self._observe()
 
+    @device_method
     def select(self, idx: torch.Tensor) -> StagHunt:
         """Games ``idx`` (n,) of this batch as an engine of n games that goes on exactly as they
         would have here: a game's randomness and rules read only its own state (its seed,
@@ -333,6 +350,7 @@ class StagHunt:
         sub.partner_plan = self.partner_plan[idx]  # derived from the keys, not in the state
         return sub
 
+    @device_method
     def steps_to_stag(self, pos: torch.Tensor, idx: torch.Tensor | None = None) -> torch.Tensor:
         """(n,) steps from ``pos`` (n, 2) to the stag of games ``idx`` (default all) on the
         hunter's path round the plants; the Manhattan distance where that path is walled off."""
@@ -359,6 +377,7 @@ class StagHunt:
 
     # ---- step --------------------------------------------------------------------------------
 
+    @device_method
     def step(self, move: torch.Tensor, gaze: torch.Tensor, landing: torch.Tensor | None = None):
         """Advance every game by one step.
 
@@ -465,6 +484,7 @@ class StagHunt:
             (idx,), choose_plant(self.a_pos[idx], self.plants[idx], env.width)
         )
 
+    @device_method
     def board(self) -> Board:
         """What A's policies read of every game (cogmodel/env/partner.py)."""
         return Board(
@@ -481,6 +501,7 @@ class StagHunt:
 
     # ---- what B sees -------------------------------------------------------------------------
 
+    @device_method
     def cell_types(self, idx: torch.Tensor | None = None) -> torch.Tensor:
         """(B, H, W) cell types (cogmodel/env/sprites.py) of games ``idx`` (default all)."""
         env = self.env
@@ -506,6 +527,7 @@ class StagHunt:
             obs["params"] = self.params.clone() if idx is None else self.params[idx]
         return obs
 
+    @device_method
     def images(self, idx: torch.Tensor | None = None) -> torch.Tensor:
         """Full state images (B, 3, H_px, W_px) float in [0, 1]."""
         return tile_image(self.cell_types(idx), self.sprites)

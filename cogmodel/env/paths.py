@@ -54,7 +54,7 @@ def move_along(pos: torch.Tensor, field: torch.Tensor, target: torch.Tensor) -> 
     """
     b = pos.shape[0]
     rows = torch.arange(b)
-    neigh = pos[:, None, :] + DELTAS[None, :4, :] + 1  # (B, 4, 2) in padded coordinates
+    neigh = pos[:, None, :] + DELTAS.to(pos.device)[None, :4, :] + 1  # (B, 4, 2) in padded coordinates
     values = field[rows[:, None], neigh[..., 0], neigh[..., 1]]  # (B, 4)
     best, move = values.min(dim=1)  # min returns the first minimum: the documented tie rule
     dr, dc = (target - pos).unbind(1)
@@ -73,7 +73,7 @@ def nearest(pos: torch.Tensor, cells: torch.Tensor, width: int) -> torch.Tensor:
 
 def step_pos(pos: torch.Tensor, move: torch.Tensor, height: int, width: int) -> torch.Tensor:
     """Positions after ``move``; a move off the grid leaves the agent in place."""
-    new = pos + DELTAS[move]
+    new = pos + DELTAS.to(pos.device)[move]  # .to: a no-op on the CPU
     new[:, 0].clamp_(0, height - 1)
     new[:, 1].clamp_(0, width - 1)
     return new

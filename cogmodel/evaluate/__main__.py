@@ -14,6 +14,7 @@ from omegaconf import DictConfig
 
 from cogmodel.apps import check_evaluate
 from cogmodel.config import parse_point
+from cogmodel.device import resolve_device
 from cogmodel.evaluate.runs import evaluate_runs, trained_runs
 
 
@@ -21,7 +22,8 @@ from cogmodel.evaluate.runs import evaluate_runs, trained_runs
 def main(cfg: DictConfig) -> None:
     settings = check_evaluate(cfg)  # also checked before Hydra wrote anything
     torch.set_num_threads(cfg.threads)
-    evaluated = evaluate_runs(trained_runs(Path(cfg.run)), settings, cfg.replace, parse_point(cfg))
+    device = resolve_device(cfg.device, "device")
+    evaluated = evaluate_runs(trained_runs(Path(cfg.run)), settings, cfg.replace, parse_point(cfg), device)
     print(json.dumps({"evaluated": [str(p) for p in evaluated]}))
 
 

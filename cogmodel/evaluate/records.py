@@ -134,7 +134,7 @@ class StepRecorder:
             intent = torch.softmax(self.policy.last.intent, -1)
             chunk.update({f"intent_p_{name}": intent[:, i] for i, name in enumerate(game.partner_names)})
             chunk["intent_entropy"] = -(intent * torch.log(intent.clamp_min(1e-12))).sum(-1)
-        self.chunks.append({k: v.numpy().copy() for k, v in chunk.items()})
+        self.chunks.append({k: v.cpu().numpy().copy() for k, v in chunk.items()})
 
     def frame(self) -> pd.DataFrame:
         steps = pd.DataFrame({k: np.concatenate([c[k] for c in self.chunks]) for k in self.chunks[0]})
@@ -153,8 +153,9 @@ def evaluation_tables(
     and, for each object, the fixation time (ms) spent with the gaze on it (``look_ms_stag``,
     ``look_ms_plant`` (any plant), ``look_ms_a``, ``look_ms_b``).
     """
-    game = StagHunt(run.env, run.cog, min(num_envs, episodes), final_obs=False, observe=agent.observes)
-    policy = AgentPlayer(agent, greedy=greedy, generator=torch.Generator().manual_seed(seed))
+    device = agent.move.weight.device  # the games play where the network is
+    game = StagHunt(run.env, run.cog, min(num_envs, episodes), final_obs=False, observe=agent.observes, device=device)
+    policy = AgentPlayer(agent, greedy=greedy, generator=torch.Generator(device).manual_seed(seed))
     recorder = StepRecorder(game, policy)
     played = pd.DataFrame(play(game, policy, episodes, seed, on_step=recorder))
     steps = recorder.frame()  # play() plays no episode beyond those it returns

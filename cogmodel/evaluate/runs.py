@@ -23,11 +23,13 @@ import os
 from pathlib import Path
 
 import pandas as pd
+import torch
 from omegaconf import DictConfig, OmegaConf
 
 from cogmodel import rundir
 from cogmodel.agent.load import load_agent, run_config
 from cogmodel.config import PRIOR_PARAMS, ConfigError, _bad, _bool, check_play, config_at, parse_run
+from cogmodel.device import resolve_device
 from cogmodel.evaluate.records import evaluation_tables
 
 MODES = ("sampled", "greedy")  # how agent B's actions are drawn from its heads (the config key 'policy')
@@ -36,6 +38,7 @@ MODES = ("sampled", "greedy")  # how agent B's actions are drawn from its heads 
 def settings_of(cfg: DictConfig) -> dict:
     """The app's checked settings; every error names the key, the value and what is allowed."""
     play = check_play(cfg)
+    resolve_device(play.device, "device")  # one this machine lacks: refused before any work
     _bool(cfg, "", "replace")
     if cfg.policy not in MODES:
         raise ConfigError(f"config key 'policy' = {cfg.policy!r} is invalid: allowed one of {list(MODES)}")
@@ -132,11 +135,12 @@ def check_point(run_dir: Path, point: dict[str, float] | None = None) -> DictCon
 
 
 def evaluate_run(
-    run_dir: Path, settings: dict, point: dict[str, float] | None = None
+    run_dir: Path, settings: dict, point: dict[str, float] | None = None, device: torch.device | str = "cpu"
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """(steps, episodes) of the trained agent in ``run_dir`` at ``settings``, at ``point`` of its
-    prior (none: the run's own point); the rows name the directory :func:`point_dir` gives."""
-    agent = load_agent(run_dir)[0]
+    prior (none: the run's own point), played on ``device``; the rows name the directory
+    :func:`point_dir` gives."""
+    agent = load_agent(run_dir, device)[0]
     cfg = check_point(run_dir, point)
     steps, episodes = evaluation_tables(
         agent,
@@ -188,7 +192,11 @@ def to_evaluate(
 
 
 def evaluate_runs(
-    runs: list[Path], settings: dict, replace: bool = False, point: dict[str, float] | None = None
+    runs: list[Path],
+    settings: dict,
+    replace: bool = False,
+    point: dict[str, float] | None = None,
+    device: torch.device | str = "cpu",
 ) -> list[Path]:
     """Evaluate each of ``runs`` not yet evaluated at ``settings`` (at ``point``, see
     :func:`point_dir`); returns the directories written. Every run is checked before any is
@@ -196,7 +204,7 @@ def evaluate_runs(
     writes anything)."""
     written = []
     for run_dir in to_evaluate(runs, settings, replace, point):
-        steps, episodes = evaluate_run(run_dir, settings, point)
+        steps, episodes = evaluate_run(run_dir, settings, point, device)
         out = point_dir(run_dir, point)
         if out != run_dir:
             out.mkdir(parents=True, exist_ok=True)

@@ -270,7 +270,7 @@ def load_estimator(spec: InferSpec, root: Path):
             f"config key 'infer.features' = {list(spec.features)} is invalid: no estimator of those "
             f"features in {path.parent}; run step=train first"
         )
-    saved = torch.load(path, weights_only=True)
+    saved = torch.load(path, weights_only=True, map_location="cpu")
     if tuple(saved["features"]) != columns(spec) or saved["method"] != spec.estimator.method:
         raise ConfigError(
             f"config key 'infer.estimator.method' = {spec.estimator.method!r} is invalid: {path} is a "

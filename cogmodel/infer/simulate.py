@@ -24,6 +24,7 @@ from cogmodel.agent.load import load_agent
 from cogmodel.agent.model import Agent
 from cogmodel.agent.player import AgentPlayer
 from cogmodel.config import PRIOR_PARAMS, ConfigError, RunConfig, parse_run
+from cogmodel.device import resolve_device
 from cogmodel.env.engine import StagHunt
 from cogmodel.episodes import play
 from cogmodel.evaluate.records import StepRecorder, evaluation_tables
@@ -55,15 +56,17 @@ def play_prior(agent: Agent, run: RunConfig, spec: InferSpec, episodes: int, see
         final_obs=False,
         observe=agent.observes,
         prior=spec.prior(run),
+        device=agent.move.weight.device,  # the games play where the network is
     )
-    policy = AgentPlayer(agent, greedy=False, generator=torch.Generator().manual_seed(seed))
+    generator = torch.Generator(game.device).manual_seed(seed)
+    policy = AgentPlayer(agent, greedy=False, generator=generator)
     recorder = StepRecorder(game, policy)
     columns = [PRIOR_PARAMS.index(n) for n in spec.names]
     thetas: list[np.ndarray] = []
 
     def on_step(move, gaze, reward, done, info) -> None:
         recorder(move, gaze, reward, done, info)
-        thetas.append(info["params"][:, columns].numpy().copy())  # each row's game's draw
+        thetas.append(info["params"][:, columns].cpu().numpy().copy())  # each row's game's draw
 
     play(game, policy, episodes, seed, on_step=on_step)
     steps = recorder.frame()
@@ -103,7 +106,7 @@ def simulate(spec: InferSpec, root: Path, progress: bool = True) -> Path:
     check_simulations(spec, out)
     out.mkdir(parents=True, exist_ok=True)
     rundir.write_json(shaping(spec), out / SETTINGS)
-    agent, cfg = load_agent(spec.agent)
+    agent, cfg = load_agent(spec.agent, resolve_device(spec.device, "infer.device"))
     run = parse_run(cfg)
     torch.set_num_threads(run.train.threads)
     chunks = -(-spec.simulations // spec.chunk)

@@ -11,6 +11,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from cogmodel.agent.load import run_config
 from cogmodel.config import PRIOR_PARAMS, ConfigError, ParamPrior, PriorConfig, RunConfig, fixed_values
+from cogmodel.device import resolve_device
 from cogmodel.fit.space import Dimension, dim_leaf, flat_keys
 from cogmodel.fit.spec import amortized_agent, prior_keys, prior_space
 from cogmodel.infer.features import check_groups
@@ -64,6 +65,7 @@ class InferSpec:
     estimator: EstimatorSpec
     posterior: PosteriorSpec
     calibrate: CalibrateSpec
+    device: str = "cpu"  # the simulations' torch device (cogmodel/device.py); optional in the file
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -111,7 +113,9 @@ def _section(plain: dict, name: str, cls: type) -> dict:
 def parse_infer(infer: DictConfig | dict) -> InferSpec:
     """``infer`` checked: every key before any work."""
     plain = OmegaConf.to_container(infer, resolve=True) if isinstance(infer, DictConfig) else dict(infer)
-    allowed = list(InferSpec.__dataclass_fields__)
+    allowed = [k for k in InferSpec.__dataclass_fields__ if k != "device"]
+    device = plain.pop("device", "cpu") if isinstance(plain, dict) else "cpu"
+    resolve_device(device, "infer.device")  # an unknown name or a device this machine lacks: refused here
     if not isinstance(plain, dict) or set(plain) != set(allowed):
         got = sorted(plain) if isinstance(plain, dict) else plain
         raise ConfigError(f"config section 'infer' = {got!r} is invalid: an inference file names exactly {allowed}")
@@ -181,5 +185,6 @@ def parse_infer(infer: DictConfig | dict) -> InferSpec:
         estimator=estimator,
         posterior=posterior,
         calibrate=calibrate,
+        device=device,
     )
     return spec

@@ -29,6 +29,7 @@ from cogmodel.agent.load import initial_weights
 from cogmodel.agent.model import Agent, State, choose, log_prob_and_entropy
 from cogmodel.agent.player import AgentPlayer
 from cogmodel.config import RunConfig, TrainConfig, parse_run
+from cogmodel.device import on_device, resolve_device
 from cogmodel.env.engine import OUTCOMES, StagHunt
 from cogmodel.episodes import play, summarise
 from cogmodel.references import reference_summaries
@@ -75,25 +76,28 @@ class TrainState:
     evals: list[dict]  # eval.parquet's rows so far
 
     @classmethod
-    def start(cls, run: RunConfig) -> TrainState:
-        """A fresh run's state: the network seeded with ``run.seed``, the games reset to theirs."""
+    def start(cls, run: RunConfig, device: torch.device | str = "cpu") -> TrainState:
+        """A fresh run's state on ``device``: the network seeded with ``run.seed``, the games
+        reset to theirs. The weights are drawn on the CPU and then moved, so a seed starts every
+        device from the same network."""
+        device = torch.device(device)
         torch.manual_seed(run.seed)  # the network's initial weights
-        agent = Agent(run.env, run.cog, run.agent, run.prior)
+        agent = Agent(run.env, run.cog, run.agent, run.prior).to(device)
         n = run.train.num_envs
-        game = StagHunt(run.env, run.cog, n, final_obs=False, prior=run.prior, observe=agent.observes)
+        game = StagHunt(run.env, run.cog, n, final_obs=False, prior=run.prior, observe=agent.observes, device=device)
         obs = game.reset(run.seed * n)
         # fused: one kernel for all the weights, about a third of the per-tensor loop's time here
         optimizer = torch.optim.Adam(agent.parameters(), lr=run.train.lr, eps=1e-5, fused=True)
         return cls(
             agent=agent,
             optimizer=optimizer,
-            generator=torch.Generator().manual_seed(run.seed),
+            generator=torch.Generator(device).manual_seed(run.seed),
             game=game,
             obs=obs,
             tiles=agent.observe(obs),
             state=agent.initial_state(n),
-            first=torch.ones(n, dtype=torch.bool),
-            episode_return=torch.zeros(n),
+            first=torch.ones(n, dtype=torch.bool, device=device),
+            episode_return=torch.zeros(n, device=device),
             recent=deque(maxlen=RECENT),
             update=0,
             env_steps=0,
@@ -118,6 +122,10 @@ class TrainState:
                 self.obs = value.load_state_dict(entry)
             elif isinstance(value, deque):
                 setattr(self, f.name, deque(entry, maxlen=value.maxlen))
+            elif isinstance(value, torch.Tensor):  # the memory and returns: the checkpoint holds CPU copies
+                setattr(self, f.name, entry.to(value.device))
+            elif isinstance(value, tuple):  # the LSTM's memory (h, c)
+                setattr(self, f.name, tuple(x.to(v.device) for x, v in zip(entry, value)))
             elif hasattr(value, "load_state_dict"):
                 value.load_state_dict(entry)
             else:
@@ -156,7 +164,13 @@ class Rollout:
 
 
 def collect(ts: TrainState, tc: TrainConfig) -> Rollout:
-    """Play ``rollout_steps`` steps of every game with the current network, no gradients."""
+    """Play ``rollout_steps`` steps of every game with the current network, no gradients; the
+    buffers are made on the games' device."""
+    with on_device(ts.game.device):
+        return _collect(ts, tc)
+
+
+def _collect(ts: TrainState, tc: TrainConfig) -> Rollout:
     T, B = tc.rollout_steps, tc.num_envs
     agent, game = ts.agent, ts.game
     tiles_buf, location_buf = torch.zeros(T, B, *agent.tile_shape), torch.zeros(T, B, 2)
@@ -219,6 +233,11 @@ def update(ts: TrainState, ro: Rollout, tc: TrainConfig, gaze_ent_coef: float, t
     With ``told`` (``agent.told``) each step's advantages are divided by their size at its told
     values, and its gaze entropy weighted by that size (cogmodel/train/ppo.py). ``gaze_ent_coef``
     is the gaze entropy bonus's weight at this update (:func:`schedule`)."""
+    with on_device(ts.game.device):
+        return _update(ts, ro, tc, gaze_ent_coef, told)
+
+
+def _update(ts: TrainState, ro: Rollout, tc: TrainConfig, gaze_ent_coef: float, told: bool) -> dict[str, float]:
     T, B = ro.move.shape
     seg = segments(ro.first)
     flat = lambda x: x.reshape(T * B, *x.shape[2:])  # noqa: E731  (index t * B + b)
@@ -311,12 +330,15 @@ def log_row(
 def evaluation_rows(agent: Agent, run: RunConfig, update: int, env_steps: int) -> list[dict]:
     """Greedy and sampled play of ``eval_episodes`` episodes on the fixed evaluation games, at
     the run's ``cog`` values and mix even where training draws them from a prior: the point
-    that references.json's players are measured at."""
+    that references.json's players are measured at (on the network's device)."""
     tc = run.train
-    game = StagHunt(run.env, run.cog, min(tc.num_envs, tc.eval_episodes), final_obs=False, observe=agent.observes)
+    device = agent.move.weight.device
+    n = min(tc.num_envs, tc.eval_episodes)
+    game = StagHunt(run.env, run.cog, n, final_obs=False, observe=agent.observes, device=device)
     rows = []
     for mode in ("greedy", "sampled"):
-        player = AgentPlayer(agent, greedy=mode == "greedy", generator=torch.Generator().manual_seed(tc.eval_seed))
+        generator = torch.Generator(device).manual_seed(tc.eval_seed)
+        player = AgentPlayer(agent, greedy=mode == "greedy", generator=generator)
         rows.append(
             {
                 "update": update,
@@ -372,16 +394,17 @@ def begin(cfg: DictConfig, run: RunConfig, run_dir: Path) -> tuple[TrainState, d
     tc = run.train
     plain = OmegaConf.to_container(cfg, resolve=True)
     plain.pop("hydra", None)
+    device = resolve_device(tc.device, "train.device")  # before prepare writes anything
     checkpoint = rundir.prepare(run_dir, plain, tc.resume)
     torch.set_num_threads(tc.threads)
-    ts = TrainState.start(run)
+    ts = TrainState.start(run, device)
     if checkpoint is None:
         rundir.write_json(
             reference_summaries(run.env, run.cog, tc.eval_episodes, tc.eval_seed, tc.num_envs),
             run_dir / rundir.REFERENCES,
         )
         if tc.init is not None:  # fine-tuning: the network starts as train.init's ended; Adam starts afresh
-            ts.agent.load_state_dict(initial_weights(run))
+            ts.agent.load_state_dict(initial_weights(run))  # CPU tensors, copied onto the network's device
     else:
         ts.load_state_dict(checkpoint)
     return ts, plain

@@ -24,7 +24,7 @@ class Segments(NamedTuple):
 
 class Packed(NamedTuple):
     index: torch.Tensor  # (n,) flat rollout index t * B + b of each packed step, time-major
-    batch_sizes: torch.Tensor  # (L,) segments still running at each time step (CPU int64)
+    batch_sizes: torch.Tensor  # (L,) segments still running at each time step (int64, the rollout's device)
     segments: torch.Tensor  # (K',) the packed segments, longest first
 
 
@@ -46,7 +46,7 @@ def pack(seg: Segments, chosen: torch.Tensor, num_envs: int) -> Packed:
     length = seg.length[chosen]
     order = length.argsort(descending=True, stable=True)
     chosen, length = chosen[order], length[order]
-    steps = torch.arange(int(length[0]))[:, None]  # (L, 1)
+    steps = torch.arange(int(length[0]), device=length.device)[:, None]  # (L, 1)
     running = steps < length[None]  # (L, K'): a prefix of each row, as lengths are sorted
     index = (seg.start[chosen][None] + steps) * num_envs + seg.game[chosen][None]
     return Packed(index=index[running], batch_sizes=running.sum(1), segments=chosen)

@@ -24,6 +24,7 @@ eval_episodes: 1000  # episodes: episodes per evaluation, for each of the greedy
 eval_seed: 1000000000  # evaluation game i is seeded eval_seed + i in every run (common games across runs)
 checkpoint_every: 25  # updates: updates between checkpoints
 threads: 1  # threads: torch CPU threads (one measured faster than two at the default config)
+device: cpu  # torch device of the games, the glimpse, the network and PPO: cpu, cuda, or auto (cuda where torch sees one, else cpu); one this machine lacks is refused before any work
 resume: false  # continue the run directory's last checkpoint
 init: null  # a finished run whose final network this run starts from (fine-tuning; experiment=finetune): the same network, told the same parameters on the same scale; null: a fresh network
 progress: true  # progress bar on stderr
