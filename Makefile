@@ -27,7 +27,7 @@ FIT ?=
 ATLAS_SWEEPS := atlas_smear atlas_ocular atlas_acuity
 ATLAS_DIR ?= multirun/atlas/$(NOW)
 
-.PHONY: help run figures sweep atlas fit baselines play play-screenshot test test-slow lint docs bench bench-env bench-train bench-phases bench-play clean
+.PHONY: help run figures sweep atlas fit baselines play play-screenshot test test-slow lint docs bench bench-env bench-train bench-phases bench-play bench-device clean
 
 help:  ## every target, with what it does
 	@grep -hE '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed -e 's/:.*## /\t/' -e 's/$$(SWEEPS)/$(subst $(eval) ,|,$(SWEEPS))/' \
@@ -90,7 +90,7 @@ lint: $(STAMP)  ## ruff's lint rules and formatting check (pyproject.toml's [too
 docs: $(DOCS_STAMP)  ## the documentation site of mkdocs.yml into site/ (strict: a broken link fails)
 	$(BIN)/mkdocs build --strict --site-dir site
 
-bench: bench-env bench-train bench-phases bench-play  ## every benchmark, JSON figures under bench/
+bench: bench-env bench-train bench-phases bench-play bench-device  ## every benchmark, JSON figures under bench/
 
 bench-env: $(STAMP)  ## batched engine against SyncVectorEnv
 	$(BIN)/python -m bench.env --out bench/env.json
@@ -100,6 +100,9 @@ bench-train: $(STAMP)  ## our trainer against a CleanRL-style loop (same network
 
 bench-phases: $(STAMP)  ## where one training update's time goes (engine, glimpse, forward, backward, ...)
 	$(BIN)/python -m bench.phases --out bench/phases.json
+
+bench-device: $(STAMP)  ## training steps/s at 256, 1,024 and 4,096 games on the accelerator against the CPU (CPU only where there is none)
+	$(BIN)/python -m bench.device --out bench/device.json
 
 bench-play: $(STAMP)  ## the play server's step latency, one session alone and 20 at once (paced like people, and unpaced)
 	$(BIN)/python -m bench.play --out bench/play.json

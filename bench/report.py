@@ -11,9 +11,10 @@ import torch
 
 
 def write(
-    out: Path, median: dict[str, float], runs: dict[str, list[float]], ratio_key: str, ratio: float, **extra
+    out: Path, median: dict[str, float], runs: dict[str, list[float]], ratio_key: str, ratio: float | None, **extra
 ) -> dict:
-    """Write the figures to ``out`` and print their rounded summary as one JSON line."""
+    """Write the figures to ``out`` and print their rounded summary as one JSON line (a ratio of
+    None: a case that did not run here, written as null)."""
     result = {
         "steps_per_s": median,
         ratio_key: ratio,
@@ -25,7 +26,14 @@ def write(
     }
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=2))
-    print(json.dumps({"steps_per_s": {k: round(v) for k, v in median.items()}, ratio_key: round(ratio, 1)}))
+    print(
+        json.dumps(
+            {
+                "steps_per_s": {k: round(v) for k, v in median.items()},
+                ratio_key: None if ratio is None else round(ratio, 1),
+            }
+        )
+    )
     return result
 
 

@@ -32,6 +32,7 @@ PARTNER_POLICIES = ("stag", "plant", "switcher", "hesitant", "follower", "noisy"
 VIEWS = ("glimpse", "board")  # agent.view
 GAZES = ("learned", "centre")  # agent.gaze
 ACUITIES = ("pyramid", "eccentricity")  # cog.acuity (cogmodel/vision/glimpse.py)
+DEVICES = ("cpu", "cuda", "auto")  # train.device and the apps' device (cogmodel/device.py); auto: cuda if any
 # Keys that do not change what a run computes, so a resumed run may set them differently.
 # train.device is not one: the checkpoint's sampling generator state is of its device's kind
 # (the CPU's Mersenne Twister, CUDA's Philox), so a run resumes on the device it started on.
@@ -605,7 +606,7 @@ class TrainConfig:
         "torch sees one, else cpu); one this machine lacks is refused before any work",
         "",
         "choice",
-        choices=("cpu", "cuda", "auto"),
+        choices=DEVICES,
     )
     resume: bool = key(False, "continue the run directory's last checkpoint", "", "bool")
     init: str | None = key(
@@ -746,7 +747,7 @@ class PlayConfig:
         "torch device of the games and the network: cpu, cuda or auto",
         "",
         "choice",
-        choices=("cpu", "cuda", "auto"),
+        choices=DEVICES,
     )
 
 

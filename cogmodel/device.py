@@ -15,15 +15,14 @@ from typing import Any
 
 import torch
 
-DEVICES = ("cpu", "cuda", "auto")  # what a device key allows; auto: cuda where torch sees one, else cpu
+from cogmodel.config import DEVICES, ConfigError
+
 CPU = torch.device("cpu")
 
 
 def resolve_device(name: str, key: str = "device") -> torch.device:
     """The device that config key ``key`` = ``name`` names; a ConfigError naming the key, the value
     and what is allowed for an unknown name or a device this machine does not have."""
-    from cogmodel.config import ConfigError  # config imports no torch; this module is imported by torch code
-
     if name not in DEVICES:
         raise ConfigError(f"config key '{key}' = {name!r} is invalid: allowed one of {list(DEVICES)}")
     if name == "auto":

@@ -163,3 +163,29 @@ def test_bench_phases_writes_its_figures(tmp_path):
     assert phases["evaluation"]["each_s"] > 0
     top = [p for p in phases if p not in ("glimpse", "evaluation")]
     assert sum(phases[p]["share"] for p in top) == pytest.approx(1.0, abs=0.01)
+
+
+def test_bench_device_writes_its_cpu_figures(tmp_path):
+    out = tmp_path / "device.json"
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "bench.device",
+            *("--sizes", "8", "16", "--repeats", "1", "--updates", "2", "--eval-episodes", "4"),
+            *("--out", str(out), "train.rollout_steps=4"),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert done.returncode == 0, done.stderr
+    figures = json.loads(out.read_text())
+    assert set(figures["steps_per_s"]) >= {"cpu_8", "cpu_16"}
+    assert all(v > 0 for v in figures["steps_per_s"].values())
+    if figures["accelerator"] is None:  # no CUDA here: the accelerator part is skipped, saying so
+        assert "accelerator part is skipped" in done.stderr
+        assert figures["ratio_cuda_vs_cpu"] == {} and figures["ratio_cuda_vs_cpu_at_16"] is None
+    else:
+        assert figures["ratio_cuda_vs_cpu_at_16"] > 0

@@ -25,6 +25,7 @@ SECTIONS = ("cog", "train", "agent")  # config sections a search space may name
 NOT_LEARNED = {
     "seed": "it draws the games and the initial weights, so searching it fits luck; set it in fit.overrides",
     "train.threads": "CPU threads change the speed of a run, not what it learns",
+    "train.device": "the torch device changes the speed of a run and its random draws, not what it learns",
     "train.progress": "it only shows a progress bar",
     "train.tensorboard": "it only writes TensorBoard scalars beside the run's tables",
     "train.resume": "a resumed run ends with the same weights as an uninterrupted one",
