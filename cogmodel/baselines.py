@@ -23,6 +23,7 @@ from cogmodel import rundir
 from cogmodel.baselines_check import check_baselines, check_out
 from cogmodel.checked import once
 from cogmodel.config import CogConfig, EnvConfig, parse
+from cogmodel.device import resolve_device
 from cogmodel.env.engine import StagHunt
 from cogmodel.env.render import render_frames
 from cogmodel.references import reference_summaries
@@ -49,7 +50,8 @@ def main(cfg: DictConfig) -> float:
     play = once("baselines", cfg, lambda: check_baselines(cfg, out), lambda _: check_out(out))
     env, cog = parse(cfg)
     torch.set_num_threads(play.threads)
-    results = reference_summaries(env, cog, play.episodes, play.seed, play.num_envs)
+    device = resolve_device(play.device, "device")
+    results = reference_summaries(env, cog, play.episodes, play.seed, play.num_envs, device)
     rundir.write_json(results, out / rundir.BASELINES)
     game = StagHunt(env, cog, num_envs=1)
     game.reset(play.seed)

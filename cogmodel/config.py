@@ -46,12 +46,16 @@ PARTNER_POLICIES = ("stag", "plant", "switcher", "hesitant", "follower", "noisy"
 VIEWS = ("glimpse", "board")  # agent.view
 GAZES = ("learned", "centre")  # agent.gaze
 ACUITIES = ("pyramid", "eccentricity")  # cog.acuity (cogmodel/vision/glimpse.py)
+DEVICES = ("cpu", "cuda", "auto")  # train.device and the apps' device (cogmodel/device.py); auto: cuda if any
 # Keys that do not change what a run computes, so a resumed run may set them differently.
+# train.device is not one: the checkpoint's sampling generator state is of its device's kind
+# (the CPU's Mersenne Twister, CUDA's Philox), so a run resumes on the device it started on.
 FREE_KEYS = ("train.resume", "train.progress", "train.tensorboard")
 # Keys that say how a run was carried out, measured or logged, not what was trained: left out
 # when finding what a set of runs varies (seed too, whose runs are replications).
 NOT_TRAINED = FREE_KEYS + (
     "train.threads",
+    "train.device",
     "train.eval_every",
     "train.eval_episodes",
     "train.eval_seed",
@@ -380,6 +384,14 @@ class TrainConfig:
     checkpoint_every: int = key(25, "updates between checkpoints", "updates", "int", lo=1)
     threads: int = key(
         1, "torch CPU threads (one measured faster than two at the default config)", "threads", "int", lo=1
+    )
+    device: str = key(
+        "cpu",
+        "torch device of the games, the glimpse, the network and PPO: cpu, cuda, or auto (cuda where "
+        "torch sees one, else cpu); one this machine lacks is refused before any work",
+        "",
+        "choice",
+        choices=DEVICES,
     )
     resume: bool = key(False, "continue the run directory's last checkpoint", "", "bool")
     init: str | None = key(

@@ -15,6 +15,7 @@ ADDED_KEYS: dict[str, Any] = {
     "cog.acuity": "pyramid",
     "cog.half_res_deg": 2.3,
     "train.init": None,
+    "train.device": "cpu",
 }
 
 

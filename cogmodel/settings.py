@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 from typing import Any
 
+from cogmodel.config import DEVICES
 from cogmodel.schema import INT_MAX, as_dict, bad, check_key, check_keys, integer, key, require, section_keys
 
 
@@ -26,6 +27,13 @@ class PlayConfig:
         note="seed + episodes < 2**63",
     )
     threads: int = key(None, "torch CPU threads", "threads", "int", lo=1)
+    device: str = key(
+        None,
+        "torch device of the games and the network: cpu, cuda or auto",
+        "",
+        "choice",
+        choices=DEVICES,
+    )
 
 
 def check_play(cfg: Any) -> PlayConfig:

@@ -13,6 +13,7 @@ import torch
 from omegaconf import DictConfig
 
 from cogmodel.checked import once
+from cogmodel.device import resolve_device
 from cogmodel.evaluate.check import check_evaluate
 from cogmodel.evaluate.runs import evaluate_runs, trained_runs
 from cogmodel.prior import parse_point
@@ -24,7 +25,8 @@ def main(cfg: DictConfig) -> None:
     # again; evaluate_runs checks each run again as it starts (to_evaluate).
     settings = once("evaluate", cfg, lambda: check_evaluate(cfg))
     torch.set_num_threads(cfg.threads)
-    evaluated = evaluate_runs(trained_runs(Path(cfg.run)), settings, cfg.replace, parse_point(cfg))
+    device = resolve_device(cfg.device, "device")
+    evaluated = evaluate_runs(trained_runs(Path(cfg.run)), settings, cfg.replace, parse_point(cfg), device)
     print(json.dumps({"evaluated": [str(p) for p in evaluated]}))
 
 
