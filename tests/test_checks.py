@@ -38,7 +38,16 @@ ROOT = Path(__file__).resolve().parent.parent
 COUNTS: Counter = Counter()  # (app, "generated" | "refused") -> examples
 SIGNED = ("env.rewards.",)  # keys that take any finite number, negative ones too
 FRACTIONS = ("train.gamma", "train.gae_lambda", "fit.bootstrap.level")
-CHOICES = ("policy", "agent.view", "agent.gaze", "cog.acuity", "fit.objective", "fit.pruner.name")
+CHOICES = (
+    "policy",
+    "agent.view",
+    "agent.gaze",
+    "cog.acuity",
+    "fit.objective",
+    "fit.pruner.name",
+    "train.device",
+    "device",
+)
 MAPPINGS = ("env.partner_mix", "fit.space")  # a mapping key: perturbed whole
 POINT = tuple(f"cog.{n}" for n in PRIOR_PARAMS[:-1]) + ("p_stag",)  # conf/evaluate.yaml's point keys
 NOT_SCALAR = (
