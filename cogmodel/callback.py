@@ -140,6 +140,17 @@ def _directory(config: DictConfig, *keys: str) -> Path | None:
         return None
 
 
+def slurm_request(config: DictConfig) -> dict[str, int]:
+    """What a job composed with its ``hydra`` node asks Slurm for, where its launcher sends it
+    there (hydra/launcher=submitit_slurm): ``cpus_per_task`` and ``mem_gb``, each where set. The
+    job runs on a node that gives it that, so its threads and memory are checked against it
+    (cogmodel/memory.py's job_gets), not against this machine; other launchers run jobs here."""
+    launcher = OmegaConf.select(config, "hydra.launcher") or {}
+    if not str(launcher.get("_target_", "")).endswith(".SlurmLauncher"):
+        return {}
+    return {key: launcher[key] for key in ("cpus_per_task", "mem_gb") if launcher.get(key) is not None}
+
+
 class CheckConfig(Callback):
     """Checks an app's config (:data:`APP_CHECKS`) before Hydra writes anything: a run's before its
     directory and ``.hydra/`` are made, a multirun's every job before the first starts. Each
@@ -190,6 +201,7 @@ class CheckConfig(Callback):
                 f"multirun job {number} ({' '.join(job)}): ",
                 run_dir,
                 guarded=False,  # jobs before it may write before it starts
+                request=slurm_request(job_config),
             )
 
     @staticmethod
@@ -210,6 +222,7 @@ class CheckConfig(Callback):
         where: str = "",
         run_dir: Path | None = None,
         guarded: bool = False,
+        request: dict[str, int] | None = None,
     ) -> None:
         check = APP_CHECKS.get(config_name or "")
         if check is None:
@@ -217,6 +230,12 @@ class CheckConfig(Callback):
         try:
             check_overrides(overrides)
             cfg = compose()
-            checked.record(config_name, cfg, check(cfg, run_dir), guarded)
+            if request:  # imported only here: memory.py loads torch, which ingest's check never needs
+                from cogmodel.memory import job_gets
+
+                with job_gets(request):
+                    checked.record(config_name, cfg, check(cfg, run_dir), guarded)
+            else:
+                checked.record(config_name, cfg, check(cfg, run_dir), guarded)
         except ConfigError as error:
             sys.exit(f"{where}{error}\n(refused before any work: nothing was written)")

@@ -1,15 +1,24 @@
 """What a run asks of this machine, checked before any work: the memory its largest buffers
-need (a lower bound, bytes, each part with the keys that size it) and its CPU threads."""
+need (a lower bound, bytes, each part with the keys that size it) and its CPU threads.
+
+A multirun job that a launcher sends to Slurm runs on a node that gives it what the launcher
+asks for, not on this machine: while :func:`job_gets` holds a job's request (the Hydra
+callback sets it from the job's ``hydra.launcher``, cogmodel/callback.py), its threads are
+checked against ``hydra.launcher.cpus_per_task`` and its memory against
+``hydra.launcher.mem_gb``, each where the launcher sets it."""
 
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from contextvars import ContextVar
 from typing import Any
 
 from cogmodel.agent.model import tile_shape
 from cogmodel.config import RunConfig
 from cogmodel.env.sprites import N_TYPES, SUPERSAMPLE
-from cogmodel.schema import ConfigError, integer
+from cogmodel.schema import ConfigError, bad, integer
 
 GIB = 2**30
 FLOAT = 4  # bytes of a float32 or int32, the tensors' type
@@ -18,15 +27,50 @@ PLAY_COLUMNS = 6  # play()'s per-episode arrays (cogmodel/episodes.py), 8 bytes 
 MIN_STEP_COLUMNS = 40  # the least columns of an evaluation's per-step row (cogmodel/evaluate/records.py), 8 bytes each
 
 
+# The Slurm job's request being checked against (hydra.launcher's keys -> their values), or None:
+# this machine's. A context variable, so a check outside job_gets never sees a job's request.
+_REQUEST: ContextVar[Mapping[str, int] | None] = ContextVar("cogmodel_job_request", default=None)
+CPUS, MEM = "cpus_per_task", "mem_gb"
+SLURM_CORES = "the cores each Slurm job gets"
+SLURM_MEMORY = "the memory each Slurm job gets, GiB as Slurm counts GB"
+
+
+@contextmanager
+def job_gets(request: Mapping[str, Any]) -> Iterator[None]:
+    """Check against ``request`` (``cpus_per_task`` and/or ``mem_gb``, as hydra.launcher sets
+    them for Slurm) instead of this machine, inside the block; a key it lacks stays this
+    machine's. Each value must be a positive integer (refused naming its key)."""
+    for key in request:
+        integer(request, "hydra.launcher", key, 1)
+    token = _REQUEST.set(dict(request))
+    try:
+        yield
+    finally:
+        _REQUEST.reset(token)
+
+
+def _requested(key: str) -> int | None:
+    request = _REQUEST.get()
+    return None if request is None else request.get(key)
+
+
 def machine_bytes() -> int:
     """This machine's physical memory, bytes."""
     return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
 
 
 def threads_of(cfg: Any, key: str) -> int:
-    """A ``threads`` key: at least 1, at most this machine's CPUs (more only oversubscribe them)."""
+    """A ``threads`` key: at least 1, at most this machine's CPUs, or the job's
+    ``hydra.launcher.cpus_per_task`` under :func:`job_gets` (more only oversubscribe them)."""
     section, _, name = key.rpartition(".")
-    return integer(cfg[section] if section else cfg, section, name, 1, os.cpu_count() or 1)
+    values = cfg[section] if section else cfg
+    cpus = _requested(CPUS)
+    if cpus is None:
+        return integer(values, section, name, 1, os.cpu_count() or 1)
+    threads = integer(values, section, name, 1)
+    if threads > cpus:
+        raise bad(key, threads, f"at most hydra.launcher.{CPUS} = {cpus} ({SLURM_CORES})")
+    return threads
 
 
 def game_bytes(run_env, cog, num_envs: int) -> dict[str, tuple[int, str]]:
@@ -86,15 +130,22 @@ def memory_needed(run: RunConfig) -> dict[str, tuple[int, str]]:
 
 
 def check_memory(need: dict[str, tuple[int, str]]) -> None:
-    """Refuse ``need`` (what -> (bytes, keys)) when its sum exceeds this machine's memory; the
-    message gives the estimate in GiB and names the keys of its largest part."""
-    total, have = sum(b for b, _ in need.values()), machine_bytes()
+    """Refuse ``need`` (what -> (bytes, keys)) when its sum exceeds this machine's memory, or
+    the job's ``hydra.launcher.mem_gb`` under :func:`job_gets`; the message gives the estimate
+    in GiB and names the keys of its largest part."""
+    mem_gb = _requested(MEM)
+    # Slurm reads --mem=<n>GB in units of 1024 MB, so mem_gb counts GiB
+    total, have = sum(b for b, _ in need.values()), machine_bytes() if mem_gb is None else mem_gb * GIB
     if total > have:
         what, (size, keys) = max(need.items(), key=lambda kv: kv[1][0])
+        if mem_gb is None:
+            where, allowed = f"this machine's {have / GIB:.3g} GiB", "values whose buffers fit"
+        else:
+            where = f"hydra.launcher.{MEM} = {mem_gb} ({SLURM_MEMORY})"
+            allowed = f"values whose buffers fit, or a larger hydra.launcher.{MEM}"
         raise ConfigError(
             f"config key(s) {keys} ask for about {total / GIB:.3g} GiB of memory at least "
-            f"({what}: {size / GIB:.3g} GiB), more than this machine's {have / GIB:.3g} GiB: "
-            f"allowed values whose buffers fit"
+            f"({what}: {size / GIB:.3g} GiB), more than {where}: allowed {allowed}"
         )
 
 
