@@ -23,9 +23,17 @@ ARGS ?=
 NOW := $(shell date +%Y-%m-%d_%H-%M-%S)
 SWEEP_DIR ?= multirun/$(SWEEP)/$(NOW)
 FIT ?=
-# make atlas: its sweeps, each into its own directory under ATLAS_DIR with its figures.
+# make atlas: its sweeps, each into its own directory under ATLAS_DIR with its figures. A fixed
+# directory, so make atlas again (with the same ARGS) finds its runs and finishes what is missing.
 ATLAS_SWEEPS := atlas_smear atlas_ocular atlas_acuity
-ATLAS_DIR ?= multirun/atlas/$(NOW)
+ATLAS_DIR ?= multirun/atlas
+# The evaluate app's overrides for the atlas's evaluation jobs (EVAL_ARGS='episodes=200').
+EVAL_ARGS ?=
+# ARGS's launcher settings (partition, time, cores, memory): the evaluation jobs ask for them too.
+LAUNCHER_ARGS = $(filter hydra.launcher.%,$(ARGS))
+# The finished runs under a directory that hold no evaluation yet, comma-joined for run=a,b,...
+PENDING_RUNS = $(BIN)/python -c 'import sys; from cogmodel import rundir; \
+  print(",".join(str(r) for r in rundir.find_runs(sys.argv[1:], rundir.MODEL) if not (r / rundir.SETTINGS).is_file()))'
 
 .PHONY: help run figures sweep atlas fit baselines play play-screenshot test test-slow lint docs bench bench-env bench-train bench-phases bench-play clean
 
@@ -57,11 +65,32 @@ sweep: $(STAMP)  ## a named sweep (SWEEP=$(SWEEPS), LAUNCHER=basic|joblib|submit
 	$(BIN)/python -m cogmodel.train --multirun +sweep=$(SWEEP) hydra/launcher=$(LAUNCHER) hydra.sweep.dir=$(SWEEP_DIR) $(ARGS)
 	$(BIN)/python -m analysis $(SWEEP_DIR) --out $(SWEEP_DIR)/figures
 
-atlas: $(STAMP)  ## the atlas: sweeps atlas_smear, atlas_ocular, atlas_acuity (LAUNCHER, ARGS as for sweep), each then its heat-maps
-	@for s in $(ATLAS_SWEEPS); do \
-	  $(BIN)/python -m cogmodel.train --multirun +sweep=$$s hydra/launcher=$(LAUNCHER) hydra.sweep.dir=$(ATLAS_DIR)/$$s $(ARGS) \
-	  && $(BIN)/python -m analysis $(ATLAS_DIR)/$$s --out $(ATLAS_DIR)/$$s/figures || exit 1; \
-	done
+atlas: $(STAMP)  ## the atlas's sweeps submitted together (LAUNCHER, ARGS as for sweep), their runs evaluated as jobs, each sweep's heat-maps; run again to finish it
+	@# Each sweep in the background, so all three submit at once (a submitit submitter waits for
+	@# its array): train (a failed job leaves the others running), evaluate what finished as
+	@# jobs of the same launcher, then draw once every run is trained and evaluated. Unbuffered,
+	@# so each sweep's log shows its progress as it goes.
+	@mkdir -p $(ATLAS_DIR); pids=; export PYTHONUNBUFFERED=1; \
+	for s in $(ATLAS_SWEEPS); do \
+	  ( $(BIN)/python -m cogmodel.train --multirun +sweep=$$s hydra/launcher=$(LAUNCHER) \
+	      hydra.sweep.dir=$(ATLAS_DIR)/$$s train.resume=true $(ARGS); trained=$$?; evaluated=0; \
+	    runs=$$(test -d $(ATLAS_DIR)/$$s && $(PENDING_RUNS) $(ATLAS_DIR)/$$s); \
+	    if [ -n "$$runs" ]; then \
+	      $(BIN)/python -m cogmodel.evaluate --multirun "run=$$runs" hydra/launcher=$(LAUNCHER) \
+	        hydra.sweep.dir=$(ATLAS_DIR)/evaluate/$$s $(LAUNCHER_ARGS) $(EVAL_ARGS) || evaluated=$$?; \
+	    fi; \
+	    [ $$trained -eq 0 ] && [ $$evaluated -eq 0 ] && \
+	      $(BIN)/python -m analysis $(ATLAS_DIR)/$$s --out $(ATLAS_DIR)/$$s/figures \
+	  ) > $(ATLAS_DIR)/$$s.log 2>&1 & pids="$$pids $$!"; \
+	  echo "$$s: submitted, its log in $(ATLAS_DIR)/$$s.log"; \
+	done; \
+	set -- $$pids; failed=; \
+	for s in $(ATLAS_SWEEPS); do \
+	  if wait $$1; then echo "$$s: done, its figures in $(ATLAS_DIR)/$$s/figures"; \
+	  else failed="$$failed $$s"; echo "$$s: unfinished (the end of $(ATLAS_DIR)/$$s.log follows)"; \
+	    tail -n 5 $(ATLAS_DIR)/$$s.log | sed 's/^/  /'; fi; shift; \
+	done; \
+	test -z "$$failed" || { echo "unfinished:$$failed; make atlas ATLAS_DIR=$(ATLAS_DIR) again, with the same ARGS, finishes them"; exit 1; }
 
 fit: $(STAMP)  ## an Optuna fit (FIT=$(FITS), ARGS=overrides); run it again in another shell to add a worker
 	@test -n "$(FIT)" || { echo "usage: make fit FIT=<name> [ARGS='fit.n_trials=32 ...']; fits: $(FITS)"; exit 2; }

@@ -1,7 +1,9 @@
 """The atlas (analysis/atlas.py): its measures per run against hand counts, the value of looking
-paired by cell and seed, the heat-maps with the default cell marked, and make atlas's sweeps
-through the analysis app (slow)."""
+paired by cell and seed, the heat-maps with the default cell marked, an atlas sweep through the
+analysis app and make atlas's one submission, finished by a second call (slow)."""
 
+import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -12,6 +14,8 @@ import pandas as pd
 import pytest
 
 from analysis import atlas
+from cogmodel import rundir
+from cogmodel.rundir import find_runs
 
 matplotlib.use("Agg")
 ROOT = Path(__file__).resolve().parent.parent
@@ -162,3 +166,70 @@ def test_a_run_whose_episodes_never_reach_a_phase_has_it_as_nan():
     m = atlas.per_run(steps, episodes).iloc[0]
     assert m["on_a_early"] == 1.0 and np.isnan(m["on_a_middle"]) and np.isnan(m["on_b_late"])
     assert np.isnan(m["intent_accuracy_3"])  # no intent head
+
+
+# Made to fail by the test, once: the training of every job whose directory holds each of
+# ATLAS_FAIL's words raises before it starts, until the file ATLAS_FAILED exists (written then).
+FAIL_ONCE = """
+import os, sys
+if os.environ.get("ATLAS_FAIL") and "cogmodel.train" in sys.orig_argv:
+    from pathlib import Path
+
+    import cogmodel.train.loop as loop
+
+    real = loop.train
+
+    def train(cfg, run_dir, *args, **kwargs):
+        marker = Path(os.environ["ATLAS_FAILED"])
+        if all(w in str(run_dir) for w in os.environ["ATLAS_FAIL"].split()) and not marker.exists():
+            marker.touch()
+            raise RuntimeError(f"{run_dir}: made to fail by the test")
+        return real(cfg, run_dir, *args, **kwargs)
+
+    loop.train = train
+"""
+
+
+@pytest.mark.slow  # about 9 minutes on 2 busy cores: 6 smoke trainings, their evaluations, 3 analyses, twice
+def test_make_atlas_submits_its_sweeps_together_and_a_second_call_finishes_a_failed_job(tmp_path):
+    """The atlas's sweeps narrowed to one cell each (both gaze modes, one seed), one job made to
+    fail: the others train and are evaluated as jobs, the two whole sweeps are drawn, and make
+    atlas again trains the failed job alone, evaluates it and draws its sweep."""
+    hook = tmp_path / "hook"
+    hook.mkdir()
+    (hook / "sitecustomize.py").write_text(FAIL_ONCE)
+    out = tmp_path / "atlas"
+    env = {
+        **os.environ,
+        "PYTHONPATH": str(hook),
+        "ATLAS_FAIL": "atlas_ocular agent.gaze-centre",
+        "ATLAS_FAILED": str(tmp_path / "failed"),
+    }
+    args = "experiment=smoke seed=0 cog.n_scales=3 cog.rho_smear=0.3 cog.rho_ocular=0.05 cog.half_res_deg=2.3"
+    cmd = ["make", "--no-print-directory", "atlas", f"ATLAS_DIR={out}", f"ARGS={args}", "EVAL_ARGS=episodes=20"]
+
+    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=1200, env=env)
+    assert done.returncode != 0 and (tmp_path / "failed").is_file(), done.stdout + done.stderr
+    assert "atlas_ocular: unfinished" in done.stdout and f"make atlas ATLAS_DIR={out} again" in done.stdout
+    assert "made to fail by the test" in (out / "atlas_ocular.log").read_text()
+    for sweep in ("atlas_smear", "atlas_acuity"):
+        assert f"{sweep}: done" in done.stdout
+        runs = find_runs([out / sweep], rundir.MODEL)
+        assert len(runs) == 2
+        for run in runs:  # evaluated by the evaluate app's jobs, at their settings, not the analysis's
+            assert json.loads((run / rundir.SETTINGS).read_text())["episodes"] == 20
+        assert len(list((out / "evaluate" / sweep).glob("*/evaluate.log"))) == 2
+        assert len(pd.read_csv(out / sweep / "figures" / "atlas.csv")) == 1
+    (learned,) = find_runs([out / "atlas_ocular"], rundir.MODEL)  # the failed job's twin trained and evaluated
+    assert "agent.gaze-learned" in learned.name and (learned / rundir.SETTINGS).is_file()
+    assert not (out / "atlas_ocular" / "figures").exists()
+    kept = {p: p.stat().st_mtime_ns for p in out.glob("*/*/model.pt")}  # the five finished runs
+    assert len(kept) == 5
+
+    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=1200, env=env)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert {p: p.stat().st_mtime_ns for p in kept} == kept  # finished runs left as they were
+    runs = find_runs([out / "atlas_ocular"], rundir.MODEL)
+    assert len(runs) == 2 and all((r / rundir.SETTINGS).is_file() for r in runs)
+    grid = pd.read_csv(out / "atlas_ocular" / "figures" / "atlas.csv")
+    assert len(grid) == 1 and grid["value_of_looking"].notna().all()
