@@ -53,7 +53,8 @@ class SessionConfig:
 
     host: str = key(
         "127.0.0.1",
-        "address the server listens on; 0.0.0.0 serves a lab network and needs play.token",
+        "address the server listens on and the Host it answers to; this machine's address on a lab "
+        "network serves that network and needs play.token",
         "",
         "text",
         note="a host other than 127.0.0.1, localhost or ::1 needs play.token",

@@ -1,7 +1,7 @@
 # Generated from cogmodel/settings.py (SessionConfig) by `python -m cogmodel.groups`:
 # change a default, a range or a meaning there, not here.
 # People playing B through B's eyes: the play app's server and sessions (cogmodel/play/).
-host: 127.0.0.1  # address the server listens on; 0.0.0.0 serves a lab network and needs play.token
+host: 127.0.0.1  # address the server listens on and the Host it answers to; this machine's address on a lab network serves that network and needs play.token
 port: 8765  # TCP port the server listens on (0: any free port, printed)
 token: null  # experiment token every URL must carry (?token=...); null: none, loopback only
 root: play  # directory of the sessions: <root>/<participant>/<session>/
