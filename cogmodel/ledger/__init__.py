@@ -1,8 +1,9 @@
 """The ledger: trained agents kept in the repository, each with what inference needs of it.
 
-A specialist (trained at one point, no prior) or an amortized agent (``experiment=amortized``)
-is added once, from its finished run directory, and kept in ``ledger/<name>/`` as a run directory
-of its own, small enough to commit (about 1 MB)::
+A specialist (trained at one point, no prior), an amortized agent (``experiment=amortized``) or
+one fine-tuned at a point (``experiment=finetune``) is added once, from its finished run
+directory, and kept in ``ledger/<name>/`` as a run directory of its own, small enough to commit
+(about 1 MB)::
 
     config.yaml          the run's composed config
     model.pt             its final network
