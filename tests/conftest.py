@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import shutil
 from collections import deque
 from collections.abc import Sequence
+from pathlib import Path
 
 import pytest
 from hydra import compose, initialize_config_dir
@@ -39,6 +41,46 @@ def compose_config(
 # experiment=amortized's told block switched off: a conditioned agent told its values through
 # the encoder alone, its advantages and gaze entropy as a specialist's.
 UNTOLD = "agent.told=false"
+
+
+# A smoke training's config: its evaluation of 16 episodes, no TensorBoard.
+SMOKE = ("+experiment@_global_=smoke", "train.eval_episodes=16", "train.tensorboard=false")
+# The smoke trainings the suite shares (specialists at the default point, the amortized agent, the
+# amortized agent fine-tuned at the default point), by name: each name's overrides of conf/train.yaml.
+SMOKE_RUNS = {
+    "specialist_0": (*SMOKE, "seed=0"),
+    "specialist_1": (*SMOKE, "seed=1"),
+    "amortized": ("experiment=amortized", *SMOKE),
+    "finetuned": ("experiment=finetune", *SMOKE),
+}
+
+
+class SmokeRuns:
+    """The trainings of :data:`SMOKE_RUNS`, each trained once per test process on first use under
+    ``root``, and given to each test module as a copy of its own (tests write into runs: evaluations,
+    points, ledger entries), so that no module sees another's files."""
+
+    def __init__(self, root: Path):
+        self.root = root
+
+    def _trained(self, name: str) -> Path:
+        run = self.root / name
+        if not (run / "summary.json").is_file():
+            from cogmodel.train.loop import train
+
+            init = (f"train.init={self._trained('amortized')}",) if name == "finetuned" else ()
+            train(compose_config([*SMOKE_RUNS[name], *init]), run)
+        return run
+
+    def copy(self, name: str, dest: Path) -> Path:
+        """A copy of the smoke run ``name`` at ``dest`` (a new directory)."""
+        shutil.copytree(self._trained(name), dest)
+        return dest
+
+
+@pytest.fixture(scope="session")
+def smoke_runs(tmp_path_factory) -> SmokeRuns:
+    return SmokeRuns(tmp_path_factory.mktemp("smoke_runs"))
 
 
 def compose_smoke(*overrides: str) -> DictConfig:

@@ -174,12 +174,9 @@ def test_points_are_checked_as_their_own_keys_and_move_a_config():
 
 
 @pytest.fixture(scope="module")
-def amortized(tmp_path_factory):
+def amortized(tmp_path_factory, smoke_runs):
     """A smoke-sized amortized training (experiment=amortized)."""
-    root = tmp_path_factory.mktemp("amortized")
-    cfg = compose_config(["experiment=amortized", "+experiment@_global_=smoke", "train.eval_episodes=16"])
-    train(cfg, root / "run")
-    return root / "run"
+    return smoke_runs.copy("amortized", tmp_path_factory.mktemp("amortized") / "run")
 
 
 def test_an_amortized_model_holds_its_prior_and_loads_as_the_conditioned_agent(amortized):

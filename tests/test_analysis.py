@@ -142,12 +142,9 @@ def test_learning_curves_draw_every_reference_policy_in_its_own_style():
 
 
 @pytest.fixture(scope="module")
-def trained(tmp_path_factory):
+def trained(tmp_path_factory, smoke_runs):
     """One smoke-trained run (A's mix stag 0.8, plant 0.2) in a directory of runs."""
-    root = tmp_path_factory.mktemp("runs")
-    cfg = compose_smoke("seed=0", "train.eval_episodes=16")
-    train(cfg, root / "0")
-    return root / "0"
+    return smoke_runs.copy("specialist_0", tmp_path_factory.mktemp("runs") / "0")
 
 
 def _policy_on_board(run, board: int) -> str:

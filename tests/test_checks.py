@@ -94,9 +94,15 @@ def _empty():
     return st.sampled_from(["", None, [], {}])
 
 
+def _text(**size):
+    """Strings without '$': a '${' opens an interpolation, which OmegaConf parses (and Hydra resolves)
+    before any check of ours sees the value."""
+    return st.text(alphabet=st.characters(exclude_characters="$"), **size)
+
+
 def _wrong_type(default):
     """Values of another type than ``default``'s, as a YAML file or the command line could give."""
-    text = st.text(min_size=1, max_size=8).filter(lambda s: not s.strip().lstrip("-").replace(".", "").isdigit())
+    text = _text(min_size=1, max_size=8).filter(lambda s: not s.strip().lstrip("-").replace(".", "").isdigit())
     options = [text, st.lists(st.integers(), min_size=1, max_size=3), _empty()]
     if not isinstance(default, bool):
         options.append(st.booleans())
@@ -111,7 +117,7 @@ def _bad(key: str, default):
     if default is None and key in POINT:  # evaluate's point: null (the run's own value) or a number
         out = [
             st.sampled_from(["", [], {}, math.nan, math.inf, -math.inf, True]),
-            st.text(min_size=1, max_size=8),
+            _text(min_size=1, max_size=8),
             st.floats(max_value=-1e-9, allow_infinity=False),
         ]
         if key == "p_stag":
@@ -120,7 +126,7 @@ def _bad(key: str, default):
     if key in MAPPINGS:
         return st.one_of(
             _empty(),
-            st.text(max_size=5),
+            _text(max_size=5),
             st.lists(st.integers(), max_size=2),
             st.dictionaries(st.sampled_from(["stag", "walker", "cog.nope"]), st.just(-1.0), min_size=1),
         )
@@ -143,7 +149,7 @@ def _bad(key: str, default):
             out.append(st.floats(min_value=1.0001, allow_infinity=False))
         return st.one_of(out)
     if key in CHOICES:
-        return st.one_of(wrong, st.text(max_size=8))
+        return st.one_of(wrong, _text(max_size=8))
     if key == "run":
         return st.one_of(_empty(), st.just("/nonexistent/run"), st.integers())
     if key == "fit.target":  # a records file (null for a recovery, which makes its own)
@@ -236,12 +242,8 @@ def test_every_key_of_a_discrepancy_fit_refuses_bad_values_naming_the_key(data, 
 
 
 @pytest.fixture(scope="module")
-def amortized_run(tmp_path_factory):
-    from cogmodel.train.loop import train
-
-    run = tmp_path_factory.mktemp("amortized") / "run"
-    train(compose_config(["experiment=amortized", "+experiment@_global_=smoke", "train.tensorboard=false"]), run)
-    return run
+def amortized_run(tmp_path_factory, smoke_runs):
+    return smoke_runs.copy("amortized", tmp_path_factory.mktemp("amortized") / "run")
 
 
 @pytest.mark.parametrize("fit", ["amortized", "amortized_recovery"])

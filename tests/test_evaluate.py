@@ -17,9 +17,6 @@ from analysis.load import load, run_table
 from cogmodel.evaluate.runs import evaluate_runs, trained_runs
 from cogmodel.rundir import EPISODES, SETTINGS, STEPS, find_runs
 from cogmodel.schema import ConfigError
-from cogmodel.train.loop import train
-
-from conftest import compose_smoke
 
 ROOT = Path(__file__).resolve().parent.parent
 SETTINGS_40 = {"episodes": 40, "policy": "sampled", "seed": 1_000_000_000, "num_envs": 16}
@@ -87,12 +84,11 @@ EPISODE_COLUMNS = {
 
 
 @pytest.fixture(scope="module")
-def runs(tmp_path_factory):
+def runs(tmp_path_factory, smoke_runs):
     """Two smoke-trained seeds in a multirun-like layout."""
     root = tmp_path_factory.mktemp("sweep")
     for seed in (0, 1):
-        cfg = compose_smoke(f"seed={seed}", "train.eval_episodes=16")
-        train(cfg, root / str(seed))
+        smoke_runs.copy(f"specialist_{seed}", root / str(seed))
     return root
 
 

@@ -33,22 +33,21 @@ from cogmodel.fit.worker import run_worker
 from cogmodel.schema import ConfigError
 from cogmodel.train.loop import train
 
-from conftest import UNTOLD, compose_config
+from conftest import SMOKE, UNTOLD, compose_config
 from people import write_session
 
 ROOT = Path(__file__).resolve().parent.parent
-SMOKE = ["+experiment@_global_=smoke", "train.eval_episodes=16", "train.tensorboard=false"]
 TRUE = {"rho_ocular": 0.03, "rho_smear": 0.4, "fixation_ms": 250.0}
 SPECIALIST = {"rho_ocular": 0.05, "rho_smear": 0.5, "fixation_ms": 300.0}
 KEYS = ["cog.rho_ocular", "cog.rho_smear", "cog.fixation_ms"]
 
 
 @pytest.fixture(scope="module")
-def runs(tmp_path_factory):
+def runs(tmp_path_factory, smoke_runs):
     """A smoke amortized agent, a smoke specialist trained at one point, and a 100-episode
     target: the agent's own play at TRUE (on boards of their own, seed 7)."""
     root = tmp_path_factory.mktemp("amfit")
-    train(compose_config(["experiment=amortized", *SMOKE]), root / "agent")
+    smoke_runs.copy("amortized", root / "agent")
     train(compose_config([*SMOKE, *(f"cog.{k}={v}" for k, v in SPECIALIST.items())]), root / "specialist")
     agent = load_agent(root / "agent")[0]
     steps, _ = evaluation_tables(agent, parse_run(check_point(root / "agent", TRUE)), 100, 7, 32)

@@ -30,17 +30,12 @@ from cogmodel.vision.gaze import Gaze
 from conftest import compose_config
 
 ROOT = Path(__file__).resolve().parent.parent
-SMOKE = ["+experiment@_global_=smoke", "train.eval_episodes=16", "train.tensorboard=false"]
 
 
 @pytest.fixture(scope="module")
-def amortized_run(tmp_path_factory) -> Path:
+def amortized_run(tmp_path_factory, smoke_runs) -> Path:
     """A smoke amortized agent (its prior the default one)."""
-    from cogmodel.train.loop import train
-
-    root = tmp_path_factory.mktemp("infer") / "agent"
-    train(compose_config(["experiment=amortized", *SMOKE]), root)
-    return root
+    return smoke_runs.copy("amortized", tmp_path_factory.mktemp("infer") / "agent")
 
 
 def _env() -> EnvConfig:

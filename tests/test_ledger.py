@@ -13,22 +13,21 @@ from cogmodel import ledger, rundir
 from cogmodel.ledger.__main__ import main
 from cogmodel.train.loop import train
 
-from conftest import compose_config
+from conftest import SMOKE, compose_config
 
 EPISODES = 24  # per test evaluation (the ledger's own is ledger.EPISODES)
 
 
 @pytest.fixture(scope="module")
-def runs(tmp_path_factory):
+def runs(tmp_path_factory, smoke_runs):
     """Two smoke specialists at the default point (seeds 0 and 1), one trained otherwise there (its
     move-entropy weight), a smoke amortized agent and the amortized agent fine-tuned there."""
     root = tmp_path_factory.mktemp("runs")
-    smoke = ["+experiment@_global_=smoke", "train.eval_episodes=16"]
     for seed in (0, 1):
-        train(compose_config(["experiment=smoke", "train.eval_episodes=16", f"seed={seed}"]), root / f"s{seed}")
-    train(compose_config(["experiment=smoke", "train.eval_episodes=16", "train.ent_coef=0.1"]), root / "other")
-    train(compose_config(["experiment=amortized", *smoke]), root / "amortized")
-    train(compose_config(["experiment=finetune", *smoke, f"train.init={root / 'amortized'}"]), root / "finetuned")
+        smoke_runs.copy(f"specialist_{seed}", root / f"s{seed}")
+    train(compose_config([*SMOKE, "train.ent_coef=0.1"]), root / "other")
+    smoke_runs.copy("amortized", root / "amortized")
+    smoke_runs.copy("finetuned", root / "finetuned")
     return root
 
 

@@ -89,16 +89,14 @@ def test_the_readme_has_commands_to_check():
 
 
 @pytest.fixture(scope="module")
-def trained_runs(tmp_path_factory) -> dict[str, Path]:
+def trained_runs(tmp_path_factory, smoke_runs) -> dict[str, Path]:
     """A smoke amortized agent and a smoke specialist of its game and eyes, for the fit lines
-    that name runs (trained once, for the first such line)."""
-    from cogmodel.train.loop import train
-
+    that name runs."""
     root = tmp_path_factory.mktemp("readme_runs")
-    smoke = ["+experiment@_global_=smoke", "train.tensorboard=false"]
-    train(compose_config(["experiment=amortized", *smoke]), root / "agent")
-    train(compose_config(smoke), root / "specialist")
-    return {"agent": root / "agent", "specialists": root / "specialist"}
+    return {
+        "agent": smoke_runs.copy("amortized", root / "agent"),
+        "specialists": smoke_runs.copy("specialist_0", root / "specialist"),
+    }
 
 
 @pytest.mark.parametrize("line", readme_commands())
