@@ -341,7 +341,7 @@ class TrainConfig:
     )
     num_envs: int = key(256, "games stepped together", "games", "int", lo=1)
     rollout_steps: int = key(8, "steps per game between updates (2,048 steps per update)", "steps", "int", lo=1)
-    lr: float = key(1.0e-3, "Adam's step size at the start", "", note="> 0")
+    lr: float = key(1.0e-3, "Adam's step size at the start", "", strict=True)  # at 0 the weights never move
     anneal_lr: bool = key(True, "the step size falls linearly to 0 at the last update", "", "bool")
     gamma: float = key(0.99, "discount per step", "", "fraction")
     gae_lambda: float = key(0.95, "GAE's lambda", "", "fraction")
@@ -354,7 +354,7 @@ class TrainConfig:
     )
     vf_coef: float = key(0.5, "weight of the value loss", "")
     intent_coef: float = key(0.5, "weight of the intent head's cross-entropy against A's drawn policy", "")
-    max_grad_norm: float = key(0.5, "gradient norm clip", "", note="> 0")
+    max_grad_norm: float = key(0.5, "gradient norm clip", "", strict=True)  # at 0 no step moves the weights
     epochs: int = key(4, "passes over each rollout", "", "int", lo=1)
     minibatches: int = key(
         4, "minibatches per pass, each of whole episode segments", "", "int", lo=1, note="at most num_envs"
@@ -407,9 +407,6 @@ class TrainConfig:
         require(c, prefix, section_keys(cls))
         values = check_keys(cls, c, prefix, eval_seed=0)
         values["eval_seed"] = integer(c, prefix, "eval_seed", 0, INT_MAX - values["eval_episodes"])
-        for name in ("lr", "max_grad_norm"):  # at 0 the weights never move
-            if values[name] == 0.0:
-                raise bad(f"{prefix}.{name}", 0.0, "a finite number > 0")
         if values["total_steps"] < values["num_envs"] * values["rollout_steps"]:
             raise bad(
                 f"{prefix}.total_steps",

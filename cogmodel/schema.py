@@ -47,12 +47,28 @@ def dotted(prefix: str, key: str) -> str:
     return f"{prefix}.{key}" if prefix else key
 
 
+def whole(value: Any) -> Any:
+    """A value as every integer key reads it: a float of integer value (``1e3``, ``2e6``: YAML and
+    Hydra read a number written with an exponent as a float) as that integer, any other value as
+    it is (to be checked as it is)."""
+    if isinstance(value, float) and math.isfinite(value) and value.is_integer():
+        return int(value)
+    return value
+
+
+def path(value: Any, key: str, allowed: str = "a non-empty path") -> str:
+    """A path key's value: a string that is neither empty nor blank nor Hydra's ``???`` (an empty
+    path would be read as the working directory), refused naming ``key``, the value and what is
+    ``allowed``."""
+    if not isinstance(value, str) or not value.strip() or value == "???":
+        raise bad(key, value, allowed)
+    return value
+
+
 def integer(section: Mapping, prefix: str, key: str, lo: int, hi: int = INT_MAX) -> int:
     """An integer in [lo, hi]; a float of integer value (``2e6``, as YAML and Hydra read it) is
-    taken as that integer."""
-    value = section[key]
-    if isinstance(value, float) and math.isfinite(value) and value.is_integer():
-        value = int(value)
+    taken as that integer (:func:`whole`)."""
+    value = whole(section[key])
     if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
         raise bad(
             dotted(prefix, key),

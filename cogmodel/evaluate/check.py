@@ -11,7 +11,7 @@ from cogmodel.config import parse_run
 from cogmodel.evaluate.runs import check_point, settings_of, to_evaluate, trained_runs
 from cogmodel.memory import check_evaluation_memory, threads_of
 from cogmodel.prior import parse_point
-from cogmodel.schema import ConfigError, require_top
+from cogmodel.schema import path, require_top
 from cogmodel.settings import PlayConfig
 
 
@@ -25,11 +25,7 @@ def check_evaluate(cfg: Any, run_dir: Path | None = None) -> dict:
     threads_of(cfg, "threads")
     point = parse_point(cfg)
     root = cfg["run"]
-    if not isinstance(root, str) or not root.strip():
-        raise ConfigError(
-            f"config key 'run' = {root!r} is invalid: allowed a directory holding training runs "
-            f"(run=runs/train/<date_time>, or a directory above runs)"
-        )
+    path(root, "run", "a directory holding training runs (run=runs/train/<date_time>, or a directory above runs)")
     for run in to_evaluate(trained_runs(Path(root)), settings, cfg["replace"], point, root):
         check_evaluation_memory(
             parse_run(check_point(run, point)), settings["episodes"], settings["num_envs"], "episodes"

@@ -31,6 +31,7 @@ from cogmodel.env.engine import OUTCOMES
 from cogmodel.evaluate.people import finished
 from cogmodel.evaluate.records import OBJECTS
 from cogmodel.schema import ConfigError
+from cogmodel.schema import path as checked_path
 
 SD_FLOOR = 0.05
 MISSING_Z = 3.0
@@ -56,7 +57,9 @@ TARGET_FORMS = (
 
 def target_files(path: str | Path, key: str = "fit.target") -> list[Path]:
     """The files of a target: the file itself, or every ``eval_steps.parquet`` at or below a
-    directory, sorted."""
+    directory, sorted; an empty or blank path is refused (Path('') is the working directory)."""
+    if not isinstance(path, Path):
+        checked_path(path, key, f"a non-empty path: {TARGET_FORMS}")
     path = Path(path)
     if path.is_dir():
         files = sorted(path.glob(f"**/{rundir.STEPS}"))

@@ -36,7 +36,8 @@ from cogmodel.fit.space import (
     not_learned,
 )
 from cogmodel.prior import PRIOR_PARAMS, fixed_values
-from cogmodel.schema import ConfigError, key_name
+from cogmodel.schema import ConfigError, key_name, whole
+from cogmodel.schema import path as checked_path
 
 PRUNERS = ("median", "threshold", "none")
 OBJECTIVES = {"discrepancy": "minimize", "return": "maximize"}  # fit.objective -> the study's direction
@@ -120,7 +121,7 @@ class FitSpec:
             ("target_episodes", "curve_steps") if discrepancy_keys else ()
         )
         for key in counts:
-            v = plain.get(key)
+            v = plain[key] = whole(plain.get(key))  # 1e3 is 1000, as every integer key reads it
             if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v < 2**62:
                 raise ConfigError(f"config key 'fit.{key}' = {v!r} is invalid: allowed an integer >= 1 and < 2**62")
         if plain["grace_s"] <= plain["heartbeat_s"]:
@@ -204,7 +205,10 @@ class FitSpec:
                 "'none' with fit.agent: an amortized fit evaluates each trial once, with nothing to prune",
             )
         bootstrap = _bootstrap(plain.get("bootstrap")) if discrepancy_keys else None
-        eval_seed = plain.get("eval_seed", run.train.eval_seed)  # the trials' own boards unless the fit names others
+        eval_seed = whole(
+            plain.get("eval_seed", run.train.eval_seed)
+        )  # the trials' own boards unless the fit names others
+        plain["sampler_seed"] = whole(plain["sampler_seed"])
         checked = {"eval_seed": eval_seed, "sampler_seed": plain["sampler_seed"]}
         for key, v in checked.items():
             if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= 2**63 - 1 - plain["eval_episodes"]:
@@ -301,11 +305,7 @@ AMORTIZED = (
 def _trained_run(path: Any, key: str, amortized: bool = False) -> tuple[Path, DictConfig]:
     """A finished training run's directory and saved config (``amortized``: of a run trained
     over a prior and told its parameters), refused naming ``key``."""
-    if not isinstance(path, str) or not path.strip() or path == "???":
-        raise ConfigError(
-            f"config key '{key}' = {path!r} is invalid: allowed the directory of a trained run"
-            + (f" ({AMORTIZED})" if amortized else "")
-        )
+    checked_path(path, key, "the directory of a trained run" + (f" ({AMORTIZED})" if amortized else ""))
     run_dir = Path(path)
     if not (run_dir / rundir.MODEL).is_file():
         raise ConfigError(
@@ -385,7 +385,7 @@ def trial_config(spec: FitSpec, params: dict[str, Any]) -> DictConfig:
 def _recoveries(plain: dict, agent_dir: Path | None, base: DictConfig, space: dict) -> tuple[int, tuple[Path, ...]]:
     """``fit.truths`` and ``fit.specialists`` checked: an amortized recovery's truths drawn from
     the prior, and runs trained at one point each (of the agent's game and eyes, inside the space)."""
-    truths, specialists = plain.get("truths", 0), plain.get("specialists") or []
+    truths, specialists = whole(plain.get("truths", 0)), plain.get("specialists") or []
     if isinstance(truths, bool) or not isinstance(truths, int) or not 0 <= truths <= MAX_TRUTHS:
         raise _fit_bad("truths", truths, f"an integer >= 0 and <= {MAX_TRUTHS} (truths drawn from fit.agent's prior)")
     if not isinstance(specialists, list):
@@ -447,7 +447,7 @@ def _bootstrap(given: Any) -> dict[str, Any]:
             "{resamples: <integer >= 0>, level: <number in (0, 1)>, model: <true or "
             "false>}, e.g. {resamples: 200, level: 0.95, model: true}",
         )
-    resamples, level, model = given["resamples"], given["level"], given["model"]
+    resamples, level, model = whole(given["resamples"]), given["level"], given["model"]
     if not isinstance(model, bool):
         raise _fit_bad(
             "bootstrap.model",
@@ -485,7 +485,7 @@ def _pruner(given: Any) -> dict[str, Any]:
         )
     if name == "median":
         for key in keys:
-            v = pruner.get(key)
+            v = pruner[key] = whole(pruner.get(key))
             if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < 2**62:
                 raise ConfigError(
                     f"config key 'fit.pruner.{key}' = {v!r} is invalid: allowed an integer >= 0 and "

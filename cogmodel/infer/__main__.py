@@ -16,7 +16,7 @@ from omegaconf import DictConfig
 from cogmodel.agent.load import run_config
 from cogmodel.checked import once
 from cogmodel.infer.calibrate import calibrate
-from cogmodel.infer.check import check_infer
+from cogmodel.infer.check import check_infer, check_step
 from cogmodel.infer.estimator import train_estimator
 from cogmodel.infer.posterior import target_posterior
 from cogmodel.infer.recovery import recover
@@ -25,8 +25,11 @@ from cogmodel.infer.simulate import simulate
 
 @hydra.main(config_path="pkg://cogmodel.conf", config_name="infer", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    spec = once("infer", cfg, lambda: check_infer(cfg))  # checked before Hydra wrote anything: taken
     root = Path(HydraConfig.get().runtime.output_dir)
+    # Checked before Hydra wrote anything (cogmodel/callback.py): the spec and what the step reads,
+    # taken; a multirun job's directory is checked again at its start (check_step).
+    checked = once("infer", cfg, lambda: check_infer(cfg, root), lambda c: check_step(c.spec, cfg, root))
+    spec = checked.spec
     torch.set_num_threads(run_config(spec.agent)[1].train.threads)
     step, progress = cfg.step, bool(cfg.progress)
     if step == "simulate":
@@ -34,13 +37,13 @@ def main(cfg: DictConfig) -> None:
     elif step == "train":
         train_estimator(spec, cfg.infer, root, progress)
     elif step == "posterior":
-        out, summary = target_posterior(spec, root, cfg.target)
+        out, summary = target_posterior(spec, root, cfg.target, estimator=checked.estimator, features=checked.features)
         print(f"posterior in {out}")
         print(json.dumps(summary))
     elif step == "calibrate":
-        print(json.dumps(calibrate(spec, root, progress)))
+        print(json.dumps(calibrate(spec, root, progress, checked.estimator)))
     else:
-        print(json.dumps(recover(spec, root, Path(cfg.recovery))))
+        print(json.dumps(recover(spec, root, Path(cfg.recovery), checked.estimator, checked.recovery)))
 
 
 if __name__ == "__main__":

@@ -50,6 +50,16 @@ def first_episodes(features: pd.DataFrame, n: int) -> pd.DataFrame:
     return features.sort_values(["episode", "game"], ignore_index=True).head(n)
 
 
+def check_heldout(spec: InferSpec, root: Path) -> None:
+    """Every held-out truth's file already played is readable with the features' columns."""
+    from cogmodel.infer.check import readable_table
+
+    names = list(columns(spec))
+    for path in sorted((root / "heldout").glob("*.parquet")):
+        again = "remove it and run step=calibrate again (it plays that truth again)"
+        readable_table(path, "step", "calibrate", names, again)
+
+
 def heldout(spec: InferSpec, root: Path, progress: bool = True) -> list[tuple[dict[str, float], pd.DataFrame]]:
     """(truth, its episodes' features) of every held-out truth, played where not yet on disk."""
     out = root / "heldout"
@@ -88,10 +98,11 @@ def ranks_and_cover(
     return (samples < t).sum(0), covered, (hi - lo) / ranges
 
 
-def calibrate(spec: InferSpec, root: Path, progress: bool = True) -> dict:
-    """SBC and the width curve of the estimator of ``spec.features``, into its ``calibration/``:
-    ``calibration.json``, ``ranks.csv``, ``widths.csv`` and ``calibration.png``."""
-    estimator = load_estimator(spec, root)
+def calibrate(spec: InferSpec, root: Path, progress: bool = True, estimator=None) -> dict:
+    """SBC and the width curve of the estimator of ``spec.features`` (``estimator``, loaded
+    already, or loaded here), into its ``calibration/``: ``calibration.json``, ``ranks.csv``,
+    ``widths.csv`` and ``calibration.png``."""
+    estimator = estimator if estimator is not None else load_estimator(spec, root)
     truths = heldout(spec, root, progress)
     c = spec.calibrate
     # each truth's posterior drawn at calibrate.samples: its rank lies in 0..samples

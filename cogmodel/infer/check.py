@@ -1,21 +1,41 @@
 """The infer app's check (conf/infer.yaml), run by the Hydra callback before Hydra writes
-anything (cogmodel/callback.py)."""
+anything (cogmodel/callback.py): the inference's keys, the step's, and everything the step reads
+in the inference's directory and outside it, so that no step is refused once it has started."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
+import pandas as pd
+
+from cogmodel import rundir
 from cogmodel.agent.load import run_config
 from cogmodel.fit.spec import check_target_game
-from cogmodel.infer.spec import STEPS, parse_infer
-from cogmodel.schema import ConfigError, bad, require_top
+from cogmodel.infer.spec import STEPS, InferSpec, parse_infer
+from cogmodel.schema import ConfigError, bad, path, require_top
+
+TARGET = (
+    "per-step records in the evaluation's schema: a .parquet or .csv file, or a directory of eval_steps.parquet files"
+)
+RECOVERY = "the directory of a finished +fit=amortized_recovery fit (with its recovery.csv)"
 
 
-def check_infer(cfg: Any, run_dir: Path | None = None):
+@dataclass(frozen=True)
+class InferChecked:
+    """What the check read, for the step to take instead of reading it again."""
+
+    spec: InferSpec
+    estimator: Any = None  # posterior, calibrate, recovery: the trained estimator, loaded
+    features: pd.DataFrame | None = None  # posterior: the target's episodes' features
+    recovery: pd.DataFrame | None = None  # recovery: the fit's recovery.csv, its rows of the space's keys
+
+
+def check_infer(cfg: Any, run_dir: Path | None = None) -> InferChecked:
     """conf/infer.yaml: ``infer`` chosen and every key of it (cogmodel/infer/spec.py), the step,
-    and what the step reads: a target for ``posterior``, a recovery fit's directory for ``recovery``."""
+    and, given the inference's directory ``run_dir``, what the step reads (:func:`check_step`)."""
     require_top(cfg, ("infer", "step", "target", "recovery", "progress"))
     if cfg["infer"] is None:
         names = sorted(
@@ -35,14 +55,60 @@ def check_infer(cfg: Any, run_dir: Path | None = None):
     for key, needed in (("target", "posterior"), ("recovery", "recovery")):
         if (cfg[key] is not None) != (step == needed):
             raise bad(key, cfg[key], f"a path with step={needed}, and null otherwise")
+    if step == "posterior":
+        path(cfg["target"], "target", f"a non-empty path: {TARGET}")
+    if step == "recovery":
+        path(cfg["recovery"], "recovery", f"a non-empty path: {RECOVERY}")
+        if not (Path(cfg["recovery"]) / "recovery.csv").is_file():
+            raise bad("recovery", cfg["recovery"], RECOVERY)
+    return check_step(spec, cfg, run_dir)
+
+
+def check_step(spec: InferSpec, cfg: Any, root: Path | None) -> InferChecked:
+    """What step ``cfg.step`` reads, checked in the inference's directory ``root`` (None: only
+    what lies outside it) and read where the step needs it: simulate's saved settings; train's
+    simulations, every file readable, and no estimator there yet; the estimator of posterior,
+    calibrate and recovery; posterior's target, read into features; recovery's fit."""
+    from cogmodel.infer.calibrate import check_heldout
+    from cogmodel.infer.estimator import check_untrained, load_estimator
+    from cogmodel.infer.posterior import target_features
+    from cogmodel.infer.recovery import read_recovery
+    from cogmodel.infer.simulate import SIMULATIONS, check_simulated, check_simulations
+
+    step = cfg["step"]
     if step == "posterior":  # the target's files (fit.discrepancy.target_files) and their game
         check_target_game(
             cfg["target"], run_config(spec.agent)[1].env, spec.space, f"infer.agent ({spec.agent})", "target"
         )
-    if step == "recovery" and not (Path(cfg["recovery"]) / "recovery.csv").is_file():
-        raise bad(
-            "recovery",
-            cfg["recovery"],
-            "the directory of a finished +fit=amortized_recovery fit (with its recovery.csv)",
-        )
-    return spec
+    if step == "recovery":
+        fit = read_recovery(Path(cfg["recovery"]), spec)
+    if root is None:
+        return InferChecked(spec)
+    if step == "simulate":
+        check_simulations(spec, root / SIMULATIONS)
+        return InferChecked(spec)
+    if step == "train":
+        check_untrained(spec, root)
+        check_simulated(spec, root)
+        return InferChecked(spec)
+    estimator = load_estimator(spec, root)
+    if step == "posterior":
+        return InferChecked(spec, estimator, features=target_features(spec, cfg["target"]))
+    if step == "calibrate":
+        check_heldout(spec, root)
+        return InferChecked(spec, estimator)
+    return InferChecked(spec, estimator, recovery=fit)
+
+
+def readable_table(file: Path, key: str, value: Any, columns: list[str], again: str) -> None:
+    """A Parquet file an earlier step wrote, readable and holding ``columns`` (its footer read, not
+    its rows); refused as ``key = value`` that cannot go on, saying what writes it ``again``."""
+    import pyarrow.parquet as pq
+
+    try:
+        names = pq.read_schema(file).names
+    except Exception as error:  # truncated, empty or not Parquet: pyarrow's errors differ
+        raise rundir.refused(key, value, f"{file} cannot be read ({rundir.one_line(error)}); {again}") from None
+    missing = [c for c in columns if c not in names]
+    if missing:
+        raise rundir.refused(key, value, f"{file} lacks columns {missing}; {again}")

@@ -195,15 +195,21 @@ def _train_gaussian(
     return model.eval(), {"members": history}
 
 
-def train_estimator(spec: InferSpec, cfg: DictConfig, root: Path, progress: bool = True) -> Path:
-    """Train the estimator of ``spec.features`` on the simulations; refused where its directory
-    already holds one (remove the directory to train it again, or give another ``infer.name``)."""
+def check_untrained(spec: InferSpec, root: Path) -> None:
+    """Refuse to train where the estimator's directory already holds one (never overwritten)."""
     out = estimator_dir(spec, root)
     if (out / ESTIMATOR).is_file():
         raise ConfigError(
             f"config key 'step' = 'train' cannot go on: {out / ESTIMATOR} exists (an estimator of "
             f"features {list(spec.features)}); remove that directory to train it again, or give another infer.name"
         )
+
+
+def train_estimator(spec: InferSpec, cfg: DictConfig, root: Path, progress: bool = True) -> Path:
+    """Train the estimator of ``spec.features`` on the simulations; refused where its directory
+    already holds one (remove the directory to train it again, or give another ``infer.name``)."""
+    out = estimator_dir(spec, root)
+    check_untrained(spec, root)
     sims = read_simulations(spec, root)
     names = columns(spec)
     theta = torch.tensor(sims[theta_columns(spec)].to_numpy(np.float32))
@@ -270,21 +276,40 @@ def load_estimator(spec: InferSpec, root: Path):
             f"config key 'infer.features' = {list(spec.features)} is invalid: no estimator of those "
             f"features in {path.parent}; run step=train first"
         )
-    saved = torch.load(path, weights_only=True)
-    if tuple(saved["features"]) != columns(spec) or saved["method"] != spec.estimator.method:
+    try:
+        saved = torch.load(path, weights_only=True)
+        method, features = saved["method"], saved["features"]
+    except Exception as error:  # truncated, empty or foreign: torch's errors differ
+        raise ConfigError(
+            f"config key 'infer.features' = {list(spec.features)} is invalid: {path} cannot be loaded as an "
+            f"estimator ({rundir.one_line(error)}); remove its directory and run step=train again"
+        ) from None
+    if tuple(features) != columns(spec) or method != spec.estimator.method:
         raise ConfigError(
             f"config key 'infer.estimator.method' = {spec.estimator.method!r} is invalid: {path} is a "
-            f"{saved['method']!r} estimator of features {saved['features']}; allowed the settings it was trained with"
+            f"{method!r} estimator of features {features}; allowed the settings it was trained with"
         )
-    if saved["method"] == "gaussian":
-        f = len(saved["features"])
-        low, high = _bounds(spec)
-        model = GaussianEnsemble(spec.estimator, len(spec.space), f, low, high, torch.zeros(f), torch.ones(f))
-        model.load_state_dict(saved["state"])
-        return model.eval()
-    estimator = _sbi_classifier(spec.estimator, saved["theta"], saved["x"])
-    estimator.load_state_dict(saved["state"])
+    try:
+        if method == "gaussian":
+            f = len(features)
+            low, high = _bounds(spec)
+            model = GaussianEnsemble(spec.estimator, len(spec.space), f, low, high, torch.zeros(f), torch.ones(f))
+            model.load_state_dict(saved["state"])
+            return model.eval()
+        estimator = _sbi_classifier(spec.estimator, saved["theta"], saved["x"])
+        estimator.load_state_dict(saved["state"])
+    except Exception as error:  # another network's shape: infer.estimator's members, hidden or layers changed
+        raise ConfigError(
+            f"config key 'infer.estimator' = {_shape(spec)} is invalid: {path} is an estimator of another "
+            f"network ({rundir.one_line(error)}); allowed the settings it was trained with"
+        ) from None
     return RatioSum(estimator)
+
+
+def _shape(spec: InferSpec) -> dict:
+    """The keys of ``infer.estimator`` that shape its network."""
+    e = spec.estimator
+    return {"members": e.members, "hidden": e.hidden, "layers": e.layers}
 
 
 def features_matrix(features: pd.DataFrame, names: tuple[str, ...]) -> torch.Tensor:

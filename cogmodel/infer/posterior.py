@@ -111,23 +111,34 @@ def slug(path: str) -> str:
     return "_".join(parts)[-120:] or "target"
 
 
-def target_posterior(spec: InferSpec, root: Path, target: str, report=print) -> tuple[Path, dict]:
-    """The posterior of a target in the evaluation's schema (a file, or a directory of
-    ``eval_steps.parquet`` files: interrupted episodes dropped, as a fit drops them), into the
-    estimator's ``posteriors/<target as a name>/``."""
+def target_features(spec: InferSpec, target: str, report=print):
+    """The episodes' features of a target in the evaluation's schema (a file, or a directory of
+    ``eval_steps.parquet`` files: interrupted episodes dropped, as a fit drops them); refused
+    naming ``target`` where it cannot be read or holds no per-step records with the gaze."""
     from cogmodel.agent.load import run_config
     from cogmodel.fit.discrepancy import read_target
-    from cogmodel.infer.estimator import columns, estimator_dir, features_matrix, load_estimator, partners_of
+    from cogmodel.infer.estimator import partners_of
     from cogmodel.infer.features import episode_features
     from cogmodel.schema import ConfigError
 
-    estimator = load_estimator(spec, root)
     steps, _ = read_target(target, "target", report)
     if steps is None:
         raise ConfigError(
             f"config key 'target' = '{target}' is invalid: it holds per-episode records; allowed per-step "
             f"records (docs/evaluation.md#target-schema), whose gaze the features read"
         )
-    features = episode_features(steps, run_config(spec.agent)[1].env, partners_of(spec), "target")
+    return episode_features(steps, run_config(spec.agent)[1].env, partners_of(spec), "target")
+
+
+def target_posterior(
+    spec: InferSpec, root: Path, target: str, report=print, estimator=None, features=None
+) -> tuple[Path, dict]:
+    """The posterior of a target (:func:`target_features`, or its ``features`` read already) by
+    the trained estimator (``estimator``, loaded already, or loaded here), into the estimator's
+    ``posteriors/<target as a name>/``."""
+    from cogmodel.infer.estimator import columns, estimator_dir, features_matrix, load_estimator
+
+    estimator = estimator if estimator is not None else load_estimator(spec, root)
+    features = features if features is not None else target_features(spec, target, report)
     out = estimator_dir(spec, root) / "posteriors" / slug(target)
     return out, write_posterior(estimator, spec, features_matrix(features, columns(spec)), out, str(target))

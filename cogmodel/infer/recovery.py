@@ -29,29 +29,56 @@ from cogmodel.infer.posterior import grid_posterior, interval
 from cogmodel.infer.spec import InferSpec
 from cogmodel.schema import ConfigError
 
+# The columns of a recovery fit's recovery.csv that the comparison reads (cogmodel/fit/recovery.py).
+RECOVERY_COLUMNS = ("truth", "parameter", "true", "recovered", "interval_low", "interval_high")
+
 
 def read_recovery(fit_dir: Path, spec: InferSpec) -> pd.DataFrame:
-    """The fit's ``recovery.csv``, checked to be a recovery over the inference's parameters."""
+    """The fit's ``recovery.csv``, checked to be a recovery over the inference's parameters, and
+    every truth's target there."""
+    from cogmodel.infer.check import readable_table
+
     path = fit_dir / "recovery.csv"
     if not path.is_file():
         raise ConfigError(
             f"config key 'recovery' = '{fit_dir}' is invalid: it holds no recovery.csv; allowed the "
             f"directory of a finished +fit=amortized_recovery fit"
         )
-    table = pd.read_csv(path)
+    try:
+        table = pd.read_csv(path)
+    except Exception as error:  # empty, truncated or not CSV: pandas' errors differ
+        raise ConfigError(
+            f"config key 'recovery' = '{fit_dir}' is invalid: {path} cannot be read as CSV "
+            f"({type(error).__name__}: {str(error)[:200]}); allowed the directory of a finished "
+            f"+fit=amortized_recovery fit"
+        ) from None
+    lacking = [c for c in RECOVERY_COLUMNS if c not in table.columns]
+    if lacking:
+        raise ConfigError(
+            f"config key 'recovery' = '{fit_dir}' is invalid: {path} lacks columns {lacking}; allowed the "
+            f"directory of a finished +fit=amortized_recovery fit"
+        )
     missing = sorted(set(spec.space) - set(table["parameter"]))
     if missing:
         raise ConfigError(
             f"config key 'recovery' = '{fit_dir}' is invalid: its recovery fits no {missing}; allowed a "
             f"recovery over the inference's parameters {list(spec.space)}"
         )
-    return table[table["parameter"].isin(list(spec.space))]
+    table = table[table["parameter"].isin(list(spec.space))]
+    for truth_dir in sorted(set(table["truth"])):
+        target = fit_dir / str(truth_dir) / TARGET_STEPS
+        if not target.is_file():
+            raise ConfigError(f"config key 'recovery' = '{fit_dir}' is invalid: {target} is missing")
+        readable_table(target, "recovery", str(fit_dir), [], "allowed the files of a finished fit")
+    return table
 
 
-def recover(spec: InferSpec, root: Path, fit_dir: Path) -> dict:
-    """Infer each truth of the fit in ``fit_dir`` and compare with the fit's own intervals."""
-    fit = read_recovery(fit_dir, spec)
-    estimator = load_estimator(spec, root)
+def recover(spec: InferSpec, root: Path, fit_dir: Path, estimator=None, fit: pd.DataFrame | None = None) -> dict:
+    """Infer each truth of the fit in ``fit_dir`` (its ``recovery.csv`` read already as ``fit``, or
+    read here) by the trained estimator (``estimator``, loaded already, or loaded here) and compare
+    with the fit's own intervals."""
+    fit = fit if fit is not None else read_recovery(fit_dir, spec)
+    estimator = estimator if estimator is not None else load_estimator(spec, root)
     env = run_config(spec.agent)[1].env
     partners = partners_of(spec)
     names = columns(spec)

@@ -75,8 +75,9 @@ def play_prior(agent: Agent, run: RunConfig, spec: InferSpec, episodes: int, see
     return per_episode.merge(features, on=["game", "episode"])
 
 
-def check_simulations(spec: InferSpec, out: Path) -> None:
-    """Refuse to add to simulations made at other settings (:data:`SHAPING`), naming the keys."""
+def check_simulations(spec: InferSpec, out: Path, step: str = "simulate") -> None:
+    """Refuse to add to (or, ``step`` train, to read) simulations made at other settings
+    (:data:`SHAPING`), naming the keys."""
     saved = out / SETTINGS
     if not saved.is_file():
         return
@@ -84,8 +85,8 @@ def check_simulations(spec: InferSpec, out: Path) -> None:
     if differ:
         keys = ", ".join(f"infer.{k} = {now!r} (the simulations' {was!r})" for k, was, now in differ)
         raise ConfigError(
-            f"{out} holds simulations made at other settings: {keys}; allowed the same settings (or another "
-            f"infer.name, whose directory is its own)"
+            f"config key 'step' = {step!r} cannot go on: {out} holds simulations made at other settings: "
+            f"{keys}; allowed the same settings (or another infer.name, whose directory is its own)"
         )
 
 
@@ -124,10 +125,14 @@ def simulate(spec: InferSpec, root: Path, progress: bool = True) -> Path:
     return out
 
 
-def read_simulations(spec: InferSpec, root: Path) -> pd.DataFrame:
-    """Every simulation file of the inference, in order; refused where simulate has not finished."""
+def check_simulated(spec: InferSpec, root: Path) -> None:
+    """The inference's simulations are all there, made at its settings, each file readable with
+    the parameters' and the features' columns; refused where simulate has not finished."""
+    from cogmodel.infer.check import readable_table
+    from cogmodel.infer.estimator import columns
+
     out = root / SIMULATIONS
-    check_simulations(spec, out)
+    check_simulations(spec, out, "train")
     chunks = -(-spec.simulations // spec.chunk)
     missing = [c for c in range(chunks) if not (out / f"{c:05d}.parquet").is_file()]
     if missing:
@@ -135,6 +140,17 @@ def read_simulations(spec: InferSpec, root: Path) -> pd.DataFrame:
             f"config key 'step' = 'train' is invalid: {out} lacks {len(missing)} of its {chunks} simulation "
             f"files; run step=simulate first (it goes on where it stopped)"
         )
+    needed = [*theta_columns(spec), *columns(spec)]
+    for c in range(chunks):
+        again = "remove it and run step=simulate again (it writes the missing files)"
+        readable_table(out / f"{c:05d}.parquet", "step", "train", needed, again)
+
+
+def read_simulations(spec: InferSpec, root: Path) -> pd.DataFrame:
+    """Every simulation file of the inference, in order (:func:`check_simulated` first)."""
+    check_simulated(spec, root)
+    out = root / SIMULATIONS
+    chunks = -(-spec.simulations // spec.chunk)
     return pd.concat([rundir.read_table(out / f"{c:05d}.parquet") for c in range(chunks)], ignore_index=True)
 
 

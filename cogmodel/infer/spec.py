@@ -15,7 +15,7 @@ from cogmodel.fit.space import Dimension, dim_leaf, flat_keys
 from cogmodel.fit.spec import amortized_agent, prior_keys, prior_space
 from cogmodel.infer.features import check_groups
 from cogmodel.prior import PRIOR_PARAMS, ParamPrior, PriorConfig, fixed_values
-from cogmodel.schema import ConfigError
+from cogmodel.schema import ConfigError, integer, whole
 
 STEPS = ("simulate", "train", "posterior", "calibrate", "recovery")
 METHODS = ("gaussian", "nre_c", "bnre")  # cogmodel/infer/estimator.py
@@ -89,10 +89,8 @@ def _bad(key: str, value: Any, allowed: str) -> ConfigError:
 
 
 def _int(c: dict, key: str, lo: int = 1, hi: int = MAX, prefix: str = "") -> int:
-    v = c.get(key)
-    if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
-        raise _bad(prefix + key, v, f"an integer >= {lo} and <= {hi}")
-    return v
+    """The schema's integer (``1e3`` read as 1000, as every app reads an integer key)."""
+    return integer(c, f"infer.{prefix}".rstrip("."), key, lo, hi)
 
 
 def _float(c: dict, key: str, lo: float, hi: float, prefix: str = "") -> float:
@@ -155,7 +153,7 @@ def parse_infer(infer: DictConfig | dict) -> InferSpec:
         level=_float(p, "level", 0.0, 1.0, "posterior."),
     )
     c = _section(plain, "calibrate", CalibrateSpec)
-    widths = c["widths"]
+    widths = [whole(w) for w in c["widths"]] if isinstance(c["widths"], list) else c["widths"]
     if (
         not isinstance(widths, list)
         or not widths
