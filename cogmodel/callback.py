@@ -79,7 +79,7 @@ def _fit(cfg: Any, run_dir: Path | None = None) -> Any:
 def _play(cfg: Any, run_dir: Path | None = None) -> Any:
     from cogmodel.play.check import check_play_app
 
-    return check_play_app(cfg)  # run_dir is play.root, checked there
+    return check_play_app(cfg, bind=True)  # run_dir is play.root, checked there
 
 
 def _ingest(cfg: Any, run_dir: Path | None = None) -> Any:

@@ -30,7 +30,7 @@ from cogmodel.env.paths import MOVE_NAMES
 from cogmodel.evaluate.people import SESSION as SESSION_FILE
 from cogmodel.evaluate.runs import identity
 from cogmodel.play.record import PARTICIPANT, SESSION_NAME, Episode, person_engine, session_tables
-from cogmodel.schema import ConfigError, bad, integer, require_top
+from cogmodel.schema import ConfigError, bad, integer, path, require_top
 
 REQUIRED = {
     "participant": "the participant id: 1 to 32 letters, digits, '_' or '-'",
@@ -132,9 +132,9 @@ def replay(
         for i, row in rows.iterrows():
             if episode.done:
                 raise ConfigError(
-                    f"{_where(csv, int(i))}: step {row['step']} of episode {j} of {participant}/{session} comes "
-                    f"after the engine ended the episode at step {episode.t - 1}: allowed the episode's steps "
-                    f"(are env, cog and seed the ones it was played at?)"
+                    f"{_where(csv, int(i))}: column 'step' = {row['step']} is invalid: that step of episode {j} of "
+                    f"{participant}/{session} comes after the engine ended the episode at step {episode.t - 1}; "
+                    f"allowed the episode's steps (are env, cog and seed the ones it was played at?)"
                 )
             record = episode.step(int(row["move"]), float(row["gaze_x_deg"]), float(row["gaze_y_deg"]))
             record.update(
@@ -150,20 +150,20 @@ def replay(
     return sessions
 
 
-def check_ingest(cfg: Any) -> pd.DataFrame:
-    """conf/ingest.yaml: the game and eyes, ``seed``, the CSV (:func:`read_steps`) and ``out``
-    holding none of its sessions; the CSV's table."""
+def check_ingest(cfg: Any) -> tuple[pd.DataFrame, dict[tuple[str, str], list[dict]]]:
+    """conf/ingest.yaml: the game and eyes, ``seed``, the CSV (:func:`read_steps`), every episode
+    replayed (:func:`replay`) and ``out`` holding none of its sessions; the CSV's table and the
+    replayed sessions."""
     require_top(cfg, ("env", "cog", "csv", "out", "seed"))
-    parse(cfg)
+    env, cog = parse(cfg)
     seed = integer(cfg, "", "seed", 0)
-    if not isinstance(cfg["csv"], str) or not isinstance(cfg["out"], str) or not cfg["out"].strip():
-        raise bad("csv" if not isinstance(cfg["csv"], str) else "out", cfg["csv"], "a path")
-    csv, out = Path(cfg["csv"]), Path(cfg["out"])
+    csv = Path(path(cfg["csv"], "csv", "a non-empty path: a CSV file of per-step records"))
+    out = Path(path(cfg["out"], "out", "a non-empty path: the directory the sessions go to"))
     table = read_steps(csv)
     if int(table["episode"].max()) > 2**63 - 1 - seed:
         raise bad("seed", seed, "an integer with seed + every episode < 2**63")
     check_out(table, out)
-    return table
+    return table, replay(table, env, cog, seed, csv)  # every refusal before the first file
 
 
 def check_out(table: pd.DataFrame, out: Path) -> None:
@@ -171,20 +171,23 @@ def check_out(table: pd.DataFrame, out: Path) -> None:
     existing = sorted({f"{p}/{s}" for p, s in zip(table.participant, table.session) if (out / p / s).exists()})
     if existing:
         raise ConfigError(
-            f"config key 'out' = '{out}' already holds session(s) {existing}: allowed a place without them (never overwritten)"
+            f"config key 'out' = '{out}' cannot go on: it already holds session(s) {existing}; allowed a place "
+            f"without them (never overwritten)"
         )
 
 
 @hydra.main(config_path="pkg://cogmodel.conf", config_name="ingest", version_base="1.3")
 def main(cfg: DictConfig) -> None:
     try:
-        # Checked before Hydra wrote anything (cogmodel/callback.py): the CSV's table taken, not read again.
-        table = once("ingest", cfg, lambda: check_ingest(cfg), lambda table: check_out(table, Path(cfg.out)))
-        env, cog = parse(cfg)
-        csv, out, seed = Path(cfg.csv), Path(cfg.out), int(cfg.seed)
-        sessions = replay(table, env, cog, seed, csv)  # every refusal before the first file
+        # Checked before Hydra wrote anything (cogmodel/callback.py): the CSV's table and its
+        # replayed sessions taken, not made again; ``out`` checked again where a multirun job starts.
+        _, sessions = once(
+            "ingest", cfg, lambda: check_ingest(cfg), lambda checked: check_out(checked[0], Path(cfg.out))
+        )
     except ConfigError as error:
         sys.exit(f"{error}\n(refused before any work: nothing was written)")
+    _, cog = parse(cfg)
+    csv, out, seed = Path(cfg.csv), Path(cfg.out), int(cfg.seed)
     config = OmegaConf.to_container(cfg, resolve=True)
     written = []
     for (participant, session), rows in sessions.items():

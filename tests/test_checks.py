@@ -11,6 +11,7 @@ import os
 import random
 import re
 import shutil
+import socket
 import subprocess
 import sys
 from collections import Counter
@@ -137,6 +138,8 @@ def _bad(key: str, default):
         return st.one_of(wrong, st.text(max_size=8))
     if key == "run":
         return st.one_of(_empty(), st.just("/nonexistent/run"), st.integers())
+    if key == "train.init":  # a finished run's directory, or null (a fresh network)
+        return st.one_of(st.sampled_from(["", "  ", "???", [], {}]), st.integers(), st.booleans())
     if key == "fit.target":  # a records file (null for a recovery, which makes its own)
         return st.one_of(
             [
@@ -436,13 +439,155 @@ REFUSALS = [
         ["'fit.agent' = ", "model.pt cannot be loaded"],
     ),
     ("fit a study of the other direction", "fit", "minimised study", [], ["'fit.objective' = 'return'", "journal.log"]),
+    ("fit an empty target path", "fit", "finished", ["fit.target=''"], ["'fit.target' = ''", "non-empty path"]),
+    ("infer: train before simulate", "infer", "inference", ["step=train"], ["'step' = 'train'", "run step=simulate"]),
+    (
+        "infer: simulate at another infer.seed",
+        "infer",
+        "simulated",
+        ["step=simulate", "infer.seed=5"],
+        ["'step' = 'simulate'", "infer.seed = 5 (the simulations' 2000000000)"],
+    ),
+    (
+        "infer: train on an unreadable simulation file",
+        "infer",
+        "unreadable simulations",
+        ["step=train"],
+        ["'step' = 'train'", "00000.parquet cannot be read"],
+    ),
+    (
+        "infer: train over an estimator",
+        "infer",
+        "estimator",
+        ["step=train"],
+        ["'step' = 'train'", "estimator.pt exists"],
+    ),
+    (
+        "infer: posterior under a new infer.name",
+        "infer",
+        "estimator",
+        ["step=posterior", "infer.name=new", "hydra.run.dir=infer/new", "target=corrupt.parquet"],
+        ["'infer.features' = ", "run step=train first"],
+    ),
+    (
+        "infer: posterior of a truncated estimator",
+        "infer",
+        "truncated estimator",
+        ["step=posterior", "target=corrupt.parquet"],
+        ["'infer.features' = ", "estimator.pt cannot be loaded"],
+    ),
+    (
+        "infer: posterior at another infer.estimator.hidden",
+        "infer",
+        "estimator",
+        ["step=posterior", "infer.estimator.hidden=64", "target=corrupt.parquet"],
+        ["'infer.estimator' = ", "an estimator of another network"],
+    ),
+    (
+        "infer: posterior of a corrupt Parquet target",
+        "infer",
+        "estimator",
+        ["step=posterior", "target=corrupt.parquet"],
+        ["'target' = 'corrupt.parquet'", "cannot be read as parquet"],
+    ),
+    (
+        "infer: posterior of an empty table",
+        "infer",
+        "estimator",
+        ["step=posterior", "target=empty.parquet"],
+        ["'target' = 'empty.parquet'", "(0 rows)"],
+    ),
+    ("infer: posterior of target=''", "infer", "estimator", ["step=posterior", "target=''"], ["'target' = ''"]),
+    (
+        "infer: recovery of an unreadable recovery.csv",
+        "infer",
+        "estimator",
+        ["step=recovery", "recovery=fit"],
+        ["'recovery' = 'fit'", "cannot be read as CSV"],
+    ),
+    ("infer: infer.agent=''", "infer", "inference", ["step=simulate", "infer.agent=''"], ["'infer.agent' = ''"]),
+    ("play: a port in use", "play", "port in use", [], ["'play.port' = ", "a port free on 127.0.0.1"]),
+    ("play: play.root a file", "play", "file", [], ["'play.root' = ", "this path is a file"]),
+    ("play: an unreadable consent file", "play", "play", ["play.consent=missing.html"], ["'play.consent' = "]),
+    ("play: play.root=''", "play", "play", ["play.root=''"], ["'play.root' = ''"]),
+    ("ingest: csv=''", "ingest", "ingest", ["csv=''"], ["'csv' = ''", "non-empty path"]),
+    ("ingest: out=''", "ingest", "ingest", ["out=''"], ["'out' = ''", "non-empty path"]),
+    ("ingest: a missing csv", "ingest", "ingest", ["csv=missing.csv"], ["'csv' = 'missing.csv'", "a readable CSV"]),
+    ("ingest: into a session", "ingest", "ingested", [], ["'out' = ", "already holds session(s) ['p01/s1']"]),
+    (
+        "ingest: a step after the episode's end",
+        "ingest",
+        "too long",
+        [],
+        ["column 'step'", "after the engine ended the episode"],
+    ),
 ]
 KILLED = ("killed", "truncated checkpoint", "random checkpoint", "empty checkpoint", "no config", "bad config")
 REFUSED_COUNT: list[str] = []  # the classes the test below ran
 
 
-def _made(kind: str, trained: Path, where: Path) -> Path:
+# The infer app's command: an inference of the trained run, small, in the directory made.
+INFER = ("+infer=amortized", "infer.simulations=600", "infer.chunk=256", "progress=false")
+
+
+def _inference(kind: str, trained: Path, where: Path) -> Path:
+    """An inference's directory of ``kind`` (made by the code that makes it, not by the steps)."""
+    import pandas as pd
+    import torch
+
+    from cogmodel.infer.estimator import ESTIMATOR, GaussianEnsemble, columns, estimator_dir
+    from cogmodel.infer.simulate import SETTINGS, SIMULATIONS, shaping
+    from cogmodel.infer.spec import parse_infer
+
+    (where / "corrupt.parquet").write_bytes(b"PAR1 not really")
+    pd.DataFrame({"game": [], "episode": [], "step": []}).to_parquet(where / "empty.parquet")
+    (where / "fit").mkdir()
+    (where / "fit" / "recovery.csv").write_bytes(b"")
+    out = where / "inf"
+    if kind == "inference":
+        return out
+    spec = parse_infer(compose_config([*INFER, f"infer.agent={trained}"], "infer").infer)
+    (out / SIMULATIONS).mkdir(parents=True)
+    rundir.write_json(shaping(spec), out / SIMULATIONS / SETTINGS)
+    if kind == "unreadable simulations":
+        for c in range(3):
+            (out / SIMULATIONS / f"{c:05d}.parquet").write_bytes(b"PAR1 truncated")
+    if kind in ("estimator", "truncated estimator"):
+        path = estimator_dir(spec, out) / ESTIMATOR
+        path.parent.mkdir(parents=True)
+        names = columns(spec)
+        low = torch.tensor([d.low for d in spec.space.values()])
+        high = torch.tensor([d.high for d in spec.space.values()])
+        f = len(names)
+        model = GaussianEnsemble(spec.estimator, len(spec.space), f, low, high, torch.zeros(f), torch.ones(f))
+        rundir.save({"method": "gaussian", "state": model.state_dict(), "features": list(names)}, path)
+        if kind == "truncated estimator":
+            path.write_bytes(path.read_bytes()[:100])
+    return out
+
+
+def _ingest(kind: str, where: Path) -> Path:
+    """The ingest app's CSV (``steps.csv``: one episode of p01/s1 that stands still, or one step
+    too many) and its ``out`` (holding that session already, for ``ingested``)."""
+    steps = 31 if kind == "too long" else 3  # the default game ends at step 29 at the latest
+    rows = ["participant,session,episode,step,move,gaze_x_deg,gaze_y_deg"]
+    rows += [f"p01,s1,0,{t},stand,0.0,0.0" for t in range(steps)]
+    (where / "steps.csv").write_text("\n".join(rows) + "\n")
+    if kind == "ingested":
+        (where / "out" / "p01" / "s1").mkdir(parents=True)
+    return where / "out"
+
+
+def _made(kind: str, trained: Path, where: Path, app: str = "") -> Path:
     """A directory of ``kind`` under ``where``, made from the finished run ``trained``."""
+    if app == "infer":
+        return _inference(kind, trained, where)
+    if app == "ingest":
+        return _ingest(kind, where)
+    if app == "play":
+        if kind == "file":
+            (where / "play").write_text("not a directory\n")
+        return where / "play"
     run = where / "run"
     if kind == "sweep":
         for seed in (0, 1):
@@ -495,17 +640,28 @@ def _command(app: str, kind: str, made: Path, args: list[str], tmp: Path, traine
         return [f"run={made}", "episodes=4", "num_envs=4", *args]
     if app == "baselines":
         return [f"hydra.run.dir={made}", "episodes=8", *args]
+    if app in ("infer", "play", "ingest"):
+        base = {
+            "infer": [*INFER, f"infer.agent={trained}", f"hydra.run.dir={made}"],
+            "play": [f"play.root={made}"],
+            "ingest": [f"csv={tmp / 'steps.csv'}", f"out={made}"],
+        }[app]
+        given = {a.split("=")[0] for a in args}
+        return [b for b in base if b.split("=")[0] not in given] + args  # an override given once
     target = tmp / "target.csv"
     target.write_text("episode,length,outcome\n0,5,stag_together\n1,7,plant\n")
     if kind == "minimised study":
         return ["+fit=recipe", "fit.study=s", f"hydra.run.dir={made}", *args]
-    return ["+fit=amortized", f"fit.agent={made}", f"fit.target={target}", f"hydra.run.dir={tmp / 'fit'}", *args]
+    base = ["+fit=amortized", f"fit.agent={made}", f"fit.target={target}", f"hydra.run.dir={tmp / 'fit'}"]
+    given = {a.split("=")[0] for a in args}
+    return [b for b in base if b.split("=")[0] not in given] + args
 
 
 def _main(app: str):
     import importlib
 
-    return importlib.import_module("cogmodel.baselines" if app == "baselines" else f"cogmodel.{app}.__main__").main
+    module = {"baselines": "cogmodel.baselines", "ingest": "cogmodel.ingest"}.get(app, f"cogmodel.{app}.__main__")
+    return importlib.import_module(module).main
 
 
 @pytest.mark.parametrize("name,app,kind,args,fragments", REFUSALS, ids=[r[0] for r in REFUSALS])
@@ -514,13 +670,20 @@ def test_a_refused_command_leaves_every_file_as_it_was(
 ):
     if "train.threads=2" in args and (os.cpu_count() or 1) < 2:
         pytest.skip("one CPU: train.threads=2 is refused as a bad value, not as a changed one")
-    made = _made(kind, amortized_run, tmp_path)
+    made = _made(kind, amortized_run, tmp_path, app)
     command = _command(app, kind, made, args, tmp_path, amortized_run)
     monkeypatch.chdir(tmp_path)
+    busy = socket.create_server(("127.0.0.1", 0)) if kind == "port in use" else None  # another server's port
+    if busy is not None:
+        command.append(f"play.port={busy.getsockname()[1]}")
     before = snapshot(tmp_path)
     monkeypatch.setattr(sys, "argv", [f"cogmodel.{app}", *command])
-    with pytest.raises(SystemExit) as exit:
-        _main(app)()
+    try:
+        with pytest.raises(SystemExit) as exit:
+            _main(app)()
+    finally:
+        if busy is not None:
+            busy.close()
     assert snapshot(tmp_path) == before, f"{name}: a refused command wrote or changed a file"
     message, err = str(exit.value.code), capsys.readouterr().err
     assert "Traceback" not in err and "Error executing job" not in err, err
@@ -532,9 +695,12 @@ def test_a_refused_command_leaves_every_file_as_it_was(
 
 
 def test_the_refusal_classes_and_their_count(capsys):
-    """Prints how many refusal classes the byte-for-byte test ran (run it after, with -s)."""
+    """Prints how many refusal classes the byte-for-byte test ran, per app (run it after, with -s)."""
+    apps = Counter(app for _, app, *_ in REFUSALS)
+    ran = Counter(app for name, app, *_ in REFUSALS if name in REFUSED_COUNT)
     with capsys.disabled():
-        print(f"\nbyte-for-byte refusals: {len(REFUSED_COUNT)} of {len(REFUSALS)} classes")
+        print(f"\nbyte-for-byte refusals: {len(REFUSED_COUNT)} of {len(REFUSALS)} classes", dict(ran), "of", dict(apps))
+    assert set(apps) == set(APP_CHECKS)  # every app's refusals are among them
 
 
 def _unquoted(key: str, path: Path) -> str:

@@ -12,8 +12,7 @@ from starlette.testclient import TestClient
 from test_play import Player, make_server, snapshot
 
 from cogmodel import rundir
-from cogmodel.config import parse
-from cogmodel.ingest import check_ingest, replay
+from cogmodel.ingest import check_ingest
 from cogmodel.schema import ConfigError
 
 from conftest import compose_config
@@ -67,7 +66,7 @@ def test_a_cut_episode_is_interrupted(played):
     cut = table[~((table.episode == 1) & (table.step >= 2))]
     cut.to_csv(tmp / "cut.csv", index=False)
     cfg = compose_config([f"csv={tmp / 'cut.csv'}"], "ingest")
-    rows = replay(check_ingest(cfg), *parse(cfg), int(cfg.seed), tmp / "cut.csv")[("p01", "s1")]
+    rows = check_ingest(cfg)[1][("p01", "s1")]  # replayed by the check
     assert [r["interrupted"] for r in rows] == [r["game"] == 1 for r in rows]
 
 
@@ -88,12 +87,11 @@ def test_a_cut_episode_is_interrupted(played):
     ],
 )
 def test_each_bad_column_is_refused_naming_its_row(played, tmp_path, change, message):
-    """The app's checks in process (the subprocess tests above show they run before anything is
-    written); a step after the episode's end is found by the replay."""
+    """The app's check in process (the subprocess tests above show it runs before anything is
+    written); a step after the episode's end is found by its replay."""
     _, _, csv = played
     change(pd.read_csv(csv)).to_csv(tmp_path / "bad.csv", index=False)
     cfg = compose_config([f"csv={tmp_path / 'bad.csv'}", f"out={tmp_path / 'out'}"], "ingest")
     with pytest.raises(ConfigError, match=re.escape(message)):
-        table = check_ingest(cfg)
-        replay(table, *parse(cfg), int(cfg.seed), tmp_path / "bad.csv")
+        check_ingest(cfg)
     assert not (tmp_path / "out").exists()

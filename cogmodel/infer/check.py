@@ -76,28 +76,25 @@ def check_step(spec: InferSpec, cfg: Any, root: Path | None) -> InferChecked:
     from cogmodel.infer.simulate import SIMULATIONS, check_simulated, check_simulations
 
     step = cfg["step"]
-    if step == "posterior":  # the target's files (fit.discrepancy.target_files) and their game
+    if root is not None and step == "simulate":
+        check_simulations(spec, root / SIMULATIONS)
+    if root is not None and step == "train":
+        check_untrained(spec, root)
+        check_simulated(spec, root)
+    estimator = None
+    if root is not None and step in ("posterior", "calibrate", "recovery"):
+        estimator = load_estimator(spec, root)
+    if root is not None and step == "calibrate":
+        check_heldout(spec, root)
+    features = fit = None
+    if step == "posterior":  # the target's files (fit.discrepancy.target_files), their game, their features
         check_target_game(
             cfg["target"], run_config(spec.agent)[1].env, spec.space, f"infer.agent ({spec.agent})", "target"
         )
+        features = target_features(spec, cfg["target"])
     if step == "recovery":
         fit = read_recovery(Path(cfg["recovery"]), spec)
-    if root is None:
-        return InferChecked(spec)
-    if step == "simulate":
-        check_simulations(spec, root / SIMULATIONS)
-        return InferChecked(spec)
-    if step == "train":
-        check_untrained(spec, root)
-        check_simulated(spec, root)
-        return InferChecked(spec)
-    estimator = load_estimator(spec, root)
-    if step == "posterior":
-        return InferChecked(spec, estimator, features=target_features(spec, cfg["target"]))
-    if step == "calibrate":
-        check_heldout(spec, root)
-        return InferChecked(spec, estimator)
-    return InferChecked(spec, estimator, recovery=fit)
+    return InferChecked(spec, estimator, features, fit)
 
 
 def readable_table(file: Path, key: str, value: Any, columns: list[str], again: str) -> None:

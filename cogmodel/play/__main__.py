@@ -23,7 +23,7 @@ from cogmodel.play.server import PlayServer
 
 @hydra.main(config_path="pkg://cogmodel.conf", config_name="play", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    settings = once("play", cfg, lambda: check_play_app(cfg))  # checked before Hydra wrote anything: taken
+    settings = once("play", cfg, lambda: check_play_app(cfg, bind=True))  # checked before Hydra wrote anything: taken
     torch.set_num_threads(cfg.threads)
     server = PlayServer(OmegaConf.to_container(cfg, resolve=True))
     # Bind first, so port 0 can print the port it got and the URL is right before anyone opens it.
