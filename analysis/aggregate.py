@@ -58,7 +58,7 @@ def mix_entropy(df: pd.DataFrame, prefix: str = "env.partner_mix.") -> pd.Series
     """Entropy (nats) of A's policy mix of each row's configuration: the across-configuration
     reading of uncertainty about A (the model, section 5)."""
     p = df[[c for c in df.columns if c.startswith(prefix)]].to_numpy(dtype=float)
-    p = p / p.sum(1, keepdims=True)
+    p = p / np.nansum(p, 1, keepdims=True)  # a policy out of play (null) is NaN
     with np.errstate(divide="ignore", invalid="ignore"):
         return pd.Series(-np.nansum(np.where(p > 0, p * np.log(p), 0.0), axis=1), index=df.index)
 

@@ -73,7 +73,7 @@ def group_specialists(amortized: Path, specialists: list[Path]) -> dict[str, tup
                 f"{spec} was trained over a prior, not at one point: allowed specialists, runs trained "
                 "without a prior (make sweep SWEEP=gap)"
             )
-        mix = set(spec_cfg.env.partner_mix)
+        mix = {k for k, p in spec_cfg.env.partner_mix.items() if p is not None}  # null: out of play
         if not mix <= {"stag", "plant"}:
             raise ConfigError(
                 f"specialist {spec} has env.partner_mix over {sorted(mix)}: allowed a mix of 'stag' and "

@@ -91,9 +91,12 @@ class EnvConfig:
     )
     reward_plant: float = key(1.0, "B's payoff for reaching a plant", "reward", "number", name="rewards.plant")
     move_cost: float = key(0.1, "paid by B for each of UP, DOWN, LEFT, RIGHT; STAND is free", "reward")
+    # Every policy is a key, so that a plain override sets any of them; one at null is out of play.
     partner_mix: tuple[tuple[str, float], ...] = key(
-        {"stag": 0.8, "plant": 0.2},
-        "agent A's policies and the probability of drawing each at reset",
+        {"stag": 0.8, "plant": 0.2, **{name: None for name in PARTNER_POLICIES[2:]}},
+        "agent A's policies and the probability of drawing each at reset; A's policy set (the intent "
+        "head's classes, the observer's prior, the step tables' policy columns) is the policies at a "
+        "number, 0 included; null: out of play",
         "",
         "mix",
         choices=PARTNER_POLICIES,
@@ -450,7 +453,7 @@ def load_config(overrides: Mapping | None = None) -> DictConfig:
             if key in overrides:
                 section = as_dict(overrides[key])
                 if key == "env" and "partner_mix" in section:
-                    # A mix replaces the default one whole: a policy left out has probability 0.
+                    # A mix replaces the default one whole: a policy left out is out of play.
                     base.env.partner_mix = section["partner_mix"]
                 base[key] = OmegaConf.merge(base[key], section)
     return base

@@ -15,6 +15,11 @@ ADDED_KEYS: dict[str, Any] = {
     "cog.acuity": "pyramid",
     "cog.half_res_deg": 2.3,
     "train.init": None,
+    # Every one of A's policies a key of the mix: a saved mix that does not name one ran without it.
+    "env.partner_mix.switcher": None,
+    "env.partner_mix.hesitant": None,
+    "env.partner_mix.follower": None,
+    "env.partner_mix.noisy": None,
 }
 
 

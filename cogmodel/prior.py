@@ -211,13 +211,12 @@ def config_at(cfg: DictConfig, point: Mapping[str, float]) -> DictConfig:
     for name, value in point.items():
         if name != "p_stag":
             out.cog[name] = value
-        elif set(out.env.partner_mix) != {"stag", "plant"}:
+        elif set(in_play := [k for k, p in out.env.partner_mix.items() if p is not None]) != {"stag", "plant"}:
             raise bad(
                 "p_stag",
                 value,
-                f"null for a run whose env.partner_mix names {sorted(out.env.partner_mix)}, "
-                "not exactly 'stag' and 'plant'",
+                f"null for a run whose env.partner_mix names {sorted(in_play)}, not exactly 'stag' and 'plant'",
             )
         else:
-            out.env.partner_mix = {"stag": value, "plant": 1.0 - value}
+            out.env.partner_mix.stag, out.env.partner_mix.plant = value, 1.0 - value
     return out

@@ -218,7 +218,7 @@ def describe(m: Mapping) -> str:
         "fraction": "number in [0, 1]",
         "bool": "true or false",
         "choice": " or ".join(m["choices"]),
-        "mix": f"mapping from some of {', '.join(m['choices'])} to probabilities summing to 1",
+        "mix": f"mapping from {', '.join(m['choices'])} to probabilities summing to 1, or null (out of play)",
         "text": "a non-empty string",
         "optional_text": "null or a non-empty string",
     }[kind]
@@ -238,17 +238,25 @@ def defaults(cls: type) -> dict[str, Any]:
 
 def policy_mix(mix: Any, key: str, policies: tuple[str, ...]) -> tuple[tuple[str, float], ...]:
     """A's policy mix: a mapping from names among ``policies`` (the config's
-    :data:`cogmodel.config.PARTNER_POLICIES`) to probabilities summing to 1."""
+    :data:`cogmodel.config.PARTNER_POLICIES`) to probabilities summing to 1, or to null. The
+    result, A's policy set with each policy's probability in the mapping's order, holds the
+    policies at a number (0 included: in play, never drawn) and leaves out those at null (out of
+    play), as it leaves out a policy the mapping does not name (a config saved before every
+    policy was a key)."""
     if not isinstance(mix, Mapping) or not mix:
         raise bad(key, mix, f"a mapping from {policies} to probabilities")
     for name, p in mix.items():
         if name not in policies:
             raise bad(f"{key}.{name}", p, f"policy names among {policies}")
-        floating(mix, key, name)
-    total = sum(float(p) for p in mix.values())
+        if p is not None:
+            floating(mix, key, name)
+    played = {k: v for k, v in mix.items() if v is not None}
+    if not played:
+        raise bad(key, mix, f"a mapping from {policies} to probabilities, at least one of them a number")
+    total = sum(float(p) for p in played.values())
     if abs(total - 1.0) > 1e-6:
         raise bad(key, mix, f"probabilities summing to 1 (they sum to {total:g})")
-    return tuple((str(k), float(v)) for k, v in mix.items())
+    return tuple((str(k), float(v)) for k, v in played.items())
 
 
 def as_dict(cfg: Any) -> dict:

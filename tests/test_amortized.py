@@ -161,7 +161,10 @@ def test_points_are_checked_as_their_own_keys_and_move_a_config():
     point = parse_point(OmegaConf.create({"cog": {"rho_ocular": 0.05, "fixation_ms": None}, "p_stag": 0.7}))
     assert point == {"rho_ocular": 0.05, "p_stag": 0.7}
     moved = config_at(base, point)
-    assert moved.cog.rho_ocular == 0.05 and dict(moved.env.partner_mix) == {"stag": 0.7, "plant": pytest.approx(0.3)}
+    assert moved.cog.rho_ocular == 0.05 and {k: p for k, p in moved.env.partner_mix.items() if p is not None} == {
+        "stag": 0.7,
+        "plant": pytest.approx(0.3),
+    }
     assert base.cog.rho_ocular != 0.05  # a copy
     for bad, key in (
         ({"cog": {"rho_ocular": -1.0}}, "cog.rho_ocular"),

@@ -24,7 +24,7 @@ def _app(*args, cwd=ROOT):
 def test_composed_defaults_are_the_spec_numbers():
     cfg = compose_config(config_name="baselines")
     assert cfg.env.width == 5 and cfg.env.height == 5 and cfg.env.max_steps == 30
-    assert dict(cfg.env.partner_mix) == {"stag": 0.8, "plant": 0.2}
+    assert {k: p for k, p in cfg.env.partner_mix.items() if p is not None} == {"stag": 0.8, "plant": 0.2}
     assert cfg.cog.rho_ocular == 0.01 and cfg.cog.rho_smear == 0.3 and cfg.cog.fixation_ms == 200.0
     assert cfg.episodes == 10000
 

@@ -14,7 +14,7 @@ from cogmodel.env.engine import StagHunt
 from cogmodel.migrate import ADDED_KEYS
 from cogmodel.schema import ConfigError
 
-from conftest import compose_smoke
+from conftest import compose_config, compose_smoke
 
 
 def assert_error(overrides: dict, *fragments: str):
@@ -213,8 +213,11 @@ def test_a_saved_config_from_before_a_key_existed_reads_with_the_value_it_ran_at
     composed = OmegaConf.to_container(compose_smoke(), resolve=True)
     old = copy.deepcopy(composed)
     for dotted in ADDED_KEYS:
-        section, leaf = dotted.rsplit(".", 1)
-        del old[section][leaf]
+        *path, leaf = dotted.split(".")
+        node = old
+        for part in path:
+            node = node[part]
+        del node[leaf]
     rundir.write_config(old, tmp_path / rundir.CONFIG)
     rundir.write_table([{"update": 1}], tmp_path / rundir.METRICS)  # results, so a resume compares configs
     _, run = run_config(tmp_path)
@@ -226,3 +229,46 @@ def test_a_saved_config_from_before_a_key_existed_reads_with_the_value_it_ran_at
     rundir.write_config(old, tmp_path / rundir.CONFIG)
     with pytest.raises(ConfigError, match="train.ent_coef"):
         run_config(tmp_path)
+
+
+@pytest.mark.parametrize(
+    "overrides, policy_set",
+    [
+        ([], {"stag": 0.8, "plant": 0.2}),
+        (
+            ["env.partner_mix={stag:0.2,plant:0.2,switcher:0.15,hesitant:0.15,follower:0.15,noisy:0.15}"],
+            {"stag": 0.2, "plant": 0.2, "switcher": 0.15, "hesitant": 0.15, "follower": 0.15, "noisy": 0.15},
+        ),
+        (["env.partner_mix.switcher=0.5", "env.partner_mix.stag=0.3"], {"stag": 0.3, "plant": 0.2, "switcher": 0.5}),
+        (["env.partner_mix={stag:1.0,plant:0.0}"], {"stag": 1.0, "plant": 0.0}),  # 0: in play, never drawn
+        (
+            ["++env.partner_mix={stag:0.0,plant:0.0,switcher:1.0,hesitant:0.0,follower:0.0,noisy:0.0}"],
+            {"stag": 0.0, "plant": 0.0, "switcher": 1.0, "hesitant": 0.0, "follower": 0.0, "noisy": 0.0},
+        ),
+        (["env.partner_mix.plant=null", "env.partner_mix.stag=1"], {"stag": 1.0}),  # null: out of play
+    ],
+)
+def test_every_policy_of_a_is_a_key_and_a_s_policy_set_is_the_policies_at_a_number(overrides, policy_set):
+    """conf/env/stag_hunt.yaml names all six policies, so a plain override sets any; the parsed
+    mix (the engine's draw, the intent head's classes, the step tables' columns) holds the
+    policies at a number, in the config's order, and leaves out those at null."""
+    from cogmodel.config import PARTNER_POLICIES
+
+    cfg = compose_config(overrides)
+    assert list(cfg.env.partner_mix) == list(PARTNER_POLICIES)
+    env = parse(cfg)[0]
+    assert env.partner_mix == tuple(policy_set.items())
+    assert StagHunt(env, parse(cfg)[1], 2).partner_names == tuple(policy_set)
+
+
+def test_a_saved_mix_that_names_some_policies_reads_as_it_ran(tmp_path):
+    """A run saved before every policy was a key (its mix names some of them, zeros included)
+    has the policy set it was trained with; a mix with no policy at a number is refused."""
+    composed = OmegaConf.to_container(compose_smoke(), resolve=True)
+    for saved, policy_set in (
+        ({"stag": 1.0, "plant": 0.0}, ("stag", "plant")),
+        ({"stag": 0.5, "plant": 0.0, "noisy": 0.5}, ("stag", "plant", "noisy")),
+    ):
+        rundir.write_config({**composed, "env": {**composed["env"], "partner_mix": saved}}, tmp_path / rundir.CONFIG)
+        assert tuple(n for n, _ in run_config(tmp_path)[1].env.partner_mix) == policy_set
+    assert_error({"env": {"partner_mix": {"stag": None, "plant": None}}}, "env.partner_mix", "at least one")

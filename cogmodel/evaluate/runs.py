@@ -65,7 +65,7 @@ def identity(cfg: DictConfig, run_dir: Path) -> dict:
         "run": str(run_dir),
         "seed": cfg.seed,
         **{f"cog.{k}": v for k, v in cfg.cog.items()},
-        **{f"env.partner_mix.{k}": v for k, v in cfg.env.partner_mix.items()},
+        **{f"env.partner_mix.{k}": v for k, v in cfg.env.partner_mix.items() if v is not None},  # A's policy set
     }
 
 

@@ -12,9 +12,13 @@ rewards:
   stag_alone: -5.0  # reward: B's payoff for reaching the stag without A
   plant: 1.0  # reward: B's payoff for reaching a plant
 move_cost: 0.1  # reward: paid by B for each of UP, DOWN, LEFT, RIGHT; STAND is free
-partner_mix:  # agent A's policies and the probability of drawing each at reset
+partner_mix:  # agent A's policies and the probability of drawing each at reset; A's policy set (the intent head's classes, the observer's prior, the step tables' policy columns) is the policies at a number, 0 included; null: out of play
   stag: 0.8
   plant: 0.2
+  switcher: null
+  hesitant: null
+  follower: null
+  noisy: null
 partners:
   switcher:
     hazard: 0.1  # 1/step: switcher: probability of switching to its other target before each of its moves after the first, until it has switched once (mean 1 / hazard steps to the switch)
