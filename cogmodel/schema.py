@@ -5,9 +5,12 @@ type, range, unit and meaning). :func:`check_key` reads one field's value from a
 its metadata says, :func:`check_keys` every field of a section, and :func:`require` says that a
 section holds exactly its keys. Each check kind (:data:`CHECK_KINDS`) has its function here
 (:func:`integer`, :func:`floating`, :func:`number`, :func:`fraction`, :func:`boolean`,
-:func:`policy_mix`), public so that the sections (cogmodel/config.py, cogmodel/prior.py,
-cogmodel/settings.py) and the apps' checks use them where a check involves other keys. Every
-refusal is a :class:`ConfigError` naming the key, the value and what is allowed (:func:`bad`).
+:func:`policy_mix`, :func:`path`), public so that the sections (cogmodel/config.py,
+cogmodel/prior.py, cogmodel/settings.py) and the apps' checks use them where a check involves
+other keys or reads a key by hand: every path an app asks for goes through :func:`path` (an
+empty one is never the working directory), and every integer through :func:`whole` (``1e3`` is
+1000 in every app). Every refusal is a :class:`ConfigError` naming the key, the value and what
+is allowed (:func:`bad`).
 """
 
 from __future__ import annotations
@@ -114,7 +117,19 @@ def fraction(section: Mapping, prefix: str, key: str) -> float:
 # ---- the schema: each key's default, type, range, unit and meaning, in one place ------------------
 
 # How a key's value is read (:func:`key`'s ``check``), each by its function above or in :func:`check_key`.
-CHECK_KINDS = ("int", "float", "number", "fraction", "bool", "choice", "mix", "text", "optional_text")
+CHECK_KINDS = (
+    "int",
+    "float",
+    "number",
+    "fraction",
+    "bool",
+    "choice",
+    "mix",
+    "text",
+    "optional_text",
+    "path",
+    "optional_path",
+)
 
 
 def key(
@@ -135,9 +150,11 @@ def key(
     ``python -m cogmodel.groups``, never typed by hand), ``doc`` its meaning, ``unit`` its unit.
     ``check`` says how :func:`check_key` reads the value: an ``int`` in [lo, hi], a ``float`` >= lo (>
     lo if ``strict``), any finite ``number``, a ``fraction`` in [0, 1], a ``bool``, a ``choice``
-    among ``choices``, or A's ``mix`` of the policies named in ``choices``. ``name`` is the key's path inside its section where it
-    differs from the field's name (``rewards.plant``); ``note`` names the checks that involve
-    other keys, which the section's ``from_cfg`` makes.
+    among ``choices``, A's ``mix`` of the policies named in ``choices``, a non-empty string
+    (``text``) or a non-empty ``path`` (:func:`path`), either of them ``optional_`` (null
+    allowed). ``name`` is the key's path inside its section where it differs from the field's
+    name (``rewards.plant``); ``note`` names the checks that involve other keys, which the
+    section's ``from_cfg`` makes.
     """
     if check not in CHECK_KINDS:
         raise ValueError(f"check {check!r} not in {CHECK_KINDS}")
@@ -196,6 +213,9 @@ def check_key(section: Mapping, prefix: str, f: Any) -> Any:
         if not isinstance(value, str) or not value.strip():
             raise bad(dotted(prefix, leaf), value, describe(m))
         return value
+    if kind in ("path", "optional_path"):
+        value = section[leaf]
+        return None if value is None and kind == "optional_path" else path(value, dotted(prefix, leaf), describe(m))
     return policy_mix(section[leaf], dotted(prefix, leaf), m["choices"])
 
 
@@ -221,6 +241,8 @@ def describe(m: Mapping) -> str:
         "mix": f"mapping from {', '.join(m['choices'])} to probabilities summing to 1, or null (out of play)",
         "text": "a non-empty string",
         "optional_text": "null or a non-empty string",
+        "path": "a non-empty path",
+        "optional_path": "null or a non-empty path",
     }[kind]
 
 

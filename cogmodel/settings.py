@@ -54,12 +54,12 @@ class SessionConfig:
     token: str | None = key(
         None, "experiment token every URL must carry (?token=...); null: none, loopback only", "", "optional_text"
     )
-    root: str = key("play", "directory of the sessions: <root>/<participant>/<session>/", "", "text")
+    root: str = key("play", "directory of the sessions: <root>/<participant>/<session>/", "", "path")
     consent: str | None = key(
         None,
         "HTML file of the information and consent screen; null: cogmodel/play/static/consent.html",
         "",
-        "optional_text",
+        "optional_path",
     )
     practice: int = key(2, "practice episodes before the recorded ones (never recorded)", "episodes", "int", lo=0)
     episodes: int = key(10, "recorded episodes per session", "episodes", "int", lo=1)

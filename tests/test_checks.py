@@ -322,6 +322,19 @@ def test_bad_fit_keys_are_refused_before_any_training(overrides, message):
         check_fit(compose_config(["+fit=recipe", *overrides], "fit"), compose_config)
 
 
+def test_every_app_reads_an_integer_written_with_an_exponent_as_that_integer():
+    """One rule (schema.whole): 1e2 is 100 in the fit app's hand-read counts as in train's keys."""
+    from cogmodel.config import parse_run
+
+    spec = check_fit(compose_config(["+fit=recipe", "fit.n_trials=1e2", "fit.sampler_seed=1e3"], "fit"), compose_config)
+    assert (spec.n_trials, spec.sampler_seed) == (100, 1000) and isinstance(spec.n_trials, int)
+    assert parse_run(compose_config(["train.total_steps=2e6"])).train.total_steps == 2_000_000
+    with pytest.raises(ConfigError, match=r"'train.lr' = -1 .*> 0"):
+        parse_run(compose_config(["train.lr=-1"]))
+    with pytest.raises(ConfigError, match=r"'train.lr' = 0 .*> 0"):
+        parse_run(compose_config(["train.lr=0"]))
+
+
 def test_a_fit_bound_is_overridden_on_the_command_line():
     spec = check_fit(compose_config(["+fit=recovery", "fit.space.cog.rho_ocular.low=0.02"], "fit"), compose_config)
     assert spec.space["cog.rho_ocular"].low == 0.02 and spec.truth == {"cog.rho_ocular": 0.05, "cog.fixation_ms": 300.0}

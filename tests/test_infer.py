@@ -213,6 +213,14 @@ def test_bad_inferences_are_refused_naming_the_key(amortized_run, change, messag
         parse_infer(_infer(str(amortized_run), **change))
 
 
+def test_an_integer_key_takes_a_whole_number_written_with_an_exponent(amortized_run):
+    """``infer.simulations=1e3`` is 1000, as ``train.total_steps=2e6`` is 2,000,000 (schema.whole)."""
+    spec = parse_infer(_infer(str(amortized_run), simulations=1e3, **{"calibrate.widths": [1e1, 2e1]}))
+    assert spec.simulations == 1000 and isinstance(spec.simulations, int) and spec.calibrate.widths == (10, 20)
+    with pytest.raises(ConfigError, match=r"'infer.simulations' = 1500.5 .*integer >= 2"):
+        parse_infer(_infer(str(amortized_run), simulations=1500.5))
+
+
 def test_an_inference_needs_an_amortized_agent(tmp_path):
     with pytest.raises(ConfigError, match=r"'infer.agent'"):
         parse_infer(_infer(str(tmp_path)))

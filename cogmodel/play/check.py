@@ -10,7 +10,7 @@ from typing import Any
 
 from cogmodel.config import parse
 from cogmodel.memory import threads_of
-from cogmodel.schema import bad, path, require_top
+from cogmodel.schema import bad, require_top
 from cogmodel.settings import SessionConfig
 
 
@@ -31,7 +31,7 @@ def check_play_app(cfg: Any, bind: bool = False) -> SessionConfig:
             raise bad(
                 "play.consent", settings.consent, f"a readable text file (HTML) ({type(error).__name__})"
             ) from None
-    root = Path(path(settings.root, "play.root", "a non-empty path: the sessions' directory"))
+    root = Path(settings.root)
     if root.exists() and not root.is_dir():
         raise bad("play.root", settings.root, "a directory (this path is a file)")
     if bind:
