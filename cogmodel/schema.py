@@ -187,8 +187,8 @@ def section_keys(cls: type) -> tuple[str, ...]:
 def check_key(section: Mapping, prefix: str, f: Any) -> Any:
     """The value of field ``f`` in ``section``, checked as its metadata says (error: ConfigError)."""
     m = f.metadata
-    *path, leaf = key_name(f).split(".")
-    for part in path:
+    *parts, leaf = key_name(f).split(".")
+    for part in parts:
         section, prefix = section[part], dotted(prefix, part)
     kind = m["check"]
     if kind == "int":
