@@ -6,14 +6,17 @@ from __future__ import annotations
 
 import re
 import shlex
+from functools import cache
 from pathlib import Path
 
 import pytest
 from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 from hydra.core.override_parser.overrides_parser import OverridesParser
 
+from cogmodel import rundir
 from cogmodel.callback import APP_CHECKS, check_overrides
 from cogmodel.fit.check import check_fit
+from cogmodel.fit.target import TARGET_STEPS
 from cogmodel.ledger.__main__ import parser
 
 from conftest import compose_config
@@ -101,6 +104,18 @@ def trained_runs(tmp_path_factory) -> dict[str, Path]:
     return {"agent": root / "agent", "specialists": root / "specialist"}
 
 
+@cache
+def _played(agent: Path):
+    """Per-step records of a few episodes of the amortized agent, as step=posterior reads them."""
+    from cogmodel.agent.load import load_agent
+    from cogmodel.config import parse_run
+    from cogmodel.evaluate.records import evaluation_tables
+    from cogmodel.evaluate.runs import check_point
+
+    truth = {"rho_ocular": 0.05, "rho_smear": 0.5, "fixation_ms": 250.0}
+    return evaluation_tables(load_agent(agent)[0], parse_run(check_point(agent, truth)), 4, 11, 4)[0]
+
+
 @pytest.mark.parametrize("line", readme_commands())
 def test_a_readme_command_composes_and_passes_its_checks(line, tmp_path, request):
     target = tmp_path / "target.csv"
@@ -118,10 +133,18 @@ def test_a_readme_command_composes_and_passes_its_checks(line, tmp_path, request
         csv = tmp_path / "steps.csv"
         csv.write_text("participant,session,episode,step,move,gaze_x_deg,gaze_y_deg\np01,s1,0,0,stand,0.1,-0.2\n")
         overrides = [f"csv={csv}" if o.startswith("csv=") else o for o in overrides]
-    if app == "infer":  # a recovery fit's directory, as +fit=amortized_recovery leaves it
-        (tmp_path / "fit").mkdir()
-        (tmp_path / "fit" / "recovery.csv").write_text("truth,parameter\n")
+    if app == "infer" and runs:  # per-step records, and a recovery fit's directory as +fit=amortized_recovery leaves it
+        steps = tmp_path / "target.parquet"
+        rundir.write_table(_played(runs["agent"]), steps)
+        truth = tmp_path / "fit" / "truths" / "0"
+        truth.mkdir(parents=True)
+        rundir.write_table(_played(runs["agent"]), truth / TARGET_STEPS)
+        rows = [f"truths/0,cog.{k},0.05,0.05,0.0,0.1" for k in ("rho_ocular", "rho_smear", "fixation_ms")]
+        (tmp_path / "fit" / "recovery.csv").write_text(
+            "truth,parameter,true,recovered,interval_low,interval_high\n" + "\n".join(rows) + "\n"
+        )
         overrides = [f"recovery={tmp_path / 'fit'}" if o.startswith("recovery=") else o for o in overrides]
+        overrides = [f"target={steps}" if o.startswith("target=") else o for o in overrides]
     every = jobs(app, overrides, multirun)
     # A multirun's first and last jobs (its grid's corners): tests/test_sweeps.py composes every
     # job of each named sweep, and a line's own overrides apply to all of its jobs alike.

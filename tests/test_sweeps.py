@@ -49,7 +49,7 @@ def _jobs(sweep: str) -> list[dict]:
                 "rho_ocular": job.cog.rho_ocular,
                 "rho_smear": job.cog.rho_smear,
                 "fixation_ms": job.cog.fixation_ms,
-                "mix": dict(job.env.partner_mix),
+                "mix": dict(run.env.partner_mix),  # A's policy set: the policies at a number
                 "anneal_gaze_ent": job.train.anneal_gaze_ent,
                 "n_scales": job.cog.n_scales,
                 "gaze": job.agent.gaze,
