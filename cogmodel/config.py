@@ -95,9 +95,12 @@ class EnvConfig:
     )
     reward_plant: float = key(1.0, "B's payoff for reaching a plant", "reward", "number", name="rewards.plant")
     move_cost: float = key(0.1, "paid by B for each of UP, DOWN, LEFT, RIGHT; STAND is free", "reward")
+    # Every policy is a key, so that a plain override sets any of them; one at null is out of play.
     partner_mix: tuple[tuple[str, float], ...] = key(
-        {"stag": 0.8, "plant": 0.2},
-        "agent A's policies and the probability of drawing each at reset",
+        {"stag": 0.8, "plant": 0.2, **{name: None for name in PARTNER_POLICIES[2:]}},
+        "agent A's policies and the probability of drawing each at reset; A's policy set (the intent "
+        "head's classes, the observer's prior, the step tables' policy columns) is the policies at a "
+        "number, 0 included; null: out of play",
         "",
         "mix",
         choices=PARTNER_POLICIES,
@@ -345,7 +348,7 @@ class TrainConfig:
     )
     num_envs: int = key(256, "games stepped together", "games", "int", lo=1)
     rollout_steps: int = key(8, "steps per game between updates (2,048 steps per update)", "steps", "int", lo=1)
-    lr: float = key(1.0e-3, "Adam's step size at the start", "", note="> 0")
+    lr: float = key(1.0e-3, "Adam's step size at the start", "", strict=True)  # at 0 the weights never move
     anneal_lr: bool = key(True, "the step size falls linearly to 0 at the last update", "", "bool")
     gamma: float = key(0.99, "discount per step", "", "fraction")
     gae_lambda: float = key(0.95, "GAE's lambda", "", "fraction")
@@ -358,7 +361,7 @@ class TrainConfig:
     )
     vf_coef: float = key(0.5, "weight of the value loss", "")
     intent_coef: float = key(0.5, "weight of the intent head's cross-entropy against A's drawn policy", "")
-    max_grad_norm: float = key(0.5, "gradient norm clip", "", note="> 0")
+    max_grad_norm: float = key(0.5, "gradient norm clip", "", strict=True)  # at 0 no step moves the weights
     epochs: int = key(4, "passes over each rollout", "", "int", lo=1)
     minibatches: int = key(
         4, "minibatches per pass, each of whole episode segments", "", "int", lo=1, note="at most num_envs"
@@ -419,9 +422,6 @@ class TrainConfig:
         require(c, prefix, section_keys(cls))
         values = check_keys(cls, c, prefix, eval_seed=0)
         values["eval_seed"] = integer(c, prefix, "eval_seed", 0, INT_MAX - values["eval_episodes"])
-        for name in ("lr", "max_grad_norm"):  # at 0 the weights never move
-            if values[name] == 0.0:
-                raise bad(f"{prefix}.{name}", 0.0, "a finite number > 0")
         if values["total_steps"] < values["num_envs"] * values["rollout_steps"]:
             raise bad(
                 f"{prefix}.total_steps",
@@ -465,7 +465,7 @@ def load_config(overrides: Mapping | None = None) -> DictConfig:
             if key in overrides:
                 section = as_dict(overrides[key])
                 if key == "env" and "partner_mix" in section:
-                    # A mix replaces the default one whole: a policy left out has probability 0.
+                    # A mix replaces the default one whole: a policy left out is out of play.
                     base.env.partner_mix = section["partner_mix"]
                 base[key] = OmegaConf.merge(base[key], section)
     return base

@@ -16,6 +16,11 @@ ADDED_KEYS: dict[str, Any] = {
     "cog.half_res_deg": 2.3,
     "train.init": None,
     "train.device": "cpu",
+    # Every one of A's policies a key of the mix: a saved mix that does not name one ran without it.
+    "env.partner_mix.switcher": None,
+    "env.partner_mix.hesitant": None,
+    "env.partner_mix.follower": None,
+    "env.partner_mix.noisy": None,
 }
 
 

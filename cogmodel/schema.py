@@ -5,9 +5,12 @@ type, range, unit and meaning). :func:`check_key` reads one field's value from a
 its metadata says, :func:`check_keys` every field of a section, and :func:`require` says that a
 section holds exactly its keys. Each check kind (:data:`CHECK_KINDS`) has its function here
 (:func:`integer`, :func:`floating`, :func:`number`, :func:`fraction`, :func:`boolean`,
-:func:`policy_mix`), public so that the sections (cogmodel/config.py, cogmodel/prior.py,
-cogmodel/settings.py) and the apps' checks use them where a check involves other keys. Every
-refusal is a :class:`ConfigError` naming the key, the value and what is allowed (:func:`bad`).
+:func:`policy_mix`, :func:`path`), public so that the sections (cogmodel/config.py,
+cogmodel/prior.py, cogmodel/settings.py) and the apps' checks use them where a check involves
+other keys or reads a key by hand: every path an app asks for goes through :func:`path` (an
+empty one is never the working directory), and every integer through :func:`whole` (``1e3`` is
+1000 in every app). Every refusal is a :class:`ConfigError` naming the key, the value and what
+is allowed (:func:`bad`).
 """
 
 from __future__ import annotations
@@ -47,12 +50,28 @@ def dotted(prefix: str, key: str) -> str:
     return f"{prefix}.{key}" if prefix else key
 
 
+def whole(value: Any) -> Any:
+    """A value as every integer key reads it: a float of integer value (``1e3``, ``2e6``: YAML and
+    Hydra read a number written with an exponent as a float) as that integer, any other value as
+    it is (to be checked as it is)."""
+    if isinstance(value, float) and math.isfinite(value) and value.is_integer():
+        return int(value)
+    return value
+
+
+def path(value: Any, key: str, allowed: str = "a non-empty path") -> str:
+    """A path key's value: a string that is neither empty nor blank nor Hydra's ``???`` (an empty
+    path would be read as the working directory), refused naming ``key``, the value and what is
+    ``allowed``."""
+    if not isinstance(value, str) or not value.strip() or value == "???":
+        raise bad(key, value, allowed)
+    return value
+
+
 def integer(section: Mapping, prefix: str, key: str, lo: int, hi: int = INT_MAX) -> int:
     """An integer in [lo, hi]; a float of integer value (``2e6``, as YAML and Hydra read it) is
-    taken as that integer."""
-    value = section[key]
-    if isinstance(value, float) and math.isfinite(value) and value.is_integer():
-        value = int(value)
+    taken as that integer (:func:`whole`)."""
+    value = whole(section[key])
     if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
         raise bad(
             dotted(prefix, key),
@@ -98,7 +117,19 @@ def fraction(section: Mapping, prefix: str, key: str) -> float:
 # ---- the schema: each key's default, type, range, unit and meaning, in one place ------------------
 
 # How a key's value is read (:func:`key`'s ``check``), each by its function above or in :func:`check_key`.
-CHECK_KINDS = ("int", "float", "number", "fraction", "bool", "choice", "mix", "text", "optional_text")
+CHECK_KINDS = (
+    "int",
+    "float",
+    "number",
+    "fraction",
+    "bool",
+    "choice",
+    "mix",
+    "text",
+    "optional_text",
+    "path",
+    "optional_path",
+)
 
 
 def key(
@@ -119,9 +150,11 @@ def key(
     ``python -m cogmodel.groups``, never typed by hand), ``doc`` its meaning, ``unit`` its unit.
     ``check`` says how :func:`check_key` reads the value: an ``int`` in [lo, hi], a ``float`` >= lo (>
     lo if ``strict``), any finite ``number``, a ``fraction`` in [0, 1], a ``bool``, a ``choice``
-    among ``choices``, or A's ``mix`` of the policies named in ``choices``. ``name`` is the key's path inside its section where it
-    differs from the field's name (``rewards.plant``); ``note`` names the checks that involve
-    other keys, which the section's ``from_cfg`` makes.
+    among ``choices``, A's ``mix`` of the policies named in ``choices``, a non-empty string
+    (``text``) or a non-empty ``path`` (:func:`path`), either of them ``optional_`` (null
+    allowed). ``name`` is the key's path inside its section where it differs from the field's
+    name (``rewards.plant``); ``note`` names the checks that involve other keys, which the
+    section's ``from_cfg`` makes.
     """
     if check not in CHECK_KINDS:
         raise ValueError(f"check {check!r} not in {CHECK_KINDS}")
@@ -154,8 +187,8 @@ def section_keys(cls: type) -> tuple[str, ...]:
 def check_key(section: Mapping, prefix: str, f: Any) -> Any:
     """The value of field ``f`` in ``section``, checked as its metadata says (error: ConfigError)."""
     m = f.metadata
-    *path, leaf = key_name(f).split(".")
-    for part in path:
+    *parts, leaf = key_name(f).split(".")
+    for part in parts:
         section, prefix = section[part], dotted(prefix, part)
     kind = m["check"]
     if kind == "int":
@@ -180,6 +213,9 @@ def check_key(section: Mapping, prefix: str, f: Any) -> Any:
         if not isinstance(value, str) or not value.strip():
             raise bad(dotted(prefix, leaf), value, describe(m))
         return value
+    if kind in ("path", "optional_path"):
+        value = section[leaf]
+        return None if value is None and kind == "optional_path" else path(value, dotted(prefix, leaf), describe(m))
     return policy_mix(section[leaf], dotted(prefix, leaf), m["choices"])
 
 
@@ -202,9 +238,11 @@ def describe(m: Mapping) -> str:
         "fraction": "number in [0, 1]",
         "bool": "true or false",
         "choice": " or ".join(m["choices"]),
-        "mix": f"mapping from some of {', '.join(m['choices'])} to probabilities summing to 1",
+        "mix": f"mapping from {', '.join(m['choices'])} to probabilities summing to 1, or null (out of play)",
         "text": "a non-empty string",
         "optional_text": "null or a non-empty string",
+        "path": "a non-empty path",
+        "optional_path": "null or a non-empty path",
     }[kind]
 
 
@@ -222,17 +260,25 @@ def defaults(cls: type) -> dict[str, Any]:
 
 def policy_mix(mix: Any, key: str, policies: tuple[str, ...]) -> tuple[tuple[str, float], ...]:
     """A's policy mix: a mapping from names among ``policies`` (the config's
-    :data:`cogmodel.config.PARTNER_POLICIES`) to probabilities summing to 1."""
+    :data:`cogmodel.config.PARTNER_POLICIES`) to probabilities summing to 1, or to null. The
+    result, A's policy set with each policy's probability in the mapping's order, holds the
+    policies at a number (0 included: in play, never drawn) and leaves out those at null (out of
+    play), as it leaves out a policy the mapping does not name (a config saved before every
+    policy was a key)."""
     if not isinstance(mix, Mapping) or not mix:
         raise bad(key, mix, f"a mapping from {policies} to probabilities")
     for name, p in mix.items():
         if name not in policies:
             raise bad(f"{key}.{name}", p, f"policy names among {policies}")
-        floating(mix, key, name)
-    total = sum(float(p) for p in mix.values())
+        if p is not None:
+            floating(mix, key, name)
+    played = {k: v for k, v in mix.items() if v is not None}
+    if not played:
+        raise bad(key, mix, f"a mapping from {policies} to probabilities, at least one of them a number")
+    total = sum(float(p) for p in played.values())
     if abs(total - 1.0) > 1e-6:
         raise bad(key, mix, f"probabilities summing to 1 (they sum to {total:g})")
-    return tuple((str(k), float(v)) for k, v in mix.items())
+    return tuple((str(k), float(v)) for k, v in played.items())
 
 
 def as_dict(cfg: Any) -> dict:
