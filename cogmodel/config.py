@@ -489,9 +489,10 @@ class RunConfig:
     prior: PriorConfig | None  # per-game draws of the eyes and A's mix (conf/prior/); None: every game at cog's values
 
 
-def parse_run(cfg: Any) -> RunConfig:
-    """A checked :class:`RunConfig` from a composed ``conf/train.yaml``."""
-    env, cog = parse(cfg)
+def parse_run(cfg: Any, game: tuple[EnvConfig, CogConfig] | None = None) -> RunConfig:
+    """A checked :class:`RunConfig` from a composed ``conf/train.yaml``; ``game``: its ``env`` and
+    ``cog`` sections already parsed (:func:`parse`), by a caller checking many configs of one game."""
+    env, cog = parse(cfg) if game is None else game
     train = TrainConfig.from_cfg(cfg["train"])
     # Training game i is seeded seed * num_envs + i, a torch.long.
     seed = integer(cfg, "", "seed", 0, INT_MAX // train.num_envs - 1)

@@ -15,6 +15,7 @@ is allowed (:func:`bad`).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 from dataclasses import field, fields
@@ -179,15 +180,27 @@ def key_name(f: Any) -> str:
     return f.metadata.get("name") or f.name
 
 
+@functools.cache
 def section_keys(cls: type) -> tuple[str, ...]:
     """The top-level config keys of a section, in order (each key defined once, in its field)."""
     return tuple(dict.fromkeys(key_name(f).split(".")[0] for f in fields(cls)))
 
 
+# A fit's checks read every key of thousands of configs: a section's fields and each field's key
+# path are read once per process.
+section_fields = functools.cache(fields)
+
+
+@functools.cache
+def key_path(f: Any) -> tuple[str, ...]:
+    """A field's key inside its section, split at its dots: ``("rewards", "plant")``."""
+    return tuple(key_name(f).split("."))
+
+
 def check_key(section: Mapping, prefix: str, f: Any) -> Any:
     """The value of field ``f`` in ``section``, checked as its metadata says (error: ConfigError)."""
     m = f.metadata
-    *parts, leaf = key_name(f).split(".")
+    *parts, leaf = key_path(f)
     for part in parts:
         section, prefix = section[part], dotted(prefix, part)
     kind = m["check"]
@@ -222,7 +235,7 @@ def check_key(section: Mapping, prefix: str, f: Any) -> Any:
 def check_keys(cls: type, c: Mapping, prefix: str, **given: Any) -> dict[str, Any]:
     """Every field of ``cls`` read from section ``c`` by :func:`check_key`, except those ``given``
     (``c`` holds exactly the section's keys: :func:`require`)."""
-    return {f.name: given[f.name] if f.name in given else check_key(c, prefix, f) for f in fields(cls)}
+    return {f.name: given[f.name] if f.name in given else check_key(c, prefix, f) for f in section_fields(cls)}
 
 
 def describe(m: Mapping) -> str:
@@ -291,7 +304,7 @@ def as_dict(cfg: Any) -> dict:
 def require_nested(c: Mapping, prefix: str, cls: type, node: str, path: tuple[str, ...] = ()) -> None:
     """Subsection ``node.path`` of section ``c`` (``rewards``, ``partners``, ``partners.noisy``)
     holds exactly the keys its fields name, and so does every subsection below it."""
-    names = [tuple(key_name(f).split(".")) for f in fields(cls)]
+    names = [key_path(f) for f in section_fields(cls)]
     at = (node, *path)
     below = tuple(dict.fromkeys(n[len(at)] for n in names if n[: len(at)] == at and len(n) > len(at)))
     section = c

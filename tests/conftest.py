@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import shutil
 from collections import deque
 from collections.abc import Sequence
@@ -34,6 +35,20 @@ def compose_config(
     """The config an app composes: conf/``config_name``.yaml with Hydra ``overrides``, through
     Hydra's compose API (the one way every test builds an app's config). With the default
     ``config_name`` it is a :data:`cogmodel.fit.space.Compose`."""
+    if return_hydra_config:  # hydra.runtime holds the working directory at composition: never reused
+        return _compose(overrides, config_name, True)
+    key = (tuple(overrides), config_name)
+    if key not in _COMPOSED:
+        _COMPOSED[key] = _compose(overrides, config_name, False)
+    return copy.deepcopy(_COMPOSED[key])  # a test may change its config: each gets its own
+
+
+# Each composition once per test process: conf/ does not change while tests run, and Hydra's
+# composition (about 0.3 s) is most of many tests' time, since checks compose a fit's trial grid.
+_COMPOSED: dict[tuple, DictConfig] = {}
+
+
+def _compose(overrides: Sequence[str], config_name: str, return_hydra_config: bool) -> DictConfig:
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         return compose(config_name=config_name, overrides=list(overrides), return_hydra_config=return_hydra_config)
 

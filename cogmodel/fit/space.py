@@ -16,7 +16,7 @@ from typing import Any
 import optuna
 from omegaconf import DictConfig, OmegaConf
 
-from cogmodel.config import parse_run
+from cogmodel.config import parse, parse_run
 from cogmodel.schema import ConfigError
 
 Compose = Callable[[list[str]], DictConfig]  # overrides -> a composed conf/train.yaml
@@ -206,12 +206,16 @@ def check_space(space: dict[str, Dimension], overrides: list[str], base: DictCon
     # A plain copy updated in place, point by point: parse_run reads plain mappings as well, and
     # OmegaConf's own update and conversion cost about 1 ms a point, most of a large grid's time.
     scratch = OmegaConf.to_container(base, resolve=True)
+    games: dict[str, tuple] = {}  # the game and eyes parsed once per distinct env and cog: most spaces keep them
     for values in grid:
         for k, v in zip(keys, values):
             *path, name = k.split(".")
             functools.reduce(dict.__getitem__, path, scratch)[name] = v
         try:
-            parse_run(scratch)
+            game = repr((scratch["env"], scratch["cog"]))
+            if game not in games:
+                games[game] = parse(scratch)
+            parse_run(scratch, games[game])
         except ConfigError as error:
             raise ConfigError(
                 f"config key 'fit.space' can draw {dict(zip(keys, values))}, which is refused: {error}"
