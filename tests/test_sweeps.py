@@ -61,19 +61,24 @@ def _jobs(sweep: str) -> list[dict]:
 @pytest.mark.parametrize(
     "sweep, expected",
     [
-        (
+        pytest.param(  # 36 compositions (10 s): the large sweeps' expansions wait for the slow checks
             "noise",
             [
                 {"rho_ocular": o, "rho_smear": s, "seed": seed}
                 for o, s, seed in itertools.product([0.0, 0.01, 0.05, 0.1], [0.0, 0.3, 1.0], [0, 1, 2])
             ],
+            marks=pytest.mark.slow,
         ),
         (
             "fixation",
             [{"fixation_ms": f, "seed": seed} for f, seed in itertools.product([100, 200, 300, 400], [0, 1, 2])],
         ),
         ("mix", [{"mix": m, "seed": seed} for m, seed in itertools.product(MIXES, [0, 1, 2])]),
-        ("partners", [{"mix": m, "seed": seed} for m, seed in itertools.product(PARTNER_MIXES, [0, 1, 2])]),
+        pytest.param(
+            "partners",
+            [{"mix": m, "seed": seed} for m, seed in itertools.product(PARTNER_MIXES, [0, 1, 2])],
+            marks=pytest.mark.slow,
+        ),
         (
             "gaze_bonus",
             [{"anneal_gaze_ent": a, "seed": seed} for a, seed in itertools.product([False, True], [0, 1, 2])],
@@ -85,7 +90,7 @@ def _jobs(sweep: str) -> list[dict]:
                 for g, seed in itertools.product(["learned", "centre"], [0, 1, 2])
             ],
         ),
-        pytest.param(  # 30 compositions (8 s): behind the slow marker, for the fast suite's time
+        pytest.param(  # 30 compositions (8 s)
             "ledger",
             [{**point, "seed": seed} for point, seed in itertools.product(DESIGN, [0, 1, 2])],
             marks=pytest.mark.slow,
@@ -118,12 +123,10 @@ def test_sweeps_expand_to_their_jobs(sweep, expected):
 FIXATION = ["+sweep=fixation", "experiment=smoke", "seed=0", "train.eval_episodes=16"]
 
 
-# submitit_local: the SLURM plugin, run here. The basic launcher's run is fast; the other two start
-# worker processes (10-15 s each), so they wait for the slow checks.
-@pytest.mark.parametrize(
-    "launcher",
-    ["basic", pytest.param("joblib", marks=pytest.mark.slow), pytest.param("submitit_local", marks=pytest.mark.slow)],
-)
+# submitit_local: the SLURM plugin, run here. Each is a real multirun of two trainings (20 s with
+# the basic launcher), so all three wait for the slow checks.
+@pytest.mark.slow
+@pytest.mark.parametrize("launcher", ["basic", "joblib", "submitit_local"])
 def test_tiny_multirun_runs_and_loads(tmp_path, launcher):
     out = tmp_path / "sweep"
     cmd = [

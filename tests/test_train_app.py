@@ -17,7 +17,7 @@ from cogmodel.env.engine import OUTCOMES
 from cogmodel.schema import ConfigError
 from cogmodel.train.loop import schedule, train
 
-from conftest import UNTOLD, compose_config, compose_smoke
+from conftest import SMOKE_RUNS, UNTOLD, compose_config, compose_smoke
 
 ROOT = Path(__file__).resolve().parent.parent
 METRIC_COLUMNS = {
@@ -244,18 +244,26 @@ def test_told_scaling_changes_the_updates_not_the_first_rollout(tmp_path, monkey
     assert not _same_params(_params(tmp_path / "plain"), _params(tmp_path / "told"))
 
 
+def _specialist_smoke(*overrides: str):
+    """The suite's shared smoke specialist's config (conftest's SMOKE_RUNS) with ``overrides``."""
+    return compose_config([*SMOKE_RUNS["specialist_0"], *overrides])
+
+
 @pytest.mark.parametrize(
     "compose",
     [
-        compose_smoke,
+        _specialist_smoke,
         # about 13 s each: the conditioned agents' resumes run with the slow checks
         pytest.param(_amortized_smoke, marks=pytest.mark.slow),
         pytest.param(_untold_smoke, marks=pytest.mark.slow),
     ],
     ids=["default", "amortized", "untold"],
 )
-def test_resumed_crash_reaches_the_uninterrupted_parameters(tmp_path, monkeypatch, compose):
-    train(compose(), tmp_path / "whole")
+def test_resumed_crash_reaches_the_uninterrupted_parameters(tmp_path, monkeypatch, compose, smoke_runs):
+    if compose is _specialist_smoke:  # the uninterrupted run is the suite's shared one: trained once
+        smoke_runs.copy("specialist_0", tmp_path / "whole")
+    else:
+        train(compose(), tmp_path / "whole")
     save, saved = rundir.save, []
 
     def crash_after_second_checkpoint(obj, path):
