@@ -43,7 +43,8 @@ from cogmodel import rundir
 from cogmodel.agent.load import run_config
 from cogmodel.config import parse
 from cogmodel.evaluate.runs import check_point, evaluate_runs, point_dir, point_name, settings_of, trained_runs
-from cogmodel.fit.discrepancy import discrepancy, read_target, statistics
+from cogmodel.fit.discrepancy import discrepancy, statistics
+from cogmodel.infer.target import read_target
 from cogmodel.prior import PRIOR_PARAMS, fixed_values
 from cogmodel.schema import CONF_DIR, ConfigError
 

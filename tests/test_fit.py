@@ -17,13 +17,14 @@ from omegaconf import OmegaConf
 from cogmodel import rundir
 from cogmodel.agent.load import load_agent
 from cogmodel.fit import space as fit_space
-from cogmodel.fit.discrepancy import MISSING_Z, SD_FLOOR, discrepancy, episodes_of, read_target, statistics
+from cogmodel.fit.discrepancy import MISSING_Z, SD_FLOOR, discrepancy, statistics
 from cogmodel.fit.report import write_report
 from cogmodel.fit.space import at_point
 from cogmodel.fit.spec import FitSpec
 from cogmodel.fit.storage import make_storage, run_number
 from cogmodel.fit.target import model_records
 from cogmodel.fit.worker import run_worker
+from cogmodel.infer.target import episodes_of, read_target
 from cogmodel.schema import ConfigError
 
 from conftest import compose_config

@@ -7,7 +7,8 @@ import pandas as pd
 import pytest
 
 from analysis import gap
-from cogmodel.fit.discrepancy import discrepancy, read_target, statistics
+from cogmodel.fit.discrepancy import discrepancy, statistics
+from cogmodel.infer.target import read_target
 from cogmodel.train.loop import train
 
 from conftest import compose_config

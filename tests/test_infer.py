@@ -19,7 +19,7 @@ from omegaconf import OmegaConf
 
 from cogmodel import rundir
 from cogmodel.config import EnvConfig, parse
-from cogmodel.fit.space import Dimension
+from cogmodel.infer.box import Dimension
 from cogmodel.infer.estimator import GaussianEnsemble, _train_gaussian
 from cogmodel.infer.features import FEATURE_GROUPS, episode_features, feature_names, landing_offset_deg
 from cogmodel.infer.posterior import grid_posterior, interval

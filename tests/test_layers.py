@@ -24,6 +24,14 @@ LAYERS = [
     ("cogmodel.agent", "cogmodel.memory"),
     ("cogmodel.train",),
     ("cogmodel.evaluate",),
+    # What every method shares: the prior's box, the target, the simulator, the summaries and the diagnostics.
+    (
+        "cogmodel.infer.box",
+        "cogmodel.infer.target",
+        "cogmodel.infer.simulator",
+        "cogmodel.infer.features",
+    ),
+    # The methods (fit, infer's estimators) on that layer, and what reads their results.
     ("cogmodel.fit", "cogmodel.infer", "analysis", "cogmodel.play", "cogmodel.ingest", "cogmodel.baselines_check"),
     ("cogmodel.ledger",),  # keeps agents with their evaluation, read as inference reads targets
     ("cogmodel.callback", "cogmodel.baselines"),

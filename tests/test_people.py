@@ -11,8 +11,9 @@ from omegaconf import OmegaConf
 
 from cogmodel import rundir
 from cogmodel.evaluate.people import PERSON_COLUMNS, find_sessions
-from cogmodel.fit.discrepancy import STEP_COLUMNS, episodes_of, read_target, statistics
+from cogmodel.fit.discrepancy import statistics
 from cogmodel.fit.spec import FitSpec
+from cogmodel.infer.target import STEP_COLUMNS, episodes_of, read_target
 from cogmodel.schema import ConfigError
 
 from conftest import compose_config

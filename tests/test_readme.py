@@ -16,7 +16,7 @@ from hydra.core.override_parser.overrides_parser import OverridesParser
 from cogmodel import rundir
 from cogmodel.callback import APP_CHECKS, check_overrides
 from cogmodel.fit.check import check_fit
-from cogmodel.fit.target import TARGET_STEPS
+from cogmodel.infer.target import TARGET_STEPS
 from cogmodel.ledger.__main__ import parser
 
 from conftest import compose_config

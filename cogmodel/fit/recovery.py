@@ -26,9 +26,12 @@ from cogmodel import rundir
 from cogmodel.agent.load import load_agent, run_config
 from cogmodel.fit.report import write_report
 from cogmodel.fit.space import Compose
-from cogmodel.fit.spec import FitSpec, prior_keys, specialist_truth
-from cogmodel.fit.target import TARGET_STEPS, locked_target, target_records
+from cogmodel.fit.spec import FitSpec
+from cogmodel.fit.target import target_records
 from cogmodel.fit.worker import run_worker
+from cogmodel.infer import box
+from cogmodel.infer.simulator import specialist_truth
+from cogmodel.infer.target import TARGET_STEPS, locked_target
 
 # A parameter the behaviour identifies: its recovered values follow the truths (Pearson r at
 # least this) and its intervals are narrower than this share of its range (median).
@@ -38,22 +41,10 @@ IDENTIFIED_WIDTH = 0.5
 
 def draw_truths(spec: FitSpec) -> list[dict[str, float]]:
     """``fit.truths`` points of the agent's prior over the space's keys, each drawn as the prior
-    draws it (uniform, or uniform in log for a log-uniform prior) within the space's range."""
+    draws it (uniform, or uniform in log for a log-uniform prior) within the space's range,
+    seeded ``fit.sampler_seed`` (cogmodel/infer/box.py)."""
     run = run_config(spec.agent)[1]
-    names = prior_keys(run)
-    rng = np.random.default_rng(spec.sampler_seed)
-    truths = []
-    for _ in range(spec.truths):
-        point = {}
-        for key, dim in spec.space.items():
-            if dim.choices is not None:
-                point[key] = float(dim.choices[rng.integers(len(dim.choices))])
-            elif run.prior[names[key]].dist == "log_uniform":
-                point[key] = float(math.exp(rng.uniform(math.log(dim.low), math.log(dim.high))))
-            else:
-                point[key] = float(rng.uniform(dim.low, dim.high))
-        truths.append(point)
-    return truths
+    return box.draw_truths(spec.space, spec.truths, spec.sampler_seed, box.log_keys(run, spec.space))
 
 
 def recovery_fits(spec: FitSpec, fit_dir: Path) -> list[tuple[str, FitSpec, Path]]:

@@ -14,10 +14,10 @@ import pandas as pd
 
 from cogmodel import rundir
 from cogmodel.fit.bootstrap import STATS, bootstrap
-from cogmodel.fit.discrepancy import Moments, moments, read_target
+from cogmodel.fit.discrepancy import Moments, moments
 from cogmodel.fit.space import at_point
 from cogmodel.fit.spec import FitSpec
-from cogmodel.fit.target import TARGET_STEPS
+from cogmodel.infer.target import TARGET_STEPS, read_target
 
 MOMENTS = "moments"  # a fit directory's folder of each trial's evaluation moments (<number>.npz)
 

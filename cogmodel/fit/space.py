@@ -1,6 +1,6 @@
-"""A fit's search space: each key's range or list of choices (:class:`Dimension`), read from
-``fit.space`` and checked, before any training, so that every point it can draw passes
-config.py's checks.
+"""A trained fit's search space: which keys a search may name, and the check, before any
+training, that every point the space can draw (its :class:`cogmodel.infer.box.Dimension` each)
+passes config.py's checks.
 """
 
 from __future__ import annotations
@@ -10,17 +10,15 @@ import functools
 import itertools
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
-import optuna
 from omegaconf import DictConfig, OmegaConf
 
 from cogmodel.config import parse_run
+from cogmodel.infer.box import Dimension
 from cogmodel.schema import ConfigError
 
 Compose = Callable[[list[str]], DictConfig]  # overrides -> a composed conf/train.yaml
-SECTIONS = ("cog", "train", "agent")  # config sections a search space may name
 # Keys that change how a run is carried out or measured but not what it learns, each with why:
 # searching them would only fit evaluation noise or speed (patterns as fnmatch reads them).
 NOT_LEARNED = {
@@ -33,44 +31,12 @@ NOT_LEARNED = {
     "train.checkpoint_every": "a resumed run ends with the same weights as an uninterrupted one",
     "train.eval_*": "the in-training evaluation measures the agent, it does not train it",
 }
-INT_CHECKS = 1024  # most values of an integer range: each is checked (divisibility rules); a wider one needs a step
 GRID_CHECKS = 4096  # most points of a space checked as a full grid of every key's check points
-KIND_NAMES = {bool: "true or false", int: "integers", float: "numbers", str: "strings"}  # what a search can draw
 
 
 def at_point(overrides: list[str], params: dict[str, Any]) -> list[str]:
     """The training overrides of one point of a search space: the fit's, then ``key=value`` each."""
     return [*overrides, *(f"{k}={v!r}" for k, v in params.items())]
-
-
-@dataclass(frozen=True)
-class Dimension:
-    """One key of a search space: the range [low, high], drawn as integers for an integer key and
-    on a log scale if ``log``, or (``choices`` not None) one of a list of values; for choices
-    ``low`` and ``high`` are their least and greatest where they are numbers (else None)."""
-
-    low: Any
-    high: Any
-    log: bool
-    integer: bool
-    choices: tuple | None = None
-    step: int = 1  # of an integer range: drawn from low, low + step, ... <= high
-
-    def suggest(self, trial: optuna.Trial, key: str) -> Any:
-        if self.choices is not None:
-            return trial.suggest_categorical(key, list(self.choices))
-        if self.integer:
-            return trial.suggest_int(key, self.low, self.high, log=self.log, step=self.step)
-        return trial.suggest_float(key, self.low, self.high, log=self.log)
-
-    def check_points(self) -> tuple:
-        """The values the space's checks try: every choice, every value of an integer range (at
-        most ``INT_CHECKS``, :func:`dimension` refuses more), both ends of a number range."""
-        if self.choices is not None:
-            return self.choices
-        if self.integer:
-            return tuple(range(self.low, self.high + 1, self.step))
-        return self.low, self.high
 
 
 def not_learned(key: str) -> str | None:
@@ -83,106 +49,6 @@ def kind_of(run: Any, base: DictConfig, section: str, name: str) -> type:
     key config.py names otherwise)."""
     value = getattr(getattr(run, section), name, base[section][name])
     return next((t for t in (bool, int, float, str) if isinstance(value, t)), object)
-
-
-def is_kind(value: Any, kind: type) -> bool:
-    """``value`` is a ``kind`` value as config.py reads one (a number key also takes an integer)."""
-    if isinstance(value, bool):
-        return kind is bool
-    if kind is float:
-        return isinstance(value, (int, float)) and math.isfinite(value)
-    return isinstance(value, kind)
-
-
-def dimension(key: str, dim: Any, kind: type) -> Dimension:
-    """The checked search-space entry ``fit.space.<key>`` of a key parsed to ``kind``."""
-    if kind not in KIND_NAMES:
-        raise ConfigError(
-            f"config key 'fit.space' names '{key}', which holds neither a number, true or false nor a "
-            f"string: a search draws only those"
-        )
-    if isinstance(dim, dict) and set(dim) == {"choices"}:
-        choices = dim["choices"]
-        if not isinstance(choices, list) or not choices or not all(is_kind(c, kind) for c in choices):
-            raise ConfigError(
-                f"config key 'fit.space.{key}.choices' = {choices!r} is invalid: allowed a non-empty "
-                f"list of {KIND_NAMES[kind]} ({key}'s type)"
-            )
-        if len(set(choices)) < len(choices):
-            raise ConfigError(f"config key 'fit.space.{key}.choices' = {choices!r} is invalid: allowed distinct values")
-        numbers = kind in (int, float)
-        return Dimension(
-            min(choices) if numbers else None, max(choices) if numbers else None, False, kind is int, tuple(choices)
-        )
-    if not isinstance(dim, dict) or set(dim) - {"low", "high", "log", "step"} or not {"low", "high"} <= set(dim):
-        raise ConfigError(
-            f"config key 'fit.space.{key}' = {dim!r} is invalid: allowed {{low, high, log}} "
-            f"(an integer key also step) or {{choices: [...]}}"
-        )
-    if kind not in (int, float):
-        raise ConfigError(
-            f"config key 'fit.space.{key}' = {dim!r} is invalid: {key} takes "
-            f"{KIND_NAMES[kind]}, so allowed {{choices: [...]}}"
-        )
-    low, high, log = dim["low"], dim["high"], dim.get("log", False)
-    if not isinstance(log, bool):
-        raise ConfigError(f"config key 'fit.space.{key}.log' = {log!r} is invalid: allowed true or false")
-    if not all(is_kind(v, float) for v in (low, high)) or low >= high:
-        raise ConfigError(f"config key 'fit.space.{key}' = {dim!r} is invalid: allowed finite numbers low < high")
-    if kind is int and not all(isinstance(v, int) for v in (low, high)):
-        raise ConfigError(
-            f"config key 'fit.space.{key}' = {dim!r} is invalid: {key} is an integer key, so allowed "
-            f"integers low < high (drawn as integers)"
-        )
-    if log and low <= 0:
-        raise ConfigError(f"config key 'fit.space.{key}.low' = {low!r} is invalid: a log scale needs low > 0")
-    if kind is int:
-        step = dim.get("step", 1)
-        if not is_kind(step, int) or step < 1 or log and step != 1:
-            raise ConfigError(
-                f"config key 'fit.space.{key}.step' = {step!r} is invalid: allowed an integer >= 1 (1 on a log scale)"
-            )
-        values = (high - low) // step + 1
-        if values > INT_CHECKS:
-            raise ConfigError(
-                f"config key 'fit.space.{key}' = {dim!r} is invalid: it draws {values} integers, and "
-                f"each is checked before any training; allowed at most {INT_CHECKS} (give a step of "
-                f"at least {-(-(high - low) // (INT_CHECKS - 1))}, or choices)"
-            )
-        return Dimension(low, high, log, True, step=step)
-    if "step" in dim:
-        raise ConfigError(
-            f"config key 'fit.space.{key}.step' = {dim['step']!r} is invalid: {key} is a number key, "
-            f"drawn from the whole range; allowed only for integer keys"
-        )
-    return Dimension(float(low), float(high), log, False)
-
-
-def flat_keys(mapping: Any, key: str, leaf: Callable[[Any], bool]) -> dict[str, Any]:
-    """``fit.space`` or ``fit.truth`` as ``{"<section>.<key>": value}``: the files and the command
-    line may nest it (``cog: {rho_ocular: ...}``, so ``fit.space.cog.rho_ocular.low=0.2``
-    overrides one bound) or name ``cog.rho_ocular`` in one key; ``leaf`` tells a value from a
-    section."""
-    if not isinstance(mapping, dict):
-        raise ConfigError(
-            f"config key '{key}' = {mapping!r} is invalid: allowed a mapping of <section>.<key> "
-            f"(sections {list(SECTIONS)})"
-        )
-    flat: dict[str, Any] = {}
-    for name, value in mapping.items():
-        name = str(name)
-        if "." not in name and isinstance(value, dict) and not leaf(value):
-            for inner, v in flat_keys(value, f"{key}.{name}", leaf).items():
-                flat[f"{name}.{inner}"] = v
-        elif name in flat:
-            raise ConfigError(f"config key '{key}' names '{name}' twice (nested and dotted); allowed once")
-        else:
-            flat[name] = value
-    return flat
-
-
-def dim_leaf(value: Any) -> bool:
-    return isinstance(value, dict) and bool(set(value) & {"low", "high", "log", "step", "choices"})
 
 
 def check_space(space: dict[str, Dimension], overrides: list[str], base: DictConfig, compose: Compose) -> None:

@@ -10,34 +10,25 @@ and specialists.
 from __future__ import annotations
 
 import re
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
-from cogmodel import rundir
-from cogmodel.agent.load import load_agent, run_config
-from cogmodel.config import EnvConfig, parse, parse_run
-from cogmodel.evaluate.runs import check_point
-from cogmodel.fit.discrepancy import TARGET_FORMS, read_target, target_files
-from cogmodel.fit.space import (
-    NOT_LEARNED,
-    SECTIONS,
-    Compose,
-    Dimension,
-    at_point,
-    check_space,
-    dim_leaf,
-    dimension,
-    flat_keys,
-    is_kind,
-    kind_of,
-    not_learned,
+from cogmodel.config import parse_run
+from cogmodel.fit.space import NOT_LEARNED, Compose, at_point, check_space, kind_of, not_learned
+from cogmodel.infer.box import SECTIONS, Dimension, dim_leaf, dimension, flat_keys, is_kind, prior_space
+from cogmodel.infer.simulator import (
+    AMORTIZED,
+    amortized_agent,
+    amortized_point,
+    config_at,
+    specialist_truth,
+    trained_run,
 )
-from cogmodel.prior import PRIOR_PARAMS, fixed_values
-from cogmodel.schema import ConfigError, key_name, whole
-from cogmodel.schema import path as checked_path
+from cogmodel.infer.target import TARGET_FORMS, check_target_game, read_target
+from cogmodel.schema import ConfigError, whole
 
 PRUNERS = ("median", "threshold", "none")
 OBJECTIVES = {"discrepancy": "minimize", "return": "maximize"}  # fit.objective -> the study's direction
@@ -152,7 +143,7 @@ class FitSpec:
                 )
             space = prior_space(space_cfg, agent_dir, run)
             if truth:
-                _amortized_point(agent_dir, truth, "fit.truth")
+                amortized_point(agent_dir, truth, "fit.truth")
         else:
             base = compose(overrides)
             run = parse_run(base)  # the trials' common settings, checked, and each key's type
@@ -258,128 +249,13 @@ class FitSpec:
         )
 
 
-def check_target_game(
-    target: str, env: EnvConfig, space: dict[str, Dimension], whose: str, key: str = "fit.target"
-) -> None:
-    """Refuse a target played at another game than the fit's ``env``: each of its files whose
-    directory holds a ``config.yaml`` (a session's, a run's) must have the fit's ``env`` section,
-    but for A's mix where the space searches ``p_stag``. A file with no config beside it (records
-    from elsewhere, such as an eye tracker's) is taken to be of the fit's game."""
-    ours = asdict(env)
-    if "p_stag" in space:
-        ours.pop("partner_mix")
-    for file in target_files(target, key):
-        config = file.parent / rundir.CONFIG
-        if not config.is_file():
-            continue
-        try:
-            theirs = asdict(parse(rundir.read_config(config))[0])
-        except (ConfigError, KeyError, TypeError, ValueError) as error:
-            raise ConfigError(
-                f"config key '{key}' = {target!r} is invalid: allowed records whose {config} holds a "
-                f"game's env and cog sections ({error})"
-            ) from None
-        differ = [
-            f"env.{key_name(f)} = {theirs[f.name]!r} there, {ours[f.name]!r} in the fit"
-            for f in fields(EnvConfig)
-            if f.name in ours and theirs[f.name] != ours[f.name]
-        ]
-        if differ:
-            raise ConfigError(
-                f"config key '{key}' = '{target}' is invalid: {file} was played at another game "
-                f"than {whose} ({config}: {'; '.join(differ)}); allowed records of the fit's game"
-                + (" (a fit whose space holds p_stag fits A's mix)" if any("partner_mix" in d for d in differ) else "")
-            )
-
-
 def _fit_bad(key: str, value: Any, allowed: str) -> ConfigError:
     return ConfigError(f"config key 'fit.{key}' = {value!r} is invalid: allowed {allowed}")
 
 
-AMORTIZED = (
-    "an amortized run (python -m cogmodel.train experiment=amortized): a directory with model.pt and "
-    "config.yaml, trained over a prior and told its parameters (agent.conditioned)"
-)
-
-
-def _trained_run(path: Any, key: str, amortized: bool = False) -> tuple[Path, DictConfig]:
-    """A finished training run's directory and saved config (``amortized``: of a run trained
-    over a prior and told its parameters), refused naming ``key``."""
-    checked_path(path, key, "the directory of a trained run" + (f" ({AMORTIZED})" if amortized else ""))
-    run_dir = Path(path)
-    if not (run_dir / rundir.MODEL).is_file():
-        raise ConfigError(
-            f"config key '{key}' = '{path}' is invalid: it holds no {rundir.MODEL} (no trained run "
-            f"there); allowed the directory of a trained run"
-        )
-    try:
-        cfg, run = run_config(run_dir)
-        if amortized and (run.prior is None or not run.agent.conditioned):
-            why = (
-                "trained at one point (no prior)"
-                if run.prior is None
-                else "not told its parameters (agent.conditioned false)"
-            )
-            raise ConfigError(f"that run was {why}; allowed {AMORTIZED}")
-        load_agent(run_dir)  # the network loads: its errors now, not in the first trial
-    except ConfigError as error:
-        raise ConfigError(f"config key '{key}' = '{path}' is invalid: {error}") from None
-    return run_dir, cfg
-
-
-def amortized_agent(path: Any, key: str = "fit.agent") -> tuple[Path, DictConfig]:
-    """``fit.agent`` (or ``key``): the run directory and saved config of an amortized run."""
-    return _trained_run(path, key, amortized=True)
-
-
-def prior_keys(run: Any) -> dict[str, str]:
-    """The search keys of an amortized run's prior, each with its parameter name: ``cog.<name>``
-    for the eyes' parameters its prior varies, ``p_stag`` for A's mix."""
-    return {("p_stag" if n == "p_stag" else f"cog.{n}"): n for n in run.prior.varying}
-
-
-def point_of(params: dict[str, Any]) -> dict[str, float]:
-    """A point of a prior (cogmodel.prior.parse_point's form) from search keys and values."""
-    return {k.removeprefix("cog."): float(v) for k, v in params.items()}
-
-
-def prior_space(space_cfg: dict[str, Any], agent_dir: Path, run: Any, where: str = "fit.space") -> dict[str, Dimension]:
-    """An amortized fit's space (or inference's prior, ``where``): the parameters the agent's prior
-    varies, each within its prior."""
-    keys = prior_keys(run)
-    space = {}
-    for key, dim in space_cfg.items():
-        if key not in keys:
-            raise ConfigError(
-                f"config key '{where}' names '{key}': an amortized agent is read at the parameters its "
-                f"prior varies ({agent_dir}); allowed {sorted(keys)}"
-            )
-        d = dimension(key, dim, float)
-        p = run.prior[keys[key]]
-        if not p.low <= d.low <= d.high <= p.high:
-            raise ConfigError(
-                f"config key '{where}.{key}' = {dim!r} is invalid: it leaves the prior the agent "
-                f"was trained over ({keys[key]} in [{p.low!r}, {p.high!r}]); allowed a range within it"
-            )
-        space[key] = d
-    return space
-
-
-def _amortized_point(agent_dir: Path, params: dict[str, Any], key: str) -> DictConfig:
-    """The agent's config at a point given as search keys (``fit.truth``, a specialist's point)."""
-    keys = prior_keys(run_config(agent_dir)[1])
-    bad = [k for k, v in params.items() if k not in keys or isinstance(v, bool) or not isinstance(v, (int, float))]
-    if bad:
-        raise ConfigError(f"config key '{key}' = {params!r} is invalid: allowed numbers for some of {sorted(keys)}")
-    try:
-        return check_point(agent_dir, point_of(params))
-    except ConfigError as error:
-        raise ConfigError(f"config key '{key}' = {params!r} is invalid: {error}") from None
-
-
 def trial_config(spec: FitSpec, params: dict[str, Any]) -> DictConfig:
     """An amortized fit's config of one point: the agent's own, moved there (checked in its prior)."""
-    return check_point(spec.agent, point_of(params))
+    return config_at(spec.agent, params)
 
 
 def _recoveries(plain: dict, agent_dir: Path | None, base: DictConfig, space: dict) -> tuple[int, tuple[Path, ...]]:
@@ -401,7 +277,7 @@ def _recoveries(plain: dict, agent_dir: Path | None, base: DictConfig, space: di
     out = []
     for i, path in enumerate(specialists):
         key = f"fit.specialists[{i}]"
-        run_dir, cfg = _trained_run(path, key)
+        run_dir, cfg = trained_run(path, key)
         if cfg.get("prior") is not None:
             raise ConfigError(
                 f"config key '{key}' = '{path}' is invalid: it was trained over a prior; allowed a run "
@@ -429,12 +305,6 @@ def _recoveries(plain: dict, agent_dir: Path | None, base: DictConfig, space: di
             )
         out.append(run_dir)
     return truths, tuple(out)
-
-
-def specialist_truth(cfg: DictConfig, space: dict) -> dict[str, float]:
-    """A specialist's own point, as search keys: its ``cog`` values and its mix's stag share."""
-    values = dict(zip(PRIOR_PARAMS, fixed_values(*parse(cfg))))
-    return {k: values[k.removeprefix("cog.")] for k in space}
 
 
 def _bootstrap(given: Any) -> dict[str, Any]:

@@ -1,16 +1,15 @@
 """A fit's target behaviour and the records compared with it.
 
 The target is the given file of records or directory of ``eval_steps.parquet`` files (a
-participant's play sessions; cogmodel/fit/discrepancy.py's ``read_target``), or for a parameter
+participant's play sessions; cogmodel/infer/target.py's ``read_target``), or for a parameter
 recovery the play at ``fit.truth`` of an agent trained there (an amortized fit: of its agent, on
-boards no trial plays), generated once under a lock so that workers starting together share it. A model's records are those of
-its sampled policy on the fit's evaluation boards.
+boards no trial plays), generated once under a lock so that workers starting together share it.
+A model's records are those of its sampled policy on the fit's evaluation boards
+(cogmodel/infer/simulator.py plays them).
 """
 
 from __future__ import annotations
 
-import fcntl
-from collections.abc import Callable
 from pathlib import Path
 
 import pandas as pd
@@ -19,13 +18,11 @@ from omegaconf import DictConfig
 from cogmodel import rundir
 from cogmodel.agent.load import load_agent
 from cogmodel.agent.model import Agent
-from cogmodel.config import parse_run
-from cogmodel.evaluate.records import evaluation_tables
 from cogmodel.fit.space import Compose, at_point
 from cogmodel.fit.spec import FitSpec, trial_config
+from cogmodel.infer.simulator import play
+from cogmodel.infer.target import locked_target
 from cogmodel.train.loop import train
-
-TARGET_STEPS = "target_steps.parquet"
 
 
 def target_seed(spec: FitSpec) -> int:
@@ -36,8 +33,7 @@ def target_seed(spec: FitSpec) -> int:
 
 def model_records(agent: Agent, cfg: DictConfig, spec: FitSpec, episodes: int):
     """(steps, episodes) of ``agent`` on the fit's evaluation boards, sampled policy."""
-    run = parse_run(cfg)
-    return evaluation_tables(agent, run, episodes, spec.eval_seed, run.train.num_envs)
+    return play(agent, cfg, episodes, spec.eval_seed)
 
 
 def ensure_target(spec: FitSpec, fit_dir: Path, compose: Compose) -> Path:
@@ -62,21 +58,8 @@ def ensure_target(spec: FitSpec, fit_dir: Path, compose: Compose) -> Path:
     return locked_target(fit_dir, make)
 
 
-def locked_target(fit_dir: Path, make: Callable[[], pd.DataFrame]) -> Path:
-    """``<fit_dir>/target_steps.parquet``, made by ``make`` (per-step records) by the first
-    worker to get the lock; the others wait and read it."""
-    fit_dir.mkdir(parents=True, exist_ok=True)
-    path = fit_dir / TARGET_STEPS
-    with open(fit_dir / "target.lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        if not path.is_file():
-            rundir.write_table(make(), path)
-    return path
-
-
 def target_records(agent: Agent, cfg: DictConfig, spec: FitSpec) -> pd.DataFrame:
     """A generated target of an amortized recovery (``agent`` the amortized one, or a
     specialist at its own point): per-step records of ``fit.target_episodes`` episodes at
     ``cfg``'s point, from :func:`target_seed` on."""
-    run = parse_run(cfg)
-    return evaluation_tables(agent, run, spec.target_episodes, target_seed(spec), run.train.num_envs)[0]
+    return play(agent, cfg, spec.target_episodes, target_seed(spec))[0]

@@ -23,12 +23,13 @@ from cogmodel.agent.load import load_agent
 from cogmodel.agent.model import Agent
 from cogmodel.config import parse_run
 from cogmodel.fit.bootstrap import STATS, stats_attr
-from cogmodel.fit.discrepancy import discrepancy, moments, read_target, statistics
+from cogmodel.fit.discrepancy import discrepancy, moments, statistics
 from cogmodel.fit.report import moments_path
 from cogmodel.fit.space import Compose, at_point
 from cogmodel.fit.spec import FitSpec, trial_config
 from cogmodel.fit.storage import FINISHED, open_study, run_number, trial_due, worker_id
 from cogmodel.fit.target import ensure_target, model_records
+from cogmodel.infer.target import read_target
 from cogmodel.train.loop import train
 
 

@@ -29,20 +29,15 @@ from tqdm import tqdm  # noqa: E402
 from cogmodel import rundir  # noqa: E402
 from cogmodel.agent.load import load_agent  # noqa: E402
 from cogmodel.config import parse_run  # noqa: E402
+from cogmodel.infer.box import draw_truths  # noqa: E402
 from cogmodel.infer.estimator import columns, estimator_dir, features_matrix, load_estimator, partners_of  # noqa: E402
 from cogmodel.infer.features import episode_features  # noqa: E402
 from cogmodel.infer.posterior import grid_posterior, interval  # noqa: E402
-from cogmodel.infer.simulate import play_at  # noqa: E402
+from cogmodel.infer.simulator import play_at  # noqa: E402
 from cogmodel.infer.spec import InferSpec  # noqa: E402
 
 LEVELS = (0.5, 0.8, 0.95)
 BAND = 0.95  # of the ECDF's simultaneous band
-
-
-def draw_truths(spec: InferSpec, n: int) -> list[dict[str, float]]:
-    """``n`` points of the inference's uniform prior, seeded ``calibrate.seed``."""
-    rng = np.random.default_rng(spec.calibrate.seed)
-    return [{k: float(rng.uniform(d.low, d.high)) for k, d in spec.space.items()} for _ in range(n)]
 
 
 def first_episodes(features: pd.DataFrame, n: int) -> pd.DataFrame:
@@ -68,7 +63,7 @@ def heldout(spec: InferSpec, root: Path, progress: bool = True) -> list[tuple[di
     agent, cfg = load_agent(spec.agent)
     run = parse_run(cfg)
     partners = partners_of(spec)
-    truths = draw_truths(spec, c.draws)
+    truths = draw_truths(spec.space, c.draws, c.seed)
     found = []
     for j, truth in enumerate(tqdm(truths, desc="held-out truths", unit="truth", disable=not progress)):
         path = out / f"{j:04d}.parquet"
@@ -76,7 +71,7 @@ def heldout(spec: InferSpec, root: Path, progress: bool = True) -> list[tuple[di
         if path.is_file() and len(table := rundir.read_table(path)) >= episodes:
             found.append((truth, table))
             continue
-        steps = play_at(agent, spec, truth, episodes, c.seed + j * run.train.num_envs)
+        steps = play_at(agent, spec.agent, truth, episodes, c.seed + j * run.train.num_envs)
         table = episode_features(steps, run.env, partners, "infer.agent")
         rundir.write_table(table, path)
         found.append((truth, table))

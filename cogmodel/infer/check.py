@@ -13,8 +13,8 @@ import pandas as pd
 
 from cogmodel import rundir
 from cogmodel.agent.load import run_config
-from cogmodel.fit.spec import check_target_game
 from cogmodel.infer.spec import STEPS, InferSpec, parse_infer
+from cogmodel.infer.target import check_target_game
 from cogmodel.schema import ConfigError, bad, path, require_top
 
 TARGET = (
@@ -87,7 +87,7 @@ def check_step(spec: InferSpec, cfg: Any, root: Path | None) -> InferChecked:
     if root is not None and step == "calibrate":
         check_heldout(spec, root)
     features = fit = None
-    if step == "posterior":  # the target's files (fit.discrepancy.target_files), their game, their features
+    if step == "posterior":  # the target's files (cogmodel.infer.target.target_files), their game, their features
         check_target_game(
             cfg["target"], run_config(spec.agent)[1].env, spec.space, f"infer.agent ({spec.agent})", "target"
         )

@@ -32,7 +32,7 @@ import pandas as pd
 from cogmodel.config import EnvConfig
 from cogmodel.env.engine import OUTCOMES
 from cogmodel.evaluate.records import OBJECTS
-from cogmodel.fit.discrepancy import STEP_COLUMNS
+from cogmodel.infer.target import STEP_COLUMNS
 from cogmodel.schema import ConfigError
 
 ENDINGS = tuple(o for o in OUTCOMES if o != "running")

@@ -116,9 +116,9 @@ def target_features(spec: InferSpec, target: str, report=print):
     ``eval_steps.parquet`` files: interrupted episodes dropped, as a fit drops them); refused
     naming ``target`` where it cannot be read or holds no per-step records with the gaze."""
     from cogmodel.agent.load import run_config
-    from cogmodel.fit.discrepancy import read_target
     from cogmodel.infer.estimator import partners_of
     from cogmodel.infer.features import episode_features
+    from cogmodel.infer.target import read_target
     from cogmodel.schema import ConfigError
 
     steps, _ = read_target(target, "target", report)

@@ -22,11 +22,11 @@ import torch
 
 from cogmodel import rundir
 from cogmodel.agent.load import run_config
-from cogmodel.fit.target import TARGET_STEPS
 from cogmodel.infer.estimator import columns, estimator_dir, features_matrix, load_estimator, partners_of
 from cogmodel.infer.features import episode_features
 from cogmodel.infer.posterior import grid_posterior, interval
 from cogmodel.infer.spec import InferSpec
+from cogmodel.infer.target import TARGET_STEPS
 from cogmodel.schema import ConfigError
 
 # The columns of a recovery fit's recovery.csv that the comparison reads (cogmodel/fit/recovery.py).

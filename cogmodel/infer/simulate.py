@@ -27,9 +27,7 @@ from cogmodel.config import RunConfig, parse_run
 from cogmodel.device import resolve_device
 from cogmodel.env.engine import StagHunt
 from cogmodel.episodes import play
-from cogmodel.evaluate.records import StepRecorder, evaluation_tables
-from cogmodel.evaluate.runs import check_point
-from cogmodel.fit.spec import point_of
+from cogmodel.evaluate.records import StepRecorder
 from cogmodel.infer.features import episode_features
 from cogmodel.infer.spec import InferSpec
 from cogmodel.prior import PRIOR_PARAMS
@@ -155,10 +153,3 @@ def read_simulations(spec: InferSpec, root: Path) -> pd.DataFrame:
     out = root / SIMULATIONS
     chunks = -(-spec.simulations // spec.chunk)
     return pd.concat([rundir.read_table(out / f"{c:05d}.parquet") for c in range(chunks)], ignore_index=True)
-
-
-def play_at(agent: Agent, spec: InferSpec, point: dict[str, float], episodes: int, seed: int) -> pd.DataFrame:
-    """Per-step records of ``episodes`` episodes of the amortized agent at ``point`` (search keys),
-    games seeded ``seed + i``, in the evaluation's schema."""
-    run = parse_run(check_point(spec.agent, point_of(point)))
-    return evaluation_tables(agent, run, episodes, seed, run.train.num_envs)[0]

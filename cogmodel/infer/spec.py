@@ -12,9 +12,9 @@ from omegaconf import DictConfig, OmegaConf
 from cogmodel.agent.load import run_config
 from cogmodel.config import RunConfig
 from cogmodel.device import resolve_device
-from cogmodel.fit.space import Dimension, dim_leaf, flat_keys
-from cogmodel.fit.spec import amortized_agent, prior_keys, prior_space
+from cogmodel.infer.box import Dimension, dim_leaf, flat_keys, prior_keys, prior_space
 from cogmodel.infer.features import check_groups
+from cogmodel.infer.simulator import amortized_agent
 from cogmodel.prior import PRIOR_PARAMS, ParamPrior, PriorConfig, fixed_values
 from cogmodel.schema import ConfigError, integer, whole
 
