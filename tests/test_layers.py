@@ -24,12 +24,13 @@ LAYERS = [
     ("cogmodel.agent", "cogmodel.memory"),
     ("cogmodel.train",),
     ("cogmodel.evaluate",),
-    # What every method shares: the prior's box, the target, the simulator, the summaries and the diagnostics.
+    # What every method shares: the prior's box, the target, the simulator, the summaries and the answer's schema.
     (
         "cogmodel.infer.box",
         "cogmodel.infer.target",
         "cogmodel.infer.simulator",
         "cogmodel.infer.features",
+        "cogmodel.infer.answer",
     ),
     # The methods (fit, infer's estimators) on that layer, and what reads their results.
     ("cogmodel.fit", "cogmodel.infer", "analysis", "cogmodel.play", "cogmodel.ingest", "cogmodel.baselines_check"),

@@ -8,9 +8,10 @@ reported as any fit is (cogmodel/fit/worker.py, cogmodel/fit/report.py) in ``tru
 agent's own play at the truth (for a specialist, the specialist's play at its own point,
 behaviour the agent did not make), ``fit.target_episodes`` episodes on boards no trial plays.
 Over all of them the fit directory gets ``recovery.csv`` (one row per truth and parameter: true,
-recovered, interval, error), ``recovery.json`` (per parameter: median relative error, coverage
-of the intervals, whether the behaviour identifies it) and ``recovery.png`` (true against
-recovered, with the intervals).
+recovered, interval, error; the recovery table of cogmodel/infer/answer.py, as an inference
+writes it), ``recovery.json`` (per parameter: median relative error, coverage of the intervals,
+whether the behaviour identifies it) and ``recovery.png`` (true against recovered, with the
+intervals).
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from cogmodel.fit.spec import FitSpec
 from cogmodel.fit.target import target_records
 from cogmodel.fit.worker import run_worker
 from cogmodel.infer import box
+from cogmodel.infer.answer import recovery_rows, recovery_table
 from cogmodel.infer.simulator import specialist_truth
 from cogmodel.infer.target import TARGET_STEPS, locked_target
 
@@ -90,28 +92,17 @@ def run_recovery(spec: FitSpec, fit_dir: Path, compose: Compose) -> dict:
         best = write_report(run_worker(sub, sub_dir, compose), sub, sub_dir)
         if best["best"] is None:
             continue
-        found = best["best"].get("interval") or {}
-        for key, dim in sub.space.items():
-            true, got = sub.truth[key], best["best"]["params"][key]
-            low, high = found.get(key, [math.nan, math.nan])[0], found.get(key, [math.nan, math.nan])[-1]
-            rows.append(
-                {
-                    "truth": sub_dir.relative_to(fit_dir).as_posix(),
-                    "source": source,
-                    "parameter": key,
-                    "true": true,
-                    "recovered": got,
-                    "interval_low": low,
-                    "interval_high": high,
-                    "covered": bool(low <= true <= high) if key in found else None,
-                    "error": got - true,
-                    "relative_error": (got - true) / true if true else math.nan,
-                    "range_error": (got - true) / (dim.high - dim.low),
-                    "interval_width": (high - low) / (dim.high - dim.low),
-                    "discrepancy": best["best"]["discrepancy"],
-                }
-            )
-    table = pd.DataFrame(rows)
+        rows += recovery_rows(
+            sub_dir.relative_to(fit_dir).as_posix(),
+            source,
+            "fit",
+            sub.space,
+            sub.truth,
+            best["best"]["params"],
+            best["best"].get("interval"),
+            discrepancy=best["best"]["discrepancy"],
+        )
+    table = recovery_table(rows)
     rundir.write_csv(table, fit_dir / "recovery.csv")
     summary = {
         "study": spec.study,

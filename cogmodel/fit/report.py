@@ -7,16 +7,17 @@ the bootstrap to redraw.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import optuna
-import pandas as pd
 
 from cogmodel import rundir
 from cogmodel.fit.bootstrap import STATS, bootstrap
 from cogmodel.fit.discrepancy import Moments, moments
 from cogmodel.fit.space import at_point
 from cogmodel.fit.spec import FitSpec
+from cogmodel.infer.answer import recovery_rows, recovery_table
 from cogmodel.infer.target import TARGET_STEPS, read_target
 
 MOMENTS = "moments"  # a fit directory's folder of each trial's evaluation moments (<number>.npz)
@@ -91,7 +92,9 @@ def write_report(study: optuna.Study, spec: FitSpec, fit_dir: Path) -> dict:
 
     best.json names the objective and the study's direction, and holds the best completed trial
     (least discrepancy, or greatest return): its number, its final value under the objective's
-    name, its parameters and the same as training overrides (``key=value``)."""
+    name, its parameters and the same as training overrides (``key=value``). A discrepancy
+    fit's also holds the keys every method answers in (cogmodel/infer/answer.py): ``method``
+    ``fit``, ``point`` (the best trial's parameters), ``intervals`` and their ``level``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -118,6 +121,14 @@ def write_report(study: optuna.Study, spec: FitSpec, fit_dir: Path) -> dict:
         }
         if spec.bootstrap is not None:
             best["best"]["interval"], best["bootstrap"] = intervals(complete, spec, fit_dir)
+    if spec.objective == "discrepancy":  # an answer to what made the target: the schema every method answers in
+        found = (best["best"] or {}).get("interval")
+        best.update(
+            method="fit",
+            level=spec.bootstrap["level"] if found else None,
+            point=best["best"]["params"] if best["best"] else None,
+            intervals=found,
+        )
     rundir.write_json(best, fit_dir / "best.json")
     plots = [("history.png", optuna.visualization.matplotlib.plot_optimization_history)]
     if len(complete) >= 2:
@@ -136,26 +147,14 @@ def write_report(study: optuna.Study, spec: FitSpec, fit_dir: Path) -> dict:
             ax.figure.savefig(fit_dir / name, dpi=120, bbox_inches="tight")
             plt.close(ax.figure)
     if spec.truth and best["best"]:
-        found = best["best"].get("interval") or {}
-        rows = [
-            {
-                "parameter": k,
-                "true": spec.truth[k],
-                "recovered": best["best"]["params"][k],
-                "interval_low": found[k][0] if k in found else None,
-                "interval_high": found[k][-1] if k in found else None,
-                "covered": found[k][0] <= spec.truth[k] <= found[k][-1] if k in found else None,
-                "error": best["best"]["params"][k] - spec.truth[k],
-                "relative_error": (best["best"]["params"][k] - spec.truth[k]) / spec.truth[k]
-                if spec.truth[k]
-                else None,
-                "range_low": spec.space[k].low,
-                "range_high": spec.space[k].high,
-            }
-            for k in spec.space
-        ]
-        table = pd.DataFrame(rows)
-        rundir.write_csv(table, fit_dir / "recovery.csv")
+        if spec.target is not None:  # a specialist's play (an amortized recovery), or records given
+            source = str(spec.target)
+        else:
+            source = "agent" if spec.agent is not None else str(fit_dir / "truth")
+        rows = recovery_rows(
+            ".", source, "fit", spec.space, spec.truth, best["best"]["params"], best["best"].get("interval")
+        )
+        rundir.write_csv(recovery_table(rows), fit_dir / "recovery.csv")
         # Each completed trial's final discrepancy against its value of each parameter: how
         # sharply the behaviour pins the parameter down, beside the true and recovered values.
         done = trials[trials.state == "COMPLETE"]
@@ -164,7 +163,7 @@ def write_report(study: optuna.Study, spec: FitSpec, fit_dir: Path) -> dict:
             ax.scatter(done[f"params_{row['parameter']}"], done["value"], s=18, color="0.4", label="completed trial")
             ax.axvline(row["true"], color="k", linewidth=1.5, label="true")
             ax.axvline(row["recovered"], color="tab:red", linestyle="--", linewidth=1.5, label="recovered (best)")
-            if row["interval_low"] is not None:
+            if not math.isnan(row["interval_low"]):
                 level = round(100 * spec.bootstrap["level"])
                 ax.axvspan(
                     row["interval_low"],
@@ -175,7 +174,7 @@ def write_report(study: optuna.Study, spec: FitSpec, fit_dir: Path) -> dict:
                     label=f"{level}% interval (bootstrap)",
                 )
             ax.set(
-                xlim=(row["range_low"], row["range_high"]),
+                xlim=(spec.space[row["parameter"]].low, spec.space[row["parameter"]].high),
                 xlabel=f"{row['parameter']} (search range)",
                 ylabel="discrepancy (mean squared z)",
             )

@@ -58,8 +58,10 @@ def interval(samples: np.ndarray, level: float) -> tuple[np.ndarray, np.ndarray]
 
 
 def summarise(samples: np.ndarray, spec: InferSpec, episodes: int, wall_s: float) -> dict:
-    """``best.json``'s form: per parameter the posterior median and mean, the central interval and
-    its width as a share of the prior's range; the episodes read and the wall time."""
+    """``best.json``'s form: the keys every method answers in (cogmodel/infer/answer.py:
+    ``method`` ``infer``, the posterior medians as ``point``, the central ``intervals`` and their
+    ``level``); per parameter the posterior median and mean, the central interval and its width
+    as a share of the prior's range; the episodes read and the wall time."""
     low, high = interval(samples, spec.posterior.level)
     params = {}
     for k, (key, dim) in enumerate(spec.space.items()):
@@ -70,7 +72,15 @@ def summarise(samples: np.ndarray, spec: InferSpec, episodes: int, wall_s: float
             "width": float((high[k] - low[k]) / (dim.high - dim.low)),
             "prior": [dim.low, dim.high],
         }
-    return {"level": spec.posterior.level, "episodes": episodes, "params": params, "wall_s": wall_s}
+    return {
+        "method": "infer",
+        "level": spec.posterior.level,
+        "point": {k: p["median"] for k, p in params.items()},
+        "intervals": {k: p["interval"] for k, p in params.items()},
+        "episodes": episodes,
+        "params": params,
+        "wall_s": wall_s,
+    }
 
 
 def pair_plot(samples: np.ndarray, spec: InferSpec, path: Path, truth: dict[str, float] | None = None) -> None:

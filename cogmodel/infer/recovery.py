@@ -22,6 +22,7 @@ import torch
 
 from cogmodel import rundir
 from cogmodel.agent.load import run_config
+from cogmodel.infer.answer import normalised_recovery, recovery_rows, recovery_table
 from cogmodel.infer.estimator import columns, estimator_dir, features_matrix, load_estimator, partners_of
 from cogmodel.infer.features import episode_features
 from cogmodel.infer.posterior import grid_posterior, interval
@@ -29,13 +30,14 @@ from cogmodel.infer.spec import InferSpec
 from cogmodel.infer.target import TARGET_STEPS
 from cogmodel.schema import ConfigError
 
-# The columns of a recovery fit's recovery.csv that the comparison reads (cogmodel/fit/recovery.py).
-RECOVERY_COLUMNS = ("truth", "parameter", "true", "recovered", "interval_low", "interval_high")
+# The columns of a recovery fit's recovery.csv that the comparison reads (cogmodel/infer/answer.py's table).
+NEEDED = ("truth", "parameter", "true", "recovered", "interval_low", "interval_high")
 
 
 def read_recovery(fit_dir: Path, spec: InferSpec) -> pd.DataFrame:
-    """The fit's ``recovery.csv``, checked to be a recovery over the inference's parameters, and
-    every truth's target there."""
+    """The fit's ``recovery.csv`` (the recovery table of cogmodel/infer/answer.py, of any
+    version), checked to be a recovery over the inference's parameters, and every truth's
+    target there."""
     from cogmodel.infer.check import readable_table
 
     path = fit_dir / "recovery.csv"
@@ -45,19 +47,20 @@ def read_recovery(fit_dir: Path, spec: InferSpec) -> pd.DataFrame:
             f"directory of a finished +fit=amortized_recovery fit"
         )
     try:
-        table = pd.read_csv(path)
+        read = pd.read_csv(path)
     except Exception as error:  # empty, truncated or not CSV: pandas' errors differ
         raise ConfigError(
             f"config key 'recovery' = '{fit_dir}' is invalid: {path} cannot be read as CSV "
             f"({type(error).__name__}: {str(error)[:200]}); allowed the directory of a finished "
             f"+fit=amortized_recovery fit"
         ) from None
-    lacking = [c for c in RECOVERY_COLUMNS if c not in table.columns]
+    lacking = [c for c in NEEDED if c not in read.columns]
     if lacking:
         raise ConfigError(
             f"config key 'recovery' = '{fit_dir}' is invalid: {path} lacks columns {lacking}; allowed the "
             f"directory of a finished +fit=amortized_recovery fit"
         )
+    table = normalised_recovery(read)
     missing = sorted(set(spec.space) - set(table["parameter"]))
     if missing:
         raise ConfigError(
@@ -76,7 +79,7 @@ def read_recovery(fit_dir: Path, spec: InferSpec) -> pd.DataFrame:
 def recover(spec: InferSpec, root: Path, fit_dir: Path, estimator=None, fit: pd.DataFrame | None = None) -> dict:
     """Infer each truth of the fit in ``fit_dir`` (its ``recovery.csv`` read already as ``fit``, or
     read here) by the trained estimator (``estimator``, loaded already, or loaded here) and compare
-    with the fit's own intervals."""
+    with the fit's own intervals, both methods' rows in one recovery table."""
     fit = fit if fit is not None else read_recovery(fit_dir, spec)
     estimator = estimator if estimator is not None else load_estimator(spec, root)
     env = run_config(spec.agent)[1].env
@@ -93,47 +96,49 @@ def recover(spec: InferSpec, root: Path, fit_dir: Path, estimator=None, fit: pd.
         x = features_matrix(features, names)
         samples = grid_posterior(estimator, spec, x, seed=0)
         walls.append(time.perf_counter() - start)
-        true = torch.tensor([[float(g[g.parameter == k]["true"].iloc[0]) for k in spec.space]])
+        by_key = g.drop_duplicates("parameter").set_index("parameter")
+        truth = {k: float(by_key.loc[k, "true"]) for k in spec.space}
+        true = torch.tensor([[truth[k] for k in spec.space]])
         # How far the target's behaviour lies from the simulator's at the truth, in its own noise.
         gap = float(estimator.distance(true, x)[0]) if hasattr(estimator, "distance") else float("nan")
         lo, hi = interval(samples, spec.posterior.level)
         median = np.median(samples, 0)
-        source = "agent" if str(truth_dir).startswith("truths") else "specialist"
-        for k, key in enumerate(spec.space):
-            r = g[g.parameter == key].iloc[0]
-            common = dict(truth=truth_dir, source=source, parameter=key, true=float(r["true"]), distance=gap)
-            rows.append(
-                dict(
-                    **common,
-                    method="fit",
-                    estimate=float(r["recovered"]),
-                    low=float(r["interval_low"]),
-                    high=float(r["interval_high"]),
-                )
-            )
-            rows.append(dict(**common, method="infer", estimate=float(median[k]), low=float(lo[k]), high=float(hi[k])))
-    table = pd.DataFrame(rows)
-    span = table["parameter"].map({k: d.high - d.low for k, d in spec.space.items()})
-    table["covered"] = (table["low"] <= table["true"]) & (table["true"] <= table["high"])
-    table["width"] = (table["high"] - table["low"]) / span
-    table["range_error"] = (table["estimate"] - table["true"]).abs() / span
+        source = by_key["source"].iloc[0]
+        source = source if isinstance(source, str) else ("agent" if str(truth_dir).startswith("truths") else "")
+        found = {
+            k: [float(by_key.loc[k, "interval_low"]), float(by_key.loc[k, "interval_high"])]
+            for k in spec.space
+            if not np.isnan(by_key.loc[k, "interval_low"])
+        }
+        fitted = {k: float(by_key.loc[k, "recovered"]) for k in spec.space}
+        posterior = dict(zip(spec.space, map(float, median)))
+        found_here = {k: [float(lo[i]), float(hi[i])] for i, k in enumerate(spec.space)}
+        both = (
+            recovery_rows(truth_dir, source, "fit", spec.space, truth, fitted, found, distance=gap),
+            recovery_rows(truth_dir, source, "infer", spec.space, truth, posterior, found_here, distance=gap),
+        )
+        rows += [row for pair in zip(*both) for row in pair]  # each parameter's fit, then its inference
+    table = recovery_table(rows)
     out = estimator_dir(spec, root) / "recovery" / fit_dir.resolve().name
     out.mkdir(parents=True, exist_ok=True)
     rundir.write_csv(table, out / "recovery.csv")
+    kind = np.where(table["truth"].astype(str).str.startswith("truths"), "agent", "specialist")
+    table = table.assign(kind=kind)
     summary = {
         "fit": str(fit_dir),
         "level": spec.posterior.level,
         "features": len(names),
         "infer_wall_s_per_target": float(np.median(walls)),
-        "distance": {s: float(g["distance"].median()) for s, g in table.drop_duplicates("truth").groupby("source")},
+        "distance": {s: float(g["distance"].median()) for s, g in table.drop_duplicates("truth").groupby("kind")},
         "methods": {},
     }
-    for (method, source, key), g in table.groupby(["method", "source", "parameter"], sort=True):
+    for (method, source, key), g in table.groupby(["method", "kind", "parameter"], sort=True):
+        covered = g["covered"].dropna().astype(float)
         summary["methods"].setdefault(method, {}).setdefault(source, {})[key] = {
             "truths": len(g),
-            "coverage": float(g["covered"].mean()),
-            "median_width": float(g["width"].median()),
-            "median_range_error": float(g["range_error"].median()),
+            "coverage": float(covered.mean()) if len(covered) else None,
+            "median_width": float(g["interval_width"].median()),
+            "median_range_error": float(g["range_error"].abs().median()),
         }
     rundir.write_json(summary, out / "recovery.json")
     return summary
