@@ -1,6 +1,7 @@
 """Fits: the discrepancy on known data, clear errors, pruning, two workers on one study, a
 killed fit resumed, and the return objective (the PPO recipe search)."""
 
+import dataclasses
 import json
 import os
 import signal
@@ -18,6 +19,7 @@ from cogmodel import rundir
 from cogmodel.agent.load import load_agent
 from cogmodel.fit import space as fit_space
 from cogmodel.fit.discrepancy import MISSING_Z, SD_FLOOR, discrepancy, statistics
+from cogmodel.fit.recipe import RecipeTuning
 from cogmodel.fit.report import write_report
 from cogmodel.fit.space import at_point
 from cogmodel.fit.spec import FitSpec
@@ -245,7 +247,8 @@ def test_a_bad_objective_is_refused_before_any_file_is_written(tmp_path):
 def test_the_recipe_search_composes_and_its_space_passes_the_checks():
     cfg = compose_config(["+fit=recipe"], "fit")
     spec = FitSpec.from_cfg(cfg.fit, compose_config)
-    assert (spec.objective, spec.direction, spec.target, spec.truth) == ("return", "maximize", None, {})
+    assert (spec.objective, spec.direction) == ("return", "maximize")
+    assert isinstance(spec, RecipeTuning) and not {"target", "truth"} & {f.name for f in dataclasses.fields(spec)}
     assert spec.n_trials == 16 and spec.pruner["name"] == "median"
     assert "train.total_steps=1048576" in spec.overrides
     space = spec.space

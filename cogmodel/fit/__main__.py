@@ -29,6 +29,7 @@ from cogmodel.checked import once
 from cogmodel.fit.check import check_fit
 from cogmodel.fit.recovery import run_recovery
 from cogmodel.fit.report import write_report
+from cogmodel.fit.spec import AmortizedRecovery
 from cogmodel.fit.worker import run_worker
 
 
@@ -43,7 +44,7 @@ def main(cfg: DictConfig) -> float | None:
     # its spec taken, so the trials' grid is composed once.
     spec = once("fit", cfg, lambda: check_fit(cfg, compose_train))
     fit_dir = Path(HydraConfig.get().runtime.output_dir)
-    if spec.truths or spec.specialists:  # an amortized recovery: one fit per truth, then their summary
+    if isinstance(spec, AmortizedRecovery):  # an amortized recovery: one fit per truth, then their summary
         summary = run_recovery(spec, fit_dir, compose_train)
         print(f"fit in {fit_dir}")
         print(json.dumps(summary))

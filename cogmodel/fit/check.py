@@ -14,7 +14,7 @@ from omegaconf import DictConfig
 from cogmodel.agent.load import run_config
 from cogmodel.config import parse_run
 from cogmodel.fit.space import at_point
-from cogmodel.fit.spec import FitSpec
+from cogmodel.fit.spec import AmortizedRecovery, FitSpec, TrainedFit
 from cogmodel.fit.storage import check_study
 from cogmodel.memory import check_evaluation_memory, check_memory, memory_needed
 from cogmodel.schema import ConfigError, require_top
@@ -35,18 +35,20 @@ def check_fit(cfg: Any, compose: Callable[[list[str]], DictConfig] | None = None
         raise ConfigError(f"config key 'fit' = None is invalid: choose a fit with +fit=<name>, one of {names}")
     compose = compose or (lambda overrides: hydra.compose(config_name="train", overrides=overrides))
     spec = FitSpec.from_cfg(cfg["fit"], compose)
-    if run_dir is not None and not (spec.truths or spec.specialists):  # a recovery's studies are its own
+    if run_dir is not None and not isinstance(spec, AmortizedRecovery):  # a recovery's studies are its own
         check_study(spec, run_dir)
-    if spec.agent is not None:  # an amortized fit plays its agent's game: the evaluation's memory
+    if spec.amortized:  # an amortized fit plays its agent's game: the evaluation's memory
         run = run_config(spec.agent)[1]
         check_evaluation_memory(
             run,
-            max(spec.eval_episodes, spec.target_episodes or 0),
+            max(spec.eval_episodes, spec.target_episodes),
             run.train.num_envs,
             "fit.eval_episodes, fit.target_episodes",
         )
         return spec
-    points = [spec.overrides] + ([at_point(spec.overrides, spec.truth)] if spec.truth else [])
+    points = [spec.overrides] + (
+        [at_point(spec.overrides, spec.truth)] if isinstance(spec, TrainedFit) and spec.truth else []
+    )
     for overrides in points:  # the trials' common config and the truth's
         check_memory(memory_needed(parse_run(compose(overrides))))
     return spec

@@ -16,7 +16,6 @@ intervals).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from pathlib import Path
 
@@ -27,7 +26,7 @@ from cogmodel import rundir
 from cogmodel.agent.load import load_agent, run_config
 from cogmodel.fit.report import write_report
 from cogmodel.fit.space import Compose
-from cogmodel.fit.spec import FitSpec
+from cogmodel.fit.spec import AmortizedFit, AmortizedRecovery
 from cogmodel.fit.target import target_records
 from cogmodel.fit.worker import run_worker
 from cogmodel.infer import box
@@ -41,7 +40,7 @@ IDENTIFIED_R = 0.5
 IDENTIFIED_WIDTH = 0.5
 
 
-def draw_truths(spec: FitSpec) -> list[dict[str, float]]:
+def draw_truths(spec: AmortizedRecovery) -> list[dict[str, float]]:
     """``fit.truths`` points of the agent's prior over the space's keys, each drawn as the prior
     draws it (uniform, or uniform in log for a log-uniform prior) within the space's range,
     seeded ``fit.sampler_seed`` (cogmodel/infer/box.py)."""
@@ -49,40 +48,29 @@ def draw_truths(spec: FitSpec) -> list[dict[str, float]]:
     return box.draw_truths(spec.space, spec.truths, spec.sampler_seed, box.log_keys(run, spec.space))
 
 
-def recovery_fits(spec: FitSpec, fit_dir: Path) -> list[tuple[str, FitSpec, Path]]:
+def recovery_fits(spec: AmortizedRecovery, fit_dir: Path) -> list[tuple[str, AmortizedFit, Path]]:
     """(source, the fit of one truth, its directory) of every truth: the agent's (``truths/<i>``)
     then each specialist's (``specialists/<i>``, its target file named in its spec)."""
-    one = dict(truths=0, specialists=())
     fits = [
-        (
-            "agent",
-            dataclasses.replace(spec, study=f"{spec.study}-truth{i:02d}", truth=truth, **one),
-            fit_dir / "truths" / f"{i:02d}",
-        )
+        ("agent", spec.fit_of(f"{spec.study}-truth{i:02d}", truth), fit_dir / "truths" / f"{i:02d}")
         for i, truth in enumerate(draw_truths(spec))
     ]
     for i, run_dir in enumerate(spec.specialists):
         sub_dir = fit_dir / "specialists" / f"{i:02d}"
         truth = specialist_truth(run_config(run_dir)[0], spec.space)
         fits.append(
-            (
-                str(run_dir),
-                dataclasses.replace(
-                    spec, study=f"{spec.study}-specialist{i:02d}", truth=truth, target=sub_dir / TARGET_STEPS, **one
-                ),
-                sub_dir,
-            )
+            (str(run_dir), spec.fit_of(f"{spec.study}-specialist{i:02d}", truth, sub_dir / TARGET_STEPS), sub_dir)
         )
     return fits
 
 
-def specialist_target(run_dir: Path, spec: FitSpec, sub_dir: Path) -> Path:
+def specialist_target(run_dir: Path, spec: AmortizedFit, sub_dir: Path) -> Path:
     """A specialist's own play at its own point, ``fit.target_episodes`` episodes from
     :func:`cogmodel.fit.target.target_seed` on, made once under the fit's lock."""
     return locked_target(sub_dir, lambda: target_records(*load_agent(run_dir), spec))
 
 
-def run_recovery(spec: FitSpec, fit_dir: Path, compose: Compose) -> dict:
+def run_recovery(spec: AmortizedRecovery, fit_dir: Path, compose: Compose) -> dict:
     """Fit every truth (each a study, :func:`recovery_fits`), then write the recovery's table,
     summary and plot over all of them; returns the summary (recovery.json)."""
     rows = []
@@ -117,7 +105,7 @@ def run_recovery(spec: FitSpec, fit_dir: Path, compose: Compose) -> dict:
     return summary
 
 
-def summarise(table: pd.DataFrame, spec: FitSpec) -> dict:
+def summarise(table: pd.DataFrame, spec: AmortizedRecovery) -> dict:
     """Per parameter and source (the agent's own truths, the specialists'): the truths fitted,
     the median relative error |recovered - true| / true (truths at 0 left out), the median error
     as a share of the range, the coverage of the intervals, their median width as a share of
@@ -156,7 +144,7 @@ def _number(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
 
 
-def plot_recovery(table: pd.DataFrame, spec: FitSpec, path: Path) -> None:
+def plot_recovery(table: pd.DataFrame, spec: AmortizedRecovery, path: Path) -> None:
     """True against recovered per parameter, the intervals as bars, the identity line."""
     import matplotlib
 

@@ -16,7 +16,7 @@ from cogmodel import rundir
 from cogmodel.fit.bootstrap import STATS, bootstrap
 from cogmodel.fit.discrepancy import Moments, moments
 from cogmodel.fit.space import at_point
-from cogmodel.fit.spec import FitSpec
+from cogmodel.fit.spec import DiscrepancyFit, FitSpec
 from cogmodel.infer.answer import recovery_rows, recovery_table
 from cogmodel.infer.target import TARGET_STEPS, read_target
 
@@ -27,7 +27,7 @@ def moments_path(fit_dir: Path, number: int) -> Path:
     return fit_dir / MOMENTS / f"{number:04d}.npz"
 
 
-def intervals(complete: list, spec: FitSpec, fit_dir: Path) -> tuple[dict | None, dict]:
+def intervals(complete: list, spec: DiscrepancyFit, fit_dir: Path) -> tuple[dict | None, dict]:
     """The best point's intervals (cogmodel/fit/bootstrap.py), each parameter's [low, high] (or
     choices), and what made them; writes each resample's best trial to ``bootstrap.csv`` and
     each trial's membership of the confidence set to ``confidence_set.csv``. None with
@@ -119,7 +119,7 @@ def write_report(study: optuna.Study, spec: FitSpec, fit_dir: Path) -> dict:
             "params": b.params,
             "overrides": at_point([], b.params),
         }
-        if spec.bootstrap is not None:
+        if spec.objective == "discrepancy":
             best["best"]["interval"], best["bootstrap"] = intervals(complete, spec, fit_dir)
     if spec.objective == "discrepancy":  # an answer to what made the target: the schema every method answers in
         found = (best["best"] or {}).get("interval")
@@ -146,11 +146,11 @@ def write_report(study: optuna.Study, spec: FitSpec, fit_dir: Path) -> dict:
             ax = plot(study)
             ax.figure.savefig(fit_dir / name, dpi=120, bbox_inches="tight")
             plt.close(ax.figure)
-    if spec.truth and best["best"]:
+    if spec.objective == "discrepancy" and spec.truth and best["best"]:
         if spec.target is not None:  # a specialist's play (an amortized recovery), or records given
             source = str(spec.target)
         else:
-            source = "agent" if spec.agent is not None else str(fit_dir / "truth")
+            source = "agent" if spec.amortized else str(fit_dir / "truth")
         rows = recovery_rows(
             ".", source, "fit", spec.space, spec.truth, best["best"]["params"], best["best"].get("interval")
         )

@@ -1,4 +1,8 @@
-"""A checked fit definition (:class:`FitSpec`, sweeps/fit/<name>.yaml under the key ``fit``).
+"""A checked fit definition (sweeps/fit/<name>.yaml under the key ``fit``), one class per mode:
+:class:`TrainedFit` (each trial trains at its point), :class:`AmortizedFit` (each trial evaluates
+an amortized agent there), :class:`AmortizedRecovery` (one amortized fit per truth) and recipe
+tuning (cogmodel/fit/recipe.py's :class:`~cogmodel.fit.recipe.RecipeTuning`, ``fit.objective:
+return``), each holding only its own keys beside those of every search (:class:`FitSpec`).
 
 Every key is checked before any work, each refused with the key, its value and what is allowed:
 the objective, the counts and seeds, the search space (cogmodel/fit/space.py), the target or
@@ -10,9 +14,9 @@ and specialists.
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 from omegaconf import DictConfig, OmegaConf
 
@@ -38,31 +42,52 @@ MAX_TRUTHS = 1000  # of an amortized recovery (each is a study of its own)
 MAX_RESAMPLES = 100_000  # bootstrap resamples (each a pass over the trials' statistics)
 
 
+# Every key a fit file may name, whatever its mode.
+FIT_KEYS = (
+    "name",
+    "study",
+    "objective",
+    "target",
+    "truth",
+    "space",
+    "overrides",
+    "n_trials",
+    "eval_episodes",
+    "eval_seed",
+    "target_episodes",
+    "curve_steps",
+    "storage",
+    "heartbeat_s",
+    "grace_s",
+    "sampler_seed",
+    "pruner",
+    "bootstrap",
+    "agent",
+    "truths",
+    "specialists",
+)
+
+
 @dataclass(frozen=True)
 class FitSpec:
-    """A checked fit definition (sweeps/fit/<name>.yaml, under the key ``fit``)."""
+    """What every Optuna search over a run's config holds (sweeps/fit/<name>.yaml, under the key
+    ``fit``); :meth:`from_cfg` gives the mode's own: :class:`TrainedFit`, :class:`AmortizedFit`,
+    :class:`AmortizedRecovery` or :class:`cogmodel.fit.recipe.RecipeTuning`."""
+
+    objective: ClassVar[str] = "discrepancy"  # to the target, minimised; a recipe's: "return", maximised
+    amortized: ClassVar[bool] = False  # its trials evaluate an amortized agent instead of training
 
     name: str
     study: str
-    objective: str  # "discrepancy" (to the target, minimised) or "return" (sampled policy's mean, maximised)
-    target: Path | None  # a file or directory of records; None: made from ``truth``, or none (objective return)
-    truth: dict[str, Any]
     space: dict[str, Dimension]
-    overrides: list[str]  # of conf/train.yaml, for every trial and the truth's training
     n_trials: int  # finished (complete or pruned) trials wanted in the study, all workers together
     eval_episodes: int  # per report
     eval_seed: int
-    target_episodes: int | None  # episodes of the generated target; None for objective return
-    curve_steps: int | None  # steps of the gaze-distance curves; None for objective return
     storage: str | None  # None: a journal file in the fit directory
     heartbeat_s: int  # seconds between a running trial's heartbeats (RDB), and between a waiting worker's looks
     grace_s: int  # seconds without a heartbeat (RDB) or owner (journal) after which a running trial is retried
     sampler_seed: int
     pruner: dict[str, Any]
-    bootstrap: dict[str, Any] | None = None  # {resamples, level} of the intervals; None for objective return
-    agent: Path | None = None  # an amortized run: trials evaluate it at their point instead of training
-    truths: int = 0  # amortized recovery: this many truths drawn from the agent's prior, each fitted
-    specialists: tuple[Path, ...] = ()  # amortized recovery: runs trained at one point, each a truth
 
     @property
     def direction(self) -> str:
@@ -73,7 +98,7 @@ class FitSpec:
     def from_cfg(cls, fit: DictConfig, compose: Compose) -> FitSpec:
         """Check every key before any work; ``compose`` builds trial configs to check the space."""
         plain = OmegaConf.to_container(fit, resolve=True)
-        allowed = {f.name for f in cls.__dataclass_fields__.values()}
+        allowed = set(FIT_KEYS)
         unknown = sorted(set(plain) - allowed)
         if unknown:
             raise ConfigError(f"config section 'fit' has unknown key(s) {unknown}; allowed {sorted(allowed)}")
@@ -224,36 +249,84 @@ class FitSpec:
                     f"config key 'fit.{key}' = {v!r} is invalid: allowed a non-empty name of letters, "
                     f"digits, '.', '_' and '-' (it names the fit's directory)"
                 )
-        return cls(
+        common = dict(
             name=plain["name"],
             study=plain.get("study") or plain["name"],
-            objective=objective,
-            target=Path(target) if target is not None else None,
-            truth=truth,
             space=space,
-            overrides=overrides,
             n_trials=plain["n_trials"],
             eval_episodes=plain["eval_episodes"],
             eval_seed=eval_seed,
-            target_episodes=plain.get("target_episodes"),
-            curve_steps=plain.get("curve_steps"),
             storage=storage,
             heartbeat_s=plain["heartbeat_s"],
             grace_s=plain["grace_s"],
             sampler_seed=plain["sampler_seed"],
             pruner=pruner,
-            bootstrap=bootstrap,
-            agent=agent_dir,
-            truths=truths,
-            specialists=specialists,
         )
+        if objective == "return":
+            from cogmodel.fit.recipe import RecipeTuning
+
+            return RecipeTuning(**common, overrides=overrides)
+        found = dict(target_episodes=plain["target_episodes"], curve_steps=plain["curve_steps"], bootstrap=bootstrap)
+        target = Path(target) if target is not None else None
+        if agent_dir is None:
+            return TrainedFit(**common, **found, target=target, truth=truth, overrides=overrides)
+        if truths or specialists:
+            return AmortizedRecovery(**common, **found, agent=agent_dir, truths=truths, specialists=specialists)
+        return AmortizedFit(**common, **found, agent=agent_dir, target=target, truth=truth)
+
+
+@dataclass(frozen=True)
+class DiscrepancyFit(FitSpec):
+    """A fit to target behaviour: the least discrepancy to its target, with intervals."""
+
+    target_episodes: int  # episodes of a generated target
+    curve_steps: int  # steps of the gaze-distance curves
+    bootstrap: dict[str, Any]  # {resamples, level, model} of the intervals
+
+
+@dataclass(frozen=True)
+class TrainedFit(DiscrepancyFit):
+    """A fit whose every trial trains agent B at its point (``fit.overrides`` for all of them)."""
+
+    target: Path | None  # a file or directory of records; None: made from ``truth`` (a recovery)
+    truth: dict[str, Any]  # true values of the space's keys, where the target is made from them
+    overrides: list[str]  # of conf/train.yaml, for every trial and the truth's training
+
+
+@dataclass(frozen=True)
+class AmortizedFit(DiscrepancyFit):
+    """A fit whose trials evaluate an amortized agent at their point of its prior (``fit.agent``)."""
+
+    amortized: ClassVar[bool] = True
+
+    agent: Path  # the amortized run
+    target: Path | None  # a file or directory of records; None: the agent's play at ``truth``
+    truth: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class AmortizedRecovery(DiscrepancyFit):
+    """An amortized agent's recovery: one :class:`AmortizedFit` per truth, drawn from its prior or
+    a specialist's own point (cogmodel/fit/recovery.py)."""
+
+    amortized: ClassVar[bool] = True
+
+    agent: Path  # the amortized run
+    truths: int  # truths drawn from the agent's prior, each fitted
+    specialists: tuple[Path, ...]  # runs trained at one point, each a truth
+
+    def fit_of(self, study: str, truth: dict[str, float], target: Path | None = None) -> AmortizedFit:
+        """The fit of one truth: study ``study``, its target the records ``target`` or (None)
+        the agent's own play at ``truth``."""
+        common = {f.name: getattr(self, f.name) for f in fields(AmortizedFit) if f.name not in ("target", "truth")}
+        return AmortizedFit(**{**common, "study": study, "target": target, "truth": truth})
 
 
 def _fit_bad(key: str, value: Any, allowed: str) -> ConfigError:
     return ConfigError(f"config key 'fit.{key}' = {value!r} is invalid: allowed {allowed}")
 
 
-def trial_config(spec: FitSpec, params: dict[str, Any]) -> DictConfig:
+def trial_config(spec: AmortizedFit, params: dict[str, Any]) -> DictConfig:
     """An amortized fit's config of one point: the agent's own, moved there (checked in its prior)."""
     return config_at(spec.agent, params)
 

@@ -19,7 +19,7 @@ from cogmodel import rundir
 from cogmodel.agent.load import load_agent
 from cogmodel.agent.model import Agent
 from cogmodel.fit.space import Compose, at_point
-from cogmodel.fit.spec import FitSpec, trial_config
+from cogmodel.fit.spec import AmortizedFit, DiscrepancyFit, FitSpec, TrainedFit, trial_config
 from cogmodel.infer.simulator import play
 from cogmodel.infer.target import locked_target
 from cogmodel.train.loop import train
@@ -36,7 +36,7 @@ def model_records(agent: Agent, cfg: DictConfig, spec: FitSpec, episodes: int):
     return play(agent, cfg, episodes, spec.eval_seed)
 
 
-def ensure_target(spec: FitSpec, fit_dir: Path, compose: Compose) -> Path:
+def ensure_target(spec: TrainedFit | AmortizedFit, fit_dir: Path, compose: Compose) -> Path:
     """The target records: the given file or directory, or (recovery) the records of an agent trained at
     ``truth`` (an amortized fit: of its agent at ``truth``, on boards no trial plays,
     :func:`target_seed`), generated once under a lock so workers starting together share it."""
@@ -44,7 +44,7 @@ def ensure_target(spec: FitSpec, fit_dir: Path, compose: Compose) -> Path:
         return spec.target
 
     def make() -> pd.DataFrame:
-        if spec.agent is not None:
+        if spec.amortized:
             agent = load_agent(spec.agent)[0]
             return target_records(agent, trial_config(spec, spec.truth), spec)
         cfg = compose(at_point(spec.overrides, spec.truth))
@@ -58,7 +58,7 @@ def ensure_target(spec: FitSpec, fit_dir: Path, compose: Compose) -> Path:
     return locked_target(fit_dir, make)
 
 
-def target_records(agent: Agent, cfg: DictConfig, spec: FitSpec) -> pd.DataFrame:
+def target_records(agent: Agent, cfg: DictConfig, spec: DiscrepancyFit) -> pd.DataFrame:
     """A generated target of an amortized recovery (``agent`` the amortized one, or a
     specialist at its own point): per-step records of ``fit.target_episodes`` episodes at
     ``cfg``'s point, from :func:`target_seed` on."""

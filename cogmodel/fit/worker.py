@@ -24,6 +24,7 @@ from cogmodel.agent.model import Agent
 from cogmodel.config import parse_run
 from cogmodel.fit.bootstrap import STATS, stats_attr
 from cogmodel.fit.discrepancy import discrepancy, moments, statistics
+from cogmodel.fit.recipe import mean_return
 from cogmodel.fit.report import moments_path
 from cogmodel.fit.space import Compose, at_point
 from cogmodel.fit.spec import FitSpec, trial_config
@@ -56,7 +57,7 @@ def run_worker(spec: FitSpec, fit_dir: Path, compose: Compose) -> optuna.Study:
         target_steps, target_episodes = read_target(ensure_target(spec, fit_dir, compose), report=print)
         target = statistics(target_steps, target_episodes, spec.curve_steps)
     active = FINISHED + (optuna.trial.TrialState.RUNNING, optuna.trial.TrialState.WAITING)
-    if spec.agent is not None:
+    if spec.amortized:
         amortized, agent_cfg = load_agent(spec.agent)
         torch.set_num_threads(parse_run(agent_cfg).train.threads)
 
@@ -72,14 +73,14 @@ def run_worker(spec: FitSpec, fit_dir: Path, compose: Compose) -> optuna.Study:
         def measure(agent: Agent, cfg: DictConfig) -> float:
             steps, episodes = model_records(agent, cfg, spec, spec.eval_episodes)
             if spec.objective == "return":
-                return float(episodes["return"].mean())
+                return mean_return(episodes)
             stats = statistics(steps, episodes, spec.curve_steps)
             last_stats[:] = [stats_attr(stats)]  # the final report's, for the bootstrap
             if spec.bootstrap["model"]:  # the last report's episodes, for the bootstrap to redraw
                 moments(steps, episodes, spec.curve_steps).save(moments_path(fit_dir, trial.number))
             return discrepancy(stats, target)
 
-        if spec.agent is not None:  # evaluate the amortized agent at the point: no training, no reports
+        if spec.amortized:  # evaluate the amortized agent at the point: no training, no reports
             value = measure(amortized, trial_config(spec, params))
             trial.set_user_attr(STATS, last_stats[0])
             print(f"trial {trial.number} {params}: {spec.objective} {value:.3f}", flush=True)
