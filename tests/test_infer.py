@@ -140,7 +140,7 @@ def _spec(**changes) -> InferSpec:
         simulations=8000,
         chunk=8000,
         seed=0,
-        estimator=EstimatorSpec("gaussian", 3, 32, 2, 5, 256, 0.003, 12, 3, 0.1),
+        estimator=EstimatorSpec("gaussian", 3, 32, 2, 256, 0.003, 12, 3, 0.1),
         posterior=PosteriorSpec(4000, 32, 3, 0.95),
         calibrate=CalibrateSpec(10, 100, (10, 100), 0, 100, 0),
     )
@@ -188,7 +188,7 @@ def _infer(agent: str, **changes) -> dict:
 @pytest.mark.parametrize(
     "change, message",
     [
-        ({"estimator.method": "mcmc"}, r"'infer.estimator.method' = 'mcmc' .*\['gaussian', 'nre_c', 'bnre'\]"),
+        ({"estimator.method": "mcmc"}, r"'infer.estimator.method' = 'mcmc' .*\['gaussian'\]"),
         ({"features": ["eyes"]}, r"'infer.features' = \['eyes'\] .*among \['outcome'"),
         ({"features": []}, r"'infer.features' = \[\] .*non-empty"),
         ({"simulations": 1}, r"'infer.simulations' = 1 .*integer >= 2"),
@@ -350,30 +350,3 @@ def test_the_app_simulates_resumably_trains_and_gives_posteriors_calibration_and
     table = pd.read_csv(estimator / "recovery" / "fit" / "recovery.csv")
     assert set(table["method"]) == {"fit", "infer"} and len(table) == 6
     assert table[table.method == "fit"]["covered"].all()
-
-
-@pytest.mark.slow
-def test_sbi_s_ratio_estimator_trains_and_sums_over_episodes(amortized_run, tmp_path):
-    out = tmp_path / "inf"
-    nre = [
-        "infer.estimator.method=nre_c",
-        "infer.features=[landing]",
-        "infer.estimator.hidden=16",
-        "infer.estimator.layers=1",
-    ]
-    for step in ("simulate", "train"):
-        done = _app(amortized_run, out, f"step={step}", *nre)
-        assert done.returncode == 0, done.stderr[-2000:]
-    from cogmodel.infer.estimator import load_estimator
-
-    spec = parse_infer(
-        _infer(
-            str(amortized_run),
-            **{"estimator.method": "nre_c", "features": ["landing"], "estimator.hidden": 16, "estimator.layers": 1},
-        )
-    )
-    ratio = load_estimator(spec, out)
-    x = torch.randn(5, 2)
-    theta = torch.tensor([[0.05, 0.5, 250.0], [0.01, 0.2, 150.0]])
-    one = torch.stack([ratio.estimator.unnormalized_log_ratio(theta[[g] * 5], x).sum() for g in range(2)]).double()
-    torch.testing.assert_close(ratio.log_likelihood(theta, x), one)

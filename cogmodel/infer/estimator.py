@@ -1,20 +1,16 @@
 """The likelihood of a target's episodes given the parameters, learned from the simulations:
 trained, saved, read back, and evaluated at many parameter points at once.
 
-Episodes are independent given the parameters, and both estimators use it:
-
-- ``gaussian`` (the default): an ensemble of ``estimator.members`` networks, each trained on a
-  bootstrap resample of the simulations, maps the parameters to the mean and covariance of one
-  episode's features (by maximum Gaussian likelihood: the moments, whatever the features'
-  shape). A target of n episodes is read through its mean features, which the central limit
-  theorem makes Gaussian with the episodes' covariance over n; the spread of the members' means
-  adds to that covariance, so the estimator's own error widens the posterior instead of biasing
-  it (a synthetic likelihood, Wood 2010, with the members' spread as its error).
-- ``nre_c``, ``bnre``: sbi's ratio estimators (``sbi.inference.NRE_C``, ``BNRE``) of one
-  episode's features, whose log ratios add over the target's episodes (Hermans et al. 2020;
-  Miller et al. 2022). Each of its errors is added n times, so with hundreds of episodes they
-  give confident, wrong posteriors where the data say little (docs/inference.md); they are kept
-  to measure that against.
+Episodes are independent given the parameters, and the estimator (``estimator.method:
+gaussian``) uses it: an ensemble of ``estimator.members`` networks, each trained on a bootstrap
+resample of the simulations, maps the parameters to the mean and covariance of one episode's
+features (by maximum Gaussian likelihood: the moments, whatever the features' shape). A target
+of n episodes is read through its mean features, which the central limit theorem makes Gaussian
+with the episodes' covariance over n; the spread of the members' means adds to that covariance,
+so the estimator's own error widens the posterior instead of biasing it (a synthetic
+likelihood, Wood 2010, with the members' spread as its error). A ratio estimator of single
+episodes, whose log ratios add over the target's episodes, adds each of its errors n times
+and gives confident, wrong posteriors (docs/decisions.md).
 
 An estimator's directory, ``infer/<name>/estimators/<method>-<groups>/``, holds ``config.yaml`` (the
 inference's, resolved), ``estimator.pt`` (the weights, the feature names and what rebuilds the
@@ -40,7 +36,6 @@ from cogmodel.infer.spec import EstimatorSpec, InferSpec
 from cogmodel.schema import ConfigError
 
 ESTIMATOR, TRAINING = "estimator.pt", "training.json"
-PAIRS = 1 << 19  # (theta, episode) pairs per classifier call when summing log ratios
 RIDGE = 1e-6  # added to the target mean's covariance (standardised features), so it is never singular
 
 
@@ -123,32 +118,6 @@ class GaussianEnsemble(nn.Module):
         return (solved**2).sum(-1)
 
 
-class RatioSum:
-    """An sbi ratio estimator, its log ratios summed over a target's episodes."""
-
-    def __init__(self, estimator):
-        self.estimator = estimator.eval()
-
-    @torch.no_grad()
-    def log_likelihood(self, theta: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
-        g, n = len(theta), len(x)
-        out = torch.zeros(g, dtype=torch.float64)
-        per = max(1, PAIRS // n)  # thetas per call
-        for s in range(0, g, per):
-            t = theta[s : s + per]
-            pairs_t = t[:, None, :].expand(-1, n, -1).reshape(-1, t.shape[1])
-            pairs_x = x[None].expand(len(t), -1, -1).reshape(-1, x.shape[1])
-            ratio = self.estimator.unnormalized_log_ratio(pairs_t, pairs_x)
-            out[s : s + len(t)] = ratio.view(len(t), n).double().sum(1)
-        return out
-
-
-def _sbi_classifier(e: EstimatorSpec, theta: torch.Tensor, x: torch.Tensor):
-    from sbi.neural_nets import classifier_nn
-
-    return classifier_nn(model="resnet", hidden_features=e.hidden, num_blocks=e.layers)(theta, x)
-
-
 def _train_gaussian(
     spec: InferSpec, theta: torch.Tensor, x: torch.Tensor, progress: bool
 ) -> tuple[GaussianEnsemble, dict]:
@@ -219,37 +188,8 @@ def train_estimator(spec: InferSpec, cfg: DictConfig, root: Path, progress: bool
     torch.manual_seed(spec.seed)  # the split, the batches and the networks' first weights
     e = spec.estimator
     start = time.perf_counter()
-    if e.method == "gaussian":
-        model, history = _train_gaussian(spec, theta, x, progress)
-        saved = {"method": e.method, "state": model.state_dict(), "features": list(names)}
-    else:
-        from sbi.inference import BNRE, NRE_C
-        from sbi.utils import BoxUniform
-
-        trainer = {"nre_c": NRE_C, "bnre": BNRE}[e.method](
-            prior=BoxUniform(*_bounds(spec)),
-            classifier=lambda t, xx: _sbi_classifier(e, t, xx),
-            show_progress_bars=progress,
-            tracker=_tensorboard(out),
-        )
-        trainer.append_simulations(theta, x)
-        kwargs = dict(
-            training_batch_size=e.batch,
-            learning_rate=e.lr,
-            validation_fraction=e.validation,
-            stop_after_epochs=e.patience,
-            max_num_epochs=e.max_epochs,
-        )
-        estimator = trainer.train(**kwargs, **({"num_classes": e.classes} if e.method == "nre_c" else {}))
-        s = trainer.summary
-        history = {"epochs": int(s["epochs_trained"][-1]), "validation_loss": [float(v) for v in s["validation_loss"]]}
-        saved = {
-            "method": e.method,
-            "state": estimator.state_dict(),
-            "theta": theta[:512],
-            "x": x[:512],
-            "features": list(names),
-        }
+    model, history = _train_gaussian(spec, theta, x, progress)
+    saved = {"method": e.method, "state": model.state_dict(), "features": list(names)}
     wall = time.perf_counter() - start
     rundir.save(saved, out / ESTIMATOR)
     rundir.write_json(
@@ -258,13 +198,6 @@ def train_estimator(spec: InferSpec, cfg: DictConfig, root: Path, progress: bool
     )
     print(f"trained in {wall:.0f} s into {out}", flush=True)
     return out
-
-
-def _tensorboard(out: Path):
-    from sbi.utils.tracking import TensorBoardTracker
-    from torch.utils.tensorboard import SummaryWriter
-
-    return TensorBoardTracker(SummaryWriter(str(out / rundir.TENSORBOARD)))
 
 
 def load_estimator(spec: InferSpec, root: Path):
@@ -290,20 +223,16 @@ def load_estimator(spec: InferSpec, root: Path):
             f"{method!r} estimator of features {features}; allowed the settings it was trained with"
         )
     try:
-        if method == "gaussian":
-            f = len(features)
-            low, high = _bounds(spec)
-            model = GaussianEnsemble(spec.estimator, len(spec.space), f, low, high, torch.zeros(f), torch.ones(f))
-            model.load_state_dict(saved["state"])
-            return model.eval()
-        estimator = _sbi_classifier(spec.estimator, saved["theta"], saved["x"])
-        estimator.load_state_dict(saved["state"])
+        f = len(features)
+        low, high = _bounds(spec)
+        model = GaussianEnsemble(spec.estimator, len(spec.space), f, low, high, torch.zeros(f), torch.ones(f))
+        model.load_state_dict(saved["state"])
     except Exception as error:  # another network's shape: infer.estimator's members, hidden or layers changed
         raise ConfigError(
             f"config key 'infer.estimator' = {_shape(spec)} is invalid: {path} is an estimator of another "
             f"network ({rundir.one_line(error)}); allowed the settings it was trained with"
         ) from None
-    return RatioSum(estimator)
+    return model.eval()
 
 
 def _shape(spec: InferSpec) -> dict:

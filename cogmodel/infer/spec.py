@@ -19,17 +19,16 @@ from cogmodel.prior import PRIOR_PARAMS, ParamPrior, PriorConfig, fixed_values
 from cogmodel.schema import ConfigError, integer, whole
 
 STEPS = ("simulate", "train", "posterior", "calibrate", "recovery")
-METHODS = ("gaussian", "nre_c", "bnre")  # cogmodel/infer/estimator.py
+METHODS = ("gaussian",)  # cogmodel/infer/estimator.py
 MAX = 2**31
 
 
 @dataclass(frozen=True)
 class EstimatorSpec:
     method: str  # one of METHODS
-    members: int  # gaussian: networks in the ensemble
+    members: int  # networks in the ensemble
     hidden: int  # units per hidden layer
-    layers: int  # gaussian: hidden layers; nre_c, bnre: residual blocks of sbi's resnet classifier
-    classes: int  # nre_c: contrastive classes (K); otherwise unused
+    layers: int  # hidden layers of each network
     batch: int  # simulations per gradient step
     lr: float  # Adam's step size
     max_epochs: int  # passes over the simulations at most
@@ -142,7 +141,6 @@ def parse_infer(infer: DictConfig | dict) -> InferSpec:
         members=_int(e, "members", 1, 64, "estimator."),
         hidden=_int(e, "hidden", 1, 4096, "estimator."),
         layers=_int(e, "layers", 1, 64, "estimator."),
-        classes=_int(e, "classes", 1, 1024, "estimator."),
         batch=_int(e, "batch", 2, 2**20, "estimator."),
         lr=_float(e, "lr", 0.0, 1.0, "estimator."),
         max_epochs=_int(e, "max_epochs", 1, 100_000, "estimator."),

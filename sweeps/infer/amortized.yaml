@@ -1,7 +1,8 @@
 # Simulation-based inference of the eyes' parameters with an amortized agent
-# (python -m cogmodel.train experiment=amortized) as the simulator: a neural ratio estimator of
-# one episode's features (cogmodel/infer/features.py) given the parameters, whose log ratios add
-# over a target's episodes (they are independent given the parameters).
+# (python -m cogmodel.train experiment=amortized) as the simulator: an ensemble of networks gives
+# the mean and covariance of one episode's features (cogmodel/infer/features.py) at the
+# parameters, and a target is read through its episodes' mean features (they are independent
+# given the parameters).
 #   python -m cogmodel.infer +infer=amortized infer.agent=runs/train/<run> step=simulate
 #   ... step=train; ... step=posterior target=path/to/eval_steps.parquet; ... step=calibrate
 name: amortized              # the directory: infer/<name>/
@@ -16,11 +17,10 @@ simulations: 200000          # episodes, each at its own draw from the prior
 chunk: 8192                  # episodes per simulation file: simulate resumes at the first missing one
 seed: 2000000000             # first game seed of the simulations (evaluations and fits play from 1e9)
 estimator:
-  method: gaussian           # the mean features' likelihood from an ensemble (or sbi's nre_c, bnre)
+  method: gaussian           # the mean features' likelihood from an ensemble
   members: 4                 # networks in the ensemble, each on a bootstrap resample
   hidden: 128                # units per hidden layer
-  layers: 2                  # hidden layers (nre_c, bnre: residual blocks of sbi's resnet)
-  classes: 5                 # nre_c: contrastive classes K
+  layers: 2                  # hidden layers
   batch: 2048
   lr: 0.003
   max_epochs: 40
