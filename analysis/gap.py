@@ -13,7 +13,7 @@ One row per point (``gap.csv``; ``gap.json`` adds the settings and the runs):
 
 - ``amortized_return``, ``specialist_return`` (the specialists' mean) and ``return_gap``, the
   specialists' mean minus the amortized agent's (negative: the amortized agent does better);
-- ``disc_amortized``: the mean of the fit's discrepancy (cogmodel/fit/discrepancy.py, per-step
+- ``disc_amortized``: the mean of the fit's discrepancy (cogmodel/infer/summaries.py, per-step
   statistics) of the amortized agent's play, as the model, against each specialist's, as the
   target; ``disc_seeds``: the mean over ordered pairs of specialists of one against the other;
   ``ratio``: the first over the second;
@@ -43,7 +43,7 @@ from cogmodel import rundir
 from cogmodel.agent.load import run_config
 from cogmodel.config import parse
 from cogmodel.evaluate.runs import check_point, evaluate_runs, point_dir, point_name, settings_of, trained_runs
-from cogmodel.fit.discrepancy import discrepancy, statistics
+from cogmodel.infer.summaries import discrepancy, statistics
 from cogmodel.infer.target import read_target
 from cogmodel.prior import PRIOR_PARAMS, fixed_values
 from cogmodel.schema import CONF_DIR, ConfigError

@@ -18,7 +18,6 @@ from omegaconf import OmegaConf
 from cogmodel import rundir
 from cogmodel.agent.load import load_agent
 from cogmodel.fit import space as fit_space
-from cogmodel.fit.discrepancy import MISSING_Z, SD_FLOOR, discrepancy, statistics
 from cogmodel.fit.recipe import RecipeTuning
 from cogmodel.fit.report import write_report
 from cogmodel.fit.space import at_point
@@ -26,6 +25,7 @@ from cogmodel.fit.spec import FitSpec
 from cogmodel.fit.storage import make_storage, run_number
 from cogmodel.fit.target import model_records
 from cogmodel.fit.worker import run_worker
+from cogmodel.infer.summaries import MISSING_Z, SD_FLOOR, discrepancy, statistics
 from cogmodel.infer.target import episodes_of, read_target
 from cogmodel.schema import ConfigError
 

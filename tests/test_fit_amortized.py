@@ -23,13 +23,13 @@ from cogmodel.config import parse_run
 from cogmodel.evaluate.records import evaluation_tables
 from cogmodel.evaluate.runs import check_point
 from cogmodel.fit.bootstrap import STATS, bootstrap, confidence_set, full_sample, intervals_of
-from cogmodel.fit.discrepancy import Moments, discrepancy, moments, statistics
 from cogmodel.fit.recovery import draw_truths, recovery_fits, run_recovery
 from cogmodel.fit.report import write_report
 from cogmodel.fit.spec import FitSpec, trial_config
 from cogmodel.fit.target import model_records, target_seed
 from cogmodel.fit.worker import run_worker
 from cogmodel.infer.box import Dimension
+from cogmodel.infer.summaries import Moments, discrepancy, moments, statistics
 from cogmodel.infer.target import episodes_of, read_target
 from cogmodel.schema import ConfigError
 from cogmodel.train.loop import train

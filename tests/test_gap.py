@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from analysis import gap
-from cogmodel.fit.discrepancy import discrepancy, statistics
+from cogmodel.infer.summaries import discrepancy, statistics
 from cogmodel.infer.target import read_target
 from cogmodel.train.loop import train
 

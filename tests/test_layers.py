@@ -29,6 +29,7 @@ LAYERS = [
         "cogmodel.infer.box",
         "cogmodel.infer.target",
         "cogmodel.infer.simulator",
+        "cogmodel.infer.summaries",
         "cogmodel.infer.features",
         "cogmodel.infer.answer",
     ),

@@ -11,8 +11,8 @@ from omegaconf import OmegaConf
 
 from cogmodel import rundir
 from cogmodel.evaluate.people import PERSON_COLUMNS, find_sessions
-from cogmodel.fit.discrepancy import statistics
 from cogmodel.fit.spec import FitSpec
+from cogmodel.infer.summaries import statistics
 from cogmodel.infer.target import STEP_COLUMNS, episodes_of, read_target
 from cogmodel.schema import ConfigError
 

@@ -2,7 +2,7 @@
 trials already run, and the trials it cannot rule out.
 
 Each resample draws the target's episodes with replacement (as many as it has), recomputes
-the target's statistics (:class:`cogmodel.fit.discrepancy.Moments`), and refits: every
+the target's statistics (:class:`cogmodel.infer.summaries.Moments`), and refits: every
 completed trial's discrepancy is recomputed against the resampled target from the statistics
 the trial recorded (user attribute ``stats``). With ``fit.bootstrap.model`` each resample also
 redraws every trial's own evaluation episodes (from the moments it saved), since a trial is as
@@ -26,14 +26,14 @@ import math
 import numpy as np
 import pandas as pd
 
-from cogmodel.fit.discrepancy import Moments, discrepancies
+from cogmodel.infer.summaries import Moments, discrepancies
 
 CHUNK = 256  # resamples refitted together
 STATS = "stats"  # a completed discrepancy trial's user attribute: {statistic: the model's mean, None for NaN}
 
 
 def stats_attr(stats: pd.DataFrame) -> dict[str, float | None]:
-    """A trial's statistics (:func:`cogmodel.fit.discrepancy.statistics`) as a user attribute:
+    """A trial's statistics (:func:`cogmodel.infer.summaries.statistics`) as a user attribute:
     JSON numbers, None for a statistic the model could not produce."""
     return {str(k): (None if not math.isfinite(v) else float(v)) for k, v in stats["mean"].items()}
 

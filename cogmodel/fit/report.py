@@ -14,10 +14,10 @@ import optuna
 
 from cogmodel import rundir
 from cogmodel.fit.bootstrap import STATS, bootstrap
-from cogmodel.fit.discrepancy import Moments, moments
 from cogmodel.fit.space import at_point
 from cogmodel.fit.spec import DiscrepancyFit, FitSpec
 from cogmodel.infer.answer import recovery_rows, recovery_table
+from cogmodel.infer.summaries import Moments, moments
 from cogmodel.infer.target import TARGET_STEPS, read_target
 
 MOMENTS = "moments"  # a fit directory's folder of each trial's evaluation moments (<number>.npz)

@@ -3,7 +3,7 @@
 Every trial trains agent B at one point of the search space (``cog.*``, ``train.*`` and
 ``agent.*`` keys; Hydra's compose API builds the config), reports its objective on a short
 evaluation after each of the training's evaluations, and is pruned when it reports badly. The
-objective (``fit.objective``) is either the discrepancy (cogmodel/fit/discrepancy.py) to target
+objective (``fit.objective``) is either the discrepancy (cogmodel/infer/summaries.py) to target
 behaviour, minimised (fitting cognitive parameters), or the sampled policy's mean return,
 maximised (tuning the training recipe). The study lives in an Optuna storage
 (cogmodel/fit/storage.py), so any number of worker processes, on one machine (the default
@@ -23,13 +23,13 @@ from cogmodel.agent.load import load_agent
 from cogmodel.agent.model import Agent
 from cogmodel.config import parse_run
 from cogmodel.fit.bootstrap import STATS, stats_attr
-from cogmodel.fit.discrepancy import discrepancy, moments, statistics
 from cogmodel.fit.recipe import mean_return
 from cogmodel.fit.report import moments_path
 from cogmodel.fit.space import Compose, at_point
 from cogmodel.fit.spec import FitSpec, trial_config
 from cogmodel.fit.storage import FINISHED, open_study, run_number, trial_due, worker_id
 from cogmodel.fit.target import ensure_target, model_records
+from cogmodel.infer.summaries import discrepancy, moments, statistics
 from cogmodel.infer.target import read_target
 from cogmodel.train.loop import train
 
