@@ -8,14 +8,14 @@ reported as any fit is (cogmodel/fit/worker.py, cogmodel/fit/report.py) in ``tru
 agent's own play at the truth (for a specialist, the specialist's play at its own point,
 behaviour the agent did not make), ``fit.target_episodes`` episodes on boards no trial plays.
 Over all of them the fit directory gets ``recovery.csv`` (one row per truth and parameter: true,
-recovered, interval, error), ``recovery.json`` (per parameter: median relative error, coverage
-of the intervals, whether the behaviour identifies it) and ``recovery.png`` (true against
-recovered, with the intervals).
+recovered, interval, error; the recovery table of cogmodel/infer/answer.py, as an inference
+writes it), ``recovery.json`` (per parameter: median relative error, coverage of the intervals,
+whether the behaviour identifies it) and ``recovery.png`` (true against recovered, with the
+intervals).
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from pathlib import Path
 
@@ -26,9 +26,13 @@ from cogmodel import rundir
 from cogmodel.agent.load import load_agent, run_config
 from cogmodel.fit.report import write_report
 from cogmodel.fit.space import Compose
-from cogmodel.fit.spec import FitSpec, prior_keys, specialist_truth
-from cogmodel.fit.target import TARGET_STEPS, locked_target, target_records
+from cogmodel.fit.spec import AmortizedFit, AmortizedRecovery
+from cogmodel.fit.target import target_records
 from cogmodel.fit.worker import run_worker
+from cogmodel.infer import box
+from cogmodel.infer.answer import recovery_rows, recovery_table
+from cogmodel.infer.simulator import specialist_truth
+from cogmodel.infer.target import TARGET_STEPS, locked_target
 
 # A parameter the behaviour identifies: its recovered values follow the truths (Pearson r at
 # least this) and its intervals are narrower than this share of its range (median).
@@ -36,60 +40,37 @@ IDENTIFIED_R = 0.5
 IDENTIFIED_WIDTH = 0.5
 
 
-def draw_truths(spec: FitSpec) -> list[dict[str, float]]:
+def draw_truths(spec: AmortizedRecovery) -> list[dict[str, float]]:
     """``fit.truths`` points of the agent's prior over the space's keys, each drawn as the prior
-    draws it (uniform, or uniform in log for a log-uniform prior) within the space's range."""
+    draws it (uniform, or uniform in log for a log-uniform prior) within the space's range,
+    seeded ``fit.sampler_seed`` (cogmodel/infer/box.py)."""
     run = run_config(spec.agent)[1]
-    names = prior_keys(run)
-    rng = np.random.default_rng(spec.sampler_seed)
-    truths = []
-    for _ in range(spec.truths):
-        point = {}
-        for key, dim in spec.space.items():
-            if dim.choices is not None:
-                point[key] = float(dim.choices[rng.integers(len(dim.choices))])
-            elif run.prior[names[key]].dist == "log_uniform":
-                point[key] = float(math.exp(rng.uniform(math.log(dim.low), math.log(dim.high))))
-            else:
-                point[key] = float(rng.uniform(dim.low, dim.high))
-        truths.append(point)
-    return truths
+    return box.draw_truths(spec.space, spec.truths, spec.sampler_seed, box.log_keys(run, spec.space))
 
 
-def recovery_fits(spec: FitSpec, fit_dir: Path) -> list[tuple[str, FitSpec, Path]]:
+def recovery_fits(spec: AmortizedRecovery, fit_dir: Path) -> list[tuple[str, AmortizedFit, Path]]:
     """(source, the fit of one truth, its directory) of every truth: the agent's (``truths/<i>``)
     then each specialist's (``specialists/<i>``, its target file named in its spec)."""
-    one = dict(truths=0, specialists=())
     fits = [
-        (
-            "agent",
-            dataclasses.replace(spec, study=f"{spec.study}-truth{i:02d}", truth=truth, **one),
-            fit_dir / "truths" / f"{i:02d}",
-        )
+        ("agent", spec.fit_of(f"{spec.study}-truth{i:02d}", truth), fit_dir / "truths" / f"{i:02d}")
         for i, truth in enumerate(draw_truths(spec))
     ]
     for i, run_dir in enumerate(spec.specialists):
         sub_dir = fit_dir / "specialists" / f"{i:02d}"
         truth = specialist_truth(run_config(run_dir)[0], spec.space)
         fits.append(
-            (
-                str(run_dir),
-                dataclasses.replace(
-                    spec, study=f"{spec.study}-specialist{i:02d}", truth=truth, target=sub_dir / TARGET_STEPS, **one
-                ),
-                sub_dir,
-            )
+            (str(run_dir), spec.fit_of(f"{spec.study}-specialist{i:02d}", truth, sub_dir / TARGET_STEPS), sub_dir)
         )
     return fits
 
 
-def specialist_target(run_dir: Path, spec: FitSpec, sub_dir: Path) -> Path:
+def specialist_target(run_dir: Path, spec: AmortizedFit, sub_dir: Path) -> Path:
     """A specialist's own play at its own point, ``fit.target_episodes`` episodes from
     :func:`cogmodel.fit.target.target_seed` on, made once under the fit's lock."""
     return locked_target(sub_dir, lambda: target_records(*load_agent(run_dir), spec))
 
 
-def run_recovery(spec: FitSpec, fit_dir: Path, compose: Compose) -> dict:
+def run_recovery(spec: AmortizedRecovery, fit_dir: Path, compose: Compose) -> dict:
     """Fit every truth (each a study, :func:`recovery_fits`), then write the recovery's table,
     summary and plot over all of them; returns the summary (recovery.json)."""
     rows = []
@@ -99,28 +80,17 @@ def run_recovery(spec: FitSpec, fit_dir: Path, compose: Compose) -> dict:
         best = write_report(run_worker(sub, sub_dir, compose), sub, sub_dir)
         if best["best"] is None:
             continue
-        found = best["best"].get("interval") or {}
-        for key, dim in sub.space.items():
-            true, got = sub.truth[key], best["best"]["params"][key]
-            low, high = found.get(key, [math.nan, math.nan])[0], found.get(key, [math.nan, math.nan])[-1]
-            rows.append(
-                {
-                    "truth": sub_dir.relative_to(fit_dir).as_posix(),
-                    "source": source,
-                    "parameter": key,
-                    "true": true,
-                    "recovered": got,
-                    "interval_low": low,
-                    "interval_high": high,
-                    "covered": bool(low <= true <= high) if key in found else None,
-                    "error": got - true,
-                    "relative_error": (got - true) / true if true else math.nan,
-                    "range_error": (got - true) / (dim.high - dim.low),
-                    "interval_width": (high - low) / (dim.high - dim.low),
-                    "discrepancy": best["best"]["discrepancy"],
-                }
-            )
-    table = pd.DataFrame(rows)
+        rows += recovery_rows(
+            sub_dir.relative_to(fit_dir).as_posix(),
+            source,
+            "fit",
+            sub.space,
+            sub.truth,
+            best["best"]["params"],
+            best["best"].get("interval"),
+            discrepancy=best["best"]["discrepancy"],
+        )
+    table = recovery_table(rows)
     rundir.write_csv(table, fit_dir / "recovery.csv")
     summary = {
         "study": spec.study,
@@ -135,7 +105,7 @@ def run_recovery(spec: FitSpec, fit_dir: Path, compose: Compose) -> dict:
     return summary
 
 
-def summarise(table: pd.DataFrame, spec: FitSpec) -> dict:
+def summarise(table: pd.DataFrame, spec: AmortizedRecovery) -> dict:
     """Per parameter and source (the agent's own truths, the specialists'): the truths fitted,
     the median relative error |recovered - true| / true (truths at 0 left out), the median error
     as a share of the range, the coverage of the intervals, their median width as a share of
@@ -174,7 +144,7 @@ def _number(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
 
 
-def plot_recovery(table: pd.DataFrame, spec: FitSpec, path: Path) -> None:
+def plot_recovery(table: pd.DataFrame, spec: AmortizedRecovery, path: Path) -> None:
     """True against recovered per parameter, the intervals as bars, the identity line."""
     import matplotlib
 

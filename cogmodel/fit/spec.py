@@ -1,4 +1,8 @@
-"""A checked fit definition (:class:`FitSpec`, sweeps/fit/<name>.yaml under the key ``fit``).
+"""A checked fit definition (sweeps/fit/<name>.yaml under the key ``fit``), one class per mode:
+:class:`TrainedFit` (each trial trains at its point), :class:`AmortizedFit` (each trial evaluates
+an amortized agent there), :class:`AmortizedRecovery` (one amortized fit per truth) and recipe
+tuning (cogmodel/fit/recipe.py's :class:`~cogmodel.fit.recipe.RecipeTuning`, ``fit.objective:
+return``), each holding only its own keys beside those of every search (:class:`FitSpec`).
 
 Every key is checked before any work, each refused with the key, its value and what is allowed:
 the objective, the counts and seeds, the search space (cogmodel/fit/space.py), the target or
@@ -10,34 +14,25 @@ and specialists.
 from __future__ import annotations
 
 import re
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 from omegaconf import DictConfig, OmegaConf
 
-from cogmodel import rundir
-from cogmodel.agent.load import load_agent, run_config
-from cogmodel.config import EnvConfig, parse, parse_run
-from cogmodel.evaluate.runs import check_point
-from cogmodel.fit.discrepancy import TARGET_FORMS, read_target, target_files
-from cogmodel.fit.space import (
-    NOT_LEARNED,
-    SECTIONS,
-    Compose,
-    Dimension,
-    at_point,
-    check_space,
-    dim_leaf,
-    dimension,
-    flat_keys,
-    is_kind,
-    kind_of,
-    not_learned,
+from cogmodel.config import parse_run
+from cogmodel.fit.space import NOT_LEARNED, Compose, at_point, check_space, kind_of, not_learned
+from cogmodel.infer.box import SECTIONS, Dimension, dim_leaf, dimension, flat_keys, is_kind, prior_space
+from cogmodel.infer.simulator import (
+    AMORTIZED,
+    amortized_agent,
+    amortized_point,
+    config_at,
+    specialist_truth,
+    trained_run,
 )
-from cogmodel.prior import PRIOR_PARAMS, fixed_values
-from cogmodel.schema import ConfigError, key_name, whole
-from cogmodel.schema import path as checked_path
+from cogmodel.infer.target import TARGET_FORMS, check_target_game, read_target
+from cogmodel.schema import ConfigError, whole
 
 PRUNERS = ("median", "threshold", "none")
 OBJECTIVES = {"discrepancy": "minimize", "return": "maximize"}  # fit.objective -> the study's direction
@@ -47,31 +42,52 @@ MAX_TRUTHS = 1000  # of an amortized recovery (each is a study of its own)
 MAX_RESAMPLES = 100_000  # bootstrap resamples (each a pass over the trials' statistics)
 
 
+# Every key a fit file may name, whatever its mode.
+FIT_KEYS = (
+    "name",
+    "study",
+    "objective",
+    "target",
+    "truth",
+    "space",
+    "overrides",
+    "n_trials",
+    "eval_episodes",
+    "eval_seed",
+    "target_episodes",
+    "curve_steps",
+    "storage",
+    "heartbeat_s",
+    "grace_s",
+    "sampler_seed",
+    "pruner",
+    "bootstrap",
+    "agent",
+    "truths",
+    "specialists",
+)
+
+
 @dataclass(frozen=True)
 class FitSpec:
-    """A checked fit definition (sweeps/fit/<name>.yaml, under the key ``fit``)."""
+    """What every Optuna search over a run's config holds (sweeps/fit/<name>.yaml, under the key
+    ``fit``); :meth:`from_cfg` gives the mode's own: :class:`TrainedFit`, :class:`AmortizedFit`,
+    :class:`AmortizedRecovery` or :class:`cogmodel.fit.recipe.RecipeTuning`."""
+
+    objective: ClassVar[str] = "discrepancy"  # to the target, minimised; a recipe's: "return", maximised
+    amortized: ClassVar[bool] = False  # its trials evaluate an amortized agent instead of training
 
     name: str
     study: str
-    objective: str  # "discrepancy" (to the target, minimised) or "return" (sampled policy's mean, maximised)
-    target: Path | None  # a file or directory of records; None: made from ``truth``, or none (objective return)
-    truth: dict[str, Any]
     space: dict[str, Dimension]
-    overrides: list[str]  # of conf/train.yaml, for every trial and the truth's training
     n_trials: int  # finished (complete or pruned) trials wanted in the study, all workers together
     eval_episodes: int  # per report
     eval_seed: int
-    target_episodes: int | None  # episodes of the generated target; None for objective return
-    curve_steps: int | None  # steps of the gaze-distance curves; None for objective return
     storage: str | None  # None: a journal file in the fit directory
     heartbeat_s: int  # seconds between a running trial's heartbeats (RDB), and between a waiting worker's looks
     grace_s: int  # seconds without a heartbeat (RDB) or owner (journal) after which a running trial is retried
     sampler_seed: int
     pruner: dict[str, Any]
-    bootstrap: dict[str, Any] | None = None  # {resamples, level} of the intervals; None for objective return
-    agent: Path | None = None  # an amortized run: trials evaluate it at their point instead of training
-    truths: int = 0  # amortized recovery: this many truths drawn from the agent's prior, each fitted
-    specialists: tuple[Path, ...] = ()  # amortized recovery: runs trained at one point, each a truth
 
     @property
     def direction(self) -> str:
@@ -82,7 +98,7 @@ class FitSpec:
     def from_cfg(cls, fit: DictConfig, compose: Compose) -> FitSpec:
         """Check every key before any work; ``compose`` builds trial configs to check the space."""
         plain = OmegaConf.to_container(fit, resolve=True)
-        allowed = {f.name for f in cls.__dataclass_fields__.values()}
+        allowed = set(FIT_KEYS)
         unknown = sorted(set(plain) - allowed)
         if unknown:
             raise ConfigError(f"config section 'fit' has unknown key(s) {unknown}; allowed {sorted(allowed)}")
@@ -152,7 +168,7 @@ class FitSpec:
                 )
             space = prior_space(space_cfg, agent_dir, run)
             if truth:
-                _amortized_point(agent_dir, truth, "fit.truth")
+                amortized_point(agent_dir, truth, "fit.truth")
         else:
             base = compose(overrides)
             run = parse_run(base)  # the trials' common settings, checked, and each key's type
@@ -233,153 +249,86 @@ class FitSpec:
                     f"config key 'fit.{key}' = {v!r} is invalid: allowed a non-empty name of letters, "
                     f"digits, '.', '_' and '-' (it names the fit's directory)"
                 )
-        return cls(
+        common = dict(
             name=plain["name"],
             study=plain.get("study") or plain["name"],
-            objective=objective,
-            target=Path(target) if target is not None else None,
-            truth=truth,
             space=space,
-            overrides=overrides,
             n_trials=plain["n_trials"],
             eval_episodes=plain["eval_episodes"],
             eval_seed=eval_seed,
-            target_episodes=plain.get("target_episodes"),
-            curve_steps=plain.get("curve_steps"),
             storage=storage,
             heartbeat_s=plain["heartbeat_s"],
             grace_s=plain["grace_s"],
             sampler_seed=plain["sampler_seed"],
             pruner=pruner,
-            bootstrap=bootstrap,
-            agent=agent_dir,
-            truths=truths,
-            specialists=specialists,
         )
+        if objective == "return":
+            from cogmodel.fit.recipe import RecipeTuning
+
+            return RecipeTuning(**common, overrides=overrides)
+        found = dict(target_episodes=plain["target_episodes"], curve_steps=plain["curve_steps"], bootstrap=bootstrap)
+        target = Path(target) if target is not None else None
+        if agent_dir is None:
+            return TrainedFit(**common, **found, target=target, truth=truth, overrides=overrides)
+        if truths or specialists:
+            return AmortizedRecovery(**common, **found, agent=agent_dir, truths=truths, specialists=specialists)
+        return AmortizedFit(**common, **found, agent=agent_dir, target=target, truth=truth)
 
 
-def check_target_game(
-    target: str, env: EnvConfig, space: dict[str, Dimension], whose: str, key: str = "fit.target"
-) -> None:
-    """Refuse a target played at another game than the fit's ``env``: each of its files whose
-    directory holds a ``config.yaml`` (a session's, a run's) must have the fit's ``env`` section,
-    but for A's mix where the space searches ``p_stag``. A file with no config beside it (records
-    from elsewhere, such as an eye tracker's) is taken to be of the fit's game."""
-    ours = asdict(env)
-    if "p_stag" in space:
-        ours.pop("partner_mix")
-    for file in target_files(target, key):
-        config = file.parent / rundir.CONFIG
-        if not config.is_file():
-            continue
-        try:
-            theirs = asdict(parse(rundir.read_config(config))[0])
-        except (ConfigError, KeyError, TypeError, ValueError) as error:
-            raise ConfigError(
-                f"config key '{key}' = {target!r} is invalid: allowed records whose {config} holds a "
-                f"game's env and cog sections ({error})"
-            ) from None
-        differ = [
-            f"env.{key_name(f)} = {theirs[f.name]!r} there, {ours[f.name]!r} in the fit"
-            for f in fields(EnvConfig)
-            if f.name in ours and theirs[f.name] != ours[f.name]
-        ]
-        if differ:
-            raise ConfigError(
-                f"config key '{key}' = '{target}' is invalid: {file} was played at another game "
-                f"than {whose} ({config}: {'; '.join(differ)}); allowed records of the fit's game"
-                + (" (a fit whose space holds p_stag fits A's mix)" if any("partner_mix" in d for d in differ) else "")
-            )
+@dataclass(frozen=True)
+class DiscrepancyFit(FitSpec):
+    """A fit to target behaviour: the least discrepancy to its target, with intervals."""
+
+    target_episodes: int  # episodes of a generated target
+    curve_steps: int  # steps of the gaze-distance curves
+    bootstrap: dict[str, Any]  # {resamples, level, model} of the intervals
+
+
+@dataclass(frozen=True)
+class TrainedFit(DiscrepancyFit):
+    """A fit whose every trial trains agent B at its point (``fit.overrides`` for all of them)."""
+
+    target: Path | None  # a file or directory of records; None: made from ``truth`` (a recovery)
+    truth: dict[str, Any]  # true values of the space's keys, where the target is made from them
+    overrides: list[str]  # of conf/train.yaml, for every trial and the truth's training
+
+
+@dataclass(frozen=True)
+class AmortizedFit(DiscrepancyFit):
+    """A fit whose trials evaluate an amortized agent at their point of its prior (``fit.agent``)."""
+
+    amortized: ClassVar[bool] = True
+
+    agent: Path  # the amortized run
+    target: Path | None  # a file or directory of records; None: the agent's play at ``truth``
+    truth: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class AmortizedRecovery(DiscrepancyFit):
+    """An amortized agent's recovery: one :class:`AmortizedFit` per truth, drawn from its prior or
+    a specialist's own point (cogmodel/fit/recovery.py)."""
+
+    amortized: ClassVar[bool] = True
+
+    agent: Path  # the amortized run
+    truths: int  # truths drawn from the agent's prior, each fitted
+    specialists: tuple[Path, ...]  # runs trained at one point, each a truth
+
+    def fit_of(self, study: str, truth: dict[str, float], target: Path | None = None) -> AmortizedFit:
+        """The fit of one truth: study ``study``, its target the records ``target`` or (None)
+        the agent's own play at ``truth``."""
+        common = {f.name: getattr(self, f.name) for f in fields(AmortizedFit) if f.name not in ("target", "truth")}
+        return AmortizedFit(**{**common, "study": study, "target": target, "truth": truth})
 
 
 def _fit_bad(key: str, value: Any, allowed: str) -> ConfigError:
     return ConfigError(f"config key 'fit.{key}' = {value!r} is invalid: allowed {allowed}")
 
 
-AMORTIZED = (
-    "an amortized run (python -m cogmodel.train experiment=amortized): a directory with model.pt and "
-    "config.yaml, trained over a prior and told its parameters (agent.conditioned)"
-)
-
-
-def _trained_run(path: Any, key: str, amortized: bool = False) -> tuple[Path, DictConfig]:
-    """A finished training run's directory and saved config (``amortized``: of a run trained
-    over a prior and told its parameters), refused naming ``key``."""
-    checked_path(path, key, "the directory of a trained run" + (f" ({AMORTIZED})" if amortized else ""))
-    run_dir = Path(path)
-    if not (run_dir / rundir.MODEL).is_file():
-        raise ConfigError(
-            f"config key '{key}' = '{path}' is invalid: it holds no {rundir.MODEL} (no trained run "
-            f"there); allowed the directory of a trained run"
-        )
-    try:
-        cfg, run = run_config(run_dir)
-        if amortized and (run.prior is None or not run.agent.conditioned):
-            why = (
-                "trained at one point (no prior)"
-                if run.prior is None
-                else "not told its parameters (agent.conditioned false)"
-            )
-            raise ConfigError(f"that run was {why}; allowed {AMORTIZED}")
-        load_agent(run_dir)  # the network loads: its errors now, not in the first trial
-    except ConfigError as error:
-        raise ConfigError(f"config key '{key}' = '{path}' is invalid: {error}") from None
-    return run_dir, cfg
-
-
-def amortized_agent(path: Any, key: str = "fit.agent") -> tuple[Path, DictConfig]:
-    """``fit.agent`` (or ``key``): the run directory and saved config of an amortized run."""
-    return _trained_run(path, key, amortized=True)
-
-
-def prior_keys(run: Any) -> dict[str, str]:
-    """The search keys of an amortized run's prior, each with its parameter name: ``cog.<name>``
-    for the eyes' parameters its prior varies, ``p_stag`` for A's mix."""
-    return {("p_stag" if n == "p_stag" else f"cog.{n}"): n for n in run.prior.varying}
-
-
-def point_of(params: dict[str, Any]) -> dict[str, float]:
-    """A point of a prior (cogmodel.prior.parse_point's form) from search keys and values."""
-    return {k.removeprefix("cog."): float(v) for k, v in params.items()}
-
-
-def prior_space(space_cfg: dict[str, Any], agent_dir: Path, run: Any, where: str = "fit.space") -> dict[str, Dimension]:
-    """An amortized fit's space (or inference's prior, ``where``): the parameters the agent's prior
-    varies, each within its prior."""
-    keys = prior_keys(run)
-    space = {}
-    for key, dim in space_cfg.items():
-        if key not in keys:
-            raise ConfigError(
-                f"config key '{where}' names '{key}': an amortized agent is read at the parameters its "
-                f"prior varies ({agent_dir}); allowed {sorted(keys)}"
-            )
-        d = dimension(key, dim, float)
-        p = run.prior[keys[key]]
-        if not p.low <= d.low <= d.high <= p.high:
-            raise ConfigError(
-                f"config key '{where}.{key}' = {dim!r} is invalid: it leaves the prior the agent "
-                f"was trained over ({keys[key]} in [{p.low!r}, {p.high!r}]); allowed a range within it"
-            )
-        space[key] = d
-    return space
-
-
-def _amortized_point(agent_dir: Path, params: dict[str, Any], key: str) -> DictConfig:
-    """The agent's config at a point given as search keys (``fit.truth``, a specialist's point)."""
-    keys = prior_keys(run_config(agent_dir)[1])
-    bad = [k for k, v in params.items() if k not in keys or isinstance(v, bool) or not isinstance(v, (int, float))]
-    if bad:
-        raise ConfigError(f"config key '{key}' = {params!r} is invalid: allowed numbers for some of {sorted(keys)}")
-    try:
-        return check_point(agent_dir, point_of(params))
-    except ConfigError as error:
-        raise ConfigError(f"config key '{key}' = {params!r} is invalid: {error}") from None
-
-
-def trial_config(spec: FitSpec, params: dict[str, Any]) -> DictConfig:
+def trial_config(spec: AmortizedFit, params: dict[str, Any]) -> DictConfig:
     """An amortized fit's config of one point: the agent's own, moved there (checked in its prior)."""
-    return check_point(spec.agent, point_of(params))
+    return config_at(spec.agent, params)
 
 
 def _recoveries(plain: dict, agent_dir: Path | None, base: DictConfig, space: dict) -> tuple[int, tuple[Path, ...]]:
@@ -401,7 +350,7 @@ def _recoveries(plain: dict, agent_dir: Path | None, base: DictConfig, space: di
     out = []
     for i, path in enumerate(specialists):
         key = f"fit.specialists[{i}]"
-        run_dir, cfg = _trained_run(path, key)
+        run_dir, cfg = trained_run(path, key)
         if cfg.get("prior") is not None:
             raise ConfigError(
                 f"config key '{key}' = '{path}' is invalid: it was trained over a prior; allowed a run "
@@ -429,12 +378,6 @@ def _recoveries(plain: dict, agent_dir: Path | None, base: DictConfig, space: di
             )
         out.append(run_dir)
     return truths, tuple(out)
-
-
-def specialist_truth(cfg: DictConfig, space: dict) -> dict[str, float]:
-    """A specialist's own point, as search keys: its ``cog`` values and its mix's stag share."""
-    values = dict(zip(PRIOR_PARAMS, fixed_values(*parse(cfg))))
-    return {k: values[k.removeprefix("cog.")] for k in space}
 
 
 def _bootstrap(given: Any) -> dict[str, Any]:

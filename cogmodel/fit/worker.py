@@ -3,7 +3,7 @@
 Every trial trains agent B at one point of the search space (``cog.*``, ``train.*`` and
 ``agent.*`` keys; Hydra's compose API builds the config), reports its objective on a short
 evaluation after each of the training's evaluations, and is pruned when it reports badly. The
-objective (``fit.objective``) is either the discrepancy (cogmodel/fit/discrepancy.py) to target
+objective (``fit.objective``) is either the discrepancy (cogmodel/infer/summaries.py) to target
 behaviour, minimised (fitting cognitive parameters), or the sampled policy's mean return,
 maximised (tuning the training recipe). The study lives in an Optuna storage
 (cogmodel/fit/storage.py), so any number of worker processes, on one machine (the default
@@ -23,12 +23,14 @@ from cogmodel.agent.load import load_agent
 from cogmodel.agent.model import Agent
 from cogmodel.config import parse_run
 from cogmodel.fit.bootstrap import STATS, stats_attr
-from cogmodel.fit.discrepancy import discrepancy, moments, read_target, statistics
+from cogmodel.fit.recipe import mean_return
 from cogmodel.fit.report import moments_path
 from cogmodel.fit.space import Compose, at_point
 from cogmodel.fit.spec import FitSpec, trial_config
 from cogmodel.fit.storage import FINISHED, open_study, run_number, trial_due, worker_id
 from cogmodel.fit.target import ensure_target, model_records
+from cogmodel.infer.summaries import discrepancy, moments, statistics
+from cogmodel.infer.target import read_target
 from cogmodel.train.loop import train
 
 
@@ -55,7 +57,7 @@ def run_worker(spec: FitSpec, fit_dir: Path, compose: Compose) -> optuna.Study:
         target_steps, target_episodes = read_target(ensure_target(spec, fit_dir, compose), report=print)
         target = statistics(target_steps, target_episodes, spec.curve_steps)
     active = FINISHED + (optuna.trial.TrialState.RUNNING, optuna.trial.TrialState.WAITING)
-    if spec.agent is not None:
+    if spec.amortized:
         amortized, agent_cfg = load_agent(spec.agent)
         torch.set_num_threads(parse_run(agent_cfg).train.threads)
 
@@ -71,14 +73,14 @@ def run_worker(spec: FitSpec, fit_dir: Path, compose: Compose) -> optuna.Study:
         def measure(agent: Agent, cfg: DictConfig) -> float:
             steps, episodes = model_records(agent, cfg, spec, spec.eval_episodes)
             if spec.objective == "return":
-                return float(episodes["return"].mean())
+                return mean_return(episodes)
             stats = statistics(steps, episodes, spec.curve_steps)
             last_stats[:] = [stats_attr(stats)]  # the final report's, for the bootstrap
             if spec.bootstrap["model"]:  # the last report's episodes, for the bootstrap to redraw
                 moments(steps, episodes, spec.curve_steps).save(moments_path(fit_dir, trial.number))
             return discrepancy(stats, target)
 
-        if spec.agent is not None:  # evaluate the amortized agent at the point: no training, no reports
+        if spec.amortized:  # evaluate the amortized agent at the point: no training, no reports
             value = measure(amortized, trial_config(spec, params))
             trial.set_user_attr(STATS, last_stats[0])
             print(f"trial {trial.number} {params}: {spec.objective} {value:.3f}", flush=True)
