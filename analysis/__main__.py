@@ -21,9 +21,7 @@ import json
 import sys
 from pathlib import Path
 
-import matplotlib
-
-from analysis.draw import NO_RUNS, draw_all
+from analysis import NO_RUNS
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -54,10 +52,14 @@ def main(argv: list[str] | None = None) -> None:
         "--film-run", type=Path, default=None, metavar="DIR", help="the trained run to film (default: the first found)"
     )
     args = parser.parse_args(argv)
-    matplotlib.use("Agg")  # files only, whatever display the shell has
     missing = [r for r in args.roots if not Path(r).exists()]
-    if missing:
+    if missing:  # refused before the figures' libraries load (seconds of imports)
         sys.exit(NO_RUNS.format(roots=", ".join(missing)))
+    import matplotlib
+
+    matplotlib.use("Agg")  # files only, whatever display the shell has
+    from analysis.draw import draw_all
+
     written = draw_all(args.roots, args.out, args.episodes, args.film_policy, args.film_episode, args.film_run)
     print(json.dumps({"figures": [str(p) for p in written]}))
 

@@ -16,7 +16,7 @@ import pandas as pd
 import torch
 from omegaconf import OmegaConf
 
-from analysis import atlas, figures
+from analysis import NO_RUNS, atlas, figures
 from analysis.film import choose_films, film_gif, film_strip, person_films, replay, replay_person
 from analysis.load import load, run_table
 from cogmodel import rundir
@@ -24,11 +24,6 @@ from cogmodel.evaluate.people import find_sessions, finished
 from cogmodel.evaluate.runs import evaluate_runs, settings_of
 from cogmodel.rundir import find_runs
 from cogmodel.schema import CONF_DIR
-
-NO_RUNS = (
-    "no training runs or play sessions under {roots}. Train one with `make run` (trains, evaluates, draws) or "
-    "`python -m cogmodel.train`, then run `make figures RUNS=<dir>`."
-)
 
 
 def film_run_of(trained: list[Path], film_run: Path | None, roots: list[str]) -> Path:

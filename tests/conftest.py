@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import fcntl
 import shutil
 from collections import deque
 from collections.abc import Sequence
@@ -71,8 +72,8 @@ SMOKE_RUNS = {
 
 
 class SmokeRuns:
-    """The trainings of :data:`SMOKE_RUNS`, each trained once per test process on first use under
-    ``root``, and given to each test module as a copy of its own (tests write into runs: evaluations,
+    """The trainings of :data:`SMOKE_RUNS`, each trained once per test session (by whichever worker
+    first needs it) under ``root``, and given to each test module as a copy of its own (tests write into runs: evaluations,
     points, ledger entries), so that no module sees another's files."""
 
     def __init__(self, root: Path):
@@ -80,11 +81,18 @@ class SmokeRuns:
 
     def _trained(self, name: str) -> Path:
         run = self.root / name
-        if not (run / "summary.json").is_file():
-            from cogmodel.train.loop import train
+        # One training for every worker of the suite: the first to need a run trains it under
+        # its lock, beside it, and moves it into place whole; the others wait and read it.
+        with open(self.root / f"{name}.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            if not (run / "summary.json").is_file():
+                from cogmodel.train.loop import train
 
-            init = (f"train.init={self._trained('amortized')}",) if name == "finetuned" else ()
-            train(compose_config([*SMOKE_RUNS[name], *init]), run)
+                init = (f"train.init={self._trained('amortized')}",) if name == "finetuned" else ()
+                partial = self.root / f"{name}.partial"
+                shutil.rmtree(partial, ignore_errors=True)
+                train(compose_config([*SMOKE_RUNS[name], *init]), partial)
+                partial.rename(run)
         return run
 
     def copy(self, name: str, dest: Path) -> Path:
@@ -94,8 +102,12 @@ class SmokeRuns:
 
 
 @pytest.fixture(scope="session")
-def smoke_runs(tmp_path_factory) -> SmokeRuns:
-    return SmokeRuns(tmp_path_factory.mktemp("smoke_runs"))
+def smoke_runs(tmp_path_factory, worker_id) -> SmokeRuns:
+    # pytest-xdist's workers share the base temporary directory's parent
+    base = tmp_path_factory.getbasetemp()
+    root = (base.parent if worker_id != "master" else base) / "smoke_runs"
+    root.mkdir(exist_ok=True)
+    return SmokeRuns(root)
 
 
 def compose_smoke(*overrides: str) -> DictConfig:
