@@ -82,12 +82,17 @@ def integer(section: Mapping, prefix: str, key: str, lo: int, hi: int = INT_MAX)
     return value
 
 
-def floating(section: Mapping, prefix: str, key: str, lo: float = 0.0, strict: bool = False) -> float:
-    """A finite number >= lo (> lo if ``strict``), as a float."""
+def floating(
+    section: Mapping, prefix: str, key: str, lo: float = 0.0, strict: bool = False, hi: float | None = None
+) -> float:
+    """A finite number >= lo, and <= hi where one is given (> lo and < hi if ``strict``), as a float."""
     value = section[key]
     ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-    if not ok or value < lo or (strict and value == lo):
-        raise bad(dotted(prefix, key), value, f"a finite number {'>' if strict else '>='} {lo}")
+    if ok:
+        ok = (lo < value if strict else lo <= value) and (hi is None or (value < hi if strict else value <= hi))
+    if not ok:
+        above = f" and {'<' if strict else '<='} {hi}" if hi is not None else ""
+        raise bad(dotted(prefix, key), value, f"a finite number {'>' if strict else '>='} {lo}{above}")
     return float(value)
 
 
@@ -149,8 +154,8 @@ def key(
 
     ``default`` is the value ``conf/`` holds (its group YAML is generated from these fields by
     ``python -m cogmodel.groups``, never typed by hand), ``doc`` its meaning, ``unit`` its unit.
-    ``check`` says how :func:`check_key` reads the value: an ``int`` in [lo, hi], a ``float`` >= lo (>
-    lo if ``strict``), any finite ``number``, a ``fraction`` in [0, 1], a ``bool``, a ``choice``
+    ``check`` says how :func:`check_key` reads the value: an ``int`` in [lo, hi], a ``float`` >= lo
+    and <= hi where one is given (> lo and < hi if ``strict``), any finite ``number``, a ``fraction`` in [0, 1], a ``bool``, a ``choice``
     among ``choices``, A's ``mix`` of the policies named in ``choices``, a non-empty string
     (``text``) or a non-empty ``path`` (:func:`path`), either of them ``optional_`` (null
     allowed). ``name`` is the key's path inside its section where it differs from the field's
@@ -208,7 +213,7 @@ def check_key(section: Mapping, prefix: str, f: Any) -> Any:
         lo, hi = int(m["lo"] if m["lo"] is not None else 0), m["hi"]
         return integer(section, prefix, leaf, lo, INT_MAX if hi is None else int(hi))
     if kind == "float":
-        return floating(section, prefix, leaf, m["lo"] or 0.0, m["strict"])
+        return floating(section, prefix, leaf, m["lo"] or 0.0, m["strict"], m["hi"])
     if kind == "number":
         return number(section, prefix, leaf)
     if kind == "fraction":
@@ -245,7 +250,8 @@ def describe(m: Mapping) -> str:
         lo = int(m["lo"] if m["lo"] is not None else 0)
         return f"integer >= {lo}" + (f" and <= {int(m['hi'])}" if m["hi"] is not None else "")
     if kind == "float":
-        return f"number {'>' if m['strict'] else '>='} {m['lo'] or 0.0:g}"
+        above = f" and {'<' if m['strict'] else '<='} {m['hi']:g}" if m["hi"] is not None else ""
+        return f"number {'>' if m['strict'] else '>='} {m['lo'] or 0.0:g}{above}"
     return {
         "number": "any finite number",
         "fraction": "number in [0, 1]",

@@ -194,6 +194,10 @@ def _infer(agent: str, **changes) -> dict:
         ({"simulations": 1}, r"'infer.simulations' = 1 .*integer >= 2"),
         ({"calibrate.width_draws": 500}, r"'infer.calibrate.width_draws' = 500 .*at most infer.calibrate.draws = 200"),
         ({"calibrate.widths": []}, r"'infer.calibrate.widths' = \[\] .*non-empty list"),
+        ({"calibrate.widths": [10, 0]}, r"'infer.calibrate.widths' = 0 .*integer >= 1"),
+        ({"posterior": {"samples": 10}}, r"section 'infer.posterior' lacks key\(s\) \['infer.posterior.grid'"),
+        ({"calibrate": None}, r"'infer.calibrate' = None .*a mapping with keys \['draws'"),
+        ({"estimator.lr": 0}, r"'infer.estimator.lr' = 0 .*> 0.0 and < 1.0"),
         ({"posterior.level": 1.0}, r"'infer.posterior.level' = 1.0 .*> 0.0 and < 1.0"),
         ({"space": {"cog": {"rho_ocular": {"choices": [0.0, 0.1]}}}}, r"'infer.space.cog.rho_ocular' .*\{low, high\}"),
         (

@@ -16,42 +16,56 @@ from cogmodel.infer.box import Dimension, dim_leaf, flat_keys, prior_keys, prior
 from cogmodel.infer.features import check_groups
 from cogmodel.infer.simulator import amortized_agent
 from cogmodel.prior import PRIOR_PARAMS, ParamPrior, PriorConfig, fixed_values
-from cogmodel.schema import ConfigError, integer, whole
+from cogmodel.schema import ConfigError, bad, check_keys, integer, key, require, section_keys
 
 STEPS = ("simulate", "train", "posterior", "calibrate", "recovery")
 METHODS = ("gaussian",)  # cogmodel/infer/estimator.py
-MAX = 2**31
 
 
 @dataclass(frozen=True)
 class EstimatorSpec:
-    method: str  # one of METHODS
-    members: int  # networks in the ensemble
-    hidden: int  # units per hidden layer
-    layers: int  # hidden layers of each network
-    batch: int  # simulations per gradient step
-    lr: float  # Adam's step size
-    max_epochs: int  # passes over the simulations at most
-    patience: int  # epochs without a better validation loss before training stops
-    validation: float  # share of the simulations held out to stop on
+    method: str = key(None, "the likelihood's estimator (cogmodel/infer/estimator.py)", "", "choice", choices=METHODS)
+    members: int = key(None, "networks in the ensemble, each on a bootstrap resample", "networks", "int", lo=1, hi=64)
+    hidden: int = key(None, "units per hidden layer", "units", "int", lo=1, hi=4096)
+    layers: int = key(None, "hidden layers of each network", "layers", "int", lo=1, hi=64)
+    batch: int = key(None, "simulations per gradient step", "episodes", "int", lo=2, hi=2**20)
+    lr: float = key(None, "Adam's step size", "", "float", lo=0.0, hi=1.0, strict=True)
+    max_epochs: int = key(None, "passes over the simulations at most", "epochs", "int", lo=1, hi=100_000)
+    patience: int = key(
+        None, "epochs without a better validation loss before training stops", "epochs", "int", lo=1, hi=100_000
+    )
+    validation: float = key(
+        None, "share of the simulations held out to stop on", "", "float", lo=0.0, hi=1.0, strict=True
+    )
 
 
 @dataclass(frozen=True)
 class PosteriorSpec:
-    samples: int  # posterior samples drawn per target
-    grid: int  # points per parameter of each stage's grid
-    stages: int  # grids, each over the box that holds the last one's posterior mass
-    level: float  # of the reported central intervals
+    samples: int = key(None, "posterior samples drawn per target", "samples", "int", lo=1, hi=10**7)
+    grid: int = key(None, "points per parameter of each stage's grid", "points", "int", lo=2, hi=256)
+    stages: int = key(
+        None, "grids, each over the box that holds the last one's posterior mass", "grids", "int", lo=1, hi=16
+    )
+    level: float = key(None, "probability of the reported central intervals", "", "float", lo=0.0, hi=1.0, strict=True)
 
 
 @dataclass(frozen=True)
 class CalibrateSpec:
-    draws: int  # held-out truths drawn from the prior
-    episodes: int  # target episodes per truth
-    widths: tuple[int, ...]  # target sizes (episodes) of the width curve
-    width_draws: int  # the first this many truths are also played at max(widths) episodes
-    samples: int  # posterior samples per truth, for its ranks
-    seed: int  # first game seed of the held-out truths' play
+    draws: int = key(None, "held-out truths drawn from the prior", "truths", "int", lo=1, hi=100_000)
+    episodes: int = key(None, "target episodes per truth", "episodes", "int", lo=1, hi=10**6)
+    widths: tuple[int, ...] = key(
+        None,
+        "target sizes of the width curve",
+        "episodes",
+        "int",
+        lo=1,
+        note="a non-empty list, each checked as an integer",
+    )
+    width_draws: int = key(
+        None, "the first this many truths are also played at max(widths) episodes", "truths", "int", lo=0, hi=100_000
+    )
+    samples: int = key(None, "posterior samples per truth, for its ranks", "samples", "int", lo=1, hi=10**6)
+    seed: int = key(None, "first game seed of the held-out truths' play", "", "int", lo=0, hi=2**62)
 
 
 @dataclass(frozen=True)
@@ -86,27 +100,13 @@ class InferSpec:
 
 
 def _bad(key: str, value: Any, allowed: str) -> ConfigError:
-    return ConfigError(f"config key 'infer.{key}' = {value!r} is invalid: allowed {allowed}")
+    return bad(f"infer.{key}", value, allowed)
 
 
-def _int(c: dict, key: str, lo: int = 1, hi: int = MAX, prefix: str = "") -> int:
-    """The schema's integer (``1e3`` read as 1000, as every app reads an integer key)."""
-    return integer(c, f"infer.{prefix}".rstrip("."), key, lo, hi)
-
-
-def _float(c: dict, key: str, lo: float, hi: float, prefix: str = "") -> float:
-    v = c.get(key)
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not lo < v < hi:
-        raise _bad(prefix + key, v, f"a number > {lo} and < {hi}")
-    return float(v)
-
-
-def _section(plain: dict, name: str, cls: type) -> dict:
-    c = plain.get(name)
-    keys = [f for f in cls.__dataclass_fields__]
-    if not isinstance(c, dict) or set(c) != set(keys):
-        raise _bad(name, c, f"a mapping of exactly {keys}")
-    return c
+def _section(plain: dict, name: str, cls: type, **given: Any) -> Any:
+    """Section ``infer.<name>`` read into ``cls``: exactly its keys, each checked as its field says."""
+    require(plain[name], f"infer.{name}", section_keys(cls))
+    return cls(**check_keys(cls, plain[name], f"infer.{name}", **given))
 
 
 def parse_infer(infer: DictConfig | dict) -> InferSpec:
@@ -126,50 +126,21 @@ def parse_infer(infer: DictConfig | dict) -> InferSpec:
     space_cfg = flat_keys(plain["space"] or {}, "infer.space", dim_leaf)
     if not space_cfg:
         raise _bad("space", plain["space"], f"a mapping of some of {sorted(prior_keys(run))} to {{low, high}}")
-    for key, dim in space_cfg.items():
+    for dim_key, dim in space_cfg.items():
         if not isinstance(dim, dict) or set(dim) != {"low", "high"}:
-            raise _bad(f"space.{key}", dim, "{low, high}: a uniform prior over that range")
+            raise _bad(f"space.{dim_key}", dim, "{low, high}: a uniform prior over that range")
     space = prior_space(space_cfg, agent_dir, run, "infer.space")
-    for key, dim in space.items():
+    for dim_key, dim in space.items():
         if not dim.low < dim.high:
-            raise _bad(f"space.{key}", space_cfg[key], "low < high")
-    e = _section(plain, "estimator", EstimatorSpec)
-    if e["method"] not in METHODS:
-        raise _bad("estimator.method", e["method"], f"one of {list(METHODS)}")
-    estimator = EstimatorSpec(
-        method=e["method"],
-        members=_int(e, "members", 1, 64, "estimator."),
-        hidden=_int(e, "hidden", 1, 4096, "estimator."),
-        layers=_int(e, "layers", 1, 64, "estimator."),
-        batch=_int(e, "batch", 2, 2**20, "estimator."),
-        lr=_float(e, "lr", 0.0, 1.0, "estimator."),
-        max_epochs=_int(e, "max_epochs", 1, 100_000, "estimator."),
-        patience=_int(e, "patience", 1, 100_000, "estimator."),
-        validation=_float(e, "validation", 0.0, 1.0, "estimator."),
-    )
-    p = _section(plain, "posterior", PosteriorSpec)
-    posterior = PosteriorSpec(
-        samples=_int(p, "samples", 1, 10**7, "posterior."),
-        grid=_int(p, "grid", 2, 256, "posterior."),
-        stages=_int(p, "stages", 1, 16, "posterior."),
-        level=_float(p, "level", 0.0, 1.0, "posterior."),
-    )
-    c = _section(plain, "calibrate", CalibrateSpec)
-    widths = [whole(w) for w in c["widths"]] if isinstance(c["widths"], list) else c["widths"]
-    if (
-        not isinstance(widths, list)
-        or not widths
-        or any(isinstance(w, bool) or not isinstance(w, int) or w < 1 for w in widths)
-    ):
+            raise _bad(f"space.{dim_key}", space_cfg[dim_key], "low < high")
+    estimator = _section(plain, "estimator", EstimatorSpec)
+    posterior = _section(plain, "posterior", PosteriorSpec)
+    require(plain["calibrate"], "infer.calibrate", section_keys(CalibrateSpec))
+    widths = plain["calibrate"]["widths"]
+    if not isinstance(widths, list) or not widths:
         raise _bad("calibrate.widths", widths, "a non-empty list of integers >= 1 (target episodes)")
-    calibrate = CalibrateSpec(
-        draws=_int(c, "draws", 1, 100_000, "calibrate."),
-        episodes=_int(c, "episodes", 1, 10**6, "calibrate."),
-        widths=tuple(sorted(set(widths))),
-        width_draws=_int(c, "width_draws", 0, 100_000, "calibrate."),
-        samples=_int(c, "samples", 1, 10**6, "calibrate."),
-        seed=_int(c, "seed", 0, 2**62, "calibrate."),
-    )
+    widths = [integer({"widths": w}, "infer.calibrate", "widths", 1) for w in widths]
+    calibrate = _section(plain, "calibrate", CalibrateSpec, widths=tuple(sorted(set(widths))))
     if calibrate.width_draws > calibrate.draws:
         raise _bad("calibrate.width_draws", calibrate.width_draws, f"at most infer.calibrate.draws = {calibrate.draws}")
     spec = InferSpec(
@@ -177,9 +148,9 @@ def parse_infer(infer: DictConfig | dict) -> InferSpec:
         agent=agent_dir,
         space=space,
         features=check_groups(plain["features"], "infer.features"),
-        simulations=_int(plain, "simulations", 2, 10**9),
-        chunk=_int(plain, "chunk", 1, 10**7),
-        seed=_int(plain, "seed", 0, 2**62),
+        simulations=integer(plain, "infer", "simulations", 2, 10**9),
+        chunk=integer(plain, "infer", "chunk", 1, 10**7),
+        seed=integer(plain, "infer", "seed", 0, 2**62),
         estimator=estimator,
         posterior=posterior,
         calibrate=calibrate,
