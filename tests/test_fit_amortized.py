@@ -258,7 +258,7 @@ RECOVERY = {"target": None, "truths": 1}
         ),
         (
             lambda r, t: {"bootstrap": {"resamples": 10, "level": 0.9}},
-            r"'fit.bootstrap' = .* is invalid: allowed \{resamples",
+            r"section 'fit.bootstrap' lacks key\(s\) \['fit.bootstrap.model'\]",
         ),
         (lambda r, t: {"bootstrap": None}, r"'fit.bootstrap' = None is invalid"),
     ],

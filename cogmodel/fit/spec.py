@@ -20,6 +20,7 @@ from typing import Any, ClassVar
 
 from omegaconf import DictConfig, OmegaConf
 
+from cogmodel import schema
 from cogmodel.config import parse_run
 from cogmodel.fit.space import NOT_LEARNED, Compose, at_point, check_space, kind_of, not_learned
 from cogmodel.infer.box import SECTIONS, Dimension, dim_leaf, dimension, flat_keys, is_kind, prior_space
@@ -32,7 +33,7 @@ from cogmodel.infer.simulator import (
     trained_run,
 )
 from cogmodel.infer.target import TARGET_FORMS, check_target_game, read_target
-from cogmodel.schema import ConfigError, whole
+from cogmodel.schema import INT_MAX, ConfigError, check_keys, integer, require, section_keys, whole
 
 PRUNERS = ("median", "threshold", "none")
 OBJECTIVES = {"discrepancy": "minimize", "return": "maximize"}  # fit.objective -> the study's direction
@@ -40,6 +41,7 @@ OBJECTIVES = {"discrepancy": "minimize", "return": "maximize"}  # fit.objective 
 DISCREPANCY_ONLY = ("target", "truth", "target_episodes", "curve_steps", "bootstrap", "truths", "specialists")
 MAX_TRUTHS = 1000  # of an amortized recovery (each is a study of its own)
 MAX_RESAMPLES = 100_000  # bootstrap resamples (each a pass over the trials' statistics)
+MAX_COUNT = 2**62 - 1  # of trials, episodes, seconds and steps
 
 
 # Every key a fit file may name, whatever its mode.
@@ -137,9 +139,7 @@ class FitSpec:
             ("target_episodes", "curve_steps") if discrepancy_keys else ()
         )
         for key in counts:
-            v = plain[key] = whole(plain.get(key))  # 1e3 is 1000, as every integer key reads it
-            if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v < 2**62:
-                raise ConfigError(f"config key 'fit.{key}' = {v!r} is invalid: allowed an integer >= 1 and < 2**62")
+            plain[key] = integer({key: plain.get(key)}, "fit", key, 1, MAX_COUNT)
         if plain["grace_s"] <= plain["heartbeat_s"]:
             raise ConfigError(
                 f"config key 'fit.grace_s' = {plain['grace_s']!r} is invalid: allowed an integer greater "
@@ -221,14 +221,11 @@ class FitSpec:
                 "'none' with fit.agent: an amortized fit evaluates each trial once, with nothing to prune",
             )
         bootstrap = _bootstrap(plain.get("bootstrap")) if discrepancy_keys else None
-        eval_seed = whole(
-            plain.get("eval_seed", run.train.eval_seed)
-        )  # the trials' own boards unless the fit names others
-        plain["sampler_seed"] = whole(plain["sampler_seed"])
-        checked = {"eval_seed": eval_seed, "sampler_seed": plain["sampler_seed"]}
-        for key, v in checked.items():
-            if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= 2**63 - 1 - plain["eval_episodes"]:
-                raise ConfigError(f"config key 'fit.{key}' = {v!r} is invalid: allowed an integer >= 0 and < 2**63")
+        # The trials' own boards unless the fit names others; a report's episodes are seeded from here on.
+        seeds = {"eval_seed": plain.get("eval_seed", run.train.eval_seed), "sampler_seed": plain["sampler_seed"]}
+        eval_seed, plain["sampler_seed"] = (
+            integer(seeds, "fit", k, 0, INT_MAX - plain["eval_episodes"]) for k in seeds
+        )
         if agent_dir is not None and eval_seed + plain["eval_episodes"] + plain["target_episodes"] > 2**63 - 1:
             raise ConfigError(
                 f"config key 'fit.eval_seed' = {eval_seed!r} is invalid: an amortized recovery's targets "
@@ -380,28 +377,23 @@ def _recoveries(plain: dict, agent_dir: Path | None, base: DictConfig, space: di
     return truths, tuple(out)
 
 
+@dataclass(frozen=True)
+class Bootstrap:
+    """``fit.bootstrap``: the intervals of a discrepancy fit's best point (cogmodel/fit/bootstrap.py)."""
+
+    resamples: int = schema.key(
+        200, "resamples of the trials' statistics (0: no intervals)", "resamples", "int", hi=MAX_RESAMPLES
+    )
+    level: float = schema.key(0.95, "probability of the intervals", "", "float", lo=0.0, hi=1.0, strict=True)
+    model: bool = schema.key(
+        True, "redraw each trial's own evaluation episodes too (false: the target's alone)", "", "bool"
+    )
+
+
 def _bootstrap(given: Any) -> dict[str, Any]:
-    """``fit.bootstrap``: {resamples: integer >= 0 (0: no intervals), level: in (0, 1), model:
-    true or false (redraw each trial's own episodes too)}."""
-    if not isinstance(given, dict) or set(given) != {"resamples", "level", "model"}:
-        raise _fit_bad(
-            "bootstrap",
-            given,
-            "{resamples: <integer >= 0>, level: <number in (0, 1)>, model: <true or "
-            "false>}, e.g. {resamples: 200, level: 0.95, model: true}",
-        )
-    resamples, level, model = whole(given["resamples"]), given["level"], given["model"]
-    if not isinstance(model, bool):
-        raise _fit_bad(
-            "bootstrap.model",
-            model,
-            "true (redraw each trial's own evaluation episodes too) or false (the target's alone)",
-        )
-    if isinstance(resamples, bool) or not isinstance(resamples, int) or not 0 <= resamples <= MAX_RESAMPLES:
-        raise _fit_bad("bootstrap.resamples", resamples, f"an integer >= 0 (0: no intervals) and <= {MAX_RESAMPLES}")
-    if not is_kind(level, float) or not 0.0 < level < 1.0:
-        raise _fit_bad("bootstrap.level", level, "a number in (0, 1), e.g. 0.95")
-    return {"resamples": resamples, "level": float(level), "model": model}
+    """``fit.bootstrap`` checked as its fields say, as a mapping."""
+    require(given, "fit.bootstrap", section_keys(Bootstrap))
+    return check_keys(Bootstrap, given, "fit.bootstrap")
 
 
 PRUNER_KEYS = {
