@@ -3,13 +3,13 @@ conf/ are generated from it (cogmodel/groups.py), and the reference lists every 
 
 from __future__ import annotations
 
-from dataclasses import fields
+from dataclasses import dataclass, fields
 
 import pytest
 from omegaconf import OmegaConf
 
 from cogmodel.groups import CONFIG_GROUPS, group_yaml, reference
-from cogmodel.schema import CONF_DIR, defaults
+from cogmodel.schema import CONF_DIR, ConfigError, check_keys, defaults, describe, key
 from cogmodel.settings import PlayConfig
 
 from conftest import compose_config
@@ -50,3 +50,30 @@ def test_a_default_is_typed_once():
     row = next(r for r in reference() if r["key"] == "cog.rho_ocular")
     assert row["default"] == OmegaConf.load(CONF_DIR / "cog" / "human.yaml").rho_ocular == 0.01
     assert row["unit"] == "deg/deg" and row["range"] == "number >= 0"
+
+
+@pytest.mark.parametrize(
+    "strict, value, ok",
+    [
+        (False, 0.0, True),
+        (False, 1.0, True),
+        (False, 1.5, False),
+        (True, 0.0, False),
+        (True, 1.0, False),
+        (True, 0.5, True),
+    ],
+)
+def test_a_float_key_s_upper_bound_holds_as_its_refusal_states(strict, value, ok):
+    """A ``float`` key with ``hi``: [lo, hi], or (lo, hi) if ``strict``; the refusal states that range."""
+
+    @dataclass(frozen=True)
+    class Section:
+        share: float = key(0.5, "a share", "", "float", lo=0.0, hi=1.0, strict=strict)
+
+    rule = describe(fields(Section)[0].metadata)
+    assert rule == ("number > 0 and < 1" if strict else "number >= 0 and <= 1")
+    if ok:
+        assert check_keys(Section, {"share": value}, "s") == {"share": value}
+    else:
+        with pytest.raises(ConfigError, match=r"'s.share' = .* allowed a finite number " + (">" if strict else ">=")):
+            check_keys(Section, {"share": value}, "s")
