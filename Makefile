@@ -15,7 +15,9 @@ FITS := $(sort $(basename $(notdir $(wildcard sweeps/fit/*.yaml))))
 TEST_JOBS ?= 2
 # make test-slow: seconds per slow test (pytest-timeout); the fast ones' limit is in pyproject.toml.
 # Its tests run on TEST_JOBS workers too, a module's tests on one worker (a module's servers and
-# clusters are its own; most slow tests are one process's training or a subprocess's wait).
+# clusters are its own; most slow tests are one process's training or a subprocess's wait), the
+# modules in their file order: the longest, the learning test (tests/test_agent_learns.py), first,
+# beside the rest. The slowest tests' times are printed, for the budget in .ci/run.
 SLOW_TEST_TIMEOUT ?= 1200
 
 SWEEP ?=
@@ -112,7 +114,7 @@ test: $(STAMP)  ## the fast test suite, on TEST_JOBS workers (default 2)
 	$(BIN)/python -m pytest -q -n $(TEST_JOBS) --dist loadscope
 
 test-slow: $(STAMP)  ## the long checks behind the slow marker, on TEST_JOBS workers, SLOW_TEST_TIMEOUT s each (none selected is no failure)
-	$(BIN)/python -m pytest -q -m slow -n $(TEST_JOBS) --dist loadfile --timeout $(SLOW_TEST_TIMEOUT) || [ $$? -eq 5 ]
+	$(BIN)/python -m pytest -q -m slow -n $(TEST_JOBS) --dist loadfile --no-loadscope-reorder --durations=15 --timeout $(SLOW_TEST_TIMEOUT) || [ $$? -eq 5 ]
 
 lint: $(STAMP)  ## ruff's lint rules and formatting check (pyproject.toml's [tool.ruff]); changes no file
 	$(BIN)/ruff check .

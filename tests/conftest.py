@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import fcntl
+import os
 import shutil
 from collections import deque
 from collections.abc import Sequence
@@ -102,10 +103,10 @@ class SmokeRuns:
 
 
 @pytest.fixture(scope="session")
-def smoke_runs(tmp_path_factory, worker_id) -> SmokeRuns:
+def smoke_runs(tmp_path_factory) -> SmokeRuns:
     # pytest-xdist's workers share the base temporary directory's parent
     base = tmp_path_factory.getbasetemp()
-    root = (base.parent if worker_id != "master" else base) / "smoke_runs"
+    root = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "smoke_runs"
     root.mkdir(exist_ok=True)
     return SmokeRuns(root)
 
