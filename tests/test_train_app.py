@@ -198,11 +198,11 @@ def _results(run: Path) -> pd.DataFrame:
     return pd.read_parquet(run / rundir.METRICS).drop(columns=["wall_s", "sps"])
 
 
-def test_same_seed_same_run_other_seed_other_run(tmp_path):
-    short = ("train.total_steps=2048", "train.eval_episodes=16")  # two updates and an evaluation
-    train(compose_smoke(*short), tmp_path / "a")
-    train(compose_smoke(*short), tmp_path / "b")
-    train(compose_smoke(*short, "seed=1"), tmp_path / "c")
+def test_same_seed_same_run_other_seed_other_run(tmp_path, smoke_runs):
+    # the shared smoke runs at seeds 0 and 1, trained in this process or another worker's
+    smoke_runs.copy("specialist_0", tmp_path / "a")
+    smoke_runs.copy("specialist_1", tmp_path / "c")
+    train(compose_config(SMOKE_RUNS["specialist_0"]), tmp_path / "b")
     assert _same_params(_params(tmp_path / "a"), _params(tmp_path / "b"))
     pd.testing.assert_frame_equal(_results(tmp_path / "a"), _results(tmp_path / "b"))
     pd.testing.assert_frame_equal(
