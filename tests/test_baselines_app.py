@@ -90,6 +90,7 @@ def test_bad_config_is_refused_before_any_game(override, key):
         run_baselines(compose_config([override], "baselines"))
 
 
+@pytest.mark.slow  # an app process (about 5 s); tests/test_checks.py refuses every baselines key in-process
 def test_app_reports_a_bad_key_and_writes_no_results(tmp_path):
     run = tmp_path / "bad"
     done = _app(f"hydra.run.dir={run}", "env.width=1")

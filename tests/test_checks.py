@@ -303,6 +303,7 @@ def test_a_refused_resume_or_evaluation_as_a_process_prints_one_line_and_writes_
     assert snapshot(tmp_path) == before
 
 
+@pytest.mark.slow  # an app process over a multirun's jobs (about 6 s)
 def test_a_multirun_checks_every_job_before_the_first(tmp_path):
     done = _app(
         "cogmodel.train",
@@ -688,7 +689,17 @@ def _main(app: str):
     return importlib.import_module(module).main
 
 
-@pytest.mark.parametrize("name,app,kind,args,fragments", REFUSALS, ids=[r[0] for r in REFUSALS])
+def first_per_app(cases: list[tuple]) -> list:
+    """The cases as parameters, each app's first in the fast suite and the rest in the slow checks
+    (each case runs its app's Hydra main in-process: about 0.7 s)."""
+    apps = [case[1] for case in cases]
+    return [
+        pytest.param(*case, id=case[0], marks=() if apps.index(case[1]) == i else pytest.mark.slow)
+        for i, case in enumerate(cases)
+    ]
+
+
+@pytest.mark.parametrize("name,app,kind,args,fragments", first_per_app(REFUSALS))
 def test_a_refused_command_leaves_every_file_as_it_was(
     name, app, kind, args, fragments, amortized_run, tmp_path, capsys, monkeypatch
 ):

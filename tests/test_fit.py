@@ -230,6 +230,7 @@ def test_draws_are_of_each_key_s_type_and_compose_to_it():
     assert {d["train.rollout_steps"] for d in draws} == {8, 16}
 
 
+@pytest.mark.slow  # an app process (about 5 s); tests/test_checks.py refuses fit keys in-process
 def test_a_bad_objective_is_refused_before_any_file_is_written(tmp_path):
     fit_dir = tmp_path / "fit"
     done = subprocess.run(

@@ -117,6 +117,7 @@ def test_an_amortized_fit_runs_through_the_app_and_writes_intervals(runs, tmp_pa
     assert all(STATS in t.user_attrs for t in trials)
 
 
+@pytest.mark.slow  # a fit, a dead worker's trial and a second start (about 11 s)
 def test_a_fit_started_again_skips_its_finished_trials_and_retries_a_dead_worker_s(runs, tmp_path):
     spec = _spec(runs, n_trials=3)
     run_worker(spec, tmp_path, compose_config)
@@ -318,6 +319,7 @@ def test_the_target_s_moments_give_its_statistics_whole_and_resampled(runs):
     np.testing.assert_allclose(got["sd"], redone["sd"], rtol=1e-5, atol=1e-6)
 
 
+@pytest.mark.slow  # four reports, each drawing its figures (about 10 s)
 def test_the_bootstrap_s_interval_holds_the_best_point(runs, tmp_path):
     spec = _spec(runs, n_trials=8)
     study = run_worker(spec, tmp_path, compose_config)

@@ -83,7 +83,10 @@ def test_every_episode_starts_fresh_after_autoreset():
         assert (out["outcome"] != "stag_alone").all() and (out["outcome"] != "time_limit").all()
 
 
-@pytest.mark.parametrize("env", [None, EVEN, STAG_ONLY])
+# the default mix here; the even mix of six and A always hunting with the slow checks (about 3 s each)
+@pytest.mark.parametrize(
+    "env", [None, pytest.param(EVEN, marks=pytest.mark.slow), pytest.param(STAG_ONLY, marks=pytest.mark.slow)]
+)
 def test_observer_lies_between_the_blind_policies_and_the_oracle(env):
     # Same seed, so row i of every policy is the same first board (game, episode).
     res = {

@@ -69,11 +69,16 @@ def _jobs(sweep: str) -> list[dict]:
             ],
             marks=pytest.mark.slow,
         ),
-        (
+        pytest.param(  # 12 compositions (5 s)
             "fixation",
             [{"fixation_ms": f, "seed": seed} for f, seed in itertools.product([100, 200, 300, 400], [0, 1, 2])],
+            marks=pytest.mark.slow,
         ),
-        ("mix", [{"mix": m, "seed": seed} for m, seed in itertools.product(MIXES, [0, 1, 2])]),
+        pytest.param(  # 15 compositions (5 s)
+            "mix",
+            [{"mix": m, "seed": seed} for m, seed in itertools.product(MIXES, [0, 1, 2])],
+            marks=pytest.mark.slow,
+        ),
         pytest.param(
             "partners",
             [{"mix": m, "seed": seed} for m, seed in itertools.product(PARTNER_MIXES, [0, 1, 2])],
@@ -95,7 +100,7 @@ def _jobs(sweep: str) -> list[dict]:
             [{**point, "seed": seed} for point, seed in itertools.product(DESIGN, [0, 1, 2])],
             marks=pytest.mark.slow,
         ),
-        (
+        pytest.param(  # 12 compositions (4 s)
             "gap",
             [
                 {
@@ -110,6 +115,7 @@ def _jobs(sweep: str) -> list[dict]:
                     [0, 1, 2],
                 )
             ],
+            marks=pytest.mark.slow,
         ),
     ],
 )

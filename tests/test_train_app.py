@@ -133,6 +133,8 @@ def test_unknown_train_key_is_refused():
         parse_run(compose_smoke("+train.learning_rate=0.1"))
 
 
+# Three app processes (about 22 s): with the slow checks; the fast suite trains in-process.
+@pytest.mark.slow
 def test_smoke_app_end_to_end(tmp_path):
     run = tmp_path / "run"
     done = subprocess.run(
@@ -289,9 +291,9 @@ def test_resumed_crash_reaches_the_uninterrupted_parameters(tmp_path, monkeypatc
 @pytest.mark.parametrize(
     "overrides",
     [
-        ("+ablation=board_view",),
         ("+ablation=centre_gaze",),
         # the other ablations train with the slow checks (about 6 s each)
+        pytest.param(("+ablation=board_view",), marks=pytest.mark.slow),
         pytest.param(("+ablation=perfect_eyes",), marks=pytest.mark.slow),
         pytest.param(("+ablation=no_intent",), marks=pytest.mark.slow),
         pytest.param(("agent.memory_norm=false",), marks=pytest.mark.slow),
