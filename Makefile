@@ -110,6 +110,11 @@ play-screenshot: $(STAMP)  ## the docs' screenshot of the gaze-contingent board,
 	COGMODEL_PLAY_SCREENSHOT=docs/figures/play.png $(BIN)/python -m pytest -q -m slow -p no:randomly \
 	  tests/test_play_browser.py -k real_browser
 
+# The tests keep Python's compiled modules and pytest's rewritten test modules (__pycache__/), as
+# Python does by default, where the environment turns that off: otherwise each worker and each app
+# process the tests start compiles the package and the tests again (about 8 s a worker).
+test test-slow: export PYTHONDONTWRITEBYTECODE :=
+
 test: $(STAMP)  ## the fast test suite, on TEST_JOBS workers (default 2)
 	$(BIN)/python -m pytest -q -n $(TEST_JOBS) --dist loadscope
 
