@@ -420,12 +420,7 @@ def _pruner(given: Any) -> dict[str, Any]:
         )
     if name == "median":
         for key in keys:
-            v = pruner[key] = whole(pruner.get(key))
-            if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < 2**62:
-                raise ConfigError(
-                    f"config key 'fit.pruner.{key}' = {v!r} is invalid: allowed an integer >= 0 and "
-                    f"< 2**62 ({keys[key]})"
-                )
+            pruner[key] = integer({key: pruner.get(key)}, "fit.pruner", key, 0, MAX_COUNT)
     if name == "threshold":
         bounds = {k: pruner[k] for k in keys if pruner.get(k) is not None}
         if not bounds:
