@@ -1,7 +1,7 @@
-"""A target's posterior: the prior's box, a grid over it, the summed log ratios of the target's
-episodes at each grid point, and samples drawn from the grid.
+"""A target's posterior: the prior's box, a grid over it, the estimator's log likelihood of the
+target's episodes at each grid point (cogmodel/infer/estimator.py), and samples drawn from the grid.
 
-The prior is uniform on a box, so the log posterior at a point is the summed log ratio up to a
+The prior is uniform on a box, so the log posterior at a point is the log likelihood up to a
 constant. Each of ``posterior.stages`` grids has ``posterior.grid`` points per parameter; the
 next spans the cells whose log posterior lies within :data:`KEEP` of the best, one cell wider
 on every side and cut to the prior's box, so a posterior narrower than a cell of the first grid
