@@ -1,6 +1,6 @@
 """The learning test: the main job (``make run``) at its default budget beats the best policy
 that ignores A's intent. A module of its own, and the first of the slow checks (make test-slow
-keeps the modules' order), so that its half hour runs beside the others on the second worker."""
+keeps the modules' order): its half hour on one worker, the rest on the other."""
 
 import json
 import subprocess
@@ -17,7 +17,7 @@ pytestmark = pytest.mark.slow
 
 # Its own limit, past make test-slow's per test: the training (one torch thread) takes about 30
 # minutes beside the other slow checks on a 2-core machine, and more on busy ones.
-@pytest.mark.timeout(4200)
+@pytest.mark.timeout(3900)
 def test_main_job_learns_to_beat_blind_stag_and_draws_its_figures(tmp_path):
     """The main job (make run) at its default budget: training, then evaluation and figures.
     Agent B ends above the best policy that ignores A's intent (always hunt, blind_stag), on
