@@ -12,17 +12,19 @@ ROOT = Path(__file__).resolve().parent.parent
 pytestmark = pytest.mark.slow
 
 
-def test_bench_env_writes_its_figures(tmp_path):
-    out = tmp_path / "env.json"
+def _bench(module: str, *args: str) -> tuple[subprocess.CompletedProcess, dict]:
+    """``python -m bench.<module> *args`` (its ``--out`` among them): the finished process and the
+    figures it wrote."""
+    out = Path(args[args.index("--out") + 1])
     done = subprocess.run(
-        [sys.executable, "-m", "bench.env", "--repeats", "1", "--out", str(out)],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=900,
+        [sys.executable, "-m", f"bench.{module}", *args], cwd=ROOT, capture_output=True, text=True, timeout=900
     )
     assert done.returncode == 0, done.stderr
-    figures = json.loads(out.read_text())
+    return done, json.loads(out.read_text())
+
+
+def test_bench_env_writes_its_figures(tmp_path):
+    _, figures = _bench("env", "--repeats", "1", "--out", str(tmp_path / "env.json"))
     assert set(figures["steps_per_s"]) == {
         "engine_1",
         "engine_64",
@@ -59,29 +61,11 @@ def test_baselines_at_their_default_budget(tmp_path):
 
 
 def test_bench_train_writes_its_figures(tmp_path):
-    out = tmp_path / "train.json"
-    done = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "bench.train",
-            "--repeats",
-            "1",
-            "--updates",
-            "3",
-            "--out",
-            str(out),
-            "train.num_envs=16",
-            "train.rollout_steps=8",
-            "train.eval_episodes=16",
-        ],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=900,
+    _, figures = _bench(
+        "train",
+        *("--repeats", "1", "--updates", "3", "--out", str(tmp_path / "train.json")),
+        *("train.num_envs=16", "train.rollout_steps=8", "train.eval_episodes=16"),
     )
-    assert done.returncode == 0, done.stderr
-    figures = json.loads(out.read_text())
     assert len(figures["repeats"]["ours"]) == 2 and len(figures["repeats"]["cleanrl_reference"]) == 1
     assert len(figures["repeats"]["sb3_recurrent_ppo"]) == 1  # one RecurrentPPO iteration at its defaults
     assert all(v > 0 for v in figures["steps_per_s"].values())
@@ -95,27 +79,11 @@ def test_bench_train_writes_its_figures(tmp_path):
 
 
 def test_bench_phases_writes_its_figures(tmp_path):
-    out = tmp_path / "phases.json"
-    done = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "bench.phases",
-            "--updates",
-            "4",
-            "--out",
-            str(out),
-            "train.num_envs=16",
-            "train.eval_episodes=16",
-            "train.eval_every=2",
-        ],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=900,
+    _, figures = _bench(
+        "phases",
+        *("--updates", "4", "--out", str(tmp_path / "phases.json")),
+        *("train.num_envs=16", "train.eval_episodes=16", "train.eval_every=2"),
     )
-    assert done.returncode == 0, done.stderr
-    figures = json.loads(out.read_text())
     phases = figures["phases"]
     assert figures["updates"] == 1  # the first (warm-up) and those with an evaluation (2 and 4) left out
     assert phases["backward"]["ms"] > 0 and phases["engine step"]["ms"] >= phases["glimpse"]["ms"] > 0
@@ -125,22 +93,11 @@ def test_bench_phases_writes_its_figures(tmp_path):
 
 
 def test_bench_device_writes_its_cpu_figures(tmp_path):
-    out = tmp_path / "device.json"
-    done = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "bench.device",
-            *("--sizes", "8", "16", "--repeats", "1", "--updates", "2", "--eval-episodes", "4"),
-            *("--out", str(out), "train.rollout_steps=4"),
-        ],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=900,
+    done, figures = _bench(
+        "device",
+        *("--sizes", "8", "16", "--repeats", "1", "--updates", "2", "--eval-episodes", "4"),
+        *("--out", str(tmp_path / "device.json"), "train.rollout_steps=4"),
     )
-    assert done.returncode == 0, done.stderr
-    figures = json.loads(out.read_text())
     assert set(figures["steps_per_s"]) >= {"cpu_8", "cpu_16"}
     assert all(v > 0 for v in figures["steps_per_s"].values())
     if figures["accelerator"] is None:  # no CUDA here: the accelerator part is skipped, saying so
