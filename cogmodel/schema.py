@@ -71,12 +71,12 @@ def path(value: Any, key: str, allowed: str = "a non-empty path") -> str:
 
 def integer(section: Mapping, prefix: str, key: str, lo: int, hi: int = INT_MAX) -> int:
     """An integer in [lo, hi]; a float of integer value (``2e6``, as YAML and Hydra read it) is
-    taken as that integer (:func:`whole`)."""
-    value = whole(section[key])
+    taken as that integer (:func:`whole`). A key the section lacks is refused as None."""
+    value = whole(section.get(key))
     if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
         raise bad(
             dotted(prefix, key),
-            section[key],
+            section.get(key),
             f"an integer >= {lo}" + (f" and <= {hi}" if hi < INT_MAX else " and < 2**63"),
         )
     return value

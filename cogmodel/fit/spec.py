@@ -139,7 +139,7 @@ class FitSpec:
             ("target_episodes", "curve_steps") if discrepancy_keys else ()
         )
         for key in counts:
-            plain[key] = integer({key: plain.get(key)}, "fit", key, 1, MAX_COUNT)
+            plain[key] = integer(plain, "fit", key, 1, MAX_COUNT)
         if plain["grace_s"] <= plain["heartbeat_s"]:
             raise ConfigError(
                 f"config key 'fit.grace_s' = {plain['grace_s']!r} is invalid: allowed an integer greater "
@@ -420,7 +420,7 @@ def _pruner(given: Any) -> dict[str, Any]:
         )
     if name == "median":
         for key in keys:
-            pruner[key] = integer({key: pruner.get(key)}, "fit.pruner", key, 0, MAX_COUNT)
+            pruner[key] = integer(pruner, "fit.pruner", key, 0, MAX_COUNT)
     if name == "threshold":
         bounds = {k: pruner[k] for k in keys if pruner.get(k) is not None}
         if not bounds:
