@@ -23,7 +23,7 @@ from cogmodel.infer.box import Dimension
 from cogmodel.infer.estimator import GaussianEnsemble, _train_gaussian
 from cogmodel.infer.features import FEATURE_GROUPS, episode_features, feature_names, landing_offset_deg
 from cogmodel.infer.posterior import grid_posterior, interval
-from cogmodel.infer.spec import CalibrateSpec, EstimatorSpec, InferSpec, PosteriorSpec, parse_infer
+from cogmodel.infer.spec import CalibrateSpec, DiscrepancySpec, EstimatorSpec, InferSpec, PosteriorSpec, parse_infer
 from cogmodel.schema import ConfigError
 from cogmodel.vision.gaze import Gaze
 
@@ -141,7 +141,8 @@ def _spec(**changes) -> InferSpec:
         chunk=8000,
         seed=0,
         estimator=EstimatorSpec("gaussian", 3, 32, 2, 256, 0.003, 12, 3, 0.1),
-        posterior=PosteriorSpec(4000, 32, 3, 0.95),
+        posterior=PosteriorSpec(4000, 32, 3, 0.95, 0.05),
+        discrepancy=DiscrepancySpec("none", Path("ledger")),
         calibrate=CalibrateSpec(10, 100, (10, 100), 0, 100, 0),
     )
     return dataclasses.replace(spec, **changes)
@@ -199,6 +200,8 @@ def _infer(agent: str, **changes) -> dict:
         ({"calibrate": None}, r"'infer.calibrate' = None .*a mapping with keys \['draws'"),
         ({"estimator.lr": 0}, r"'infer.estimator.lr' = 0 .*> 0.0 and < 1.0"),
         ({"posterior.level": 1.0}, r"'infer.posterior.level' = 1.0 .*> 0.0 and < 1.0"),
+        ({"posterior.gate": 0}, r"'infer.posterior.gate' = 0 .*> 0.0 and < 1.0"),
+        ({"discrepancy.form": "robust"}, r"'infer.discrepancy.form' = 'robust' .*none or diagonal or full"),
         ({"space": {"cog": {"rho_ocular": {"choices": [0.0, 0.1]}}}}, r"'infer.space.cog.rho_ocular' .*\{low, high\}"),
         (
             {"space": {"cog": {"rho_ocular": {"low": 0.0, "high": 0.5}}}},

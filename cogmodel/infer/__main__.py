@@ -17,6 +17,7 @@ from cogmodel.agent.load import run_config
 from cogmodel.checked import once
 from cogmodel.infer.calibrate import calibrate
 from cogmodel.infer.check import check_infer, check_step
+from cogmodel.infer.discrepancy import gate_line, leave_one_point_out, measure
 from cogmodel.infer.estimator import train_estimator
 from cogmodel.infer.posterior import target_posterior
 from cogmodel.infer.recovery import recover
@@ -36,12 +37,17 @@ def main(cfg: DictConfig) -> None:
         print(f"simulations in {simulate(spec, root, progress)}")
     elif step == "train":
         train_estimator(spec, cfg.infer, root, progress)
+    elif step == "discrepancy":
+        print(f"discrepancy in {measure(spec, root, checked.estimator)}")
     elif step == "posterior":
         out, summary = target_posterior(spec, root, cfg.target, estimator=checked.estimator, features=checked.features)
         print(f"posterior in {out}")
+        print(gate_line(summary["gate"]))
         print(json.dumps(summary))
     elif step == "calibrate":
         print(json.dumps(calibrate(spec, root, progress, checked.estimator)))
+    elif step == "ledger":
+        print(json.dumps(leave_one_point_out(spec, root, checked.estimator, progress)))
     else:
         print(json.dumps(recover(spec, root, Path(cfg.recovery), checked.estimator, checked.recovery)))
 

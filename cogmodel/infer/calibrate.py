@@ -8,7 +8,9 @@ no simulation plays; its features go to ``infer/<name>/heldout/<j>.parquet`` onc
 every estimator. For each truth the posterior of its first ``calibrate.episodes`` episodes
 gives the truth's rank among ``calibrate.samples`` posterior samples per parameter. Calibrated
 ranks are uniform: their ECDF stays within the Kolmogorov-Smirnov 95% band around the diagonal,
-and a central interval of level q covers a share q of the truths.
+and a central interval of level q covers a share q of the truths. Each truth also passes the gate
+(cogmodel/infer/discrepancy.py): on the simulator's own play, the share beyond it is the gate's
+false-alarm rate.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from cogmodel import rundir  # noqa: E402
 from cogmodel.agent.load import load_agent  # noqa: E402
 from cogmodel.config import parse_run  # noqa: E402
 from cogmodel.infer.box import draw_truths  # noqa: E402
+from cogmodel.infer.discrepancy import gate  # noqa: E402
 from cogmodel.infer.estimator import columns, estimator_dir, features_matrix, load_estimator, partners_of  # noqa: E402
 from cogmodel.infer.features import episode_features  # noqa: E402
 from cogmodel.infer.posterior import grid_posterior, interval  # noqa: E402
@@ -79,10 +82,12 @@ def heldout(spec: InferSpec, root: Path, progress: bool = True) -> list[tuple[di
 
 
 def ranks_and_cover(
-    estimator, spec: InferSpec, truth: dict[str, float], x, seed: int
-) -> tuple[np.ndarray, dict, np.ndarray]:
-    """(rank per parameter, {level: covered per parameter}, 95% width as a share of the range)."""
+    estimator, spec: InferSpec, truth: dict[str, float], x, names: tuple[str, ...], seed: int
+) -> tuple[np.ndarray, dict, np.ndarray, dict]:
+    """(rank per parameter, {level: covered per parameter}, 95% width as a share of the range,
+    the gate at the posterior's medians)."""
     samples = grid_posterior(estimator, spec, x, seed)
+    checked = gate(estimator, spec, dict(zip(spec.space, map(float, np.median(samples, 0)))), x, names)
     t = np.array([truth[k] for k in spec.space])
     ranges = np.array([d.high - d.low for d in spec.space.values()])
     covered = {}
@@ -90,7 +95,7 @@ def ranks_and_cover(
         lo, hi = interval(samples, q)
         covered[q] = (lo <= t) & (t <= hi)
     lo, hi = interval(samples, 0.95)
-    return (samples < t).sum(0), covered, (hi - lo) / ranges
+    return (samples < t).sum(0), covered, (hi - lo) / ranges, checked
 
 
 def calibrate(spec: InferSpec, root: Path, progress: bool = True, estimator=None) -> dict:
@@ -107,8 +112,8 @@ def calibrate(spec: InferSpec, root: Path, progress: bool = True, estimator=None
     rows, width_rows = [], []
     start = time.perf_counter()
     for j, (truth, table) in enumerate(tqdm(truths, desc="posteriors", unit="truth", disable=not progress)):
-        rank, covered, width = ranks_and_cover(
-            estimator, spec, truth, features_matrix(first_episodes(table, c.episodes), names), seed=j
+        rank, covered, width, checked = ranks_and_cover(
+            estimator, spec, truth, features_matrix(first_episodes(table, c.episodes), names), names, seed=j
         )
         for k, key in enumerate(keys):
             rows.append(
@@ -118,13 +123,15 @@ def calibrate(spec: InferSpec, root: Path, progress: bool = True, estimator=None
                     "true": truth[key],
                     "rank": int(rank[k]),
                     "width": float(width[k]),
+                    "distance": checked["distance"],
+                    "p_value": checked["p_value"],
                     **{f"covered_{int(q * 100)}": bool(covered[q][k]) for q in LEVELS},
                 }
             )
         if j < c.width_draws:
             for n in c.widths:
                 x = features_matrix(first_episodes(table, n), names)
-                _, cov, w = ranks_and_cover(estimator, spec, truth, x, seed=j)
+                _, cov, w, _ = ranks_and_cover(estimator, spec, truth, x, names, seed=j)
                 for k, key in enumerate(keys):
                     width_rows.append(
                         {
@@ -152,6 +159,13 @@ def calibrate(spec: InferSpec, root: Path, progress: bool = True, estimator=None
         "parameters": {},
         "widths": {},
         "posterior_s": wall / max(1, len(truths) + c.width_draws * len(c.widths)),
+        "discrepancy": spec.discrepancy.form,
+        # the gate on the simulator's own play: the share of truths it calls beyond (false alarms)
+        "gate": {
+            "level": spec.posterior.gate,
+            "beyond": float((ranks.drop_duplicates("truth")["p_value"] < spec.posterior.gate).mean()),
+            "median_distance": float(ranks.drop_duplicates("truth")["distance"].median()),
+        },
     }
     for key, g in ranks.groupby("parameter", sort=False):
         u = np.sort((g["rank"].to_numpy() + 0.5) / (c.samples + 1))

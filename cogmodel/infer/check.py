@@ -67,9 +67,12 @@ def check_infer(cfg: Any, run_dir: Path | None = None) -> InferChecked:
 def check_step(spec: InferSpec, cfg: Any, root: Path | None) -> InferChecked:
     """What step ``cfg.step`` reads, checked in the inference's directory ``root`` (None: only
     what lies outside it) and read where the step needs it: simulate's saved settings; train's
-    simulations, every file readable, and no estimator there yet; the estimator of posterior,
-    calibrate and recovery; posterior's target, read into features; recovery's fit."""
+    simulations, every file readable, and no estimator there yet; the estimator of every later
+    step; discrepancy's ledger; the measured discrepancy where posterior, calibrate and recovery
+    add it, and where ledger leaves its points out; posterior's target, read into features;
+    recovery's fit."""
     from cogmodel.infer.calibrate import check_heldout
+    from cogmodel.infer.discrepancy import check_measurable, read_offsets, with_discrepancy
     from cogmodel.infer.estimator import check_untrained, load_estimator
     from cogmodel.infer.posterior import target_features
     from cogmodel.infer.recovery import read_recovery
@@ -82,8 +85,14 @@ def check_step(spec: InferSpec, cfg: Any, root: Path | None) -> InferChecked:
         check_untrained(spec, root)
         check_simulated(spec, root)
     estimator = None
-    if root is not None and step in ("posterior", "calibrate", "recovery"):
+    if root is not None and step in ("discrepancy", "posterior", "calibrate", "recovery", "ledger"):
         estimator = load_estimator(spec, root)
+    if step == "discrepancy":
+        check_measurable(spec)
+    if root is not None and step in ("posterior", "calibrate", "recovery"):
+        estimator = with_discrepancy(estimator, spec, root)  # Delta of the ledger's specialists, where asked
+    if root is not None and step == "ledger":
+        read_offsets(spec, root)
     if root is not None and step == "calibrate":
         check_heldout(spec, root)
     features = fit = None

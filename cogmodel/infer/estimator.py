@@ -70,6 +70,9 @@ class GaussianEnsemble(nn.Module):
         self.register_buffer("x_std", torch.as_tensor(x_std, dtype=torch.float32))
         self.register_buffer("tril", torch.tril_indices(f, f))
         self.members = nn.ModuleList([self._mlp(d, e.hidden, e.layers, f + f * (f + 1) // 2) for _ in range(e.members)])
+        # (F, F) the between-policy covariance of the mean standardised features that the law adds
+        # (cogmodel/infer/discrepancy.py), or None: set after loading, never saved with the weights.
+        self.discrepancy: torch.Tensor | None = None
 
     @staticmethod
     def _mlp(d: int, hidden: int, layers: int, out: int) -> nn.Sequential:
@@ -90,9 +93,10 @@ class GaussianEnsemble(nn.Module):
     def standardise(self, x: torch.Tensor) -> torch.Tensor:
         return (x - self.x_mean) / self.x_std
 
-    def _mean_law(self, theta: torch.Tensor, n: int) -> torch.distributions.MultivariateNormal:
+    def mean_law(self, theta: torch.Tensor, n: int, discrepancy: bool = True) -> torch.distributions.MultivariateNormal:
         """The Gaussian law at each of ``theta`` (G, d) of the mean standardised features of n
-        episodes: the members' mean, their mean covariance over n plus the covariance of their means."""
+        episodes: the members' mean, their mean covariance over n plus the covariance of their
+        means, plus the between-policy covariance where one is set (and ``discrepancy``)."""
         moments = [self.member_moments(m, theta) for m in range(len(self.members))]
         means = torch.stack([mu for mu, _ in moments]).double()  # (M, G, F)
         cov = torch.stack([c @ c.transpose(1, 2) for _, c in moments]).double().mean(0)  # (G, F, F)
@@ -100,22 +104,30 @@ class GaussianEnsemble(nn.Module):
         spread = means - means.mean(0)
         member_cov = torch.einsum("mgi,mgj->gij", spread, spread) / max(1, k - 1) * (1 + 1 / k) if k > 1 else 0.0
         total = cov / n + member_cov + RIDGE * torch.eye(self.f, dtype=torch.float64)
+        if discrepancy and self.discrepancy is not None:
+            total = total + self.discrepancy.double()
         return torch.distributions.MultivariateNormal(means.mean(0), total)
 
     @torch.no_grad()
     def log_likelihood(self, theta: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
         """(G,) the log likelihood (up to a constant) of episodes ``x`` (n, F) at each of ``theta``
-        (G, d): the density of their mean features under :meth:`_mean_law`."""
-        return self._mean_law(theta, len(x)).log_prob(self.standardise(x).mean(0).double())
+        (G, d): the density of their mean features under :meth:`mean_law`."""
+        return self.mean_law(theta, len(x)).log_prob(self.standardise(x).mean(0).double())
 
     @torch.no_grad()
     def distance(self, theta: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
         """(G,) the squared Mahalanobis distance of episodes ``x``'s mean features from what the
         simulator makes at each of ``theta``: about the number of features where it made them."""
-        law = self._mean_law(theta, len(x))
+        return self.residuals(theta, x)[0]
+
+    @torch.no_grad()
+    def residuals(self, theta: torch.Tensor, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """((G,) the squared distance of :meth:`distance`, (G, F) each feature's squared residual
+        over its own variance under the law: which features drive the distance)."""
+        law = self.mean_law(theta, len(x))
         diff = self.standardise(x).mean(0).double() - law.loc
         solved = torch.linalg.solve_triangular(law.scale_tril, diff[..., None], upper=False).squeeze(-1)
-        return (solved**2).sum(-1)
+        return (solved**2).sum(-1), diff**2 / torch.diagonal(law.covariance_matrix, dim1=-2, dim2=-1)
 
 
 def _train_gaussian(

@@ -102,12 +102,18 @@ def pair_plot(samples: np.ndarray, spec: InferSpec, path: Path, truth: dict[str,
     plt.close(grid.figure)
 
 
-def write_posterior(estimator, spec: InferSpec, x: torch.Tensor, out: Path, target: str, seed: int = 0) -> dict:
-    """Samples (``samples.parquet``), the summary (``best.json``, with ``target``) and the pair plot
-    (``pairplot.png``) of one target's posterior, into ``out``."""
+def write_posterior(
+    estimator, spec: InferSpec, x: torch.Tensor, out: Path, target: str, names: tuple[str, ...], seed: int = 0
+) -> dict:
+    """Samples (``samples.parquet``), the summary (``best.json``, with ``target`` and the ``gate``
+    of its features ``names``, cogmodel/infer/discrepancy.py) and the pair plot (``pairplot.png``) of one target's posterior,
+    into ``out``."""
+    from cogmodel.infer.discrepancy import gate
+
     start = time.perf_counter()
     samples = grid_posterior(estimator, spec, x, seed)
     summary = {"target": target, **summarise(samples, spec, len(x), time.perf_counter() - start)}
+    summary["gate"] = gate(estimator, spec, summary["point"], x, names)
     out.mkdir(parents=True, exist_ok=True)
     rundir.write_table(pd.DataFrame(samples, columns=list(spec.space)), out / "samples.parquet")
     rundir.write_json(summary, out / "best.json")
@@ -151,4 +157,5 @@ def target_posterior(
     estimator = estimator if estimator is not None else load_estimator(spec, root)
     features = features if features is not None else target_features(spec, target, report)
     out = estimator_dir(spec, root) / "posteriors" / slug(target)
-    return out, write_posterior(estimator, spec, features_matrix(features, columns(spec)), out, str(target))
+    names = columns(spec)
+    return out, write_posterior(estimator, spec, features_matrix(features, names), out, str(target), names)

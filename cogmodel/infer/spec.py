@@ -18,8 +18,9 @@ from cogmodel.infer.simulator import amortized_agent
 from cogmodel.prior import PRIOR_PARAMS, ParamPrior, PriorConfig, fixed_values
 from cogmodel.schema import ConfigError, bad, check_keys, integer, key, require, section_keys
 
-STEPS = ("simulate", "train", "posterior", "calibrate", "recovery")
+STEPS = ("simulate", "train", "discrepancy", "posterior", "calibrate", "recovery", "ledger")
 METHODS = ("gaussian",)  # cogmodel/infer/estimator.py
+FORMS = ("none", "diagonal", "full")  # cogmodel/infer/discrepancy.py
 
 
 @dataclass(frozen=True)
@@ -47,6 +48,28 @@ class PosteriorSpec:
         None, "grids, each over the box that holds the last one's posterior mass", "grids", "int", lo=1, hi=16
     )
     level: float = key(None, "probability of the reported central intervals", "", "float", lo=0.0, hi=1.0, strict=True)
+    gate: float = key(
+        None,
+        "p-value below which a target lies beyond the gate (not to be trusted)",
+        "",
+        "float",
+        lo=0.0,
+        hi=1.0,
+        strict=True,
+    )
+
+
+@dataclass(frozen=True)
+class DiscrepancySpec:
+    form: str = key(
+        None,
+        "the between-policy covariance added to the likelihood: none (the simulator is the model), "
+        "its diagonal, or full",
+        "",
+        "choice",
+        choices=FORMS,
+    )
+    ledger: Path = key(None, "the ledger whose specialists measure it (step=discrepancy, step=ledger)", "", "path")
 
 
 @dataclass(frozen=True)
@@ -79,6 +102,7 @@ class InferSpec:
     seed: int  # first game seed of the simulations
     estimator: EstimatorSpec
     posterior: PosteriorSpec
+    discrepancy: DiscrepancySpec
     calibrate: CalibrateSpec
     device: str = "cpu"  # the simulations' torch device (cogmodel/device.py); optional in the file
 
@@ -135,6 +159,8 @@ def parse_infer(infer: DictConfig | dict) -> InferSpec:
             raise _bad(f"space.{dim_key}", space_cfg[dim_key], "low < high")
     estimator = _section(plain, "estimator", EstimatorSpec)
     posterior = _section(plain, "posterior", PosteriorSpec)
+    discrepancy = _section(plain, "discrepancy", DiscrepancySpec)
+    discrepancy = DiscrepancySpec(discrepancy.form, Path(discrepancy.ledger))
     require(plain["calibrate"], "infer.calibrate", section_keys(CalibrateSpec))
     widths = plain["calibrate"]["widths"]
     if not isinstance(widths, list) or not widths:
@@ -153,6 +179,7 @@ def parse_infer(infer: DictConfig | dict) -> InferSpec:
         seed=integer(plain, "infer", "seed", 0, 2**62),
         estimator=estimator,
         posterior=posterior,
+        discrepancy=discrepancy,
         calibrate=calibrate,
         device=device,
     )

@@ -5,6 +5,7 @@
 # given the parameters).
 #   python -m cogmodel.infer +infer=amortized infer.agent=runs/train/<run> step=simulate
 #   ... step=train; ... step=posterior target=path/to/eval_steps.parquet; ... step=calibrate
+#   ... step=discrepancy; ... step=ledger (sweeps/infer/ledger.yaml: the discrepancy in)
 name: amortized              # the directory: infer/<name>/
 agent: ???                   # the amortized run's directory (model.pt, config.yaml with its prior)
 space:                       # the inference's prior: uniform over each range, within the agent's prior
@@ -31,6 +32,10 @@ posterior:
   grid: 20                   # points per parameter of each grid
   stages: 3                  # each grid spans the box holding the last one's mass
   level: 0.95                # of the reported central intervals
+  gate: 0.05                 # p-value of the target's distance below which it is beyond the gate
+discrepancy:                 # the model's own spread: agents trained at one point play unlike the simulator
+  form: none                 # none (the simulator is the model), diagonal or full (cogmodel/infer/discrepancy.py)
+  ledger: ledger             # whose specialists measure it (step=discrepancy), relative to the working directory
 calibrate:
   draws: 200                 # held-out truths drawn from the prior (simulation-based calibration)
   episodes: 500              # target episodes per truth

@@ -1,0 +1,184 @@
+"""The model's discrepancy and the gate (cogmodel/infer/discrepancy.py): the between-policy
+covariance recovered from offsets with known sampling noise, the likelihood that stops narrowing
+at it, the gate's false alarms on the simulator's own play and its detection of a player beyond
+the policies' spread, and (slow) the steps on a smoke ledger."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+from test_infer import _spec
+
+from cogmodel.infer.discrepancy import covariance, gate, gate_line
+from cogmodel.infer.estimator import _train_gaussian
+from cogmodel.infer.posterior import grid_posterior
+from cogmodel.infer.spec import DiscrepancySpec
+
+NAMES = ("landing_rms_per_deg", "saccade_rate")  # the linear simulator's two columns, named as features
+
+
+def _offsets(delta: np.ndarray, sampling: np.ndarray, k: int, seed: int = 0) -> list[dict]:
+    """k offsets drawn from N(0, delta + sampling), each with its sampling covariance."""
+    rng = np.random.default_rng(seed)
+    d = rng.multivariate_normal(np.zeros(len(delta)), delta + sampling, size=k)
+    return [{"offset": row.tolist(), "sampling": sampling.tolist()} for row in d]
+
+
+def test_the_pooled_covariance_is_what_the_offsets_hold_beyond_their_sampling():
+    delta = np.diag([0.0, 0.5, 2.0])
+    delta[1, 2] = delta[2, 1] = 0.6
+    sampling = np.diag([0.2, 0.2, 0.1])
+    entries = _offsets(delta, sampling, 20000)
+    diagonal = covariance(entries, "diagonal").numpy()
+    np.testing.assert_allclose(np.diag(diagonal), [0.0, 0.5, 2.0], atol=0.05)  # a feature without excess: 0
+    assert diagonal[1, 2] == 0.0
+    full = covariance(entries, "full").numpy()
+    np.testing.assert_allclose(full, delta, atol=0.06)
+    assert np.linalg.eigvalsh(full).min() >= -1e-9  # never a negative variance
+    # No excess at all: sampling noise alone gives (almost) nothing, never below 0.
+    none = covariance(_offsets(np.zeros((3, 3)), sampling, 20000), "diagonal").numpy()
+    assert np.diag(none).min() >= 0.0 and np.diag(none).max() < 0.01
+    assert covariance(entries, "none") is None and covariance([], "diagonal") is None
+
+
+@pytest.fixture(scope="module")
+def linear():
+    """The linear-Gaussian simulator of test_infer: x = (theta + N(0, 0.5^2), N(0, 1)), learned."""
+    torch.manual_seed(0)
+    spec = _spec()
+    theta = torch.rand(spec.simulations, 1)
+    x = torch.cat([theta + 0.5 * torch.randn_like(theta), torch.randn_like(theta)], 1)
+    model, _ = _train_gaussian(spec, theta, x, progress=False)
+    return spec, model
+
+
+def _play(truth: float, n: int, shift: float = 0.0, gen=None) -> torch.Tensor:
+    return torch.cat([truth + shift + 0.5 * torch.randn(n, 1, generator=gen), torch.randn(n, 1, generator=gen)], 1)
+
+
+def test_with_the_discrepancy_an_interval_stops_narrowing_at_the_policies_spread(linear):
+    """The first feature's mean offset has a between-policy s.d. of 0.1 (0.1 of the range, after
+    standardising by the feature's s.d.): at 20,000 episodes the simulator's own noise is 0.0035,
+    so the width is the spread's, about 4 x 0.1, where without it it is about 4 x 0.0035."""
+    spec, model = linear
+    x = _play(0.5, 20000, gen=torch.Generator().manual_seed(3))
+    sd = float(model.x_std[0])
+    try:
+        model.discrepancy = torch.diag(torch.tensor([(0.1 / sd) ** 2, 0.0], dtype=torch.float64))
+        wide = grid_posterior(model, spec, x, seed=1)[:, 0]
+        model.discrepancy = None
+        narrow = grid_posterior(model, spec, x, seed=1)[:, 0]
+    finally:
+        model.discrepancy = None
+    assert 0.08 < wide.std() < 0.13, wide.std()
+    assert narrow.std() < 0.02, narrow.std()
+
+
+def test_the_gate_passes_the_simulator_s_own_play_and_stops_a_player_beyond_the_spread(linear):
+    spec, model = linear
+    spec = dataclasses.replace(spec, discrepancy=DiscrepancySpec("none", "ledger"))
+    gen = torch.Generator().manual_seed(5)
+    own = [gate(model, spec, {"cog.rho_smear": t}, _play(t, 500, gen=gen), NAMES) for t in np.linspace(0.1, 0.9, 100)]
+    beyond = np.mean([g["verdict"] == "beyond" for g in own])
+    assert beyond <= 0.12, beyond  # about the gate's 5%, in 100 draws
+    p = np.array([g["p_value"] for g in own])
+    assert 0.3 < np.median(p) < 0.7
+    # The second feature (pure noise) shifted by 0.3 of its s.d.: far beyond at 500 episodes,
+    # and named as the driver.
+    shifted = torch.cat([_play(0.5, 500, gen=gen)[:, :1], 0.3 + torch.randn(500, 1, generator=gen)], 1)
+    g = gate(model, spec, {"cog.rho_smear": 0.5}, shifted, NAMES)
+    assert g["verdict"] == "beyond" and g["p_value"] < 1e-6 and next(iter(g["drivers"])) == "saccade_rate"
+    assert "BEYOND THE GATE" in gate_line(g) and "saccade_rate" in gate_line(g)
+    # Within the discrepancy's spread, the same shift is the model's own.
+    model.discrepancy = torch.diag(torch.tensor([0.0, 0.3**2], dtype=torch.float64))
+    try:
+        assert gate(model, spec, {"cog.rho_smear": 0.5}, shifted, NAMES)["verdict"] == "within"
+    finally:
+        model.discrepancy = None
+
+
+SMALL = [
+    "infer.simulations=600",
+    "infer.chunk=300",
+    "infer.estimator.members=2",
+    "infer.estimator.max_epochs=3",
+    "infer.posterior.samples=200",
+    "infer.posterior.grid=5",
+    "infer.posterior.stages=2",
+    "progress=false",
+]
+
+
+def _app(agent, ledger_root, out, *overrides) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "cogmodel.infer",
+            "+infer=ledger",
+            f"infer.agent={agent}",
+            f"infer.discrepancy.ledger={ledger_root}",
+            f"hydra.run.dir={out}",
+            *SMALL,
+            *overrides,
+        ],
+        capture_output=True,
+        text=True,
+        cwd=out.parent,
+    )
+
+
+@pytest.mark.slow
+def test_the_steps_measure_the_ledger_s_discrepancy_leave_its_points_out_and_gate_a_posterior(smoke_runs, tmp_path):
+    from cogmodel import ledger
+    from cogmodel.train.loop import train
+
+    from conftest import SMOKE, compose_config
+
+    runs = tmp_path / "runs"
+    for seed in (0, 1):
+        smoke_runs.copy(f"specialist_{seed}", runs / f"s{seed}")
+    train(compose_config([*SMOKE, "cog.rho_smear=0.7"]), runs / "elsewhere")
+    agent = smoke_runs.copy("amortized", runs / "amortized")
+    root = tmp_path / "ledger"
+    ledger.add([runs / "s0", runs / "s1", runs / "elsewhere"], root)
+    ledger.evaluate(root, ledger.evaluation_settings(24))
+    out = tmp_path / "inf"
+    refused = _app(agent, root, out, "step=posterior", f"target={ledger.entries(root)[0] / 'eval_steps.parquet'}")
+    assert refused.returncode == 1 and "config key 'infer.features'" in refused.stderr  # no estimator yet
+    for step in ("simulate", "train"):
+        done = _app(agent, root, out, f"step={step}")
+        assert done.returncode == 0, done.stderr[-2000:]
+    target = ledger.entries(root)[0] / "eval_steps.parquet"
+    refused = _app(agent, root, out, "step=posterior", f"target={target}")
+    assert refused.returncode == 1 and "run step=discrepancy first" in refused.stderr
+    done = _app(agent, root, out, "step=discrepancy")
+    assert done.returncode == 0, done.stderr[-2000:]
+    estimator = out / "estimators" / "gaussian-outcome+saccades+landing+gaze"
+    measured = json.loads((estimator / "discrepancy.json").read_text())
+    assert [e["entry"] for e in measured["entries"]] == [d.name for d in ledger.entries(root)]
+    assert {e["episodes"] for e in measured["entries"]} == {24} and len(measured["features"]) == 17
+
+    done = _app(agent, root, out, "step=ledger")
+    assert done.returncode == 0, done.stderr[-2000:]
+    summary = json.loads((estimator / "ledger" / "diagonal" / "recovery.json").read_text())
+    assert summary["targets"] == 3 and summary["points"] == 2
+    assert set(summary["parameters"]) == {"cog.rho_ocular", "cog.rho_smear", "cog.fixation_ms", "p_stag"}
+    none = _app(agent, root, out, "step=ledger", "infer.discrepancy.form=none")
+    assert none.returncode == 0, none.stderr[-2000:]
+    plain = json.loads((estimator / "ledger" / "none" / "recovery.json").read_text())
+    assert (summary["form"], plain["form"]) == ("diagonal", "none") and plain["targets"] == 3
+
+    done = _app(agent, root, out, "step=posterior", f"target={target}")
+    assert done.returncode == 0, done.stderr[-2000:]
+    line = next(s for s in done.stdout.splitlines() if s.startswith("gate: "))
+    best = json.loads(next((estimator / "posteriors").iterdir()).joinpath("best.json").read_text())
+    g = best["gate"]
+    assert g["discrepancy"] == "diagonal" and g["features"] == 17 and g["verdict"] in ("within", "beyond")
+    assert f"p = {g['p_value']:.3g}" in line and len(g["drivers"]) == 3
