@@ -22,12 +22,14 @@ The baselines app's directory holds ``baselines.json`` and ``board.png``.
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import io
 import json
 import os
 import re
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -206,6 +208,31 @@ def check_run(run_dir: Path, cfg: dict, resume: bool) -> dict | None:
             f"{run_dir / CHECKPOINT} cannot be loaded ({one_line(error)}); it is truncated or not a "
             f"checkpoint. Remove it to train {run_dir} from the start",
         ) from None
+
+
+@contextmanager
+def writing(run_dir: Path) -> Iterator[None]:
+    """Hold ``run_dir`` (created here) for this process while it writes it: another process that
+    reaches it meanwhile is refused before it writes anything. Two runs started within the same
+    second share ``runs/train/<date_time>``, and each would pass the check for results while the
+    directory is still empty. The lock (flock on the directory) goes with the process, so a
+    crashed run's directory is free to resume at once."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    fd = os.open(run_dir, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        raise refused(
+            "hydra.run.dir",
+            str(run_dir),
+            "another run is writing that directory right now (two runs started within the same second share "
+            "runs/train/<date_time>): choose another hydra.run.dir",
+        ) from None
+    try:
+        yield
+    finally:
+        os.close(fd)
 
 
 def prepare(run_dir: Path, cfg: dict, resume: bool) -> dict | None:

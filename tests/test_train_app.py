@@ -353,3 +353,30 @@ def test_a_loss_turning_nan_stops_at_its_update_and_keeps_the_last_finite_checkp
     floats = [t for t in _tensors([saved["agent"], saved["optimizer"]]) if t.is_floating_point()]
     assert floats and all(bool(torch.isfinite(t).all()) for t in floats)  # the network and Adam's moments
     assert not (tmp_path / rundir.MODEL).exists()
+
+
+def test_a_run_directory_another_process_is_writing_is_refused_before_anything_is_written(tmp_path):
+    """Two runs started within the same second share ``runs/train/<date_time>``: each passes the
+    check for results while the directory is empty, so the one that comes second is refused at
+    the directory's lock, and the directory is free again once the first is done."""
+    holder = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            f"from cogmodel import rundir; import sys, pathlib\nwith rundir.writing(pathlib.Path({str(tmp_path)!r})):\n    print('held', flush=True); sys.stdin.readline()",
+        ],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        with pytest.raises(
+            ConfigError, match=r"'hydra.run.dir' = .* cannot go on: another run is writing that directory"
+        ):
+            train(compose_smoke(), tmp_path)
+        assert list(tmp_path.iterdir()) == []
+    finally:
+        holder.communicate("\n", timeout=30)
+    with rundir.writing(tmp_path):  # released with the process that held it
+        pass

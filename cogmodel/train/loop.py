@@ -462,23 +462,24 @@ def train(cfg: DictConfig, run_dir: Path, on_eval: Callable[[Agent, int, int], N
     done = rundir.finished(run_dir, plain, tc.resume)
     if done is not None:  # resumed after it finished (a sweep finished in place): left as it is
         return done
-    ts, plain = begin(cfg, run, run_dir)
-    log = RunLog(ts, tc, run_dir)
-    while ts.update < tc.num_updates:
-        evaluated = advance(ts, run, log)
-        if evaluated and on_eval is not None:
-            try:
-                on_eval(ts.agent, ts.update, ts.env_steps)
-            except BaseException:
+    with rundir.writing(run_dir):  # one process at a time writes a run directory
+        ts, plain = begin(cfg, run, run_dir)
+        log = RunLog(ts, tc, run_dir)
+        while ts.update < tc.num_updates:
+            evaluated = advance(ts, run, log)
+            if evaluated and on_eval is not None:
+                try:
+                    on_eval(ts.agent, ts.update, ts.env_steps)
+                except BaseException:
+                    log.write()
+                    log.close()
+                    raise
+            if ts.update % tc.checkpoint_every == 0 or ts.update == tc.num_updates:
                 log.write()
-                log.close()
-                raise
-        if ts.update % tc.checkpoint_every == 0 or ts.update == tc.num_updates:
-            log.write()
-            rundir.save(ts.state_dict(), run_dir / rundir.CHECKPOINT)
-    log.close()
-    rundir.save({"agent": ts.agent.state_dict(), "config": plain}, run_dir / rundir.MODEL)
-    return _summary(ts, tc, run_dir)
+                rundir.save(ts.state_dict(), run_dir / rundir.CHECKPOINT)
+        log.close()
+        rundir.save({"agent": ts.agent.state_dict(), "config": plain}, run_dir / rundir.MODEL)
+        return _summary(ts, tc, run_dir)
 
 
 def _summary(ts: TrainState, tc: TrainConfig, run_dir: Path) -> dict:
