@@ -182,3 +182,19 @@ def test_the_steps_measure_the_ledger_s_discrepancy_leave_its_points_out_and_gat
     g = best["gate"]
     assert g["discrepancy"] == "diagonal" and g["features"] == 17 and g["verdict"] in ("within", "beyond")
     assert f"p = {g['p_value']:.3g}" in line and len(g["drivers"]) == 3
+
+
+def test_a_held_out_truth_s_policy_offset_is_drawn_from_the_discrepancy(linear):
+    from cogmodel.infer.calibrate import policy_offset
+
+    _, model = linear
+    assert torch.equal(policy_offset(model, 0), torch.zeros(2))  # none set: the simulator's own play
+    model.discrepancy = torch.diag(torch.tensor([0.0, 0.25], dtype=torch.float64))
+    try:
+        draws = torch.stack([policy_offset(model, s) for s in range(4000)])
+        assert torch.equal(policy_offset(model, 7), policy_offset(model, 7))  # seeded per truth
+    finally:
+        model.discrepancy = None
+    assert float(draws[:, 0].abs().max()) == 0.0
+    # s.d. 0.5 in standardised units: 0.5 of the feature's own s.d. in its units
+    assert abs(float(draws[:, 1].std()) - 0.5 * float(model.x_std[1])) < 0.03 * float(model.x_std[1])

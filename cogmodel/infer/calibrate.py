@@ -8,7 +8,9 @@ no simulation plays; its features go to ``infer/<name>/heldout/<j>.parquet`` onc
 every estimator. For each truth the posterior of its first ``calibrate.episodes`` episodes
 gives the truth's rank among ``calibrate.samples`` posterior samples per parameter. Calibrated
 ranks are uniform: their ECDF stays within the Kolmogorov-Smirnov 95% band around the diagonal,
-and a central interval of level q covers a share q of the truths. Each truth also passes the gate
+and a central interval of level q covers a share q of the truths. With the discrepancy in
+(``infer.discrepancy``), each truth's play is shifted by its own policy offset drawn from the
+discrepancy (:func:`policy_offset`): the model a posterior with it assumes. Each truth also passes the gate
 (cogmodel/infer/discrepancy.py): on the simulator's own play, the share beyond it is the gate's
 false-alarm rate.
 """
@@ -25,6 +27,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
+import torch  # noqa: E402
 from scipy.stats import kstwo  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
@@ -98,6 +101,20 @@ def ranks_and_cover(
     return (samples < t).sum(0), covered, (hi - lo) / ranges, checked
 
 
+def policy_offset(estimator, seed: int) -> torch.Tensor:
+    """(F,) a held-out truth's policy offset of its features (their units), drawn from the
+    discrepancy N(0, Delta) where the estimator has one (seeded per truth), else 0: with the
+    discrepancy in, a player at the truth is the simulator's play shifted by a policy's offset,
+    and that is the model whose calibration is checked."""
+    if estimator.discrepancy is None:
+        return torch.zeros(len(estimator.x_std))
+    delta = estimator.discrepancy.double()
+    values, vectors = torch.linalg.eigh(delta)
+    factor = vectors * values.clamp(min=0.0).sqrt()  # Delta's square root: it may be singular
+    z = torch.randn(len(delta), generator=torch.Generator().manual_seed(seed), dtype=torch.float64)
+    return (factor @ z).float() * estimator.x_std
+
+
 def calibrate(spec: InferSpec, root: Path, progress: bool = True, estimator=None) -> dict:
     """SBC and the width curve of the estimator of ``spec.features`` (``estimator``, loaded
     already, or loaded here), into its ``calibration/``: ``calibration.json``, ``ranks.csv``,
@@ -112,8 +129,9 @@ def calibrate(spec: InferSpec, root: Path, progress: bool = True, estimator=None
     rows, width_rows = [], []
     start = time.perf_counter()
     for j, (truth, table) in enumerate(tqdm(truths, desc="posteriors", unit="truth", disable=not progress)):
+        offset = policy_offset(estimator, c.seed + j)
         rank, covered, width, checked = ranks_and_cover(
-            estimator, spec, truth, features_matrix(first_episodes(table, c.episodes), names), names, seed=j
+            estimator, spec, truth, features_matrix(first_episodes(table, c.episodes), names) + offset, names, seed=j
         )
         for k, key in enumerate(keys):
             rows.append(
@@ -130,7 +148,7 @@ def calibrate(spec: InferSpec, root: Path, progress: bool = True, estimator=None
             )
         if j < c.width_draws:
             for n in c.widths:
-                x = features_matrix(first_episodes(table, n), names)
+                x = features_matrix(first_episodes(table, n), names) + offset
                 _, cov, w, _ = ranks_and_cover(estimator, spec, truth, x, names, seed=j)
                 for k, key in enumerate(keys):
                     width_rows.append(
