@@ -462,6 +462,7 @@ def train(cfg: DictConfig, run_dir: Path, on_eval: Callable[[Agent, int, int], N
     done = rundir.finished(run_dir, plain, tc.resume)
     if done is not None:  # resumed after it finished (a sweep finished in place): left as it is
         return done
+    resolve_device(tc.device, "train.device")  # refused before the directory is made
     with rundir.writing(run_dir):  # one process at a time writes a run directory
         ts, plain = begin(cfg, run, run_dir)
         log = RunLog(ts, tc, run_dir)
