@@ -174,6 +174,7 @@ def test_the_steps_measure_the_ledger_s_discrepancy_leave_its_points_out_and_gat
     assert none.returncode == 0, none.stderr[-2000:]
     plain = json.loads((estimator / "ledger" / "none" / "recovery.json").read_text())
     assert (summary["form"], plain["form"]) == ("diagonal", "none") and plain["targets"] == 3
+    assert (estimator / "ledger" / "diagonal" / "recovery.png").is_file()
 
     done = _app(agent, root, out, "step=posterior", f"target={target}")
     assert done.returncode == 0, done.stderr[-2000:]

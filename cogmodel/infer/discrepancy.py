@@ -269,4 +269,39 @@ def leave_one_point_out(spec: InferSpec, root: Path, estimator, progress: bool =
         },
     }
     rundir.write_json(summary, out / "recovery.json")
+    plot_recovery(table, summary, spec, out / "recovery.png")
     return summary
+
+
+def plot_recovery(table, summary: dict, spec: InferSpec, path: Path) -> None:
+    """Per parameter: each held-out specialist's posterior median and interval against its truth,
+    the diagonal where they agree, a target beyond the gate hollow."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    keys = list(spec.space)
+    fig, axes = plt.subplots(1, len(keys), figsize=(3.6 * len(keys), 3.6), squeeze=False)
+    for ax, key in zip(axes[0], keys):
+        g = table[table.parameter == key]
+        dim = spec.space[key]
+        ax.plot([dim.low, dim.high], [dim.low, dim.high], color="0.6", lw=0.8)
+        for beyond, face in ((False, "C0"), (True, "none")):
+            h = g[(g.verdict == "beyond") == beyond]
+            err = [h.recovered - h.interval_low, h.interval_high - h.recovered]
+            ax.errorbar(h.true, h.recovered, yerr=err, fmt="o", mfc=face, mec="C0", ecolor="C0", ms=5, lw=1)
+        p = summary["parameters"][key]
+        ax.set_title(f"{key}\ncoverage {p['coverage']:.2f}, median width {p['median_width']:.2f}", fontsize=9)
+        ax.set_xlim(dim.low, dim.high)
+        ax.set_ylim(dim.low, dim.high)
+        ax.set_xlabel("truth")
+    axes[0, 0].set_ylabel(f"posterior median, {int(spec.posterior.level * 100)}% interval")
+    fig.suptitle(
+        f"specialists, each point left out ({summary['targets']} agents, {summary['points']} points; "
+        f"discrepancy {summary['form']}; hollow: beyond the gate)",
+        fontsize=10,
+    )
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
