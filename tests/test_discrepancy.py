@@ -44,6 +44,9 @@ def test_the_pooled_covariance_is_what_the_offsets_hold_beyond_their_sampling():
     # No excess at all: sampling noise alone gives (almost) nothing, never below 0.
     none = covariance(_offsets(np.zeros((3, 3)), sampling, 20000), "diagonal").numpy()
     assert np.diag(none).min() >= 0.0 and np.diag(none).max() < 0.01
+    # Grouped: each feature its group's mean (landing alone; the two saccade features together).
+    grouped = covariance(entries, "group", ("landing_rms_per_deg", "saccade_rate", "amplitude_deg")).numpy()
+    np.testing.assert_allclose(np.diag(grouped), [0.0, 1.25, 1.25], atol=0.05)
     assert covariance(entries, "none") is None and covariance([], "diagonal") is None
 
 
@@ -167,21 +170,21 @@ def test_the_steps_measure_the_ledger_s_discrepancy_leave_its_points_out_and_gat
 
     done = _app(agent, root, out, "step=ledger")
     assert done.returncode == 0, done.stderr[-2000:]
-    summary = json.loads((estimator / "ledger" / "diagonal" / "recovery.json").read_text())
+    summary = json.loads((estimator / "ledger" / "group" / "recovery.json").read_text())
     assert summary["targets"] == 3 and summary["points"] == 2
     assert set(summary["parameters"]) == {"cog.rho_ocular", "cog.rho_smear", "cog.fixation_ms", "p_stag"}
     none = _app(agent, root, out, "step=ledger", "infer.discrepancy.form=none")
     assert none.returncode == 0, none.stderr[-2000:]
     plain = json.loads((estimator / "ledger" / "none" / "recovery.json").read_text())
-    assert (summary["form"], plain["form"]) == ("diagonal", "none") and plain["targets"] == 3
-    assert (estimator / "ledger" / "diagonal" / "recovery.png").is_file()
+    assert (summary["form"], plain["form"]) == ("group", "none") and plain["targets"] == 3
+    assert (estimator / "ledger" / "group" / "recovery.png").is_file()
 
     done = _app(agent, root, out, "step=posterior", f"target={target}")
     assert done.returncode == 0, done.stderr[-2000:]
     line = next(s for s in done.stdout.splitlines() if s.startswith("gate: "))
-    best = json.loads(next((estimator / "posteriors").iterdir()).joinpath("best.json").read_text())
+    best = json.loads(next((estimator / "posteriors-group").iterdir()).joinpath("best.json").read_text())
     g = best["gate"]
-    assert g["discrepancy"] == "diagonal" and g["features"] == 17 and g["verdict"] in ("within", "beyond")
+    assert g["discrepancy"] == "group" and g["features"] == 17 and g["verdict"] in ("within", "beyond")
     assert f"p = {g['p_value']:.3g}" in line and len(g["drivers"]) == 3
 
 

@@ -201,7 +201,10 @@ def _infer(agent: str, **changes) -> dict:
         ({"estimator.lr": 0}, r"'infer.estimator.lr' = 0 .*> 0.0 and < 1.0"),
         ({"posterior.level": 1.0}, r"'infer.posterior.level' = 1.0 .*> 0.0 and < 1.0"),
         ({"posterior.gate": 0}, r"'infer.posterior.gate' = 0 .*> 0.0 and < 1.0"),
-        ({"discrepancy.form": "robust"}, r"'infer.discrepancy.form' = 'robust' .*\['none', 'diagonal', 'full'\]"),
+        (
+            {"discrepancy.form": "robust"},
+            r"'infer.discrepancy.form' = 'robust' .*\['none', 'diagonal', 'group', 'full'\]",
+        ),
         ({"space": {"cog": {"rho_ocular": {"choices": [0.0, 0.1]}}}}, r"'infer.space.cog.rho_ocular' .*\{low, high\}"),
         (
             {"space": {"cog": {"rho_ocular": {"low": 0.0, "high": 0.5}}}},

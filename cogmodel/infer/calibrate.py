@@ -36,7 +36,7 @@ from cogmodel.agent.load import load_agent  # noqa: E402
 from cogmodel.config import parse_run  # noqa: E402
 from cogmodel.infer.box import draw_truths  # noqa: E402
 from cogmodel.infer.discrepancy import gate  # noqa: E402
-from cogmodel.infer.estimator import columns, estimator_dir, features_matrix, load_estimator, partners_of  # noqa: E402
+from cogmodel.infer.estimator import answers_dir, columns, features_matrix, load_estimator, partners_of  # noqa: E402
 from cogmodel.infer.features import episode_features  # noqa: E402
 from cogmodel.infer.posterior import grid_posterior, interval  # noqa: E402
 from cogmodel.infer.simulator import play_at  # noqa: E402
@@ -163,7 +163,7 @@ def calibrate(spec: InferSpec, root: Path, progress: bool = True, estimator=None
     wall = time.perf_counter() - start
     ranks = pd.DataFrame(rows)
     widths = pd.DataFrame(width_rows)
-    out = estimator_dir(spec, root) / "calibration"
+    out = answers_dir(spec, root, "calibration")
     out.mkdir(parents=True, exist_ok=True)
     rundir.write_csv(ranks, out / "ranks.csv")
     if len(widths):

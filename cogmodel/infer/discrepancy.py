@@ -17,8 +17,9 @@ for an ensemble of exchangeable models), measured where the truth is known:
 - :func:`covariance` pools them into Delta = mean_i (d_i d_i^T - V_i): what the offsets hold
   beyond sampling, the same at every point. ``infer.discrepancy.form`` ``diagonal`` keeps its
   diagonal, floored at 0 (each feature's own excess variance: a few dozen specialists cannot
-  estimate a 17 x 17 covariance's correlations), ``full`` keeps it whole with its negative
-  eigenvalues set to 0, ``none`` leaves the likelihood the simulator's alone.
+  estimate a 17 x 17 covariance's correlations), ``group`` gives each feature its group's mean
+  diagonal (features.py's groups: fewer numbers, each from more offsets), ``full`` keeps it whole
+  with its negative eigenvalues set to 0, ``none`` leaves the likelihood the simulator's alone.
 - ``step=ledger`` checks it where it matters, on players the simulator is not: each point of the
   ledger's specialists is left out in turn, Delta pooled from the other points', and each
   specialist there inferred (:func:`leave_one_point_out`).
@@ -46,7 +47,7 @@ from cogmodel import rundir
 from cogmodel.agent.load import run_config
 from cogmodel.infer.answer import recovery_rows, recovery_table
 from cogmodel.infer.estimator import columns, estimator_dir, features_matrix, partners_of
-from cogmodel.infer.features import episode_features
+from cogmodel.infer.features import FEATURE_GROUPS, episode_features
 from cogmodel.infer.spec import InferSpec
 from cogmodel.prior import PRIOR_PARAMS, fixed_values
 from cogmodel.schema import ConfigError
@@ -155,9 +156,15 @@ def read_offsets(spec: InferSpec, root: Path) -> list[dict]:
     return entries
 
 
-def covariance(entries: list[dict], form: str) -> torch.Tensor | None:
-    """Delta (F, F), standardised units, pooled over ``entries`` in ``form``; None for ``none``
-    or no entries."""
+def group_of(name: str) -> str:
+    """The feature group (cogmodel/infer/features.py) a feature column belongs to; ``partner``
+    for A's policy."""
+    return next((g for g, cols in FEATURE_GROUPS.items() if name in cols), "partner")
+
+
+def covariance(entries: list[dict], form: str, names: tuple[str, ...] = ()) -> torch.Tensor | None:
+    """Delta (F, F), standardised units, pooled over ``entries`` in ``form`` (``group`` needs the
+    feature ``names``); None for ``none`` or no entries."""
     if form == "none" or not entries:
         return None
     d = np.array([e["offset"] for e in entries])
@@ -165,6 +172,10 @@ def covariance(entries: list[dict], form: str) -> torch.Tensor | None:
     excess = (d[:, :, None] * d[:, None, :] - v).mean(0)
     if form == "diagonal":
         delta = np.diag(np.clip(np.diag(excess), 0.0, None))
+    elif form == "group":  # each feature its group's mean excess variance: fewer numbers from few agents
+        groups = np.array([group_of(n) for n in names])
+        own = np.diag(excess)
+        delta = np.diag(np.clip([own[groups == g].mean() for g in groups], 0.0, None))
     else:
         values, vectors = np.linalg.eigh((excess + excess.T) / 2)
         delta = (vectors * np.clip(values, 0.0, None)) @ vectors.T
@@ -174,7 +185,7 @@ def covariance(entries: list[dict], form: str) -> torch.Tensor | None:
 def with_discrepancy(estimator, spec: InferSpec, root: Path):
     """The estimator with the ledger's Delta set (all its entries), where the form asks for one."""
     if spec.discrepancy.form != "none":
-        estimator.discrepancy = covariance(read_offsets(spec, root), spec.discrepancy.form)
+        estimator.discrepancy = covariance(read_offsets(spec, root), spec.discrepancy.form, columns(spec))
     return estimator
 
 
@@ -223,7 +234,8 @@ def leave_one_point_out(spec: InferSpec, root: Path, estimator, progress: bool =
     rows, walls = [], []
     for point in sorted({e["point"] for e in entries}):
         held = [e for e in entries if e["point"] == point]
-        estimator.discrepancy = covariance([e for e in entries if e["point"] != point], spec.discrepancy.form)
+        others = [e for e in entries if e["point"] != point]
+        estimator.discrepancy = covariance(others, spec.discrepancy.form, names)
         for e in held:
             start = time.perf_counter()
             x = entry_features(spec, ledger_root / e["entry"])

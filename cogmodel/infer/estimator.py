@@ -43,6 +43,14 @@ def estimator_dir(spec: InferSpec, root: Path) -> Path:
     return root / "estimators" / f"{spec.estimator.method}-{'+'.join(spec.features)}"
 
 
+def answers_dir(spec: InferSpec, root: Path, step: str) -> Path:
+    """Where a step's answers go in the estimator's directory: ``<step>/``, or
+    ``<step>-<form>/`` with a discrepancy in, so answers under one likelihood never overwrite
+    another's."""
+    form = spec.discrepancy.form
+    return estimator_dir(spec, root) / (step if form == "none" else f"{step}-{form}")
+
+
 def partners_of(spec: InferSpec) -> tuple[str, ...]:
     return tuple(n for n, _ in run_config(spec.agent)[1].env.partner_mix)
 

@@ -152,10 +152,10 @@ def target_posterior(
     """The posterior of a target (:func:`target_features`, or its ``features`` read already) by
     the trained estimator (``estimator``, loaded already, or loaded here), into the estimator's
     ``posteriors/<target as a name>/``."""
-    from cogmodel.infer.estimator import columns, estimator_dir, features_matrix, load_estimator
+    from cogmodel.infer.estimator import answers_dir, columns, features_matrix, load_estimator
 
     estimator = estimator if estimator is not None else load_estimator(spec, root)
     features = features if features is not None else target_features(spec, target, report)
-    out = estimator_dir(spec, root) / "posteriors" / slug(target)
+    out = answers_dir(spec, root, "posteriors") / slug(target)
     names = columns(spec)
     return out, write_posterior(estimator, spec, features_matrix(features, names), out, str(target), names)

@@ -23,7 +23,7 @@ import torch
 from cogmodel import rundir
 from cogmodel.agent.load import run_config
 from cogmodel.infer.answer import normalised_recovery, recovery_rows, recovery_table
-from cogmodel.infer.estimator import columns, estimator_dir, features_matrix, load_estimator, partners_of
+from cogmodel.infer.estimator import answers_dir, columns, features_matrix, load_estimator, partners_of
 from cogmodel.infer.features import episode_features
 from cogmodel.infer.posterior import grid_posterior, interval
 from cogmodel.infer.spec import InferSpec
@@ -119,7 +119,7 @@ def recover(spec: InferSpec, root: Path, fit_dir: Path, estimator=None, fit: pd.
         )
         rows += [row for pair in zip(*both) for row in pair]  # each parameter's fit, then its inference
     table = recovery_table(rows)
-    out = estimator_dir(spec, root) / "recovery" / fit_dir.resolve().name
+    out = answers_dir(spec, root, "recovery") / fit_dir.resolve().name
     out.mkdir(parents=True, exist_ok=True)
     rundir.write_csv(table, out / "recovery.csv")
     kind = np.where(table["truth"].astype(str).str.startswith("truths"), "agent", "specialist")

@@ -15,4 +15,4 @@ posterior:
   grid: 12                   # points per parameter of each grid: 4 parameters, 20,736 points a stage
   stages: 4
 discrepancy:
-  form: diagonal
+  form: group                # each feature group's mean excess variance (measured best on the ledger; docs/inference.md)
