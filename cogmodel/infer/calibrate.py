@@ -178,7 +178,7 @@ def calibrate(spec: InferSpec, root: Path, progress: bool = True, estimator=None
         "widths": {},
         "posterior_s": wall / max(1, len(truths) + c.width_draws * len(c.widths)),
         "discrepancy": spec.discrepancy.form,
-        # the gate on the simulator's own play: the share of truths it calls beyond (false alarms)
+        # the gate on the model's own play: the share of truths it calls beyond (false alarms)
         "gate": {
             "level": spec.posterior.gate,
             "beyond": float((ranks.drop_duplicates("truth")["p_value"] < spec.posterior.gate).mean()),
