@@ -15,7 +15,7 @@ import pytest
 import torch
 from test_infer import _spec
 
-from cogmodel.infer.discrepancy import covariance, gate, gate_line
+from cogmodel.infer.discrepancy import covariance, gate, gate_line, held_out
 from cogmodel.infer.estimator import _train_gaussian
 from cogmodel.infer.posterior import grid_posterior
 from cogmodel.infer.spec import DiscrepancySpec
@@ -48,6 +48,20 @@ def test_the_pooled_covariance_is_what_the_offsets_hold_beyond_their_sampling():
     grouped = covariance(entries, "group", ("landing_rms_per_deg", "saccade_rate", "amplitude_deg")).numpy()
     np.testing.assert_allclose(np.diag(grouped), [0.0, 1.25, 1.25], atol=0.05)
     assert covariance(entries, "none") is None and covariance([], "diagonal") is None
+
+
+def test_a_point_left_out_is_checked_against_the_other_points_discrepancy_alone():
+    sampling = np.zeros((2, 2)).tolist()
+    entries = [
+        {"point": "a", "offset": [3.0, 0.0], "sampling": sampling},
+        {"point": "a", "offset": [-3.0, 0.0], "sampling": sampling},
+        {"point": "b", "offset": [0.0, 1.0], "sampling": sampling},
+    ]
+    found = {point: (len(held), delta.numpy()) for point, held, delta in held_out(entries, "diagonal", ())}
+    assert found["a"][0] == 2 and np.allclose(found["a"][1], np.diag([0.0, 1.0]))  # from b alone
+    assert found["b"][0] == 1 and np.allclose(found["b"][1], np.diag([9.0, 0.0]))  # from a alone
+    (only,) = held_out(entries[:2], "diagonal", ())
+    assert only[2] is None  # one point: nothing else to pool
 
 
 @pytest.fixture(scope="module")

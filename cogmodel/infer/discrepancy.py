@@ -219,6 +219,15 @@ def gate_line(g: dict) -> str:
     )
 
 
+def held_out(entries: list[dict], form: str, names: tuple[str, ...]):
+    """(point, its entries, Delta pooled from every other point's entries) for each point of
+    ``entries``, in sorted order: a point's own specialists never inform the discrepancy they
+    are checked against."""
+    for point in sorted({e["point"] for e in entries}):
+        others = [e for e in entries if e["point"] != point]
+        yield point, [e for e in entries if e["point"] == point], covariance(others, form, names)
+
+
 def leave_one_point_out(spec: InferSpec, root: Path, estimator, progress: bool = True) -> dict:
     """Each point of the measured specialists left out in turn: Delta pooled from the other
     points' entries (``infer.discrepancy.form``), and each specialist at the point inferred and
@@ -232,10 +241,8 @@ def leave_one_point_out(spec: InferSpec, root: Path, estimator, progress: bool =
     names = columns(spec)
     ledger_root = Path(spec.discrepancy.ledger)
     rows, walls = [], []
-    for point in sorted({e["point"] for e in entries}):
-        held = [e for e in entries if e["point"] == point]
-        others = [e for e in entries if e["point"] != point]
-        estimator.discrepancy = covariance(others, spec.discrepancy.form, names)
+    for point, held, delta in held_out(entries, spec.discrepancy.form, names):
+        estimator.discrepancy = delta
         for e in held:
             start = time.perf_counter()
             x = entry_features(spec, ledger_root / e["entry"])
