@@ -1,6 +1,7 @@
 """The model's discrepancy and the gate (cogmodel/infer/discrepancy.py): the between-policy
 covariance recovered from offsets with known sampling noise, the likelihood that stops narrowing
-at it, the gate's false alarms on the simulator's own play and its detection of a player beyond
+at it, the per-target adjustments (a Huber loss on one feature; a feature no parameter
+reproduces absorbed, the others still read), the gate's false alarms on the simulator's own play and its detection of a player beyond
 the policies' spread, and (slow) the steps on a smoke ledger."""
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import torch
 from test_infer import _spec
 
 from cogmodel.infer.discrepancy import covariance, gate, gate_line, held_out
-from cogmodel.infer.estimator import _train_gaussian
+from cogmodel.infer.estimator import _train_gaussian, adjusted_log_prob
 from cogmodel.infer.posterior import grid_posterior
 from cogmodel.infer.spec import DiscrepancySpec
 
@@ -97,9 +98,50 @@ def test_with_the_discrepancy_an_interval_stops_narrowing_at_the_policies_spread
     assert narrow.std() < 0.02, narrow.std()
 
 
+def test_a_profiled_adjustment_is_a_huber_loss_on_each_standardised_residual():
+    """With independent features, each feature's adjustment under Laplace(0, b) costs the Huber
+    loss of its residual z (in its s.d.): z^2 / 2 up to 1 / b, then |z| / b - 1 / (2 b^2)."""
+    sd = torch.tensor([[0.5, 2.0, 1.0]], dtype=torch.float64)
+    law = torch.distributions.MultivariateNormal(torch.zeros(1, 3, dtype=torch.float64), torch.diag_embed(sd**2))
+    x = torch.tensor([0.2, 10.0, -3.0], dtype=torch.float64)
+    log_p, gamma = adjusted_log_prob(law, x, 0.5)
+    z = x / sd[0]
+    huber = torch.where(z.abs() <= 2.0, 0.5 * z**2, 2.0 * z.abs() - 2.0)
+    torch.testing.assert_close(log_p, law.log_prob(torch.zeros(3, dtype=torch.float64)) - huber.sum())
+    torch.testing.assert_close(gamma[0], torch.tensor([0.0, 3.0, -1.0], dtype=torch.float64))  # beyond 2 s.d. only
+
+
+def test_adjustments_absorb_a_feature_no_parameter_reproduces_and_keep_reading_the_others(linear):
+    """The noise feature shifted by 0.3 of its s.d. at 2,000 episodes (13 standard errors). The
+    plain likelihood is dragged off the truth: the learned mean of that feature varies a little
+    with theta, and 13 standard errors make that little decisive. The adjusted one centres where
+    the unshifted play does, and its adjustment is the shift. It is wider: a residual of the
+    first feature beyond 1 / b s.d. is absorbed too, so the posterior's tails fall off linearly,
+    not quadratically (about twice the s.d. here)."""
+    spec, model = linear
+    gen = torch.Generator().manual_seed(7)
+    own = torch.cat([_play(0.4, 2000, gen=gen)[:, :1], torch.randn(2000, 1, generator=gen)], 1)
+    shifted = own + torch.tensor([0.0, 0.3])
+    reference = grid_posterior(model, spec, own, seed=1)[:, 0]
+    plain = grid_posterior(model, spec, shifted, seed=1)[:, 0]
+    try:
+        model.adjust = 0.5
+        adjusted = grid_posterior(model, spec, shifted, seed=1)[:, 0]
+        law = model.mean_law(torch.tensor([[0.4]]), len(shifted))
+        _, gamma = adjusted_log_prob(law, model.standardise(shifted).mean(0).double(), 0.5)
+    finally:
+        model.adjust = 0.0
+    assert abs(np.median(reference) - 0.4) < 0.04 and abs(np.median(plain) - 0.4) > 0.2
+    assert abs(np.median(adjusted) - np.median(reference)) < 0.02
+    assert 1.0 < adjusted.std() / reference.std() < 3.0
+    sd_mean = float(torch.sqrt(law.covariance_matrix[0, 1, 1]))
+    assert abs(float(gamma[0, 1]) * sd_mean * float(model.x_std[1]) - 0.3) < 0.05  # in the feature's units
+    assert float(gamma[0, 0]) == 0.0  # the reproduced feature is left alone
+
+
 def test_the_gate_passes_the_simulator_s_own_play_and_stops_a_player_beyond_the_spread(linear):
     spec, model = linear
-    spec = dataclasses.replace(spec, discrepancy=DiscrepancySpec("none", "ledger"))
+    spec = dataclasses.replace(spec, discrepancy=DiscrepancySpec("none", "ledger", 0.0))
     gen = torch.Generator().manual_seed(5)
     own = [gate(model, spec, {"cog.rho_smear": t}, _play(t, 500, gen=gen), NAMES) for t in np.linspace(0.1, 0.9, 100)]
     beyond = np.mean([g["verdict"] == "beyond" for g in own])

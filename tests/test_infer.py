@@ -142,7 +142,7 @@ def _spec(**changes) -> InferSpec:
         seed=0,
         estimator=EstimatorSpec("gaussian", 3, 32, 2, 256, 0.003, 12, 3, 0.1),
         posterior=PosteriorSpec(4000, 32, 3, 0.95, 0.05),
-        discrepancy=DiscrepancySpec("none", Path("ledger")),
+        discrepancy=DiscrepancySpec("none", Path("ledger"), 0.0),
         calibrate=CalibrateSpec(10, 100, (10, 100), 0, 100, 0),
     )
     return dataclasses.replace(spec, **changes)
@@ -201,6 +201,7 @@ def _infer(agent: str, **changes) -> dict:
         ({"estimator.lr": 0}, r"'infer.estimator.lr' = 0 .*> 0.0 and < 1.0"),
         ({"posterior.level": 1.0}, r"'infer.posterior.level' = 1.0 .*> 0.0 and < 1.0"),
         ({"posterior.gate": 0}, r"'infer.posterior.gate' = 0 .*> 0.0 and < 1.0"),
+        ({"discrepancy.adjust": -0.5}, r"'infer.discrepancy.adjust' = -0.5 .*number >= 0"),
         (
             {"discrepancy.form": "robust"},
             r"'infer.discrepancy.form' = 'robust' .*\['none', 'diagonal', 'group', 'full'\]",

@@ -183,7 +183,9 @@ def covariance(entries: list[dict], form: str, names: tuple[str, ...] = ()) -> t
 
 
 def with_discrepancy(estimator, spec: InferSpec, root: Path):
-    """The estimator with the ledger's Delta set (all its entries), where the form asks for one."""
+    """The estimator with the ledger's Delta set (all its entries), where the form asks for one,
+    and the per-target adjustments' scale."""
+    estimator.adjust = spec.discrepancy.adjust
     if spec.discrepancy.form != "none":
         estimator.discrepancy = covariance(read_offsets(spec, root), spec.discrepancy.form, columns(spec))
     return estimator
@@ -231,8 +233,8 @@ def held_out(entries: list[dict], form: str, names: tuple[str, ...]):
 def leave_one_point_out(spec: InferSpec, root: Path, estimator, progress: bool = True) -> dict:
     """Each point of the measured specialists left out in turn: Delta pooled from the other
     points' entries (``infer.discrepancy.form``), and each specialist at the point inferred and
-    gated. Into the estimator's ``ledger/<form>/``: ``recovery.csv`` (the recovery table, with
-    each target's distance, p-value and verdict) and ``recovery.json`` (per parameter: coverage
+    gated. Into the estimator's ``ledger/<likelihood>/`` (``DiscrepancySpec.likelihood``):
+    ``recovery.csv`` (the recovery table, with each target's distance, p-value and verdict) and ``recovery.json`` (per parameter: coverage
     of the intervals, median width and median absolute error as shares of the range; the share
     of targets beyond the gate; the median wall time of a posterior)."""
     from cogmodel.infer.posterior import grid_posterior, summarise
@@ -241,6 +243,7 @@ def leave_one_point_out(spec: InferSpec, root: Path, estimator, progress: bool =
     names = columns(spec)
     ledger_root = Path(spec.discrepancy.ledger)
     rows, walls = [], []
+    estimator.adjust = spec.discrepancy.adjust
     for point, held, delta in held_out(entries, spec.discrepancy.form, names):
         estimator.discrepancy = delta
         for e in held:
@@ -266,12 +269,13 @@ def leave_one_point_out(spec: InferSpec, root: Path, estimator, progress: bool =
             if progress:
                 print(f"{e['entry']}: {gate_line(g)}", flush=True)
     table = recovery_table(rows)
-    out = estimator_dir(spec, root) / "ledger" / spec.discrepancy.form
+    out = estimator_dir(spec, root) / "ledger" / spec.discrepancy.likelihood
     out.mkdir(parents=True, exist_ok=True)
     rundir.write_csv(table, out / "recovery.csv")
     targets = table.drop_duplicates("truth")
     summary = {
         "form": spec.discrepancy.form,
+        "adjust": spec.discrepancy.adjust,
         "level": spec.posterior.level,
         "targets": len(targets),
         "points": int(targets["point"].nunique()),
@@ -318,7 +322,7 @@ def plot_recovery(table, summary: dict, spec: InferSpec, path: Path) -> None:
     axes[0, 0].set_ylabel(f"posterior median, {int(spec.posterior.level * 100)}% interval")
     fig.suptitle(
         f"specialists, each point left out ({summary['targets']} agents, {summary['points']} points; "
-        f"discrepancy {summary['form']}; hollow: beyond the gate)",
+        f"likelihood {spec.discrepancy.likelihood}; hollow: beyond the gate)",
         fontsize=10,
     )
     fig.tight_layout()

@@ -36,6 +36,8 @@ from cogmodel.infer.spec import EstimatorSpec, InferSpec
 from cogmodel.schema import ConfigError
 
 ESTIMATOR, TRAINING = "estimator.pt", "training.json"
+ADJUST_SWEEPS = 50  # coordinate-descent sweeps over the features per adjusted likelihood, at most
+ADJUST_TOLERANCE = 1e-9  # standard deviations: the largest change of an adjustment in a sweep where it stops
 RIDGE = 1e-6  # added to the target mean's covariance (standardised features), so it is never singular
 
 
@@ -45,10 +47,10 @@ def estimator_dir(spec: InferSpec, root: Path) -> Path:
 
 def answers_dir(spec: InferSpec, root: Path, step: str) -> Path:
     """Where a step's answers go in the estimator's directory: ``<step>/``, or
-    ``<step>-<form>/`` with a discrepancy in, so answers under one likelihood never overwrite
-    another's."""
-    form = spec.discrepancy.form
-    return estimator_dir(spec, root) / (step if form == "none" else f"{step}-{form}")
+    ``<step>-<likelihood>/`` with a discrepancy or adjustments in (``DiscrepancySpec.likelihood``),
+    so answers under one likelihood never overwrite another's."""
+    name = spec.discrepancy.likelihood
+    return estimator_dir(spec, root) / (step if name == "none" else f"{step}-{name}")
 
 
 def partners_of(spec: InferSpec) -> tuple[str, ...]:
@@ -81,6 +83,8 @@ class GaussianEnsemble(nn.Module):
         # (F, F) the between-policy covariance of the mean standardised features that the law adds
         # (cogmodel/infer/discrepancy.py), or None: set after loading, never saved with the weights.
         self.discrepancy: torch.Tensor | None = None
+        # the Laplace scale of each feature's per-target mean adjustment (adjusted_log_prob), or 0
+        self.adjust = 0.0
 
     @staticmethod
     def _mlp(d: int, hidden: int, layers: int, out: int) -> nn.Sequential:
@@ -119,8 +123,10 @@ class GaussianEnsemble(nn.Module):
     @torch.no_grad()
     def log_likelihood(self, theta: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
         """(G,) the log likelihood (up to a constant) of episodes ``x`` (n, F) at each of ``theta``
-        (G, d): the density of their mean features under :meth:`mean_law`."""
-        return self.mean_law(theta, len(x)).log_prob(self.standardise(x).mean(0).double())
+        (G, d): the density of their mean features under :meth:`mean_law`, with each feature's
+        adjustment profiled out where :attr:`adjust` is set (:func:`adjusted_log_prob`)."""
+        law, mean = self.mean_law(theta, len(x)), self.standardise(x).mean(0).double()
+        return adjusted_log_prob(law, mean, self.adjust)[0] if self.adjust else law.log_prob(mean)
 
     @torch.no_grad()
     def distance(self, theta: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
@@ -136,6 +142,34 @@ class GaussianEnsemble(nn.Module):
         diff = self.standardise(x).mean(0).double() - law.loc
         solved = torch.linalg.solve_triangular(law.scale_tril, diff[..., None], upper=False).squeeze(-1)
         return (solved**2).sum(-1), diff**2 / torch.diagonal(law.covariance_matrix, dim1=-2, dim2=-1)
+
+
+def adjusted_log_prob(
+    law: torch.distributions.MultivariateNormal, mean: torch.Tensor, scale: float, sweeps: int = ADJUST_SWEEPS
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """((G,) log likelihood, (G, F) adjustments) of mean features ``mean`` (F,) under ``law`` (G
+    points) when each feature's mean may be shifted by gamma_j of its own standard deviation s_j,
+    gamma_j ~ Laplace(0, ``scale``): the robust synthetic likelihood's mean adjustment (Frazier &
+    Drovandi 2021; Kelly et al. 2023), fitted per target, so a feature the model cannot reproduce
+    is absorbed instead of pulling the parameters. The adjustments are profiled, not integrated:
+    at each point gamma maximises log N(mean - s gamma; law) - sum|gamma| / scale, a lasso solved
+    by coordinate descent (for one feature, a Huber loss on its standardised residual)."""
+    cov = law.covariance_matrix
+    s = torch.sqrt(torch.diagonal(cov, dim1=-2, dim2=-1))  # (G, F)
+    precision = torch.cholesky_inverse(law.scale_tril)
+    q = s[:, :, None] * precision * s[:, None, :]  # (G, F, F): the quadratic form in gamma
+    c = s * (precision @ (mean - law.loc)[..., None]).squeeze(-1)  # (G, F): its linear term
+    rows, diag = q.transpose(0, 1).contiguous(), torch.diagonal(q, dim1=-2, dim2=-1).T.contiguous()  # (F, G, F), (F, G)
+    gamma = torch.zeros(c.shape[1], c.shape[0], dtype=c.dtype)  # (F, G): one feature's adjustments contiguous
+    for _ in range(sweeps):
+        before = gamma.clone()
+        for j in range(len(gamma)):
+            rho = c[:, j] - torch.einsum("gf,fg->g", rows[j], gamma) + diag[j] * gamma[j]
+            gamma[j] = torch.sign(rho) * torch.clamp(rho.abs() - 1.0 / scale, min=0.0) / diag[j]
+        if torch.equal(before, gamma) or (gamma - before).abs().max() < ADJUST_TOLERANCE:
+            break
+    gamma = gamma.T
+    return law.log_prob(mean - s * gamma) - gamma.abs().sum(-1) / scale, gamma
 
 
 def _train_gaussian(

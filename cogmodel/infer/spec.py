@@ -70,6 +70,20 @@ class DiscrepancySpec:
         choices=FORMS,
     )
     ledger: Path = key(None, "the ledger whose specialists measure it (step=discrepancy, step=ledger)", "", "path")
+    adjust: float = key(
+        None,
+        "the Laplace prior's scale of each feature's mean adjustment, fitted per target (robust synthetic "
+        "likelihood); 0: none",
+        "standard deviations of the mean feature under the likelihood",
+        "float",
+        lo=0.0,
+    )
+
+    @property
+    def likelihood(self) -> str:
+        """The likelihood's name in answer directories: the form, then ``-adjust<scale>`` where
+        each target's features are adjusted."""
+        return self.form + (f"-adjust{self.adjust:g}" if self.adjust else "")
 
 
 @dataclass(frozen=True)
@@ -160,7 +174,7 @@ def parse_infer(infer: DictConfig | dict) -> InferSpec:
     estimator = _section(plain, "estimator", EstimatorSpec)
     posterior = _section(plain, "posterior", PosteriorSpec)
     discrepancy = _section(plain, "discrepancy", DiscrepancySpec)
-    discrepancy = DiscrepancySpec(discrepancy.form, Path(discrepancy.ledger))
+    discrepancy = DiscrepancySpec(discrepancy.form, Path(discrepancy.ledger), discrepancy.adjust)
     require(plain["calibrate"], "infer.calibrate", section_keys(CalibrateSpec))
     widths = plain["calibrate"]["widths"]
     if not isinstance(widths, list) or not widths:
