@@ -16,7 +16,7 @@ import pytest
 import torch
 from test_infer import _spec
 
-from cogmodel.infer.discrepancy import covariance, gate, gate_line, held_out
+from cogmodel.infer.discrepancy import covariance, gate, gate_line, held_out, shrinkage
 from cogmodel.infer.estimator import _train_gaussian, adjusted_log_prob
 from cogmodel.infer.posterior import grid_posterior
 from cogmodel.infer.spec import DiscrepancySpec
@@ -49,6 +49,14 @@ def test_the_pooled_covariance_is_what_the_offsets_hold_beyond_their_sampling():
     grouped = covariance(entries, "group", ("landing_rms_per_deg", "saccade_rate", "amplitude_deg")).numpy()
     np.testing.assert_allclose(np.diag(grouped), [0.0, 1.25, 1.25], atol=0.05)
     assert covariance(entries, "none") is None and covariance([], "diagonal") is None
+    # Shrunk towards the grouped diagonal by its own sampling error: with many offsets it is the
+    # full covariance, correlation included; from a few it leans on the groups.
+    names = ("landing_rms_per_deg", "saccade_rate", "amplitude_deg")
+    np.testing.assert_allclose(covariance(entries, "shrunk", names).numpy(), delta, atol=0.06)
+    few = entries[:3]
+    each = np.array([np.outer(e["offset"], e["offset"]) - sampling for e in few])
+    assert shrinkage(each, covariance(few, "group", names).numpy()) > 0.5
+    assert shrinkage(each[:1], np.zeros((3, 3))) == 1.0
 
 
 def test_a_point_left_out_is_checked_against_the_other_points_discrepancy_alone():

@@ -204,7 +204,7 @@ def _infer(agent: str, **changes) -> dict:
         ({"discrepancy.adjust": -0.5}, r"'infer.discrepancy.adjust' = -0.5 .*number >= 0"),
         (
             {"discrepancy.form": "robust"},
-            r"'infer.discrepancy.form' = 'robust' .*\['none', 'diagonal', 'group', 'full'\]",
+            r"'infer.discrepancy.form' = 'robust' .*\['none', 'diagonal', 'group', 'full', 'shrunk'\]",
         ),
         ({"space": {"cog": {"rho_ocular": {"choices": [0.0, 0.1]}}}}, r"'infer.space.cog.rho_ocular' .*\{low, high\}"),
         (

@@ -19,7 +19,9 @@ for an ensemble of exchangeable models), measured where the truth is known:
   diagonal, floored at 0 (each feature's own excess variance: a few dozen specialists cannot
   estimate a 17 x 17 covariance's correlations), ``group`` gives each feature its group's mean
   diagonal (features.py's groups: fewer numbers, each from more offsets), ``full`` keeps it whole
-  with its negative eigenvalues set to 0, ``none`` leaves the likelihood the simulator's alone.
+  with its negative eigenvalues set to 0, ``shrunk`` is the whole one shrunk towards the grouped
+  diagonal by the weight its own sampling error asks for (:func:`shrinkage`: the correlations
+  where the offsets agree on them), ``none`` leaves the likelihood the simulator's alone.
 - ``step=ledger`` checks it where it matters, on players the simulator is not: each point of the
   ledger's specialists is left out in turn, Delta pooled from the other points', and each
   specialist there inferred (:func:`leave_one_point_out`).
@@ -169,17 +171,31 @@ def covariance(entries: list[dict], form: str, names: tuple[str, ...] = ()) -> t
         return None
     d = np.array([e["offset"] for e in entries])
     v = np.array([e["sampling"] for e in entries])
-    excess = (d[:, :, None] * d[:, None, :] - v).mean(0)
+    each = d[:, :, None] * d[:, None, :] - v  # (k, F, F): each offset's excess over its sampling
+    excess = each.mean(0)
     if form == "diagonal":
-        delta = np.diag(np.clip(np.diag(excess), 0.0, None))
-    elif form == "group":  # each feature its group's mean excess variance: fewer numbers from few agents
+        return torch.tensor(np.diag(np.clip(np.diag(excess), 0.0, None)), dtype=torch.float64)
+    if form in ("group", "shrunk"):  # each feature its group's mean excess variance: fewer numbers from few agents
         groups = np.array([group_of(n) for n in names])
         own = np.diag(excess)
-        delta = np.diag(np.clip([own[groups == g].mean() for g in groups], 0.0, None))
-    else:
-        values, vectors = np.linalg.eigh((excess + excess.T) / 2)
-        delta = (vectors * np.clip(values, 0.0, None)) @ vectors.T
-    return torch.tensor(delta, dtype=torch.float64)
+        grouped = np.diag(np.clip([own[groups == g].mean() for g in groups], 0.0, None))
+        if form == "group":
+            return torch.tensor(grouped, dtype=torch.float64)
+        excess = shrinkage(each, grouped) * grouped + (1 - shrinkage(each, grouped)) * excess
+    values, vectors = np.linalg.eigh((excess + excess.T) / 2)
+    return torch.tensor((vectors * np.clip(values, 0.0, None)) @ vectors.T, dtype=torch.float64)
+
+
+def shrinkage(each: np.ndarray, target: np.ndarray) -> float:
+    """The weight on ``target`` that minimises the expected squared error of the pooled excess
+    ``each.mean(0)`` shrunk towards it (Schäfer & Strimmer 2005): the summed sampling variance of
+    its entries over their summed squared distance from the target, in [0, 1]; 1 from one entry."""
+    k = len(each)
+    if k < 2:
+        return 1.0
+    spread = k / (k - 1) ** 3 * ((each - each.mean(0)) ** 2).sum(0)
+    gap = ((each.mean(0) - target) ** 2).sum()
+    return float(np.clip(spread.sum() / gap, 0.0, 1.0)) if gap > 0 else 1.0
 
 
 def with_discrepancy(estimator, spec: InferSpec, root: Path):

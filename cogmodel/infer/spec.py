@@ -20,7 +20,7 @@ from cogmodel.schema import ConfigError, bad, check_keys, integer, key, require,
 
 STEPS = ("simulate", "train", "discrepancy", "posterior", "calibrate", "recovery", "ledger")
 METHODS = ("gaussian",)  # cogmodel/infer/estimator.py
-FORMS = ("none", "diagonal", "group", "full")  # cogmodel/infer/discrepancy.py
+FORMS = ("none", "diagonal", "group", "full", "shrunk")  # cogmodel/infer/discrepancy.py
 
 
 @dataclass(frozen=True)
@@ -64,7 +64,7 @@ class DiscrepancySpec:
     form: str = key(
         None,
         "the between-policy covariance added to the likelihood: none (the simulator is the model), "
-        "its diagonal, each feature group's mean diagonal, or full",
+        "its diagonal, each feature group's mean diagonal, full, or full shrunk towards the groups' diagonal",
         "",
         "choice",
         choices=FORMS,

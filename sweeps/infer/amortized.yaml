@@ -34,7 +34,7 @@ posterior:
   level: 0.95                # of the reported central intervals
   gate: 0.05                 # p-value of the target's distance below which it is beyond the gate
 discrepancy:                 # the model's own spread: agents trained at one point play unlike the simulator
-  form: none                 # none (the simulator is the model), diagonal, group or full (cogmodel/infer/discrepancy.py)
+  form: none                 # none (the simulator is the model), diagonal, group, full or shrunk (cogmodel/infer/discrepancy.py)
   ledger: ledger             # whose specialists measure it (step=discrepancy), relative to the working directory
   adjust: 0.0                # Laplace scale of each feature's per-target mean adjustment (robust synthetic likelihood), in its sd; 0: none
 calibrate:
