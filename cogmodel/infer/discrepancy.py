@@ -181,7 +181,8 @@ def covariance(entries: list[dict], form: str, names: tuple[str, ...] = ()) -> t
         grouped = np.diag(np.clip([own[groups == g].mean() for g in groups], 0.0, None))
         if form == "group":
             return torch.tensor(grouped, dtype=torch.float64)
-        excess = shrinkage(each, grouped) * grouped + (1 - shrinkage(each, grouped)) * excess
+        weight = shrinkage(each, grouped)
+        excess = weight * grouped + (1 - weight) * excess
     values, vectors = np.linalg.eigh((excess + excess.T) / 2)
     return torch.tensor((vectors * np.clip(values, 0.0, None)) @ vectors.T, dtype=torch.float64)
 
@@ -250,9 +251,10 @@ def leave_one_point_out(spec: InferSpec, root: Path, estimator, progress: bool =
     """Each point of the measured specialists left out in turn: Delta pooled from the other
     points' entries (``infer.discrepancy.form``), and each specialist at the point inferred and
     gated. Into the estimator's ``ledger/<likelihood>/`` (``DiscrepancySpec.likelihood``):
-    ``recovery.csv`` (the recovery table, with each target's distance, p-value and verdict) and ``recovery.json`` (per parameter: coverage
-    of the intervals, median width and median absolute error as shares of the range; the share
-    of targets beyond the gate; the median wall time of a posterior)."""
+    ``recovery.csv`` (the recovery table, with each target's distance, p-value and verdict) and
+    ``recovery.json`` (per parameter: coverage of the intervals, median width and median absolute
+    error as shares of the range; the share of targets beyond the gate; the median wall time of a
+    posterior)."""
     from cogmodel.infer.posterior import grid_posterior, summarise
 
     entries = read_offsets(spec, root)

@@ -166,7 +166,7 @@ def adjusted_log_prob(
         for j in range(len(gamma)):
             rho = c[:, j] - torch.einsum("gf,fg->g", rows[j], gamma) + diag[j] * gamma[j]
             gamma[j] = torch.sign(rho) * torch.clamp(rho.abs() - 1.0 / scale, min=0.0) / diag[j]
-        if torch.equal(before, gamma) or (gamma - before).abs().max() < ADJUST_TOLERANCE:
+        if (gamma - before).abs().max() < ADJUST_TOLERANCE:
             break
     gamma = gamma.T
     return law.log_prob(mean - s * gamma) - gamma.abs().sum(-1) / scale, gamma
