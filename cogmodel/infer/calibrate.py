@@ -178,6 +178,7 @@ def calibrate(spec: InferSpec, root: Path, progress: bool = True, estimator=None
         "widths": {},
         "posterior_s": wall / max(1, len(truths) + c.width_draws * len(c.widths)),
         "discrepancy": spec.discrepancy.form,
+        "adjust": spec.discrepancy.adjust,  # the per-target adjustments' scale, as the ledger's summary names it
         # the gate on the model's own play: the share of truths it calls beyond (false alarms)
         "gate": {
             "level": spec.posterior.gate,
